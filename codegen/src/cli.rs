@@ -1,0 +1,137 @@
+//! The `rotorgen` command line. Exit status: 0 success, 1 internal failure (a bug or a solver
+//! breakdown), 2 a problem the user can fix (bad spec, bad arguments).
+
+use std::ffi::OsString;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use synth::spec::SpecError;
+
+use crate::check_report;
+use crate::diagnostics::{self, DiagnosticJson};
+
+/// Exit status for problems the user can fix.
+pub const EXIT_USER_ERROR: u8 = 2;
+/// Exit status for internal failures.
+pub const EXIT_INTERNAL: u8 = 1;
+
+/// rotorgen: from a multirotor airframe spec to a verified, firmware-ready controller.
+#[derive(Debug, Parser)]
+#[command(name = "rotorgen", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// rotorgen's verbs.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Validate a spec and report what the airframe can do: effectiveness matrix, hover,
+    /// thrust margin, torque authority and single-rotor failures.
+    Check {
+        /// The airframe spec (TOML).
+        spec: PathBuf,
+        /// Print the analysis as JSON on stdout instead of the readable report.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Parses `args` (including the program name) and runs the command.
+pub fn run<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(err) => {
+            // clap prints help/version to stdout with status 0 and usage errors to stderr with 2.
+            let _ = err.print();
+            return ExitCode::from(err.exit_code().clamp(0, 255) as u8);
+        }
+    };
+    match cli.command {
+        Command::Check { spec, json } => check(&spec, json),
+    }
+}
+
+fn print_stdout(text: &str) -> bool {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| {
+            if text.ends_with('\n') {
+                Ok(())
+            } else {
+                out.write_all(b"\n")
+            }
+        })
+        .and_then(|()| out.flush())
+        .is_ok()
+}
+
+fn spec_error(err: &SpecError, json: bool) -> ExitCode {
+    eprint!("{}", diagnostics::render_spec_error(err));
+    if json {
+        let errors: Vec<DiagnosticJson> = match err {
+            SpecError::Invalid {
+                path,
+                text,
+                diagnostics,
+            } => diagnostics
+                .iter()
+                .map(|d| diagnostics::to_json(path, text, d))
+                .collect(),
+            other => vec![DiagnosticJson {
+                severity: "error",
+                file: other.path().display().to_string(),
+                line: match other {
+                    SpecError::NotUtf8 { line, .. } => *line,
+                    _ => 1,
+                },
+                column: match other {
+                    SpecError::NotUtf8 { column, .. } => *column,
+                    _ => 1,
+                },
+                field: String::new(),
+                message: other.to_string(),
+            }],
+        };
+        let doc = serde_json::json!({ "errors": errors });
+        print_stdout(&doc.to_string());
+    }
+    ExitCode::from(EXIT_USER_ERROR)
+}
+
+fn check(path: &std::path::Path, json: bool) -> ExitCode {
+    let spec = match synth::spec::load(path) {
+        Ok(spec) => spec,
+        Err(err) => return spec_error(&err, json),
+    };
+    if !spec.warnings.is_empty() {
+        eprint!(
+            "{}",
+            diagnostics::render(&spec.path, &spec.text, &spec.warnings)
+        );
+    }
+    let analysis = match synth::analyse(&spec.airframe) {
+        Ok(a) => a,
+        Err(err) => {
+            eprintln!("error: {}: analysis failed: {err}", path.display());
+            return ExitCode::from(EXIT_INTERNAL);
+        }
+    };
+    let report = if json {
+        check_report::json(&spec, &analysis)
+    } else {
+        check_report::text(&spec, &analysis)
+    };
+    if print_stdout(&report) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_INTERNAL)
+    }
+}

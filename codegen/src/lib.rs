@@ -1,0 +1,7 @@
+//! rotorgen's front end: the `rotorgen` command-line interface and the reports it prints.
+//!
+//! The maths lives in `synth`; this crate turns its results into text, JSON and (later) code.
+
+pub mod check_report;
+pub mod cli;
+pub mod diagnostics;

@@ -1,0 +1,292 @@
+//! What an airframe can do: hover trim, thrust margin, torque authority, and which single rotor
+//! failures it survives.
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+use crate::convex::{ConvexError, LinearProgram, Outcome, solve_lp};
+use crate::effectiveness::{FZ, MX, MY, MZ, effectiveness, rank};
+use crate::spec::Airframe;
+
+/// Tolerance of the hover solution's residual, relative to the weight.
+const HOVER_RESIDUAL_TOLERANCE: f64 = 1e-9;
+
+/// An authority bound closer to zero than this fraction of the nominal range of its axis counts as
+/// zero: the LP optimum is only known to about clarabel's gap tolerance (1e-8).
+pub const CONTROLLABILITY_TOLERANCE: f64 = 1e-6;
+
+/// Extreme torques about each body axis, N m, `[min, max]`, while thrust equals the weight, every
+/// other wrench component the rotors can produce stays zero, and every rotor stays in its limits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Authority {
+    /// Roll moment range, N m.
+    #[serde(rename = "Mx")]
+    pub mx: [f64; 2],
+    /// Pitch moment range, N m.
+    #[serde(rename = "My")]
+    pub my: [f64; 2],
+    /// Yaw moment range, N m.
+    #[serde(rename = "Mz")]
+    pub mz: [f64; 2],
+}
+
+impl Authority {
+    /// The three ranges in the order Mx, My, Mz.
+    pub fn axes(&self) -> [[f64; 2]; 3] {
+        [self.mx, self.my, self.mz]
+    }
+}
+
+/// Hover trim from the minimum-norm `u` that gives thrust = weight and zero torque.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Hover {
+    /// Rotor speeds, rad/s (`sqrt(u)`, 0 where the minimum-norm `u` is negative).
+    pub omega: Vec<f64>,
+    /// The minimum-norm `u = w^2`, rad^2/s^2.
+    pub u: Vec<f64>,
+    /// The minimum-norm `u` exactly produces the hover wrench and lies within every rotor's
+    /// speed limits.
+    pub feasible: bool,
+    /// Some `u` within the speed limits produces the hover wrench (an LP; may hold when the
+    /// minimum-norm `u` does not).
+    pub feasible_within_limits: bool,
+    /// Upward thrust (`-Fz`) with every rotor at `omega_max`, divided by the weight.
+    pub thrust_to_weight: f64,
+    /// Per rotor, `u / omega_max^2`: the fraction of its maximum thrust used at hover.
+    pub thrust_fraction: Vec<f64>,
+    /// Per rotor, `omega / omega_max`.
+    pub speed_fraction: Vec<f64>,
+}
+
+/// The analysis with rotor `rotor` stopped (`u = 0`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Failure {
+    /// 1-based rotor number.
+    pub rotor: usize,
+    /// Authority with that rotor stopped; `None` when the remaining rotors cannot hover with zero
+    /// torque at all.
+    pub authority: Option<Authority>,
+    /// Every `min < 0 < max`: the vehicle still hovers with two-sided roll, pitch and yaw control.
+    pub controllable: bool,
+}
+
+/// Everything `rotorgen check` reports about an airframe.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Analysis {
+    /// Airframe name.
+    pub name: String,
+    /// Number of rotors.
+    pub rotor_count: usize,
+    /// Effectiveness matrix as 6 rows (Fx, Fy, Fz, Mx, My, Mz) of `rotor_count` numbers, per unit
+    /// `w^2`.
+    pub effectiveness: Vec<Vec<f64>>,
+    /// Numerical rank of the effectiveness matrix (rows normalised).
+    pub rank: usize,
+    /// Weight, N.
+    pub weight_n: f64,
+    /// Upward thrust with every rotor at `omega_max`, N.
+    pub max_thrust_n: f64,
+    /// Hover trim.
+    pub hover: Hover,
+    /// Nominal authority; `None` when the airframe cannot hover within its limits.
+    pub authority: Option<Authority>,
+    /// One entry per rotor.
+    pub failures: Vec<Failure>,
+}
+
+/// The analysis could not be completed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AnalysisError {
+    /// The reference LP solver failed on one of the authority problems.
+    #[error("authority about {axis} with {case}: {source}")]
+    Solver {
+        /// Wrench axis being optimised.
+        axis: &'static str,
+        /// "all rotors" or "rotor i stopped".
+        case: String,
+        /// What clarabel reported.
+        source: ConvexError,
+    },
+}
+
+/// The hover wrench: thrust equal to the weight, nothing else.
+pub fn hover_wrench(airframe: &Airframe) -> DVector<f64> {
+    let mut v = DVector::zeros(6);
+    v[FZ] = -airframe.body.weight();
+    v
+}
+
+/// Minimum-norm `u` with `B u = v` (least squares where `v` is out of range), and whether it is
+/// exact. Rows are normalised first; that does not change an exact solution.
+pub fn minimum_norm_solution(b: &DMatrix<f64>, v: &DVector<f64>) -> (DVector<f64>, bool) {
+    let mut scaled = b.clone();
+    let mut rhs = v.clone();
+    for r in 0..b.nrows() {
+        let norm = b.row(r).norm();
+        if norm > 0.0 {
+            scaled.row_mut(r).scale_mut(1.0 / norm);
+            rhs[r] /= norm;
+        }
+    }
+    let svd = scaled.svd(true, true);
+    let largest = svd.singular_values.max();
+    let u = svd
+        .solve(&rhs, largest * crate::effectiveness::RANK_TOLERANCE)
+        .unwrap_or_else(|_| DVector::zeros(b.ncols()));
+    let residual = (b * &u - v).norm();
+    let exact = residual <= HOVER_RESIDUAL_TOLERANCE * (1.0 + v.norm());
+    (u, exact)
+}
+
+/// Extreme torques about Mx, My and Mz at the hover wrench with the rotors in `stopped` held at
+/// `u = 0`; `Ok(None)` when no `u` within the limits produces the hover wrench.
+pub fn authority(
+    airframe: &Airframe,
+    b: &DMatrix<f64>,
+    stopped: &[usize],
+) -> Result<Option<Authority>, AnalysisError> {
+    let n = airframe.rotor_count();
+    let mut lower = DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_min()));
+    let mut upper = DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_max()));
+    for &i in stopped {
+        lower[i] = 0.0;
+        upper[i] = 0.0;
+    }
+    let target = hover_wrench(airframe);
+    let case = if stopped.is_empty() {
+        "all rotors".to_string()
+    } else {
+        let list: Vec<String> = stopped.iter().map(|i| (i + 1).to_string()).collect();
+        format!("rotor {} stopped", list.join(", "))
+    };
+    let mut ranges = [[0.0; 2]; 3];
+    for (slot, axis) in [MX, MY, MZ].into_iter().enumerate() {
+        let others: Vec<usize> = (0..6).filter(|&r| r != axis).collect();
+        let equality = b.select_rows(others.iter());
+        let equality_rhs = target.select_rows(others.iter());
+        for (side, sign) in [(0, 1.0), (1, -1.0)] {
+            let lp = LinearProgram {
+                objective: b.row(axis).transpose() * sign,
+                equality: equality.clone(),
+                equality_rhs: equality_rhs.clone(),
+                lower: lower.clone(),
+                upper: upper.clone(),
+            };
+            match solve_lp(&lp) {
+                Ok(Outcome::Optimal { objective, .. }) => ranges[slot][side] = objective * sign,
+                Ok(Outcome::Infeasible) => return Ok(None),
+                Err(source) => {
+                    return Err(AnalysisError::Solver {
+                        axis: crate::effectiveness::WRENCH_AXES[axis],
+                        case,
+                        source,
+                    });
+                }
+            }
+        }
+    }
+    Ok(Some(Authority {
+        mx: ranges[0],
+        my: ranges[1],
+        mz: ranges[2],
+    }))
+}
+
+/// Whether some `u` within the speed limits produces the hover wrench (an LP feasibility problem).
+pub fn hover_feasible_within_limits(
+    airframe: &Airframe,
+    b: &DMatrix<f64>,
+) -> Result<bool, ConvexError> {
+    let n = airframe.rotor_count();
+    let lp = LinearProgram {
+        objective: DVector::zeros(n),
+        equality: b.clone(),
+        equality_rhs: hover_wrench(airframe),
+        lower: DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_min())),
+        upper: DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_max())),
+    };
+    Ok(matches!(solve_lp(&lp)?, Outcome::Optimal { .. }))
+}
+
+/// Upward thrust (`-Fz`) with every rotor at `omega_max`, N.
+pub fn max_upward_thrust(airframe: &Airframe, b: &DMatrix<f64>) -> f64 {
+    airframe
+        .rotors
+        .iter()
+        .enumerate()
+        .map(|(i, r)| -b[(FZ, i)] * r.u_max())
+        .sum()
+}
+
+/// `min < 0 < max` on every axis, with bounds near zero (relative to the nominal range of the axis)
+/// counted as zero.
+pub fn is_controllable(candidate: Option<&Authority>, nominal: Option<&Authority>) -> bool {
+    let (Some(candidate), Some(nominal)) = (candidate, nominal) else {
+        return false;
+    };
+    candidate
+        .axes()
+        .iter()
+        .zip(nominal.axes())
+        .all(|(c, n)| {
+            let tolerance = CONTROLLABILITY_TOLERANCE * (n[1] - n[0]).abs().max(f64::MIN_POSITIVE);
+            c[0] < -tolerance && c[1] > tolerance
+        })
+}
+
+/// Runs the whole analysis.
+pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
+    let b = effectiveness(&airframe.rotors);
+    let weight = airframe.body.weight();
+    let (u, exact) = minimum_norm_solution(&b, &hover_wrench(airframe));
+    let within = airframe
+        .rotors
+        .iter()
+        .zip(u.iter())
+        .all(|(r, &u)| u >= r.u_min() * (1.0 - 1e-12) && u <= r.u_max() * (1.0 + 1e-12));
+    let omega: Vec<f64> = u.iter().map(|&u| u.max(0.0).sqrt()).collect();
+    let max_thrust = max_upward_thrust(airframe, &b);
+    let nominal = authority(airframe, &b, &[])?;
+    let failures = (0..airframe.rotor_count())
+        .map(|i| {
+            let a = authority(airframe, &b, &[i])?;
+            Ok(Failure {
+                rotor: i + 1,
+                controllable: is_controllable(a.as_ref(), nominal.as_ref()),
+                authority: a,
+            })
+        })
+        .collect::<Result<Vec<_>, AnalysisError>>()?;
+    let hover = Hover {
+        thrust_fraction: airframe
+            .rotors
+            .iter()
+            .zip(u.iter())
+            .map(|(r, &u)| u / r.u_max())
+            .collect(),
+        speed_fraction: airframe
+            .rotors
+            .iter()
+            .zip(omega.iter())
+            .map(|(r, &w)| w / r.omega_max)
+            .collect(),
+        omega,
+        u: u.iter().copied().collect(),
+        feasible: exact && within,
+        feasible_within_limits: nominal.is_some(),
+        thrust_to_weight: max_thrust / weight,
+    };
+    Ok(Analysis {
+        name: airframe.name.clone(),
+        rotor_count: airframe.rotor_count(),
+        effectiveness: (0..6)
+            .map(|r| b.row(r).iter().copied().collect())
+            .collect(),
+        rank: rank(&b),
+        weight_n: weight,
+        max_thrust_n: max_thrust,
+        hover,
+        authority: nominal,
+        failures,
+    })
+}

@@ -1,0 +1,327 @@
+//! The one module that talks to clarabel: reference solutions of the convex problems rotorgen poses.
+//!
+//! Interior-point solvers are sensitive to scaling, and rotorgen's raw problems are badly scaled
+//! (`u = w^2` is ~1e5..1e6 while `B` is ~1e-5), so every problem is conditioned here before it
+//! reaches the solver: fixed variables are substituted, the others scaled to their box, and
+//! equality constraints reduced to an orthonormal, independent set (redundant rows such as a zero
+//! `Fx` row of an upright frame would otherwise make the KKT system singular). The solver status
+//! is always inspected; nothing here assumes success.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+    SupportedConeT, ZeroConeT,
+};
+use nalgebra::{DMatrix, DVector};
+
+/// Relative tolerance for deciding that equality constraints are consistent.
+const CONSISTENCY_TOLERANCE: f64 = 1e-9;
+
+/// A linear programme `minimise c^T x  s.t.  E x = e,  lo <= x <= hi`.
+#[derive(Debug, Clone)]
+pub struct LinearProgram {
+    /// Objective `c` (n).
+    pub objective: DVector<f64>,
+    /// Equality matrix `E` (m x n); may be rank deficient.
+    pub equality: DMatrix<f64>,
+    /// Equality right-hand side `e` (m).
+    pub equality_rhs: DVector<f64>,
+    /// Lower bounds (n).
+    pub lower: DVector<f64>,
+    /// Upper bounds (n), each `>= lower`.
+    pub upper: DVector<f64>,
+}
+
+/// What a solve established.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// An optimum `x` with objective value `objective`.
+    Optimal {
+        /// Minimiser.
+        x: DVector<f64>,
+        /// `c^T x`.
+        objective: f64,
+        /// The solver reported `AlmostSolved`: reduced accuracy, still usable.
+        reduced_accuracy: bool,
+    },
+    /// No `x` satisfies the constraints.
+    Infeasible,
+}
+
+/// The problem could not be solved either way.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConvexError {
+    /// The data are malformed (dimension mismatch, non-finite values, crossed bounds).
+    #[error("malformed problem: {0}")]
+    Malformed(String),
+    /// clarabel stopped without an answer (iteration limit, numerical trouble, ...).
+    #[error("clarabel stopped with status {0}")]
+    Solver(String),
+}
+
+/// Orthonormal equality rows equivalent to `E x = e`, or `None` when the equalities contradict.
+/// Rows are unit-normalised first, then an SVD keeps the independent directions.
+fn independent_equalities(
+    e_mat: &DMatrix<f64>,
+    e_rhs: &DVector<f64>,
+) -> Option<(DMatrix<f64>, DVector<f64>)> {
+    let n = e_mat.ncols();
+    let mut rows = Vec::new();
+    let mut rhs = Vec::new();
+    let rhs_scale = 1.0 + e_rhs.amax();
+    for r in 0..e_mat.nrows() {
+        let row = e_mat.row(r).into_owned();
+        let norm = row.norm();
+        if norm > 0.0 {
+            rows.push(row / norm);
+            rhs.push(e_rhs[r] / norm);
+        } else if e_rhs[r].abs() > CONSISTENCY_TOLERANCE * rhs_scale {
+            return None;
+        }
+    }
+    if rows.is_empty() {
+        return Some((DMatrix::zeros(0, n), DVector::zeros(0)));
+    }
+    let a = DMatrix::from_rows(&rows);
+    let d = DVector::from_vec(rhs);
+    let svd = a.clone().svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
+        return None;
+    };
+    let largest = svd.singular_values.max();
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&i| svd.singular_values[i] > largest * crate::effectiveness::RANK_TOLERANCE)
+        .collect();
+    let mut out_rows = Vec::with_capacity(keep.len());
+    let mut out_rhs = Vec::with_capacity(keep.len());
+    let mut projected = DVector::zeros(d.len());
+    for &i in &keep {
+        let ui = u.column(i);
+        let coeff = ui.dot(&d);
+        projected += ui * coeff;
+        out_rows.push(v_t.row(i).into_owned());
+        out_rhs.push(coeff / svd.singular_values[i]);
+    }
+    if (&d - projected).norm() > CONSISTENCY_TOLERANCE * (1.0 + d.norm()) {
+        return None;
+    }
+    Some((DMatrix::from_rows(&out_rows), DVector::from_vec(out_rhs)))
+}
+
+/// Solves a linear programme, conditioning it first (see the module docs).
+pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
+    let n = lp.objective.len();
+    let m = lp.equality.nrows();
+    if lp.equality.ncols() != n
+        || lp.equality_rhs.len() != m
+        || lp.lower.len() != n
+        || lp.upper.len() != n
+    {
+        return Err(ConvexError::Malformed("dimension mismatch".into()));
+    }
+    let finite = |v: &DVector<f64>| v.iter().all(|x| x.is_finite());
+    if !finite(&lp.objective)
+        || !lp.equality.iter().all(|x| x.is_finite())
+        || !finite(&lp.equality_rhs)
+        || !finite(&lp.lower)
+        || !finite(&lp.upper)
+    {
+        return Err(ConvexError::Malformed("non-finite data".into()));
+    }
+    if let Some(i) = (0..n).find(|&i| lp.lower[i] > lp.upper[i]) {
+        return Err(ConvexError::Malformed(format!(
+            "bounds of variable {i} cross: {} > {}",
+            lp.lower[i], lp.upper[i]
+        )));
+    }
+
+    // Substitute fixed variables, scale the free ones to their box.
+    let free: Vec<usize> = (0..n).filter(|&i| lp.upper[i] > lp.lower[i]).collect();
+    let mut x = lp.lower.clone();
+    let mut rhs = lp.equality_rhs.clone();
+    for i in (0..n).filter(|i| !free.contains(i)) {
+        rhs -= lp.equality.column(i) * lp.lower[i];
+    }
+    let scale: Vec<f64> = free
+        .iter()
+        .map(|&i| lp.lower[i].abs().max(lp.upper[i].abs()))
+        .collect();
+    let nf = free.len();
+    let mut e_free = DMatrix::zeros(m, nf);
+    let mut c_free = DVector::zeros(nf);
+    for (k, &i) in free.iter().enumerate() {
+        e_free.set_column(k, &(lp.equality.column(i) * scale[k]));
+        c_free[k] = lp.objective[i] * scale[k];
+    }
+    let Some((eq, eq_rhs)) = independent_equalities(&e_free, &rhs) else {
+        return Ok(Outcome::Infeasible);
+    };
+    if nf == 0 {
+        let objective = lp.objective.dot(&x);
+        return Ok(Outcome::Optimal {
+            x,
+            objective,
+            reduced_accuracy: false,
+        });
+    }
+
+    let c_norm = c_free.amax();
+    let q: Vec<f64> = if c_norm > 0.0 {
+        c_free.iter().map(|c| c / c_norm).collect()
+    } else {
+        vec![0.0; nf]
+    };
+    let r = eq.nrows();
+    let mut a = DMatrix::zeros(r + 2 * nf, nf);
+    let mut b = vec![0.0; r + 2 * nf];
+    a.view_mut((0, 0), (r, nf)).copy_from(&eq);
+    b[..r].copy_from_slice(eq_rhs.as_slice());
+    for (k, &i) in free.iter().enumerate() {
+        a[(r + k, k)] = 1.0;
+        b[r + k] = lp.upper[i] / scale[k];
+        a[(r + nf + k, k)] = -1.0;
+        b[r + nf + k] = -lp.lower[i] / scale[k];
+    }
+    let a_rows: Vec<Vec<f64>> = (0..a.nrows())
+        .map(|i| a.row(i).iter().copied().collect())
+        .collect();
+    let a_csc = CscMatrix::from(a_rows.iter().map(|row| row.iter()));
+    let p = CscMatrix::<f64>::zeros((nf, nf));
+    let mut cones: Vec<SupportedConeT<f64>> = Vec::with_capacity(2);
+    if r > 0 {
+        cones.push(ZeroConeT(r));
+    }
+    cones.push(NonnegativeConeT(2 * nf));
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(200)
+        .build()
+        .map_err(|e| ConvexError::Malformed(format!("settings: {e}")))?;
+    let mut solver = DefaultSolver::new(&p, &q, &a_csc, &b, &cones, settings)
+        .map_err(|e| ConvexError::Malformed(format!("{e}")))?;
+    solver.solve();
+    let status = solver.solution.status;
+    let reduced_accuracy = match status {
+        SolverStatus::Solved => false,
+        SolverStatus::AlmostSolved => true,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            return Ok(Outcome::Infeasible);
+        }
+        other => return Err(ConvexError::Solver(format!("{other:?}"))),
+    };
+    for (k, &i) in free.iter().enumerate() {
+        // The interior point may sit a hair outside the box; the box is the contract.
+        x[i] = (solver.solution.x[k] * scale[k]).clamp(lp.lower[i], lp.upper[i]);
+    }
+    let objective = lp.objective.dot(&x);
+    Ok(Outcome::Optimal {
+        x,
+        objective,
+        reduced_accuracy,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lp(c: &[f64], e: &[&[f64]], rhs: &[f64], lo: &[f64], hi: &[f64]) -> LinearProgram {
+        let n = c.len();
+        let rows: Vec<_> = e
+            .iter()
+            .map(|r| nalgebra::RowDVector::from_row_slice(r))
+            .collect();
+        LinearProgram {
+            objective: DVector::from_row_slice(c),
+            equality: if rows.is_empty() {
+                DMatrix::zeros(0, n)
+            } else {
+                DMatrix::from_rows(&rows)
+            },
+            equality_rhs: DVector::from_row_slice(rhs),
+            lower: DVector::from_row_slice(lo),
+            upper: DVector::from_row_slice(hi),
+        }
+    }
+
+    fn optimum(outcome: Outcome) -> (DVector<f64>, f64) {
+        match outcome {
+            Outcome::Optimal { x, objective, .. } => (x, objective),
+            Outcome::Infeasible => panic!("expected an optimum"),
+        }
+    }
+
+    #[test]
+    fn box_only_lp_reaches_a_vertex() {
+        let (x, f) = optimum(solve_lp(&lp(&[1.0, -2.0], &[], &[], &[0.0, 0.0], &[3.0, 4.0])).unwrap());
+        assert!((f - -8.0).abs() < 1e-7, "{f}");
+        assert!((x[1] - 4.0).abs() < 1e-7 && x[0].abs() < 1e-7);
+    }
+
+    #[test]
+    fn redundant_and_zero_equalities_are_accepted() {
+        // x0 + x1 = 1 stated twice (once scaled), plus a zero row with zero rhs.
+        let problem = lp(
+            &[-1.0, 0.0],
+            &[&[1.0, 1.0], &[2.0, 2.0], &[0.0, 0.0]],
+            &[1.0, 2.0, 0.0],
+            &[0.0, 0.0],
+            &[1.0, 1.0],
+        );
+        let (x, f) = optimum(solve_lp(&problem).unwrap());
+        assert!((f + 1.0).abs() < 1e-7 && (x[0] - 1.0).abs() < 1e-7);
+    }
+
+    #[test]
+    fn contradictory_equalities_are_infeasible() {
+        let problem = lp(
+            &[0.0, 0.0],
+            &[&[1.0, 1.0], &[1.0, 1.0]],
+            &[1.0, 2.0],
+            &[0.0, 0.0],
+            &[5.0, 5.0],
+        );
+        assert_eq!(solve_lp(&problem).unwrap(), Outcome::Infeasible);
+    }
+
+    #[test]
+    fn box_that_excludes_the_equality_is_infeasible() {
+        let problem = lp(&[1.0, 1.0], &[&[1.0, 1.0]], &[3.0], &[0.0, 0.0], &[1.0, 1.0]);
+        assert_eq!(solve_lp(&problem).unwrap(), Outcome::Infeasible);
+    }
+
+    #[test]
+    fn fixed_variables_are_substituted() {
+        // x1 fixed at 2; x0 + x1 = 5 forces x0 = 3.
+        let problem = lp(&[1.0, 0.0], &[&[1.0, 1.0]], &[5.0], &[0.0, 2.0], &[10.0, 2.0]);
+        let (x, f) = optimum(solve_lp(&problem).unwrap());
+        assert!((x[0] - 3.0).abs() < 1e-7 && (x[1] - 2.0).abs() == 0.0 && (f - 3.0).abs() < 1e-7);
+    }
+
+    #[test]
+    fn badly_scaled_problem_is_solved_accurately() {
+        // The shape of an authority LP: u ~ 1e6, coefficients ~ 1e-5.
+        let problem = lp(
+            &[-1e-5, 1e-5],
+            &[&[1e-5, 1e-5]],
+            &[10.0],
+            &[1e4, 1e4],
+            &[1e6, 1e6],
+        );
+        let (x, f) = optimum(solve_lp(&problem).unwrap());
+        assert!((x[0] - 990_000.0).abs() < 1e-2, "{x}");
+        assert!((f - -9.8).abs() < 1e-8, "{f}");
+    }
+
+    #[test]
+    fn crossed_bounds_and_nan_are_malformed() {
+        assert!(matches!(
+            solve_lp(&lp(&[1.0], &[], &[], &[2.0], &[1.0])),
+            Err(ConvexError::Malformed(_))
+        ));
+        assert!(matches!(
+            solve_lp(&lp(&[f64::NAN], &[], &[], &[0.0], &[1.0])),
+            Err(ConvexError::Malformed(_))
+        ));
+    }
+}

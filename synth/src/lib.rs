@@ -1,0 +1,14 @@
+//! rotorgen's host-side synthesis: the airframe spec, its validation, and the maths built on it
+//! (effectiveness matrix, analysis, and the clarabel reference solutions).
+//!
+//! Everything here runs on the development machine in f64. Nothing here is compiled for the vehicle.
+
+pub mod analysis;
+pub mod convex;
+pub mod effectiveness;
+pub mod spec;
+pub mod validate;
+
+pub use analysis::{Analysis, analyse};
+pub use effectiveness::effectiveness;
+pub use spec::{Airframe, LoadedSpec, SpecError, load};

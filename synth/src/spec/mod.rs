@@ -1,0 +1,300 @@
+//! The airframe spec: the TOML file a user writes, and the resolved [`Airframe`] the maths works on.
+//!
+//! Parsing walks the span-annotated TOML tree by hand rather than through `serde` derive so that
+//! every problem in a file is reported at once, each with its own position, instead of stopping at
+//! the first. Everything downstream sees only the resolved, validated [`Airframe`] in SI units.
+
+mod diagnostic;
+mod parse;
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Matrix3, Vector3};
+
+pub use diagnostic::{Diagnostic, Severity, line_column};
+
+/// Largest spec file accepted, in bytes. A hand-written airframe is a few kilobytes; anything
+/// larger is almost certainly the wrong file.
+pub const MAX_SPEC_BYTES: u64 = 1024 * 1024;
+
+/// Most rotors an airframe may have: failure masks are `u32` bit sets.
+pub const MAX_ROTORS: usize = 32;
+
+/// Standard gravity, m/s^2, used when `body.gravity` is absent.
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// Direction a rotor turns, seen from the side its thrust points to (from above when upright).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Spin {
+    /// Counter-clockwise: reaction torque yaws the body clockwise (positive FRD yaw).
+    Ccw,
+    /// Clockwise: reaction torque yaws the body counter-clockwise.
+    Cw,
+}
+
+impl Spin {
+    /// `s_i` of `../shared/conventions.md`: +1 for ccw, -1 for cw.
+    pub fn sign(self) -> f64 {
+        match self {
+            Spin::Ccw => 1.0,
+            Spin::Cw => -1.0,
+        }
+    }
+
+    /// The spelling used in spec files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Spin::Ccw => "ccw",
+            Spin::Cw => "cw",
+        }
+    }
+}
+
+/// Rigid-body properties of the vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Inertia tensor about the centre of gravity in body FRD, kg m^2 (symmetric positive definite).
+    pub inertia: Matrix3<f64>,
+    /// Gravitational acceleration, m/s^2.
+    pub gravity: f64,
+    /// Linear drag along body x, y, z, N/(m/s).
+    pub drag: Vector3<f64>,
+}
+
+impl Body {
+    /// Weight, N.
+    pub fn weight(&self) -> f64 {
+        self.mass * self.gravity
+    }
+}
+
+/// Where a rotor was declared in the spec.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RotorOrigin {
+    /// The `index`-th (0-based) rotor of the `[layout]` section.
+    Layout {
+        /// 0-based position within the layout.
+        index: usize,
+    },
+    /// The `index`-th (0-based) `[[rotor]]` table.
+    Explicit {
+        /// 0-based position among the `[[rotor]]` tables.
+        index: usize,
+    },
+}
+
+/// One rotor, with every inherited default filled in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rotor {
+    /// Hub position relative to the centre of gravity, body FRD, m.
+    pub position: Vector3<f64>,
+    /// Unit thrust direction, body FRD (`[0, 0, -1]` is straight up).
+    pub axis: Vector3<f64>,
+    /// Spin direction.
+    pub spin: Spin,
+    /// Thrust coefficient, N/(rad/s)^2.
+    pub ct: f64,
+    /// Reaction-torque coefficient, N m/(rad/s)^2.
+    pub cm: f64,
+    /// Idle speed, rad/s.
+    pub omega_min: f64,
+    /// Maximum speed, rad/s.
+    pub omega_max: f64,
+    /// First-order motor time constant, s.
+    pub time_constant: f64,
+    /// Rotor and propeller inertia about the spin axis, kg m^2 (0 when not given).
+    pub inertia: f64,
+    /// Where the rotor came from in the file.
+    pub origin: RotorOrigin,
+    /// Bytes of the spec that declared this rotor, for diagnostics.
+    pub span: Range<usize>,
+}
+
+impl Rotor {
+    /// Lower bound of the allocation variable `u = w^2`, rad^2/s^2.
+    pub fn u_min(&self) -> f64 {
+        self.omega_min * self.omega_min
+    }
+
+    /// Upper bound of the allocation variable `u = w^2`, rad^2/s^2.
+    pub fn u_max(&self) -> f64 {
+        self.omega_max * self.omega_max
+    }
+}
+
+/// Byte spans of the parts of a spec that whole-airframe checks point at.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SectionSpans {
+    /// The `[body]` table.
+    pub body: Range<usize>,
+    /// The `body.mass` value.
+    pub mass: Range<usize>,
+    /// The `[layout]` table, when present.
+    pub layout: Option<Range<usize>>,
+}
+
+/// A parsed and field-validated airframe, in SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Airframe {
+    /// Identifier `[a-z][a-z0-9_]{0,47}`; names the generated crate.
+    pub name: String,
+    /// Free text.
+    pub description: Option<String>,
+    /// Rigid body.
+    pub body: Body,
+    /// Rotors, numbered from 1 in this order: layout rotors, then `[[rotor]]` tables in file order.
+    pub rotors: Vec<Rotor>,
+    /// Where the sections are, for diagnostics.
+    pub spans: SectionSpans,
+}
+
+impl Airframe {
+    /// Number of rotors.
+    pub fn rotor_count(&self) -> usize {
+        self.rotors.len()
+    }
+}
+
+/// A spec read from a file, with the text kept for rendering diagnostics.
+#[derive(Debug, Clone)]
+pub struct LoadedSpec {
+    /// Path as given by the caller.
+    pub path: PathBuf,
+    /// The file's text.
+    pub text: String,
+    /// The resolved airframe.
+    pub airframe: Airframe,
+    /// Warnings found while parsing and checking.
+    pub warnings: Vec<Diagnostic>,
+}
+
+/// Why a spec could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    /// The file could not be read.
+    #[error("{}: cannot read the spec: {source}", path.display())]
+    Read {
+        /// File the user named.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The file is larger than [`MAX_SPEC_BYTES`].
+    #[error("{}: the spec is {bytes} bytes, expected at most {MAX_SPEC_BYTES} (1 MiB)", path.display())]
+    TooLarge {
+        /// File the user named.
+        path: PathBuf,
+        /// Its size.
+        bytes: u64,
+    },
+    /// The file is not UTF-8 text.
+    #[error("{}:{line}:{column}: the spec is not valid UTF-8 text (byte {offset})", path.display())]
+    NotUtf8 {
+        /// File the user named.
+        path: PathBuf,
+        /// Byte offset of the first invalid sequence.
+        offset: usize,
+        /// 1-based line of that byte.
+        line: usize,
+        /// 1-based column (in characters) of that byte.
+        column: usize,
+    },
+    /// The file parsed but has problems; every one found is listed, errors and warnings.
+    #[error("{}: {} problem(s) in the spec", path.display(), diagnostics.iter().filter(|d| d.is_error()).count())]
+    Invalid {
+        /// File the user named.
+        path: PathBuf,
+        /// The file's text, for rendering.
+        text: String,
+        /// Problems, sorted by position, errors and warnings together.
+        diagnostics: Vec<Diagnostic>,
+    },
+}
+
+impl SpecError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            SpecError::Read { path, .. }
+            | SpecError::TooLarge { path, .. }
+            | SpecError::NotUtf8 { path, .. }
+            | SpecError::Invalid { path, .. } => path,
+        }
+    }
+}
+
+/// Parses and field-validates spec text. On success returns the airframe and any warnings; on
+/// failure every diagnostic found (errors and warnings), sorted by position.
+///
+/// This checks fields and geometry only; [`crate::validate::check_physics`] adds the checks that
+/// need the effectiveness matrix, and [`load`] runs both.
+pub fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagnostic>> {
+    parse::parse(text)
+}
+
+/// Reads, parses and fully validates (fields and physics) the spec at `path`.
+pub fn load(path: &Path) -> Result<LoadedSpec, SpecError> {
+    let read_error = |source| SpecError::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let metadata = std::fs::metadata(path).map_err(read_error)?;
+    if metadata.len() > MAX_SPEC_BYTES {
+        return Err(SpecError::TooLarge {
+            path: path.to_path_buf(),
+            bytes: metadata.len(),
+        });
+    }
+    let bytes = std::fs::read(path).map_err(read_error)?;
+    // The file may have grown between the two calls; the limit is on what we actually hold.
+    if bytes.len() as u64 > MAX_SPEC_BYTES {
+        return Err(SpecError::TooLarge {
+            path: path.to_path_buf(),
+            bytes: bytes.len() as u64,
+        });
+    }
+    let text = match String::from_utf8(bytes) {
+        Ok(text) => text,
+        Err(err) => {
+            let offset = err.utf8_error().valid_up_to();
+            let valid = String::from_utf8_lossy(&err.as_bytes()[..offset]).into_owned();
+            let (line, column) = line_column(&valid, offset);
+            return Err(SpecError::NotUtf8 {
+                path: path.to_path_buf(),
+                offset,
+                line,
+                column,
+            });
+        }
+    };
+    load_str(path, text)
+}
+
+/// Parses and fully validates spec `text` that came from `path` (used for messages only).
+pub fn load_str(path: &Path, text: String) -> Result<LoadedSpec, SpecError> {
+    let invalid = |text: String, diagnostics| SpecError::Invalid {
+        path: path.to_path_buf(),
+        text,
+        diagnostics,
+    };
+    let (airframe, mut warnings) = match parse::parse(&text) {
+        Ok(parsed) => parsed,
+        Err(diagnostics) => return Err(invalid(text, diagnostics)),
+    };
+    let physics = crate::validate::check_physics(&airframe);
+    let failed = physics.iter().any(Diagnostic::is_error);
+    warnings.extend(physics);
+    warnings.sort_by_key(|d| (d.span.start, d.severity));
+    if failed {
+        return Err(invalid(text, warnings));
+    }
+    Ok(LoadedSpec {
+        path: path.to_path_buf(),
+        text,
+        airframe,
+        warnings,
+    })
+}

@@ -1,0 +1,994 @@
+//! Walks the span-annotated TOML tree, checking every field and collecting every problem.
+
+use std::ops::Range;
+
+use nalgebra::{Matrix3, Vector3};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+use super::{
+    Airframe, Body, Diagnostic, MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY, SectionSpans,
+    Spin,
+};
+
+type Value<'i> = Spanned<DeValue<'i>>;
+
+const TOP_FIELDS: &[&str] = &[
+    "name",
+    "description",
+    "body",
+    "rotor_defaults",
+    "layout",
+    "rotor",
+];
+const BODY_FIELDS: &[&str] = &["mass", "inertia", "gravity", "drag"];
+const PARAM_FIELDS: &[&str] = &[
+    "ct",
+    "cm",
+    "omega_min",
+    "omega_max",
+    "time_constant",
+    "inertia",
+];
+const LAYOUT_FIELDS: &[&str] = &["count", "radius", "first_angle_deg", "spin", "z"];
+const ROTOR_GEOMETRY_FIELDS: &[&str] = &["position", "axis", "spin"];
+
+/// Longest accepted `name`, in characters.
+const MAX_NAME_LEN: usize = 48;
+
+/// Two rotors closer than this (m) with parallel axes are the same rotor declared twice.
+const SAME_POINT_M: f64 = 1e-6;
+
+/// Rust keywords (strict, reserved and 2018+), which cannot name a crate.
+const RUST_KEYWORDS: &[&str] = &[
+    "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
+    "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
+    "in", "let", "loop", "macro", "match", "mod", "move", "mut", "override", "priv", "pub", "ref",
+    "return", "self", "static", "struct", "super", "trait", "true", "try", "type", "typeof",
+    "unsafe", "unsized", "use", "virtual", "where", "while", "yield",
+];
+
+pub(super) fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagnostic>> {
+    let (document, syntax_errors) = DeTable::parse_recoverable(text);
+    if !syntax_errors.is_empty() {
+        let diagnostics = syntax_errors
+            .iter()
+            .map(|e| {
+                Diagnostic::error(
+                    "(syntax)",
+                    e.span().unwrap_or(0..0),
+                    format!(
+                        "TOML syntax error: {}",
+                        e.message().trim_end().replace('\n', "; ")
+                    ),
+                )
+            })
+            .collect();
+        return Err(sorted(diagnostics));
+    }
+    let mut walker = Walker::default();
+    let airframe = walker.document(document.get_ref());
+    let diagnostics = sorted(walker.diagnostics);
+    match airframe {
+        Some(airframe) if !diagnostics.iter().any(Diagnostic::is_error) => {
+            Ok((airframe, diagnostics))
+        }
+        _ => Err(diagnostics),
+    }
+}
+
+fn sorted(mut diagnostics: Vec<Diagnostic>) -> Vec<Diagnostic> {
+    diagnostics.sort_by(|a, b| {
+        (a.span.start, a.severity, &a.field).cmp(&(b.span.start, b.severity, &b.field))
+    });
+    diagnostics.dedup();
+    diagnostics
+}
+
+/// A value with the bytes it came from.
+#[derive(Debug, Clone, Copy)]
+struct At<T> {
+    value: T,
+    span: (usize, usize),
+}
+
+impl<T> At<T> {
+    fn new(value: T, span: Range<usize>) -> Self {
+        Self {
+            value,
+            span: (span.start, span.end),
+        }
+    }
+    fn range(&self) -> Range<usize> {
+        self.span.0..self.span.1
+    }
+}
+
+/// Per-rotor parameters as written in one table (`[rotor_defaults]` or one `[[rotor]]`).
+#[derive(Debug, Default, Clone, Copy)]
+struct Params {
+    ct: Option<At<f64>>,
+    cm: Option<At<f64>>,
+    omega_min: Option<At<f64>>,
+    omega_max: Option<At<f64>>,
+    time_constant: Option<At<f64>>,
+    inertia: Option<At<f64>>,
+}
+
+impl Params {
+    fn or(self, defaults: Params) -> Params {
+        Params {
+            ct: self.ct.or(defaults.ct),
+            cm: self.cm.or(defaults.cm),
+            omega_min: self.omega_min.or(defaults.omega_min),
+            omega_max: self.omega_max.or(defaults.omega_max),
+            time_constant: self.time_constant.or(defaults.time_constant),
+            inertia: self.inertia.or(defaults.inertia),
+        }
+    }
+}
+
+/// A rotor's geometry before its parameters are merged with the defaults.
+struct Placed {
+    position: Vector3<f64>,
+    axis: Vector3<f64>,
+    spin: Spin,
+    origin: RotorOrigin,
+    span: Range<usize>,
+    own: Params,
+}
+
+#[derive(Default)]
+struct Walker {
+    diagnostics: Vec<Diagnostic>,
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn type_name(value: &DeValue<'_>) -> &'static str {
+    match value {
+        DeValue::String(_) => "a string",
+        DeValue::Integer(_) => "an integer",
+        DeValue::Float(_) => "a float",
+        DeValue::Boolean(_) => "a boolean",
+        DeValue::Datetime(_) => "a datetime",
+        DeValue::Array(_) => "an array",
+        DeValue::Table(_) => "a table",
+    }
+}
+
+fn get<'a, 'i>(table: &'a DeTable<'i>, key: &str) -> Option<&'a Value<'i>> {
+    table
+        .iter()
+        .find(|(k, _)| k.get_ref().as_ref() == key)
+        .map(|(_, v)| v)
+}
+
+fn ordinal(n: usize) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (1, 11) | (2, 12) | (3, 13) => "th",
+        (1, _) => "st",
+        (2, _) => "nd",
+        (3, _) => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
+}
+
+impl Walker {
+    fn error(&mut self, field: &str, span: Range<usize>, message: String) {
+        self.diagnostics
+            .push(Diagnostic::error(field, span, format!("`{field}`: {message}")));
+    }
+
+    fn warning(&mut self, field: &str, span: Range<usize>, message: String) {
+        self.diagnostics
+            .push(Diagnostic::warning(field, span, format!("`{field}`: {message}")));
+    }
+
+    /// Reports keys of `table` not in `allowed`, suggesting the closest allowed one.
+    fn known_keys(&mut self, table: &DeTable<'_>, path: &str, allowed: &[&str]) {
+        for (key, _) in table.iter() {
+            let name = key.get_ref().as_ref();
+            if allowed.contains(&name) {
+                continue;
+            }
+            let closest = allowed
+                .iter()
+                .map(|a| (strsim::damerau_levenshtein(name, a), *a))
+                .filter(|(d, a)| *d <= 2.max(a.len() / 3))
+                .min();
+            let list = allowed
+                .iter()
+                .map(|a| format!("`{a}`"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            let hint = match closest {
+                Some((_, a)) => format!("did you mean `{a}`? "),
+                None => String::new(),
+            };
+            let field = join(path, name);
+            self.error(
+                &field,
+                key.span(),
+                format!("unknown field; {hint}expected one of {list}"),
+            );
+        }
+    }
+
+    fn table<'a, 'i>(&mut self, field: &str, value: &'a Value<'i>) -> Option<&'a DeTable<'i>> {
+        match value.get_ref() {
+            DeValue::Table(t) => Some(t),
+            other => {
+                self.error(
+                    field,
+                    value.span(),
+                    format!("found {}, expected a table", type_name(other)),
+                );
+                None
+            }
+        }
+    }
+
+    fn string<'a>(&mut self, field: &str, value: &'a Value<'_>) -> Option<&'a str> {
+        match value.get_ref() {
+            DeValue::String(s) => Some(s.as_ref()),
+            other => {
+                self.error(
+                    field,
+                    value.span(),
+                    format!("found {}, expected a string", type_name(other)),
+                );
+                None
+            }
+        }
+    }
+
+    /// A finite number (TOML integer or float).
+    fn number(&mut self, field: &str, value: &Value<'_>) -> Option<f64> {
+        match value.get_ref() {
+            DeValue::Integer(i) => match i64::from_str_radix(i.as_str(), i.radix()) {
+                Ok(n) => Some(n as f64),
+                Err(_) => {
+                    self.error(
+                        field,
+                        value.span(),
+                        format!("found the integer {i}, which does not fit in 64 bits"),
+                    );
+                    None
+                }
+            },
+            DeValue::Float(f) => match f.as_str().parse::<f64>() {
+                Ok(x) if x.is_finite() => Some(x),
+                _ => {
+                    self.error(
+                        field,
+                        value.span(),
+                        format!("found {}, expected a finite number", f.as_str()),
+                    );
+                    None
+                }
+            },
+            other => {
+                self.error(
+                    field,
+                    value.span(),
+                    format!("found {}, expected a number", type_name(other)),
+                );
+                None
+            }
+        }
+    }
+
+    /// A finite number satisfying `ok`, described by `expected` in the error.
+    fn number_where(
+        &mut self,
+        field: &str,
+        value: &Value<'_>,
+        ok: fn(f64) -> bool,
+        expected: &str,
+    ) -> Option<f64> {
+        let x = self.number(field, value)?;
+        if ok(x) {
+            Some(x)
+        } else {
+            self.error(
+                field,
+                value.span(),
+                format!("found {x}, expected {expected}"),
+            );
+            None
+        }
+    }
+
+    fn array<'a, 'i>(
+        &mut self,
+        field: &str,
+        value: &'a Value<'i>,
+        expected: &str,
+    ) -> Option<&'a [Value<'i>]> {
+        match value.get_ref() {
+            DeValue::Array(items) => Some(items),
+            other => {
+                self.error(
+                    field,
+                    value.span(),
+                    format!("found {}, expected {expected}", type_name(other)),
+                );
+                None
+            }
+        }
+    }
+
+    /// Three finite numbers.
+    fn vector3(&mut self, field: &str, value: &Value<'_>, what: &str) -> Option<Vector3<f64>> {
+        let expected = format!("{what}: an array of 3 numbers");
+        let items = self.array(field, value, &expected)?;
+        if items.len() != 3 {
+            self.error(
+                field,
+                value.span(),
+                format!("found an array of {} items, expected {expected}", items.len()),
+            );
+            return None;
+        }
+        let mut out = Vector3::zeros();
+        let mut ok = true;
+        for (i, item) in items.iter().enumerate() {
+            match self.number(&format!("{field}[{i}]"), item) {
+                Some(x) => out[i] = x,
+                None => ok = false,
+            }
+        }
+        ok.then_some(out)
+    }
+
+    fn document(&mut self, doc: &DeTable<'_>) -> Option<Airframe> {
+        self.known_keys(doc, "", TOP_FIELDS);
+        let whole = 0..0;
+
+        let name = match get(doc, "name") {
+            Some(v) => self.string("name", v).and_then(|n| self.name(n, v.span())),
+            None => {
+                self.error(
+                    "name",
+                    whole.clone(),
+                    "missing required field: expected `name = \"my_frame\"` at the top of the file"
+                        .into(),
+                );
+                None
+            }
+        };
+        let description = get(doc, "description")
+            .and_then(|v| self.string("description", v))
+            .map(str::to_string);
+
+        let body = match get(doc, "body") {
+            Some(v) => self
+                .table("body", v)
+                .and_then(|t| self.body(t, v.span()))
+                .map(|b| (b, v.span())),
+            None => {
+                self.error(
+                    "body",
+                    whole.clone(),
+                    "missing required section: expected a [body] table with `mass` and `inertia`"
+                        .into(),
+                );
+                None
+            }
+        };
+
+        let defaults = match get(doc, "rotor_defaults") {
+            Some(v) => self
+                .table("rotor_defaults", v)
+                .map(|t| {
+                    self.known_keys(t, "rotor_defaults", PARAM_FIELDS);
+                    self.params(t, "rotor_defaults")
+                })
+                .unwrap_or_default(),
+            None => Params::default(),
+        };
+        self.check_speed_range(&defaults, "rotor_defaults");
+
+        let mut placed = Vec::new();
+        let layout_span = match get(doc, "layout") {
+            Some(v) => {
+                if let Some(t) = self.table("layout", v) {
+                    placed.extend(self.layout(t, v.span()));
+                }
+                Some(v.span())
+            }
+            None => None,
+        };
+        if let Some(v) = get(doc, "rotor") {
+            self.explicit_rotors(v, &mut placed);
+        }
+
+        // Without this guard a broken [layout] would also be reported as "no rotors".
+        let rotor_sections_broken = self
+            .diagnostics
+            .iter()
+            .any(|d| d.field.starts_with("layout") || d.field.starts_with("rotor["));
+        if placed.is_empty() && !rotor_sections_broken {
+            self.error(
+                "rotor",
+                0..0,
+                "no rotors: expected a [layout] section or at least one [[rotor]] table".into(),
+            );
+        }
+        if placed.len() > MAX_ROTORS {
+            let span = placed.get(MAX_ROTORS).map_or(0..0, |p| p.span.clone());
+            self.error(
+                "rotor",
+                span,
+                format!(
+                    "found {} rotors, expected at most {MAX_ROTORS} (failure masks are 32-bit)",
+                    placed.len()
+                ),
+            );
+        }
+
+        let rotors = self.resolve(placed, defaults, layout_span.clone());
+        self.geometry(&rotors);
+
+        let (body, body_span) = body?;
+        let name = name?;
+        let rotors = rotors?;
+        Some(Airframe {
+            name,
+            description,
+            spans: SectionSpans {
+                body: body_span,
+                mass: body.1.clone(),
+                layout: layout_span,
+            },
+            body: body.0,
+            rotors,
+        })
+    }
+
+    fn name(&mut self, name: &str, span: Range<usize>) -> Option<String> {
+        let expected = "an identifier matching [a-z][a-z0-9_]{0,47} (it names the generated crate)";
+        let mut chars = name.chars();
+        let first_ok = chars.next().is_some_and(|c| c.is_ascii_lowercase());
+        let rest_ok = chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+        if !first_ok || !rest_ok || name.chars().count() > MAX_NAME_LEN {
+            self.error("name", span, format!("found {name:?}, expected {expected}"));
+            return None;
+        }
+        if RUST_KEYWORDS.contains(&name) {
+            self.error(
+                "name",
+                span,
+                format!("found {name:?}, a Rust keyword, which cannot name a crate; expected {expected}"),
+            );
+            return None;
+        }
+        Some(name.to_string())
+    }
+
+    /// Returns the body and the span of its mass value.
+    fn body(&mut self, t: &DeTable<'_>, span: Range<usize>) -> Option<(Body, Range<usize>)> {
+        self.known_keys(t, "body", BODY_FIELDS);
+        let mass = match get(t, "mass") {
+            Some(v) => self
+                .number_where("body.mass", v, |x| x > 0.0, "a mass in kg > 0")
+                .map(|m| (m, v.span())),
+            None => {
+                self.error(
+                    "body.mass",
+                    span.clone(),
+                    "missing required field: expected the vehicle mass in kg".into(),
+                );
+                None
+            }
+        };
+        let inertia = match get(t, "inertia") {
+            Some(v) => self.inertia(v),
+            None => {
+                self.error(
+                    "body.inertia",
+                    span.clone(),
+                    "missing required field: expected [Ixx, Iyy, Izz] or a 3x3 tensor in kg m^2"
+                        .into(),
+                );
+                None
+            }
+        };
+        let gravity = match get(t, "gravity") {
+            Some(v) => {
+                self.number_where("body.gravity", v, |x| x > 0.0, "an acceleration in m/s^2 > 0")
+            }
+            None => Some(STANDARD_GRAVITY),
+        };
+        let drag = match get(t, "drag") {
+            Some(v) => self.vector3("body.drag", v, "drag in N/(m/s) along body x, y, z").and_then(
+                |d| {
+                    if d.iter().all(|x| *x >= 0.0) {
+                        Some(d)
+                    } else {
+                        self.error(
+                            "body.drag",
+                            v.span(),
+                            format!(
+                                "found [{}, {}, {}], expected coefficients >= 0 (drag opposes motion)",
+                                d.x, d.y, d.z
+                            ),
+                        );
+                        None
+                    }
+                },
+            ),
+            None => Some(Vector3::zeros()),
+        };
+        let (mass, mass_span) = mass?;
+        Some((
+            Body {
+                mass,
+                inertia: inertia?,
+                gravity: gravity?,
+                drag: drag?,
+            },
+            mass_span,
+        ))
+    }
+
+    fn inertia(&mut self, v: &Value<'_>) -> Option<Matrix3<f64>> {
+        let field = "body.inertia";
+        let expected = "[Ixx, Iyy, Izz] or a symmetric 3x3 array [[..], [..], [..]] in kg m^2";
+        let items = self.array(field, v, expected)?;
+        let all_arrays = items
+            .iter()
+            .all(|i| matches!(i.get_ref(), DeValue::Array(_)));
+        let matrix = if items.len() == 3 && !all_arrays {
+            let d = self.vector3(field, v, "the diagonal [Ixx, Iyy, Izz]")?;
+            Matrix3::from_diagonal(&d)
+        } else if items.len() == 3 {
+            let mut m = Matrix3::zeros();
+            let mut ok = true;
+            for (r, row) in items.iter().enumerate() {
+                match self.vector3(&format!("{field}[{r}]"), row, "a row of the inertia tensor") {
+                    Some(row) => m.set_row(r, &row.transpose()),
+                    None => ok = false,
+                }
+            }
+            if !ok {
+                return None;
+            }
+            let scale = m.abs().max();
+            let asymmetry = (m - m.transpose()).abs().max();
+            if asymmetry > 1e-9 * scale {
+                self.error(
+                    field,
+                    v.span(),
+                    format!(
+                        "the tensor is not symmetric (largest |I_ij - I_ji| = {asymmetry:e}), expected a symmetric 3x3 tensor"
+                    ),
+                );
+                return None;
+            }
+            (m + m.transpose()) * 0.5
+        } else {
+            self.error(
+                field,
+                v.span(),
+                format!("found an array of {} items, expected {expected}", items.len()),
+            );
+            return None;
+        };
+        if matrix.cholesky().is_none() || matrix.diagonal().iter().any(|d| *d <= 0.0) {
+            let eig = matrix.symmetric_eigenvalues();
+            self.error(
+                field,
+                v.span(),
+                format!(
+                    "the tensor is not positive definite (eigenvalues {:e}, {:e}, {:e}), expected every principal moment > 0",
+                    eig[0], eig[1], eig[2]
+                ),
+            );
+            return None;
+        }
+        // A real rigid body's principal moments obey the triangle inequality; breaking it usually
+        // means a typo or a value from the wrong axis.
+        let mut eig: Vec<f64> = matrix.symmetric_eigenvalues().iter().copied().collect();
+        eig.sort_by(f64::total_cmp);
+        if eig[0] + eig[1] < eig[2] * (1.0 - 1e-9) {
+            self.warning(
+                field,
+                v.span(),
+                format!(
+                    "principal moments {:e}, {:e}, {:e} break the triangle inequality (the two smaller must sum to at least the largest); no rigid body has this inertia, check the values",
+                    eig[0], eig[1], eig[2]
+                ),
+            );
+        }
+        Some(matrix)
+    }
+
+    fn params(&mut self, t: &DeTable<'_>, path: &str) -> Params {
+        let mut field = |key: &str, ok: fn(f64) -> bool, expected: &str| {
+            get(t, key).and_then(|v| {
+                self.number_where(&join(path, key), v, ok, expected)
+                    .map(|x| At::new(x, v.span()))
+            })
+        };
+        Params {
+            ct: field(
+                "ct",
+                |x| x > 0.0,
+                "a thrust coefficient in N/(rad/s)^2 > 0",
+            ),
+            cm: field(
+                "cm",
+                |x| x >= 0.0,
+                "a reaction-torque coefficient in N m/(rad/s)^2 >= 0",
+            ),
+            omega_min: field("omega_min", |x| x >= 0.0, "an idle speed in rad/s >= 0"),
+            omega_max: field("omega_max", |x| x > 0.0, "a maximum speed in rad/s > 0"),
+            time_constant: field(
+                "time_constant",
+                |x| x > 0.0,
+                "a motor time constant in s > 0",
+            ),
+            inertia: field(
+                "inertia",
+                |x| x >= 0.0,
+                "a rotor inertia in kg m^2 >= 0",
+            ),
+        }
+    }
+
+    /// `omega_min < omega_max` where both are known from the same place.
+    fn check_speed_range(&mut self, p: &Params, path: &str) {
+        if let (Some(lo), Some(hi)) = (p.omega_min, p.omega_max)
+            && lo.value >= hi.value
+        {
+            self.error(
+                &join(path, "omega_max"),
+                hi.range(),
+                format!(
+                    "found omega_max = {} with omega_min = {}, expected omega_max > omega_min",
+                    hi.value, lo.value
+                ),
+            );
+        }
+    }
+
+    fn spin(&mut self, field: &str, v: &Value<'_>) -> Option<Spin> {
+        match self.string(field, v)? {
+            "ccw" => Some(Spin::Ccw),
+            "cw" => Some(Spin::Cw),
+            other => {
+                self.error(
+                    field,
+                    v.span(),
+                    format!("found {other:?}, expected \"ccw\" or \"cw\""),
+                );
+                None
+            }
+        }
+    }
+
+    fn layout(&mut self, t: &DeTable<'_>, span: Range<usize>) -> Vec<Placed> {
+        self.known_keys(t, "layout", LAYOUT_FIELDS);
+        let required = |w: &mut Walker, key: &str, what: &str| {
+            if get(t, key).is_none() {
+                w.error(
+                    &join("layout", key),
+                    span.clone(),
+                    format!("missing required field: expected {what}"),
+                );
+            }
+        };
+        required(self, "count", "the number of rotors, an integer from 1 to 32");
+        required(self, "radius", "the arm length in m");
+        required(self, "spin", "\"alternating\" or a list of \"ccw\"/\"cw\"");
+
+        let count = get(t, "count").and_then(|v| match v.get_ref() {
+            DeValue::Integer(_) => self
+                .number_where(
+                    "layout.count",
+                    v,
+                    |x| (1.0..=MAX_ROTORS as f64).contains(&x),
+                    "a rotor count from 1 to 32",
+                )
+                .map(|x| (x as usize, v.span())),
+            other => {
+                self.error(
+                    "layout.count",
+                    v.span(),
+                    format!("found {}, expected an integer from 1 to 32", type_name(other)),
+                );
+                None
+            }
+        });
+        let radius = get(t, "radius")
+            .and_then(|v| self.number_where("layout.radius", v, |x| x > 0.0, "an arm length in m > 0"));
+        let first_angle = match get(t, "first_angle_deg") {
+            Some(v) => self.number("layout.first_angle_deg", v),
+            None => Some(0.0),
+        };
+        let z = match get(t, "z") {
+            Some(v) => self.number("layout.z", v),
+            None => Some(0.0),
+        };
+        let spins = get(t, "spin").and_then(|v| self.layout_spins(v, count.as_ref().map(|c| c.0)));
+
+        let (Some((count, _)), Some(radius), Some(first_angle), Some(z), Some(spins)) =
+            (count, radius, first_angle, z, spins)
+        else {
+            return Vec::new();
+        };
+        (0..count)
+            .map(|i| {
+                let angle = (first_angle + i as f64 * 360.0 / count as f64).to_radians();
+                // cos(90 deg) is 6e-17, not 0: snap such residue so symmetric frames have exact
+                // zeros in B (readable reports, exact symmetry in the analysis).
+                let snap = |x: f64| if x.abs() < 1e-12 { 0.0 } else { x };
+                Placed {
+                    position: Vector3::new(
+                        radius * snap(angle.cos()),
+                        radius * snap(angle.sin()),
+                        z,
+                    ),
+                    axis: Vector3::new(0.0, 0.0, -1.0),
+                    spin: spins.get(i).copied().unwrap_or(Spin::Ccw),
+                    origin: RotorOrigin::Layout { index: i },
+                    span: span.clone(),
+                    own: Params::default(),
+                }
+            })
+            .collect()
+    }
+
+    fn layout_spins(&mut self, v: &Value<'_>, count: Option<usize>) -> Option<Vec<Spin>> {
+        let field = "layout.spin";
+        match v.get_ref() {
+            DeValue::String(s) if s.as_ref() == "alternating" => {
+                let n = count?;
+                Some(
+                    (0..n)
+                        .map(|i| if i % 2 == 0 { Spin::Ccw } else { Spin::Cw })
+                        .collect(),
+                )
+            }
+            DeValue::String(s) => {
+                self.error(
+                    field,
+                    v.span(),
+                    format!(
+                        "found {:?}, expected \"alternating\" or a list of \"ccw\"/\"cw\"",
+                        s.as_ref()
+                    ),
+                );
+                None
+            }
+            DeValue::Array(items) => {
+                let spins: Vec<Option<Spin>> = items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, item)| self.spin(&format!("{field}[{i}]"), item))
+                    .collect();
+                let n = count?;
+                if items.len() != n {
+                    self.error(
+                        field,
+                        v.span(),
+                        format!(
+                            "found {} spins, expected {n} (one per rotor, as layout.count says)",
+                            items.len()
+                        ),
+                    );
+                    return None;
+                }
+                spins.into_iter().collect()
+            }
+            other => {
+                self.error(
+                    field,
+                    v.span(),
+                    format!(
+                        "found {}, expected \"alternating\" or a list of \"ccw\"/\"cw\"",
+                        type_name(other)
+                    ),
+                );
+                None
+            }
+        }
+    }
+
+    fn explicit_rotors(&mut self, v: &Value<'_>, placed: &mut Vec<Placed>) {
+        let Some(items) = self.array("rotor", v, "one or more [[rotor]] tables") else {
+            return;
+        };
+        let mut allowed: Vec<&str> = ROTOR_GEOMETRY_FIELDS.to_vec();
+        allowed.extend_from_slice(PARAM_FIELDS);
+        for (index, item) in items.iter().enumerate() {
+            let path = format!("rotor[{}]", index + 1);
+            let Some(t) = self.table(&path, item) else {
+                continue;
+            };
+            self.known_keys(t, &path, &allowed);
+            let span = item.span();
+            let which = format!("the {} [[rotor]] table", ordinal(index + 1));
+            let position = match get(t, "position") {
+                Some(p) => self.vector3(
+                    &join(&path, "position"),
+                    p,
+                    "the hub position in m, body FRD",
+                ),
+                None => {
+                    self.error(
+                        &join(&path, "position"),
+                        span.clone(),
+                        format!("missing required field in {which}: expected [x, y, z] in m, body FRD"),
+                    );
+                    None
+                }
+            };
+            let axis = match get(t, "axis") {
+                Some(a) => self
+                    .vector3(&join(&path, "axis"), a, "the thrust direction, body FRD")
+                    .and_then(|axis| {
+                        let norm = axis.norm();
+                        if norm > 1e-9 {
+                            Some(axis / norm)
+                        } else {
+                            self.error(
+                                &join(&path, "axis"),
+                                a.span(),
+                                "found a zero-length axis, expected a non-zero thrust direction (e.g. [0, 0, -1] for straight up)".into(),
+                            );
+                            None
+                        }
+                    }),
+                None => Some(Vector3::new(0.0, 0.0, -1.0)),
+            };
+            let spin = match get(t, "spin") {
+                Some(s) => self.spin(&join(&path, "spin"), s),
+                None => {
+                    self.error(
+                        &join(&path, "spin"),
+                        span.clone(),
+                        format!("missing required field in {which}: expected \"ccw\" or \"cw\""),
+                    );
+                    None
+                }
+            };
+            let own = self.params(t, &path);
+            if let (Some(position), Some(axis), Some(spin)) = (position, axis, spin) {
+                placed.push(Placed {
+                    position,
+                    axis,
+                    spin,
+                    origin: RotorOrigin::Explicit { index },
+                    span,
+                    own,
+                });
+            }
+        }
+    }
+
+    /// Merges every rotor with `[rotor_defaults]`, reporting what neither gives.
+    fn resolve(
+        &mut self,
+        placed: Vec<Placed>,
+        defaults: Params,
+        layout_span: Option<Range<usize>>,
+    ) -> Option<Vec<Rotor>> {
+        let mut rotors = Vec::with_capacity(placed.len());
+        let mut ok = true;
+        let mut layout_reported = false;
+        for p in placed {
+            let merged = p.own.or(defaults);
+            let missing: Vec<&str> = [
+                ("ct", merged.ct.is_none()),
+                ("cm", merged.cm.is_none()),
+                ("omega_min", merged.omega_min.is_none()),
+                ("omega_max", merged.omega_max.is_none()),
+                ("time_constant", merged.time_constant.is_none()),
+            ]
+            .into_iter()
+            .filter_map(|(k, m)| m.then_some(k))
+            .collect();
+            match p.origin {
+                RotorOrigin::Layout { .. } => {
+                    if !missing.is_empty() && !layout_reported {
+                        layout_reported = true;
+                        for key in &missing {
+                            self.error(
+                                &join("rotor_defaults", key),
+                                layout_span.clone().unwrap_or(0..0),
+                                format!(
+                                    "missing: the [layout] rotors take `{key}` from [rotor_defaults], expected it there"
+                                ),
+                            );
+                        }
+                    }
+                }
+                RotorOrigin::Explicit { index } => {
+                    let path = format!("rotor[{}]", index + 1);
+                    for key in &missing {
+                        self.error(
+                            &join(&path, key),
+                            p.span.clone(),
+                            format!(
+                                "missing: expected `{key}` in the {} [[rotor]] table or in [rotor_defaults]",
+                                ordinal(index + 1)
+                            ),
+                        );
+                    }
+                    // The defaults' own pair was checked already; check only mixed pairs here.
+                    if p.own.omega_min.is_some() || p.own.omega_max.is_some() {
+                        self.check_speed_range(&merged, &path);
+                    }
+                }
+            }
+            if !missing.is_empty() {
+                ok = false;
+                continue;
+            }
+            let get = |a: Option<At<f64>>| a.map_or(0.0, |a| a.value);
+            rotors.push(Rotor {
+                position: p.position,
+                axis: p.axis,
+                spin: p.spin,
+                ct: get(merged.ct),
+                cm: get(merged.cm),
+                omega_min: get(merged.omega_min),
+                omega_max: get(merged.omega_max),
+                time_constant: get(merged.time_constant),
+                inertia: get(merged.inertia),
+                origin: p.origin,
+                span: p.span,
+            });
+        }
+        ok.then_some(rotors)
+    }
+
+    /// Checks between rotors: duplicates, and rotors that can only push through the CoG.
+    fn geometry(&mut self, rotors: &Option<Vec<Rotor>>) {
+        let Some(rotors) = rotors else { return };
+        for (j, b) in rotors.iter().enumerate() {
+            let field_b = rotor_field(b);
+            if let Some((i, _)) = rotors.iter().enumerate().take(j).find(|(_, a)| {
+                (a.position - b.position).norm() < SAME_POINT_M && a.axis.dot(&b.axis) > 1.0 - 1e-9
+            }) {
+                self.error(
+                    &field_b,
+                    b.span.clone(),
+                    format!(
+                        "rotor {} is at the same point with the same axis as rotor {}, expected distinct rotors (offset coaxial rotors along their axis)",
+                        j + 1,
+                        i + 1
+                    ),
+                );
+            }
+            if b.position.norm() < SAME_POINT_M && b.axis.x.abs() < 1e-9 && b.axis.y.abs() < 1e-9 {
+                self.warning(
+                    &field_b,
+                    b.span.clone(),
+                    format!(
+                        "rotor {} sits at the centre of gravity with a vertical axis: it adds thrust and yaw torque but no roll or pitch torque",
+                        j + 1
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// The field a diagnostic about a whole rotor names.
+fn rotor_field(rotor: &Rotor) -> String {
+    match rotor.origin {
+        RotorOrigin::Layout { .. } => "layout".to_string(),
+        RotorOrigin::Explicit { index } => format!("rotor[{}]", index + 1),
+    }
+}
