@@ -97,6 +97,9 @@ pub struct Analysis {
 /// The analysis could not be completed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AnalysisError {
+    /// The spec's numbers overflow when combined (for example `ct * omega_max^2`).
+    #[error("the rotor coefficients and speed limits overflow f64 when combined")]
+    NotComputable,
     /// The reference LP solver failed on one of the authority problems.
     #[error("authority about {axis} with {case}: {source}")]
     Solver {
@@ -128,7 +131,9 @@ pub fn minimum_norm_solution(b: &DMatrix<f64>, v: &DVector<f64>) -> (DVector<f64
             rhs[r] /= norm;
         }
     }
-    let svd = scaled.svd(true, true);
+    let Some(svd) = crate::effectiveness::svd(&scaled) else {
+        return (DVector::zeros(b.ncols()), false);
+    };
     let largest = svd.singular_values.max();
     let u = svd
         .solve(&rhs, largest * crate::effectiveness::RANK_TOLERANCE)
@@ -237,6 +242,9 @@ pub fn is_controllable(candidate: Option<&Authority>, nominal: Option<&Authority
 /// Runs the whole analysis.
 pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
     let b = effectiveness(&airframe.rotors);
+    if !crate::effectiveness::is_computable(&b, &airframe.rotors) || !airframe.body.weight().is_finite() {
+        return Err(AnalysisError::NotComputable);
+    }
     let weight = airframe.body.weight();
     let (u, exact) = minimum_norm_solution(&b, &hover_wrench(airframe));
     let within = airframe

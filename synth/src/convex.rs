@@ -84,7 +84,9 @@ fn independent_equalities(
     }
     let a = DMatrix::from_rows(&rows);
     let d = DVector::from_vec(rhs);
-    let svd = a.clone().svd(true, true);
+    // Inputs are checked finite by the caller, so a failed SVD cannot be blamed on the problem
+    // being infeasible; report it as such only after a real consistency test below.
+    let svd = crate::effectiveness::svd(&a)?;
     let (Some(u), Some(v_t)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
         return None;
     };

@@ -25,6 +25,17 @@ pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
         .or_else(|| airframe.rotors.first().map(|r| r.span.clone()))
         .unwrap_or(0..0);
 
+    if !crate::effectiveness::is_computable(&b, &airframe.rotors)
+        || !airframe.body.weight().is_finite()
+    {
+        out.push(Diagnostic::error(
+            "rotor_defaults",
+            rotor_span,
+            "`rotor_defaults`: the rotor coefficients, positions and speed limits overflow when combined (ct * omega_max^2 or arm * thrust is not a finite number); expected physical magnitudes".to_string(),
+        ));
+        return out;
+    }
+
     let core = [FZ, MX, MY, MZ];
     let r = rank_of_rows(&b, &core);
     if r < 4 {

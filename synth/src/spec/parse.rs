@@ -50,21 +50,23 @@ const RUST_KEYWORDS: &[&str] = &[
 
 pub(super) fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagnostic>> {
     let (document, syntax_errors) = DeTable::parse_recoverable(text);
-    if !syntax_errors.is_empty() {
-        let diagnostics = syntax_errors
-            .iter()
-            .map(|e| {
-                Diagnostic::error(
-                    "(syntax)",
-                    e.span().unwrap_or(0..0),
-                    format!(
-                        "TOML syntax error: {}",
-                        e.message().trim_end().replace('\n', "; ")
-                    ),
-                )
-            })
-            .collect();
-        return Err(sorted(diagnostics));
+    // Error recovery after a syntax error mostly produces echoes of the first one (an unclosed
+    // array turns every later line into "missing comma"), so only the first is reported in full.
+    if let Some(first) = syntax_errors.first() {
+        let more = syntax_errors.len() - 1;
+        let tail = if more > 0 {
+            format!(" ({more} more syntax error(s) follow, most likely caused by this one)")
+        } else {
+            String::new()
+        };
+        return Err(vec![Diagnostic::error(
+            "(syntax)",
+            first.span().unwrap_or(0..0),
+            format!(
+                "TOML syntax error: {}{tail}",
+                first.message().trim_end().replace('\n', "; ")
+            ),
+        )]);
     }
     let mut walker = Walker::default();
     let airframe = walker.document(document.get_ref());
@@ -104,15 +106,45 @@ impl<T> At<T> {
     }
 }
 
+/// One per-rotor parameter as written in one table.
+#[derive(Debug, Default, Clone, Copy)]
+enum Given {
+    /// Not written here.
+    #[default]
+    Absent,
+    /// Written but rejected (already reported); must not also be reported as missing.
+    Invalid,
+    /// Written and valid.
+    Valid(At<f64>),
+}
+
+impl Given {
+    fn or(self, fallback: Given) -> Given {
+        match self {
+            Given::Absent => fallback,
+            other => other,
+        }
+    }
+    fn valid(self) -> Option<At<f64>> {
+        match self {
+            Given::Valid(at) => Some(at),
+            _ => None,
+        }
+    }
+    fn is_written(self) -> bool {
+        !matches!(self, Given::Absent)
+    }
+}
+
 /// Per-rotor parameters as written in one table (`[rotor_defaults]` or one `[[rotor]]`).
 #[derive(Debug, Default, Clone, Copy)]
 struct Params {
-    ct: Option<At<f64>>,
-    cm: Option<At<f64>>,
-    omega_min: Option<At<f64>>,
-    omega_max: Option<At<f64>>,
-    time_constant: Option<At<f64>>,
-    inertia: Option<At<f64>>,
+    ct: Given,
+    cm: Given,
+    omega_min: Given,
+    omega_max: Given,
+    time_constant: Given,
+    inertia: Given,
 }
 
 impl Params {
@@ -125,6 +157,17 @@ impl Params {
             time_constant: self.time_constant.or(defaults.time_constant),
             inertia: self.inertia.or(defaults.inertia),
         }
+    }
+
+    /// The required parameters, by name.
+    fn required(&self) -> [(&'static str, Given); 5] {
+        [
+            ("ct", self.ct),
+            ("cm", self.cm),
+            ("omega_min", self.omega_min),
+            ("omega_max", self.omega_max),
+            ("time_constant", self.time_constant),
+        ]
     }
 }
 
@@ -298,10 +341,16 @@ impl Walker {
         if ok(x) {
             Some(x)
         } else {
+            // Quote the number as written: 1.6e-7 rather than 0.00000016.
+            let written = match value.get_ref() {
+                DeValue::Float(f) => f.as_str().to_string(),
+                DeValue::Integer(i) => i.to_string(),
+                _ => x.to_string(),
+            };
             self.error(
                 field,
                 value.span(),
-                format!("found {x}, expected {expected}"),
+                format!("found {written}, expected {expected}"),
             );
             None
         }
@@ -613,11 +662,12 @@ impl Walker {
     }
 
     fn params(&mut self, t: &DeTable<'_>, path: &str) -> Params {
-        let mut field = |key: &str, ok: fn(f64) -> bool, expected: &str| {
-            get(t, key).and_then(|v| {
-                self.number_where(&join(path, key), v, ok, expected)
-                    .map(|x| At::new(x, v.span()))
-            })
+        let mut field = |key: &str, ok: fn(f64) -> bool, expected: &str| match get(t, key) {
+            None => Given::Absent,
+            Some(v) => match self.number_where(&join(path, key), v, ok, expected) {
+                Some(x) => Given::Valid(At::new(x, v.span())),
+                None => Given::Invalid,
+            },
         };
         Params {
             ct: field(
@@ -647,7 +697,7 @@ impl Walker {
 
     /// `omega_min < omega_max` where both are known from the same place.
     fn check_speed_range(&mut self, p: &Params, path: &str) {
-        if let (Some(lo), Some(hi)) = (p.omega_min, p.omega_max)
+        if let (Some(lo), Some(hi)) = (p.omega_min.valid(), p.omega_max.valid())
             && lo.value >= hi.value
         {
             self.error(
@@ -888,16 +938,13 @@ impl Walker {
         let mut layout_reported = false;
         for p in placed {
             let merged = p.own.or(defaults);
-            let missing: Vec<&str> = [
-                ("ct", merged.ct.is_none()),
-                ("cm", merged.cm.is_none()),
-                ("omega_min", merged.omega_min.is_none()),
-                ("omega_max", merged.omega_max.is_none()),
-                ("time_constant", merged.time_constant.is_none()),
-            ]
-            .into_iter()
-            .filter_map(|(k, m)| m.then_some(k))
-            .collect();
+            let missing: Vec<&str> = merged
+                .required()
+                .into_iter()
+                .filter_map(|(k, g)| (!g.is_written()).then_some(k))
+                .collect();
+            let usable = merged.required().iter().all(|(_, g)| g.valid().is_some())
+                && !matches!(merged.inertia, Given::Invalid);
             match p.origin {
                 RotorOrigin::Layout { .. } => {
                     if !missing.is_empty() && !layout_reported {
@@ -926,16 +973,16 @@ impl Walker {
                         );
                     }
                     // The defaults' own pair was checked already; check only mixed pairs here.
-                    if p.own.omega_min.is_some() || p.own.omega_max.is_some() {
+                    if p.own.omega_min.is_written() || p.own.omega_max.is_written() {
                         self.check_speed_range(&merged, &path);
                     }
                 }
             }
-            if !missing.is_empty() {
+            if !usable {
                 ok = false;
                 continue;
             }
-            let get = |a: Option<At<f64>>| a.map_or(0.0, |a| a.value);
+            let get = |a: Given| a.valid().map_or(0.0, |a| a.value);
             rotors.push(Rotor {
                 position: p.position,
                 axis: p.axis,
