@@ -93,7 +93,16 @@ pub fn text(spec: &LoadedSpec, analysis: &Analysis) -> String {
     let _ = writeln!(
         w,
         "  {:>2}  {:>24}  {:>21}  {:>4}  {:>9}  {:>9}  {:>13}  {:>8}  {:>6}  {:>6}",
-        "#", "position x y z", "axis x y z", "spin", "ct", "cm", "speed range", "hover w", "speed", "thrust"
+        "#",
+        "position x y z",
+        "axis x y z",
+        "spin",
+        "ct",
+        "cm",
+        "speed range",
+        "hover w",
+        "speed",
+        "thrust"
     );
     for (i, r) in a.rotors.iter().enumerate() {
         let _ = writeln!(
@@ -131,7 +140,10 @@ pub fn text(spec: &LoadedSpec, analysis: &Analysis) -> String {
         let _ = writeln!(w, "  {name}  {}", cells.join(" "));
     }
 
-    let _ = writeln!(w, "\nHover (minimum-norm u for thrust = weight, zero torque)");
+    let _ = writeln!(
+        w,
+        "\nHover (minimum-norm u for thrust = weight, zero torque)"
+    );
     let _ = writeln!(
         w,
         "  {}",
@@ -150,7 +162,10 @@ pub fn text(spec: &LoadedSpec, analysis: &Analysis) -> String {
     );
     match &analysis.authority {
         Some(au) => {
-            for (name, r) in ["Mx (roll) ", "My (pitch)", "Mz (yaw)  "].iter().zip(au.axes()) {
+            for (name, r) in ["Mx (roll) ", "My (pitch)", "Mz (yaw)  "]
+                .iter()
+                .zip(au.axes())
+            {
                 let _ = writeln!(w, "  {name}  {}", range(r));
             }
         }

@@ -55,11 +55,19 @@ fn every_malformed_fixture_is_reported_at_its_field_and_position() {
                 (field.to_string(), at.to_string())
             })
             .collect();
-        assert!(!expectations.is_empty(), "{} has no expectation", fixture.display());
+        assert!(
+            !expectations.is_empty(),
+            "{} has no expectation",
+            fixture.display()
+        );
 
         // Work on a private copy so "nothing written" can be checked on a directory we own.
         let work = tempfile::tempdir().expect("tempdir");
-        let name = fixture.file_name().expect("name").to_string_lossy().to_string();
+        let name = fixture
+            .file_name()
+            .expect("name")
+            .to_string_lossy()
+            .to_string();
         std::fs::write(work.path().join(&name), &text).expect("copy fixture");
         let before = listing(work.path());
 
@@ -91,9 +99,11 @@ fn every_malformed_fixture_is_reported_at_its_field_and_position() {
                 let errors = doc["errors"].as_array().expect("errors array");
                 for (field, at) in &expectations {
                     let (line, column) = at.split_once(':').expect("LINE:COL");
+                    let line: u64 = line.parse().expect("line");
+                    let column: u64 = column.parse().expect("column");
                     let found = errors.iter().any(|e| {
-                        e["line"].to_string() == line
-                            && e["column"].to_string() == column
+                        e["line"].as_u64() == Some(line)
+                            && e["column"].as_u64() == Some(column)
                             && (field == "TOML syntax" || e["field"] == field.as_str())
                     });
                     assert!(found, "{name}: {field} @ {at} not in JSON {doc}");
@@ -118,18 +128,28 @@ fn oversized_file_is_refused() {
     assert_no_panic(&out);
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("big.toml") && stderr.contains("at most 1048576"), "{stderr}");
+    assert!(
+        stderr.contains("big.toml") && stderr.contains("at most 1048576"),
+        "{stderr}"
+    );
 }
 
 #[test]
 fn non_utf8_file_is_refused_with_its_position() {
     let work = tempfile::tempdir().expect("tempdir");
-    std::fs::write(work.path().join("bin.toml"), b"name = \"x\"\nmass = \xff\xfe\n").expect("write");
+    std::fs::write(
+        work.path().join("bin.toml"),
+        b"name = \"x\"\nmass = \xff\xfe\n",
+    )
+    .expect("write");
     let out = rotorgen(&["check", "bin.toml"], work.path());
     assert_no_panic(&out);
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("bin.toml:2:8") && stderr.contains("UTF-8"), "{stderr}");
+    assert!(
+        stderr.contains("bin.toml:2:8") && stderr.contains("UTF-8"),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -140,7 +160,12 @@ fn missing_file_and_bad_arguments_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("nope.toml"));
 
-    for args in [&["chek", "x.toml"][..], &["check"][..], &["check", "a", "--jsn"][..], &[][..]] {
+    for args in [
+        &["chek", "x.toml"][..],
+        &["check"][..],
+        &["check", "a", "--jsn"][..],
+        &[][..],
+    ] {
         let out = rotorgen(args, work.path());
         assert_no_panic(&out);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
@@ -151,17 +176,26 @@ fn missing_file_and_bad_arguments_exit_2() {
 fn warnings_do_not_fail_the_check() {
     let work = tempfile::tempdir().expect("tempdir");
     let spec = std::fs::read_to_string(repo_root().join("specs/hexa_x.toml")).expect("spec");
-    let spec = format!(
-        "{spec}\n[[rotor]]\nposition = [0.0, 0.0, 0.0]\nspin = \"ccw\"\ncm = 0.0\n"
-    );
+    let spec = format!("{spec}\n[[rotor]]\nposition = [0.0, 0.0, 0.0]\nspin = \"ccw\"\ncm = 0.0\n");
     std::fs::write(work.path().join("cog.toml"), spec).expect("write");
     let out = rotorgen(&["check", "cog.toml", "--json"], work.path());
     assert_no_panic(&out);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("cog.toml:") && stderr.contains("centre of gravity"), "{stderr}");
+    assert!(
+        stderr.contains("cog.toml:") && stderr.contains("centre of gravity"),
+        "{stderr}"
+    );
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     assert_eq!(doc["rotor_count"], 7);
     let warnings = doc["warnings"].as_array().expect("warnings");
-    assert!(warnings.iter().any(|w| w["field"] == "rotor[1]"), "{warnings:?}");
+    assert!(
+        warnings.iter().any(|w| w["field"] == "rotor[1]"),
+        "{warnings:?}"
+    );
 }

@@ -89,7 +89,12 @@ fn read_frame(path: &Path) -> HandFrame {
             });
         }
     }
-    for r in doc.get("rotor").and_then(Toml::as_array).into_iter().flatten() {
+    for r in doc
+        .get("rotor")
+        .and_then(Toml::as_array)
+        .into_iter()
+        .flatten()
+    {
         let axis = r.get("axis").map_or([0.0, 0.0, -1.0], vec3);
         let norm = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
         rotors.push(HandRotor {
@@ -127,7 +132,11 @@ fn hand_effectiveness(frame: &HandFrame) -> DMatrix<f64> {
     b
 }
 
-fn normalised_rows(b: &DMatrix<f64>, rows: &[usize], rhs: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>) {
+fn normalised_rows(
+    b: &DMatrix<f64>,
+    rows: &[usize],
+    rhs: &DVector<f64>,
+) -> (DMatrix<f64>, DVector<f64>) {
     let norms: Vec<f64> = rows.iter().map(|&r| b.row(r).norm()).collect();
     let m = DMatrix::from_fn(rows.len(), b.ncols(), |i, j| b[(rows[i], j)] / norms[i]);
     let v = DVector::from_fn(rows.len(), |i, _| rhs[rows[i]] / norms[i]);
@@ -184,9 +193,9 @@ fn extreme_by_vertices(
                 u[i] = if sides & (1 << k) != 0 { hi[i] } else { lo[i] };
             }
             let mut residual_rhs = rhs.clone();
-            for i in 0..n {
+            for (i, &ui) in u.iter().enumerate() {
                 if !basis.iter().any(|&k| free[k] == i) {
-                    residual_rhs -= e.column(i) * u[i];
+                    residual_rhs -= e.column(i) * ui;
                 }
             }
             let x = if basis.is_empty() {
@@ -309,7 +318,11 @@ fn check_json(spec: &Path) -> Json {
 #[test]
 fn every_example_matches_the_independent_computation() {
     let specs = specs();
-    assert!(specs.len() >= 8, "expected the 8 example airframes, found {}", specs.len());
+    assert!(
+        specs.len() >= 8,
+        "expected the 8 example airframes, found {}",
+        specs.len()
+    );
     for spec in specs {
         let what = spec.display().to_string();
         let frame = read_frame(&spec);
@@ -327,12 +340,20 @@ fn every_example_matches_the_independent_computation() {
             assert_eq!(row.len(), n, "{what}");
             for (c, x) in row.iter().enumerate() {
                 let x = x.as_f64().expect("number");
-                assert!((x - b[(r, c)]).abs() <= 1e-12 * scale, "{what}: B[{r}][{c}] = {x} vs {}", b[(r, c)]);
+                assert!(
+                    (x - b[(r, c)]).abs() <= 1e-12 * scale,
+                    "{what}: B[{r}][{c}] = {x} vs {}",
+                    b[(r, c)]
+                );
             }
         }
         let all: Vec<usize> = (0..6).filter(|&r| b.row(r).amax() > 0.0).collect();
         let (bn, _) = normalised_rows(&b, &all, &DVector::zeros(6));
-        assert_eq!(doc["rank"].as_u64(), Some(numerical_rank(&bn) as u64), "{what}");
+        assert_eq!(
+            doc["rank"].as_u64(),
+            Some(numerical_rank(&bn) as u64),
+            "{what}"
+        );
 
         // Hover: the minimum-norm solution of B u = hover wrench.
         let mut target = DVector::zeros(6);
@@ -340,20 +361,41 @@ fn every_example_matches_the_independent_computation() {
         let (bn, vn) = normalised_rows(&b, &all, &target);
         let u_ref = bn.pseudo_inverse(1e-12).expect("pinv") * vn;
         let hover = &doc["hover"];
-        let u: Vec<f64> = hover["u"].as_array().expect("u").iter().map(|x| x.as_f64().expect("u")).collect();
-        let omega: Vec<f64> =
-            hover["omega"].as_array().expect("omega").iter().map(|x| x.as_f64().expect("w")).collect();
+        let u: Vec<f64> = hover["u"]
+            .as_array()
+            .expect("u")
+            .iter()
+            .map(|x| x.as_f64().expect("u"))
+            .collect();
+        let omega: Vec<f64> = hover["omega"]
+            .as_array()
+            .expect("omega")
+            .iter()
+            .map(|x| x.as_f64().expect("w"))
+            .collect();
         for i in 0..n {
-            assert!((u[i] - u_ref[i]).abs() <= 1e-9 * u_ref.amax(), "{what}: hover u[{i}]");
-            assert!((omega[i] - u_ref[i].max(0.0).sqrt()).abs() <= 1e-6, "{what}: hover omega[{i}]");
+            assert!(
+                (u[i] - u_ref[i]).abs() <= 1e-9 * u_ref.amax(),
+                "{what}: hover u[{i}]"
+            );
+            assert!(
+                (omega[i] - u_ref[i].max(0.0).sqrt()).abs() <= 1e-6,
+                "{what}: hover omega[{i}]"
+            );
         }
         let within = (0..n).all(|i| {
-            u_ref[i] >= frame.rotors[i].omega_min.powi(2) && u_ref[i] <= frame.rotors[i].omega_max.powi(2)
+            u_ref[i] >= frame.rotors[i].omega_min.powi(2)
+                && u_ref[i] <= frame.rotors[i].omega_max.powi(2)
         });
         assert_eq!(hover["feasible"].as_bool(), Some(within), "{what}");
-        let t_max: f64 = (0..n).map(|i| -b[(2, i)] * frame.rotors[i].omega_max.powi(2)).sum();
+        let t_max: f64 = (0..n)
+            .map(|i| -b[(2, i)] * frame.rotors[i].omega_max.powi(2))
+            .sum();
         let t2w = hover["thrust_to_weight"].as_f64().expect("t/w");
-        assert!((t2w - t_max / frame.weight).abs() < 1e-12 * t2w, "{what}: thrust_to_weight");
+        assert!(
+            (t2w - t_max / frame.weight).abs() < 1e-12 * t2w,
+            "{what}: thrust_to_weight"
+        );
 
         // Authority and failures, by vertex enumeration.
         let nominal = authority(&frame, &b, None).expect("examples hover");
@@ -365,7 +407,11 @@ fn every_example_matches_the_independent_computation() {
             let want = authority(&frame, &b, Some(i));
             let case = format!("{what}, rotor {} stopped", i + 1);
             assert_authority_close(&case, json_authority(&f["authority"]), want);
-            assert_eq!(f["controllable"].as_bool(), Some(controllable(want, nominal)), "{case}");
+            assert_eq!(
+                f["controllable"].as_bool(),
+                Some(controllable(want, nominal)),
+                "{case}"
+            );
         }
     }
 }
@@ -374,7 +420,9 @@ fn every_example_matches_the_independent_computation() {
 #[test]
 fn failure_tables_match_what_is_known_of_these_frames() {
     let controllable_count = |name: &str| -> usize {
-        let doc = check_json(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml")));
+        let doc = check_json(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml")),
+        );
         doc["failures"]
             .as_array()
             .expect("failures")
@@ -389,11 +437,15 @@ fn failure_tables_match_what_is_known_of_these_frames() {
     // order survives some (Du, Quan, Cai: controllability of multirotor rotor failures).
     assert_eq!(controllable_count("hexa_x"), 0);
     let ppnnpn = controllable_count("hexa_x_ppnnpn");
-    assert!(ppnnpn > 0 && ppnnpn < 6, "PPNNPN survives {ppnnpn} failures");
+    assert!(
+        ppnnpn > 0 && ppnnpn < 6,
+        "PPNNPN survives {ppnnpn} failures"
+    );
     // A coaxial X8 loses one rotor of a pair and keeps everything.
     assert_eq!(controllable_count("coax_x8"), 8);
     // The tilted hexarotor is fully actuated.
-    let tilted = check_json(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/tilted_hexa.toml"));
+    let tilted =
+        check_json(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/tilted_hexa.toml"));
     assert_eq!(tilted["rank"], 6);
 }
 
@@ -413,5 +465,9 @@ fn quad_x_roll_authority_matches_the_closed_form() {
     let got = doc["authority"]["Mx"][1].as_f64().expect("Mx max");
     assert!((got - mx_max).abs() < 1e-6 * mx_max, "{got} vs {mx_max}");
     let got_min = doc["authority"]["Mx"][0].as_f64().expect("Mx min");
-    assert!((got_min + mx_max).abs() < 1e-6 * mx_max, "{got_min} vs {}", -mx_max);
+    assert!(
+        (got_min + mx_max).abs() < 1e-6 * mx_max,
+        "{got_min} vs {}",
+        -mx_max
+    );
 }

@@ -13,7 +13,10 @@ fn pipeline(text: &str) {
             if let Ok(analysis) = synth::analyse(&spec.airframe) {
                 let _ = codegen::check_report::text(&spec, &analysis);
                 let json = codegen::check_report::json(&spec, &analysis);
-                assert!(serde_json::from_str::<serde_json::Value>(&json).is_ok(), "{json}");
+                assert!(
+                    serde_json::from_str::<serde_json::Value>(&json).is_ok(),
+                    "{json}"
+                );
             }
         }
         Err(err) => {
@@ -70,9 +73,24 @@ fn value() -> impl Strategy<Value = String> {
 fn key() -> impl Strategy<Value = String> {
     prop_oneof![
         prop::sample::select(vec![
-            "name", "description", "mass", "inertia", "gravity", "drag", "ct", "cm", "omega_min",
-            "omega_max", "time_constant", "count", "radius", "first_angle_deg", "spin", "z",
-            "position", "axis",
+            "name",
+            "description",
+            "mass",
+            "inertia",
+            "gravity",
+            "drag",
+            "ct",
+            "cm",
+            "omega_min",
+            "omega_max",
+            "time_constant",
+            "count",
+            "radius",
+            "first_angle_deg",
+            "spin",
+            "z",
+            "position",
+            "axis",
         ])
         .prop_map(str::to_string),
         "[a-z_]{1,10}",
@@ -81,8 +99,14 @@ fn key() -> impl Strategy<Value = String> {
 
 fn header() -> impl Strategy<Value = String> {
     prop::sample::select(vec![
-        "[body]", "[rotor_defaults]", "[layout]", "[[rotor]]", "[[rotor]]", "[body.extra]",
-        "[misc]", "[[body]]",
+        "[body]",
+        "[rotor_defaults]",
+        "[layout]",
+        "[[rotor]]",
+        "[[rotor]]",
+        "[body.extra]",
+        "[misc]",
+        "[[body]]",
     ])
     .prop_map(str::to_string)
 }
@@ -98,7 +122,9 @@ fn document() -> impl Strategy<Value = String> {
         prop::collection::vec(line, 0..30),
     )
         .prop_map(|(name, lines)| {
-            let mut text = name.map(|n| format!("name = \"{n}\"\n")).unwrap_or_default();
+            let mut text = name
+                .map(|n| format!("name = \"{n}\"\n"))
+                .unwrap_or_default();
             text.push_str(&lines.join("\n"));
             text
         })
@@ -114,7 +140,15 @@ enum Edit {
 fn edit() -> impl Strategy<Value = Edit> {
     prop_oneof![
         (any::<usize>(), 1usize..40).prop_map(|(at, len)| Edit::Delete { at, len }),
-        (any::<usize>(), prop_oneof![value(), header(), "[\\x00-\\x7f]{1,6}", Just("\n".to_string())])
+        (
+            any::<usize>(),
+            prop_oneof![
+                value(),
+                header(),
+                "[\\x00-\\x7f]{1,6}",
+                Just("\n".to_string())
+            ]
+        )
             .prop_map(|(at, text)| Edit::Insert { at, text }),
         (any::<usize>(), value()).prop_map(|(nth, with)| Edit::ReplaceNumber { nth, with }),
     ]

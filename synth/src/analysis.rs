@@ -229,20 +229,18 @@ pub fn is_controllable(candidate: Option<&Authority>, nominal: Option<&Authority
     let (Some(candidate), Some(nominal)) = (candidate, nominal) else {
         return false;
     };
-    candidate
-        .axes()
-        .iter()
-        .zip(nominal.axes())
-        .all(|(c, n)| {
-            let tolerance = CONTROLLABILITY_TOLERANCE * (n[1] - n[0]).abs().max(f64::MIN_POSITIVE);
-            c[0] < -tolerance && c[1] > tolerance
-        })
+    candidate.axes().iter().zip(nominal.axes()).all(|(c, n)| {
+        let tolerance = CONTROLLABILITY_TOLERANCE * (n[1] - n[0]).abs().max(f64::MIN_POSITIVE);
+        c[0] < -tolerance && c[1] > tolerance
+    })
 }
 
 /// Runs the whole analysis.
 pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
     let b = effectiveness(&airframe.rotors);
-    if !crate::effectiveness::is_computable(&b, &airframe.rotors) || !airframe.body.weight().is_finite() {
+    if !crate::effectiveness::is_computable(&b, &airframe.rotors)
+        || !airframe.body.weight().is_finite()
+    {
         return Err(AnalysisError::NotComputable);
     }
     let weight = airframe.body.weight();
@@ -287,9 +285,7 @@ pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
     Ok(Analysis {
         name: airframe.name.clone(),
         rotor_count: airframe.rotor_count(),
-        effectiveness: (0..6)
-            .map(|r| b.row(r).iter().copied().collect())
-            .collect(),
+        effectiveness: (0..6).map(|r| b.row(r).iter().copied().collect()).collect(),
         rank: rank(&b),
         weight_n: weight,
         max_thrust_n: max_thrust,

@@ -255,7 +255,8 @@ mod tests {
 
     #[test]
     fn box_only_lp_reaches_a_vertex() {
-        let (x, f) = optimum(solve_lp(&lp(&[1.0, -2.0], &[], &[], &[0.0, 0.0], &[3.0, 4.0])).unwrap());
+        let (x, f) =
+            optimum(solve_lp(&lp(&[1.0, -2.0], &[], &[], &[0.0, 0.0], &[3.0, 4.0])).unwrap());
         assert!((f - -8.0).abs() < 1e-7, "{f}");
         assert!((x[1] - 4.0).abs() < 1e-7 && x[0].abs() < 1e-7);
     }
@@ -288,14 +289,26 @@ mod tests {
 
     #[test]
     fn box_that_excludes_the_equality_is_infeasible() {
-        let problem = lp(&[1.0, 1.0], &[&[1.0, 1.0]], &[3.0], &[0.0, 0.0], &[1.0, 1.0]);
+        let problem = lp(
+            &[1.0, 1.0],
+            &[&[1.0, 1.0]],
+            &[3.0],
+            &[0.0, 0.0],
+            &[1.0, 1.0],
+        );
         assert_eq!(solve_lp(&problem).unwrap(), Outcome::Infeasible);
     }
 
     #[test]
     fn fixed_variables_are_substituted() {
         // x1 fixed at 2; x0 + x1 = 5 forces x0 = 3.
-        let problem = lp(&[1.0, 0.0], &[&[1.0, 1.0]], &[5.0], &[0.0, 2.0], &[10.0, 2.0]);
+        let problem = lp(
+            &[1.0, 0.0],
+            &[&[1.0, 1.0]],
+            &[5.0],
+            &[0.0, 2.0],
+            &[10.0, 2.0],
+        );
         let (x, f) = optimum(solve_lp(&problem).unwrap());
         assert!((x[0] - 3.0).abs() < 1e-7 && (x[1] - 2.0).abs() == 0.0 && (f - 3.0).abs() < 1e-7);
     }

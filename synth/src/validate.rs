@@ -48,7 +48,11 @@ pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
             })
             .map(|&k| format!("{} ({})", WRENCH_AXES[k], AXIS_MEANING[k]))
             .collect();
-        let field = if airframe.spans.layout.is_some() { "layout" } else { "rotor" };
+        let field = if airframe.spans.layout.is_some() {
+            "layout"
+        } else {
+            "rotor"
+        };
         out.push(Diagnostic::error(
             field,
             rotor_span.clone(),

@@ -71,7 +71,10 @@ fn seed000_pseudo_inverse_matches_the_lecture() {
         1.0,   S3, -1.0,  1.0,
         1.0,   S3,  1.0, -1.0,
     ]) / 6.0;
-    assert!((&pinv - &expected).amax() < 1e-14, "pinv:\n{pinv}\nexpected:\n{expected}");
+    assert!(
+        (&pinv - &expected).amax() < 1e-14,
+        "pinv:\n{pinv}\nexpected:\n{expected}"
+    );
     assert!((&m * &pinv - DMatrix::identity(4, 4)).amax() < 1e-14);
 }
 
@@ -95,7 +98,13 @@ fn rotor(position: [f64; 3], axis: [f64; 3], spin: Spin, ct: f64, cm: f64) -> Ro
 #[test]
 fn upright_rotor_on_the_right_arm_rolls_left_and_ccw_yaws_right() {
     // Rotor on the right (+y), thrust up: lifts the right side, i.e. negative roll.
-    let w = rotor_wrench(&rotor([0.0, 0.5, 0.0], [0.0, 0.0, -1.0], Spin::Ccw, 2.0, 0.1));
+    let w = rotor_wrench(&rotor(
+        [0.0, 0.5, 0.0],
+        [0.0, 0.0, -1.0],
+        Spin::Ccw,
+        2.0,
+        0.1,
+    ));
     assert_eq!(w[2], -2.0); // Fz: up is negative z
     assert!((w[3] - -1.0).abs() < 1e-15, "Mx = {}", w[3]); // r x F = (0.5 * -2)
     assert_eq!(w[4], 0.0);
@@ -104,7 +113,13 @@ fn upright_rotor_on_the_right_arm_rolls_left_and_ccw_yaws_right() {
 
 #[test]
 fn nose_rotor_pitches_up_and_cw_yaws_left() {
-    let w = rotor_wrench(&rotor([0.3, 0.0, 0.0], [0.0, 0.0, -1.0], Spin::Cw, 1.0, 0.02));
+    let w = rotor_wrench(&rotor(
+        [0.3, 0.0, 0.0],
+        [0.0, 0.0, -1.0],
+        Spin::Cw,
+        1.0,
+        0.02,
+    ));
     assert!((w[4] - 0.3).abs() < 1e-15, "My = {}", w[4]);
     assert!((w[5] - -0.02).abs() < 1e-15);
 }
@@ -125,6 +140,10 @@ fn tilted_rotor_by_hand() {
         rx * f[1] - ry * f[0] + cm * c,
     ];
     for (k, expected) in f.iter().chain(m.iter()).enumerate() {
-        assert!((w[k] - expected).abs() < 1e-14, "row {k}: {} vs {expected}", w[k]);
+        assert!(
+            (w[k] - expected).abs() < 1e-14,
+            "row {k}: {} vs {expected}",
+            w[k]
+        );
     }
 }

@@ -36,7 +36,11 @@ impl Diagnostic {
     }
 
     /// A warning at `span` about `field`.
-    pub fn warning(field: impl Into<String>, span: Range<usize>, message: impl Into<String>) -> Self {
+    pub fn warning(
+        field: impl Into<String>,
+        span: Range<usize>,
+        message: impl Into<String>,
+    ) -> Self {
         Self {
             severity: Severity::Warning,
             ..Self::error(field, span, message)

@@ -226,13 +226,19 @@ fn ordinal(n: usize) -> String {
 
 impl Walker {
     fn error(&mut self, field: &str, span: Range<usize>, message: String) {
-        self.diagnostics
-            .push(Diagnostic::error(field, span, format!("`{field}`: {message}")));
+        self.diagnostics.push(Diagnostic::error(
+            field,
+            span,
+            format!("`{field}`: {message}"),
+        ));
     }
 
     fn warning(&mut self, field: &str, span: Range<usize>, message: String) {
-        self.diagnostics
-            .push(Diagnostic::warning(field, span, format!("`{field}`: {message}")));
+        self.diagnostics.push(Diagnostic::warning(
+            field,
+            span,
+            format!("`{field}`: {message}"),
+        ));
     }
 
     /// Reports keys of `table` not in `allowed`, suggesting the closest allowed one.
@@ -383,7 +389,10 @@ impl Walker {
             self.error(
                 field,
                 value.span(),
-                format!("found an array of {} items, expected {expected}", items.len()),
+                format!(
+                    "found an array of {} items, expected {expected}",
+                    items.len()
+                ),
             );
             return None;
         }
@@ -516,7 +525,9 @@ impl Walker {
             self.error(
                 "name",
                 span,
-                format!("found {name:?}, a Rust keyword, which cannot name a crate; expected {expected}"),
+                format!(
+                    "found {name:?}, a Rust keyword, which cannot name a crate; expected {expected}"
+                ),
             );
             return None;
         }
@@ -552,9 +563,12 @@ impl Walker {
             }
         };
         let gravity = match get(t, "gravity") {
-            Some(v) => {
-                self.number_where("body.gravity", v, |x| x > 0.0, "an acceleration in m/s^2 > 0")
-            }
+            Some(v) => self.number_where(
+                "body.gravity",
+                v,
+                |x| x > 0.0,
+                "an acceleration in m/s^2 > 0",
+            ),
             None => Some(STANDARD_GRAVITY),
         };
         let drag = match get(t, "drag") {
@@ -628,7 +642,10 @@ impl Walker {
             self.error(
                 field,
                 v.span(),
-                format!("found an array of {} items, expected {expected}", items.len()),
+                format!(
+                    "found an array of {} items, expected {expected}",
+                    items.len()
+                ),
             );
             return None;
         };
@@ -670,11 +687,7 @@ impl Walker {
             },
         };
         Params {
-            ct: field(
-                "ct",
-                |x| x > 0.0,
-                "a thrust coefficient in N/(rad/s)^2 > 0",
-            ),
+            ct: field("ct", |x| x > 0.0, "a thrust coefficient in N/(rad/s)^2 > 0"),
             cm: field(
                 "cm",
                 |x| x >= 0.0,
@@ -687,11 +700,7 @@ impl Walker {
                 |x| x > 0.0,
                 "a motor time constant in s > 0",
             ),
-            inertia: field(
-                "inertia",
-                |x| x >= 0.0,
-                "a rotor inertia in kg m^2 >= 0",
-            ),
+            inertia: field("inertia", |x| x >= 0.0, "a rotor inertia in kg m^2 >= 0"),
         }
     }
 
@@ -737,7 +746,11 @@ impl Walker {
                 );
             }
         };
-        required(self, "count", "the number of rotors, an integer from 1 to 32");
+        required(
+            self,
+            "count",
+            "the number of rotors, an integer from 1 to 32",
+        );
         required(self, "radius", "the arm length in m");
         required(self, "spin", "\"alternating\" or a list of \"ccw\"/\"cw\"");
 
@@ -754,13 +767,17 @@ impl Walker {
                 self.error(
                     "layout.count",
                     v.span(),
-                    format!("found {}, expected an integer from 1 to 32", type_name(other)),
+                    format!(
+                        "found {}, expected an integer from 1 to 32",
+                        type_name(other)
+                    ),
                 );
                 None
             }
         });
-        let radius = get(t, "radius")
-            .and_then(|v| self.number_where("layout.radius", v, |x| x > 0.0, "an arm length in m > 0"));
+        let radius = get(t, "radius").and_then(|v| {
+            self.number_where("layout.radius", v, |x| x > 0.0, "an arm length in m > 0")
+        });
         let first_angle = match get(t, "first_angle_deg") {
             Some(v) => self.number("layout.first_angle_deg", v),
             None => Some(0.0),
@@ -878,7 +895,9 @@ impl Walker {
                     self.error(
                         &join(&path, "position"),
                         span.clone(),
-                        format!("missing required field in {which}: expected [x, y, z] in m, body FRD"),
+                        format!(
+                            "missing required field in {which}: expected [x, y, z] in m, body FRD"
+                        ),
                     );
                     None
                 }
