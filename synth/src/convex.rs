@@ -223,6 +223,117 @@ pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
     })
 }
 
+/// A box-constrained convex quadratic programme `minimise x^T H x - 2 f^T x  s.t. lo <= x <= hi`
+/// (`H` symmetric positive semidefinite), the shape of every allocation problem.
+#[derive(Debug, Clone)]
+pub struct BoxQp {
+    /// `H` (n x n), symmetric.
+    pub hessian: DMatrix<f64>,
+    /// `f` (n).
+    pub linear: DVector<f64>,
+    /// Lower bounds (n).
+    pub lower: DVector<f64>,
+    /// Upper bounds (n), each `>= lower`.
+    pub upper: DVector<f64>,
+}
+
+/// Stopping tolerances for reference QP solves: tighter than clarabel's defaults (1e-8) because
+/// these optima certify the embedded solver to 1e-4 relative.
+const QP_TOLERANCE: f64 = 1e-11;
+
+/// Solves a box QP. Variables with `lo = hi` are substituted; the caller is expected to have
+/// scaled the others to about unit range (the allocation problems work in `u / u_max`).
+pub fn solve_box_qp(qp: &BoxQp) -> Result<Outcome, ConvexError> {
+    let n = qp.linear.len();
+    if qp.hessian.nrows() != n
+        || qp.hessian.ncols() != n
+        || qp.lower.len() != n
+        || qp.upper.len() != n
+    {
+        return Err(ConvexError::Malformed("dimension mismatch".into()));
+    }
+    let finite = |v: &DVector<f64>| v.iter().all(|x| x.is_finite());
+    if !qp.hessian.iter().all(|x| x.is_finite())
+        || !finite(&qp.linear)
+        || !finite(&qp.lower)
+        || !finite(&qp.upper)
+    {
+        return Err(ConvexError::Malformed("non-finite data".into()));
+    }
+    if let Some(i) = (0..n).find(|&i| qp.lower[i] > qp.upper[i]) {
+        return Err(ConvexError::Malformed(format!(
+            "bounds of variable {i} cross: {} > {}",
+            qp.lower[i], qp.upper[i]
+        )));
+    }
+    let free: Vec<usize> = (0..n).filter(|&i| qp.upper[i] > qp.lower[i]).collect();
+    let mut x = qp.lower.clone();
+    let nf = free.len();
+    if nf > 0 {
+        // Gradient contribution of the fixed variables folds into the linear term.
+        let mut f_free = DVector::zeros(nf);
+        for (k, &i) in free.iter().enumerate() {
+            let mut fi = qp.linear[i];
+            for j in (0..n).filter(|j| !free.contains(j)) {
+                fi -= qp.hessian[(i, j)] * qp.lower[j];
+            }
+            f_free[k] = fi;
+        }
+        let mut p_rows = vec![vec![0.0; nf]; nf];
+        for (a, &i) in free.iter().enumerate() {
+            for (b, &j) in free.iter().enumerate().skip(a) {
+                p_rows[a][b] = qp.hessian[(i, j)] + qp.hessian[(j, i)];
+            }
+        }
+        let p = CscMatrix::from(p_rows.iter().map(|r| r.iter()));
+        let q: Vec<f64> = f_free.iter().map(|f| -2.0 * f).collect();
+        let mut a_rows = vec![vec![0.0; nf]; 2 * nf];
+        let mut b = vec![0.0; 2 * nf];
+        for (k, &i) in free.iter().enumerate() {
+            a_rows[k][k] = 1.0;
+            b[k] = qp.upper[i];
+            a_rows[nf + k][k] = -1.0;
+            b[nf + k] = -qp.lower[i];
+        }
+        let a = CscMatrix::from(a_rows.iter().map(|r| r.iter()));
+        let cones = [NonnegativeConeT(2 * nf)];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(200)
+            .tol_gap_abs(QP_TOLERANCE)
+            .tol_gap_rel(QP_TOLERANCE)
+            .tol_feas(QP_TOLERANCE)
+            .build()
+            .map_err(|e| ConvexError::Malformed(format!("settings: {e}")))?;
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
+            .map_err(|e| ConvexError::Malformed(format!("{e}")))?;
+        solver.solve();
+        let reduced_accuracy = match solver.solution.status {
+            SolverStatus::Solved => false,
+            SolverStatus::AlmostSolved => true,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                return Ok(Outcome::Infeasible);
+            }
+            other => return Err(ConvexError::Solver(format!("{other:?}"))),
+        };
+        for (k, &i) in free.iter().enumerate() {
+            x[i] = solver.solution.x[k].clamp(qp.lower[i], qp.upper[i]);
+        }
+        let objective = (x.transpose() * &qp.hessian * &x)[(0, 0)] - 2.0 * qp.linear.dot(&x);
+        return Ok(Outcome::Optimal {
+            x,
+            objective,
+            reduced_accuracy,
+        });
+    }
+    let objective = (x.transpose() * &qp.hessian * &x)[(0, 0)] - 2.0 * qp.linear.dot(&x);
+    Ok(Outcome::Optimal {
+        x,
+        objective,
+        reduced_accuracy: false,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -326,6 +437,41 @@ mod tests {
         let (x, f) = optimum(solve_lp(&problem).unwrap());
         assert!((x[0] - 990_000.0).abs() < 1e-2, "{x}");
         assert!((f - -9.8).abs() < 1e-8, "{f}");
+    }
+
+    #[test]
+    fn box_qp_matches_a_hand_solution() {
+        // minimise (x0 - 2)^2 + (x1 + 1)^2 = x^T I x - 2 [2, -1] x + 5 on [0, 1]^2 -> (1, 0).
+        let qp = BoxQp {
+            hessian: DMatrix::identity(2, 2),
+            linear: DVector::from_row_slice(&[2.0, -1.0]),
+            lower: DVector::zeros(2),
+            upper: DVector::from_element(2, 1.0),
+        };
+        let (x, f) = optimum(solve_box_qp(&qp).unwrap());
+        assert!((x[0] - 1.0).abs() < 1e-9 && x[1].abs() < 1e-9, "{x}");
+        assert!((f - (1.0 - 4.0)).abs() < 1e-9, "{f}");
+    }
+
+    #[test]
+    fn box_qp_interior_optimum_and_fixed_variable() {
+        // H = [[2, 1], [1, 2]], f = [1, 1]: unconstrained optimum x = H^-1 f = [1/3, 1/3].
+        let mut qp = BoxQp {
+            hessian: DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]),
+            linear: DVector::from_row_slice(&[1.0, 1.0]),
+            lower: DVector::from_element(2, -5.0),
+            upper: DVector::from_element(2, 5.0),
+        };
+        let (x, _) = optimum(solve_box_qp(&qp).unwrap());
+        assert!(
+            (x[0] - 1.0 / 3.0).abs() < 1e-9 && (x[1] - 1.0 / 3.0).abs() < 1e-9,
+            "{x}"
+        );
+        // Fix x1 = 1: minimise 2 x0^2 + 2 x0 - 2 x0 (+ const) -> x0 = 0.
+        qp.lower[1] = 1.0;
+        qp.upper[1] = 1.0;
+        let (x, _) = optimum(solve_box_qp(&qp).unwrap());
+        assert!(x[0].abs() < 1e-9 && x[1] == 1.0, "{x}");
     }
 
     #[test]

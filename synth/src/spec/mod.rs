@@ -107,6 +107,10 @@ pub struct Rotor {
     pub time_constant: f64,
     /// Rotor and propeller inertia about the spin axis, kg m^2 (0 when not given).
     pub inertia: f64,
+    /// Largest rate of change of speed, rad/s^2: the spec's `max_acceleration`, or
+    /// `(omega_max - omega_min) / time_constant` (the initial slope of a first-order motor's
+    /// full-range step) when not given.
+    pub max_acceleration: f64,
     /// Where the rotor came from in the file.
     pub origin: RotorOrigin,
     /// Bytes of the spec that declared this rotor, for diagnostics.
@@ -147,8 +151,19 @@ pub struct Airframe {
     pub body: Body,
     /// Rotors, numbered from 1 in this order: layout rotors, then `[[rotor]]` tables in file order.
     pub rotors: Vec<Rotor>,
+    /// The `[allocation]` section (all optional).
+    pub allocation: AllocationSpec,
     /// Where the sections are, for diagnostics.
     pub spans: SectionSpans,
+}
+
+/// The optional `[allocation]` section: overrides of the allocator's defaults.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AllocationSpec {
+    /// Priority per wrench axis (Fx, Fy, Fz, Mx, My, Mz) after normalisation, `>= 0`.
+    pub priority: [Option<f64>; 6],
+    /// Weight `gamma` of the preference term, `> 0`.
+    pub regularization: Option<f64>,
 }
 
 impl Airframe {

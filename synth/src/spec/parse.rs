@@ -7,8 +7,8 @@ use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 use super::{
-    Airframe, Body, Diagnostic, MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY, SectionSpans,
-    Spin,
+    Airframe, AllocationSpec, Body, Diagnostic, MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY,
+    SectionSpans, Spin,
 };
 
 type Value<'i> = Spanned<DeValue<'i>>;
@@ -20,6 +20,7 @@ const TOP_FIELDS: &[&str] = &[
     "rotor_defaults",
     "layout",
     "rotor",
+    "allocation",
 ];
 const BODY_FIELDS: &[&str] = &["mass", "inertia", "gravity", "drag"];
 const PARAM_FIELDS: &[&str] = &[
@@ -29,7 +30,10 @@ const PARAM_FIELDS: &[&str] = &[
     "omega_max",
     "time_constant",
     "inertia",
+    "max_acceleration",
 ];
+const ALLOCATION_FIELDS: &[&str] = &["priority", "regularization"];
+const PRIORITY_FIELDS: &[&str] = &["fx", "fy", "fz", "mx", "my", "mz"];
 const LAYOUT_FIELDS: &[&str] = &["count", "radius", "first_angle_deg", "spin", "z"];
 const ROTOR_GEOMETRY_FIELDS: &[&str] = &["position", "axis", "spin"];
 
@@ -145,6 +149,7 @@ struct Params {
     omega_max: Given,
     time_constant: Given,
     inertia: Given,
+    max_acceleration: Given,
 }
 
 impl Params {
@@ -156,6 +161,7 @@ impl Params {
             omega_max: self.omega_max.or(defaults.omega_max),
             time_constant: self.time_constant.or(defaults.time_constant),
             inertia: self.inertia.or(defaults.inertia),
+            max_acceleration: self.max_acceleration.or(defaults.max_acceleration),
         }
     }
 
@@ -495,6 +501,13 @@ impl Walker {
 
         let rotors = self.resolve(placed, defaults, layout_span.clone());
         self.geometry(&rotors);
+        let allocation = match get(doc, "allocation") {
+            Some(v) => self
+                .table("allocation", v)
+                .map(|t| self.allocation(t))
+                .unwrap_or_default(),
+            None => AllocationSpec::default(),
+        };
 
         let (body, body_span) = body?;
         let name = name?;
@@ -509,7 +522,37 @@ impl Walker {
             },
             body: body.0,
             rotors,
+            allocation,
         })
+    }
+
+    fn allocation(&mut self, t: &DeTable<'_>) -> AllocationSpec {
+        self.known_keys(t, "allocation", ALLOCATION_FIELDS);
+        let mut spec = AllocationSpec::default();
+        if let Some(v) = get(t, "priority")
+            && let Some(p) = self.table("allocation.priority", v)
+        {
+            self.known_keys(p, "allocation.priority", PRIORITY_FIELDS);
+            for (slot, key) in spec.priority.iter_mut().zip(PRIORITY_FIELDS) {
+                if let Some(v) = get(p, key) {
+                    *slot = self.number_where(
+                        &format!("allocation.priority.{key}"),
+                        v,
+                        |x| x >= 0.0,
+                        "a priority weight >= 0",
+                    );
+                }
+            }
+        }
+        if let Some(v) = get(t, "regularization") {
+            spec.regularization = self.number_where(
+                "allocation.regularization",
+                v,
+                |x| x > 0.0 && x <= 1.0,
+                "a regularisation weight gamma in (0, 1]",
+            );
+        }
+        spec
     }
 
     fn name(&mut self, name: &str, span: Range<usize>) -> Option<String> {
@@ -701,6 +744,11 @@ impl Walker {
                 "a motor time constant in s > 0",
             ),
             inertia: field("inertia", |x| x >= 0.0, "a rotor inertia in kg m^2 >= 0"),
+            max_acceleration: field(
+                "max_acceleration",
+                |x| x > 0.0,
+                "a rotor acceleration limit in rad/s^2 > 0",
+            ),
         }
     }
 
@@ -963,7 +1011,8 @@ impl Walker {
                 .filter_map(|(k, g)| (!g.is_written()).then_some(k))
                 .collect();
             let usable = merged.required().iter().all(|(_, g)| g.valid().is_some())
-                && !matches!(merged.inertia, Given::Invalid);
+                && !matches!(merged.inertia, Given::Invalid)
+                && !matches!(merged.max_acceleration, Given::Invalid);
             match p.origin {
                 RotorOrigin::Layout { .. } => {
                     if !missing.is_empty() && !layout_reported {
@@ -1012,6 +1061,11 @@ impl Walker {
                 omega_max: get(merged.omega_max),
                 time_constant: get(merged.time_constant),
                 inertia: get(merged.inertia),
+                // A first-order motor asked for a full-range step starts at this rate.
+                max_acceleration: merged.max_acceleration.valid().map_or_else(
+                    || (get(merged.omega_max) - get(merged.omega_min)) / get(merged.time_constant),
+                    |a| a.value,
+                ),
                 origin: p.origin,
                 span: p.span,
             });

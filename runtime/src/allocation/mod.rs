@@ -1,0 +1,162 @@
+//! Constrained control allocation: the rotor commands `u = w^2` that best produce a desired
+//! wrench within the rotors' limits.
+//!
+//! The problem, solved exactly (to f32 precision) on every call:
+//!
+//! ```text
+//! minimise   || W_v (B u - v) ||^2  +  || W_u (u - u_pref) ||^2
+//! subject to lo_i <= u_i <= hi_i
+//! ```
+//!
+//! `lo`/`hi` combine the speed limits, the rate limit over one period and failed rotors (see
+//! [`bounds`]). Everything that does not depend on the demand is computed offline in f64 and
+//! arrives as an [`AllocatorData`]; the solver ([`allocate`]) first tries the precomputed
+//! unconstrained solution and otherwise runs a primal active-set method with a hard iteration
+//! bound, warm-started from the previous call's active set.
+
+mod bounds;
+mod ldl;
+mod solver;
+
+pub use bounds::{bounds, failed_bounds};
+pub use ldl::MAX_SYSTEM;
+pub use solver::allocate;
+
+use crate::real::Real;
+
+/// Number of wrench components: Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD.
+pub const WRENCH: usize = 6;
+
+/// The airframe-specific tables the allocator needs, all precomputed offline in f64.
+///
+/// Internally the solver works on `x_i = u_i / u_scale_i` so that every variable lies in about
+/// `[0, 1]` and the weighted matrix `C` has entries of order one; that keeps f32 accurate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AllocatorData<const N: usize, T = f32> {
+    /// Effectiveness matrix `B`, rows Fx, Fy, Fz, Mx, My, Mz, per unit `w^2`.
+    pub effectiveness: [[T; N]; WRENCH],
+    /// Number of wrench axes the allocator controls (the rest have zero weight), at most 6.
+    pub rows: usize,
+    /// Which wrench component each controlled axis is (first `rows` entries used).
+    pub row_index: [usize; WRENCH],
+    /// `W_v` for each controlled axis (first `rows` entries used), 1/N or 1/(N m).
+    pub row_weight: [T; WRENCH],
+    /// Column `i` of `C = W_v B_rows diag(u_scale)` (first `rows` entries used): rotor `i`'s
+    /// weighted, normalised wrench.
+    pub columns: [[T; WRENCH]; N],
+    /// `u_scale_i` (rad^2/s^2): `u_i = u_scale_i x_i`.
+    pub u_scale: [T; N],
+    /// `1 / u_scale_i`.
+    pub u_scale_inv: [T; N],
+    /// Weight of the preference term in normalised variables: `W_u = sqrt(gamma) / u_scale`.
+    pub gamma: T,
+    /// `u_pref / u_scale`.
+    pub x_pref: [T; N],
+    /// Unconstrained solution `u = u_offset + wrench_gain v` (all rotors free), rad^2/s^2.
+    pub wrench_gain: [[T; WRENCH]; N],
+    /// See [`AllocatorData::wrench_gain`].
+    pub u_offset: [T; N],
+    /// Gradient magnitude below which a bound's multiplier counts as zero (normalised units).
+    pub multiplier_tolerance: T,
+    /// Hard bound on active-set iterations (subproblem solves) per call.
+    pub max_iterations: u32,
+}
+
+impl<const N: usize, T: Real> AllocatorData<N, T> {
+    /// All-zero tables (allocates nothing); useful only as a placeholder in examples and tests.
+    pub const fn zeroed() -> Self {
+        Self {
+            effectiveness: [[T::ZERO; N]; WRENCH],
+            rows: 0,
+            row_index: [0; WRENCH],
+            row_weight: [T::ZERO; WRENCH],
+            columns: [[T::ZERO; WRENCH]; N],
+            u_scale: [T::ONE; N],
+            u_scale_inv: [T::ONE; N],
+            gamma: T::ONE,
+            x_pref: [T::ZERO; N],
+            wrench_gain: [[T::ZERO; WRENCH]; N],
+            u_offset: [T::ZERO; N],
+            multiplier_tolerance: T::ZERO,
+            max_iterations: 0,
+        }
+    }
+}
+
+/// Per-rotor bounds on `u = w^2` for one call, rad^2/s^2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds<const N: usize, T = f32> {
+    /// Lower bounds.
+    pub lo: [T; N],
+    /// Upper bounds (`>= lo`; equal for a stopped rotor).
+    pub hi: [T; N],
+}
+
+/// Where a rotor ended up relative to its bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BoundState {
+    /// Strictly between its bounds.
+    #[default]
+    Free,
+    /// At its lower bound.
+    Lower,
+    /// At its upper bound.
+    Upper,
+    /// Its bounds coincide (a stopped rotor, or a rate box of zero width).
+    Fixed,
+}
+
+/// The active set, kept between calls to warm-start the next one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ActiveSet<const N: usize> {
+    /// State of each rotor at the last solution.
+    pub state: [BoundState; N],
+}
+
+impl<const N: usize> ActiveSet<N> {
+    /// Every rotor free: a cold start.
+    pub const fn new() -> Self {
+        Self {
+            state: [BoundState::Free; N],
+        }
+    }
+}
+
+impl<const N: usize> Default for ActiveSet<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// How [`allocate`] finished.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AllocationStatus {
+    /// The unconstrained optimum was within bounds (no iteration needed).
+    Unconstrained,
+    /// The constrained optimum (all multipliers of the active bounds have the right sign).
+    Optimal,
+    /// The iteration bound was reached: `u` is feasible and no worse than the starting point,
+    /// but not proven optimal.
+    IterationLimit,
+    /// The demand was not finite: `u` is the preferred command clamped to the bounds.
+    InvalidDemand,
+}
+
+/// Result of one allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation<const N: usize, T = f32> {
+    /// Rotor commands `u = w^2`, rad^2/s^2, always within the bounds.
+    pub u: [T; N],
+    /// Rotor speeds `sqrt(u)`, rad/s.
+    pub rotor_speed: [T; N],
+    /// Wrench `B u` the commands produce.
+    pub achieved: [T; WRENCH],
+    /// Demand minus achieved wrench: what could not be allocated (for anti-windup).
+    pub unallocated: [T; WRENCH],
+    /// Where each rotor ended up.
+    pub active: ActiveSet<N>,
+    /// How the solve ended.
+    pub status: AllocationStatus,
+    /// Subproblem solves used (0 on the unconstrained fast path).
+    pub iterations: u32,
+}

@@ -1,0 +1,709 @@
+//! The allocator: a precomputed unconstrained solution, then a primal active-set method for the
+//! box-constrained weighted least-squares problem when that solution leaves the box.
+//!
+//! Each iteration minimises the objective with the rotors of the working set held at their
+//! bounds. If that minimiser is outside the box, the iterate moves towards it until the first
+//! rotor reaches a bound, which joins the working set; otherwise the iterate takes it, and the
+//! rotor whose bound multiplier has the wrong sign (if any) leaves the working set. The
+//! objective never increases, so stopping at the iteration bound still returns a feasible point
+//! no worse than the start.
+
+use super::ldl::{MAX_SYSTEM, factor_in_place, solve_factored};
+use super::{ActiveSet, Allocation, AllocationStatus, AllocatorData, BoundState, Bounds, WRENCH};
+use crate::real::{Real, two_product, two_sum};
+
+/// Slack (in normalised units, where the box is about `[0, 1]`) within which a subproblem
+/// solution counts as inside its box; it is then clamped, so the result never leaves the box.
+const FEASIBILITY_TOLERANCE: f32 = 1.0e-6;
+
+fn feasibility_tolerance<T: Real>() -> T {
+    T::from_f32(FEASIBILITY_TOLERANCE)
+}
+
+/// Solves the allocation problem for `demand` (Fx, Fy, Fz, Mx, My, Mz) within `bounds`.
+///
+/// `warm` carries the active set from the previous call in and this call's out; any value is a
+/// valid start. The returned `u` is always within the (sanitised) bounds: lower bounds below 0
+/// or non-finite become 0, upper bounds below the lower bound or non-finite become the lower
+/// bound.
+pub fn allocate<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    demand: &[T; WRENCH],
+    bounds: &Bounds<N, T>,
+    warm: &mut ActiveSet<N>,
+) -> Allocation<N, T> {
+    let mut lo = [T::ZERO; N];
+    let mut hi = [T::ZERO; N];
+    for (((l, h), &bl), &bh) in lo
+        .iter_mut()
+        .zip(hi.iter_mut())
+        .zip(bounds.lo.iter())
+        .zip(bounds.hi.iter())
+    {
+        *l = if bl.is_finite() {
+            bl.max(T::ZERO)
+        } else {
+            T::ZERO
+        };
+        *h = if bh.is_finite() { bh.max(*l) } else { *l };
+    }
+
+    if !demand.iter().all(|v| v.is_finite()) {
+        let mut u = [T::ZERO; N];
+        for ((ui, (&xp, &s)), (&l, &h)) in u
+            .iter_mut()
+            .zip(data.x_pref.iter().zip(data.u_scale.iter()))
+            .zip(lo.iter().zip(hi.iter()))
+        {
+            *ui = (xp * s).clamp_to(l, h);
+        }
+        *warm = ActiveSet::new();
+        return finish(data, demand, u, *warm, AllocationStatus::InvalidDemand, 0);
+    }
+
+    // Fast path: the precomputed unconstrained optimum.
+    let mut u = data.u_offset;
+    for (ui, gain) in u.iter_mut().zip(data.wrench_gain.iter()) {
+        for (g, v) in gain.iter().zip(demand.iter()) {
+            *ui += *g * *v;
+        }
+    }
+    let inside = u
+        .iter()
+        .zip(lo.iter().zip(hi.iter()))
+        .all(|(&u, (&l, &h))| u >= l && u <= h);
+    if inside {
+        *warm = ActiveSet::new();
+        return finish(data, demand, u, *warm, AllocationStatus::Unconstrained, 0);
+    }
+
+    let mut xl = [T::ZERO; N];
+    let mut xh = [T::ZERO; N];
+    let mut x = [T::ZERO; N];
+    let mut state = [BoundState::Free; N];
+    for i in 0..N {
+        let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
+        let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
+        let h = hi.get(i).copied().unwrap_or(T::ZERO) * inv;
+        let x_unc = u.get(i).copied().unwrap_or(T::ZERO) * inv;
+        let s = if l >= h {
+            BoundState::Fixed
+        } else {
+            match warm.state.get(i).copied().unwrap_or_default() {
+                BoundState::Lower => BoundState::Lower,
+                BoundState::Upper => BoundState::Upper,
+                BoundState::Free | BoundState::Fixed => BoundState::Free,
+            }
+        };
+        let xi = match s {
+            BoundState::Lower | BoundState::Fixed => l,
+            BoundState::Upper => h,
+            BoundState::Free => x_unc.clamp_to(l, h),
+        };
+        set(&mut xl, i, l);
+        set(&mut xh, i, h);
+        set(&mut x, i, xi);
+        if let Some(slot) = state.get_mut(i) {
+            *slot = s;
+        }
+    }
+
+    // Weighted demand on the controlled axes.
+    let m = data.rows.min(WRENCH);
+    let mut t = [T::ZERO; WRENCH];
+    for (k, tk) in t.iter_mut().enumerate().take(m) {
+        let row = data.row_index.get(k).copied().unwrap_or(0);
+        let w = data.row_weight.get(k).copied().unwrap_or(T::ZERO);
+        *tk = w * demand.get(row).copied().unwrap_or(T::ZERO);
+    }
+
+    let mut status = AllocationStatus::IterationLimit;
+    let mut iterations = 0u32;
+    let mut just_freed: Option<usize> = None;
+    let mut verified = false;
+    let mut pinned = [false; N];
+    while iterations < data.max_iterations {
+        iterations += 1;
+        let target = subproblem(data, &t, &x, &state);
+
+        // Longest step towards the subproblem minimiser that stays in the box.
+        let mut alpha = T::ONE;
+        let mut blocking: Option<(usize, BoundState)> = None;
+        for i in 0..N {
+            if state.get(i) != Some(&BoundState::Free) {
+                continue;
+            }
+            let (xi, ti) = (get(&x, i), get(&target, i));
+            let (l, h) = (get(&xl, i), get(&xh, i));
+            let p = ti - xi;
+            if ti < l - feasibility_tolerance::<T>() && p < T::ZERO {
+                let a = ((l - xi) / p).max(T::ZERO);
+                if a < alpha {
+                    alpha = a;
+                    blocking = Some((i, BoundState::Lower));
+                }
+            } else if ti > h + feasibility_tolerance::<T>() && p > T::ZERO {
+                let a = ((h - xi) / p).max(T::ZERO);
+                if a < alpha {
+                    alpha = a;
+                    blocking = Some((i, BoundState::Upper));
+                }
+            }
+        }
+
+        let mut stepped = false;
+        if let Some((j, side)) = blocking {
+            if just_freed == Some(j) && alpha <= feasibility_tolerance::<T>() {
+                // The rotor just released wants straight back out: its multiplier was a
+                // rounding-level tie. Put it back, keep it there for the rest of this call,
+                // and look for another multiplier from the unchanged iterate.
+                if let Some(slot) = state.get_mut(j) {
+                    *slot = side;
+                }
+                if let Some(p) = pinned.get_mut(j) {
+                    *p = true;
+                }
+            } else {
+                for i in 0..N {
+                    if state.get(i) == Some(&BoundState::Free) {
+                        let xi = get(&x, i);
+                        set(&mut x, i, xi + alpha * (get(&target, i) - xi));
+                    }
+                }
+                let bound = if side == BoundState::Lower {
+                    get(&xl, j)
+                } else {
+                    get(&xh, j)
+                };
+                set(&mut x, j, bound);
+                if let Some(slot) = state.get_mut(j) {
+                    *slot = side;
+                }
+                just_freed = None;
+                continue;
+            }
+            stepped = true;
+        }
+
+        if !stepped {
+            for i in 0..N {
+                if state.get(i) == Some(&BoundState::Free) {
+                    set(
+                        &mut x,
+                        i,
+                        get(&target, i).clamp_to(get(&xl, i), get(&xh, i)),
+                    );
+                }
+            }
+        }
+
+        // Multipliers of the bounds in the working set (half the objective's gradient), first
+        // from the plain residual; a claim of optimality is then checked once more with the
+        // residual computed in compensated arithmetic, because in f32 the plain one carries
+        // rounding of the large high-priority terms that can hide a small but real multiplier.
+        let mut worst = most_violated(data, &residual(data, &t, &x, m), &x, &state, &pinned, m);
+        if worst.is_none() && !verified {
+            verified = true;
+            refine(data, demand, &mut x, &state, &xl, &xh);
+            worst = most_violated(
+                data,
+                &accurate_residual(data, demand, &x, m),
+                &x,
+                &state,
+                &pinned,
+                m,
+            );
+        }
+        match worst {
+            None => {
+                status = AllocationStatus::Optimal;
+                break;
+            }
+            Some(i) => {
+                if let Some(slot) = state.get_mut(i) {
+                    *slot = BoundState::Free;
+                }
+                just_freed = Some(i);
+            }
+        }
+    }
+
+    let mut u = [T::ZERO; N];
+    for (i, ui) in u.iter_mut().enumerate() {
+        let s = get(&data.u_scale, i);
+        *ui = (get(&x, i) * s).clamp_to(get(&lo, i), get(&hi, i));
+        if state.get(i) == Some(&BoundState::Fixed) {
+            *ui = get(&lo, i);
+        }
+    }
+    *warm = ActiveSet { state };
+    finish(data, demand, u, *warm, status, iterations)
+}
+
+/// Weighted residual `C x - t` on the controlled axes.
+fn residual<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    t: &[T; WRENCH],
+    x: &[T; N],
+    m: usize,
+) -> [T; WRENCH] {
+    let mut r = [T::ZERO; WRENCH];
+    for (k, rk) in r.iter_mut().enumerate().take(m) {
+        *rk = -t.get(k).copied().unwrap_or(T::ZERO);
+    }
+    for (column, &xi) in data.columns.iter().zip(x.iter()) {
+        for (rk, c) in r.iter_mut().zip(column.iter()).take(m) {
+            *rk += *c * xi;
+        }
+    }
+    r
+}
+
+/// `C x - W_v v` with every product and sum carried as an unevaluated pair, so the result is
+/// accurate to a few ulp of itself rather than of its largest term.
+fn accurate_residual<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    demand: &[T; WRENCH],
+    x: &[T; N],
+    m: usize,
+) -> [T; WRENCH] {
+    let mut r = [T::ZERO; WRENCH];
+    for (k, rk) in r.iter_mut().enumerate().take(m) {
+        let row = data.row_index.get(k).copied().unwrap_or(0);
+        let w = data.row_weight.get(k).copied().unwrap_or(T::ZERO);
+        let (t, t_err) = two_product(w, demand.get(row).copied().unwrap_or(T::ZERO));
+        let mut sum = -t;
+        let mut carry = -t_err;
+        for (column, &xi) in data.columns.iter().zip(x.iter()) {
+            let (p, p_err) = two_product(column.get(k).copied().unwrap_or(T::ZERO), xi);
+            let (s, s_err) = two_sum(sum, p);
+            sum = s;
+            carry += p_err + s_err;
+        }
+        *rk = sum + carry;
+    }
+    r
+}
+
+/// The bound in the working set whose multiplier most exceeds the tolerance, if any.
+fn most_violated<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    residual: &[T; WRENCH],
+    x: &[T; N],
+    state: &[BoundState; N],
+    pinned: &[bool; N],
+    m: usize,
+) -> Option<usize> {
+    let mut worst: Option<usize> = None;
+    let mut worst_violation = data.multiplier_tolerance;
+    for (i, column) in data.columns.iter().enumerate() {
+        let s = state.get(i).copied().unwrap_or_default();
+        if !matches!(s, BoundState::Lower | BoundState::Upper) || pinned.get(i) == Some(&true) {
+            continue;
+        }
+        let mut g = data.gamma * (get(x, i) - get(&data.x_pref, i));
+        for (c, r) in column.iter().zip(residual.iter()).take(m) {
+            g += *c * *r;
+        }
+        // At a lower bound the objective must not decrease upwards (g >= 0), at an upper
+        // bound not downwards (g <= 0).
+        let violation = if s == BoundState::Lower { -g } else { g };
+        if violation > worst_violation {
+            worst_violation = violation;
+            worst = Some(i);
+        }
+    }
+    worst
+}
+
+fn get<const N: usize, T: Real>(a: &[T; N], i: usize) -> T {
+    a.get(i).copied().unwrap_or(T::ZERO)
+}
+
+fn set<const N: usize, T: Real>(a: &mut [T; N], i: usize, value: T) {
+    if let Some(slot) = a.get_mut(i) {
+        *slot = value;
+    }
+}
+
+/// Smallest pivot-to-diagonal ratio for which the wrench-space factorisation is trusted: pivots
+/// carry an absolute error of a few ulp of their diagonal (about 3e-7 relative in f32), so above
+/// this ratio every pivot is known to about 0.03 %.
+const PIVOT_RESOLUTION: f32 = 1.0e-3;
+
+/// Rank threshold of the orthogonalisation, relative to the largest wrench-row norm: about 100
+/// times the f32 rounding of a Gram-Schmidt residual, so only rows dependent to rounding level
+/// are treated as dependent.
+const RANK_TOLERANCE: f32 = 1.0e-5;
+
+/// Minimiser of the objective over the free rotors with the others held where they are.
+/// Entries of rotors not free are returned unchanged.
+fn subproblem<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    t: &[T; WRENCH],
+    x: &[T; N],
+    state: &[BoundState; N],
+) -> [T; N] {
+    let m = data.rows.min(WRENCH);
+    let mut out = *x;
+    // What the free rotors must make: the weighted demand minus the held rotors' share.
+    let mut r = *t;
+    let mut free = 0usize;
+    for ((column, &xi), s) in data.columns.iter().zip(x.iter()).zip(state.iter()) {
+        if *s == BoundState::Free {
+            free += 1;
+        } else {
+            for (rk, c) in r.iter_mut().zip(column.iter()).take(m) {
+                *rk -= *c * xi;
+            }
+        }
+    }
+    if free == 0 {
+        return out;
+    }
+    if free >= m && wrench_space(data, &r, state, &mut out) {
+        return out;
+    }
+    orthogonal(data, &r, state, &mut out);
+    out
+}
+
+/// Wrench-space form, `m` unknowns: `(C_F C_F^T + gamma I) y = r - C_F x_pref`,
+/// `x_F = x_pref + C_F^T y`, then one correction step. Returns `false` (leaving `out` alone)
+/// when a pivot is too small for f32 to resolve, i.e. the free rotors can (almost) not make
+/// some combination of the wrench axes.
+fn wrench_space<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    r: &[T; WRENCH],
+    state: &[BoundState; N],
+    out: &mut [T; N],
+) -> bool {
+    let m = data.rows.min(WRENCH);
+    let gamma = data.gamma;
+    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
+    let mut b = *r;
+    for (i, d) in a.iter_mut().enumerate().take(m) {
+        if let Some(slot) = d.get_mut(i) {
+            *slot = gamma;
+        }
+    }
+    for ((column, s), &xp) in data
+        .columns
+        .iter()
+        .zip(state.iter())
+        .zip(data.x_pref.iter())
+    {
+        if *s != BoundState::Free {
+            continue;
+        }
+        for (p, (row, bp)) in a.iter_mut().zip(b.iter_mut()).enumerate().take(m) {
+            let cp = column.get(p).copied().unwrap_or(T::ZERO);
+            *bp -= cp * xp;
+            for (q, slot) in row.iter_mut().enumerate().take(p + 1) {
+                *slot += cp * column.get(q).copied().unwrap_or(T::ZERO);
+            }
+        }
+    }
+    if factor_in_place(&mut a, m, T::HALF * gamma) < T::from_f32(PIVOT_RESOLUTION) {
+        return false;
+    }
+    solve_factored(&a, &mut b, m);
+    let y = b;
+    for (((o, column), st), &xp) in out
+        .iter_mut()
+        .zip(data.columns.iter())
+        .zip(state.iter())
+        .zip(data.x_pref.iter())
+    {
+        if *st == BoundState::Free {
+            let mut v = xp;
+            for (c, y) in column.iter().zip(y.iter()).take(m) {
+                v += *c * *y;
+            }
+            *o = v;
+        }
+    }
+    // Correction. Where a pivot is small, `y` is large and forming `x_pref + C_F^T y` cancels.
+    // The exact solution has weighted residual `C_F x - r = -gamma y`, so
+    // `delta = C_F x - r + gamma y`, computed from the O(1) `x`, measures that error
+    // accurately; removing `C_F^T M^-1 delta` leaves only error the free rotors cannot turn
+    // into wrench.
+    let mut delta = [T::ZERO; MAX_SYSTEM];
+    for (k, d) in delta.iter_mut().enumerate().take(m) {
+        *d = gamma * y.get(k).copied().unwrap_or(T::ZERO) - r.get(k).copied().unwrap_or(T::ZERO);
+    }
+    for ((column, &xi), st) in data.columns.iter().zip(out.iter()).zip(state.iter()) {
+        if *st == BoundState::Free {
+            for (d, c) in delta.iter_mut().zip(column.iter()).take(m) {
+                *d += *c * xi;
+            }
+        }
+    }
+    solve_factored(&a, &mut delta, m);
+    for ((o, column), st) in out.iter_mut().zip(data.columns.iter()).zip(state.iter()) {
+        if *st == BoundState::Free {
+            let mut v = *o;
+            for (c, d) in column.iter().zip(delta.iter()).take(m) {
+                v -= *c * *d;
+            }
+            *o = v;
+        }
+    }
+    true
+}
+
+/// Rotor-space form through an orthonormal basis of what the free rotors can make: pivoted
+/// Gram-Schmidt on the wrench rows of `C_F` (restricted to the free rotors) finds the rank and a
+/// basis `Q` with `C_F = P R^T Q^T`; then `x_F = x_pref + Q w` with
+/// `(R R^T + gamma I) w = R P^T (r - C_F x_pref)`, a small system whose conditioning is that of
+/// the independent rows only. Rows dependent to rounding level contribute through `R` (their
+/// demand still counts) but add no direction.
+fn orthogonal<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    r: &[T; WRENCH],
+    state: &[BoundState; N],
+    out: &mut [T; N],
+) {
+    orthogonal_step(data, r, state, out, None);
+}
+
+/// [`orthogonal`], or with `gradient` (half the objective's gradient over the free rotors, in
+/// order) one Newton correction `x_F -= H_F^-1 gradient` through the same basis: on the range
+/// of `Q` via the small system, on its complement (where `H_F = gamma I`) directly.
+fn orthogonal_step<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    r: &[T; WRENCH],
+    state: &[BoundState; N],
+    out: &mut [T; N],
+    gradient: Option<&[T; N]>,
+) {
+    let m = data.rows.min(WRENCH);
+    let gamma = data.gamma;
+    // Wrench rows over the free rotors, and the demand left after the preference.
+    let mut rows = [[T::ZERO; N]; WRENCH];
+    let mut s = *r;
+    let mut k = 0usize;
+    for ((column, st), &xp) in data
+        .columns
+        .iter()
+        .zip(state.iter())
+        .zip(data.x_pref.iter())
+    {
+        if *st != BoundState::Free {
+            continue;
+        }
+        for (p, (row, sp)) in rows.iter_mut().zip(s.iter_mut()).enumerate().take(m) {
+            let c = column.get(p).copied().unwrap_or(T::ZERO);
+            if let Some(slot) = row.get_mut(k) {
+                *slot = c;
+            }
+            *sp -= c * xp;
+        }
+        k += 1;
+    }
+    let mut order = [0usize, 1, 2, 3, 4, 5];
+    let mut q = [[T::ZERO; N]; WRENCH];
+    let mut rr = [[T::ZERO; WRENCH]; WRENCH];
+    let mut rank = 0usize;
+    let mut largest = T::ZERO;
+    for j in 0..m.min(k) {
+        // Pivot: the remaining row with the largest residual norm.
+        let mut best = j;
+        let mut best_norm2 = -T::ONE;
+        for (c, &p) in order.iter().enumerate().take(m).skip(j) {
+            let row = rows.get(p).copied().unwrap_or([T::ZERO; N]);
+            let mut n2 = T::ZERO;
+            for v in row.iter().take(k) {
+                n2 += *v * *v;
+            }
+            if n2 > best_norm2 {
+                best_norm2 = n2;
+                best = c;
+            }
+        }
+        order.swap(j, best);
+        // R's columns follow the pivot order, including the entries of earlier rows.
+        for row in rr.iter_mut().take(j) {
+            row.swap(j, best);
+        }
+        let norm = best_norm2.max(T::ZERO).sqrt();
+        if j == 0 {
+            largest = norm;
+        }
+        if norm.is_nan() || norm <= T::from_f32(RANK_TOLERANCE) * largest || norm <= T::ZERO {
+            break;
+        }
+        let pj = order.get(j).copied().unwrap_or(0);
+        let mut qj = rows.get(pj).copied().unwrap_or([T::ZERO; N]);
+        for v in qj.iter_mut().take(k) {
+            *v /= norm;
+        }
+        if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(j)) {
+            *slot = norm;
+        }
+        for c in (j + 1)..m {
+            let pc = order.get(c).copied().unwrap_or(0);
+            if let Some(row) = rows.get_mut(pc) {
+                let mut dot = T::ZERO;
+                for (a, b) in qj.iter().zip(row.iter()).take(k) {
+                    dot += *a * *b;
+                }
+                for (a, b) in row.iter_mut().zip(qj.iter()).take(k) {
+                    *a -= dot * *b;
+                }
+                if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(c)) {
+                    *slot = dot;
+                }
+            }
+        }
+        if let Some(slot) = q.get_mut(j) {
+            *slot = qj;
+        }
+        rank = j + 1;
+    }
+    // (R R^T + gamma I) w = R s~, with s~ the demand in pivot order (or Q^T (-gradient)).
+    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
+    let mut w = [T::ZERO; MAX_SYSTEM];
+    for j in 0..rank {
+        let rj = rr.get(j).copied().unwrap_or([T::ZERO; WRENCH]);
+        let mut rhs = T::ZERO;
+        match gradient {
+            None => {
+                for (c, &p) in order.iter().enumerate().take(m).skip(j) {
+                    rhs += rj.get(c).copied().unwrap_or(T::ZERO)
+                        * s.get(p).copied().unwrap_or(T::ZERO);
+                }
+            }
+            Some(g) => {
+                let qj = q.get(j).copied().unwrap_or([T::ZERO; N]);
+                for (qv, gv) in qj.iter().zip(g.iter()).take(k) {
+                    rhs -= *qv * *gv;
+                }
+            }
+        }
+        if let Some(slot) = w.get_mut(j) {
+            *slot = rhs;
+        }
+        for l in 0..=j {
+            let rl = rr.get(l).copied().unwrap_or([T::ZERO; WRENCH]);
+            let mut dot = if l == j { gamma } else { T::ZERO };
+            for (c, (x1, x2)) in rj.iter().zip(rl.iter()).enumerate().take(m) {
+                if c >= j {
+                    dot += *x1 * *x2;
+                }
+            }
+            if let Some(slot) = a.get_mut(j).and_then(|row| row.get_mut(l)) {
+                *slot = dot;
+            }
+        }
+    }
+    let _ = factor_in_place(&mut a, rank, T::HALF * gamma);
+    solve_factored(&a, &mut w, rank);
+    // Complement of Q (only in a correction), where `H_F = gamma I`: `-(I - Q Q^T) g / gamma`.
+    let mut null = [T::ZERO; N];
+    if let Some(g) = gradient {
+        let mut proj = [T::ZERO; MAX_SYSTEM];
+        for (pj, qj) in proj.iter_mut().zip(q.iter()).take(rank) {
+            for (qv, gv) in qj.iter().zip(g.iter()).take(k) {
+                *pj += *qv * *gv;
+            }
+        }
+        for (f, nv) in null.iter_mut().enumerate().take(k) {
+            let mut v = g.get(f).copied().unwrap_or(T::ZERO);
+            for (qj, pj) in q.iter().zip(proj.iter()).take(rank) {
+                v -= qj.get(f).copied().unwrap_or(T::ZERO) * *pj;
+            }
+            *nv = -v / gamma;
+        }
+    }
+    let mut f = 0usize;
+    for ((o, st), &xp) in out.iter_mut().zip(state.iter()).zip(data.x_pref.iter()) {
+        if *st != BoundState::Free {
+            continue;
+        }
+        let mut v = if gradient.is_some() {
+            *o + null.get(f).copied().unwrap_or(T::ZERO)
+        } else {
+            xp
+        };
+        for (qj, wj) in q.iter().zip(w.iter()).take(rank) {
+            v += qj.get(f).copied().unwrap_or(T::ZERO) * *wj;
+        }
+        *o = v;
+        f += 1;
+    }
+}
+
+/// One Newton correction of the free rotors from the compensated residual: after it, the free
+/// rotors' gradient is accurate to a few ulp of itself, so the final multiplier check decides
+/// on real multipliers rather than on rounding.
+fn refine<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    demand: &[T; WRENCH],
+    x: &mut [T; N],
+    state: &[BoundState; N],
+    lower: &[T; N],
+    upper: &[T; N],
+) {
+    let m = data.rows.min(WRENCH);
+    let rho = accurate_residual(data, demand, x, m);
+    let mut g = [T::ZERO; N];
+    let mut k = 0usize;
+    for (i, (column, st)) in data.columns.iter().zip(state.iter()).enumerate() {
+        if *st != BoundState::Free {
+            continue;
+        }
+        let mut gi = data.gamma * (get(x, i) - get(&data.x_pref, i));
+        for (c, r) in column.iter().zip(rho.iter()).take(m) {
+            gi += *c * *r;
+        }
+        set(&mut g, k, gi);
+        k += 1;
+    }
+    if k == 0 {
+        return;
+    }
+    orthogonal_step(data, &[T::ZERO; WRENCH], state, x, Some(&g));
+    for (i, st) in state.iter().enumerate() {
+        if *st == BoundState::Free {
+            set(x, i, get(x, i).clamp_to(get(lower, i), get(upper, i)));
+        }
+    }
+}
+
+fn finish<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    demand: &[T; WRENCH],
+    u: [T; N],
+    active: ActiveSet<N>,
+    status: AllocationStatus,
+    iterations: u32,
+) -> Allocation<N, T> {
+    let mut rotor_speed = [T::ZERO; N];
+    for (w, &ui) in rotor_speed.iter_mut().zip(u.iter()) {
+        *w = ui.sqrt();
+    }
+    let mut achieved = [T::ZERO; WRENCH];
+    for (a, row) in achieved.iter_mut().zip(data.effectiveness.iter()) {
+        for (b, ui) in row.iter().zip(u.iter()) {
+            *a += *b * *ui;
+        }
+    }
+    let mut unallocated = [T::ZERO; WRENCH];
+    for ((r, d), a) in unallocated
+        .iter_mut()
+        .zip(demand.iter())
+        .zip(achieved.iter())
+    {
+        *r = if d.is_finite() { *d - *a } else { T::ZERO };
+    }
+    Allocation {
+        u,
+        rotor_speed,
+        achieved,
+        unallocated,
+        active,
+        status,
+        iterations,
+    }
+}

@@ -1,0 +1,23 @@
+//! The control laws every rotorgen-generated controller runs, written once.
+//!
+//! `no_std`, no heap, no `unsafe`, no panicking paths, f32 throughout, fixed sizes through const
+//! generics. Airframe-specific numbers are not here: a generated crate computes them offline in
+//! f64 and passes them in as constant tables.
+//!
+//! ```
+//! use rotorgen_runtime::allocation::{ActiveSet, AllocatorData, Bounds, allocate};
+//! # fn tables() -> AllocatorData<4> { rotorgen_runtime::allocation::AllocatorData::zeroed() }
+//! let data: AllocatorData<4> = tables(); // generated: effectiveness, weights, gains
+//! let bounds = Bounds { lo: [0.0; 4], hi: [1.0e6; 4] };
+//! let mut warm = ActiveSet::new();
+//! let result = allocate(&data, &[0.0, 0.0, -10.0, 0.0, 0.0, 0.0], &bounds, &mut warm);
+//! assert!(result.u.iter().all(|u| *u >= 0.0 && *u <= 1.0e6));
+//! ```
+
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod allocation;
+pub mod math;
+pub mod real;

@@ -1,0 +1,56 @@
+//! Scalar helpers that `core` lacks in `no_std`, written so that they compile to f32 hardware
+//! instructions on a Cortex-M4F: `libm::sqrtf` runs in software double precision there.
+
+/// Square root of `x` for finite `x >= 0`; 0 for negative, zero or NaN input, and `x` for +inf.
+///
+/// A bit-level first guess (within ~4 %) and three Newton steps (each doubling the correct digits)
+/// reach f32 precision using only multiply, add and divide, which the M4F does in hardware.
+pub fn sqrt(x: f32) -> f32 {
+    if x.is_nan() || x <= 0.0 {
+        return 0.0;
+    }
+    if x == f32::INFINITY {
+        return x;
+    }
+    if x < f32::MIN_POSITIVE {
+        // Subnormal: the bit-level guess is poor there; scale by 2^46 (exact) and back by 2^23.
+        return sqrt(x * 70_368_744_177_664.0) / 8_388_608.0;
+    }
+    let mut y = f32::from_bits((x.to_bits() >> 1) + 0x1fbd_1df5);
+    y = 0.5 * (y + x / y);
+    y = 0.5 * (y + x / y);
+    y = 0.5 * (y + x / y);
+    y
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sqrt_is_accurate_to_a_few_ulp_over_the_range() {
+        let mut x = 1.0e-30_f32;
+        while x < 1.0e30 {
+            let got = sqrt(x);
+            let want = (x as f64).sqrt();
+            let rel = ((got as f64) - want).abs() / want;
+            assert!(rel < 3.0e-7, "sqrt({x}) = {got}, want {want}, rel {rel}");
+            x *= 1.37;
+        }
+        // Subnormals, the smallest normal, and the largest finite value.
+        for x in [f32::MIN_POSITIVE, 1.0e-40, f32::MAX] {
+            let want = (x as f64).sqrt();
+            assert!(((sqrt(x) as f64) - want).abs() / want < 1e-6, "{x}");
+        }
+    }
+
+    #[test]
+    fn sqrt_edge_cases_are_defined() {
+        assert_eq!(sqrt(0.0), 0.0);
+        assert_eq!(sqrt(-1.0), 0.0);
+        assert_eq!(sqrt(f32::NAN), 0.0);
+        assert_eq!(sqrt(f32::INFINITY), f32::INFINITY);
+        assert_eq!(sqrt(4.0), 2.0);
+    }
+}

@@ -1,0 +1,113 @@
+//! Demand sets for certifying allocators: mostly saturating wrenches around hover, random
+//! previous speeds for the rate box, and random single and double rotor failures that leave the
+//! airframe controllable. Shared by the certification tests, the baseline table and the
+//! benchmarks so they all measure the same thing.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::AllocationProblem;
+use crate::analysis::{authority, is_controllable};
+use crate::spec::Airframe;
+
+/// One allocation problem instance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Demand {
+    /// Desired wrench, body FRD.
+    pub wrench: [f64; 6],
+    /// Lower bounds on `u`.
+    pub lo: Vec<f64>,
+    /// Upper bounds on `u`.
+    pub hi: Vec<f64>,
+    /// Failed rotors (bit i = rotor i + 1).
+    pub failed_mask: u32,
+}
+
+/// Failure masks (single and double) under which the airframe stays controllable at hover.
+pub fn controllable_failures(airframe: &Airframe) -> Vec<u32> {
+    let b = crate::effectiveness::effectiveness(&airframe.rotors);
+    let Ok(nominal) = authority(airframe, &b, &[]) else {
+        return Vec::new();
+    };
+    let n = airframe.rotor_count();
+    let mut masks = Vec::new();
+    for i in 0..n {
+        for j in i..n {
+            let stopped: Vec<usize> = if i == j { vec![i] } else { vec![i, j] };
+            if let Ok(a) = authority(airframe, &b, &stopped)
+                && is_controllable(a.as_ref(), nominal.as_ref())
+            {
+                masks.push(stopped.iter().fold(0u32, |m, &k| m | (1 << k)));
+            }
+        }
+    }
+    masks
+}
+
+/// `count` demands for `airframe`, deterministic in `seed`.
+///
+/// Torques are drawn uniformly up to twice the nominal authority of each axis (so most
+/// saturate), thrust from 0.2 to 2 times the weight, lateral force (where the rotors make it)
+/// up to the largest the rotors can make; half the demands carry a rate box of one 1 ms period
+/// around random previous speeds; 40 % fail one or two rotors chosen among the controllable
+/// cases (none when there are none).
+pub fn demand_set(
+    airframe: &Airframe,
+    problem: &AllocationProblem,
+    count: usize,
+    seed: u64,
+) -> Vec<Demand> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let b = &problem.b;
+    let nominal = authority(airframe, b, &[]).ok().flatten();
+    let torque_scale: [f64; 3] = match nominal {
+        Some(a) => a.axes().map(|r| r[1].abs().max(r[0].abs())),
+        None => [
+            problem.row_scale[3],
+            problem.row_scale[4],
+            problem.row_scale[5],
+        ],
+    };
+    let weight = airframe.body.weight();
+    let failures = controllable_failures(airframe);
+    let n = problem.rotor_count();
+    let period = 1e-3;
+    let max_step: Vec<f64> = airframe
+        .rotors
+        .iter()
+        .map(|r| r.max_acceleration * period)
+        .collect();
+    (0..count)
+        .map(|_| {
+            let mut wrench = [0.0; 6];
+            for (w, &scale) in wrench.iter_mut().zip(&problem.row_scale).take(2) {
+                if scale > 0.0 {
+                    *w = rng.random_range(-1.0..1.0) * 0.5 * scale;
+                }
+            }
+            wrench[2] = -weight * rng.random_range(0.2..2.0);
+            for (k, s) in torque_scale.iter().enumerate() {
+                wrench[3 + k] = rng.random_range(-2.0..2.0) * s;
+            }
+            let failed_mask = if !failures.is_empty() && rng.random_bool(0.4) {
+                failures[rng.random_range(0..failures.len())]
+            } else {
+                0
+            };
+            let (lo, hi) = if rng.random_bool(0.5) {
+                let previous: Vec<f64> = (0..n)
+                    .map(|i| rng.random_range(problem.u_min[i].sqrt()..=problem.u_max[i].sqrt()))
+                    .collect();
+                problem.rate_bounds(&previous, &max_step, failed_mask)
+            } else {
+                problem.failed_bounds(failed_mask)
+            };
+            Demand {
+                wrench,
+                lo,
+                hi,
+                failed_mask,
+            }
+        })
+        .collect()
+}

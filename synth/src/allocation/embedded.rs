@@ -1,0 +1,265 @@
+//! The embedded allocator's tables, computed in f64 from an [`AllocationProblem`], and a host
+//! handle that runs the very `no_std` solver the vehicle runs (`rotorgen-runtime`) for any rotor
+//! count, for the CLI, the certification tests and the benchmarks.
+
+use nalgebra::{DMatrix, DVector};
+use rotorgen_runtime::allocation::{
+    ActiveSet, Allocation, AllocationStatus, AllocatorData, BoundState, Bounds, WRENCH, allocate,
+};
+use rotorgen_runtime::real::Real;
+
+use super::AllocationProblem;
+use crate::spec::MAX_ROTORS;
+
+/// Hard bound on active-set iterations for `n` rotors. See `docs/allocation.md` for the
+/// argument: a warm or cold start reaches the optimum after at most one add per rotor that
+/// saturates plus the drops that undo wrong guesses, and each subproblem is solved exactly.
+pub fn iteration_bound(n: usize) -> u32 {
+    (3 * n + 6).min(u32::MAX as usize) as u32
+}
+
+/// Bound multipliers below this fraction of `gamma` count as zero. Releasing a rotor whose
+/// multiplier is `g` lowers the objective by at most `g^2 / s`, where `s >= gamma` is the
+/// Schur complement of its column against the free ones (it can be as small as `gamma` when the
+/// free rotors can reproduce its wrench), so the optimum moves by at most `1e-4 gamma`.
+const MULTIPLIER_TOLERANCE: f64 = 1e-2;
+
+/// The embedded allocator's constants, in f64 (rounded to f32 only when emitted or run).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbeddedTables {
+    /// Effectiveness matrix, 6 rows of n.
+    pub effectiveness: Vec<[f64; WRENCH]>,
+    /// Controlled wrench axes.
+    pub row_index: Vec<usize>,
+    /// `W_v` of each controlled axis.
+    pub row_weight: Vec<f64>,
+    /// Column i of `C = W_v B_rows diag(u_scale)` (one entry per controlled axis).
+    pub columns: Vec<Vec<f64>>,
+    /// `u_scale = u_max`.
+    pub u_scale: Vec<f64>,
+    /// gamma in normalised variables.
+    pub gamma: f64,
+    /// `u_pref / u_scale`.
+    pub x_pref: Vec<f64>,
+    /// Unconstrained solution gain, n rows of 6.
+    pub wrench_gain: Vec<[f64; WRENCH]>,
+    /// Unconstrained solution offset.
+    pub u_offset: Vec<f64>,
+    /// Multiplier tolerance, normalised units.
+    pub multiplier_tolerance: f64,
+    /// Iteration bound.
+    pub max_iterations: u32,
+    /// Condition number of `C C^T + gamma I` after symmetric diagonal equilibration (the
+    /// number f32 accuracy depends on).
+    pub condition: f64,
+}
+
+impl EmbeddedTables {
+    /// Computes the tables.
+    pub fn new(problem: &AllocationProblem) -> Self {
+        let n = problem.rotor_count();
+        let (c, axes) = problem.weighted_rows();
+        let m = axes.len();
+        let gamma = problem.settings.regularization;
+        let x_pref = DVector::from_fn(n, |i, _| problem.u_pref[i] / problem.u_max[i]);
+        let mm = &c * c.transpose() + DMatrix::identity(m, m) * gamma;
+        // M is symmetric positive definite (gamma > 0), so Cholesky cannot fail in exact
+        // arithmetic; the pseudo-inverse is the fallback for rounding at extreme scales.
+        let m_inv = match mm.clone().cholesky() {
+            Some(ch) => ch.inverse(),
+            None => mm
+                .clone()
+                .pseudo_inverse(1e-300)
+                .unwrap_or_else(|_| DMatrix::zeros(m, m)),
+        };
+        let k = c.transpose() * m_inv; // n x m
+        let x0 = &x_pref - &k * (&c * &x_pref);
+        let mut wrench_gain = vec![[0.0; WRENCH]; n];
+        for i in 0..n {
+            for (r, &axis) in axes.iter().enumerate() {
+                wrench_gain[i][axis] = problem.u_max[i] * k[(i, r)] * problem.output_weights[axis];
+            }
+        }
+        let u_offset = (0..n).map(|i| problem.u_max[i] * x0[i]).collect();
+        let columns: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..m).map(|r| c[(r, i)]).collect())
+            .collect();
+        let d = DVector::from_fn(m, |r, _| 1.0 / mm[(r, r)].sqrt());
+        let equilibrated = DMatrix::from_fn(m, m, |a, b| d[a] * mm[(a, b)] * d[b]);
+        let eig = equilibrated.symmetric_eigenvalues();
+        let condition = if m == 0 { 1.0 } else { eig.max() / eig.min() };
+        Self {
+            effectiveness: (0..n)
+                .map(|i| std::array::from_fn(|k| problem.b[(k, i)]))
+                .collect(),
+            row_index: axes.clone(),
+            row_weight: axes.iter().map(|&a| problem.output_weights[a]).collect(),
+            columns,
+            u_scale: problem.u_max.clone(),
+            gamma,
+            x_pref: x_pref.iter().copied().collect(),
+            wrench_gain,
+            u_offset,
+            multiplier_tolerance: MULTIPLIER_TOLERANCE * gamma,
+            max_iterations: iteration_bound(n),
+            condition,
+        }
+    }
+
+    /// Number of rotors.
+    pub fn rotor_count(&self) -> usize {
+        self.u_scale.len()
+    }
+
+    /// The runtime crate's table type for `N` rotors, every value rounded to `T` (f32 for the
+    /// vehicle). Returns `None` when `N` is not the rotor count.
+    pub fn to_runtime<const N: usize, T: Real>(&self) -> Option<AllocatorData<N, T>> {
+        if self.rotor_count() != N {
+            return None;
+        }
+        let mut d = AllocatorData::<N, T>::zeroed();
+        for i in 0..N {
+            for k in 0..WRENCH {
+                d.effectiveness[k][i] = T::from_f64(self.effectiveness[i][k]);
+                d.wrench_gain[i][k] = T::from_f64(self.wrench_gain[i][k]);
+            }
+            for (r, c) in self.columns[i].iter().enumerate() {
+                d.columns[i][r] = T::from_f64(*c);
+            }
+            d.u_scale[i] = T::from_f64(self.u_scale[i]);
+            d.u_scale_inv[i] = T::from_f64(1.0 / self.u_scale[i]);
+            d.x_pref[i] = T::from_f64(self.x_pref[i]);
+            d.u_offset[i] = T::from_f64(self.u_offset[i]);
+        }
+        d.rows = self.row_index.len();
+        for (r, (&axis, &w)) in self.row_index.iter().zip(&self.row_weight).enumerate() {
+            d.row_index[r] = axis;
+            d.row_weight[r] = T::from_f64(w);
+        }
+        d.gamma = T::from_f64(self.gamma);
+        d.multiplier_tolerance = T::from_f64(self.multiplier_tolerance);
+        d.max_iterations = self.max_iterations;
+        Some(d)
+    }
+}
+
+/// One embedded solve, copied out of the runtime's fixed-size result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbeddedSolution {
+    /// `u = w^2`, rad^2/s^2 (the solver's precision, widened).
+    pub u: Vec<f64>,
+    /// Rotor speeds, rad/s.
+    pub rotor_speed: Vec<f64>,
+    /// `B u`.
+    pub achieved: [f64; WRENCH],
+    /// Demand minus achieved.
+    pub unallocated: [f64; WRENCH],
+    /// Bound state per rotor.
+    pub active: Vec<BoundState>,
+    /// How the solve ended.
+    pub status: AllocationStatus,
+    /// Iterations used.
+    pub iterations: u32,
+}
+
+trait Solve: Send + Sync {
+    fn solve(
+        &self,
+        v: &[f64; WRENCH],
+        lo: &[f64],
+        hi: &[f64],
+        warm: &mut Vec<BoundState>,
+    ) -> EmbeddedSolution;
+}
+
+struct Sized<const N: usize, T>(AllocatorData<N, T>);
+
+impl<const N: usize, T: Real + Send + Sync> Solve for Sized<N, T> {
+    fn solve(
+        &self,
+        v: &[f64; WRENCH],
+        lo: &[f64],
+        hi: &[f64],
+        warm: &mut Vec<BoundState>,
+    ) -> EmbeddedSolution {
+        let bounds = Bounds {
+            lo: std::array::from_fn(|i| T::from_f64(lo.get(i).copied().unwrap_or(0.0))),
+            hi: std::array::from_fn(|i| T::from_f64(hi.get(i).copied().unwrap_or(0.0))),
+        };
+        let v = v.map(T::from_f64);
+        let mut active = ActiveSet::<N>::new();
+        for (s, w) in active.state.iter_mut().zip(warm.iter()) {
+            *s = *w;
+        }
+        let a: Allocation<N, T> = allocate(&self.0, &v, &bounds, &mut active);
+        *warm = active.state.to_vec();
+        EmbeddedSolution {
+            u: a.u.iter().map(|x| x.to_f64()).collect(),
+            rotor_speed: a.rotor_speed.iter().map(|x| x.to_f64()).collect(),
+            achieved: a.achieved.map(Real::to_f64),
+            unallocated: a.unallocated.map(Real::to_f64),
+            active: a.active.state.to_vec(),
+            status: a.status,
+            iterations: a.iterations,
+        }
+    }
+}
+
+/// The runtime solver instantiated for a rotor count chosen at run time.
+pub struct EmbeddedAllocator {
+    solver: Box<dyn Solve>,
+    n: usize,
+}
+
+macro_rules! instantiate {
+    ($tables:expr, $t:ty, $($n:literal)*) => {
+        match $tables.rotor_count() {
+            $($n => $tables.to_runtime::<$n, $t>().map(|d| Box::new(Sized::<$n, $t>(d)) as Box<dyn Solve>),)*
+            _ => None,
+        }
+    };
+}
+
+impl EmbeddedAllocator {
+    /// Builds the solver, in f32 as on the vehicle, for the tables' rotor count (1 to
+    /// [`MAX_ROTORS`]).
+    pub fn new(tables: &EmbeddedTables) -> Option<Self> {
+        let n = tables.rotor_count();
+        if n == 0 || n > MAX_ROTORS {
+            return None;
+        }
+        let solver = instantiate!(tables, f32, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?;
+        Some(Self { solver, n })
+    }
+
+    /// The same algorithm in f64: separates algorithmic error from f32 rounding in tests.
+    pub fn new_f64(tables: &EmbeddedTables) -> Option<Self> {
+        let n = tables.rotor_count();
+        if n == 0 || n > MAX_ROTORS {
+            return None;
+        }
+        let solver = instantiate!(tables, f64, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?;
+        Some(Self { solver, n })
+    }
+
+    /// Number of rotors.
+    pub fn rotor_count(&self) -> usize {
+        self.n
+    }
+
+    /// Runs the embedded solver for demand `v` within `[lo, hi]` (inputs rounded to the
+    /// solver's precision, as the vehicle would see them). `warm` is the active set carried
+    /// between calls.
+    pub fn solve(
+        &self,
+        v: &[f64; 6],
+        lo: &[f64],
+        hi: &[f64],
+        warm: &mut Vec<BoundState>,
+    ) -> EmbeddedSolution {
+        if warm.len() != self.n {
+            *warm = vec![BoundState::Free; self.n];
+        }
+        self.solver.solve(v, lo, hi, warm)
+    }
+}

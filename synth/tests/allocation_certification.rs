@@ -1,0 +1,189 @@
+//! Certification of the embedded allocator against clarabel, per example airframe: on demands
+//! that mostly saturate, the embedded solution never leaves its bounds and its objective is
+//! within 1e-4 relative (or 1e-6 absolute) of the reference optimum.
+
+use std::path::{Path, PathBuf};
+
+use rotorgen_runtime::allocation::{AllocationStatus, BoundState};
+use synth::allocation::demands::demand_set;
+use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
+use synth::allocation::{AllocationProblem, AllocationSettings, reference};
+
+const RELATIVE_TOLERANCE: f64 = 1e-4;
+const ABSOLUTE_TOLERANCE: f64 = 1e-6;
+
+/// The f32 solver meets the tolerances above on all but this fraction of demands; the rest are
+/// free sets that are exactly degenerate (opposite coaxial pairs, hexacopter pairs whose pitch and
+/// yaw patterns coincide) where f32 cannot resolve multipliers of order gamma. Measured
+/// 0 to 10 per 10,000 demands (coax_x8 the most); see docs/allocation.md.
+const F32_MISS_FRACTION: f64 = 2e-3;
+/// Worst relative objective excess of the f32 solver on those rare demands.
+const F32_WORST_RELATIVE: f64 = 0.5;
+
+fn spec_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml"))
+}
+
+/// Summary of one airframe's certification run.
+struct Report {
+    demands: usize,
+    f32_misses: usize,
+    saturated: usize,
+    worst_excess: f64,
+    worst_relative: f64,
+    max_iterations: u32,
+    bound: u32,
+}
+
+fn certify(name: &str, count: usize, seed: u64) -> Report {
+    let spec = synth::spec::load(&spec_path(name)).expect("example spec");
+    let problem = AllocationProblem::new(
+        &spec.airframe,
+        AllocationSettings::from_spec(&spec.airframe),
+    );
+    let tables = EmbeddedTables::new(&problem);
+    let solver = EmbeddedAllocator::new(&tables).expect("rotor count");
+    let solver64 = EmbeddedAllocator::new_f64(&tables).expect("rotor count");
+    let mut warm64: Vec<BoundState> = Vec::new();
+    let demands = demand_set(&spec.airframe, &problem, count, seed);
+    let mut warm: Vec<BoundState> = Vec::new();
+    let mut report = Report {
+        demands: demands.len(),
+        f32_misses: 0,
+        saturated: 0,
+        worst_excess: 0.0,
+        worst_relative: 0.0,
+        max_iterations: 0,
+        bound: tables.max_iterations,
+    };
+    for (k, d) in demands.iter().enumerate() {
+        // Alternate runs of warm and cold starts: warm as on the vehicle, cold as after reset.
+        if (k / 50) % 2 == 1 {
+            warm.clear();
+            warm64.clear();
+        }
+        let embedded = solver.solve(&d.wrench, &d.lo, &d.hi, &mut warm);
+        for i in 0..d.lo.len() {
+            // The vehicle sees f32 bounds; the result must lie within them exactly.
+            let (lo, hi) = ((d.lo[i] as f32) as f64, (d.hi[i] as f32) as f64);
+            assert!(
+                embedded.u[i] >= lo && embedded.u[i] <= hi,
+                "{name} demand {k}: u[{i}] = {} outside [{lo}, {hi}]",
+                embedded.u[i]
+            );
+        }
+        assert_ne!(
+            embedded.status,
+            AllocationStatus::IterationLimit,
+            "{name} demand {k}: {d:?}"
+        );
+        assert_ne!(
+            embedded.status,
+            AllocationStatus::InvalidDemand,
+            "{name} demand {k}"
+        );
+        if embedded.status != AllocationStatus::Unconstrained {
+            report.saturated += 1;
+        }
+        report.max_iterations = report.max_iterations.max(embedded.iterations);
+        let reference = reference::solve(&problem, &d.wrench, &d.lo, &d.hi).expect("clarabel");
+        let j = problem.objective(&embedded.u, &d.wrench);
+        let excess = j - reference.objective;
+        let relative = excess / reference.objective.max(f64::MIN_POSITIVE);
+        if !(excess <= ABSOLUTE_TOLERANCE || relative <= RELATIVE_TOLERANCE) {
+            report.f32_misses += 1;
+            assert!(
+                relative <= F32_WORST_RELATIVE,
+                "{name} demand {k}: f32 objective {j:e} vs clarabel {:e} (relative {relative:e})\n{d:?}",
+                reference.objective
+            );
+        }
+        report.worst_excess = report
+            .worst_excess
+            .max(excess.min(relative * reference.objective));
+        report.worst_relative = report.worst_relative.max(if excess <= ABSOLUTE_TOLERANCE {
+            0.0
+        } else {
+            relative
+        });
+
+        // The same algorithm in f64 must be exact: this separates the method from f32 rounding.
+        let e64 = solver64.solve(&d.wrench, &d.lo, &d.hi, &mut warm64);
+        assert_ne!(
+            e64.status,
+            AllocationStatus::IterationLimit,
+            "{name} demand {k} (f64)"
+        );
+        report.max_iterations = report.max_iterations.max(e64.iterations);
+        let j64 = problem.objective(&e64.u, &d.wrench);
+        let excess64 = j64 - reference.objective;
+        assert!(
+            excess64 <= ABSOLUTE_TOLERANCE || excess64 / reference.objective <= RELATIVE_TOLERANCE,
+            "{name} demand {k}: f64 objective {j64:e} vs clarabel {:e}\n{d:?}",
+            reference.objective
+        );
+    }
+    assert!(
+        (report.f32_misses as f64) <= F32_MISS_FRACTION * report.demands as f64,
+        "{name}: f32 missed the tolerance on {} of {} demands",
+        report.f32_misses,
+        report.demands
+    );
+    assert!(report.max_iterations < report.bound);
+    eprintln!(
+        "{name}: {} demands, {} saturated, f32 misses {}, worst relative excess beyond 1e-6 absolute {:.2e}, max iterations {} (bound {})",
+        report.demands,
+        report.saturated,
+        report.f32_misses,
+        report.worst_relative,
+        report.max_iterations,
+        report.bound
+    );
+    report
+}
+
+const CI_DEMANDS: usize = 10_000;
+
+macro_rules! certify_examples {
+    ($($name:ident),*) => {
+        $(
+            #[test]
+            fn $name() {
+                let report = certify(stringify!($name), CI_DEMANDS, 0x5eed_0001);
+                // The set must actually exercise the constrained solver.
+                assert!(report.saturated * 2 > report.demands, "only {} of {} saturated", report.saturated, report.demands);
+            }
+        )*
+    };
+}
+
+certify_examples!(
+    quad_x,
+    quad_plus,
+    seed000_hexa,
+    hexa_x,
+    hexa_x_ppnnpn,
+    seed004_hexa,
+    coax_x8,
+    tilted_hexa
+);
+
+/// A larger sweep with other seeds: `cargo test -p synth --release --test allocation_certification -- --ignored`.
+#[test]
+#[ignore = "large sweep, run on demand"]
+fn large_sweep_all_examples() {
+    for name in [
+        "quad_x",
+        "quad_plus",
+        "seed000_hexa",
+        "hexa_x",
+        "hexa_x_ppnnpn",
+        "seed004_hexa",
+        "coax_x8",
+        "tilted_hexa",
+    ] {
+        for seed in 1..=10u64 {
+            certify(name, 20_000, seed);
+        }
+    }
+}
