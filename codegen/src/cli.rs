@@ -38,6 +38,21 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Allocate one wrench with the embedded solver (the code the vehicle runs) and show the
+    /// clarabel optimum of the same problem beside it.
+    Allocate {
+        /// The airframe spec (TOML).
+        spec: PathBuf,
+        /// Desired wrench `fx,fy,fz,mx,my,mz` in N and N m, body FRD (hover: fz = -weight).
+        #[arg(long, allow_hyphen_values = true)]
+        wrench: String,
+        /// Failed rotors, 1-based, comma separated (e.g. `2,5`).
+        #[arg(long)]
+        failed: Option<String>,
+        /// Print JSON, including the problem solved (B, weights, bounds), on stdout.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Parses `args` (including the program name) and runs the command.
@@ -56,6 +71,12 @@ where
     };
     match cli.command {
         Command::Check { spec, json } => check(&spec, json),
+        Command::Allocate {
+            spec,
+            wrench,
+            failed,
+            json,
+        } => allocate(&spec, &wrench, failed.as_deref(), json),
     }
 }
 
@@ -133,5 +154,39 @@ fn check(path: &std::path::Path, json: bool) -> ExitCode {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(EXIT_INTERNAL)
+    }
+}
+
+fn allocate(path: &std::path::Path, wrench: &str, failed: Option<&str>, json: bool) -> ExitCode {
+    use crate::allocate_report::{AllocateError, parse_failed, parse_wrench, run};
+    let wrench = match parse_wrench(wrench) {
+        Ok(w) => w,
+        Err(AllocateError::Usage(m) | AllocateError::Internal(m)) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    let spec = match synth::spec::load(path) {
+        Ok(spec) => spec,
+        Err(err) => return spec_error(&err, json),
+    };
+    let result = parse_failed(failed, spec.airframe.rotor_count())
+        .and_then(|mask| run(&spec, wrench, mask, json));
+    match result {
+        Ok(text) => {
+            if print_stdout(&text) {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(EXIT_INTERNAL)
+            }
+        }
+        Err(AllocateError::Usage(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(EXIT_USER_ERROR)
+        }
+        Err(AllocateError::Internal(m)) => {
+            eprintln!("error: {}: {m}", path.display());
+            ExitCode::from(EXIT_INTERNAL)
+        }
     }
 }

@@ -2,6 +2,7 @@
 //!
 //! The maths lives in `synth`; this crate turns its results into text, JSON and (later) code.
 
+pub mod allocate_report;
 pub mod check_report;
 pub mod cli;
 pub mod diagnostics;

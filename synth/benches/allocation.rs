@@ -1,0 +1,120 @@
+//! Cost of one embedded allocation (the f32 `no_std` solver the vehicle runs), for 4, 6, 8 and
+//! 12 rotors: an unsaturated demand (hover plus a small torque: the precomputed fast path) and
+//! the worst saturated demand (most iterations, cold start) of 2,000 certification demands.
+//! Run: `cargo bench -p synth --bench allocation`.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rotorgen_runtime::allocation::{ActiveSet, AllocatorData, Bounds, allocate};
+use synth::allocation::demands::demand_set;
+use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
+use synth::allocation::{AllocationProblem, AllocationSettings};
+
+/// A 12-rotor coaxial hexacopter, built here so the benchmark does not need a 13th example.
+const DODECA: &str = r#"
+name = "coax_hexa12"
+[body]
+mass = 4.0
+inertia = [0.12, 0.12, 0.2]
+[rotor_defaults]
+ct = 1.4e-5
+cm = 2.3e-7
+omega_min = 90.0
+omega_max = 850.0
+time_constant = 0.04
+"#;
+
+fn dodeca_text() -> String {
+    let mut t = DODECA.to_string();
+    for i in 0..6 {
+        let phi = (30.0 + 60.0 * i as f64).to_radians();
+        let (x, y) = (0.35 * phi.cos(), 0.35 * phi.sin());
+        let (up, low) = if i % 2 == 0 {
+            ("ccw", "cw")
+        } else {
+            ("cw", "ccw")
+        };
+        t.push_str(&format!(
+            "[[rotor]]\nposition = [{x}, {y}, -0.05]\nspin = \"{up}\"\n"
+        ));
+        t.push_str(&format!(
+            "[[rotor]]\nposition = [{x}, {y}, 0.05]\nspin = \"{low}\"\nct = 1.12e-5\n"
+        ));
+    }
+    t
+}
+
+fn bench_case<const N: usize>(c: &mut Criterion, label: &str, text: String) {
+    let spec = synth::spec::load_str(Path::new(label), text).expect("spec");
+    let problem = AllocationProblem::new(
+        &spec.airframe,
+        AllocationSettings::from_spec(&spec.airframe),
+    );
+    let tables = EmbeddedTables::new(&problem);
+    let data: AllocatorData<N> = tables.to_runtime::<N, f32>().expect("rotor count");
+    let (lo, hi) = problem.failed_bounds(0);
+    let bounds = Bounds::<N> {
+        lo: std::array::from_fn(|i| lo[i] as f32),
+        hi: std::array::from_fn(|i| hi[i] as f32),
+    };
+    let weight = spec.airframe.body.weight() as f32;
+    let hover = [0.0, 0.0, -weight, 0.01, -0.01, 0.001];
+
+    // The worst saturated demand: most iterations from a cold start.
+    let solver = EmbeddedAllocator::new(&tables).expect("solver");
+    let demands = demand_set(&spec.airframe, &problem, 2000, 11);
+    let worst = demands
+        .iter()
+        .filter(|d| d.failed_mask == 0 && d.lo == lo)
+        .max_by_key(|d| {
+            solver
+                .solve(&d.wrench, &d.lo, &d.hi, &mut Vec::new())
+                .iterations
+        })
+        .expect("demands");
+    let worst_wrench = worst.wrench.map(|x| x as f32);
+
+    let mut group = c.benchmark_group(format!("allocate/{N}_rotors"));
+    group.bench_function("unsaturated", |b| {
+        b.iter(|| {
+            let mut warm = ActiveSet::new();
+            allocate(
+                black_box(&data),
+                black_box(&hover),
+                black_box(&bounds),
+                &mut warm,
+            )
+        })
+    });
+    group.bench_function("worst_saturated_cold", |b| {
+        b.iter(|| {
+            let mut warm = ActiveSet::new();
+            allocate(
+                black_box(&data),
+                black_box(&worst_wrench),
+                black_box(&bounds),
+                &mut warm,
+            )
+        })
+    });
+    group.finish();
+}
+
+fn read(name: &str) -> String {
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml")),
+    )
+    .expect("spec")
+}
+
+fn allocation(c: &mut Criterion) {
+    bench_case::<4>(c, "quad_x.toml", read("quad_x"));
+    bench_case::<6>(c, "hexa_x.toml", read("hexa_x"));
+    bench_case::<8>(c, "coax_x8.toml", read("coax_x8"));
+    bench_case::<12>(c, "coax_hexa12.toml", dodeca_text());
+}
+
+criterion_group!(benches, allocation);
+criterion_main!(benches);

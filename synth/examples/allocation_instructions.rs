@@ -1,0 +1,80 @@
+//! One embedded allocation per run, inside `measured_allocate`, for instruction counting:
+//! `scripts/allocation-instructions.sh` runs this under
+//! `valgrind --tool=callgrind --toggle-collect=*measured_allocate*`.
+//!
+//! Usage: `allocation_instructions SPEC CASE` with CASE `unsaturated` or `worst`.
+
+use std::hint::black_box;
+
+use rotorgen_runtime::allocation::{ActiveSet, Allocation, AllocatorData, Bounds, allocate};
+use synth::allocation::demands::demand_set;
+use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
+use synth::allocation::{AllocationProblem, AllocationSettings};
+
+#[inline(never)]
+fn measured_allocate<const N: usize>(
+    data: &AllocatorData<N>,
+    v: &[f32; 6],
+    bounds: &Bounds<N>,
+    warm: &mut ActiveSet<N>,
+) -> Allocation<N> {
+    allocate(data, v, bounds, warm)
+}
+
+fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, case: &str) {
+    let tables = EmbeddedTables::new(problem);
+    let data: AllocatorData<N> = tables.to_runtime::<N, f32>().expect("rotor count");
+    let (lo, hi) = problem.failed_bounds(0);
+    let bounds = Bounds::<N> {
+        lo: std::array::from_fn(|i| lo[i] as f32),
+        hi: std::array::from_fn(|i| hi[i] as f32),
+    };
+    let v: [f32; 6] = if case == "worst" {
+        let solver = EmbeddedAllocator::new(&tables).expect("solver");
+        let demands = demand_set(airframe, problem, 2000, 11);
+        demands
+            .iter()
+            .filter(|d| d.failed_mask == 0 && d.lo == lo)
+            .max_by_key(|d| {
+                solver
+                    .solve(&d.wrench, &d.lo, &d.hi, &mut Vec::new())
+                    .iterations
+            })
+            .expect("demands")
+            .wrench
+            .map(|x| x as f32)
+    } else {
+        [0.0, 0.0, -airframe.body.weight() as f32, 0.01, -0.01, 0.001]
+    };
+    let mut warm = ActiveSet::new();
+    let a = measured_allocate(
+        black_box(&data),
+        black_box(&v),
+        black_box(&bounds),
+        &mut warm,
+    );
+    println!(
+        "{} rotors, {case}: status {:?}, {} iterations",
+        N, a.status, a.iterations
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (Some(path), Some(case)) = (args.get(1), args.get(2)) else {
+        eprintln!("usage: allocation_instructions SPEC unsaturated|worst");
+        std::process::exit(2);
+    };
+    let spec = synth::spec::load(std::path::Path::new(path)).expect("spec");
+    let problem = AllocationProblem::new(
+        &spec.airframe,
+        AllocationSettings::from_spec(&spec.airframe),
+    );
+    match spec.airframe.rotor_count() {
+        4 => run::<4>(&problem, &spec.airframe, case),
+        6 => run::<6>(&problem, &spec.airframe, case),
+        8 => run::<8>(&problem, &spec.airframe, case),
+        12 => run::<12>(&problem, &spec.airframe, case),
+        n => eprintln!("{n} rotors: add an arm to the match"),
+    }
+}
