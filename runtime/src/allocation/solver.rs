@@ -86,8 +86,15 @@ pub fn allocate<const N: usize, T: Real>(
         let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
         let h = hi.get(i).copied().unwrap_or(T::ZERO) * inv;
         let x_unc = u.get(i).copied().unwrap_or(T::ZERO) * inv;
+        // Rotors whose unconstrained command leaves the box start at the bound it crosses
+        // (adding them one per iteration would cost a zero-length step each); the others keep
+        // their state from the previous call.
         let s = if l >= h {
             BoundState::Fixed
+        } else if x_unc < l {
+            BoundState::Lower
+        } else if x_unc > h {
+            BoundState::Upper
         } else {
             match warm.state.get(i).copied().unwrap_or_default() {
                 BoundState::Lower => BoundState::Lower,
@@ -364,8 +371,65 @@ fn subproblem<const N: usize, T: Real>(
     if free >= m && wrench_space(data, &r, state, &mut out) {
         return out;
     }
+    if free < m && rotor_space(data, &r, state, &mut out) {
+        return out;
+    }
     orthogonal(data, &r, state, &mut out);
     out
+}
+
+/// Rotor-space form, fewer free rotors than controlled axes:
+/// `(C_F^T C_F + gamma I) x_F = C_F^T r + gamma x_pref`. Returns `false` (leaving `out` alone)
+/// when a pivot is too small for f32 to resolve (free rotors whose wrenches are nearly
+/// parallel).
+fn rotor_space<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    r: &[T; WRENCH],
+    state: &[BoundState; N],
+    out: &mut [T; N],
+) -> bool {
+    let m = data.rows.min(WRENCH);
+    let gamma = data.gamma;
+    let mut index = [0usize; MAX_SYSTEM];
+    let mut k = 0usize;
+    for (i, st) in state.iter().enumerate() {
+        if *st == BoundState::Free {
+            match index.get_mut(k) {
+                Some(slot) => *slot = i,
+                None => return false,
+            }
+            k += 1;
+        }
+    }
+    let zero = [T::ZERO; WRENCH];
+    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
+    let mut b = [T::ZERO; MAX_SYSTEM];
+    for (p, (row, bp)) in a.iter_mut().zip(b.iter_mut()).enumerate().take(k) {
+        let ip = index.get(p).copied().unwrap_or(0);
+        let cp = data.columns.get(ip).unwrap_or(&zero);
+        let mut rhs = gamma * get(&data.x_pref, ip);
+        for (c, rr) in cp.iter().zip(r.iter()).take(m) {
+            rhs += *c * *rr;
+        }
+        *bp = rhs;
+        for (q, slot) in row.iter_mut().enumerate().take(p + 1) {
+            let iq = index.get(q).copied().unwrap_or(0);
+            let cq = data.columns.get(iq).unwrap_or(&zero);
+            let mut dot = if p == q { gamma } else { T::ZERO };
+            for (x1, x2) in cp.iter().zip(cq.iter()).take(m) {
+                dot += *x1 * *x2;
+            }
+            *slot = dot;
+        }
+    }
+    if factor_in_place(&mut a, k, T::HALF * gamma) < T::from_f32(PIVOT_RESOLUTION) {
+        return false;
+    }
+    solve_factored(&a, &mut b, k);
+    for (&ip, &bp) in index.iter().zip(b.iter()).take(k) {
+        set(out, ip, bp);
+    }
+    true
 }
 
 /// Wrench-space form, `m` unknowns: `(C_F C_F^T + gamma I) y = r - C_F x_pref`,
@@ -511,10 +575,11 @@ fn orthogonal_step<const N: usize, T: Real>(
         let mut best = j;
         let mut best_norm2 = -T::ONE;
         for (c, &p) in order.iter().enumerate().take(m).skip(j) {
-            let row = rows.get(p).copied().unwrap_or([T::ZERO; N]);
             let mut n2 = T::ZERO;
-            for v in row.iter().take(k) {
-                n2 += *v * *v;
+            if let Some(row) = rows.get(p) {
+                for v in row.iter().take(k) {
+                    n2 += *v * *v;
+                }
             }
             if n2 > best_norm2 {
                 best_norm2 = n2;
@@ -534,9 +599,12 @@ fn orthogonal_step<const N: usize, T: Real>(
             break;
         }
         let pj = order.get(j).copied().unwrap_or(0);
-        let mut qj = rows.get(pj).copied().unwrap_or([T::ZERO; N]);
-        for v in qj.iter_mut().take(k) {
-            *v /= norm;
+        let mut qj = [T::ZERO; N];
+        let inv = T::ONE / norm;
+        if let Some(row) = rows.get(pj) {
+            for (qv, v) in qj.iter_mut().zip(row.iter()).take(k) {
+                *qv = *v * inv;
+            }
         }
         if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(j)) {
             *slot = norm;
@@ -564,8 +632,10 @@ fn orthogonal_step<const N: usize, T: Real>(
     // (R R^T + gamma I) w = R s~, with s~ the demand in pivot order (or Q^T (-gradient)).
     let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
     let mut w = [T::ZERO; MAX_SYSTEM];
+    let zero_row = [T::ZERO; WRENCH];
+    let zero_q = [T::ZERO; N];
     for j in 0..rank {
-        let rj = rr.get(j).copied().unwrap_or([T::ZERO; WRENCH]);
+        let rj = rr.get(j).unwrap_or(&zero_row);
         let mut rhs = T::ZERO;
         match gradient {
             None => {
@@ -575,7 +645,7 @@ fn orthogonal_step<const N: usize, T: Real>(
                 }
             }
             Some(g) => {
-                let qj = q.get(j).copied().unwrap_or([T::ZERO; N]);
+                let qj = q.get(j).unwrap_or(&zero_q);
                 for (qv, gv) in qj.iter().zip(g.iter()).take(k) {
                     rhs -= *qv * *gv;
                 }
@@ -585,7 +655,7 @@ fn orthogonal_step<const N: usize, T: Real>(
             *slot = rhs;
         }
         for l in 0..=j {
-            let rl = rr.get(l).copied().unwrap_or([T::ZERO; WRENCH]);
+            let rl = rr.get(l).unwrap_or(&zero_row);
             let mut dot = if l == j { gamma } else { T::ZERO };
             for (c, (x1, x2)) in rj.iter().zip(rl.iter()).enumerate().take(m) {
                 if c >= j {
