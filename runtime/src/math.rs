@@ -5,22 +5,29 @@
 ///
 /// A bit-level first guess (within ~4 %) and three Newton steps (each doubling the correct digits)
 /// reach f32 precision using only multiply, add and divide, which the M4F does in hardware.
+#[inline]
 pub fn sqrt(x: f32) -> f32 {
-    if x.is_nan() || x <= 0.0 {
-        return 0.0;
-    }
-    if x == f32::INFINITY {
-        return x;
-    }
-    if x < f32::MIN_POSITIVE {
-        // Subnormal: the bit-level guess is poor there; scale by 2^46 (exact) and back by 2^23.
-        return sqrt(x * 70_368_744_177_664.0) / 8_388_608.0;
+    // One comparison pair on the common path (normal, finite, positive); NaN fails both.
+    if !(x >= f32::MIN_POSITIVE && x < f32::INFINITY) {
+        return sqrt_special(x);
     }
     let mut y = f32::from_bits((x.to_bits() >> 1) + 0x1fbd_1df5);
     y = 0.5 * (y + x / y);
     y = 0.5 * (y + x / y);
     y = 0.5 * (y + x / y);
     y
+}
+
+#[cold]
+fn sqrt_special(x: f32) -> f32 {
+    if x.is_nan() || x <= 0.0 {
+        0.0
+    } else if x == f32::INFINITY {
+        x
+    } else {
+        // Subnormal: the bit-level guess is poor there; scale by 2^46 (exact) and back by 2^23.
+        sqrt(x * 70_368_744_177_664.0) / 8_388_608.0
+    }
 }
 
 #[cfg(test)]

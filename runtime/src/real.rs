@@ -87,6 +87,7 @@ impl Real for f32 {
     fn min(self, other: Self) -> Self {
         f32::min(self, other)
     }
+    #[inline]
     fn sqrt(self) -> Self {
         crate::math::sqrt(self)
     }

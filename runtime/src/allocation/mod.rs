@@ -33,8 +33,10 @@ pub const WRENCH: usize = 6;
 /// `[0, 1]` and the weighted matrix `C` has entries of order one; that keeps f32 accurate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AllocatorData<const N: usize, T = f32> {
-    /// Effectiveness matrix `B`, rows Fx, Fy, Fz, Mx, My, Mz, per unit `w^2`.
-    pub effectiveness: [[T; N]; WRENCH],
+    /// Effectiveness matrix `B` by columns: entry `i` is rotor `i`'s wrench (Fx, Fy, Fz, Mx,
+    /// My, Mz) per unit `w^2`. Column-major so the achieved wrench is a short fixed-length
+    /// loop per rotor.
+    pub rotor_wrench: [[T; WRENCH]; N],
     /// Number of wrench axes the allocator controls (the rest have zero weight), at most 6.
     pub rows: usize,
     /// Which wrench component each controlled axis is (first `rows` entries used).
@@ -52,7 +54,8 @@ pub struct AllocatorData<const N: usize, T = f32> {
     pub gamma: T,
     /// `u_pref / u_scale`.
     pub x_pref: [T; N],
-    /// Unconstrained solution `u = u_offset + wrench_gain v` (all rotors free), rad^2/s^2.
+    /// Unconstrained solution `u = u_offset + wrench_gain v` (all rotors free; columns Fx ... Mz,
+    /// zero for axes not controlled), rad^2/s^2.
     pub wrench_gain: [[T; WRENCH]; N],
     /// See [`AllocatorData::wrench_gain`].
     pub u_offset: [T; N],
@@ -66,7 +69,7 @@ impl<const N: usize, T: Real> AllocatorData<N, T> {
     /// All-zero tables (allocates nothing); useful only as a placeholder in examples and tests.
     pub const fn zeroed() -> Self {
         Self {
-            effectiveness: [[T::ZERO; N]; WRENCH],
+            rotor_wrench: [[T::ZERO; WRENCH]; N],
             rows: 0,
             row_index: [0; WRENCH],
             row_weight: [T::ZERO; WRENCH],

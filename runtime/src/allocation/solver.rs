@@ -32,49 +32,62 @@ pub fn allocate<const N: usize, T: Real>(
     bounds: &Bounds<N, T>,
     warm: &mut ActiveSet<N>,
 ) -> Allocation<N, T> {
-    let mut lo = [T::ZERO; N];
-    let mut hi = [T::ZERO; N];
-    for (((l, h), &bl), &bh) in lo
-        .iter_mut()
-        .zip(hi.iter_mut())
-        .zip(bounds.lo.iter())
-        .zip(bounds.hi.iter())
-    {
-        *l = if bl.is_finite() {
-            bl.max(T::ZERO)
-        } else {
-            T::ZERO
-        };
-        *h = if bh.is_finite() { bh.max(*l) } else { *l };
-    }
-
     if !demand.iter().all(|v| v.is_finite()) {
         let mut u = [T::ZERO; N];
-        for ((ui, (&xp, &s)), (&l, &h)) in u
+        for (((ui, (&xp, &s)), &bl), &bh) in u
             .iter_mut()
             .zip(data.x_pref.iter().zip(data.u_scale.iter()))
-            .zip(lo.iter().zip(hi.iter()))
+            .zip(bounds.lo.iter())
+            .zip(bounds.hi.iter())
         {
+            let (l, h) = sanitise(bl, bh);
             *ui = (xp * s).clamp_to(l, h);
         }
         *warm = ActiveSet::new();
-        return finish(data, demand, u, *warm, AllocationStatus::InvalidDemand, 0);
+        let mut out = finish(
+            data,
+            &[T::ZERO; WRENCH],
+            u,
+            *warm,
+            AllocationStatus::InvalidDemand,
+            0,
+        );
+        out.unallocated = [T::ZERO; WRENCH];
+        return out;
     }
 
-    // Fast path: the precomputed unconstrained optimum.
+    // Fast path: the precomputed unconstrained optimum, checked against the (sanitised) box.
+    let m = data.rows.min(WRENCH);
     let mut u = data.u_offset;
-    for (ui, gain) in u.iter_mut().zip(data.wrench_gain.iter()) {
+    let mut lo = [T::ZERO; N];
+    let mut hi = [T::ZERO; N];
+    let mut inside = true;
+    for ((((ui, gain), (l, h)), &bl), &bh) in u
+        .iter_mut()
+        .zip(data.wrench_gain.iter())
+        .zip(lo.iter_mut().zip(hi.iter_mut()))
+        .zip(bounds.lo.iter())
+        .zip(bounds.hi.iter())
+    {
         for (g, v) in gain.iter().zip(demand.iter()) {
             *ui += *g * *v;
         }
+        (*l, *h) = sanitise(bl, bh);
+        inside &= *ui >= *l && *ui <= *h;
     }
-    let inside = u
-        .iter()
-        .zip(lo.iter().zip(hi.iter()))
-        .all(|(&u, (&l, &h))| u >= l && u <= h);
     if inside {
         *warm = ActiveSet::new();
         return finish(data, demand, u, *warm, AllocationStatus::Unconstrained, 0);
+    }
+    // Weighted demand on the controlled axes.
+    let mut t = [T::ZERO; WRENCH];
+    for ((tk, &row), &w) in t
+        .iter_mut()
+        .zip(data.row_index.iter())
+        .zip(data.row_weight.iter())
+        .take(m)
+    {
+        *tk = w * demand.get(row).copied().unwrap_or(T::ZERO);
     }
 
     let mut xl = [T::ZERO; N];
@@ -113,15 +126,6 @@ pub fn allocate<const N: usize, T: Real>(
         if let Some(slot) = state.get_mut(i) {
             *slot = s;
         }
-    }
-
-    // Weighted demand on the controlled axes.
-    let m = data.rows.min(WRENCH);
-    let mut t = [T::ZERO; WRENCH];
-    for (k, tk) in t.iter_mut().enumerate().take(m) {
-        let row = data.row_index.get(k).copied().unwrap_or(0);
-        let w = data.row_weight.get(k).copied().unwrap_or(T::ZERO);
-        *tk = w * demand.get(row).copied().unwrap_or(T::ZERO);
     }
 
     let mut status = AllocationStatus::IterationLimit;
@@ -321,6 +325,19 @@ fn most_violated<const N: usize, T: Real>(
         }
     }
     worst
+}
+
+/// Lower bounds below 0 or non-finite become 0; upper bounds below the lower bound or
+/// non-finite become the lower bound.
+#[inline]
+fn sanitise<T: Real>(lo: T, hi: T) -> (T, T) {
+    let l = if lo.is_finite() {
+        lo.max(T::ZERO)
+    } else {
+        T::ZERO
+    };
+    let h = if hi.is_finite() { hi.max(l) } else { l };
+    (l, h)
 }
 
 fn get<const N: usize, T: Real>(a: &[T; N], i: usize) -> T {
@@ -754,9 +771,9 @@ fn finish<const N: usize, T: Real>(
         *w = ui.sqrt();
     }
     let mut achieved = [T::ZERO; WRENCH];
-    for (a, row) in achieved.iter_mut().zip(data.effectiveness.iter()) {
-        for (b, ui) in row.iter().zip(u.iter()) {
-            *a += *b * *ui;
+    for (column, &ui) in data.rotor_wrench.iter().zip(u.iter()) {
+        for (a, b) in achieved.iter_mut().zip(column.iter()) {
+            *a += *b * ui;
         }
     }
     let mut unallocated = [T::ZERO; WRENCH];
@@ -765,7 +782,7 @@ fn finish<const N: usize, T: Real>(
         .zip(demand.iter())
         .zip(achieved.iter())
     {
-        *r = if d.is_finite() { *d - *a } else { T::ZERO };
+        *r = *d - *a;
     }
     Allocation {
         u,
@@ -789,7 +806,7 @@ mod tests {
     /// `minimise (u1 + u2 - v)^2 + gamma |u - 0.5|^2` on the box.
     fn pair() -> AllocatorData<2> {
         let mut d = AllocatorData::<2>::zeroed();
-        d.effectiveness[2] = [1.0, 1.0];
+        d.rotor_wrench = [[0.0, 0.0, 1.0, 0.0, 0.0, 0.0]; 2];
         d.rows = 1;
         d.row_index[0] = 2;
         d.row_weight[0] = 1.0;

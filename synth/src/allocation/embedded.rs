@@ -41,7 +41,7 @@ pub struct EmbeddedTables {
     pub gamma: f64,
     /// `u_pref / u_scale`.
     pub x_pref: Vec<f64>,
-    /// Unconstrained solution gain, n rows of 6.
+    /// Unconstrained solution gain, n rows of 6 (columns Fx ... Mz).
     pub wrench_gain: Vec<[f64; WRENCH]>,
     /// Unconstrained solution offset.
     pub u_offset: Vec<f64>,
@@ -120,7 +120,7 @@ impl EmbeddedTables {
         let mut d = AllocatorData::<N, T>::zeroed();
         for i in 0..N {
             for k in 0..WRENCH {
-                d.effectiveness[k][i] = T::from_f64(self.effectiveness[i][k]);
+                d.rotor_wrench[i][k] = T::from_f64(self.effectiveness[i][k]);
                 d.wrench_gain[i][k] = T::from_f64(self.wrench_gain[i][k]);
             }
             for (r, c) in self.columns[i].iter().enumerate() {
