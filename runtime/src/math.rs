@@ -8,7 +8,7 @@
 #[inline]
 pub fn sqrt(x: f32) -> f32 {
     // One comparison pair on the common path (normal, finite, positive); NaN fails both.
-    if !(x >= f32::MIN_POSITIVE && x < f32::INFINITY) {
+    if !(f32::MIN_POSITIVE..f32::INFINITY).contains(&x) {
         return sqrt_special(x);
     }
     let mut y = f32::from_bits((x.to_bits() >> 1) + 0x1fbd_1df5);
