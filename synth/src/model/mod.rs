@@ -1,0 +1,241 @@
+//! The nonlinear flight-dynamics model of an airframe: one function, [`Model::derivative`],
+//! computes the state derivative, and everything else (simulation, trim, linearisation) calls
+//! it rather than re-deriving the physics.
+//!
+//! Frames and signs follow `../shared/conventions.md`: world NED, body FRD, attitude `q` rotates
+//! body vectors into the world, rotor `i` makes `F_i = ct_i w_i^2 a_i` and
+//! `M_i = r_i x F_i - s_i cm_i w_i^2 a_i`.
+
+mod integrate;
+
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+pub use integrate::rk4_step;
+
+use crate::spec::Airframe;
+
+/// One rotor as the model needs it beyond its column of the effectiveness matrix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RotorModel {
+    /// Unit thrust axis, body FRD.
+    pub axis: Vector3<f64>,
+    /// `s_i`: +1 ccw, -1 cw.
+    pub spin_sign: f64,
+    /// Rotor and propeller inertia about the spin axis, kg m^2.
+    pub inertia: f64,
+    /// Motor time constant, s.
+    pub time_constant: f64,
+    /// Speed limits, rad/s.
+    pub omega_min: f64,
+    /// See [`RotorModel::omega_min`].
+    pub omega_max: f64,
+}
+
+/// The airframe's rigid body and rotors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Inertia tensor, body FRD, kg m^2.
+    pub inertia: Matrix3<f64>,
+    /// Its inverse.
+    pub inertia_inv: Matrix3<f64>,
+    /// Gravity, m/s^2 (along world +z).
+    pub gravity: f64,
+    /// Linear drag along body x, y, z, N/(m/s), acting on the velocity relative to the air.
+    pub drag: Vector3<f64>,
+    /// Rotors in spec order.
+    pub rotors: Vec<RotorModel>,
+    /// The effectiveness matrix (6 x n) of [`crate::effectiveness`]: the model's rotor forces
+    /// and torques come from it, so the two can never disagree.
+    pub effectiveness: nalgebra::DMatrix<f64>,
+}
+
+/// The full state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Position, world NED, m.
+    pub position: Vector3<f64>,
+    /// Velocity, world NED, m/s.
+    pub velocity: Vector3<f64>,
+    /// Attitude, body FRD to world NED.
+    pub attitude: UnitQuaternion<f64>,
+    /// Angular velocity, body FRD, rad/s.
+    pub angular_velocity: Vector3<f64>,
+    /// Rotor speeds, rad/s (>= 0).
+    pub rotor_speed: Vec<f64>,
+}
+
+/// Time derivative of a [`State`]; the attitude part is the raw quaternion derivative.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Derivative {
+    /// d position / dt.
+    pub position: Vector3<f64>,
+    /// d velocity / dt.
+    pub velocity: Vector3<f64>,
+    /// d q / dt.
+    pub attitude: Quaternion<f64>,
+    /// d angular velocity / dt.
+    pub angular_velocity: Vector3<f64>,
+    /// d rotor speed / dt.
+    pub rotor_speed: Vec<f64>,
+}
+
+/// What acts on the vehicle besides its rotors and gravity at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Environment {
+    /// External force, world NED, N (e.g. the seed-003 wind `0.5 sin(t)` on each axis).
+    pub force: Vector3<f64>,
+    /// Air velocity, world NED, m/s (drag acts on the velocity relative to it).
+    pub wind: Vector3<f64>,
+    /// Angular acceleration added to the body-rate dynamics, rad/s^2 (seed 004's `D_Omega`).
+    pub angular_acceleration: Vector3<f64>,
+}
+
+/// The state of one rotor's hardware.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RotorHealth {
+    /// Works as specified.
+    Nominal,
+    /// Produces this fraction (0 to 1) of its nominal thrust and reaction torque.
+    Degraded(f64),
+    /// Stopped: its speed decays to 0 whatever it is commanded.
+    Stopped,
+}
+
+impl Model {
+    /// Builds the model of a validated airframe.
+    pub fn from_airframe(airframe: &Airframe) -> Self {
+        let inertia = airframe.body.inertia;
+        // Validation guarantees a symmetric positive definite tensor.
+        let inertia_inv = inertia.try_inverse().unwrap_or_else(Matrix3::identity);
+        Self {
+            effectiveness: crate::effectiveness::effectiveness(&airframe.rotors),
+            mass: airframe.body.mass,
+            inertia,
+            inertia_inv,
+            gravity: airframe.body.gravity,
+            drag: airframe.body.drag,
+            rotors: airframe
+                .rotors
+                .iter()
+                .map(|r| RotorModel {
+                    axis: r.axis,
+                    spin_sign: r.spin.sign(),
+                    inertia: r.inertia,
+                    time_constant: r.time_constant,
+                    omega_min: r.omega_min,
+                    omega_max: r.omega_max,
+                })
+                .collect(),
+        }
+    }
+
+    /// Number of rotors.
+    pub fn rotor_count(&self) -> usize {
+        self.rotors.len()
+    }
+
+    /// Force and torque (body FRD) that the rotors make at `speeds`, scaled by their health.
+    pub fn rotor_wrench(
+        &self,
+        speeds: &[f64],
+        health: &[RotorHealth],
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let mut wrench = nalgebra::Vector6::zeros();
+        for (i, column) in self.effectiveness.column_iter().enumerate() {
+            let w = speeds.get(i).copied().unwrap_or(0.0);
+            let scale = match health.get(i).copied().unwrap_or(RotorHealth::Nominal) {
+                RotorHealth::Nominal => 1.0,
+                RotorHealth::Degraded(f) => f.clamp(0.0, 1.0),
+                RotorHealth::Stopped => 0.0,
+            };
+            wrench += column * (scale * w * w);
+        }
+        (
+            wrench.fixed_rows::<3>(0).into_owned(),
+            wrench.fixed_rows::<3>(3).into_owned(),
+        )
+    }
+
+    /// The state derivative for rotor speed commands `command` (rad/s; clamped to each rotor's
+    /// limits, and ignored for stopped rotors), rotor `health`, and `environment`.
+    ///
+    /// Rotors follow their commands as first-order lags. The body feels the rotors' wrench,
+    /// gravity, linear drag on the air-relative velocity, the external force, the gyroscopic
+    /// torque `-w x h_r` of the rotors' angular momentum `h_r = sum J_r s_i w_i a_i`, and the
+    /// reaction `-sum J_r s_i dw_i/dt a_i` of the motor torque that changes their speed.
+    pub fn derivative(
+        &self,
+        state: &State,
+        command: &[f64],
+        health: &[RotorHealth],
+        environment: &Environment,
+    ) -> Derivative {
+        let n = self.rotor_count();
+        let mut rotor_rate = vec![0.0; n];
+        let mut rotor_momentum = Vector3::zeros();
+        let mut reaction = Vector3::zeros();
+        for (i, r) in self.rotors.iter().enumerate() {
+            let w = state.rotor_speed.get(i).copied().unwrap_or(0.0);
+            let stopped = matches!(health.get(i), Some(RotorHealth::Stopped));
+            let target = if stopped {
+                0.0
+            } else {
+                command
+                    .get(i)
+                    .copied()
+                    .unwrap_or(0.0)
+                    .clamp(r.omega_min, r.omega_max)
+            };
+            rotor_rate[i] = (target - w) / r.time_constant;
+            rotor_momentum += r.axis * (r.inertia * r.spin_sign * w);
+            reaction -= r.axis * (r.inertia * r.spin_sign * rotor_rate[i]);
+        }
+        let (force_body, torque_body) = self.rotor_wrench(&state.rotor_speed, health);
+        let rotation = state.attitude.to_rotation_matrix();
+        let air_body = rotation.transpose() * (state.velocity - environment.wind);
+        let drag_body = -self.drag.component_mul(&air_body);
+        let acceleration = (rotation * (force_body + drag_body) + environment.force) / self.mass
+            + Vector3::new(0.0, 0.0, self.gravity);
+        let omega = state.angular_velocity;
+        let momentum = self.inertia * omega + rotor_momentum;
+        let angular_acceleration = self.inertia_inv
+            * (torque_body - omega.cross(&momentum) + reaction)
+            + environment.angular_acceleration;
+        let q = state.attitude.quaternion();
+        let attitude = q * Quaternion::new(0.0, omega.x, omega.y, omega.z) * 0.5;
+        Derivative {
+            position: state.velocity,
+            velocity: acceleration,
+            attitude,
+            angular_velocity: angular_acceleration,
+            rotor_speed: rotor_rate,
+        }
+    }
+
+    /// Level hover at the origin: zero velocity and rates, identity attitude, and the rotors at
+    /// the minimum-norm hover speeds (clamped to their limits). `None` when those speeds do not
+    /// produce thrust equal to the weight with zero torque.
+    pub fn hover_trim(&self) -> Option<State> {
+        let mut v = nalgebra::DVector::zeros(6);
+        v[2] = -self.mass * self.gravity;
+        let (u, exact) = crate::analysis::minimum_norm_solution(&self.effectiveness, &v);
+        let feasible = self.rotors.iter().zip(u.iter()).all(|(r, &u)| {
+            u >= r.omega_min.powi(2) * (1.0 - 1e-12) && u <= r.omega_max.powi(2) * (1.0 + 1e-12)
+        });
+        if !exact || !feasible {
+            return None;
+        }
+        Some(State {
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+            attitude: UnitQuaternion::identity(),
+            angular_velocity: Vector3::zeros(),
+            rotor_speed: u.iter().map(|u| u.max(0.0).sqrt()).collect(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

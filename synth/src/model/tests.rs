@@ -1,0 +1,288 @@
+use super::*;
+use nalgebra::DMatrix;
+
+fn example(name: &str) -> Model {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml"));
+    let spec = crate::spec::load(&path).expect("example spec");
+    Model::from_airframe(&spec.airframe)
+}
+
+fn examples() -> Vec<Model> {
+    [
+        "quad_x",
+        "quad_plus",
+        "seed000_hexa",
+        "hexa_x",
+        "hexa_x_ppnnpn",
+        "seed004_hexa",
+        "coax_x8",
+        "tilted_hexa",
+    ]
+    .iter()
+    .map(|n| example(n))
+    .collect()
+}
+
+fn nominal(n: usize) -> Vec<RotorHealth> {
+    vec![RotorHealth::Nominal; n]
+}
+
+/// A body with no rotor forces at all and one spinning rotor of inertia `jr` (for the
+/// gyroscopic test), or none.
+fn bare_body(inertia: Matrix3<f64>, rotor: Option<(Vector3<f64>, f64, f64)>) -> Model {
+    let rotors: Vec<RotorModel> = rotor
+        .into_iter()
+        .map(|(axis, spin_sign, jr)| RotorModel {
+            axis,
+            spin_sign,
+            inertia: jr,
+            time_constant: 0.03,
+            omega_min: 0.0,
+            omega_max: 2000.0,
+        })
+        .collect();
+    Model {
+        mass: 1.0,
+        inertia,
+        inertia_inv: inertia.try_inverse().expect("invertible"),
+        gravity: 9.81,
+        drag: Vector3::zeros(),
+        effectiveness: DMatrix::zeros(6, rotors.len()),
+        rotors,
+    }
+}
+
+fn still(n: usize) -> State {
+    State {
+        position: Vector3::zeros(),
+        velocity: Vector3::zeros(),
+        attitude: UnitQuaternion::identity(),
+        angular_velocity: Vector3::zeros(),
+        rotor_speed: vec![0.0; n],
+    }
+}
+
+#[test]
+fn free_fall_with_rotors_stopped() {
+    let mut model = example("hexa_x");
+    model.drag = Vector3::zeros();
+    let n = model.rotor_count();
+    let health = vec![RotorHealth::Stopped; n];
+    let mut s = still(n);
+    let h = 1e-3;
+    for _ in 0..2000 {
+        s = rk4_step(
+            &model,
+            &s,
+            &vec![500.0; n],
+            &health,
+            &Environment::default(),
+            h,
+        );
+    }
+    let t = 2.0;
+    let g = model.gravity;
+    assert!(
+        (s.velocity - Vector3::new(0.0, 0.0, g * t)).norm() < 1e-9,
+        "{}",
+        s.velocity
+    );
+    assert!(
+        (s.position - Vector3::new(0.0, 0.0, 0.5 * g * t * t)).norm() < 1e-9,
+        "{}",
+        s.position
+    );
+    assert!(s.attitude.angle() < 1e-12 && s.angular_velocity.norm() < 1e-12);
+}
+
+#[test]
+fn hover_trim_has_zero_derivative_for_every_example() {
+    for model in examples() {
+        let trim = model.hover_trim().expect("examples hover");
+        let n = model.rotor_count();
+        let d = model.derivative(
+            &trim,
+            &trim.rotor_speed,
+            &nominal(n),
+            &Environment::default(),
+        );
+        assert!(
+            d.velocity.norm() < 1e-9 * model.gravity,
+            "dv = {}",
+            d.velocity
+        );
+        assert!(
+            d.angular_velocity.norm() < 1e-9,
+            "dw = {}",
+            d.angular_velocity
+        );
+        assert!(d.position.norm() == 0.0 && d.attitude.norm() == 0.0);
+        assert!(d.rotor_speed.iter().all(|r| *r == 0.0));
+    }
+}
+
+#[test]
+fn rotor_forces_and_torques_follow_the_effectiveness_matrix() {
+    // One rotor at a time, body level and at rest, no rotor inertia: m a - m g e3 = B_F u and
+    // J dw/dt = B_M u, with B built from the spec by crate::effectiveness.
+    for name in ["hexa_x", "tilted_hexa", "coax_x8"] {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml"));
+        let spec = crate::spec::load(&path).expect("spec");
+        let b = crate::effectiveness::effectiveness(&spec.airframe.rotors);
+        let mut model = Model::from_airframe(&spec.airframe);
+        for r in &mut model.rotors {
+            r.inertia = 0.0;
+        }
+        let n = model.rotor_count();
+        for i in 0..n {
+            let mut s = still(n);
+            s.rotor_speed[i] = 400.0;
+            let d = model.derivative(
+                &s,
+                &s.rotor_speed.clone(),
+                &nominal(n),
+                &Environment::default(),
+            );
+            let u = 400.0f64 * 400.0;
+            let force = (d.velocity - Vector3::new(0.0, 0.0, model.gravity)) * model.mass;
+            let torque = model.inertia * d.angular_velocity;
+            for k in 0..3 {
+                assert!(
+                    (force[k] - b[(k, i)] * u).abs() < 1e-9,
+                    "{name} rotor {i} F{k}"
+                );
+                assert!(
+                    (torque[k] - b[(3 + k, i)] * u).abs() < 1e-9,
+                    "{name} rotor {i} M{k}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn tumbling_conserves_angular_momentum_and_energy() {
+    // Full, asymmetric inertia; no rotor effects; 10 s at 1 kHz. RK4 drift stated: below 1e-9
+    // relative for both quantities.
+    let inertia = Matrix3::new(
+        0.03, 0.002, -0.001, 0.002, 0.045, 0.003, -0.001, 0.003, 0.06,
+    );
+    let model = bare_body(inertia, None);
+    let mut s = still(0);
+    s.angular_velocity = Vector3::new(2.0, -3.0, 1.5);
+    let momentum = |s: &State| s.attitude * (model.inertia * s.angular_velocity);
+    let energy = |s: &State| {
+        0.5 * s
+            .angular_velocity
+            .dot(&(model.inertia * s.angular_velocity))
+    };
+    let (l0, e0) = (momentum(&s), energy(&s));
+    let env = Environment::default();
+    for _ in 0..10_000 {
+        s = rk4_step(&model, &s, &[], &[], &env, 1e-3);
+    }
+    let dl = (momentum(&s) - l0).norm() / l0.norm();
+    let de = (energy(&s) - e0).abs() / e0;
+    assert!(
+        dl < 1e-9 && de < 1e-9,
+        "momentum drift {dl:e}, energy drift {de:e}"
+    );
+    assert!((s.attitude.quaternion().norm() - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn gyroscopic_torque_has_the_hand_derived_sign() {
+    // A ccw rotor with upward thrust axis a = [0, 0, -1] spins at w, so its angular momentum in
+    // the body is h = J_r w a = [0, 0, -J_r w]. Rolling at p turns h: dh/dt = [p, 0, 0] x h =
+    // [0, p J_r w, 0]. The body supplies that torque to the rotor and feels the opposite, so it
+    // pitches nose down: dq/dt = -p J_r w / Iyy.
+    let (jr, w, p) = (3e-5, 800.0, 2.0);
+    let inertia = Matrix3::from_diagonal(&Vector3::new(0.02, 0.03, 0.04));
+    let model = bare_body(inertia, Some((Vector3::new(0.0, 0.0, -1.0), 1.0, jr)));
+    let mut s = still(1);
+    s.rotor_speed[0] = w;
+    s.angular_velocity = Vector3::new(p, 0.0, 0.0);
+    let d = model.derivative(&s, &[w], &nominal(1), &Environment::default());
+    let expected = -p * jr * w / 0.03;
+    assert!(
+        (d.angular_velocity.y - expected).abs() < 1e-12,
+        "{} vs {expected}",
+        d.angular_velocity.y
+    );
+    assert!(d.angular_velocity.x.abs() < 1e-15 && d.angular_velocity.z.abs() < 1e-15);
+}
+
+#[test]
+fn spinning_up_a_rotor_yaws_the_body_the_other_way() {
+    // Accelerating a ccw rotor (angular momentum along its axis, up = -z) needs a motor torque
+    // along -z on the rotor; the body gets +z: positive (nose-right) yaw acceleration.
+    let jr = 3e-5;
+    let model = bare_body(
+        Matrix3::identity() * 0.02,
+        Some((Vector3::new(0.0, 0.0, -1.0), 1.0, jr)),
+    );
+    let s = still(1);
+    let d = model.derivative(&s, &[600.0], &nominal(1), &Environment::default());
+    let dw = 600.0 / 0.03;
+    assert!((d.rotor_speed[0] - dw).abs() < 1e-9);
+    assert!(
+        (d.angular_velocity.z - jr * dw / 0.02).abs() < 1e-9,
+        "{}",
+        d.angular_velocity.z
+    );
+}
+
+#[test]
+fn motor_lag_step_response_is_first_order() {
+    let model = bare_body(
+        Matrix3::identity() * 0.02,
+        Some((Vector3::new(0.0, 0.0, -1.0), 1.0, 0.0)),
+    );
+    let mut s = still(1);
+    s.rotor_speed[0] = 200.0;
+    let h = 1e-3;
+    for k in 1..=100 {
+        s = rk4_step(
+            &model,
+            &s,
+            &[700.0],
+            &nominal(1),
+            &Environment::default(),
+            h,
+        );
+        let t = k as f64 * h;
+        let exact = 700.0 + (200.0 - 700.0) * (-t / 0.03).exp();
+        // RK4 truncation at h/T = 1/30 is about 2e-9 of the step size per unit time.
+        assert!(
+            (s.rotor_speed[0] - exact).abs() < 1e-8 * 500.0,
+            "t = {t}: {} vs {exact}",
+            s.rotor_speed[0]
+        );
+    }
+    // Commands beyond the limit are clamped: the speed approaches omega_max, never more.
+    let mut s = still(1);
+    for _ in 0..1000 {
+        s = rk4_step(&model, &s, &[1e6], &nominal(1), &Environment::default(), h);
+    }
+    assert!(s.rotor_speed[0] <= 2000.0 && s.rotor_speed[0] > 1999.0);
+}
+
+#[test]
+fn a_stopped_rotor_spins_down_and_stops_pushing() {
+    let model = example("hexa_x");
+    let mut s = model.hover_trim().expect("hover");
+    let n = model.rotor_count();
+    let mut health = nominal(n);
+    health[0] = RotorHealth::Stopped;
+    let command = s.rotor_speed.clone();
+    let d = model.derivative(&s, &command, &health, &Environment::default());
+    assert!(d.rotor_speed[0] < 0.0, "spins down");
+    // Immediately after the stop its thrust is gone: the vehicle sinks and tips.
+    assert!(d.velocity.z > 0.0 && d.angular_velocity.norm() > 0.0);
+    for _ in 0..1000 {
+        s = rk4_step(&model, &s, &command, &health, &Environment::default(), 1e-3);
+    }
+    assert!(s.rotor_speed[0] < 1e-6 * command[0]);
+}
