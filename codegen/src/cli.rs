@@ -38,6 +38,27 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Linearise the flight dynamics about hover (or trimmed flight at `--velocity`) and print
+    /// the continuous and zero-order-hold discrete error-state models.
+    Linearize {
+        /// The airframe spec (TOML).
+        spec: PathBuf,
+        /// Discretisation period, s.
+        #[arg(long, default_value_t = 0.001)]
+        dt: f64,
+        /// Treat rotor speeds as inputs (no motor lag states).
+        #[arg(long)]
+        reduced: bool,
+        /// Trim at this world NED velocity `vn,ve,vd` (m/s) instead of hover.
+        #[arg(long, allow_hyphen_values = true)]
+        velocity: Option<String>,
+        /// Heading for `--velocity`, degrees.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        yaw_deg: f64,
+        /// Print `{"dt", "states", "inputs", "A_continuous", "B_continuous", "A", "B"}`.
+        #[arg(long)]
+        json: bool,
+    },
     /// Allocate one wrench with the embedded solver (the code the vehicle runs) and show the
     /// clarabel optimum of the same problem beside it.
     Allocate {
@@ -71,6 +92,14 @@ where
     };
     match cli.command {
         Command::Check { spec, json } => check(&spec, json),
+        Command::Linearize {
+            spec,
+            dt,
+            reduced,
+            velocity,
+            yaw_deg,
+            json,
+        } => linearize(&spec, dt, reduced, velocity.as_deref(), yaw_deg, json),
         Command::Allocate {
             spec,
             wrench,
@@ -188,5 +217,86 @@ fn allocate(path: &std::path::Path, wrench: &str, failed: Option<&str>, json: bo
             eprintln!("error: {}: {m}", path.display());
             ExitCode::from(EXIT_INTERNAL)
         }
+    }
+}
+
+fn linearize(
+    path: &std::path::Path,
+    dt: f64,
+    reduced: bool,
+    velocity: Option<&str>,
+    yaw_deg: f64,
+    json: bool,
+) -> ExitCode {
+    use synth::linearize::{RotorDynamics, constant_velocity, hover, linearize};
+    if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
+        eprintln!("error: --dt: found {dt}, expected a period in s, > 0 and <= 1");
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    if !yaw_deg.is_finite() {
+        eprintln!("error: --yaw-deg: found {yaw_deg}, expected a finite angle in degrees");
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    let velocity = match velocity {
+        None => None,
+        Some(text) => {
+            let parts: Vec<Option<f64>> = text
+                .split(',')
+                .map(|p| p.trim().parse::<f64>().ok().filter(|x| x.is_finite()))
+                .collect();
+            match parts.as_slice() {
+                [Some(n), Some(e), Some(d)] => Some(nalgebra::Vector3::new(*n, *e, *d)),
+                _ => {
+                    eprintln!(
+                        "error: --velocity: found {text:?}, expected three finite numbers vn,ve,vd in m/s (NED)"
+                    );
+                    return ExitCode::from(EXIT_USER_ERROR);
+                }
+            }
+        }
+    };
+    let spec = match synth::spec::load(path) {
+        Ok(spec) => spec,
+        Err(err) => return spec_error(&err, json),
+    };
+    let model = synth::model::Model::from_airframe(&spec.airframe);
+    let op = match velocity {
+        None => hover(&model),
+        Some(v) => constant_velocity(&model, v, yaw_deg.to_radians()),
+    };
+    let op = match op {
+        Ok(op) => op,
+        Err(err) => {
+            eprintln!("error: {}: {err}", path.display());
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    let rotors = if reduced {
+        RotorDynamics::Reduced
+    } else {
+        RotorDynamics::Lagged
+    };
+    let lin = linearize(&model, &op, rotors, dt);
+    let text = if json {
+        serde_json::to_string_pretty(&lin).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    } else {
+        let eig = lin.a.complex_eigenvalues();
+        let largest = eig.iter().map(|z| z.norm()).fold(0.0f64, f64::max);
+        format!(
+            "rotorgen linearize: {} ({})\n  {} states: {}\n  {} inputs: {}\n  dt = {} s; largest discrete eigenvalue magnitude {:.6} (open loop)\n  use --json for the matrices\n",
+            spec.airframe.name,
+            path.display(),
+            lin.states.len(),
+            lin.states.join(", "),
+            lin.inputs.len(),
+            lin.inputs.join(", "),
+            lin.dt,
+            largest
+        )
+    };
+    if print_stdout(&text) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_INTERNAL)
     }
 }

@@ -7,6 +7,7 @@ pub mod allocation;
 pub mod analysis;
 pub mod convex;
 pub mod effectiveness;
+pub mod linearize;
 pub mod model;
 pub mod spec;
 pub mod validate;
