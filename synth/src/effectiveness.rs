@@ -22,8 +22,26 @@ pub const MZ: usize = 5;
 /// Wrench `[F; M]` (N, N m, body FRD) that `rotor` produces per unit `w^2` (rad^2/s^2):
 /// `F = ct a`, `M = r x F - s cm a` (see `../shared/conventions.md`).
 pub fn rotor_wrench(rotor: &Rotor) -> Vector6<f64> {
-    let force = rotor.axis * rotor.ct;
-    let moment = rotor.position.cross(&force) - rotor.axis * (rotor.spin.sign() * rotor.cm);
+    wrench_per_unit(
+        &rotor.position,
+        &rotor.axis,
+        rotor.spin.sign(),
+        rotor.ct,
+        rotor.cm,
+    )
+}
+
+/// The wrench per unit `w^2` of a rotor at `position` with unit thrust `axis`, spin sign
+/// `s` (+1 ccw), and coefficients `ct`, `cm`: the one place the formula is written.
+pub fn wrench_per_unit(
+    position: &nalgebra::Vector3<f64>,
+    axis: &nalgebra::Vector3<f64>,
+    spin_sign: f64,
+    ct: f64,
+    cm: f64,
+) -> Vector6<f64> {
+    let force = axis * ct;
+    let moment = position.cross(&force) - axis * (spin_sign * cm);
     Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
 }
 

@@ -9,6 +9,7 @@ pub mod convex;
 pub mod effectiveness;
 pub mod linearize;
 pub mod model;
+pub mod sim;
 pub mod spec;
 pub mod validate;
 

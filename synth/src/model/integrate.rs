@@ -32,10 +32,28 @@ pub fn rk4_step(
     environment: &Environment,
     h: f64,
 ) -> State {
-    let k1 = model.derivative(state, command, health, environment);
-    let k2 = model.derivative(&advance(state, &k1, h / 2.0), command, health, environment);
-    let k3 = model.derivative(&advance(state, &k2, h / 2.0), command, health, environment);
-    let k4 = model.derivative(&advance(state, &k3, h), command, health, environment);
+    rk4_step_in(model, state, 0.0, command, health, &|_, _| *environment, h)
+}
+
+/// One RK4 step from time `t` with the environment evaluated at every stage (time-varying and
+/// state-dependent disturbances keep fourth-order accuracy); command and health held.
+pub fn rk4_step_in(
+    model: &Model,
+    state: &State,
+    t: f64,
+    command: &[f64],
+    health: &[RotorHealth],
+    environment: &dyn Fn(f64, &State) -> Environment,
+    h: f64,
+) -> State {
+    let stage = |s: &State, at: f64| model.derivative(s, command, health, &environment(at, s));
+    let k1 = stage(state, t);
+    let s2 = advance(state, &k1, h / 2.0);
+    let k2 = stage(&s2, t + h / 2.0);
+    let s3 = advance(state, &k2, h / 2.0);
+    let k3 = stage(&s3, t + h / 2.0);
+    let s4 = advance(state, &k3, h);
+    let k4 = stage(&s4, t + h);
     let combine = |a: f64, b: f64, c: f64, d: f64| (a + 2.0 * b + 2.0 * c + d) * (h / 6.0);
     let q: Quaternion<f64> = state.attitude.quaternion()
         + (k1.attitude + k2.attitude * 2.0 + k3.attitude * 2.0 + k4.attitude) * (h / 6.0);

@@ -10,13 +10,19 @@ mod integrate;
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
-pub use integrate::rk4_step;
+pub use integrate::{rk4_step, rk4_step_in};
 
 use crate::spec::Airframe;
 
-/// One rotor as the model needs it beyond its column of the effectiveness matrix.
+/// One rotor as the model needs it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RotorModel {
+    /// Hub position from the centre of gravity, body FRD, m.
+    pub position: Vector3<f64>,
+    /// Thrust coefficient, N/(rad/s)^2.
+    pub ct: f64,
+    /// Reaction-torque coefficient, N m/(rad/s)^2.
+    pub cm: f64,
     /// Unit thrust axis, body FRD.
     pub axis: Vector3<f64>,
     /// `s_i`: +1 ccw, -1 cw.
@@ -120,6 +126,9 @@ impl Model {
                 .rotors
                 .iter()
                 .map(|r| RotorModel {
+                    position: r.position,
+                    ct: r.ct,
+                    cm: r.cm,
                     axis: r.axis,
                     spin_sign: r.spin.sign(),
                     inertia: r.inertia,
@@ -134,6 +143,20 @@ impl Model {
     /// Number of rotors.
     pub fn rotor_count(&self) -> usize {
         self.rotors.len()
+    }
+
+    /// Recomputes [`Model::effectiveness`] after rotor parameters changed (Monte Carlo).
+    pub fn rebuild_effectiveness(&mut self) {
+        for (i, r) in self.rotors.iter().enumerate() {
+            let w = crate::effectiveness::wrench_per_unit(
+                &r.position,
+                &r.axis,
+                r.spin_sign,
+                r.ct,
+                r.cm,
+            );
+            self.effectiveness.set_column(i, &w);
+        }
     }
 
     /// Force and torque (body FRD) that the rotors make at `speeds`, scaled by their health.

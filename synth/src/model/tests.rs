@@ -34,6 +34,9 @@ fn bare_body(inertia: Matrix3<f64>, rotor: Option<(Vector3<f64>, f64, f64)>) -> 
     let rotors: Vec<RotorModel> = rotor
         .into_iter()
         .map(|(axis, spin_sign, jr)| RotorModel {
+            position: Vector3::zeros(),
+            ct: 0.0,
+            cm: 0.0,
             axis,
             spin_sign,
             inertia: jr,

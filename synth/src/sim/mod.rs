@@ -1,0 +1,291 @@
+//! The simulator every controller is flown in: fixed-step RK4 on [`crate::model`], the
+//! controller called at its own period with zero-order hold on its outputs and a computation
+//! delay, disturbances, sensor errors and rotor faults from a [`Scenario`] (data shared by tests,
+//! benchmarks and the CLI), a time series and summary metrics per run, and a Monte Carlo runner
+//! that is deterministic per seed whatever the thread count.
+
+pub mod disturbance;
+pub mod scenario;
+pub mod trajectory;
+
+use std::collections::VecDeque;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::model::{Model, RotorHealth, State, rk4_step_in};
+pub use disturbance::{Disturbance, SensorErrors};
+pub use scenario::{Envelope, Fault, FaultKind, Initial, Scenario, Uncertainty};
+pub use trajectory::{ReferencePoint, Trajectory};
+
+/// What a controller sees at a tick: the state as measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// Position, world NED, m.
+    pub position: Vector3<f64>,
+    /// Velocity, world NED, m/s.
+    pub velocity: Vector3<f64>,
+    /// Attitude, body to world (exact: attitude estimation is the firmware's business).
+    pub attitude: UnitQuaternion<f64>,
+    /// Gyro: body rates plus bias and noise, rad/s.
+    pub angular_velocity: Vector3<f64>,
+    /// Accelerometer: specific force in the body frame plus bias and noise, m/s^2.
+    pub specific_force: Vector3<f64>,
+}
+
+/// A controller the simulator can fly: anything that turns measurements and references into
+/// rotor speed commands at a fixed period.
+pub trait Controller {
+    /// Period between calls to [`Controller::step`], s.
+    fn period(&self) -> f64;
+    /// Rotor speed commands (rad/s) for the measurement and reference at time `t`.
+    fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64>;
+}
+
+/// An open-loop controller replaying rotor commands: `script` lists `(time, commands)`, each
+/// held until the next.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScriptedCommands {
+    /// Call period, s.
+    pub period: f64,
+    /// `(from time, commands)`, in time order.
+    pub script: Vec<(f64, Vec<f64>)>,
+}
+
+impl Controller for ScriptedCommands {
+    fn period(&self) -> f64 {
+        self.period
+    }
+    fn step(&mut self, t: f64, _: &Measurement, _: &ReferencePoint) -> Vec<f64> {
+        self.script
+            .iter()
+            .rev()
+            .find(|(from, _)| *from <= t + 1e-12)
+            .or(self.script.first())
+            .map(|(_, c)| c.clone())
+            .unwrap_or_default()
+    }
+}
+
+/// One recorded instant (at each controller tick).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time, s.
+    pub t: f64,
+    /// Position, m.
+    pub position: Vector3<f64>,
+    /// Velocity, m/s.
+    pub velocity: Vector3<f64>,
+    /// Attitude as Z-Y-X Euler angles (roll, pitch, yaw), rad.
+    pub euler: [f64; 3],
+    /// Body rates, rad/s.
+    pub angular_velocity: Vector3<f64>,
+    /// Rotor speeds, rad/s.
+    pub rotor_speed: Vec<f64>,
+    /// Commands being applied (after hold and delay), rad/s.
+    pub command: Vec<f64>,
+    /// The reference.
+    pub reference: ReferencePoint,
+    /// Wind, m/s, and external force, N, acting now.
+    pub wind: Vector3<f64>,
+    /// See [`Sample::wind`].
+    pub force: Vector3<f64>,
+    /// Angular acceleration disturbance on the body rates, rad/s^2.
+    pub angular_disturbance: Vector3<f64>,
+}
+
+/// Summary of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Largest position error after the start-up, m.
+    pub max_position_error_m: f64,
+    /// RMS position error after the start-up, m.
+    pub rms_position_error_m: f64,
+    /// Largest angle between the attitude and level flight at the reference heading, deg.
+    pub max_attitude_error_deg: f64,
+    /// Largest tilt from level, deg.
+    pub max_tilt_deg: f64,
+    /// Fraction of ticks at which some command was at or beyond a speed limit.
+    pub saturated_fraction: f64,
+    /// Time spent so, s.
+    pub saturated_time_s: f64,
+    /// Every sample finite, position error and tilt within the envelope.
+    pub envelope_ok: bool,
+}
+
+/// A run: its time series and metrics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed the run used.
+    pub seed: u64,
+    /// One sample per controller tick.
+    pub samples: Vec<Sample>,
+    /// Summary.
+    pub metrics: Metrics,
+    /// State at the end.
+    pub final_state: State,
+}
+
+/// Metrics ignore the first seconds while the vehicle settles onto the reference.
+pub const STARTUP_S: f64 = 2.0;
+
+fn health_at(faults: &[Fault], n: usize, t: f64) -> Vec<RotorHealth> {
+    let mut health = vec![RotorHealth::Nominal; n];
+    for f in faults.iter().filter(|f| f.time <= t) {
+        if let Some(h) = health.get_mut(f.rotor) {
+            *h = match f.kind {
+                FaultKind::Stop => RotorHealth::Stopped,
+                FaultKind::ThrustLoss(lost) => RotorHealth::Degraded((1.0 - lost).clamp(0.0, 1.0)),
+            };
+        }
+    }
+    health
+}
+
+/// Flies `controller` through `scenario` on `model` (perturbed by the scenario's uncertainty).
+pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Controller) -> RunResult {
+    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+    let model = scenario.uncertainty.apply(model, &mut rng);
+    let n = model.rotor_count();
+    let period = controller.period().max(1e-6);
+    let substeps = scenario.substeps.max(1);
+    let h = period / substeps as f64;
+    let delay = scenario.computation_delay.unwrap_or(period).max(0.0);
+    let biases = disturbance::SensorBiases::draw(&scenario.sensors, &mut rng);
+    let mut turbulence = disturbance::DisturbanceState::new(&scenario.disturbances);
+
+    let start = scenario.trajectory.sample(0.0);
+    let (mut state, mut applied) = scenario.initial.resolve(&model, &start);
+    let mut pending: VecDeque<(f64, Vec<f64>)> = VecDeque::new();
+    let ticks = (scenario.duration / period).round().max(0.0) as usize;
+    let mut samples = Vec::with_capacity(ticks);
+    let (mut max_err, mut sum_sq, mut counted) = (0.0f64, 0.0f64, 0usize);
+    let (mut max_att, mut max_tilt, mut saturated) = (0.0f64, 0.0f64, 0usize);
+    let mut finite = true;
+    let g = Vector3::new(0.0, 0.0, model.gravity);
+
+    for k in 0..ticks {
+        let t = k as f64 * period;
+        let reference = scenario.trajectory.sample(t);
+        let health = health_at(&scenario.faults, n, t);
+        let env = turbulence.environment(&scenario.disturbances, t, &state);
+        let d = model.derivative(&state, &applied, &health, &env);
+        let [dp, dv, dg, da] = disturbance::measurement_noise(&scenario.sensors, &mut rng);
+        let measurement = Measurement {
+            position: state.position + dp,
+            velocity: state.velocity + dv,
+            attitude: state.attitude,
+            angular_velocity: state.angular_velocity + biases.gyro + dg,
+            specific_force: state.attitude.inverse() * (d.velocity - g) + biases.accel + da,
+        };
+        let command = controller.step(t, &measurement, &reference);
+        pending.push_back((t + delay, command));
+
+        // Metrics and the sample describe the state at this tick.
+        let error = (state.position - reference.position).norm();
+        let level_at_heading = UnitQuaternion::from_euler_angles(0.0, 0.0, reference.yaw);
+        let attitude_error = state.attitude.angle_to(&level_at_heading).to_degrees();
+        let tilt = (state.attitude * Vector3::z())
+            .angle(&Vector3::z())
+            .to_degrees();
+        if t >= STARTUP_S - 1e-12 {
+            max_err = max_err.max(error);
+            sum_sq += error * error;
+            counted += 1;
+            max_att = max_att.max(attitude_error);
+        }
+        max_tilt = max_tilt.max(tilt);
+        if applied
+            .iter()
+            .zip(&model.rotors)
+            .any(|(c, r)| *c <= r.omega_min + 1e-9 || *c >= r.omega_max - 1e-9)
+        {
+            saturated += 1;
+        }
+        let (roll, pitch, yaw) = state.attitude.euler_angles();
+        finite &= error.is_finite() && state.rotor_speed.iter().all(|w| w.is_finite());
+        samples.push(Sample {
+            t,
+            position: state.position,
+            velocity: state.velocity,
+            euler: [roll, pitch, yaw],
+            angular_velocity: state.angular_velocity,
+            rotor_speed: state.rotor_speed.clone(),
+            command: applied.clone(),
+            reference,
+            wind: env.wind,
+            force: env.force,
+            angular_disturbance: env.angular_acceleration,
+        });
+        if !finite {
+            break;
+        }
+
+        for s in 0..substeps {
+            let now = t + s as f64 * h;
+            while pending.front().is_some_and(|(at, _)| *at <= now + 1e-9) {
+                if let Some((_, c)) = pending.pop_front() {
+                    applied = c;
+                }
+            }
+            let health = health_at(&scenario.faults, n, now);
+            // Turbulence is a sampled random process: its filter state is held over the step.
+            let env = |at: f64, s: &State| turbulence.environment(&scenario.disturbances, at, s);
+            state = rk4_step_in(&model, &state, now, &applied, &health, &env, h);
+            turbulence.advance(&scenario.disturbances, h, &mut rng);
+        }
+    }
+    let rms = if counted > 0 {
+        (sum_sq / counted as f64).sqrt()
+    } else {
+        0.0
+    };
+    let envelope_ok = finite
+        && samples.len() == ticks
+        && max_err <= scenario.envelope.max_position_error_m
+        && max_tilt <= scenario.envelope.max_tilt_deg;
+    RunResult {
+        scenario: scenario.name.clone(),
+        seed: scenario.seed,
+        metrics: Metrics {
+            max_position_error_m: max_err,
+            rms_position_error_m: rms,
+            max_attitude_error_deg: max_att,
+            max_tilt_deg: max_tilt,
+            saturated_fraction: if ticks > 0 {
+                saturated as f64 / ticks as f64
+            } else {
+                0.0
+            },
+            saturated_time_s: saturated as f64 * period,
+            envelope_ok,
+        },
+        samples,
+        final_state: state,
+    }
+}
+
+/// Runs every scenario in parallel (rayon), each with a fresh controller from `controller`.
+/// Results are in scenario order and each depends only on its scenario (seed included), so the
+/// output is identical whatever the number of threads.
+pub fn run_many<C, F>(model: &Model, scenarios: &[Scenario], controller: F) -> Vec<RunResult>
+where
+    C: Controller,
+    F: Fn(&Scenario) -> C + Sync,
+{
+    scenarios
+        .par_iter()
+        .map(|s| {
+            let mut c = controller(s);
+            simulate(model, s, &mut c)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests;

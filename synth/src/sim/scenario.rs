@@ -1,0 +1,247 @@
+//! A scenario is data: initial state, reference, disturbances, sensor errors, faults, model
+//! uncertainty, duration and seed. The named standard scenarios live here so tests, benchmarks
+//! and the CLI fly the same ones.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+
+use super::disturbance::{Disturbance, SensorErrors, spread_factor};
+use super::trajectory::{ReferencePoint, Trajectory};
+use crate::model::{Model, State};
+
+/// How a rotor fails.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultKind {
+    /// The rotor stops.
+    Stop,
+    /// The rotor loses this fraction (0 to 1) of its thrust and reaction torque.
+    ThrustLoss(f64),
+}
+
+/// A rotor fault from `time` on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    /// 0-based rotor index.
+    pub rotor: usize,
+    /// Onset, s.
+    pub time: f64,
+    /// What happens.
+    pub kind: FaultKind,
+}
+
+/// Where a run starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Initial {
+    /// At rest on the reference's first point, level at its heading, rotors at hover speed.
+    HoverAtReference,
+    /// A given state, with rotor commands equal to its rotor speeds.
+    State(State),
+}
+
+impl Initial {
+    /// The initial state and the commands assumed already applied.
+    pub fn resolve(&self, model: &Model, start: &ReferencePoint) -> (State, Vec<f64>) {
+        match self {
+            Initial::HoverAtReference => {
+                let mut s = model.hover_trim().unwrap_or_else(|| State {
+                    position: Vector3::zeros(),
+                    velocity: Vector3::zeros(),
+                    attitude: UnitQuaternion::identity(),
+                    angular_velocity: Vector3::zeros(),
+                    rotor_speed: model.rotors.iter().map(|r| r.omega_min).collect(),
+                });
+                s.position = start.position;
+                s.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, start.yaw);
+                let command = s.rotor_speed.clone();
+                (s, command)
+            }
+            Initial::State(s) => (s.clone(), s.rotor_speed.clone()),
+        }
+    }
+}
+
+/// Limits a run must stay within.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Envelope {
+    /// Largest position error after the start-up, m.
+    pub max_position_error_m: f64,
+    /// Largest tilt at any time, deg.
+    pub max_tilt_deg: f64,
+}
+
+impl Default for Envelope {
+    /// 2 m and 60 degrees: far outside normal tracking, well inside a crash.
+    fn default() -> Self {
+        Self {
+            max_position_error_m: 2.0,
+            max_tilt_deg: 60.0,
+        }
+    }
+}
+
+/// Model uncertainty for Monte Carlo: each factor drawn uniformly in `[1 - x, 1 + x]` per run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Uncertainty {
+    /// Mass spread.
+    pub mass: f64,
+    /// Inertia spread (one factor for the whole tensor).
+    pub inertia: f64,
+    /// Thrust coefficient spread (per rotor).
+    pub ct: f64,
+    /// Reaction-torque coefficient spread (per rotor).
+    pub cm: f64,
+}
+
+impl Uncertainty {
+    /// The model with this run's factors applied (the model itself when all spreads are 0).
+    pub fn apply(&self, model: &Model, rng: &mut ChaCha8Rng) -> Model {
+        let mut m = model.clone();
+        if *self == Uncertainty::default() {
+            return m;
+        }
+        m.mass *= spread_factor(rng, self.mass);
+        let fi = spread_factor(rng, self.inertia);
+        m.inertia *= fi;
+        m.inertia_inv /= fi;
+        for r in &mut m.rotors {
+            r.ct *= spread_factor(rng, self.ct);
+            r.cm *= spread_factor(rng, self.cm);
+        }
+        m.rebuild_effectiveness();
+        m
+    }
+}
+
+/// One simulation case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// Name (the CLI's `--scenario`).
+    pub name: String,
+    /// Duration, s.
+    pub duration: f64,
+    /// Initial condition.
+    pub initial: Initial,
+    /// Reference.
+    pub trajectory: Trajectory,
+    /// Disturbances (summed).
+    pub disturbances: Vec<Disturbance>,
+    /// Sensor errors.
+    pub sensors: SensorErrors,
+    /// Rotor faults.
+    pub faults: Vec<Fault>,
+    /// Model uncertainty.
+    pub uncertainty: Uncertainty,
+    /// Computation delay between measurement and command, s (`None`: one controller period).
+    pub computation_delay: Option<f64>,
+    /// Integration steps per controller period.
+    pub substeps: usize,
+    /// Limits.
+    pub envelope: Envelope,
+    /// Seed of every random draw in the run.
+    pub seed: u64,
+}
+
+impl Scenario {
+    /// A scenario with no disturbance, no sensor error and no fault.
+    pub fn new(name: &str, duration: f64, trajectory: Trajectory) -> Self {
+        Self {
+            name: name.to_string(),
+            duration,
+            initial: Initial::HoverAtReference,
+            trajectory,
+            disturbances: Vec::new(),
+            sensors: SensorErrors::default(),
+            faults: Vec::new(),
+            uncertainty: Uncertainty::default(),
+            computation_delay: None,
+            substeps: 1,
+            envelope: Envelope::default(),
+            seed: 0,
+        }
+    }
+
+    /// Names [`Scenario::standard`] knows, for `rotor_count` rotors.
+    pub fn standard_names(rotor_count: usize) -> Vec<String> {
+        let mut names: Vec<String> = [
+            "hover",
+            "step",
+            "helix",
+            "rectangle",
+            "octagonal_helix",
+            "turbulence",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        names.extend((1..=rotor_count).map(|i| format!("rotor_failure_{i}")));
+        names
+    }
+
+    /// The standard scenario `name`, or `None` when there is no such scenario.
+    ///
+    /// - `hover`: 10 s at 1 m altitude;
+    /// - `step`: from hover, 1 m north and 1 m up at t = 1 s, 8 s;
+    /// - `helix`, `rectangle`: seed 004's, 30 s, with its rate-loop disturbance;
+    /// - `octagonal_helix`: seed 003's, 50 s, with its `0.5 sin(t)` N wind;
+    /// - `turbulence`: 20 s hover in Dryden turbulence (1 m/s RMS, 50 m scale, 5 m/s) with typical
+    ///   sensor errors;
+    /// - `rotor_failure_<i>`: rotor i stops at t = 5 s during a 15 s hover.
+    pub fn standard(name: &str, rotor_count: usize) -> Option<Self> {
+        let hover_at = Vector3::new(0.0, 0.0, -1.0);
+        let hover = Trajectory::Hover {
+            position: hover_at,
+            yaw: 0.0,
+        };
+        let s = match name {
+            "hover" => Scenario::new(name, 10.0, hover),
+            "step" => Scenario::new(
+                name,
+                8.0,
+                Trajectory::Step {
+                    from: hover_at,
+                    to: hover_at + Vector3::new(1.0, 0.0, -1.0),
+                    at: 1.0,
+                },
+            ),
+            "helix" => Scenario {
+                disturbances: vec![Disturbance::Seed004RateDisturbance],
+                ..Scenario::new(name, 30.0, Trajectory::Seed004Helix)
+            },
+            "rectangle" => Scenario {
+                disturbances: vec![Disturbance::Seed004RateDisturbance],
+                ..Scenario::new(name, 30.0, Trajectory::Seed004Rectangle { altitude: -1.0 })
+            },
+            "octagonal_helix" => Scenario {
+                disturbances: vec![Disturbance::SinusoidalForce {
+                    amplitude: Vector3::new(0.5, 0.5, 0.5),
+                    omega: 1.0,
+                }],
+                ..Scenario::new(name, 50.0, Trajectory::octagonal_helix())
+            },
+            "turbulence" => Scenario {
+                disturbances: vec![Disturbance::Dryden {
+                    sigma: 1.0,
+                    length: 50.0,
+                    airspeed: 5.0,
+                }],
+                sensors: SensorErrors::typical(),
+                ..Scenario::new(name, 20.0, hover)
+            },
+            other => {
+                let i: usize = other.strip_prefix("rotor_failure_")?.parse().ok()?;
+                if i == 0 || i > rotor_count {
+                    return None;
+                }
+                Scenario {
+                    faults: vec![Fault {
+                        rotor: i - 1,
+                        time: 5.0,
+                        kind: FaultKind::Stop,
+                    }],
+                    ..Scenario::new(other, 15.0, hover)
+                }
+            }
+        };
+        Some(s)
+    }
+}

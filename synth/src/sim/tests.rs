@@ -1,0 +1,181 @@
+use super::*;
+
+fn hexa() -> Model {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/hexa_x.toml");
+    Model::from_airframe(&crate::spec::load(&path).expect("spec").airframe)
+}
+
+fn trim_commands(model: &Model) -> Vec<f64> {
+    model.hover_trim().expect("hover").rotor_speed
+}
+
+fn hold(model: &Model) -> ScriptedCommands {
+    ScriptedCommands {
+        period: 0.001,
+        script: vec![(0.0, trim_commands(model))],
+    }
+}
+
+#[test]
+fn trim_commands_hold_hover_open_loop() {
+    let model = hexa();
+    let scenario = Scenario::standard("hover", 6).expect("hover");
+    let run = simulate(&model, &scenario, &mut hold(&model));
+    assert_eq!(run.samples.len(), 10_000);
+    assert!(run.metrics.max_position_error_m < 1e-6, "{:?}", run.metrics);
+    assert!(run.metrics.envelope_ok);
+    assert_eq!(run.metrics.saturated_fraction, 0.0);
+}
+
+#[test]
+fn computation_delay_postpones_the_response() {
+    let model = hexa();
+    let w0 = trim_commands(&model);
+    let up: Vec<f64> = w0.iter().map(|w| w * 1.05).collect();
+    let vz_after = |delay: f64| {
+        let mut scenario = Scenario::new(
+            "climb",
+            1.02,
+            Trajectory::Hover {
+                position: Vector3::zeros(),
+                yaw: 0.0,
+            },
+        );
+        scenario.computation_delay = Some(delay);
+        let mut c = ScriptedCommands {
+            period: 0.001,
+            script: vec![(0.0, w0.clone()), (1.0, up.clone())],
+        };
+        let run = simulate(&model, &scenario, &mut c);
+        run.samples
+            .iter()
+            .find(|s| (s.t - 1.006).abs() < 1e-9)
+            .map(|s| s.velocity.z)
+            .expect("sample")
+    };
+    let fast = vz_after(0.001);
+    let slow = vz_after(0.010);
+    assert!(
+        fast < -1e-4,
+        "with one period of delay the climb has begun: {fast}"
+    );
+    assert!(
+        slow.abs() < 1e-12,
+        "with 10 ms of delay nothing has happened yet: {slow}"
+    );
+}
+
+#[test]
+fn seed003_wind_accelerates_the_hovering_body_by_f_over_m() {
+    let model = hexa();
+    let mut scenario = Scenario::standard("octagonal_helix", 6).expect("scenario");
+    scenario.trajectory = Trajectory::Hover {
+        position: Vector3::zeros(),
+        yaw: 0.0,
+    };
+    scenario.duration = 3.0;
+    let mut drag_free = model.clone();
+    drag_free.drag = Vector3::zeros();
+    let run = simulate(&drag_free, &scenario, &mut hold(&drag_free));
+    for s in run.samples.iter().step_by(250) {
+        let expected = 0.5 / model.mass * (1.0 - s.t.cos());
+        for k in 0..3 {
+            assert!(
+                (s.velocity[k] - expected).abs() < 1e-8,
+                "t = {}: v{k} = {} vs {expected}",
+                s.t,
+                s.velocity[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn an_uncontrolled_rotor_failure_leaves_the_envelope() {
+    let model = hexa();
+    let scenario = Scenario::standard("rotor_failure_1", 6).expect("scenario");
+    let run = simulate(&model, &scenario, &mut hold(&model));
+    assert!(!run.metrics.envelope_ok, "{:?}", run.metrics);
+    let before = run.samples.iter().find(|s| s.t >= 4.9).expect("sample");
+    assert!(before.euler[0].abs() < 1e-9 && before.euler[1].abs() < 1e-9);
+}
+
+#[test]
+fn monte_carlo_is_identical_on_one_and_two_threads() {
+    let model = hexa();
+    let scenarios: Vec<Scenario> = (0..6)
+        .map(|seed| Scenario {
+            seed,
+            duration: 2.0,
+            uncertainty: Uncertainty {
+                mass: 0.2,
+                inertia: 0.2,
+                ct: 0.2,
+                cm: 0.2,
+            },
+            ..Scenario::standard("turbulence", 6).expect("scenario")
+        })
+        .collect();
+    let run_with = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool")
+            .install(|| run_many(&model, &scenarios, |_| hold(&model)))
+    };
+    let (one, two) = (run_with(1), run_with(2));
+    assert_eq!(one, two);
+    // Different seeds really differ (turbulence, sensor noise and model draws are seeded).
+    assert_ne!(one[0].final_state, one[1].final_state);
+}
+
+#[test]
+fn standard_scenarios_resolve_and_unknown_names_do_not() {
+    for name in Scenario::standard_names(6) {
+        let s = Scenario::standard(&name, 6).expect("known name");
+        assert_eq!(s.name, name);
+        assert!(s.duration > 0.0);
+    }
+    assert!(Scenario::standard("rotor_failure_7", 6).is_none());
+    assert!(Scenario::standard("rotor_failure_0", 6).is_none());
+    assert!(Scenario::standard("hover2", 6).is_none());
+}
+
+#[test]
+fn gust_is_one_minus_cosine() {
+    let d = [Disturbance::Gust {
+        start: 1.0,
+        duration: 2.0,
+        peak: Vector3::new(4.0, 0.0, 0.0),
+    }];
+    let state = hexa().hover_trim().expect("hover");
+    let ds = disturbance::DisturbanceState::new(&d);
+    assert_eq!(ds.environment(&d, 0.5, &state).wind.x, 0.0);
+    assert!((ds.environment(&d, 2.0, &state).wind.x - 4.0).abs() < 1e-12);
+    assert!((ds.environment(&d, 1.5, &state).wind.x - 2.0).abs() < 1e-12);
+    assert_eq!(ds.environment(&d, 3.5, &state).wind.x, 0.0);
+}
+
+#[test]
+fn dryden_turbulence_has_the_requested_intensity() {
+    use rand::SeedableRng;
+    let d = [Disturbance::Dryden {
+        sigma: 1.5,
+        length: 50.0,
+        airspeed: 5.0,
+    }];
+    let state = hexa().hover_trim().expect("hover");
+    let mut ds = disturbance::DisturbanceState::new(&d);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let (mut sum_sq, mut n) = (0.0, 0);
+    for k in 0..400_000 {
+        ds.advance(&d, 0.01, &mut rng);
+        if k > 10_000 {
+            sum_sq += ds.environment(&d, 0.0, &state).wind.norm_squared() / 3.0;
+            n += 1;
+        }
+    }
+    let rms = (sum_sq / n as f64).sqrt();
+    // 3,900 s of a 10 s correlation time: the estimate is good to a few percent.
+    assert!((rms - 1.5).abs() < 0.1, "rms {rms}");
+}
