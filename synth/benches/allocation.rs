@@ -8,7 +8,7 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rotorgen_runtime::allocation::{ActiveSet, AllocatorData, Bounds, allocate};
-use synth::allocation::demands::demand_set;
+use synth::allocation::demands::worst_saturated;
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings};
 

@@ -7,7 +7,7 @@
 use std::hint::black_box;
 
 use rotorgen_runtime::allocation::{ActiveSet, Allocation, AllocatorData, Bounds, allocate};
-use synth::allocation::demands::demand_set;
+use synth::allocation::demands::worst_saturated;
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings};
 
@@ -31,15 +31,7 @@ fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, 
     };
     let v: [f32; 6] = if case == "worst" {
         let solver = EmbeddedAllocator::new(&tables).expect("solver");
-        let demands = demand_set(airframe, problem, 2000, 11);
-        demands
-            .iter()
-            .filter(|d| d.failed_mask == 0 && d.lo == lo)
-            .max_by_key(|d| {
-                solver
-                    .solve(&d.wrench, &d.lo, &d.hi, &mut Vec::new())
-                    .iterations
-            })
+        worst_saturated(airframe, problem, &solver, 2000, 11)
             .expect("demands")
             .wrench
             .map(|x| x as f32)

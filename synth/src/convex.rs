@@ -110,6 +110,28 @@ fn independent_equalities(
     Some((DMatrix::from_rows(&out_rows), DVector::from_vec(out_rhs)))
 }
 
+/// Every number finite and every box non-empty; the solver is never handed anything else.
+fn check_data(
+    data: &[&[f64]],
+    lower: &DVector<f64>,
+    upper: &DVector<f64>,
+) -> Result<(), ConvexError> {
+    let finite = data
+        .iter()
+        .chain([lower.as_slice(), upper.as_slice()].iter())
+        .all(|d| d.iter().all(|x| x.is_finite()));
+    if !finite {
+        return Err(ConvexError::Malformed("non-finite data".into()));
+    }
+    if let Some(i) = (0..lower.len()).find(|&i| lower[i] > upper[i]) {
+        return Err(ConvexError::Malformed(format!(
+            "bounds of variable {i} cross: {} > {}",
+            lower[i], upper[i]
+        )));
+    }
+    Ok(())
+}
+
 /// Solves a linear programme, conditioning it first (see the module docs).
 pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
     let n = lp.objective.len();
@@ -121,21 +143,15 @@ pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
     {
         return Err(ConvexError::Malformed("dimension mismatch".into()));
     }
-    let finite = |v: &DVector<f64>| v.iter().all(|x| x.is_finite());
-    if !finite(&lp.objective)
-        || !lp.equality.iter().all(|x| x.is_finite())
-        || !finite(&lp.equality_rhs)
-        || !finite(&lp.lower)
-        || !finite(&lp.upper)
-    {
-        return Err(ConvexError::Malformed("non-finite data".into()));
-    }
-    if let Some(i) = (0..n).find(|&i| lp.lower[i] > lp.upper[i]) {
-        return Err(ConvexError::Malformed(format!(
-            "bounds of variable {i} cross: {} > {}",
-            lp.lower[i], lp.upper[i]
-        )));
-    }
+    check_data(
+        &[
+            lp.objective.as_slice(),
+            lp.equality.as_slice(),
+            lp.equality_rhs.as_slice(),
+        ],
+        &lp.lower,
+        &lp.upper,
+    )?;
 
     // Substitute fixed variables, scale the free ones to their box.
     let free: Vec<usize> = (0..n).filter(|&i| lp.upper[i] > lp.lower[i]).collect();
@@ -252,20 +268,11 @@ pub fn solve_box_qp(qp: &BoxQp) -> Result<Outcome, ConvexError> {
     {
         return Err(ConvexError::Malformed("dimension mismatch".into()));
     }
-    let finite = |v: &DVector<f64>| v.iter().all(|x| x.is_finite());
-    if !qp.hessian.iter().all(|x| x.is_finite())
-        || !finite(&qp.linear)
-        || !finite(&qp.lower)
-        || !finite(&qp.upper)
-    {
-        return Err(ConvexError::Malformed("non-finite data".into()));
-    }
-    if let Some(i) = (0..n).find(|&i| qp.lower[i] > qp.upper[i]) {
-        return Err(ConvexError::Malformed(format!(
-            "bounds of variable {i} cross: {} > {}",
-            qp.lower[i], qp.upper[i]
-        )));
-    }
+    check_data(
+        &[qp.hessian.as_slice(), qp.linear.as_slice()],
+        &qp.lower,
+        &qp.upper,
+    )?;
     let free: Vec<usize> = (0..n).filter(|&i| qp.upper[i] > qp.lower[i]).collect();
     let mut x = qp.lower.clone();
     let nf = free.len();

@@ -111,3 +111,23 @@ pub fn demand_set(
         })
         .collect()
 }
+
+/// The demand (no failure, no rate box) that takes `solver` the most iterations from a cold
+/// start among `count` demands of [`demand_set`]: the worst case the benchmarks measure.
+pub fn worst_saturated(
+    airframe: &Airframe,
+    problem: &AllocationProblem,
+    solver: &super::embedded::EmbeddedAllocator,
+    count: usize,
+    seed: u64,
+) -> Option<Demand> {
+    let (lo, _) = problem.failed_bounds(0);
+    demand_set(airframe, problem, count, seed)
+        .into_iter()
+        .filter(|d| d.failed_mask == 0 && d.lo == lo)
+        .max_by_key(|d| {
+            solver
+                .solve(&d.wrench, &d.lo, &d.hi, &mut Vec::new())
+                .iterations
+        })
+}

@@ -224,21 +224,24 @@ impl EmbeddedAllocator {
     /// Builds the solver, in f32 as on the vehicle, for the tables' rotor count (1 to
     /// [`MAX_ROTORS`]).
     pub fn new(tables: &EmbeddedTables) -> Option<Self> {
-        let n = tables.rotor_count();
-        if n == 0 || n > MAX_ROTORS {
-            return None;
-        }
-        let solver = instantiate!(tables, f32, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?;
-        Some(Self { solver, n })
+        Self::build(tables, false)
     }
 
     /// The same algorithm in f64: separates algorithmic error from f32 rounding in tests.
     pub fn new_f64(tables: &EmbeddedTables) -> Option<Self> {
+        Self::build(tables, true)
+    }
+
+    fn build(tables: &EmbeddedTables, double: bool) -> Option<Self> {
         let n = tables.rotor_count();
         if n == 0 || n > MAX_ROTORS {
             return None;
         }
-        let solver = instantiate!(tables, f64, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?;
+        let solver = if double {
+            instantiate!(tables, f64, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?
+        } else {
+            instantiate!(tables, f32, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?
+        };
         Some(Self { solver, n })
     }
 
