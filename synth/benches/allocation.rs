@@ -64,16 +64,7 @@ fn bench_case<const N: usize>(c: &mut Criterion, label: &str, text: String) {
 
     // The worst saturated demand: most iterations from a cold start.
     let solver = EmbeddedAllocator::new(&tables).expect("solver");
-    let demands = demand_set(&spec.airframe, &problem, 2000, 11);
-    let worst = demands
-        .iter()
-        .filter(|d| d.failed_mask == 0 && d.lo == lo)
-        .max_by_key(|d| {
-            solver
-                .solve(&d.wrench, &d.lo, &d.hi, &mut Vec::new())
-                .iterations
-        })
-        .expect("demands");
+    let worst = worst_saturated(&spec.airframe, &problem, &solver, 2000, 11).expect("demands");
     let worst_wrench = worst.wrench.map(|x| x as f32);
 
     let mut group = c.benchmark_group(format!("allocate/{N}_rotors"));
