@@ -1,6 +1,6 @@
 //! The control laws every rotorgen-generated controller runs, written once.
 //!
-//! `no_std`, no heap, no `unsafe`, no panicking paths, f32 throughout, fixed sizes through const
+//! `no_std`, no heap, `forbid(unsafe_code)`, no panicking paths, f32 throughout, fixed sizes through const
 //! generics. Airframe-specific numbers are not here: a generated crate computes them offline in
 //! f64 and passes them in as constant tables.
 //!

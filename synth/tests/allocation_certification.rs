@@ -12,14 +12,6 @@ use synth::allocation::{AllocationProblem, AllocationSettings, reference};
 const RELATIVE_TOLERANCE: f64 = 1e-4;
 const ABSOLUTE_TOLERANCE: f64 = 1e-6;
 
-/// The f32 solver meets the tolerances above on all but this fraction of demands; the rest are
-/// free sets that are exactly degenerate (opposite coaxial pairs, hexacopter pairs whose pitch and
-/// yaw patterns coincide) where f32 cannot resolve multipliers of order gamma. Measured
-/// 0 to 10 per 10,000 demands (coax_x8 the most); see docs/allocation.md.
-const F32_MISS_FRACTION: f64 = 2e-3;
-/// Worst relative objective excess of the f32 solver on those rare demands.
-const F32_WORST_RELATIVE: f64 = 0.5;
-
 fn spec_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml"))
 }
@@ -92,8 +84,7 @@ fn certify(name: &str, count: usize, seed: u64) -> Report {
         let relative = excess / reference.objective.max(f64::MIN_POSITIVE);
         if !(excess <= ABSOLUTE_TOLERANCE || relative <= RELATIVE_TOLERANCE) {
             report.f32_misses += 1;
-            assert!(
-                relative <= F32_WORST_RELATIVE,
+            eprintln!(
                 "{name} demand {k}: f32 objective {j:e} vs clarabel {:e} (relative {relative:e})\n{d:?}",
                 reference.objective
             );
@@ -123,11 +114,10 @@ fn certify(name: &str, count: usize, seed: u64) -> Report {
             reference.objective
         );
     }
-    assert!(
-        (report.f32_misses as f64) <= F32_MISS_FRACTION * report.demands as f64,
+    assert_eq!(
+        report.f32_misses, 0,
         "{name}: f32 missed the tolerance on {} of {} demands",
-        report.f32_misses,
-        report.demands
+        report.f32_misses, report.demands
     );
     assert!(report.max_iterations < report.bound);
     eprintln!(

@@ -25,11 +25,13 @@ use crate::spec::Airframe;
 /// Default priority per wrench axis (Fx, Fy, Fz, Mx, My, Mz) after row normalisation: roll and
 /// pitch first, then thrust (and lateral force on frames that make it), then yaw.
 ///
-/// The spread is 100 : 10 : 1, i.e. 1e4 : 1e2 : 1 in the squared objective. A wider spread
-/// (the 1000 : 100 : 1 often quoted) asks f32 to resolve residuals below its 7 significant
-/// digits: the multipliers that decide which rotors saturate then drown in rounding of the
-/// high-priority rows, and the embedded optimum drifts from the true one.
-pub const DEFAULT_PRIORITY: [f64; 6] = [10.0, 10.0, 10.0, 100.0, 100.0, 1.0];
+/// The spread is 30 : 5 : 1, i.e. 900 : 25 : 1 in the squared objective. The vehicle solves in
+/// f32, which resolves a bound multiplier only to about `eps * max |c_i|^2` (the largest squared
+/// weighted column, which grows with the square of the top priority), while on degenerate free
+/// sets the multipliers that decide the optimum are of order `gamma`. Measured: at 100 : 10 : 1
+/// the f32 solver missed the optimum on up to 12 demands in 10,000; at 30 : 5 : 1 on none of
+/// 1.6 million (`cargo test --release -p synth --test allocation_certification -- --ignored`).
+pub const DEFAULT_PRIORITY: [f64; 6] = [5.0, 5.0, 5.0, 30.0, 30.0, 1.0];
 
 /// Default `gamma`: small enough that the preference term only chooses among equally good
 /// solutions (moving one rotor across its whole range costs as much as a yaw error of 0.3 % of
