@@ -32,6 +32,31 @@ pub fn allocate<const N: usize, T: Real>(
     bounds: &Bounds<N, T>,
     warm: &mut ActiveSet<N>,
 ) -> Allocation<N, T> {
+    // Fast path: the precomputed unconstrained optimum, checked against the (sanitised) box.
+    let m = data.rows.min(WRENCH);
+    let mut u = data.u_offset;
+    let mut lo = [T::ZERO; N];
+    let mut hi = [T::ZERO; N];
+    let mut inside = true;
+    for ((((ui, gain), (l, h)), &bl), &bh) in u
+        .iter_mut()
+        .zip(data.wrench_gain.iter())
+        .zip(lo.iter_mut().zip(hi.iter_mut()))
+        .zip(bounds.lo.iter())
+        .zip(bounds.hi.iter())
+    {
+        for (g, v) in gain.iter().zip(demand.iter()) {
+            *ui += *g * *v;
+        }
+        (*l, *h) = sanitise(bl, bh);
+        inside &= *ui >= *l && *ui <= *h;
+    }
+    if inside {
+        *warm = ActiveSet::new();
+        return finish(data, demand, u, *warm, AllocationStatus::Unconstrained, 0);
+    }
+    // A non-finite demand never passes the box check above: each u picks up gain * v for
+    // every component, and a non-finite v makes that NaN (0 * inf) or infinite.
     if !demand.iter().all(|v| v.is_finite()) {
         let mut u = [T::ZERO; N];
         for (((ui, (&xp, &s)), &bl), &bh) in u
@@ -56,29 +81,6 @@ pub fn allocate<const N: usize, T: Real>(
         return out;
     }
 
-    // Fast path: the precomputed unconstrained optimum, checked against the (sanitised) box.
-    let m = data.rows.min(WRENCH);
-    let mut u = data.u_offset;
-    let mut lo = [T::ZERO; N];
-    let mut hi = [T::ZERO; N];
-    let mut inside = true;
-    for ((((ui, gain), (l, h)), &bl), &bh) in u
-        .iter_mut()
-        .zip(data.wrench_gain.iter())
-        .zip(lo.iter_mut().zip(hi.iter_mut()))
-        .zip(bounds.lo.iter())
-        .zip(bounds.hi.iter())
-    {
-        for (g, v) in gain.iter().zip(demand.iter()) {
-            *ui += *g * *v;
-        }
-        (*l, *h) = sanitise(bl, bh);
-        inside &= *ui >= *l && *ui <= *h;
-    }
-    if inside {
-        *warm = ActiveSet::new();
-        return finish(data, demand, u, *warm, AllocationStatus::Unconstrained, 0);
-    }
     // Weighted demand on the controlled axes.
     let mut t = [T::ZERO; WRENCH];
     for ((tk, &row), &w) in t
@@ -215,7 +217,6 @@ pub fn allocate<const N: usize, T: Real>(
         let mut worst = most_violated(data, &residual(data, &t, &x, m), &x, &state, &pinned, m);
         if worst.is_none() && !verified {
             verified = true;
-            refine(data, demand, &mut x, &state, &xl, &xh);
             worst = most_violated(
                 data,
                 &accurate_residual(data, demand, &x, m),
@@ -545,19 +546,6 @@ fn orthogonal<const N: usize, T: Real>(
     state: &[BoundState; N],
     out: &mut [T; N],
 ) {
-    orthogonal_step(data, r, state, out, None);
-}
-
-/// [`orthogonal`], or with `gradient` (half the objective's gradient over the free rotors, in
-/// order) one Newton correction `x_F -= H_F^-1 gradient` through the same basis: on the range
-/// of `Q` via the small system, on its complement (where `H_F = gamma I`) directly.
-fn orthogonal_step<const N: usize, T: Real>(
-    data: &AllocatorData<N, T>,
-    r: &[T; WRENCH],
-    state: &[BoundState; N],
-    out: &mut [T; N],
-    gradient: Option<&[T; N]>,
-) {
     let m = data.rows.min(WRENCH);
     let gamma = data.gamma;
     // Wrench rows over the free rotors, and the demand left after the preference.
@@ -646,27 +634,15 @@ fn orthogonal_step<const N: usize, T: Real>(
         }
         rank = j + 1;
     }
-    // (R R^T + gamma I) w = R s~, with s~ the demand in pivot order (or Q^T (-gradient)).
+    // (R R^T + gamma I) w = R s~, with s~ the demand in pivot order.
     let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
     let mut w = [T::ZERO; MAX_SYSTEM];
     let zero_row = [T::ZERO; WRENCH];
-    let zero_q = [T::ZERO; N];
     for j in 0..rank {
         let rj = rr.get(j).unwrap_or(&zero_row);
         let mut rhs = T::ZERO;
-        match gradient {
-            None => {
-                for (c, &p) in order.iter().enumerate().take(m).skip(j) {
-                    rhs += rj.get(c).copied().unwrap_or(T::ZERO)
-                        * s.get(p).copied().unwrap_or(T::ZERO);
-                }
-            }
-            Some(g) => {
-                let qj = q.get(j).unwrap_or(&zero_q);
-                for (qv, gv) in qj.iter().zip(g.iter()).take(k) {
-                    rhs -= *qv * *gv;
-                }
-            }
+        for (c, &p) in order.iter().enumerate().take(m).skip(j) {
+            rhs += rj.get(c).copied().unwrap_or(T::ZERO) * s.get(p).copied().unwrap_or(T::ZERO);
         }
         if let Some(slot) = w.get_mut(j) {
             *slot = rhs;
@@ -686,33 +662,12 @@ fn orthogonal_step<const N: usize, T: Real>(
     }
     let _ = factor_in_place(&mut a, rank, T::HALF * gamma);
     solve_factored(&a, &mut w, rank);
-    // Complement of Q (only in a correction), where `H_F = gamma I`: `-(I - Q Q^T) g / gamma`.
-    let mut null = [T::ZERO; N];
-    if let Some(g) = gradient {
-        let mut proj = [T::ZERO; MAX_SYSTEM];
-        for (pj, qj) in proj.iter_mut().zip(q.iter()).take(rank) {
-            for (qv, gv) in qj.iter().zip(g.iter()).take(k) {
-                *pj += *qv * *gv;
-            }
-        }
-        for (f, nv) in null.iter_mut().enumerate().take(k) {
-            let mut v = g.get(f).copied().unwrap_or(T::ZERO);
-            for (qj, pj) in q.iter().zip(proj.iter()).take(rank) {
-                v -= qj.get(f).copied().unwrap_or(T::ZERO) * *pj;
-            }
-            *nv = -v / gamma;
-        }
-    }
     let mut f = 0usize;
     for ((o, st), &xp) in out.iter_mut().zip(state.iter()).zip(data.x_pref.iter()) {
         if *st != BoundState::Free {
             continue;
         }
-        let mut v = if gradient.is_some() {
-            *o + null.get(f).copied().unwrap_or(T::ZERO)
-        } else {
-            xp
-        };
+        let mut v = xp;
         for (qj, wj) in q.iter().zip(w.iter()).take(rank) {
             v += qj.get(f).copied().unwrap_or(T::ZERO) * *wj;
         }
@@ -721,43 +676,7 @@ fn orthogonal_step<const N: usize, T: Real>(
     }
 }
 
-/// One Newton correction of the free rotors from the compensated residual: after it, the free
-/// rotors' gradient is accurate to a few ulp of itself, so the final multiplier check decides
-/// on real multipliers rather than on rounding.
-fn refine<const N: usize, T: Real>(
-    data: &AllocatorData<N, T>,
-    demand: &[T; WRENCH],
-    x: &mut [T; N],
-    state: &[BoundState; N],
-    lower: &[T; N],
-    upper: &[T; N],
-) {
-    let m = data.rows.min(WRENCH);
-    let rho = accurate_residual(data, demand, x, m);
-    let mut g = [T::ZERO; N];
-    let mut k = 0usize;
-    for (i, (column, st)) in data.columns.iter().zip(state.iter()).enumerate() {
-        if *st != BoundState::Free {
-            continue;
-        }
-        let mut gi = data.gamma * (get(x, i) - get(&data.x_pref, i));
-        for (c, r) in column.iter().zip(rho.iter()).take(m) {
-            gi += *c * *r;
-        }
-        set(&mut g, k, gi);
-        k += 1;
-    }
-    if k == 0 {
-        return;
-    }
-    orthogonal_step(data, &[T::ZERO; WRENCH], state, x, Some(&g));
-    for (i, st) in state.iter().enumerate() {
-        if *st == BoundState::Free {
-            set(x, i, get(x, i).clamp_to(get(lower, i), get(upper, i)));
-        }
-    }
-}
-
+#[inline(always)]
 fn finish<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     demand: &[T; WRENCH],
