@@ -43,8 +43,9 @@ pub struct AllocatorData<const N: usize, T = f32> {
     pub row_index: [usize; WRENCH],
     /// `W_v` for each controlled axis (first `rows` entries used), 1/N or 1/(N m).
     pub row_weight: [T; WRENCH],
-    /// Column `i` of `C = W_v B_rows diag(u_scale)` (first `rows` entries used): rotor `i`'s
-    /// weighted, normalised wrench.
+    /// Column `i` of `C = W_v B_rows diag(u_scale)`: rotor `i`'s weighted, normalised wrench
+    /// on the controlled axes. Entries from `rows` on must be 0: the solver's dot products run
+    /// over all 6 (fixed-length loops are cheaper than counting to `rows`).
     pub columns: [[T; WRENCH]; N],
     /// `u_scale_i` (rad^2/s^2): `u_i = u_scale_i x_i`.
     pub u_scale: [T; N],

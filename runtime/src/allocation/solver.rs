@@ -214,7 +214,7 @@ pub fn allocate<const N: usize, T: Real>(
         // from the plain residual; a claim of optimality is then checked once more with the
         // residual computed in compensated arithmetic, because in f32 the plain one carries
         // rounding of the large high-priority terms that can hide a small but real multiplier.
-        let mut worst = most_violated(data, &residual(data, &t, &x, m), &x, &state, &pinned, m);
+        let mut worst = most_violated(data, &residual(data, &t, &x, m), &x, &state, &pinned);
         if worst.is_none() && !verified {
             verified = true;
             worst = most_violated(
@@ -223,7 +223,6 @@ pub fn allocate<const N: usize, T: Real>(
                 &x,
                 &state,
                 &pinned,
-                m,
             );
         }
         match worst {
@@ -264,7 +263,7 @@ fn residual<const N: usize, T: Real>(
         *rk = -t.get(k).copied().unwrap_or(T::ZERO);
     }
     for (column, &xi) in data.columns.iter().zip(x.iter()) {
-        for (rk, c) in r.iter_mut().zip(column.iter()).take(m) {
+        for (rk, c) in r.iter_mut().zip(column.iter()) {
             *rk += *c * xi;
         }
     }
@@ -304,7 +303,6 @@ fn most_violated<const N: usize, T: Real>(
     x: &[T; N],
     state: &[BoundState; N],
     pinned: &[bool; N],
-    m: usize,
 ) -> Option<usize> {
     let mut worst: Option<usize> = None;
     let mut worst_violation = data.multiplier_tolerance;
@@ -314,7 +312,7 @@ fn most_violated<const N: usize, T: Real>(
             continue;
         }
         let mut g = data.gamma * (get(x, i) - get(&data.x_pref, i));
-        for (c, r) in column.iter().zip(residual.iter()).take(m) {
+        for (c, r) in column.iter().zip(residual.iter()) {
             g += *c * *r;
         }
         // At a lower bound the objective must not decrease upwards (g >= 0), at an upper
@@ -378,7 +376,7 @@ fn subproblem<const N: usize, T: Real>(
         if *s == BoundState::Free {
             free += 1;
         } else {
-            for (rk, c) in r.iter_mut().zip(column.iter()).take(m) {
+            for (rk, c) in r.iter_mut().zip(column.iter()) {
                 *rk -= *c * xi;
             }
         }
@@ -406,7 +404,6 @@ fn rotor_space<const N: usize, T: Real>(
     state: &[BoundState; N],
     out: &mut [T; N],
 ) -> bool {
-    let m = data.rows.min(WRENCH);
     let gamma = data.gamma;
     let mut index = [0usize; MAX_SYSTEM];
     let mut k = 0usize;
@@ -426,7 +423,7 @@ fn rotor_space<const N: usize, T: Real>(
         let ip = index.get(p).copied().unwrap_or(0);
         let cp = data.columns.get(ip).unwrap_or(&zero);
         let mut rhs = gamma * get(&data.x_pref, ip);
-        for (c, rr) in cp.iter().zip(r.iter()).take(m) {
+        for (c, rr) in cp.iter().zip(r.iter()) {
             rhs += *c * *rr;
         }
         *bp = rhs;
@@ -434,7 +431,7 @@ fn rotor_space<const N: usize, T: Real>(
             let iq = index.get(q).copied().unwrap_or(0);
             let cq = data.columns.get(iq).unwrap_or(&zero);
             let mut dot = if p == q { gamma } else { T::ZERO };
-            for (x1, x2) in cp.iter().zip(cq.iter()).take(m) {
+            for (x1, x2) in cp.iter().zip(cq.iter()) {
                 dot += *x1 * *x2;
             }
             *slot = dot;
@@ -499,7 +496,7 @@ fn wrench_space<const N: usize, T: Real>(
     {
         if *st == BoundState::Free {
             let mut v = xp;
-            for (c, y) in column.iter().zip(y.iter()).take(m) {
+            for (c, y) in column.iter().zip(y.iter()) {
                 v += *c * *y;
             }
             *o = v;
@@ -516,7 +513,7 @@ fn wrench_space<const N: usize, T: Real>(
     }
     for ((column, &xi), st) in data.columns.iter().zip(out.iter()).zip(state.iter()) {
         if *st == BoundState::Free {
-            for (d, c) in delta.iter_mut().zip(column.iter()).take(m) {
+            for (d, c) in delta.iter_mut().zip(column.iter()) {
                 *d += *c * xi;
             }
         }
@@ -525,7 +522,7 @@ fn wrench_space<const N: usize, T: Real>(
     for ((o, column), st) in out.iter_mut().zip(data.columns.iter()).zip(state.iter()) {
         if *st == BoundState::Free {
             let mut v = *o;
-            for (c, d) in column.iter().zip(delta.iter()).take(m) {
+            for (c, d) in column.iter().zip(delta.iter()) {
                 v -= *c * *d;
             }
             *o = v;
