@@ -214,8 +214,11 @@ pub fn allocate<const N: usize, T: Real>(
         // from the plain residual; a claim of optimality is then checked once more with the
         // residual computed in compensated arithmetic, because in f32 the plain one carries
         // rounding of the large high-priority terms that can hide a small but real multiplier.
-        let mut worst = most_violated(data, &residual(data, &t, &x, m), &x, &state, &pinned);
-        if worst.is_none() && !verified {
+        let (mut worst, largest) =
+            most_violated(data, &residual(data, &t, &x, m), &x, &state, &pinned);
+        // Every multiplier clearly of the right sign: the verdict cannot be rounding.
+        let clear = largest < -T::from_f32(CLEAR_MULTIPLIER);
+        if worst.is_none() && !verified && !clear {
             verified = true;
             worst = most_violated(
                 data,
@@ -223,7 +226,8 @@ pub fn allocate<const N: usize, T: Real>(
                 &x,
                 &state,
                 &pinned,
-            );
+            )
+            .0;
         }
         match worst {
             None => {
@@ -297,15 +301,18 @@ fn accurate_residual<const N: usize, T: Real>(
 }
 
 /// The bound in the working set whose multiplier most exceeds the tolerance, if any.
+/// Also returns the largest violation seen (the tolerance when none exceeds it), so the caller
+/// can tell a clear verdict from one near the rounding level.
 fn most_violated<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     residual: &[T; WRENCH],
     x: &[T; N],
     state: &[BoundState; N],
     pinned: &[bool; N],
-) -> Option<usize> {
+) -> (Option<usize>, T) {
     let mut worst: Option<usize> = None;
     let mut worst_violation = data.multiplier_tolerance;
+    let mut largest = -T::INFINITY;
     for (i, column) in data.columns.iter().enumerate() {
         let s = state.get(i).copied().unwrap_or_default();
         if !matches!(s, BoundState::Lower | BoundState::Upper) || pinned.get(i) == Some(&true) {
@@ -318,12 +325,13 @@ fn most_violated<const N: usize, T: Real>(
         // At a lower bound the objective must not decrease upwards (g >= 0), at an upper
         // bound not downwards (g <= 0).
         let violation = if s == BoundState::Lower { -g } else { g };
+        largest = largest.max(violation);
         if violation > worst_violation {
             worst_violation = violation;
             worst = Some(i);
         }
     }
-    worst
+    (worst, largest)
 }
 
 /// Lower bounds below 0 or non-finite become 0; upper bounds below the lower bound or
@@ -353,6 +361,11 @@ fn set<const N: usize, T: Real>(a: &mut [T; N], i: usize, value: T) {
 /// carry an absolute error of a few ulp of their diagonal (about 3e-7 relative in f32), so above
 /// this ratio every pivot is known to about 0.03 %.
 const PIVOT_RESOLUTION: f32 = 1.0e-3;
+
+/// Multipliers (normalised units) at least this far on the right side of zero cannot have
+/// their sign decided by rounding: the plain f32 gradient is good to about 1e-4 at the default
+/// priorities, so the compensated re-check is skipped.
+const CLEAR_MULTIPLIER: f32 = 1.0e-3;
 
 /// Rank threshold of the orthogonalisation, relative to the largest wrench-row norm: about 100
 /// times the f32 rounding of a Gram-Schmidt residual, so only rows dependent to rounding level
