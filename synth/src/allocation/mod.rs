@@ -281,3 +281,76 @@ impl AllocationProblem {
         (c, axes)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPEC: &str = r#"
+        name = "alloc"
+        [body]
+        mass = 1.5
+        inertia = [0.03, 0.03, 0.05]
+        [rotor_defaults]
+        ct = 1.0e-5
+        cm = 1.6e-7
+        omega_min = 100.0
+        omega_max = 1000.0
+        time_constant = 0.03
+        [layout]
+        count = 6
+        radius = 0.275
+        spin = "alternating"
+    "#;
+
+    #[test]
+    fn spec_overrides_priorities_and_gamma_and_defaults_stand_otherwise() {
+        let text = format!(
+            "{SPEC}\n[allocation]\npriority = {{ mz = 4.0, fz = 0 }}\nregularization = 1e-3\n"
+        );
+        let (airframe, _) = crate::spec::parse(&text).expect("valid");
+        let s = AllocationSettings::from_spec(&airframe);
+        assert_eq!(s.priority, [5.0, 5.0, 0.0, 30.0, 30.0, 4.0]);
+        assert_eq!(s.regularization, 1e-3);
+        let problem = AllocationProblem::new(&airframe, s);
+        // Fz at priority 0 is dropped by choice; Fx, Fy because an upright frame cannot make them.
+        let dropped: Vec<(usize, bool)> = problem
+            .dropped
+            .iter()
+            .map(|d| (d.axis, d.by_priority))
+            .collect();
+        assert_eq!(dropped, vec![(0, false), (1, false), (2, true)]);
+        assert_eq!(problem.output_weights[2], 0.0);
+        assert!((problem.output_weights[5] - 4.0 / problem.row_scale[5]).abs() < 1e-15);
+
+        let (plain, _) = crate::spec::parse(SPEC).expect("valid");
+        assert_eq!(
+            AllocationSettings::from_spec(&plain),
+            AllocationSettings::default()
+        );
+    }
+
+    #[test]
+    fn max_acceleration_defaults_to_the_motor_lag_slope() {
+        let (airframe, _) = crate::spec::parse(SPEC).expect("valid");
+        assert!((airframe.rotors[0].max_acceleration - 900.0 / 0.03).abs() < 1e-9);
+        let text = SPEC.replace(
+            "time_constant = 0.03",
+            "time_constant = 0.03\nmax_acceleration = 5000.0",
+        );
+        let (airframe, _) = crate::spec::parse(&text).expect("valid");
+        assert_eq!(airframe.rotors[3].max_acceleration, 5000.0);
+    }
+
+    #[test]
+    fn objective_is_zero_exactly_at_a_reachable_preferred_command() {
+        let (airframe, _) = crate::spec::parse(SPEC).expect("valid");
+        let problem = AllocationProblem::new(&airframe, AllocationSettings::default());
+        let u = problem.u_pref.clone();
+        let mut v = [0.0; 6];
+        for (k, vk) in v.iter_mut().enumerate() {
+            *vk = (0..6).map(|i| problem.b[(k, i)] * u[i]).sum();
+        }
+        assert!(problem.objective(&u, &v) < 1e-20);
+    }
+}
