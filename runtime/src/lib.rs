@@ -1,4 +1,5 @@
-//! The control laws every rotorgen-generated controller runs, written once.
+//! The control laws every rotorgen-generated controller runs, written once: constrained
+//! allocation and, so far, the angular-rate loop.
 //!
 //! `no_std`, no heap, `forbid(unsafe_code)`, no panicking paths, f32 throughout, fixed sizes through const
 //! generics. Airframe-specific numbers are not here: a generated crate computes them offline in
@@ -19,5 +20,6 @@
 #![deny(missing_docs)]
 
 pub mod allocation;
+pub mod control;
 pub mod math;
 pub mod real;

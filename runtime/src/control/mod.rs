@@ -1,0 +1,3 @@
+//! The control loops, one module per loop. So far: the angular-rate loop.
+
+pub mod rate;
