@@ -1,8 +1,9 @@
 //! The control laws every rotorgen-generated controller runs, written once: constrained
 //! allocation and, so far, the angular-rate loop.
 //!
-//! `no_std`, no heap, `forbid(unsafe_code)`, no panicking paths, f32 throughout, fixed sizes through const
-//! generics. Airframe-specific numbers are not here: a generated crate computes them offline in
+//! `no_std`, no heap, `forbid(unsafe_code)`, no panicking paths, fixed sizes through const
+//! generics; f32 on the vehicle (the algorithms are generic over [`real::Real`] so the host can
+//! also run them in f64). Airframe-specific numbers are not here: a generated crate computes them offline in
 //! f64 and passes them in as constant tables.
 //!
 //! ```
