@@ -143,6 +143,27 @@ pub fn minimum_norm_solution(b: &DMatrix<f64>, v: &DVector<f64>) -> (DVector<f64
     (u, exact)
 }
 
+/// Whether every `u_i` lies within `[omega_min_i^2, omega_max_i^2]` (to 1e-12 relative, the
+/// rounding of the minimum-norm solve), for `(omega_min, omega_max)` pairs in rotor order.
+pub fn within_speed_limits(u: &DVector<f64>, limits: impl Iterator<Item = (f64, f64)>) -> bool {
+    u.iter()
+        .zip(limits)
+        .all(|(&u, (lo, hi))| u >= lo * lo * (1.0 - 1e-12) && u <= hi * hi * (1.0 + 1e-12))
+}
+
+/// Rotor speeds (rad/s) of the minimum-norm `u` that makes `wrench` exactly, or `None` when it
+/// cannot be made exactly or needs a rotor outside its speed limits: the trim of hover and of
+/// steady flight.
+pub fn trim_speeds(
+    b: &DMatrix<f64>,
+    wrench: &DVector<f64>,
+    limits: impl Iterator<Item = (f64, f64)>,
+) -> Option<Vec<f64>> {
+    let (u, exact) = minimum_norm_solution(b, wrench);
+    (exact && within_speed_limits(&u, limits))
+        .then(|| u.iter().map(|u| u.max(0.0).sqrt()).collect())
+}
+
 /// Extreme torques about Mx, My and Mz at the hover wrench with the rotors in `stopped` held at
 /// `u = 0`; `Ok(None)` when no `u` within the limits produces the hover wrench.
 pub fn authority(
@@ -245,11 +266,10 @@ pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
     }
     let weight = airframe.body.weight();
     let (u, exact) = minimum_norm_solution(&b, &hover_wrench(airframe));
-    let within = airframe
-        .rotors
-        .iter()
-        .zip(u.iter())
-        .all(|(r, &u)| u >= r.u_min() * (1.0 - 1e-12) && u <= r.u_max() * (1.0 + 1e-12));
+    let within = within_speed_limits(
+        &u,
+        airframe.rotors.iter().map(|r| (r.omega_min, r.omega_max)),
+    );
     let omega: Vec<f64> = u.iter().map(|&u| u.max(0.0).sqrt()).collect();
     let max_thrust = max_upward_thrust(airframe, &b);
     let nominal = authority(airframe, &b, &[])?;

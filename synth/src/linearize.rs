@@ -115,16 +115,8 @@ pub fn constant_velocity(
     }
     let mut wrench = DVector::zeros(6);
     wrench[2] = -thrust;
-    let (u, exact) = crate::analysis::minimum_norm_solution(&model.effectiveness, &wrench);
-    let within = model
-        .rotors
-        .iter()
-        .zip(u.iter())
-        .all(|(r, &u)| u >= r.omega_min.powi(2) && u <= r.omega_max.powi(2));
-    if !exact || !within {
-        return Err(TrimError::Infeasible(format!("flight at {velocity:?} m/s")));
-    }
-    let speeds: Vec<f64> = u.iter().map(|u| u.max(0.0).sqrt()).collect();
+    let speeds = crate::analysis::trim_speeds(&model.effectiveness, &wrench, model.speed_limits())
+        .ok_or_else(|| TrimError::Infeasible(format!("flight at {velocity:?} m/s")))?;
     Ok(OperatingPoint {
         state: State {
             position: Vector3::zeros(),

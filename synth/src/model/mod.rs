@@ -145,6 +145,11 @@ impl Model {
         self.rotors.len()
     }
 
+    /// `(omega_min, omega_max)` per rotor, rad/s.
+    pub fn speed_limits(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.rotors.iter().map(|r| (r.omega_min, r.omega_max))
+    }
+
     /// Recomputes [`Model::effectiveness`] after rotor parameters changed (Monte Carlo).
     pub fn rebuild_effectiveness(&mut self) {
         for (i, r) in self.rotors.iter().enumerate() {
@@ -238,24 +243,18 @@ impl Model {
     }
 
     /// Level hover at the origin: zero velocity and rates, identity attitude, and the rotors at
-    /// the minimum-norm hover speeds (clamped to their limits). `None` when those speeds do not
-    /// produce thrust equal to the weight with zero torque.
+    /// the minimum-norm hover speeds. `None` when those speeds do not produce thrust equal to
+    /// the weight with zero torque within the speed limits.
     pub fn hover_trim(&self) -> Option<State> {
         let mut v = nalgebra::DVector::zeros(6);
         v[2] = -self.mass * self.gravity;
-        let (u, exact) = crate::analysis::minimum_norm_solution(&self.effectiveness, &v);
-        let feasible = self.rotors.iter().zip(u.iter()).all(|(r, &u)| {
-            u >= r.omega_min.powi(2) * (1.0 - 1e-12) && u <= r.omega_max.powi(2) * (1.0 + 1e-12)
-        });
-        if !exact || !feasible {
-            return None;
-        }
+        let speeds = crate::analysis::trim_speeds(&self.effectiveness, &v, self.speed_limits())?;
         Some(State {
             position: Vector3::zeros(),
             velocity: Vector3::zeros(),
             attitude: UnitQuaternion::identity(),
             angular_velocity: Vector3::zeros(),
-            rotor_speed: u.iter().map(|u| u.max(0.0).sqrt()).collect(),
+            rotor_speed: speeds,
         })
     }
 }
