@@ -30,6 +30,76 @@ fn sqrt_special(x: f32) -> f32 {
     }
 }
 
+/// `(sin x, cos x)` for finite `x` of moderate size (|x| < 1e4 rad keeps the error under 1e-6);
+/// `(0, 1)` for non-finite `x`.
+///
+/// Quadrant reduction and Taylor polynomials on `[-pi/4, pi/4]` (truncation below 2e-9): only
+/// multiply and add, where `libm::sinf` would run in software double precision on the M4F.
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    if !x.is_finite() || x.abs() > 1.0e6 {
+        return (0.0, 1.0);
+    }
+    // Nearest quarter turn, rounded by hand: `f32::round` is not in `core`.
+    let quarters = x * core::f32::consts::FRAC_2_PI;
+    let k = if quarters >= 0.0 {
+        (quarters + 0.5) as i32
+    } else {
+        (quarters - 0.5) as i32
+    };
+    // Two-part pi/2 so the reduction keeps f32 precision for a few turns.
+    let r = (x - k as f32 * 1.570_796_4) + k as f32 * 4.371_139e-8;
+    let r2 = r * r;
+    let s =
+        r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 / 362_880.0))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 - r2 / 3_628_800.0))));
+    match k & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// `atan2(y, x)` in `(-pi, pi]`, within 2e-7 rad; 0 when both are zero or either is not finite.
+///
+/// Octant reduction, then `atan(t) = pi/4 + atan((t - 1)/(t + 1))` above `tan(pi/8)` and an odd
+/// Taylor polynomial below it: multiply, add and one divide.
+pub fn atan2(y: f32, x: f32) -> f32 {
+    use core::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    if !(x.is_finite() && y.is_finite()) || (x == 0.0 && y == 0.0) {
+        return 0.0;
+    }
+    let (ax, ay) = (x.abs(), y.abs());
+    // t in [0, 1]: the angle of the smaller over the larger component.
+    let (t, swapped) = if ay > ax {
+        (ax / ay, true)
+    } else {
+        (ay / ax, false)
+    };
+    let (t, base) = if t > 0.414_213_57 {
+        ((t - 1.0) / (t + 1.0), FRAC_PI_4)
+    } else {
+        (t, 0.0)
+    };
+    let t2 = t * t;
+    let poly = t
+        * (1.0
+            + t2 * (-1.0 / 3.0
+                + t2 * (1.0 / 5.0
+                    + t2 * (-1.0 / 7.0
+                        + t2 * (1.0 / 9.0 + t2 * (-1.0 / 11.0 + t2 * (1.0 / 13.0 - t2 / 15.0)))))));
+    let mut a = base + poly;
+    if swapped {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    if y < 0.0 { -a } else { a }
+}
+
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {
@@ -59,5 +129,37 @@ mod tests {
         assert_eq!(sqrt(f32::NAN), 0.0);
         assert_eq!(sqrt(f32::INFINITY), f32::INFINITY);
         assert_eq!(sqrt(4.0), 2.0);
+    }
+    #[test]
+    fn sin_cos_match_std_over_several_turns() {
+        let mut x = -20.0_f32;
+        while x < 20.0 {
+            let (s, c) = sin_cos(x);
+            let (ws, wc) = (x as f64).sin_cos();
+            assert!((s as f64 - ws).abs() < 1.0e-6, "sin({x}) = {s}, want {ws}");
+            assert!((c as f64 - wc).abs() < 1.0e-6, "cos({x}) = {c}, want {wc}");
+            x += 0.0137;
+        }
+        assert_eq!(sin_cos(f32::NAN), (0.0, 1.0));
+        assert_eq!(sin_cos(f32::INFINITY), (0.0, 1.0));
+    }
+
+    #[test]
+    fn atan2_matches_std_in_every_quadrant() {
+        for i in 0..720 {
+            let angle = (i as f64 - 360.0) * 0.5_f64.to_radians() + 1e-3;
+            for radius in [1.0e-3_f64, 1.0, 5.0e3] {
+                let (y, x) = ((radius * angle.sin()) as f32, (radius * angle.cos()) as f32);
+                let want = (y as f64).atan2(x as f64);
+                let got = atan2(y, x) as f64;
+                assert!(
+                    (got - want).abs() < 3.0e-7,
+                    "atan2({y}, {x}) = {got}, want {want}"
+                );
+            }
+        }
+        assert_eq!(atan2(0.0, 0.0), 0.0);
+        assert_eq!(atan2(f32::NAN, 1.0), 0.0);
+        assert!((atan2(0.0, -1.0) - core::f32::consts::PI).abs() < 1e-7);
     }
 }

@@ -1,3 +1,9 @@
-//! The control loops, one module per loop. So far: the angular-rate loop.
+//! The control loops, one module per loop, and [`cascade`], which chains them:
+//! position -> attitude -> angular rate -> allocation -> motor map.
 
+pub mod attitude;
+pub mod cascade;
+pub mod motor;
+pub mod position;
 pub mod rate;
+pub mod rotation;

@@ -1,0 +1,312 @@
+//! The whole controller, by successive loop closure: position -> attitude -> angular rate ->
+//! allocation -> motor map, each loop run every `divider` base periods.
+//!
+//! One call to [`Cascade::step`] is one base (rate-loop) period. Its cost is bounded: each loop
+//! is straight-line code and the allocator has a hard iteration bound.
+//!
+//! Inputs that are not finite never reach a motor: with a usable attitude and body rate the
+//! vehicle is held level at its current heading on hover thrust; without them it gets hover
+//! thrust and zero torque. Either way [`ControlStatus::input_fault`] is set.
+
+use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_setpoint};
+use super::motor::MotorMap;
+use super::position::{
+    PositionController, PositionGains, PositionSetpoint, ThrustSetpoint, VehicleLimits,
+};
+use super::rate::{RateController, RateGains};
+use super::rotation::{IDENTITY, Mat3, Vec3, add, all_finite, column, cross, dot, mul_vec};
+use crate::allocation::{
+    ActiveSet, AllocationStatus, AllocatorData, BoundState, WRENCH, allocate, bounds,
+};
+use crate::math::sqrt;
+
+/// The measured vehicle state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Position, world NED, m.
+    pub position: Vec3,
+    /// Velocity, world NED, m/s.
+    pub velocity: Vec3,
+    /// Attitude quaternion `[w, x, y, z]`, body FRD to world NED.
+    pub attitude: [f32; 4],
+    /// Body angular velocity, rad/s.
+    pub angular_velocity: Vec3,
+}
+
+impl VehicleState {
+    /// At rest at the origin, level, facing north.
+    pub const LEVEL: Self = Self {
+        position: [0.0; 3],
+        velocity: [0.0; 3],
+        attitude: [1.0, 0.0, 0.0, 0.0],
+        angular_velocity: [0.0; 3],
+    };
+}
+
+/// Everything airframe-specific the cascade needs; generated crates hold one as a constant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CascadeConfig<const N: usize> {
+    /// Base period: the rate loop, allocation and motor map run every call, s.
+    pub period: f32,
+    /// The attitude loop runs every this many calls (0 is treated as 1).
+    pub attitude_divider: u32,
+    /// The position loop runs every this many calls (0 is treated as 1).
+    pub position_divider: u32,
+    /// Mass, gravity and the thrust range the position loop may ask for.
+    pub vehicle: VehicleLimits,
+    /// Inertia about the centre of gravity, body FRD, kg m^2 (for the gyroscopic feedforward).
+    pub inertia: Mat3,
+    /// Position and velocity loop gains and limits.
+    pub position: PositionGains,
+    /// Which attitude law runs.
+    pub attitude_law: AttitudeLaw,
+    /// Attitude loop gains and limits.
+    pub attitude: AttitudeGains,
+    /// Rate loop gains and limits.
+    pub rate: RateGains<f32>,
+    /// Allocation tables (precomputed in f64 by the generator).
+    pub allocator: AllocatorData<N>,
+    /// Lower speed limit per rotor, rad/s.
+    pub omega_min: [f32; N],
+    /// Upper speed limit per rotor, rad/s.
+    pub omega_max: [f32; N],
+    /// Largest speed change per base period per rotor, rad/s.
+    pub max_step: [f32; N],
+    /// Speed -> throttle.
+    pub motor: MotorMap<N>,
+}
+
+/// How a step went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlStatus {
+    /// How the allocation ended.
+    pub allocation: AllocationStatus,
+    /// Allocation subproblem solves.
+    pub iterations: u32,
+    /// Some working rotor is at a speed or rate bound.
+    pub saturated: bool,
+    /// Wrench asked for but not produced (Fx, Fy, Fz in N, Mx, My, Mz in N m, body).
+    pub unallocated: [f32; WRENCH],
+    /// A speed, acceleration, tilt or thrust limit of the position loop was active.
+    pub limited: bool,
+    /// Some input was not finite; the output is the safe fallback.
+    pub input_fault: bool,
+}
+
+/// One step's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CascadeOutput<const N: usize> {
+    /// Rotor speed commands, rad/s (0 for stopped rotors).
+    pub rotor_speed: [f32; N],
+    /// Throttle per rotor, 0 to 1.
+    pub throttle: [f32; N],
+    /// `u = w^2` per rotor, rad^2/s^2.
+    pub u: [f32; N],
+    /// The wrench demanded of the allocator (body FRD, N and N m).
+    pub wrench: [f32; WRENCH],
+    /// Status flags.
+    pub status: ControlStatus,
+}
+
+/// The controller's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cascade<const N: usize> {
+    position: PositionController,
+    rate: RateController<f32>,
+    warm: ActiveSet<N>,
+    previous_speed: [f32; N],
+    has_previous: bool,
+    failed_mask: u32,
+    tick: u32,
+    thrust_setpoint: ThrustSetpoint,
+    rate_setpoint: Vec3,
+    unallocated_torque: Vec3,
+}
+
+impl<const N: usize> Default for Cascade<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize> Cascade<N> {
+    /// Integrators empty, no rotor failed, no previous command (no rate limit on the first
+    /// step).
+    pub const fn new() -> Self {
+        Self {
+            position: PositionController::new(),
+            rate: RateController::new(),
+            warm: ActiveSet::new(),
+            previous_speed: [0.0; N],
+            has_previous: false,
+            failed_mask: 0,
+            tick: 0,
+            thrust_setpoint: ThrustSetpoint {
+                attitude: IDENTITY,
+                angular_velocity: [0.0; 3],
+                thrust: 0.0,
+                limited: false,
+            },
+            rate_setpoint: [0.0; 3],
+            unallocated_torque: [0.0; 3],
+        }
+    }
+
+    /// Back to [`Cascade::new`], keeping the failed-rotor mask.
+    pub fn reset(&mut self) {
+        let mask = self.failed_mask;
+        *self = Self::new();
+        self.failed_mask = mask;
+    }
+
+    /// Rotors to treat as stopped from the next step: bit `i` = rotor `i + 1`.
+    pub fn set_failed_rotors(&mut self, mask: u32) {
+        let valid = if N >= 32 { u32::MAX } else { (1u32 << N) - 1 };
+        self.failed_mask = mask & valid;
+    }
+
+    /// The mask in force.
+    pub fn failed_rotors(&self) -> u32 {
+        self.failed_mask
+    }
+
+    /// Velocity integral of the position loop (m/s^2, world) and integral of the rate loop
+    /// (N m, body), for monitoring.
+    pub fn integrals(&self) -> (Vec3, Vec3) {
+        (self.position.integral, self.rate.integral)
+    }
+
+    /// One base period.
+    pub fn step(
+        &mut self,
+        config: &CascadeConfig<N>,
+        state: &VehicleState,
+        setpoint: &PositionSetpoint,
+    ) -> CascadeOutput<N> {
+        let attitude = super::rotation::from_quaternion(&state.attitude);
+        let rates_ok = all_finite(&state.angular_velocity);
+        let inputs_ok = all_finite(&state.position)
+            && all_finite(&state.velocity)
+            && all_finite(&setpoint.position)
+            && all_finite(&setpoint.velocity)
+            && all_finite(&setpoint.acceleration)
+            && all_finite(&setpoint.jerk)
+            && setpoint.yaw.is_finite()
+            && setpoint.yaw_rate.is_finite();
+        let hover = config.vehicle.mass * config.vehicle.gravity;
+        let tick = self.tick;
+        self.tick = self.tick.wrapping_add(1);
+
+        let (thrust, torque, limited, fault) = match attitude {
+            Some(r) if rates_ok && inputs_ok => {
+                let position_divider = config.position_divider.max(1);
+                if tick.is_multiple_of(position_divider) {
+                    self.thrust_setpoint = self.position.step(
+                        &config.position,
+                        &config.vehicle,
+                        &state.position,
+                        &state.velocity,
+                        setpoint,
+                        config.period * position_divider as f32,
+                    );
+                }
+                if tick.is_multiple_of(config.attitude_divider.max(1)) {
+                    self.rate_setpoint = rate_setpoint(
+                        config.attitude_law,
+                        &config.attitude,
+                        &r,
+                        &self.thrust_setpoint.attitude,
+                        &self.thrust_setpoint.angular_velocity,
+                    );
+                }
+                // Thrust along the axis the body actually has (no more than asked for).
+                let along = dot(&column(&self.thrust_setpoint.attitude, 2), &column(&r, 2));
+                let thrust = (self.thrust_setpoint.thrust * along).max(config.vehicle.min_thrust);
+                let torque = self.rate_torque(config, &self.rate_setpoint.clone(), state);
+                (thrust, torque, self.thrust_setpoint.limited, false)
+            }
+            Some(r) if rates_ok => {
+                // Hold level at the current heading on hover thrust.
+                let [x, y, _] = column(&r, 0);
+                let n = sqrt(x * x + y * y);
+                let (c, s) = if n > 1.0e-3 {
+                    (x / n, y / n)
+                } else {
+                    (1.0, 0.0)
+                };
+                let level = attitude_from_thrust(&[0.0, 0.0, -1.0], c, s);
+                let setpoint =
+                    rate_setpoint(config.attitude_law, &config.attitude, &r, &level, &[0.0; 3]);
+                let torque = self.rate_torque(config, &setpoint, state);
+                (hover, torque, false, true)
+            }
+            _ => (hover, [0.0; 3], false, true),
+        };
+
+        let [tx, ty, tz] = torque;
+        let wrench = [0.0, 0.0, -thrust, tx, ty, tz];
+        let previous = if self.has_previous {
+            Some(&self.previous_speed)
+        } else {
+            None
+        };
+        let b = bounds(
+            &config.omega_min,
+            &config.omega_max,
+            previous,
+            &config.max_step,
+            self.failed_mask,
+        );
+        let allocation = allocate(&config.allocator, &wrench, &b, &mut self.warm);
+        let mut rotor_speed = allocation.rotor_speed;
+        for (w, lo) in rotor_speed.iter_mut().zip(&b.lo) {
+            if !w.is_finite() {
+                *w = sqrt(*lo);
+            }
+        }
+        self.previous_speed = rotor_speed;
+        self.has_previous = true;
+        let [_, _, _, ux, uy, uz] = allocation.unallocated;
+        self.unallocated_torque = [ux, uy, uz];
+        let saturated = allocation
+            .active
+            .state
+            .iter()
+            .any(|s| matches!(s, BoundState::Lower | BoundState::Upper));
+        CascadeOutput {
+            throttle: config.motor.throttle(&rotor_speed, self.failed_mask),
+            rotor_speed,
+            u: allocation.u,
+            wrench,
+            status: ControlStatus {
+                allocation: allocation.status,
+                iterations: allocation.iterations,
+                saturated,
+                unallocated: allocation.unallocated,
+                limited,
+                input_fault: fault,
+            },
+        }
+    }
+
+    /// Rate loop plus the gyroscopic feedforward `w x J w`.
+    fn rate_torque(
+        &mut self,
+        config: &CascadeConfig<N>,
+        setpoint: &Vec3,
+        state: &VehicleState,
+    ) -> Vec3 {
+        let w = state.angular_velocity;
+        let out = self.rate.step(
+            &config.rate,
+            setpoint,
+            &w,
+            &self.unallocated_torque,
+            config.period,
+        );
+        if out.input_fault {
+            return [0.0; 3];
+        }
+        add(&out.torque, &cross(&w, &mul_vec(&config.inertia, &w)))
+    }
+}

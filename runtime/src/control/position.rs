@@ -1,0 +1,300 @@
+//! Position loop: position error -> velocity setpoint (P, plus the reference velocity), velocity
+//! error -> acceleration (PI, plus the reference acceleration), acceleration -> the force the
+//! rotors must make -> desired attitude and collective thrust (seed 004's thrust vector, exact
+//! at any tilt), and the reference jerk -> the desired angular velocity fed to the attitude loop.
+//!
+//! Limits keep thrust first: the vertical force is settled before the horizontal one, which is
+//! then scaled into the tilt limit and what is left of the maximum thrust. The velocity integral
+//! holds on any axis whose acceleration was limited in the direction it would grow.
+//!
+//! ```
+//! use rotorgen_runtime::control::position::*;
+//! let gains = PositionGains {
+//!     kp: [1.5; 3], kv: [3.0; 3], ki: [0.8; 3], max_speed: 3.0, max_accel: 5.0,
+//!     max_integral: 2.0, tan_max_tilt: 0.7,
+//! };
+//! let vehicle = VehicleLimits { mass: 1.5, gravity: 9.81, min_thrust: 1.5, max_thrust: 35.0 };
+//! let mut loop_ = PositionController::new();
+//! let hold = PositionSetpoint { position: [0.0, 0.0, -1.0], ..PositionSetpoint::default() };
+//! let out = loop_.step(&gains, &vehicle, &[0.0, 0.0, -1.0], &[0.0; 3], &hold, 0.001);
+//! assert!((out.thrust - 1.5 * 9.81).abs() < 1e-3); // hover
+//! ```
+
+use super::attitude::{attitude_from_thrust, desired_angular_velocity};
+use super::rotation::{Mat3, Vec3, add, dot, norm, scale, sub};
+use crate::math::{sin_cos, sqrt};
+
+/// Gains and limits of the position and velocity loops (world NED axes x, y, z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionGains {
+    /// Velocity setpoint per metre of position error, 1/s.
+    pub kp: [f32; 3],
+    /// Acceleration per m/s of velocity error, 1/s.
+    pub kv: [f32; 3],
+    /// Acceleration per metre of integrated velocity error, 1/s^2.
+    pub ki: [f32; 3],
+    /// Largest speed setpoint, horizontal (norm) and vertical, m/s.
+    pub max_speed: f32,
+    /// Largest commanded acceleration, horizontal (norm) and vertical, m/s^2.
+    pub max_accel: f32,
+    /// Bound on each axis's integral term, m/s^2.
+    pub max_integral: f32,
+    /// Tangent of the largest tilt the loop asks for.
+    pub tan_max_tilt: f32,
+}
+
+/// The vehicle figures the thrust computation needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleLimits {
+    /// Mass, kg.
+    pub mass: f32,
+    /// Gravity, m/s^2.
+    pub gravity: f32,
+    /// Smallest collective thrust asked for (keeps attitude authority), N.
+    pub min_thrust: f32,
+    /// Largest collective thrust asked for, N.
+    pub max_thrust: f32,
+}
+
+/// The reference at one instant (world NED).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PositionSetpoint {
+    /// Position, m.
+    pub position: Vec3,
+    /// Velocity, m/s.
+    pub velocity: Vec3,
+    /// Acceleration, m/s^2.
+    pub acceleration: Vec3,
+    /// Jerk, m/s^3.
+    pub jerk: Vec3,
+    /// Heading, rad.
+    pub yaw: f32,
+    /// Heading rate, rad/s.
+    pub yaw_rate: f32,
+}
+
+/// What the position loop asks of the attitude loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThrustSetpoint {
+    /// Desired attitude, body to world.
+    pub attitude: Mat3,
+    /// Desired angular velocity, desired body frame, rad/s.
+    pub angular_velocity: Vec3,
+    /// Collective thrust along the desired thrust axis, N.
+    pub thrust: f32,
+    /// Some speed, acceleration, tilt or thrust limit was active.
+    pub limited: bool,
+}
+
+/// The loop's state: the velocity integral.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PositionController {
+    /// Integral term (already multiplied by `ki`), m/s^2, world.
+    pub integral: Vec3,
+}
+
+fn clamp_norm_xy(v: &mut Vec3, max: f32) -> bool {
+    let [x, y, _] = *v;
+    let n2 = x * x + y * y;
+    let max = max.max(0.0);
+    if n2 > max * max {
+        let s = max / sqrt(n2);
+        v[0] = x * s;
+        v[1] = y * s;
+        true
+    } else {
+        false
+    }
+}
+
+impl PositionController {
+    /// Zero integral.
+    pub const fn new() -> Self {
+        Self { integral: [0.0; 3] }
+    }
+
+    /// One step at measured `position` (m) and `velocity` (m/s), world NED; `dt` in s.
+    /// Inputs are expected finite (the cascade checks them).
+    pub fn step(
+        &mut self,
+        gains: &PositionGains,
+        vehicle: &VehicleLimits,
+        position: &Vec3,
+        velocity: &Vec3,
+        setpoint: &PositionSetpoint,
+        dt: f32,
+    ) -> ThrustSetpoint {
+        let mut limited = false;
+        // Velocity setpoint.
+        let mut v_sp = setpoint.velocity;
+        for ((v, k), e) in v_sp
+            .iter_mut()
+            .zip(&gains.kp)
+            .zip(sub(&setpoint.position, position))
+        {
+            *v += k * e;
+        }
+        limited |= clamp_norm_xy(&mut v_sp, gains.max_speed);
+        let vz_max = gains.max_speed.max(0.0);
+        if v_sp[2].abs() > vz_max {
+            v_sp[2] = v_sp[2].clamp(-vz_max, vz_max);
+            limited = true;
+        }
+        // Acceleration.
+        let e_v = sub(&v_sp, velocity);
+        let mut accel = setpoint.acceleration;
+        for (((a, k), i), e) in accel.iter_mut().zip(&gains.kv).zip(&self.integral).zip(e_v) {
+            *a += k * e + i;
+        }
+        let unlimited = accel;
+        let horizontal_limited = clamp_norm_xy(&mut accel, gains.max_accel);
+        let a_max = gains.max_accel.max(0.0);
+        accel[2] = accel[2].clamp(-a_max, a_max);
+
+        // Force the rotors must make: m (a - g e_z), NED. Vertical first.
+        let m = vehicle.mass;
+        let mut force = scale(&sub(&accel, &[0.0, 0.0, vehicle.gravity]), m);
+        let up_max = vehicle.max_thrust.max(vehicle.min_thrust);
+        let up = (-force[2]).clamp(vehicle.min_thrust, up_max);
+        let vertical_limited = up != -force[2];
+        force[2] = -up;
+        let xy_max = (up * gains.tan_max_tilt.max(0.0)).min(sqrt(up_max * up_max - up * up));
+        let tilt_limited = clamp_norm_xy(&mut force, xy_max);
+        limited |= horizontal_limited || vertical_limited || tilt_limited || unlimited != accel;
+
+        // Velocity integral, held on axes pushed into a limit.
+        let effective = scale(&add(&force, &[0.0, 0.0, m * vehicle.gravity]), 1.0 / m);
+        for ((((i, k), e), want), got) in self
+            .integral
+            .iter_mut()
+            .zip(&gains.ki)
+            .zip(e_v)
+            .zip(unlimited)
+            .zip(effective)
+        {
+            let increment = k * e * dt;
+            let clipped = (want - got).abs() > 1.0e-4 * (1.0 + want.abs());
+            if !(clipped && (increment > 0.0) == (want > got)) {
+                let bound = gains.max_integral.abs();
+                *i = (*i + increment).clamp(-bound, bound);
+            }
+        }
+
+        let thrust = norm(&force);
+        let direction = scale(&force, 1.0 / thrust.max(1.0e-6));
+        let (sin_yaw, cos_yaw) = sin_cos(setpoint.yaw);
+        let attitude = attitude_from_thrust(&direction, cos_yaw, sin_yaw);
+        // Thrust axis rate from the reference jerk (feedback terms are not differentiated).
+        let b3_rate = if limited {
+            [0.0; 3]
+        } else {
+            let f_rate = scale(&setpoint.jerk, m);
+            let along = dot(&f_rate, &direction);
+            scale(
+                &sub(&f_rate, &scale(&direction, along)),
+                -1.0 / thrust.max(1.0e-6),
+            )
+        };
+        ThrustSetpoint {
+            angular_velocity: desired_angular_velocity(&attitude, &b3_rate, setpoint.yaw_rate),
+            attitude,
+            thrust,
+            limited,
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::super::rotation::column;
+    use super::*;
+
+    const GAINS: PositionGains = PositionGains {
+        kp: [1.5; 3],
+        kv: [3.0; 3],
+        ki: [0.8; 3],
+        max_speed: 3.0,
+        max_accel: 5.0,
+        max_integral: 2.0,
+        tan_max_tilt: 0.7,
+    };
+    const VEHICLE: VehicleLimits = VehicleLimits {
+        mass: 1.5,
+        gravity: 9.81,
+        min_thrust: 1.5,
+        max_thrust: 35.0,
+    };
+
+    #[test]
+    fn north_error_tilts_the_thrust_north_and_keeps_the_height() {
+        let mut c = PositionController::new();
+        let sp = PositionSetpoint {
+            position: [0.1, 0.0, 0.0],
+            ..PositionSetpoint::default()
+        };
+        let out = c.step(&GAINS, &VEHICLE, &[0.0; 3], &[0.0; 3], &sp, 0.001);
+        // Accelerate north: thrust axis (-b3) leans north, so the nose pitches down.
+        let b3 = column(&out.attitude, 2);
+        assert!(b3[0] < 0.0, "{b3:?}");
+        let vertical = out.thrust * b3[2];
+        assert!((vertical - 1.5 * 9.81).abs() < 1e-3, "{vertical}");
+        assert!(!out.limited);
+    }
+
+    #[test]
+    fn large_errors_respect_the_tilt_limit_and_freeze_the_integral() {
+        let mut c = PositionController::new();
+        let sp = PositionSetpoint {
+            position: [100.0, -50.0, 0.0],
+            ..PositionSetpoint::default()
+        };
+        for _ in 0..100 {
+            let out = c.step(&GAINS, &VEHICLE, &[0.0; 3], &[0.0; 3], &sp, 0.01);
+            let b3 = column(&out.attitude, 2);
+            let tan_tilt = (b3[0] * b3[0] + b3[1] * b3[1]).sqrt() / b3[2];
+            assert!(tan_tilt <= 0.7 + 1e-4, "{tan_tilt}");
+            assert!(out.limited);
+        }
+        assert!(
+            c.integral.iter().all(|i| i.abs() < 1e-6),
+            "{:?}",
+            c.integral
+        );
+    }
+
+    #[test]
+    fn the_integral_removes_a_constant_force_bias() {
+        // Point mass under a constant 2 N east push, flown by the loop.
+        let mut c = PositionController::new();
+        let sp = PositionSetpoint::default();
+        let (mut p, mut v) = ([0.0f32; 3], [0.0f32; 3]);
+        for _ in 0..40_000 {
+            let out = c.step(&GAINS, &VEHICLE, &p, &v, &sp, 0.001);
+            let f = scale(&column(&out.attitude, 2), -out.thrust);
+            let a = [f[0] / 1.5, (f[1] + 2.0) / 1.5, f[2] / 1.5 + 9.81];
+            for k in 0..3 {
+                v[k] += a[k] * 0.001;
+                p[k] += v[k] * 0.001;
+            }
+        }
+        assert!(norm(&p) < 1e-3, "{p:?}");
+        assert!((c.integral[1] + 2.0 / 1.5).abs() < 1e-2, "{:?}", c.integral);
+    }
+
+    #[test]
+    fn reference_jerk_becomes_a_desired_roll_rate() {
+        let mut c = PositionController::new();
+        let sp = PositionSetpoint {
+            jerk: [0.0, 1.0, 0.0],
+            ..PositionSetpoint::default()
+        };
+        let out = c.step(&GAINS, &VEHICLE, &[0.0; 3], &[0.0; 3], &sp, 0.001);
+        // Accelerating east ever harder: rolling right at jerk / g.
+        assert!(
+            (out.angular_velocity[0] - 1.0 / 9.81).abs() < 1e-4,
+            "{:?}",
+            out.angular_velocity
+        );
+    }
+}
