@@ -5,6 +5,7 @@
 
 pub mod allocation;
 pub mod analysis;
+pub mod control;
 pub mod convex;
 pub mod effectiveness;
 pub mod linearize;

@@ -58,15 +58,20 @@ pub struct SensorErrors {
     pub accel_noise: f64,
     /// Accelerometer bias, m/s^2.
     pub accel_bias: f64,
-    /// Position noise, m.
+    /// Position estimate error, m (standard deviation).
     pub position_noise: f64,
-    /// Velocity noise, m/s.
+    /// Velocity estimate error, m/s (standard deviation).
     pub velocity_noise: f64,
+    /// Correlation time of the position and velocity errors, s: they come from a state
+    /// estimator, which smooths, so they are first-order Gauss-Markov processes rather than
+    /// white noise (0 makes them white).
+    pub estimate_correlation_s: f64,
 }
 
 impl SensorErrors {
     /// Typical consumer-grade errors: gyro 0.005 rad/s noise and 0.002 rad/s bias, accelerometer
-    /// 0.05 m/s^2 noise and 0.05 m/s^2 bias, position 0.01 m, velocity 0.02 m/s.
+    /// 0.05 m/s^2 noise and 0.05 m/s^2 bias, position 0.01 m and velocity 0.02 m/s estimate
+    /// errors correlated over 0.1 s.
     pub fn typical() -> Self {
         Self {
             gyro_noise: 0.005,
@@ -75,6 +80,7 @@ impl SensorErrors {
             accel_bias: 0.05,
             position_noise: 0.01,
             velocity_noise: 0.02,
+            estimate_correlation_s: 0.1,
         }
     }
 }
@@ -174,13 +180,36 @@ impl SensorBiases {
 }
 
 /// Draws white noise for one measurement: (position, velocity, gyro, accelerometer).
-pub fn measurement_noise(errors: &SensorErrors, rng: &mut ChaCha8Rng) -> [Vector3<f64>; 4] {
+pub fn measurement_noise(
+    errors: &SensorErrors,
+    rng: &mut ChaCha8Rng,
+    estimate: &mut EstimateError,
+    dt: f64,
+) -> [Vector3<f64>; 4] {
+    let phi = if errors.estimate_correlation_s > 0.0 {
+        (-dt / errors.estimate_correlation_s).exp()
+    } else {
+        0.0
+    };
+    // Stationary standard deviation sigma whatever phi: the innovation has sigma sqrt(1 - phi^2).
+    let keep = (1.0 - phi * phi).max(0.0).sqrt();
+    estimate.position = estimate.position * phi + gaussian3(rng, errors.position_noise * keep);
+    estimate.velocity = estimate.velocity * phi + gaussian3(rng, errors.velocity_noise * keep);
     [
-        gaussian3(rng, errors.position_noise),
-        gaussian3(rng, errors.velocity_noise),
+        estimate.position,
+        estimate.velocity,
         gaussian3(rng, errors.gyro_noise),
         gaussian3(rng, errors.accel_noise),
     ]
+}
+
+/// The current position and velocity estimate errors (state of their Gauss-Markov processes).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimateError {
+    /// Position error, m.
+    pub position: Vector3<f64>,
+    /// Velocity error, m/s.
+    pub velocity: Vector3<f64>,
 }
 
 /// A uniformly distributed factor in `[1 - spread, 1 + spread]`.

@@ -158,6 +158,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     let delay = scenario.computation_delay.unwrap_or(period).max(0.0);
     let biases = disturbance::SensorBiases::draw(&scenario.sensors, &mut rng);
     let mut turbulence = disturbance::DisturbanceState::new(&scenario.disturbances);
+    let mut estimate = disturbance::EstimateError::default();
 
     let start = scenario.trajectory.sample(0.0);
     let (mut state, mut applied) = scenario.initial.resolve(&model, &start);
@@ -175,7 +176,8 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
         let health = health_at(&scenario.faults, n, t);
         let env = turbulence.environment(&scenario.disturbances, t, &state);
         let d = model.derivative(&state, &applied, &health, &env);
-        let [dp, dv, dg, da] = disturbance::measurement_noise(&scenario.sensors, &mut rng);
+        let [dp, dv, dg, da] =
+            disturbance::measurement_noise(&scenario.sensors, &mut rng, &mut estimate, period);
         let measurement = Measurement {
             position: state.position + dp,
             velocity: state.velocity + dv,
@@ -267,6 +269,52 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
         },
         samples,
         final_state: state,
+    }
+}
+
+/// How a step response went.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepResponse {
+    /// Time from the step until the position stays within 2 % of the step size of the target,
+    /// s (`inf` if it never does).
+    pub settling_time_s: f64,
+    /// Largest travel past the target along the step direction, % of the step size.
+    pub overshoot_pct: f64,
+}
+
+/// Settling time and overshoot of `samples` responding to a step from `from` to `to` at `at`.
+pub fn step_response(
+    samples: &[Sample],
+    from: &Vector3<f64>,
+    to: &Vector3<f64>,
+    at: f64,
+) -> StepResponse {
+    let step = to - from;
+    let size = step.norm();
+    if size == 0.0 {
+        return StepResponse {
+            settling_time_s: 0.0,
+            overshoot_pct: 0.0,
+        };
+    }
+    let after: Vec<&Sample> = samples.iter().filter(|s| s.t >= at - 1e-12).collect();
+    let last_outside = after
+        .iter()
+        .rev()
+        .find(|s| (s.position - to).norm() > 0.02 * size)
+        .map(|s| s.t);
+    let settling_time_s = match (last_outside, after.last()) {
+        (None, _) => 0.0,
+        (Some(t), Some(end)) if t < end.t => t - at,
+        _ => f64::INFINITY,
+    };
+    let travel = after
+        .iter()
+        .map(|s| (s.position - from).dot(&step) / (size * size))
+        .fold(f64::NEG_INFINITY, f64::max);
+    StepResponse {
+        settling_time_s,
+        overshoot_pct: ((travel - 1.0) * 100.0).max(0.0),
     }
 }
 

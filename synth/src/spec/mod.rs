@@ -111,10 +111,38 @@ pub struct Rotor {
     /// `(omega_max - omega_min) / time_constant` (the initial slope of a first-order motor's
     /// full-range step) when not given.
     pub max_acceleration: f64,
+    /// ESC throttle map (seed 000's open-loop motor model).
+    pub esc: Esc,
     /// Where the rotor came from in the file.
     pub origin: RotorOrigin,
     /// Bytes of the spec that declared this rotor, for diagnostics.
     pub span: Range<usize>,
+}
+
+/// Open-loop ESC model: throttle `sigma = a w + b` makes speed `w` in steady state (seed 000's
+/// `w = C_R sigma + w_b`, so `a = 1 / C_R`, `b = -w_b / C_R`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Esc {
+    /// Throttle per rad/s.
+    pub a: f64,
+    /// Throttle at zero speed.
+    pub b: f64,
+}
+
+impl Esc {
+    /// The default when a spec gives no `esc`: throttle proportional to speed, full throttle at
+    /// `omega_max` (`a = 1 / omega_max`, `b = 0`).
+    pub fn linear_to(omega_max: f64) -> Self {
+        Self {
+            a: 1.0 / omega_max,
+            b: 0.0,
+        }
+    }
+
+    /// Throttle for speed `w` (rad/s), unclipped.
+    pub fn throttle(&self, w: f64) -> f64 {
+        self.a * w + self.b
+    }
 }
 
 impl Rotor {
@@ -153,6 +181,8 @@ pub struct Airframe {
     pub rotors: Vec<Rotor>,
     /// The `[allocation]` section (all optional).
     pub allocation: AllocationSpec,
+    /// The `[control]` section (all optional).
+    pub control: ControlSpec,
     /// Where the sections are, for diagnostics.
     pub spans: SectionSpans,
 }
@@ -164,6 +194,72 @@ pub struct AllocationSpec {
     pub priority: [Option<f64>; 6],
     /// Weight `gamma` of the preference term, `> 0`.
     pub regularization: Option<f64>,
+}
+
+/// A value from the spec with the bytes it was written at, for diagnostics raised later.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Located<T> {
+    /// The value, in SI units.
+    pub value: T,
+    /// Bytes of the spec it came from.
+    pub span: Range<usize>,
+}
+
+/// Which attitude law the controller runs (`control.attitude`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AttitudeLawChoice {
+    /// Seed 000's rotation-matrix law (`"geometric"`, the default).
+    #[default]
+    Geometric,
+    /// Z-Y-X Euler-angle cascade (`"euler"`).
+    Euler,
+}
+
+/// How gains are computed (`control.synthesis`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Synthesis {
+    /// Successive loop closure from bandwidth targets (`"cascade"`, the default).
+    #[default]
+    Cascade,
+    /// Discrete LQR on the linearised hover model (`"lqr"`).
+    Lqr,
+}
+
+/// The optional `[control]` section. Absent fields get defaults derived from the airframe
+/// (see `synth::control`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ControlSpec {
+    /// Rate-loop (base) frequency, Hz (`rate_hz`).
+    pub rate_hz: Option<Located<f64>>,
+    /// Attitude-loop frequency, Hz, dividing `rate_hz` (`attitude_hz`).
+    pub attitude_hz: Option<Located<f64>>,
+    /// Position-loop frequency, Hz, dividing `rate_hz` (`position_hz`).
+    pub position_hz: Option<Located<f64>>,
+    /// Largest commanded tilt, rad (`max_tilt_deg`).
+    pub max_tilt: Option<Located<f64>>,
+    /// Largest commanded roll/pitch rate, rad/s (`max_rate_dps`).
+    pub max_rate: Option<Located<f64>>,
+    /// Largest commanded speed, m/s (`max_speed`).
+    pub max_speed: Option<Located<f64>>,
+    /// Largest commanded acceleration, m/s^2 (`max_accel`).
+    pub max_accel: Option<Located<f64>>,
+    /// Rate-loop crossover target, Hz (`rate_bandwidth_hz`).
+    pub rate_bandwidth_hz: Option<Located<f64>>,
+    /// Attitude-loop crossover target, Hz (`attitude_bandwidth_hz`).
+    pub attitude_bandwidth_hz: Option<Located<f64>>,
+    /// Velocity-loop crossover target, Hz (`velocity_bandwidth_hz`).
+    pub velocity_bandwidth_hz: Option<Located<f64>>,
+    /// Position-loop crossover target, Hz (`position_bandwidth_hz`).
+    pub position_bandwidth_hz: Option<Located<f64>>,
+    /// Attitude law.
+    pub attitude: AttitudeLawChoice,
+    /// Gain synthesis method.
+    pub synthesis: Synthesis,
+    /// The firmware measures rotor speed: close a speed PI around the ESC map
+    /// (`rotor_speed_feedback`).
+    pub rotor_speed_feedback: bool,
+    /// The `[control]` table, when present.
+    pub span: Option<Range<usize>>,
 }
 
 impl Airframe {

@@ -7,8 +7,8 @@ use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 use super::{
-    Airframe, AllocationSpec, Body, Diagnostic, MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY,
-    SectionSpans, Spin,
+    Airframe, AllocationSpec, AttitudeLawChoice, Body, ControlSpec, Diagnostic, Esc, Located,
+    MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY, SectionSpans, Spin, Synthesis,
 };
 
 type Value<'i> = Spanned<DeValue<'i>>;
@@ -21,6 +21,7 @@ const TOP_FIELDS: &[&str] = &[
     "layout",
     "rotor",
     "allocation",
+    "control",
 ];
 const BODY_FIELDS: &[&str] = &["mass", "inertia", "gravity", "drag"];
 const PARAM_FIELDS: &[&str] = &[
@@ -31,8 +32,26 @@ const PARAM_FIELDS: &[&str] = &[
     "time_constant",
     "inertia",
     "max_acceleration",
+    "esc",
 ];
+const ESC_FIELDS: &[&str] = &["a", "b"];
 const ALLOCATION_FIELDS: &[&str] = &["priority", "regularization"];
+const CONTROL_FIELDS: &[&str] = &[
+    "rate_hz",
+    "attitude_hz",
+    "position_hz",
+    "max_tilt_deg",
+    "max_rate_dps",
+    "max_speed",
+    "max_accel",
+    "rate_bandwidth_hz",
+    "attitude_bandwidth_hz",
+    "velocity_bandwidth_hz",
+    "position_bandwidth_hz",
+    "attitude",
+    "synthesis",
+    "rotor_speed_feedback",
+];
 const PRIORITY_FIELDS: &[&str] = &["fx", "fy", "fz", "mx", "my", "mz"];
 const LAYOUT_FIELDS: &[&str] = &["count", "radius", "first_angle_deg", "spin", "z"];
 const ROTOR_GEOMETRY_FIELDS: &[&str] = &["position", "axis", "spin"];
@@ -150,6 +169,8 @@ struct Params {
     time_constant: Given,
     inertia: Given,
     max_acceleration: Given,
+    esc_a: Given,
+    esc_b: Given,
 }
 
 impl Params {
@@ -162,6 +183,8 @@ impl Params {
             time_constant: self.time_constant.or(defaults.time_constant),
             inertia: self.inertia.or(defaults.inertia),
             max_acceleration: self.max_acceleration.or(defaults.max_acceleration),
+            esc_a: self.esc_a.or(defaults.esc_a),
+            esc_b: self.esc_b.or(defaults.esc_b),
         }
     }
 
@@ -509,6 +532,14 @@ impl Walker {
             None => AllocationSpec::default(),
         };
 
+        let control = match get(doc, "control") {
+            Some(v) => self
+                .table("control", v)
+                .map(|t| self.control(t, v.span()))
+                .unwrap_or_default(),
+            None => ControlSpec::default(),
+        };
+
         let (body, body_span) = body?;
         let name = name?;
         let rotors = rotors?;
@@ -523,6 +554,7 @@ impl Walker {
             body: body.0,
             rotors,
             allocation,
+            control,
         })
     }
 
@@ -551,6 +583,152 @@ impl Walker {
                 |x| x > 0.0 && x <= 1.0,
                 "a regularisation weight gamma in (0, 1]",
             );
+        }
+        spec
+    }
+
+    fn control(&mut self, t: &DeTable<'_>, span: Range<usize>) -> ControlSpec {
+        self.known_keys(t, "control", CONTROL_FIELDS);
+        let mut number = |key: &str, ok: fn(f64) -> bool, expected: &str, scale: f64| {
+            let v = get(t, key)?;
+            let x = self.number_where(&format!("control.{key}"), v, ok, expected)?;
+            Some(Located {
+                value: x * scale,
+                span: v.span(),
+            })
+        };
+        let deg = std::f64::consts::PI / 180.0;
+        let frequency = "a loop frequency in Hz between 20 and 20000";
+        let bandwidth = "a crossover frequency in Hz > 0 and at most 1000";
+        let mut spec = ControlSpec {
+            rate_hz: number(
+                "rate_hz",
+                |x| (20.0..=20_000.0).contains(&x),
+                frequency,
+                1.0,
+            ),
+            attitude_hz: number(
+                "attitude_hz",
+                |x| (20.0..=20_000.0).contains(&x),
+                frequency,
+                1.0,
+            ),
+            position_hz: number(
+                "position_hz",
+                |x| (1.0..=20_000.0).contains(&x),
+                "a loop frequency in Hz between 1 and 20000",
+                1.0,
+            ),
+            max_tilt: number(
+                "max_tilt_deg",
+                |x| x > 0.0 && x <= 85.0,
+                "a tilt limit in degrees in (0, 85]",
+                deg,
+            ),
+            max_rate: number(
+                "max_rate_dps",
+                |x| x > 0.0 && x <= 3600.0,
+                "a body-rate limit in deg/s in (0, 3600]",
+                deg,
+            ),
+            max_speed: number(
+                "max_speed",
+                |x| x > 0.0 && x <= 100.0,
+                "a speed limit in m/s in (0, 100]",
+                1.0,
+            ),
+            max_accel: number(
+                "max_accel",
+                |x| x > 0.0 && x <= 100.0,
+                "an acceleration limit in m/s^2 in (0, 100]",
+                1.0,
+            ),
+            rate_bandwidth_hz: number(
+                "rate_bandwidth_hz",
+                |x| x > 0.0 && x <= 1000.0,
+                bandwidth,
+                1.0,
+            ),
+            attitude_bandwidth_hz: number(
+                "attitude_bandwidth_hz",
+                |x| x > 0.0 && x <= 1000.0,
+                bandwidth,
+                1.0,
+            ),
+            velocity_bandwidth_hz: number(
+                "velocity_bandwidth_hz",
+                |x| x > 0.0 && x <= 1000.0,
+                bandwidth,
+                1.0,
+            ),
+            position_bandwidth_hz: number(
+                "position_bandwidth_hz",
+                |x| x > 0.0 && x <= 1000.0,
+                bandwidth,
+                1.0,
+            ),
+            span: Some(span),
+            ..ControlSpec::default()
+        };
+        let rate = spec.rate_hz.as_ref().map_or(1000.0, |r| r.value);
+        for (key, slot) in [
+            ("attitude_hz", &spec.attitude_hz),
+            ("position_hz", &spec.position_hz),
+        ] {
+            if let Some(f) = slot {
+                let ratio = rate / f.value;
+                if f.value > rate || (ratio - ratio.round()).abs() > 1e-9 * ratio {
+                    self.error(
+                        &format!("control.{key}"),
+                        f.span.clone(),
+                        format!(
+                            "found {} Hz, expected rate_hz ({rate} Hz) divided by a whole number, e.g. {} or {} Hz",
+                            f.value,
+                            rate / (ratio.floor().max(1.0)),
+                            rate / (ratio.ceil().max(1.0)),
+                        ),
+                    );
+                }
+            }
+        }
+        let mut choice = |key: &str, options: &[&str]| -> Option<usize> {
+            let v = get(t, key)?;
+            let field = format!("control.{key}");
+            let s = self.string(&field, v)?;
+            let found = options.iter().position(|o| *o == s);
+            if found.is_none() {
+                let list = options
+                    .iter()
+                    .map(|o| format!("\"{o}\""))
+                    .collect::<Vec<_>>()
+                    .join(" or ");
+                self.error(&field, v.span(), format!("found \"{s}\", expected {list}"));
+            }
+            found
+        };
+        if let Some(i) = choice("attitude", &["geometric", "euler"]) {
+            spec.attitude = if i == 0 {
+                AttitudeLawChoice::Geometric
+            } else {
+                AttitudeLawChoice::Euler
+            };
+        }
+        if let Some(i) = choice("synthesis", &["cascade", "lqr"]) {
+            spec.synthesis = if i == 0 {
+                Synthesis::Cascade
+            } else {
+                Synthesis::Lqr
+            };
+        }
+        if let Some(v) = get(t, "rotor_speed_feedback") {
+            match v.get_ref() {
+                DeValue::Boolean(b) => spec.rotor_speed_feedback = *b,
+                other => self.error(
+                    "control.rotor_speed_feedback",
+                    v.span(),
+                    format!("found {}, expected true or false", type_name(other)),
+                ),
+            }
         }
         spec
     }
@@ -722,6 +900,7 @@ impl Walker {
     }
 
     fn params(&mut self, t: &DeTable<'_>, path: &str) -> Params {
+        let (esc_a, esc_b) = self.esc(t, path);
         let mut field = |key: &str, ok: fn(f64) -> bool, expected: &str| match get(t, key) {
             None => Given::Absent,
             Some(v) => match self.number_where(&join(path, key), v, ok, expected) {
@@ -730,6 +909,8 @@ impl Walker {
             },
         };
         Params {
+            esc_a,
+            esc_b,
             ct: field("ct", |x| x > 0.0, "a thrust coefficient in N/(rad/s)^2 > 0"),
             cm: field(
                 "cm",
@@ -749,6 +930,66 @@ impl Walker {
                 |x| x > 0.0,
                 "a rotor acceleration limit in rad/s^2 > 0",
             ),
+        }
+    }
+
+    /// The optional `esc = { a = .., b = .. }` throttle map `sigma = a w + b`; both or neither.
+    fn esc(&mut self, t: &DeTable<'_>, path: &str) -> (Given, Given) {
+        let field = join(path, "esc");
+        let Some(v) = get(t, "esc") else {
+            return (Given::Absent, Given::Absent);
+        };
+        let Some(table) = self.table(&field, v) else {
+            return (Given::Invalid, Given::Invalid);
+        };
+        self.known_keys(table, &field, ESC_FIELDS);
+        let mut one = |key: &str, ok: fn(f64) -> bool, expected: &str| match get(table, key) {
+            None => {
+                self.error(
+                    &join(&field, key),
+                    v.span(),
+                    format!("missing: the throttle map sigma = a w + b needs both `a` and `b`, expected `{key}`"),
+                );
+                Given::Invalid
+            }
+            Some(x) => match self.number_where(&join(&field, key), x, ok, expected) {
+                Some(n) => Given::Valid(At::new(n, x.span())),
+                None => Given::Invalid,
+            },
+        };
+        let a = one("a", |x| x > 0.0, "a throttle slope in 1/(rad/s) > 0");
+        let b = one(
+            "b",
+            |x| x.abs() <= 10.0,
+            "a throttle offset between -10 and 10",
+        );
+        (a, b)
+    }
+
+    /// The ESC map must reach `omega_max` within full throttle, or the allocator would command
+    /// speeds the motor cannot make.
+    fn check_esc(&mut self, rotor: &Rotor, esc_a: Given, field: &str) {
+        let top = rotor.esc.a * rotor.omega_max + rotor.esc.b;
+        let bottom = rotor.esc.a * rotor.omega_min + rotor.esc.b;
+        let span = esc_a.valid().map_or(rotor.span.clone(), |a| a.range());
+        if top > 1.0 + 1e-9 {
+            self.error(
+                field,
+                span,
+                format!(
+                    "the throttle map gives {top:.4} at omega_max = {}, expected at most 1 (full throttle must reach omega_max)",
+                    rotor.omega_max
+                ),
+            );
+        } else if bottom < -1e-9 {
+            self.warning(
+                field,
+                span,
+                format!(
+                    "the throttle map gives {bottom:.4} at omega_min = {}: the motor idles faster than omega_min at zero throttle",
+                    rotor.omega_min
+                ),
+            );
         }
     }
 
@@ -1012,7 +1253,9 @@ impl Walker {
                 .collect();
             let usable = merged.required().iter().all(|(_, g)| g.valid().is_some())
                 && !matches!(merged.inertia, Given::Invalid)
-                && !matches!(merged.max_acceleration, Given::Invalid);
+                && !matches!(merged.max_acceleration, Given::Invalid)
+                && !matches!(merged.esc_a, Given::Invalid)
+                && !matches!(merged.esc_b, Given::Invalid);
             match p.origin {
                 RotorOrigin::Layout { .. } => {
                     if !missing.is_empty() && !layout_reported {
@@ -1066,9 +1309,23 @@ impl Walker {
                     || (get(merged.omega_max) - get(merged.omega_min)) / get(merged.time_constant),
                     |a| a.value,
                 ),
+                esc: match (merged.esc_a.valid(), merged.esc_b.valid()) {
+                    (Some(a), Some(b)) => Esc {
+                        a: a.value,
+                        b: b.value,
+                    },
+                    _ => Esc::linear_to(get(merged.omega_max)),
+                },
                 origin: p.origin,
                 span: p.span,
             });
+            if let Some(rotor) = rotors.last() {
+                let field = match p.origin {
+                    RotorOrigin::Layout { .. } => "rotor_defaults.esc".to_string(),
+                    RotorOrigin::Explicit { index } => format!("rotor[{}].esc", index + 1),
+                };
+                self.check_esc(rotor, merged.esc_a, &field);
+            }
         }
         ok.then_some(rotors)
     }

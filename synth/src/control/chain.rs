@@ -1,0 +1,517 @@
+//! Linear analysis of one axis of the cascade at hover, in discrete time exactly as the runtime
+//! runs it: the plant (motor lag, rigid body, and for the translational chains the tilt-to-
+//! acceleration coupling) discretised with a zero-order hold, one period of computation delay,
+//! and the controller's own difference equations (forward-Euler integrals, the rate loop's
+//! filtered derivative on the measurement).
+//!
+//! The closed loop, and the loop opened at any point, are linear maps `x -> x'`; their matrices
+//! are read off by applying the step to unit vectors, so the analysis cannot drift from the step
+//! it analyses. Margins come from the frequency response of the loop opened at the actuator,
+//! evaluated on the unit circle.
+
+use nalgebra::{Complex, DMatrix, DVector};
+use serde::Serialize;
+
+/// Which axis chain.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum ChainKind {
+    /// Roll or pitch, with the horizontal translation it drives (`a = g * angle`).
+    Tilt {
+        /// Moment of inertia about the axis, kg m^2.
+        inertia: f64,
+        /// Gravity, m/s^2.
+        gravity: f64,
+        /// Rotor spin-up reaction per unit rate of change of commanded torque, s (see
+        /// [`ChainKind::Yaw::reaction_lead`]).
+        reaction_lead: f64,
+    },
+    /// Yaw.
+    Yaw {
+        /// Moment of inertia about z, kg m^2.
+        inertia: f64,
+        /// Rotor spin-up reaction, s: changing rotor speeds to make torque `f` also makes the
+        /// motors' reaction torque `k f'`, so the body sees `f + k f'`. Large on yaw, where the
+        /// drag torque is small and the reaction of the same speed pattern adds to it.
+        reaction_lead: f64,
+    },
+    /// Vertical translation, driven by collective thrust.
+    Vertical {
+        /// Mass, kg.
+        mass: f64,
+    },
+}
+
+/// The loops of a chain, innermost first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+pub enum Level {
+    /// Angular rate (torque out).
+    Rate,
+    /// Attitude (rate setpoint out).
+    Attitude,
+    /// Velocity (attitude or thrust out).
+    Velocity,
+    /// Position (velocity setpoint out).
+    Position,
+}
+
+impl Level {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Rate => "rate",
+            Level::Attitude => "attitude",
+            Level::Velocity => "velocity",
+            Level::Position => "position",
+        }
+    }
+}
+
+/// Where the loop is opened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Break {
+    /// At the actuator command (torque or thrust).
+    Actuator,
+    /// At the setpoint this loop feeds the loop inside it.
+    Output(Level),
+}
+
+/// Gains of one chain, in the runtime's units.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct ChainGains {
+    /// Rate P, N m/(rad/s).
+    pub rate_kp: f64,
+    /// Rate I, N m/rad.
+    pub rate_ki: f64,
+    /// Rate D (on the measurement), N m/(rad/s^2).
+    pub rate_kd: f64,
+    /// Rate derivative filter cutoff, rad/s.
+    pub derivative_cutoff: f64,
+    /// Attitude P, 1/s.
+    pub attitude_kp: f64,
+    /// Velocity P, 1/s.
+    pub velocity_kp: f64,
+    /// Velocity I, 1/s^2.
+    pub velocity_ki: f64,
+    /// Position P, 1/s.
+    pub position_kp: f64,
+}
+
+/// One axis: plant, timing and gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chain {
+    /// Plant.
+    pub kind: ChainKind,
+    /// Motor time constant, s.
+    pub motor_time_constant: f64,
+    /// Base period, s.
+    pub period: f64,
+    /// Gains.
+    pub gains: ChainGains,
+}
+
+/// A discrete linear system `x' = A x + B u`, `y = C x + D u` (single input, single output).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Discrete {
+    /// State matrix.
+    pub a: DMatrix<f64>,
+    /// Input column.
+    pub b: DVector<f64>,
+    /// Output row.
+    pub c: DVector<f64>,
+    /// Feedthrough.
+    pub d: f64,
+}
+
+impl Discrete {
+    /// `C (z I - A)^-1 B + D`, or `None` where `z I - A` is singular.
+    pub fn response(&self, z: Complex<f64>) -> Option<Complex<f64>> {
+        let n = self.a.nrows();
+        let m = DMatrix::from_fn(n, n, |i, j| {
+            let diag = if i == j { z } else { Complex::new(0.0, 0.0) };
+            diag - Complex::new(self.a[(i, j)], 0.0)
+        });
+        let rhs = DVector::from_iterator(n, self.b.iter().map(|b| Complex::new(*b, 0.0)));
+        let x = m.lu().solve(&rhs)?;
+        let y = self
+            .c
+            .iter()
+            .zip(x.iter())
+            .fold(Complex::new(self.d, 0.0), |acc, (c, x)| acc + x * *c);
+        Some(y)
+    }
+}
+
+/// Stability margins of a loop, from its loop gain `L` on the unit circle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Margins {
+    /// Gain crossover (`|L| = 1`), rad/s; `None` when `|L|` never crosses 1.
+    pub crossover_rad_s: Option<f64>,
+    /// Phase margin at the worst gain crossover, degrees (`inf` without one).
+    pub phase_margin_deg: f64,
+    /// Gain margin at the worst phase crossover, dB (`inf` without one): the smallest factor,
+    /// up or down, by which the loop gain may change before the closed loop goes unstable.
+    pub gain_margin_db: f64,
+}
+
+impl Margins {
+    /// Meets `phase_deg` and `gain_db`.
+    pub fn meet(&self, phase_deg: f64, gain_db: f64) -> bool {
+        self.phase_margin_deg >= phase_deg && self.gain_margin_db >= gain_db
+    }
+}
+
+/// Plant state indices.
+struct Layout {
+    n_plant: usize,
+    rate: Option<usize>,
+    angle: Option<usize>,
+    velocity: Option<usize>,
+    position: Option<usize>,
+}
+
+impl Chain {
+    /// Plant states up to `level`: the plant is a chain (torque -> rate -> angle -> velocity ->
+    /// position), so leaving out the states beyond the outermost closed loop leaves no free
+    /// integrators whose poles at 1 would hide the loop's own.
+    fn layout(&self, level: Level) -> Layout {
+        let (rate, angle, velocity, position) = match self.kind {
+            ChainKind::Tilt { .. } => (Some(1), Some(2), Some(3), Some(4)),
+            ChainKind::Yaw { .. } => (Some(1), Some(2), None, None),
+            ChainKind::Vertical { .. } => (None, None, Some(1), Some(2)),
+        };
+        let keep = |i: Option<usize>, needed: Level| i.filter(|_| level >= needed);
+        let l = Layout {
+            n_plant: 0,
+            rate: keep(rate, Level::Rate),
+            angle: keep(angle, Level::Attitude),
+            velocity: keep(velocity, Level::Velocity),
+            position: keep(position, Level::Position),
+        };
+        let n_plant = 1 + [l.rate, l.angle, l.velocity, l.position]
+            .iter()
+            .flatten()
+            .count();
+        Layout { n_plant, ..l }
+    }
+
+    /// The outermost loop this chain has.
+    pub fn outermost(&self) -> Level {
+        match self.kind {
+            ChainKind::Yaw { .. } => Level::Attitude,
+            _ => Level::Position,
+        }
+    }
+
+    /// The innermost loop this chain has.
+    pub fn innermost(&self) -> Level {
+        match self.kind {
+            ChainKind::Vertical { .. } => Level::Velocity,
+            _ => Level::Rate,
+        }
+    }
+
+    /// Continuous plant `x' = A x + B c` with `c` the actuator command after the delay.
+    fn plant(&self, level: Level) -> (DMatrix<f64>, DVector<f64>) {
+        let n = self.layout(Level::Position).n_plant;
+        let mut a = DMatrix::zeros(n, n);
+        let mut b = DVector::zeros(n);
+        let tau = self.motor_time_constant.max(1e-6);
+        // State 0 is the produced torque or force, lagging the command.
+        a[(0, 0)] = -1.0 / tau;
+        b[0] = 1.0 / tau;
+        // J w' = f + k f' with f' = (c - f) / tau.
+        let rigid = |a: &mut DMatrix<f64>, b: &mut DVector<f64>, inertia: f64, k: f64| {
+            a[(1, 0)] = (1.0 - k / tau) / inertia;
+            b[1] = k / (tau * inertia);
+            a[(2, 1)] = 1.0;
+        };
+        match self.kind {
+            ChainKind::Tilt {
+                inertia,
+                gravity,
+                reaction_lead,
+            } => {
+                rigid(&mut a, &mut b, inertia, reaction_lead);
+                a[(3, 2)] = gravity;
+                a[(4, 3)] = 1.0;
+            }
+            ChainKind::Yaw {
+                inertia,
+                reaction_lead,
+            } => rigid(&mut a, &mut b, inertia, reaction_lead),
+            ChainKind::Vertical { mass } => {
+                a[(1, 0)] = 1.0 / mass;
+                a[(2, 1)] = 1.0;
+            }
+        }
+        let k = self.layout(level).n_plant;
+        (
+            a.view((0, 0), (k, k)).into_owned(),
+            b.rows(0, k).into_owned(),
+        )
+    }
+
+    /// Zero-order-hold discretisation of the plant over one period.
+    fn discrete_plant(&self, level: Level) -> (DMatrix<f64>, DVector<f64>) {
+        let (a, b) = self.plant(level);
+        let n = a.nrows();
+        let mut m = DMatrix::zeros(n + 1, n + 1);
+        m.view_mut((0, 0), (n, n)).copy_from(&(a * self.period));
+        m.view_mut((0, n), (n, 1)).copy_from(&(b * self.period));
+        let e = m.exp();
+        (
+            e.view((0, 0), (n, n)).into_owned(),
+            e.view((0, n), (n, 1)).column(0).into_owned(),
+        )
+    }
+
+    /// Number of states: plant, delay, and controller (rate integral, derivative filter,
+    /// previous rate, velocity integral).
+    fn state_count(&self, level: Level) -> usize {
+        self.layout(level).n_plant + 5
+    }
+
+    /// One period of the loop with loops beyond `level` switched off, opened at `open` (the
+    /// signal there replaced by `input`), returning the next state and the signal computed at
+    /// the opening (0 when closed).
+    fn step(
+        &self,
+        plant: &(DMatrix<f64>, DVector<f64>),
+        x: &DVector<f64>,
+        level: Level,
+        open: Option<Break>,
+        input: f64,
+    ) -> (DVector<f64>, f64) {
+        let l = self.layout(level);
+        let np = l.n_plant;
+        let (delay, ir, df, wp, iv) = (np, np + 1, np + 2, np + 3, np + 4);
+        let g = &self.gains;
+        let t = self.period;
+        let read = |i: Option<usize>| i.map_or(0.0, |i| x[i]);
+        let (w, angle, v, p) = (
+            read(l.rate),
+            read(l.angle),
+            read(l.velocity),
+            read(l.position),
+        );
+        let mut next = DVector::zeros(x.len());
+        let mut opened = 0.0;
+        let mut cut = |at: Break, signal: f64| {
+            if open == Some(at) {
+                opened = signal;
+                input
+            } else {
+                signal
+            }
+        };
+
+        let v_sp = if level >= Level::Position {
+            -g.position_kp * p
+        } else {
+            0.0
+        };
+        let v_sp = cut(Break::Output(Level::Position), v_sp);
+        let e_v = v_sp - v;
+        let (outer, actuator_from_velocity) = if level >= Level::Velocity {
+            next[iv] = x[iv] + g.velocity_ki * e_v * t;
+            let a_sp = g.velocity_kp * e_v + x[iv];
+            match self.kind {
+                ChainKind::Tilt { gravity, .. } => (a_sp / gravity, None),
+                ChainKind::Vertical { mass } => (0.0, Some(mass * a_sp)),
+                ChainKind::Yaw { .. } => (0.0, None),
+            }
+        } else {
+            (0.0, None)
+        };
+        let command = match actuator_from_velocity {
+            Some(force) => cut(Break::Output(Level::Velocity), force),
+            None => {
+                let angle_sp = cut(Break::Output(Level::Velocity), outer);
+                let w_sp = if level >= Level::Attitude {
+                    g.attitude_kp * (angle_sp - angle)
+                } else {
+                    0.0
+                };
+                let w_sp = cut(Break::Output(Level::Attitude), w_sp);
+                // Same difference equations as `rotorgen_runtime::control::rate`.
+                let wcdt = g.derivative_cutoff.max(0.0) * t;
+                let alpha = wcdt / (1.0 + wcdt);
+                let d = x[df] + alpha * ((w - x[wp]) / t - x[df]);
+                next[df] = d;
+                next[wp] = w;
+                let e = w_sp - w;
+                next[ir] = x[ir] + g.rate_ki * e * t;
+                g.rate_kp * e + x[ir] - g.rate_kd * d
+            }
+        };
+        let command = cut(Break::Actuator, command);
+        // Plant driven by last period's command (the computation delay).
+        let (ad, bd) = plant;
+        let xp = x.rows(0, np).into_owned();
+        let xp_next = ad * xp + bd * x[delay];
+        next.rows_mut(0, np).copy_from(&xp_next);
+        next[delay] = command;
+        (next, opened)
+    }
+
+    /// The loop as a linear system: closed (`open = None`, input ignored) or opened at `open`.
+    pub fn system(&self, level: Level, open: Option<Break>) -> Discrete {
+        let plant = self.discrete_plant(level);
+        let n = self.state_count(level);
+        let zero = DVector::zeros(n);
+        let (b, d) = self.step(&plant, &zero, level, open, 1.0);
+        let mut a = DMatrix::zeros(n, n);
+        let mut c = DVector::zeros(n);
+        for j in 0..n {
+            let mut e = DVector::zeros(n);
+            e[j] = 1.0;
+            let (col, out) = self.step(&plant, &e, level, open, 0.0);
+            a.set_column(j, &col);
+            c[j] = out;
+        }
+        Discrete { a, b, c, d }
+    }
+
+    /// Closed-loop eigenvalues with loops up to `level` closed.
+    pub fn poles(&self, level: Level) -> Vec<Complex<f64>> {
+        let sys = self.system(level, None);
+        let mut poles: Vec<Complex<f64>> = sys.a.complex_eigenvalues().iter().copied().collect();
+        poles.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+        poles
+    }
+
+    /// Margins of the loop opened at `open` with loops up to `level` closed. `L = -G` for the
+    /// opened map `G`, so that the closed loop is `1 / (1 + L)`.
+    pub fn margins(&self, level: Level, open: Break) -> Margins {
+        let sys = self.system(level, Some(open));
+        let nyquist = std::f64::consts::PI / self.period;
+        let points = 4000;
+        let low: f64 = 1e-2;
+        let ratio = (nyquist * 0.999 / low).ln();
+        let loop_gain = |w: f64| {
+            sys.response(Complex::from_polar(1.0, w * self.period))
+                .map(|g| -g)
+        };
+        let mut phase_margin = f64::INFINITY;
+        let mut gain_margin = f64::INFINITY;
+        let mut crossover = None;
+        let mut previous: Option<(f64, Complex<f64>)> = None;
+        for k in 0..=points {
+            let w = low * (ratio * k as f64 / points as f64).exp();
+            let Some(l) = loop_gain(w) else { continue };
+            if let Some((w0, l0)) = previous {
+                // Gain crossover: |L| through 1.
+                if (l0.norm() - 1.0) * (l.norm() - 1.0) <= 0.0 && l0.norm() != l.norm() {
+                    let f = (1.0 - l0.norm()) / (l.norm() - l0.norm());
+                    let wc = w0 + f * (w - w0);
+                    if let Some(lc) = loop_gain(wc) {
+                        let pm = (lc.arg() + std::f64::consts::PI)
+                            .rem_euclid(2.0 * std::f64::consts::PI);
+                        let pm = if pm > std::f64::consts::PI {
+                            pm - 2.0 * std::f64::consts::PI
+                        } else {
+                            pm
+                        };
+                        let pm = pm.to_degrees();
+                        if pm < phase_margin {
+                            phase_margin = pm;
+                            crossover = Some(wc);
+                        }
+                    }
+                }
+                // Phase crossover: L through the negative real axis.
+                if l0.im * l.im <= 0.0 && (l0.re < 0.0 || l.re < 0.0) && l0.im != l.im {
+                    let f = l0.im / (l0.im - l.im);
+                    let re = l0.re + f * (l.re - l0.re);
+                    if re < 0.0 {
+                        // Both directions count: a crossing where |L| > 1 is how much the
+                        // gain may drop (integrators in an outer loop make those).
+                        let gm = (20.0 * (-re).log10()).abs();
+                        gain_margin = gain_margin.min(gm);
+                    }
+                }
+            }
+            previous = Some((w, l));
+        }
+        Margins {
+            crossover_rad_s: crossover,
+            phase_margin_deg: phase_margin,
+            gain_margin_db: gain_margin,
+        }
+    }
+
+    /// Largest closed-loop pole magnitude with every loop of the chain closed (< 1 is stable).
+    pub fn spectral_radius(&self) -> f64 {
+        self.poles(self.outermost())
+            .first()
+            .map_or(0.0, |p| p.norm())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn roll() -> Chain {
+        let inertia = 0.02;
+        let tau = 0.03;
+        let wr = 40.0;
+        let kp = inertia * wr;
+        Chain {
+            kind: ChainKind::Tilt {
+                inertia,
+                gravity: 9.81,
+                reaction_lead: 0.0,
+            },
+            motor_time_constant: tau,
+            period: 0.001,
+            gains: ChainGains {
+                rate_kp: kp,
+                rate_ki: kp * wr / 6.0,
+                rate_kd: kp * tau,
+                derivative_cutoff: 4.0 / tau,
+                attitude_kp: 10.0,
+                velocity_kp: 3.0,
+                velocity_ki: 1.0,
+                position_kp: 1.5,
+            },
+        }
+    }
+
+    #[test]
+    fn a_pure_delay_loop_has_the_textbook_margins() {
+        // Rate loop with the motor lag cancelled by the derivative and no integral: L is close to
+        // kp / (J s) e^{-1.5 s T}: crossover at kp / J, phase margin 90 deg less the delay.
+        let mut c = roll();
+        c.gains.rate_ki = 0.0;
+        c.gains.derivative_cutoff = 1.0e6;
+        let m = c.margins(Level::Rate, Break::Actuator);
+        let wc = m.crossover_rad_s.unwrap_or(0.0);
+        assert!((wc - 40.0).abs() < 2.0, "{m:?}");
+        let expected = 90.0 - (1.5 * 0.001 * wc).to_degrees();
+        assert!(
+            (m.phase_margin_deg - expected).abs() < 3.0,
+            "{m:?} vs {expected}"
+        );
+    }
+
+    #[test]
+    fn the_designed_roll_chain_is_stable_and_too_much_gain_is_not() {
+        let c = roll();
+        assert!(c.spectral_radius() < 1.0);
+        for level in [
+            Level::Rate,
+            Level::Attitude,
+            Level::Velocity,
+            Level::Position,
+        ] {
+            let m = c.margins(level, Break::Actuator);
+            assert!(m.meet(40.0, 6.0), "{level:?}: {m:?}");
+        }
+        let mut hot = c;
+        hot.gains.rate_kp *= 40.0;
+        hot.gains.rate_kd *= 40.0;
+        assert!(hot.spectral_radius() > 1.0);
+        assert!(!hot.margins(Level::Rate, Break::Actuator).meet(0.0, 0.0));
+    }
+}

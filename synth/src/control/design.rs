@@ -1,0 +1,726 @@
+//! Cascade gain synthesis by successive loop closure, from bandwidth targets or from defaults
+//! derived from the airframe, every result checked on the discrete linear model of
+//! [`super::chain`].
+//!
+//! Per loop (crossover `w`, rad/s):
+//! - rate PID: `kp = J w` (crossover at `w` on `1 / (J s)`), `kd = kp T_m` (the derivative's zero
+//!   cancels the motor lag `T_m`), `ki = kp w / 6` (integral corner well below crossover), the
+//!   derivative filtered at `4 / T_m` so it amplifies noise by at most 5 over `kp`;
+//! - attitude P: `kp = w`; velocity PI: `kp = w`, `ki = w^2 / 4` (`w^2 / 10` vertically); position
+//!   P: `kp = w`.
+//!
+//! Defaults: the rate crossover is 60 % of the largest one at which the rate loop alone keeps
+//! 45 degrees of phase margin and 6 dB of gain margin (the motor lag, the derivative filter and
+//! the loop rate set that figure), and each outer loop is slower than the loop inside it by
+//! [`SEPARATION`] (attitude / rate), 3 (velocity / attitude) and 2 (position / velocity). Yaw
+//! runs at half the roll/pitch rate bandwidth: its torque comes from drag and is scarce. The
+//! vertical velocity loop runs at twice the horizontal one (thrust has no attitude loop to wait
+//! for).
+
+use serde::Serialize;
+
+use super::chain::{Break, Chain, ChainGains, ChainKind, Level, Margins};
+use crate::spec::{Airframe, AttitudeLawChoice, Located, Synthesis};
+
+/// Required on every loop, opened at the actuator: phase margin, degrees.
+pub const MIN_PHASE_MARGIN_DEG: f64 = 45.0;
+/// Required on every loop, opened at the actuator: gain margin, dB.
+pub const MIN_GAIN_MARGIN_DB: f64 = 6.0;
+/// Rate crossover over attitude crossover, by default.
+pub const SEPARATION: f64 = 4.0;
+/// Smallest ratio between a loop's crossover and that of the loop around it that is accepted
+/// from a spec.
+pub const MIN_SEPARATION: f64 = 2.0;
+/// Default rate-loop frequency, Hz.
+pub const DEFAULT_RATE_HZ: f64 = 1000.0;
+
+/// Limits the cascade enforces.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Limits {
+    /// Largest commanded tilt, rad.
+    pub max_tilt_rad: f64,
+    /// Largest body-rate setpoint per axis, rad/s.
+    pub max_rate_rad_s: [f64; 3],
+    /// Largest speed setpoint, m/s.
+    pub max_speed_m_s: f64,
+    /// Largest commanded acceleration, m/s^2.
+    pub max_accel_m_s2: f64,
+    /// Smallest collective thrust commanded, N.
+    pub min_thrust_n: f64,
+    /// Largest collective thrust commanded, N.
+    pub max_thrust_n: f64,
+    /// Torque the rate loop may ask for per axis, N m.
+    pub max_torque_nm: [f64; 3],
+}
+
+/// Rate-loop gains per body axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RateDesign {
+    /// P, N m/(rad/s).
+    pub kp: [f64; 3],
+    /// I, N m/rad.
+    pub ki: [f64; 3],
+    /// D on the measurement, N m/(rad/s^2).
+    pub kd: [f64; 3],
+    /// Derivative filter cutoff, rad/s.
+    pub derivative_cutoff: f64,
+    /// Integral bound, N m.
+    pub integral_limit: [f64; 3],
+}
+
+/// Position and velocity gains per world axis (x, y, z).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PositionDesign {
+    /// Position P, 1/s.
+    pub kp: [f64; 3],
+    /// Velocity P, 1/s.
+    pub kv: [f64; 3],
+    /// Velocity I, 1/s^2.
+    pub ki: [f64; 3],
+    /// Bound on the velocity integral, m/s^2.
+    pub max_integral: f64,
+}
+
+/// One loop's figures.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopReport {
+    /// Which loop.
+    pub level: Level,
+    /// Crossover of the loop opened at its own output, Hz.
+    pub bandwidth_hz: Option<f64>,
+    /// Margins with this loop and those inside it closed, opened at the actuator.
+    pub margins: Margins,
+}
+
+/// One axis chain's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChainReport {
+    /// `roll`, `pitch`, `yaw` or `vertical`.
+    pub name: &'static str,
+    /// The chain as analysed.
+    #[serde(skip)]
+    pub chain: Chain,
+    /// Loops, innermost first.
+    pub loops: Vec<LoopReport>,
+    /// Closed-loop poles with every loop closed, `[re, im]` in the z-plane, largest first.
+    pub poles: Vec<[f64; 2]>,
+    /// Largest pole magnitude (< 1: stable).
+    pub spectral_radius: f64,
+}
+
+/// Gains of the closed-loop rotor speed controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SpeedLoopDesign {
+    /// Throttle per rad/s.
+    pub kp: f64,
+    /// Throttle per rad.
+    pub ki: f64,
+    /// Bound on the integral share of the throttle.
+    pub max_integral: f64,
+}
+
+/// Everything the controller of an airframe needs, with the analysis that justifies it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Design {
+    /// Rate-loop frequency, Hz.
+    pub rate_hz: f64,
+    /// Attitude loop runs every this many rate periods.
+    pub attitude_divider: u32,
+    /// Position loop runs every this many rate periods.
+    pub position_divider: u32,
+    /// Attitude law.
+    #[serde(serialize_with = "law_name")]
+    pub attitude_law: AttitudeLawChoice,
+    /// How the gains were made.
+    #[serde(serialize_with = "synthesis_name")]
+    pub synthesis: Synthesis,
+    /// Limits.
+    pub limits: Limits,
+    /// Rate loop.
+    pub rate: RateDesign,
+    /// Attitude P per body axis, 1/s.
+    pub attitude_kp: [f64; 3],
+    /// Position and velocity loops.
+    pub position: PositionDesign,
+    /// Closed-loop speed control, when the firmware measures rotor speed.
+    pub speed_loop: Option<SpeedLoopDesign>,
+    /// Worst motor time constant, s.
+    pub motor_time_constant_s: f64,
+    /// Largest rate crossover that keeps the required margins, Hz.
+    pub achievable_rate_bandwidth_hz: f64,
+    /// Per-chain analysis: roll, pitch, yaw, vertical.
+    pub chains: Vec<ChainReport>,
+}
+
+fn law_name<S: serde::Serializer>(law: &AttitudeLawChoice, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(match law {
+        AttitudeLawChoice::Geometric => "geometric",
+        AttitudeLawChoice::Euler => "euler",
+    })
+}
+
+fn synthesis_name<S: serde::Serializer>(x: &Synthesis, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(match x {
+        Synthesis::Cascade => "cascade",
+        Synthesis::Lqr => "lqr",
+    })
+}
+
+impl Design {
+    /// Base period, s.
+    pub fn period(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+
+    /// Worst phase margin over every loop, degrees, and worst gain margin, dB.
+    pub fn worst_margins(&self) -> (f64, f64) {
+        let all = self.chains.iter().flat_map(|c| c.loops.iter());
+        let pm = all
+            .clone()
+            .map(|l| l.margins.phase_margin_deg)
+            .fold(f64::INFINITY, f64::min);
+        let gm = all
+            .map(|l| l.margins.gain_margin_db)
+            .fold(f64::INFINITY, f64::min);
+        (pm, gm)
+    }
+}
+
+/// Why no acceptable gains exist for a spec.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DesignError {
+    /// A bandwidth target beyond what the motors and loop rate allow.
+    #[error(
+        "`control.{field}`: the {loop_name} loop cannot reach {requested_hz:.2} Hz with the required margins ({MIN_PHASE_MARGIN_DEG} deg, {MIN_GAIN_MARGIN_DB} dB) given the motors' {time_constant_ms:.0} ms time constant and the {rate_hz} Hz loop; expected at most {achievable_hz:.2} Hz"
+    )]
+    Bandwidth {
+        /// Spec field.
+        field: &'static str,
+        /// Where it was written.
+        span: std::ops::Range<usize>,
+        /// Loop name, e.g. `roll rate`.
+        loop_name: String,
+        /// What was asked, Hz.
+        requested_hz: f64,
+        /// The most the loop reaches with the margins, Hz.
+        achievable_hz: f64,
+        /// Worst motor time constant, ms.
+        time_constant_ms: f64,
+        /// Rate loop frequency, Hz.
+        rate_hz: f64,
+    },
+    /// Two loops too close in bandwidth.
+    #[error(
+        "`control.{field}`: {requested_hz:.2} Hz is within a factor {MIN_SEPARATION} of the {inner} loop's {inner_hz:.2} Hz; successive loop closure needs each loop slower than the one inside it, expected at most {limit_hz:.2} Hz"
+    )]
+    Separation {
+        /// Spec field.
+        field: &'static str,
+        /// Where it was written.
+        span: std::ops::Range<usize>,
+        /// What was asked, Hz.
+        requested_hz: f64,
+        /// The loop inside.
+        inner: &'static str,
+        /// Its bandwidth, Hz.
+        inner_hz: f64,
+        /// Largest accepted, Hz.
+        limit_hz: f64,
+    },
+    /// No gains with the required margins exist for this airframe and loop rate.
+    #[error(
+        "no cascade gains keep {MIN_PHASE_MARGIN_DEG} deg of phase margin and {MIN_GAIN_MARGIN_DB} dB of gain margin on this airframe at {rate_hz} Hz (worst: {loop_name} loop, {phase_margin_deg:.1} deg, {gain_margin_db:.1} dB); expected a faster loop rate or faster motors"
+    )]
+    NoMargin {
+        /// Worst loop.
+        loop_name: String,
+        /// Its phase margin, degrees.
+        phase_margin_deg: f64,
+        /// Its gain margin, dB.
+        gain_margin_db: f64,
+        /// Rate loop frequency, Hz.
+        rate_hz: f64,
+    },
+}
+
+impl DesignError {
+    /// The spec field and bytes the error is about, when it is about one.
+    pub fn location(&self) -> Option<(&'static str, std::ops::Range<usize>)> {
+        match self {
+            DesignError::Bandwidth { field, span, .. }
+            | DesignError::Separation { field, span, .. } => Some((field, span.clone())),
+            DesignError::NoMargin { .. } => None,
+        }
+    }
+}
+
+/// Crossover targets, rad/s.
+#[derive(Debug, Clone, Copy)]
+struct Targets {
+    rate: f64,
+    attitude: f64,
+    velocity: f64,
+    position: f64,
+}
+
+/// Rate PD for crossover `w` on `(1 + k s) / ((1 + tau s) J s)`: the derivative supplies the
+/// lead the spin-up reaction `k` does not, `td = max(tau - k, 0)`, and `kp` puts `|L| = 1` at `w`.
+fn rate_pd(inertia: f64, reaction: f64, tau: f64, w: f64) -> (f64, f64) {
+    let td = (tau - reaction).max(0.0);
+    let mag = |x: f64| (1.0 + (w * x).powi(2)).sqrt();
+    let kp = inertia * w * mag(tau) / (mag(td) * mag(reaction));
+    (kp, kp * td)
+}
+
+fn inertia_and_reaction(kind: ChainKind) -> (f64, f64) {
+    match kind {
+        ChainKind::Tilt {
+            inertia,
+            reaction_lead,
+            ..
+        }
+        | ChainKind::Yaw {
+            inertia,
+            reaction_lead,
+        } => (inertia, reaction_lead),
+        ChainKind::Vertical { .. } => (0.0, 0.0),
+    }
+}
+
+fn chain_gains(kind: ChainKind, tau: f64, period: f64, t: &Targets) -> ChainGains {
+    let (inertia, reaction) = inertia_and_reaction(kind);
+    let (rate, attitude) = match kind {
+        ChainKind::Yaw { .. } => (0.5 * t.rate, 0.5 * t.attitude),
+        _ => (t.rate, t.attitude),
+    };
+    // Vertical velocity acts on thrust through the motor lag alone, with no attitude loop in
+    // between: it can run twice as fast as the horizontal one, which leaves the position loop
+    // around it more phase.
+    let velocity = match kind {
+        ChainKind::Vertical { .. } => 2.0 * t.velocity,
+        _ => t.velocity,
+    };
+    // The vertical integral corner stays a decade below that faster crossover.
+    let integral_ratio = match kind {
+        ChainKind::Vertical { .. } => 10.0,
+        _ => 4.0,
+    };
+    let (kp, kd) = rate_pd(inertia, reaction, tau, rate);
+    ChainGains {
+        rate_kp: kp,
+        rate_ki: kp * rate / 6.0,
+        rate_kd: kd,
+        derivative_cutoff: derivative_cutoff(tau, period),
+        attitude_kp: attitude,
+        velocity_kp: velocity,
+        velocity_ki: velocity * velocity / integral_ratio,
+        position_kp: t.position,
+    }
+}
+
+/// `4 / T_m`, and at most a quarter of the Nyquist frequency.
+fn derivative_cutoff(tau: f64, period: f64) -> f64 {
+    (4.0 / tau).min(0.25 * std::f64::consts::PI / period)
+}
+
+fn chain(kind: ChainKind, tau: f64, period: f64, t: &Targets) -> Chain {
+    Chain {
+        kind,
+        motor_time_constant: tau,
+        period,
+        gains: chain_gains(kind, tau, period, t),
+    }
+}
+
+/// Largest rate crossover (rad/s) at which the rate loop alone keeps the required margins.
+fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
+    let mut best = 0.0;
+    let mut w = 0.5;
+    let nyquist = std::f64::consts::PI / period;
+    while w < nyquist {
+        let t = Targets {
+            rate: w,
+            attitude: 0.0,
+            velocity: 0.0,
+            position: 0.0,
+        };
+        let c = chain(kind, tau, period, &t);
+        let m = c.margins(Level::Rate, Break::Actuator);
+        let stable = c.poles(Level::Rate).iter().all(|p| p.norm() < 1.0 + 1e-12);
+        if !(stable && m.meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)) {
+            break;
+        }
+        best = w;
+        w *= 1.02;
+    }
+    best
+}
+
+fn report(name: &'static str, c: Chain) -> ChainReport {
+    let levels: Vec<Level> = [
+        Level::Rate,
+        Level::Attitude,
+        Level::Velocity,
+        Level::Position,
+    ]
+    .into_iter()
+    .filter(|l| *l >= c.innermost() && *l <= c.outermost())
+    .collect();
+    let loops = levels
+        .iter()
+        .map(|&level| {
+            let own = if level == c.innermost() {
+                c.margins(level, Break::Actuator)
+            } else {
+                c.margins(level, Break::Output(level))
+            };
+            LoopReport {
+                level,
+                bandwidth_hz: own.crossover_rad_s.map(|w| w / std::f64::consts::TAU),
+                margins: c.margins(level, Break::Actuator),
+            }
+        })
+        .collect();
+    let poles = c.poles(c.outermost());
+    ChainReport {
+        name,
+        chain: c,
+        loops,
+        spectral_radius: poles.first().map_or(0.0, |p| p.norm()),
+        poles: poles.iter().map(|p| [p.re, p.im]).collect(),
+    }
+}
+
+fn located(x: &Option<Located<f64>>) -> Option<(f64, std::ops::Range<usize>)> {
+    x.as_ref().map(|l| (l.value, l.span.clone()))
+}
+
+/// Designs the controller for `airframe`.
+pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
+    let spec = &airframe.control;
+    let rate_hz = spec.rate_hz.as_ref().map_or(DEFAULT_RATE_HZ, |r| r.value);
+    let period = 1.0 / rate_hz;
+    let divider = |f: &Option<Located<f64>>| {
+        f.as_ref()
+            .map_or(1, |f| (rate_hz / f.value).round().max(1.0) as u32)
+    };
+    let tau = airframe
+        .rotors
+        .iter()
+        .map(|r| r.time_constant)
+        .fold(0.0, f64::max);
+    let j = airframe.body.inertia;
+    let (m, g) = (airframe.body.mass, airframe.body.gravity);
+    let k = reaction_leads(airframe);
+    let kinds = [
+        (
+            "roll",
+            ChainKind::Tilt {
+                inertia: j[(0, 0)],
+                gravity: g,
+                reaction_lead: k[0],
+            },
+        ),
+        (
+            "pitch",
+            ChainKind::Tilt {
+                inertia: j[(1, 1)],
+                gravity: g,
+                reaction_lead: k[1],
+            },
+        ),
+        (
+            "yaw",
+            ChainKind::Yaw {
+                inertia: j[(2, 2)],
+                reaction_lead: k[2],
+            },
+        ),
+        ("vertical", ChainKind::Vertical { mass: m }),
+    ];
+    let achievable = kinds
+        .iter()
+        .take(2)
+        .map(|(_, k)| achievable_rate(*k, tau, period))
+        .fold(f64::INFINITY, f64::min);
+    let tau_ms = tau * 1e3;
+    let hz = |w: f64| w / std::f64::consts::TAU;
+
+    // Targets: the spec's, checked, or the defaults.
+    let rate = match located(&spec.rate_bandwidth_hz) {
+        Some((f, span)) => {
+            let w = f * std::f64::consts::TAU;
+            if w > achievable {
+                return Err(DesignError::Bandwidth {
+                    field: "rate_bandwidth_hz",
+                    span,
+                    loop_name: "roll/pitch rate".into(),
+                    requested_hz: f,
+                    achievable_hz: hz(achievable),
+                    time_constant_ms: tau_ms,
+                    rate_hz,
+                });
+            }
+            w
+        }
+        None => 0.6 * achievable,
+    };
+    let outer = |field: &'static str,
+                 given: &Option<Located<f64>>,
+                 inner: f64,
+                 inner_name: &'static str,
+                 ratio: f64|
+     -> Result<f64, DesignError> {
+        match located(given) {
+            Some((f, span)) => {
+                let w = f * std::f64::consts::TAU;
+                if w * MIN_SEPARATION > inner * (1.0 + 1e-9) {
+                    return Err(DesignError::Separation {
+                        field,
+                        span,
+                        requested_hz: f,
+                        inner: inner_name,
+                        inner_hz: hz(inner),
+                        limit_hz: hz(inner / MIN_SEPARATION),
+                    });
+                }
+                Ok(w)
+            }
+            None => Ok(inner / ratio),
+        }
+    };
+    let attitude = outer(
+        "attitude_bandwidth_hz",
+        &spec.attitude_bandwidth_hz,
+        rate,
+        "rate",
+        SEPARATION,
+    )?;
+    let velocity = outer(
+        "velocity_bandwidth_hz",
+        &spec.velocity_bandwidth_hz,
+        attitude,
+        "attitude",
+        3.0,
+    )?;
+    let position = outer(
+        "position_bandwidth_hz",
+        &spec.position_bandwidth_hz,
+        velocity,
+        "velocity",
+        2.0,
+    )?;
+    let targets = Targets {
+        rate,
+        attitude,
+        velocity,
+        position,
+    };
+
+    let chains: Vec<ChainReport> = kinds
+        .iter()
+        .map(|(name, kind)| report(name, chain(*kind, tau, period, &targets)))
+        .collect();
+    // Every loop of every chain must keep the margins, and every chain must be stable.
+    for c in &chains {
+        for l in &c.loops {
+            let ok = l.margins.meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB);
+            if ok && c.spectral_radius < 1.0 {
+                continue;
+            }
+            let loop_name = format!("{} {}", c.name, l.level.name());
+            let given = match l.level {
+                Level::Rate => ("rate_bandwidth_hz", &spec.rate_bandwidth_hz, rate),
+                Level::Attitude => (
+                    "attitude_bandwidth_hz",
+                    &spec.attitude_bandwidth_hz,
+                    attitude,
+                ),
+                Level::Velocity => (
+                    "velocity_bandwidth_hz",
+                    &spec.velocity_bandwidth_hz,
+                    velocity,
+                ),
+                Level::Position => (
+                    "position_bandwidth_hz",
+                    &spec.position_bandwidth_hz,
+                    position,
+                ),
+            };
+            if let Some((f, span)) = located(given.1) {
+                return Err(DesignError::Bandwidth {
+                    field: given.0,
+                    span,
+                    achievable_hz: hz(achievable_outer(c.chain, l.level, given.2)),
+                    loop_name,
+                    requested_hz: f,
+                    time_constant_ms: tau_ms,
+                    rate_hz,
+                });
+            }
+            return Err(DesignError::NoMargin {
+                loop_name,
+                phase_margin_deg: l.margins.phase_margin_deg,
+                gain_margin_db: l.margins.gain_margin_db,
+                rate_hz,
+            });
+        }
+    }
+
+    let limits = limits(airframe);
+    let per_axis = |c: &ChainReport| c.chain.gains;
+    let [roll, pitch, yaw, vertical] = [
+        per_axis(&chains[0]),
+        per_axis(&chains[1]),
+        per_axis(&chains[2]),
+        per_axis(&chains[3]),
+    ];
+    let rate_design = RateDesign {
+        kp: [roll.rate_kp, pitch.rate_kp, yaw.rate_kp],
+        ki: [roll.rate_ki, pitch.rate_ki, yaw.rate_ki],
+        kd: [roll.rate_kd, pitch.rate_kd, yaw.rate_kd],
+        derivative_cutoff: derivative_cutoff(tau, period),
+        integral_limit: limits.max_torque_nm.map(|t| 0.3 * t),
+    };
+    let speed_loop = spec.rotor_speed_feedback.then(|| {
+        let a = airframe.rotors.iter().map(|r| r.esc.a).fold(0.0, f64::max);
+        SpeedLoopDesign {
+            kp: 0.5 * a,
+            ki: 0.5 * a / tau,
+            max_integral: 0.2,
+        }
+    });
+    Ok(Design {
+        rate_hz,
+        attitude_divider: divider(&spec.attitude_hz),
+        position_divider: divider(&spec.position_hz),
+        attitude_law: spec.attitude,
+        synthesis: spec.synthesis,
+        limits,
+        rate: rate_design,
+        attitude_kp: [roll.attitude_kp, pitch.attitude_kp, yaw.attitude_kp],
+        position: PositionDesign {
+            kp: [roll.position_kp, pitch.position_kp, vertical.position_kp],
+            kv: [roll.velocity_kp, pitch.velocity_kp, vertical.velocity_kp],
+            ki: [roll.velocity_ki, pitch.velocity_ki, vertical.velocity_ki],
+            max_integral: 0.3 * g,
+        },
+        speed_loop,
+        motor_time_constant_s: tau,
+        achievable_rate_bandwidth_hz: hz(achievable),
+        chains,
+    })
+}
+
+/// Largest crossover (rad/s) of `level` in `chain`, inner loops as designed, that keeps the
+/// margins; searched downward from `from`.
+fn achievable_outer(chain: Chain, level: Level, from: f64) -> f64 {
+    let mut w = from;
+    for _ in 0..200 {
+        w *= 0.97;
+        let mut c = chain;
+        match level {
+            Level::Rate => {
+                let (inertia, reaction) = inertia_and_reaction(c.kind);
+                let (kp, kd) = rate_pd(inertia, reaction, c.motor_time_constant, w);
+                c.gains.rate_kp = kp;
+                c.gains.rate_ki = kp * w / 6.0;
+                c.gains.rate_kd = kd;
+            }
+            Level::Attitude => c.gains.attitude_kp = w,
+            Level::Velocity => {
+                c.gains.velocity_kp = w;
+                c.gains.velocity_ki = w * w / 4.0;
+            }
+            Level::Position => c.gains.position_kp = w,
+        }
+        let ok = [
+            Level::Rate,
+            Level::Attitude,
+            Level::Velocity,
+            Level::Position,
+        ]
+        .into_iter()
+        .filter(|l| *l >= c.innermost() && *l <= level)
+        .all(|l| {
+            c.margins(l, Break::Actuator)
+                .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
+        });
+        if ok && c.poles(level).iter().all(|p| p.norm() < 1.0) {
+            return w;
+        }
+    }
+    0.0
+}
+
+/// Spin-up reaction lead per body axis, s: the allocator turns a torque demand into speed changes
+/// `dw_i = du_i / (2 w_i)` at hover, whose motor reaction torques `-J_r s_i dw_i' a_i` add a
+/// multiple of the demand's rate of change to the torque the body sees. The diagonal of that
+/// map, through the allocator's unconstrained gain, is the lead each axis's rate loop sees.
+fn reaction_leads(airframe: &Airframe) -> [f64; 3] {
+    use crate::allocation::embedded::EmbeddedTables;
+    use crate::allocation::{AllocationProblem, AllocationSettings};
+    let Some(trim) = crate::model::Model::from_airframe(airframe).hover_trim() else {
+        return [0.0; 3];
+    };
+    let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
+    let tables = EmbeddedTables::new(&problem);
+    let mut lead = [0.0; 3];
+    for (axis, slot) in lead.iter_mut().enumerate() {
+        *slot = airframe
+            .rotors
+            .iter()
+            .zip(&trim.rotor_speed)
+            .zip(&tables.wrench_gain)
+            .filter(|((_, w), _)| **w > 1e-9)
+            .map(|((r, w), gain)| {
+                -r.inertia * r.spin.sign() * r.axis[axis] / (2.0 * w) * gain[3 + axis]
+            })
+            .sum();
+    }
+    lead
+}
+
+/// Limits from the spec or from the airframe: thrust range, tilt the thrust margin allows,
+/// torque authority at hover.
+fn limits(airframe: &Airframe) -> Limits {
+    let spec = &airframe.control;
+    let b = crate::effectiveness::effectiveness(&airframe.rotors);
+    let weight = airframe.body.weight();
+    let max_up = crate::analysis::max_upward_thrust(airframe, &b);
+    let idle: f64 = airframe
+        .rotors
+        .iter()
+        .enumerate()
+        .map(|(i, r)| -b[(crate::effectiveness::FZ, i)] * r.u_min())
+        .sum();
+    let max_thrust = 0.9 * max_up;
+    // Tilt at which the vertical part of the thrust limit still carries the weight, less 10 %.
+    let thrust_tilt = (weight / max_thrust).clamp(0.0, 1.0).acos() * 0.9;
+    let max_tilt = spec
+        .max_tilt
+        .as_ref()
+        .map_or(thrust_tilt.min(35f64.to_radians()), |t| t.value);
+    let max_rate = spec
+        .max_rate
+        .as_ref()
+        .map_or(200f64.to_radians(), |r| r.value);
+    let torque = match crate::analysis::authority(airframe, &b, &[]) {
+        Ok(Some(a)) => a.axes().map(|[lo, hi]| lo.abs().min(hi.abs())),
+        _ => [f64::INFINITY; 3],
+    };
+    Limits {
+        max_tilt_rad: max_tilt,
+        max_rate_rad_s: [max_rate, max_rate, 0.5 * max_rate],
+        max_speed_m_s: spec.max_speed.as_ref().map_or(5.0, |s| s.value),
+        max_accel_m_s2: spec
+            .max_accel
+            .as_ref()
+            .map_or((airframe.body.gravity * max_tilt.tan()).min(8.0), |a| {
+                a.value
+            }),
+        min_thrust_n: (0.1 * weight).max(idle),
+        max_thrust_n: max_thrust,
+        max_torque_nm: torque,
+    }
+}

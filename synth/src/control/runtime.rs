@@ -1,0 +1,235 @@
+//! From a [`Design`] to the runtime crate's [`CascadeConfig`], and a host handle that flies the
+//! runtime's own f32 cascade in the simulator for any rotor count (the very code a generated
+//! crate runs: there is no host-only copy of the control laws).
+
+use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
+use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
+use rotorgen_runtime::control::motor::MotorMap;
+use rotorgen_runtime::control::position::{PositionGains, PositionSetpoint, VehicleLimits};
+use rotorgen_runtime::control::rate::RateGains;
+
+use super::Design;
+use crate::allocation::embedded::EmbeddedTables;
+use crate::allocation::{AllocationProblem, AllocationSettings};
+use crate::sim::{Controller, Measurement, ReferencePoint};
+use crate::spec::{Airframe, AttitudeLawChoice};
+
+fn f32s<const K: usize>(x: &[f64; K]) -> [f32; K] {
+    x.map(|v| v as f32)
+}
+
+fn per_rotor<const N: usize>(
+    airframe: &Airframe,
+    f: impl Fn(&crate::spec::Rotor) -> f64,
+) -> [f32; N] {
+    let mut out = [0.0; N];
+    for (o, r) in out.iter_mut().zip(&airframe.rotors) {
+        *o = f(r) as f32;
+    }
+    out
+}
+
+/// The runtime configuration for `airframe` with `N` rotors (`None` when `N` is not its rotor
+/// count). Constants are computed in f64 and rounded once.
+pub fn cascade_config<const N: usize>(
+    airframe: &Airframe,
+    design: &Design,
+) -> Option<CascadeConfig<N>> {
+    if airframe.rotor_count() != N {
+        return None;
+    }
+    let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
+    let allocator = EmbeddedTables::new(&problem).to_runtime::<N, f32>()?;
+    let period = design.period();
+    let l = &design.limits;
+    let r = &design.rate;
+    let j = airframe.body.inertia;
+    Some(CascadeConfig {
+        period: period as f32,
+        attitude_divider: design.attitude_divider,
+        position_divider: design.position_divider,
+        vehicle: VehicleLimits {
+            mass: airframe.body.mass as f32,
+            gravity: airframe.body.gravity as f32,
+            min_thrust: l.min_thrust_n as f32,
+            max_thrust: l.max_thrust_n as f32,
+        },
+        inertia: std::array::from_fn(|a| std::array::from_fn(|b| j[(a, b)] as f32)),
+        position: PositionGains {
+            kp: f32s(&design.position.kp),
+            kv: f32s(&design.position.kv),
+            ki: f32s(&design.position.ki),
+            max_speed: l.max_speed_m_s as f32,
+            max_accel: l.max_accel_m_s2 as f32,
+            max_integral: design.position.max_integral as f32,
+            tan_max_tilt: l.max_tilt_rad.tan() as f32,
+        },
+        attitude_law: match design.attitude_law {
+            AttitudeLawChoice::Geometric => AttitudeLaw::Geometric,
+            AttitudeLawChoice::Euler => AttitudeLaw::Euler,
+        },
+        attitude: AttitudeGains {
+            kp: f32s(&design.attitude_kp),
+            max_rate: f32s(&l.max_rate_rad_s),
+        },
+        rate: RateGains {
+            kp: f32s(&r.kp),
+            ki: f32s(&r.ki),
+            kd: f32s(&r.kd),
+            derivative_cutoff: r.derivative_cutoff as f32,
+            error_limit: f32s(&l.max_rate_rad_s.map(|w| 2.0 * w)),
+            output_limit: f32s(&l.max_torque_nm.map(|t| t.min(f32::MAX as f64))),
+            integral_limit: f32s(&r.integral_limit.map(|t| t.min(f32::MAX as f64))),
+        },
+        allocator,
+        omega_min: per_rotor(airframe, |r| r.omega_min),
+        omega_max: per_rotor(airframe, |r| r.omega_max),
+        max_step: per_rotor(airframe, |r| r.max_acceleration * period),
+        motor: MotorMap {
+            slope: per_rotor(airframe, |r| r.esc.a),
+            offset: per_rotor(airframe, |r| r.esc.b),
+        },
+    })
+}
+
+/// One step's output, rotor count erased.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutput {
+    /// Rotor speed commands, rad/s.
+    pub rotor_speed: Vec<f64>,
+    /// Throttles, 0 to 1.
+    pub throttle: Vec<f64>,
+    /// Some working rotor at a bound.
+    pub saturated: bool,
+    /// Some input was not finite.
+    pub input_fault: bool,
+    /// Allocation subproblem solves.
+    pub iterations: u32,
+}
+
+trait Fly: Send {
+    fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> StepOutput;
+    fn set_failed_rotors(&mut self, mask: u32);
+}
+
+struct Sized<const N: usize> {
+    config: CascadeConfig<N>,
+    cascade: Cascade<N>,
+}
+
+impl<const N: usize> Fly for Sized<N> {
+    fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> StepOutput {
+        let out: CascadeOutput<N> = self.cascade.step(&self.config, state, setpoint);
+        StepOutput {
+            rotor_speed: out.rotor_speed.iter().map(|w| *w as f64).collect(),
+            throttle: out.throttle.iter().map(|t| *t as f64).collect(),
+            saturated: out.status.saturated,
+            input_fault: out.status.input_fault,
+            iterations: out.status.iterations,
+        }
+    }
+    fn set_failed_rotors(&mut self, mask: u32) {
+        self.cascade.set_failed_rotors(mask);
+    }
+}
+
+macro_rules! instantiate {
+    ($airframe:expr, $design:expr, $($n:literal)*) => {
+        match $airframe.rotor_count() {
+            $($n => cascade_config::<$n>($airframe, $design).map(|config| {
+                Box::new(Sized::<$n> { config, cascade: Cascade::new() }) as Box<dyn Fly>
+            }),)*
+            _ => None,
+        }
+    };
+}
+
+/// The runtime cascade for an airframe, flyable by the simulator.
+pub struct FlightController {
+    inner: Box<dyn Fly>,
+    period: f64,
+    failures: Vec<(f64, u32)>,
+    mask: u32,
+}
+
+/// Time between a rotor failing and the firmware flagging it to the controller, s.
+pub const FAILURE_DETECTION_S: f64 = 0.05;
+
+impl FlightController {
+    /// The cascade for `airframe` with `design`'s gains (`None` for more than 32 rotors).
+    pub fn new(airframe: &Airframe, design: &Design) -> Option<Self> {
+        let inner = instantiate!(airframe, design,
+            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?;
+        Some(Self {
+            inner,
+            period: design.period(),
+            failures: Vec::new(),
+            mask: 0,
+        })
+    }
+
+    /// Tells the controller rotor `rotor` (0-based) stopped `FAILURE_DETECTION_S` after `time`:
+    /// the firmware's failure detector, which the simulator does not model, is assumed to flag
+    /// it then.
+    pub fn with_failure_at(mut self, rotor: usize, time: f64) -> Self {
+        if rotor < 32 {
+            self.failures.push((time + FAILURE_DETECTION_S, 1 << rotor));
+        }
+        self
+    }
+
+    /// One step on runtime types.
+    pub fn step_state(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> StepOutput {
+        self.inner.step(state, setpoint)
+    }
+
+    /// Sets the failed-rotor mask now.
+    pub fn set_failed_rotors(&mut self, mask: u32) {
+        self.mask = mask;
+        self.inner.set_failed_rotors(mask);
+    }
+}
+
+fn v32(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// The runtime's inputs for a simulator measurement and reference.
+pub fn runtime_inputs(m: &Measurement, r: &ReferencePoint) -> (VehicleState, PositionSetpoint) {
+    let q = m.attitude.quaternion();
+    (
+        VehicleState {
+            position: v32(&m.position),
+            velocity: v32(&m.velocity),
+            attitude: [q.w as f32, q.i as f32, q.j as f32, q.k as f32],
+            angular_velocity: v32(&m.angular_velocity),
+        },
+        PositionSetpoint {
+            position: v32(&r.position),
+            velocity: v32(&r.velocity),
+            acceleration: v32(&r.acceleration),
+            jerk: v32(&r.jerk),
+            yaw: r.yaw as f32,
+            yaw_rate: r.yaw_rate as f32,
+        },
+    )
+}
+
+impl Controller for FlightController {
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
+        let due = self
+            .failures
+            .iter()
+            .filter(|(at, _)| *at <= t + 1e-12)
+            .fold(0, |m, (_, bit)| m | bit);
+        if due != self.mask {
+            self.set_failed_rotors(due);
+        }
+        let (state, setpoint) = runtime_inputs(measurement, reference);
+        self.inner.step(&state, &setpoint).rotor_speed
+    }
+}
