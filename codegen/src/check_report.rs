@@ -16,14 +16,17 @@ pub struct CheckJson<'a> {
     /// Everything the analysis computed.
     #[serde(flatten)]
     pub analysis: &'a Analysis,
+    /// The synthesised controller: gains, limits, per-loop bandwidths and margins, poles.
+    pub control: &'a synth::control::Design,
     /// Warnings about the spec (the check passed despite them).
     pub warnings: Vec<DiagnosticJson>,
 }
 
 /// Builds the `--json` document.
-pub fn json(spec: &LoadedSpec, analysis: &Analysis) -> String {
+pub fn json(spec: &LoadedSpec, analysis: &Analysis, control: &synth::control::Design) -> String {
     let doc = CheckJson {
         analysis,
+        control,
         warnings: spec
             .warnings
             .iter()
@@ -68,7 +71,7 @@ fn range(r: [f64; 2]) -> String {
 }
 
 /// The readable report.
-pub fn text(spec: &LoadedSpec, analysis: &Analysis) -> String {
+pub fn text(spec: &LoadedSpec, analysis: &Analysis, control: &synth::control::Design) -> String {
     let a = &spec.airframe;
     let h = &analysis.hover;
     let mut out = String::new();
@@ -210,6 +213,7 @@ pub fn text(spec: &LoadedSpec, analysis: &Analysis) -> String {
             "  note: these rotors make lateral force, and the analysis holds Fx = Fy = 0 (level hover);\n        a failure that only allows hover with the body tilted shows as `cannot hover`"
         );
     }
+    out.push_str(&crate::control_report::text(control));
     out
 }
 

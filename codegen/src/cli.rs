@@ -74,6 +74,22 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Fly one standard scenario with the synthesised controller (the runtime crate's code) on
+    /// the nonlinear model and print its metrics.
+    Simulate {
+        /// The airframe spec (TOML).
+        spec: PathBuf,
+        /// Scenario: hover, step, helix, rectangle, octagonal_helix, turbulence or
+        /// rotor_failure_<i>.
+        #[arg(long)]
+        scenario: String,
+        /// Print the metrics as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+        /// Write the time series (one row per controller tick) to this CSV file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
 }
 
 /// Parses `args` (including the program name) and runs the command.
@@ -106,6 +122,89 @@ where
             failed,
             json,
         } => allocate(&spec, &wrench, failed.as_deref(), json),
+        Command::Simulate {
+            spec,
+            scenario,
+            json,
+            csv,
+        } => simulate(&spec, &scenario, json, csv.as_deref()),
+    }
+}
+
+/// Writes `text` to `path` through a temporary file in the same directory, so a failure leaves
+/// no partial file behind.
+fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    tmp.write_all(text.as_bytes())?;
+    tmp.flush()?;
+    tmp.persist(path).map(|_| ()).map_err(|e| e.error)
+}
+
+fn simulate(
+    path: &std::path::Path,
+    scenario: &str,
+    json: bool,
+    csv: Option<&std::path::Path>,
+) -> ExitCode {
+    use crate::simulate_report::{SimulateError, run};
+    let spec = match synth::spec::load(path) {
+        Ok(spec) => spec,
+        Err(err) => return spec_error(&err, json),
+    };
+    let chosen = match crate::simulate_report::scenario(scenario, spec.airframe.rotor_count()) {
+        Ok(s) => s,
+        Err(SimulateError::Usage(m) | SimulateError::Internal(m)) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    if let Some(csv) = csv
+        && csv.is_dir()
+    {
+        eprintln!(
+            "error: --csv: {} is a directory, expected a file path",
+            csv.display()
+        );
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    let design = match synth::control::design(&spec.airframe) {
+        Ok(d) => d,
+        Err(err) => {
+            eprintln!("error: {}: controller design failed: {err}", path.display());
+            return ExitCode::from(EXIT_INTERNAL);
+        }
+    };
+    let (doc, result) = match run(&spec, &design, &chosen) {
+        Ok(r) => r,
+        Err(SimulateError::Usage(m)) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+        Err(SimulateError::Internal(m)) => {
+            eprintln!("error: {}: {m}", path.display());
+            return ExitCode::from(EXIT_INTERNAL);
+        }
+    };
+    if let Some(csv) = csv
+        && let Err(e) = write_atomically(csv, &crate::simulate_report::csv(&result))
+    {
+        eprintln!("error: --csv: cannot write {}: {e}", csv.display());
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    let text = if json {
+        serde_json::to_string_pretty(&doc)
+            .unwrap_or_else(|e| format!("{{\"error\": \"serialisation failed: {e}\"}}"))
+    } else {
+        crate::simulate_report::text(&doc, path)
+    };
+    if print_stdout(&text) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_INTERNAL)
     }
 }
 
@@ -174,10 +273,19 @@ fn check(path: &std::path::Path, json: bool) -> ExitCode {
             return ExitCode::from(EXIT_INTERNAL);
         }
     };
+    // `load` already ran the design (a spec without acceptable gains is a user error), so this
+    // can fail only if the two disagree: a bug.
+    let control = match synth::control::design(&spec.airframe) {
+        Ok(d) => d,
+        Err(err) => {
+            eprintln!("error: {}: controller design failed: {err}", path.display());
+            return ExitCode::from(EXIT_INTERNAL);
+        }
+    };
     let report = if json {
-        check_report::json(&spec, &analysis)
+        check_report::json(&spec, &analysis, &control)
     } else {
-        check_report::text(&spec, &analysis)
+        check_report::text(&spec, &analysis, &control)
     };
     if print_stdout(&report) {
         ExitCode::SUCCESS

@@ -5,4 +5,6 @@
 pub mod allocate_report;
 pub mod check_report;
 pub mod cli;
+pub mod control_report;
 pub mod diagnostics;
+pub mod simulate_report;

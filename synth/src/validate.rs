@@ -1,5 +1,6 @@
 //! Checks on the physics of a field-valid airframe: can it make independent thrust, roll, pitch
-//! and yaw, and can it carry its own weight within its rotor speed limits?
+//! and yaw, can it carry its own weight within its rotor speed limits, and do controller gains
+//! with the required stability margins exist for its `[control]` section?
 
 use crate::analysis::{hover_feasible_within_limits, hover_wrench, minimum_norm_solution};
 use crate::effectiveness::{FZ, MX, MY, MZ, WRENCH_AXES, effectiveness, rank_of_rows};
@@ -105,6 +106,18 @@ pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
             airframe.spans.mass.clone(),
             format!("`body.mass`: the hover feasibility check could not be solved: {e}"),
         )),
+    }
+    if !out.iter().any(Diagnostic::is_error)
+        && let Err(e) = crate::control::design(airframe)
+    {
+        let (field, span) = match e.location() {
+            Some((field, span)) => (format!("control.{field}"), span),
+            None => (
+                "control".to_string(),
+                airframe.control.span.clone().unwrap_or(0..0),
+            ),
+        };
+        out.push(Diagnostic::error(field, span, e.to_string()));
     }
     out
 }

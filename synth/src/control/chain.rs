@@ -382,16 +382,39 @@ impl Chain {
 
     /// Margins of the loop opened at `open` with loops up to `level` closed. `L = -G` for the
     /// opened map `G`, so that the closed loop is `1 / (1 + L)`.
+    ///
+    /// A log-spaced sweep from 0.01 rad/s to Nyquist finds every crossing; each is then refined
+    /// by bisection to 1e-9 relative in frequency.
     pub fn margins(&self, level: Level, open: Break) -> Margins {
+        use std::f64::consts::PI;
         let sys = self.system(level, Some(open));
-        let nyquist = std::f64::consts::PI / self.period;
-        let points = 4000;
+        let nyquist = PI / self.period;
+        let points = 600;
         let low: f64 = 1e-2;
         let ratio = (nyquist * 0.999 / low).ln();
         let loop_gain = |w: f64| {
             sys.response(Complex::from_polar(1.0, w * self.period))
                 .map(|g| -g)
         };
+        // Bisection on a sign change of `f` between `a` and `b`.
+        let refine = |mut a: f64, mut b: f64, f: &dyn Fn(Complex<f64>) -> f64| {
+            let fa = loop_gain(a).map_or(0.0, f);
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                let fm = loop_gain(m).map_or(0.0, f);
+                if (fm > 0.0) == (fa > 0.0) {
+                    a = m;
+                } else {
+                    b = m;
+                }
+                if b - a <= 1e-9 * b {
+                    break;
+                }
+            }
+            0.5 * (a + b)
+        };
+        let magnitude = |l: Complex<f64>| l.norm() - 1.0;
+        let imaginary = |l: Complex<f64>| l.im;
         let mut phase_margin = f64::INFINITY;
         let mut gain_margin = f64::INFINITY;
         let mut crossover = None;
@@ -400,34 +423,23 @@ impl Chain {
             let w = low * (ratio * k as f64 / points as f64).exp();
             let Some(l) = loop_gain(w) else { continue };
             if let Some((w0, l0)) = previous {
-                // Gain crossover: |L| through 1.
-                if (l0.norm() - 1.0) * (l.norm() - 1.0) <= 0.0 && l0.norm() != l.norm() {
-                    let f = (1.0 - l0.norm()) / (l.norm() - l0.norm());
-                    let wc = w0 + f * (w - w0);
+                if magnitude(l0) * magnitude(l) <= 0.0 && magnitude(l0) != magnitude(l) {
+                    let wc = refine(w0, w, &magnitude);
                     if let Some(lc) = loop_gain(wc) {
-                        let pm = (lc.arg() + std::f64::consts::PI)
-                            .rem_euclid(2.0 * std::f64::consts::PI);
-                        let pm = if pm > std::f64::consts::PI {
-                            pm - 2.0 * std::f64::consts::PI
-                        } else {
-                            pm
-                        };
-                        let pm = pm.to_degrees();
+                        let pm = (lc.arg() + PI).rem_euclid(2.0 * PI);
+                        let pm = if pm > PI { pm - 2.0 * PI } else { pm }.to_degrees();
                         if pm < phase_margin {
                             phase_margin = pm;
                             crossover = Some(wc);
                         }
                     }
                 }
-                // Phase crossover: L through the negative real axis.
                 if l0.im * l.im <= 0.0 && (l0.re < 0.0 || l.re < 0.0) && l0.im != l.im {
-                    let f = l0.im / (l0.im - l.im);
-                    let re = l0.re + f * (l.re - l0.re);
-                    if re < 0.0 {
+                    let wp = refine(w0, w, &imaginary);
+                    if let Some(lp) = loop_gain(wp).filter(|lp| lp.re < 0.0) {
                         // Both directions count: a crossing where |L| > 1 is how much the
                         // gain may drop (integrators in an outer loop make those).
-                        let gm = (20.0 * (-re).log10()).abs();
-                        gain_margin = gain_margin.min(gm);
+                        gain_margin = gain_margin.min((20.0 * lp.norm().log10()).abs());
                     }
                 }
             }

@@ -332,12 +332,11 @@ fn chain(kind: ChainKind, tau: f64, period: f64, t: &Targets) -> Chain {
     }
 }
 
-/// Largest rate crossover (rad/s) at which the rate loop alone keeps the required margins.
+/// Largest rate crossover (rad/s) at which the rate loop alone is stable and keeps the required
+/// margins: bisection in log frequency between 0.5 rad/s and Nyquist (margins fall as the
+/// crossover rises toward the lag, delay and filter corners, so the boundary is single).
 fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
-    let mut best = 0.0;
-    let mut w = 0.5;
-    let nyquist = std::f64::consts::PI / period;
-    while w < nyquist {
+    let ok = |w: f64| {
         let t = Targets {
             rate: w,
             attitude: 0.0,
@@ -345,15 +344,26 @@ fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
             position: 0.0,
         };
         let c = chain(kind, tau, period, &t);
-        let m = c.margins(Level::Rate, Break::Actuator);
-        let stable = c.poles(Level::Rate).iter().all(|p| p.norm() < 1.0 + 1e-12);
-        if !(stable && m.meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)) {
-            break;
-        }
-        best = w;
-        w *= 1.02;
+        c.poles(Level::Rate).iter().all(|p| p.norm() < 1.0)
+            && c.margins(Level::Rate, Break::Actuator)
+                .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
+    };
+    let (mut lo, mut hi) = (0.5f64, std::f64::consts::PI / period);
+    if !ok(lo) {
+        return 0.0;
     }
-    best
+    if ok(hi) {
+        return hi;
+    }
+    while hi / lo > 1.002 {
+        let mid = (lo * hi).sqrt();
+        if ok(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
 }
 
 fn report(name: &'static str, c: Chain) -> ChainReport {

@@ -7,4 +7,4 @@ pub mod design;
 pub mod runtime;
 
 pub use design::{Design, DesignError, design};
-pub use runtime::{FlightController, cascade_config};
+pub use runtime::{FlightController, cascade_config, fly, max_yaw_rate};

@@ -233,3 +233,30 @@ impl Controller for FlightController {
         self.inner.step(&state, &setpoint).rotor_speed
     }
 }
+
+/// Flies `scenario` on `model` with the runtime cascade built from `airframe` and `design`. Rotor
+/// stops in the scenario reach the controller's failure mask [`FAILURE_DETECTION_S`] after
+/// they happen. `None` for more than 32 rotors.
+pub fn fly(
+    model: &crate::model::Model,
+    airframe: &Airframe,
+    design: &Design,
+    scenario: &crate::sim::Scenario,
+) -> Option<crate::sim::RunResult> {
+    let mut controller = FlightController::new(airframe, design)?;
+    for f in &scenario.faults {
+        if matches!(f.kind, crate::sim::FaultKind::Stop) {
+            controller = controller.with_failure_at(f.rotor, f.time);
+        }
+    }
+    Some(crate::sim::simulate(model, scenario, &mut controller))
+}
+
+/// Largest yaw rate magnitude over a run, rad/s (body z rate).
+pub fn max_yaw_rate(result: &crate::sim::RunResult) -> f64 {
+    result
+        .samples
+        .iter()
+        .map(|s| s.angular_velocity.z.abs())
+        .fold(0.0, f64::max)
+}

@@ -108,7 +108,7 @@ pub struct Metrics {
     pub max_attitude_error_deg: f64,
     /// Largest tilt from level, deg.
     pub max_tilt_deg: f64,
-    /// Fraction of ticks at which some command was at or beyond a speed limit.
+    /// Fraction of ticks at which some working rotor's command was at or beyond a speed limit.
     pub saturated_fraction: f64,
     /// Time spent so, s.
     pub saturated_time_s: f64,
@@ -202,10 +202,13 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             max_att = max_att.max(attitude_error);
         }
         max_tilt = max_tilt.max(tilt);
+        // A stopped rotor sits at zero by definition; saturation is about the working ones.
         if applied
             .iter()
             .zip(&model.rotors)
-            .any(|(c, r)| *c <= r.omega_min + 1e-9 || *c >= r.omega_max - 1e-9)
+            .zip(&health)
+            .filter(|(_, h)| !matches!(h, RotorHealth::Stopped))
+            .any(|((c, r), _)| *c <= r.omega_min + 1e-9 || *c >= r.omega_max - 1e-9)
         {
             saturated += 1;
         }

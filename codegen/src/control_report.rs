@@ -1,0 +1,108 @@
+//! The controller section of `rotorgen check`: gains, bandwidths, margins and closed-loop poles
+//! of the synthesised cascade.
+
+use std::fmt::Write as _;
+
+use synth::control::Design;
+use synth::control::design::{MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG};
+
+fn figure(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "inf".to_string()
+    }
+}
+
+/// The readable section.
+pub fn text(d: &Design) -> String {
+    let mut out = String::new();
+    let w = &mut out;
+    let law = match d.attitude_law {
+        synth::spec::AttitudeLawChoice::Geometric => "geometric (SO(3))",
+        synth::spec::AttitudeLawChoice::Euler => "Euler angles (Z-Y-X)",
+    };
+    let _ = writeln!(
+        w,
+        "\nController (cascade synthesis; attitude law {law}; loops at {} Hz, attitude every {}, position every {} periods)",
+        d.rate_hz, d.attitude_divider, d.position_divider
+    );
+    let l = &d.limits;
+    let _ = writeln!(
+        w,
+        "  limits: tilt {:.1} deg, body rate {:.0}/{:.0} deg/s (roll-pitch/yaw), speed {:.1} m/s, accel {:.2} m/s^2, thrust {:.2}..{:.2} N",
+        l.max_tilt_rad.to_degrees(),
+        l.max_rate_rad_s[0].to_degrees(),
+        l.max_rate_rad_s[2].to_degrees(),
+        l.max_speed_m_s,
+        l.max_accel_m_s2,
+        l.min_thrust_n,
+        l.max_thrust_n
+    );
+    let r = &d.rate;
+    let _ = writeln!(
+        w,
+        "  rate PID      kp {} N m s/rad, ki {}, kd {}; derivative filter {:.1} rad/s",
+        triple(&r.kp),
+        triple(&r.ki),
+        triple(&r.kd),
+        r.derivative_cutoff
+    );
+    let _ = writeln!(w, "  attitude P    kp {} 1/s", triple(&d.attitude_kp));
+    let p = &d.position;
+    let _ = writeln!(
+        w,
+        "  velocity PI   kp {} 1/s, ki {} 1/s^2 (x, y, z)",
+        triple(&p.kv),
+        triple(&p.ki)
+    );
+    let _ = writeln!(w, "  position P    kp {} 1/s", triple(&p.kp));
+    let _ = writeln!(
+        w,
+        "  motor lag {:.1} ms; largest rate crossover with the margins: {:.2} Hz",
+        d.motor_time_constant_s * 1e3,
+        d.achievable_rate_bandwidth_hz
+    );
+    let _ = writeln!(
+        w,
+        "\n  Loops (discrete linear model at hover with motor lag and one period of delay;\n  margins with the loop and those inside it closed, opened at the actuator)"
+    );
+    let _ = writeln!(
+        w,
+        "  {:<9} {:<9} {:>12} {:>10} {:>10}  {:>12}",
+        "axis", "loop", "crossover Hz", "phase deg", "gain dB", "|pole| max"
+    );
+    for c in &d.chains {
+        for (k, lp) in c.loops.iter().enumerate() {
+            let radius = if k == 0 {
+                format!("{:.6}", c.spectral_radius)
+            } else {
+                String::new()
+            };
+            let _ = writeln!(
+                w,
+                "  {:<9} {:<9} {:>12} {:>10} {:>10}  {:>12}",
+                c.name,
+                lp.level.name(),
+                lp.bandwidth_hz.map_or("-".into(), |b| figure(b, 2)),
+                figure(lp.margins.phase_margin_deg, 1),
+                figure(lp.margins.gain_margin_db, 1),
+                radius
+            );
+        }
+    }
+    let (pm, gm) = d.worst_margins();
+    let stable = d.chains.iter().all(|c| c.spectral_radius < 1.0);
+    let _ = writeln!(
+        w,
+        "  worst: {} deg, {} dB (required {MIN_PHASE_MARGIN_DEG} deg, {MIN_GAIN_MARGIN_DB} dB); closed loop {}",
+        figure(pm, 1),
+        figure(gm, 1),
+        if stable { "stable (every pole inside the unit circle)" } else { "UNSTABLE" }
+    );
+    out
+}
+
+fn triple(x: &[f64; 3]) -> String {
+    format!("[{:.4e}, {:.4e}, {:.4e}]", x[0], x[1], x[2])
+}

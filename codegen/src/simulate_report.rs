@@ -1,0 +1,157 @@
+//! `rotorgen simulate`: one standard scenario flown by the airframe's synthesised cascade (the
+//! runtime crate's code) on the full nonlinear model; metrics as text or JSON, the time series as
+//! CSV.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+use synth::control::{Design, fly, max_yaw_rate};
+use synth::model::Model;
+use synth::sim::{Metrics, RunResult, STARTUP_S, Scenario, Trajectory, step_response};
+use synth::spec::LoadedSpec;
+
+/// The `--json` document.
+#[derive(Debug, Serialize)]
+pub struct SimulateJson {
+    /// Airframe name.
+    pub airframe: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed of the run's random draws.
+    pub seed: u64,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Metrics are taken after this start-up, s.
+    pub startup_s: f64,
+    /// Summary metrics.
+    #[serde(flatten)]
+    pub metrics: Metrics,
+    /// Largest body yaw rate, rad/s.
+    pub max_yaw_rate_rad_s: f64,
+    /// Step scenarios only: settling time to 2 %, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub settling_time_s: Option<f64>,
+    /// Step scenarios only: overshoot, % of the step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub overshoot_pct: Option<f64>,
+}
+
+/// Why `simulate` could not run.
+#[derive(Debug)]
+pub enum SimulateError {
+    /// The user asked for something that does not exist (exit 2).
+    Usage(String),
+    /// A bug or a numerical breakdown (exit 1).
+    Internal(String),
+}
+
+/// The scenario named `name`, or a usage error listing the known ones.
+pub fn scenario(name: &str, rotor_count: usize) -> Result<Scenario, SimulateError> {
+    Scenario::standard(name, rotor_count).ok_or_else(|| {
+        SimulateError::Usage(format!(
+            "--scenario: unknown scenario {name:?}; expected one of {}",
+            Scenario::standard_names(rotor_count).join(", ")
+        ))
+    })
+}
+
+/// Flies `scenario` and builds the JSON document and the run.
+pub fn run(
+    spec: &LoadedSpec,
+    design: &Design,
+    scenario: &Scenario,
+) -> Result<(SimulateJson, RunResult), SimulateError> {
+    let a = &spec.airframe;
+    let model = Model::from_airframe(a);
+    let result = fly(&model, a, design, scenario).ok_or_else(|| {
+        SimulateError::Internal("no runtime controller for this rotor count".into())
+    })?;
+    let step = match &scenario.trajectory {
+        Trajectory::Step { from, to, at } => Some(step_response(&result.samples, from, to, *at)),
+        _ => None,
+    };
+    let doc = SimulateJson {
+        airframe: a.name.clone(),
+        scenario: scenario.name.clone(),
+        seed: scenario.seed,
+        duration_s: scenario.duration,
+        startup_s: STARTUP_S,
+        metrics: result.metrics.clone(),
+        max_yaw_rate_rad_s: max_yaw_rate(&result),
+        settling_time_s: step.map(|s| s.settling_time_s),
+        overshoot_pct: step.map(|s| s.overshoot_pct),
+    };
+    Ok((doc, result))
+}
+
+/// The readable summary.
+pub fn text(doc: &SimulateJson, path: &Path) -> String {
+    let mut out = String::new();
+    let w = &mut out;
+    let m = &doc.metrics;
+    let _ = writeln!(
+        w,
+        "rotorgen simulate: {} ({}), scenario {}, {} s, seed {}",
+        doc.airframe,
+        path.display(),
+        doc.scenario,
+        doc.duration_s,
+        doc.seed
+    );
+    let _ = writeln!(
+        w,
+        "  position error after {} s: max {:.4} m, rms {:.4} m",
+        doc.startup_s, m.max_position_error_m, m.rms_position_error_m
+    );
+    let _ = writeln!(
+        w,
+        "  attitude error max {:.2} deg, tilt max {:.2} deg, yaw rate max {:.3} rad/s",
+        m.max_attitude_error_deg, m.max_tilt_deg, doc.max_yaw_rate_rad_s
+    );
+    let _ = writeln!(
+        w,
+        "  rotors at a speed limit {:.1} % of the time",
+        m.saturated_fraction * 100.0
+    );
+    if let (Some(t), Some(o)) = (doc.settling_time_s, doc.overshoot_pct) {
+        let _ = writeln!(w, "  step: settles to 2 % in {t:.3} s, overshoot {o:.2} %");
+    }
+    let _ = writeln!(
+        w,
+        "  envelope: {}",
+        if m.envelope_ok { "ok" } else { "LEFT" }
+    );
+    out
+}
+
+/// The time series as CSV, one row per controller tick.
+pub fn csv(result: &RunResult) -> String {
+    let n = result.samples.first().map_or(0, |s| s.rotor_speed.len());
+    let mut out = String::from(
+        "t,x,y,z,vx,vy,vz,roll,pitch,yaw,p,q,r,ref_x,ref_y,ref_z,ref_yaw,wind_x,wind_y,wind_z",
+    );
+    for i in 1..=n {
+        let _ = write!(out, ",w{i}");
+    }
+    for i in 1..=n {
+        let _ = write!(out, ",cmd{i}");
+    }
+    out.push('\n');
+    for s in &result.samples {
+        let mut row = vec![s.t];
+        row.extend(s.position.iter());
+        row.extend(s.velocity.iter());
+        row.extend(s.euler.iter());
+        row.extend(s.angular_velocity.iter());
+        row.extend(s.reference.position.iter());
+        row.push(s.reference.yaw);
+        row.extend(s.wind.iter());
+        row.extend(s.rotor_speed.iter());
+        row.extend(s.command.iter());
+        let cells: Vec<String> = row.iter().map(|x| format!("{x}")).collect();
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
