@@ -98,7 +98,11 @@ pub fn text(d: &Design) -> String {
         "  worst: {} deg, {} dB (required {MIN_PHASE_MARGIN_DEG} deg, {MIN_GAIN_MARGIN_DB} dB); closed loop {}",
         figure(pm, 1),
         figure(gm, 1),
-        if stable { "stable (every pole inside the unit circle)" } else { "UNSTABLE" }
+        if stable {
+            "stable (every pole inside the unit circle)"
+        } else {
+            "UNSTABLE"
+        }
     );
     out
 }

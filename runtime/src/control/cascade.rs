@@ -14,7 +14,7 @@ use super::position::{
     PositionController, PositionGains, PositionSetpoint, ThrustSetpoint, VehicleLimits,
 };
 use super::rate::{RateController, RateGains};
-use super::rotation::{IDENTITY, Mat3, Vec3, add, all_finite, column, cross, dot, mul_vec};
+use super::rotation::{IDENTITY, Mat3, Vec3, add, all_finite, column, cross, dot, mul_vec, sub};
 use crate::allocation::{
     ActiveSet, AllocationStatus, AllocatorData, BoundState, WRENCH, allocate, bounds,
 };
@@ -192,7 +192,11 @@ impl<const N: usize> Cascade<N> {
             && all_finite(&setpoint.acceleration)
             && all_finite(&setpoint.jerk)
             && setpoint.yaw.is_finite()
-            && setpoint.yaw_rate.is_finite();
+            && setpoint.yaw_rate.is_finite()
+            // Finite values whose difference overflows (f32::MAX against -f32::MAX) are no
+            // measurement either.
+            && all_finite(&sub(&setpoint.position, &state.position))
+            && all_finite(&sub(&setpoint.velocity, &state.velocity));
         let hover = config.vehicle.mass * config.vehicle.gravity;
         let tick = self.tick;
         self.tick = self.tick.wrapping_add(1);

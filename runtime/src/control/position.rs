@@ -93,6 +93,11 @@ pub struct PositionController {
     pub integral: Vec3,
 }
 
+/// `v` with each component clipped to `[-limit, limit]` (NaN stays NaN: the cascade rejects it).
+fn bounded(v: &Vec3, limit: f32) -> Vec3 {
+    v.map(|x| x.clamp(-limit, limit))
+}
+
 fn clamp_norm_xy(v: &mut Vec3, max: f32) -> bool {
     let [x, y, _] = *v;
     let n2 = x * x + y * y;
@@ -125,13 +130,13 @@ impl PositionController {
         dt: f32,
     ) -> ThrustSetpoint {
         let mut limited = false;
+        // Inputs far beyond anything physical are clipped first, so no product below can
+        // overflow to infinity and poison the integral.
+        let e_p = bounded(&sub(&setpoint.position, position), 1.0e4);
+        let velocity = &bounded(velocity, 1.0e3);
         // Velocity setpoint.
-        let mut v_sp = setpoint.velocity;
-        for ((v, k), e) in v_sp
-            .iter_mut()
-            .zip(&gains.kp)
-            .zip(sub(&setpoint.position, position))
-        {
+        let mut v_sp = bounded(&setpoint.velocity, 1.0e3);
+        for ((v, k), e) in v_sp.iter_mut().zip(&gains.kp).zip(e_p) {
             *v += k * e;
         }
         limited |= clamp_norm_xy(&mut v_sp, gains.max_speed);
@@ -142,7 +147,7 @@ impl PositionController {
         }
         // Acceleration.
         let e_v = sub(&v_sp, velocity);
-        let mut accel = setpoint.acceleration;
+        let mut accel = bounded(&setpoint.acceleration, 1.0e3);
         for (((a, k), i), e) in accel.iter_mut().zip(&gains.kv).zip(&self.integral).zip(e_v) {
             *a += k * e + i;
         }
@@ -188,7 +193,7 @@ impl PositionController {
         let b3_rate = if limited {
             [0.0; 3]
         } else {
-            let f_rate = scale(&setpoint.jerk, m);
+            let f_rate = scale(&bounded(&setpoint.jerk, 1.0e4), m);
             let along = dot(&f_rate, &direction);
             scale(
                 &sub(&f_rate, &scale(&direction, along)),

@@ -83,6 +83,9 @@ impl<T: Real> Default for RateController<T> {
     }
 }
 
+/// Largest body rate the loop takes as a measurement, rad/s (about 5,700 deg/s).
+const MAX_RATE: f32 = 100.0;
+
 fn clip<T: Real>(x: T, limit: T) -> T {
     let l = limit.abs();
     x.clamp_to(-l, l)
@@ -143,7 +146,9 @@ impl<T: Real> RateController<T> {
         };
         for k in 0..3 {
             let get = |a: &[T; 3]| a.get(k).copied().unwrap_or(T::ZERO);
-            let w = get(rate);
+            // Rates beyond any gyro's range are clipped so that the derivative below cannot
+            // overflow and stay infinite in the filter state.
+            let w = clip(get(rate), T::from_f32(MAX_RATE));
             let error = clip(get(setpoint) - w, get(&gains.error_limit));
             let raw_derivative = if self.started {
                 (w - get(&self.previous_rate)) / dt

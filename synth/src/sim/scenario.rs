@@ -244,4 +244,49 @@ impl Scenario {
         };
         Some(s)
     }
+
+    /// Monte Carlo run `seed`: from hover, the 1 m north and 1 m up step of `step` at t = 1 s,
+    /// 8 s, with mass, inertia, ct and cm each off by up to 20 %, a constant horizontal wind of
+    /// up to 3 m/s from a random direction plus a random `(1 - cos)` gust of up to 3 m/s, and
+    /// typical sensor errors, all drawn from `seed`.
+    pub fn monte_carlo(seed: u64) -> Self {
+        use rand::{Rng, SeedableRng};
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_6e74_6563_6172);
+        let mut horizontal = |max: f64| {
+            let heading = rng.random_range(0.0..std::f64::consts::TAU);
+            let speed = rng.random_range(0.0..=max);
+            Vector3::new(speed * heading.cos(), speed * heading.sin(), 0.0)
+        };
+        let wind = horizontal(3.0);
+        let gust = horizontal(3.0);
+        let start = rng.random_range(1.0..6.0);
+        let hover_at = Vector3::new(0.0, 0.0, -1.0);
+        Scenario {
+            disturbances: vec![
+                Disturbance::ConstantWind(wind),
+                Disturbance::Gust {
+                    start,
+                    duration: 1.5,
+                    peak: gust,
+                },
+            ],
+            sensors: SensorErrors::typical(),
+            uncertainty: Uncertainty {
+                mass: 0.2,
+                inertia: 0.2,
+                ct: 0.2,
+                cm: 0.2,
+            },
+            seed,
+            ..Scenario::new(
+                &format!("monte_carlo_{seed}"),
+                8.0,
+                Trajectory::Step {
+                    from: hover_at,
+                    to: hover_at + Vector3::new(1.0, 0.0, -1.0),
+                    at: 1.0,
+                },
+            )
+        }
+    }
 }

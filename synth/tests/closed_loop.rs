@@ -1,0 +1,226 @@
+//! Closed-loop verification of the default controller of every example airframe: the runtime
+//! crate's cascade (f32, the code a generated crate runs) flown on the nonlinear model, and the
+//! linear analysis its gains came from. Thresholds are the control-law issue's.
+
+use std::path::PathBuf;
+
+use rayon::prelude::*;
+use synth::control::{Design, design, fly, max_yaw_rate};
+use synth::model::Model;
+use synth::sim::{RunResult, Scenario, Trajectory, step_response};
+use synth::spec::Airframe;
+
+fn examples() -> Vec<(String, Airframe, Design)> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("specs/ is readable")
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    paths.sort();
+    assert!(paths.len() >= 8, "expected the example specs in {dir:?}");
+    paths
+        .into_iter()
+        .map(|p| {
+            let spec = synth::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            let d = design(&spec.airframe).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            (spec.airframe.name.clone(), spec.airframe, d)
+        })
+        .collect()
+}
+
+/// Flies the standard scenario `name` on every example in parallel.
+fn fly_all(name: &str) -> Vec<(String, RunResult)> {
+    examples()
+        .into_par_iter()
+        .map(|(n, a, d)| {
+            let s = Scenario::standard(name, a.rotor_count()).expect("standard scenario");
+            let r = fly(&Model::from_airframe(&a), &a, &d, &s).expect("controller");
+            (n, r)
+        })
+        .collect()
+}
+
+#[test]
+fn every_loop_of_every_example_is_stable_with_45_degrees_and_6_db() {
+    for (name, _, d) in examples() {
+        for c in &d.chains {
+            assert!(
+                c.spectral_radius < 1.0,
+                "{name} {}: closed-loop pole magnitude {}",
+                c.name,
+                c.spectral_radius
+            );
+            for l in &c.loops {
+                let m = l.margins;
+                assert!(
+                    m.phase_margin_deg >= 45.0 && m.gain_margin_db >= 6.0,
+                    "{name} {} {}: {m:?}",
+                    c.name,
+                    l.level.name()
+                );
+                assert!(l.bandwidth_hz.is_some_and(|b| b > 0.0), "{name} {}", c.name);
+            }
+        }
+        // Successive loop closure: each loop well slower than the one inside it.
+        for c in &d.chains {
+            for pair in c.loops.windows(2) {
+                let (inner, outer) = (pair[0].bandwidth_hz, pair[1].bandwidth_hz);
+                let (Some(inner), Some(outer)) = (inner, outer) else {
+                    panic!("{name} {}: missing crossover", c.name)
+                };
+                assert!(
+                    inner > 1.5 * outer,
+                    "{name} {}: {inner} vs {outer} Hz",
+                    c.name
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn one_metre_step_settles_within_3_s_and_overshoots_under_10_percent() {
+    for (name, r) in fly_all("step") {
+        let Trajectory::Step { from, to, at } =
+            Scenario::standard("step", 4).expect("step").trajectory
+        else {
+            panic!("step is a step")
+        };
+        let s = step_response(&r.samples, &from, &to, at);
+        println!(
+            "{name}: settling {:.3} s, overshoot {:.2} %",
+            s.settling_time_s, s.overshoot_pct
+        );
+        assert!(s.settling_time_s < 3.0, "{name}: {s:?}");
+        assert!(s.overshoot_pct < 10.0, "{name}: {s:?}");
+        assert!(r.metrics.envelope_ok, "{name}");
+    }
+}
+
+#[test]
+fn seed_004_helix_with_its_disturbance_tracks_within_5_cm() {
+    for (name, r) in fly_all("helix") {
+        println!(
+            "{name}: helix max error {:.4} m",
+            r.metrics.max_position_error_m
+        );
+        assert!(
+            r.metrics.max_position_error_m < 0.05,
+            "{name}: {:?}",
+            r.metrics
+        );
+    }
+}
+
+#[test]
+fn seed_003_octagonal_helix_in_its_wind_tracks_within_10_cm() {
+    for (name, r) in fly_all("octagonal_helix") {
+        println!(
+            "{name}: octagonal helix max error {:.4} m",
+            r.metrics.max_position_error_m
+        );
+        assert!(
+            r.metrics.max_position_error_m < 0.1,
+            "{name}: {:?}",
+            r.metrics
+        );
+    }
+}
+
+#[test]
+fn hover_in_turbulence_with_sensor_errors_stays_within_bounds() {
+    for (name, r) in fly_all("turbulence") {
+        let m = &r.metrics;
+        println!(
+            "{name}: turbulence rms {:.4} m, max {:.4} m",
+            m.rms_position_error_m, m.max_position_error_m
+        );
+        assert!(m.rms_position_error_m < 0.05, "{name}: {m:?}");
+        assert!(m.max_position_error_m < 0.2, "{name}: {m:?}");
+        assert!(m.max_tilt_deg < 15.0, "{name}: {m:?}");
+        assert!(m.envelope_ok, "{name}");
+    }
+}
+
+#[test]
+fn every_controllable_single_rotor_failure_keeps_hovering_with_bounded_yaw_rate() {
+    let cases: Vec<(String, Airframe, Design, usize)> = examples()
+        .into_iter()
+        .flat_map(|(n, a, d)| {
+            let analysis = synth::analyse(&a).expect("analysis");
+            analysis
+                .failures
+                .iter()
+                .filter(|f| f.controllable)
+                .map(|f| (n.clone(), a.clone(), d.clone(), f.rotor))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    // coax_x8 survives all 8 and hexa_x_ppnnpn 4 of 6; the test must not pass vacuously.
+    assert!(
+        cases.len() >= 12,
+        "only {} controllable failures",
+        cases.len()
+    );
+    let results: Vec<_> = cases
+        .par_iter()
+        .map(|(n, a, d, rotor)| {
+            let name = format!("rotor_failure_{rotor}");
+            let s = Scenario::standard(&name, a.rotor_count()).expect("failure scenario");
+            (
+                n,
+                rotor,
+                fly(&Model::from_airframe(a), a, d, &s).expect("controller"),
+            )
+        })
+        .collect();
+    for (n, rotor, r) in results {
+        let yaw_rate = max_yaw_rate(&r);
+        println!(
+            "{n} rotor {rotor}: max error {:.4} m, yaw rate {:.3} rad/s",
+            r.metrics.max_position_error_m, yaw_rate
+        );
+        assert!(
+            r.metrics.max_position_error_m < 0.5,
+            "{n} rotor {rotor}: {:?}",
+            r.metrics
+        );
+        assert!(
+            yaw_rate < 1.0,
+            "{n} rotor {rotor}: yaw rate {yaw_rate} rad/s"
+        );
+        assert!(r.metrics.envelope_ok, "{n} rotor {rotor}");
+    }
+}
+
+fn monte_carlo(runs: u64) {
+    let cases: Vec<(String, Airframe, Design, u64)> = examples()
+        .into_iter()
+        .flat_map(|(n, a, d)| (0..runs).map(move |seed| (n.clone(), a.clone(), d.clone(), seed)))
+        .collect();
+    let failures: Vec<String> = cases
+        .par_iter()
+        .filter_map(|(n, a, d, seed)| {
+            let s = Scenario::monte_carlo(*seed);
+            let r = fly(&Model::from_airframe(a), a, d, &s).expect("controller");
+            (!r.metrics.envelope_ok).then(|| format!("{n} seed {seed}: {:?}", r.metrics))
+        })
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "runs that left the envelope:\n{}",
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn monte_carlo_200_runs_per_airframe_with_20_percent_model_error_and_wind_stays_in_the_envelope() {
+    monte_carlo(200);
+}
+
+#[test]
+#[ignore = "1,000 runs per airframe; run with --ignored"]
+fn monte_carlo_1000_runs_per_airframe() {
+    monte_carlo(1000);
+}

@@ -1,0 +1,181 @@
+//! Property tests of the runtime cascade with real airframe tables: whatever the state and
+//! setpoint (finite, huge, infinite or NaN) and whatever rotors are failed, every output is
+//! finite and within the actuator limits, and every integrator stays within its bound.
+
+use std::path::PathBuf;
+
+use proptest::prelude::*;
+use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, VehicleState};
+use rotorgen_runtime::control::position::PositionSetpoint;
+use synth::control::{cascade_config, design};
+
+fn config<const N: usize>(spec: &str) -> CascadeConfig<N> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../specs")
+        .join(spec);
+    let spec = synth::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let d = design(&spec.airframe).unwrap_or_else(|e| panic!("{e}"));
+    cascade_config::<N>(&spec.airframe, &d).expect("rotor count matches")
+}
+
+/// Mostly plausible values, sometimes absurd or non-finite ones.
+fn value(scale: f32) -> impl Strategy<Value = f32> {
+    prop_oneof![
+        8 => -scale..scale,
+        1 => prop::sample::select(vec![
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MAX,
+            -f32::MAX,
+            1.0e30,
+            0.0,
+        ]),
+    ]
+}
+
+fn vec3(scale: f32) -> impl Strategy<Value = [f32; 3]> {
+    [value(scale), value(scale), value(scale)]
+}
+
+fn state() -> impl Strategy<Value = VehicleState> {
+    (
+        vec3(20.0),
+        vec3(10.0),
+        [value(1.0), value(1.0), value(1.0), value(1.0)],
+        vec3(20.0),
+    )
+        .prop_map(
+            |(position, velocity, attitude, angular_velocity)| VehicleState {
+                position,
+                velocity,
+                attitude,
+                angular_velocity,
+            },
+        )
+}
+
+fn setpoint() -> impl Strategy<Value = PositionSetpoint> {
+    (
+        vec3(20.0),
+        vec3(10.0),
+        vec3(10.0),
+        vec3(50.0),
+        value(10.0),
+        value(5.0),
+    )
+        .prop_map(
+            |(position, velocity, acceleration, jerk, yaw, yaw_rate)| PositionSetpoint {
+                position,
+                velocity,
+                acceleration,
+                jerk,
+                yaw,
+                yaw_rate,
+            },
+        )
+}
+
+fn check<const N: usize>(
+    c: &CascadeConfig<N>,
+    steps: &[(VehicleState, PositionSetpoint)],
+    mask: u32,
+) -> Result<(), TestCaseError> {
+    let mut cascade = Cascade::<N>::new();
+    cascade.set_failed_rotors(mask);
+    for (state, setpoint) in steps {
+        let out = cascade.step(c, state, setpoint);
+        for i in 0..N {
+            let w = out.rotor_speed[i];
+            let failed = mask & (1 << i) != 0;
+            prop_assert!(w.is_finite(), "rotor {i}: {w}");
+            if failed {
+                prop_assert_eq!(w, 0.0, "failed rotor {} commanded", i);
+            } else {
+                prop_assert!(
+                    w >= c.omega_min[i] * (1.0 - 1e-6) && w <= c.omega_max[i] * (1.0 + 1e-6),
+                    "rotor {i}: {w} outside [{}, {}]",
+                    c.omega_min[i],
+                    c.omega_max[i]
+                );
+            }
+            let t = out.throttle[i];
+            prop_assert!((0.0..=1.0).contains(&t), "throttle {i}: {t}");
+        }
+        let (position, rate) = cascade.integrals();
+        for k in 0..3 {
+            prop_assert!(position[k].abs() <= c.position.max_integral * (1.0 + 1e-6));
+            prop_assert!(rate[k].abs() <= c.rate.integral_limit[k].abs() * (1.0 + 1e-6));
+        }
+        let all_finite = state
+            .position
+            .iter()
+            .chain(&state.velocity)
+            .chain(&state.attitude)
+            .chain(&state.angular_velocity)
+            .all(|x| x.is_finite())
+            && setpoint
+                .position
+                .iter()
+                .chain(&setpoint.velocity)
+                .chain(&setpoint.acceleration)
+                .chain(&setpoint.jerk)
+                .all(|x| x.is_finite())
+            && setpoint.yaw.is_finite()
+            && setpoint.yaw_rate.is_finite();
+        let usable_attitude = state.attitude.iter().map(|x| x * x).sum::<f32>() > 1.0e-6;
+        if !all_finite || !usable_attitude {
+            prop_assert!(out.status.input_fault, "non-finite input not reported");
+        }
+    }
+    Ok(())
+}
+
+fn steps() -> impl Strategy<Value = Vec<(VehicleState, PositionSetpoint)>> {
+    prop::collection::vec((state(), setpoint()), 1..40)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    #[test]
+    fn quad_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..16) {
+        check::<4>(&config::<4>("quad_x.toml"), &s, mask)?;
+    }
+
+    #[test]
+    fn hexa_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..64) {
+        check::<6>(&config::<6>("hexa_x_ppnnpn.toml"), &s, mask)?;
+    }
+
+    #[test]
+    fn octo_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..256) {
+        check::<8>(&config::<8>("coax_x8.toml"), &s, mask)?;
+    }
+}
+
+#[test]
+fn a_nan_state_gives_hover_thrust_and_a_fault_flag() {
+    let c = config::<6>("hexa_x.toml");
+    let mut cascade = Cascade::<6>::new();
+    let mut state = VehicleState::LEVEL;
+    state.position = [f32::NAN, 0.0, 0.0];
+    let out = cascade.step(&c, &state, &PositionSetpoint::default());
+    assert!(out.status.input_fault);
+    // Level, no rates: hover thrust and (almost) no torque.
+    let thrust = -out.wrench[2];
+    assert!(
+        (thrust - c.vehicle.mass * c.vehicle.gravity).abs() < 1e-3,
+        "{thrust}"
+    );
+    assert!(
+        out.wrench[3..].iter().all(|t| t.abs() < 1e-6),
+        "{:?}",
+        out.wrench
+    );
+    let hover = out.rotor_speed;
+    assert!(
+        hover.iter().all(|w| (w - hover[0]).abs() < 1.0),
+        "{hover:?}"
+    );
+}
