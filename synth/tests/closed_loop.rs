@@ -224,3 +224,52 @@ fn monte_carlo_200_runs_per_airframe_with_20_percent_model_error_and_wind_stays_
 fn monte_carlo_1000_runs_per_airframe() {
     monte_carlo(1000);
 }
+
+/// An example spec with a `[control]` section appended.
+fn with_control(spec: &str, control: &str) -> (Airframe, Design) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../specs")
+        .join(spec);
+    let text = std::fs::read_to_string(&path).expect("spec") + "\n[control]\n" + control;
+    let spec = synth::spec::load_str(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    let d = design(&spec.airframe).unwrap_or_else(|e| panic!("{e}"));
+    (spec.airframe, d)
+}
+
+#[test]
+fn the_euler_law_slower_loop_rates_and_tighter_limits_all_fly_the_step_and_helix() {
+    for control in [
+        "attitude = \"euler\"\n",
+        "rate_hz = 400\nattitude_hz = 200\nposition_hz = 100\n",
+        "max_tilt_deg = 20\nmax_speed = 2\nrate_bandwidth_hz = 6\n",
+    ] {
+        let (a, d) = with_control("hexa_x.toml", control);
+        let model = Model::from_airframe(&a);
+        let step = Scenario::standard("step", a.rotor_count()).expect("step");
+        let Trajectory::Step { from, to, at } = step.trajectory.clone() else {
+            panic!("step is a step")
+        };
+        let r = fly(&model, &a, &d, &step).expect("controller");
+        let s = step_response(&r.samples, &from, &to, at);
+        if control.contains("max_tilt_deg") {
+            // A gentler controller by request: slower, but within its tilt limit.
+            assert!(
+                s.settling_time_s < 5.0 && s.overshoot_pct < 10.0,
+                "{control}: {s:?}"
+            );
+            assert!(r.metrics.max_tilt_deg < 21.0, "{control}: {:?}", r.metrics);
+        } else {
+            assert!(
+                s.settling_time_s < 3.0 && s.overshoot_pct < 10.0,
+                "{control}: {s:?}"
+            );
+        }
+        let helix = Scenario::standard("helix", a.rotor_count()).expect("helix");
+        let r = fly(&model, &a, &d, &helix).expect("controller");
+        assert!(
+            r.metrics.max_position_error_m < 0.05,
+            "{control}: {:?}",
+            r.metrics
+        );
+    }
+}
