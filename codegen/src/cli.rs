@@ -55,7 +55,8 @@ pub enum Command {
         /// Heading for `--velocity`, degrees.
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         yaw_deg: f64,
-        /// Print `{"dt", "states", "inputs", "A_continuous", "B_continuous", "A", "B"}`.
+        /// Print `{"dt", "states", "inputs", "A_continuous", "B_continuous", "A", "B", "Q", "R",
+        /// "K"}` (K the discrete LQR gain, `u = -K x`, for Q and R from Bryson's rule).
         #[arg(long)]
         json: bool,
     },
@@ -386,10 +387,41 @@ fn linearize(
     };
     let lin = linearize(&model, &op, rotors, dt);
     let text = if json {
-        serde_json::to_string_pretty(&lin).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+        // Q, R and the LQR gain of this very model (u = -K x on its states and inputs).
+        let (q, r, lqr) = synth::control::lqr::for_linearization(&lin, &spec.airframe);
+        let mut doc = match serde_json::to_value(&lin) {
+            Ok(doc) => doc,
+            Err(e) => {
+                eprintln!("error: {}: serialisation failed: {e}", path.display());
+                return ExitCode::from(EXIT_INTERNAL);
+            }
+        };
+        let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+            m.row_iter().map(|r| r.iter().copied().collect()).collect()
+        };
+        if let Some(obj) = doc.as_object_mut() {
+            obj.insert("Q".into(), serde_json::json!(rows(&q)));
+            obj.insert("R".into(), serde_json::json!(rows(&r)));
+            match &lqr {
+                Ok(l) => {
+                    obj.insert("K".into(), serde_json::json!(rows(&l.k)));
+                    obj.insert("lqr_residual".into(), serde_json::json!(l.residual));
+                    obj.insert(
+                        "lqr_poles".into(),
+                        serde_json::json!(l.poles.iter().map(|p| [p.re, p.im]).collect::<Vec<_>>()),
+                    );
+                }
+                Err(e) => {
+                    obj.insert("K".into(), serde_json::Value::Null);
+                    obj.insert("lqr_error".into(), serde_json::json!(e.to_string()));
+                }
+            }
+        }
+        serde_json::to_string_pretty(&doc).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     } else {
-        let eig = lin.a.complex_eigenvalues();
-        let largest = eig.iter().map(|z| z.norm()).fold(0.0f64, f64::max);
+        let largest = synth::control::chain::eigenvalues(&lin.a)
+            .and_then(|e| e.first().map(|z| z.norm()))
+            .unwrap_or(f64::NAN);
         format!(
             "rotorgen linearize: {} ({})\n  {} states: {}\n  {} inputs: {}\n  dt = {} s; largest discrete eigenvalue magnitude {:.6} (open loop)\n  use --json for the matrices\n",
             spec.airframe.name,

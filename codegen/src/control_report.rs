@@ -24,8 +24,11 @@ pub fn text(d: &Design) -> String {
     };
     let _ = writeln!(
         w,
-        "\nController (cascade synthesis; attitude law {law}; loops at {} Hz, attitude every {}, position every {} periods)",
-        d.rate_hz, d.attitude_divider, d.position_divider
+        "\nController ({} synthesis; attitude law {law}; loops at {} Hz, attitude every {}, position every {} periods)",
+        if d.lqr.is_some() { "LQR" } else { "cascade" },
+        d.rate_hz,
+        d.attitude_divider,
+        d.position_divider
     );
     let l = &d.limits;
     let _ = writeln!(
@@ -88,6 +91,28 @@ pub fn text(d: &Design) -> String {
                 figure(lp.margins.phase_margin_deg, 1),
                 figure(lp.margins.gain_margin_db, 1),
                 radius
+            );
+        }
+    }
+    if let Some(l) = &d.lqr {
+        let _ = writeln!(
+            w,
+            "\n  LQR (synthesis = \"lqr\"): wrench = feedforward - K e on the 12-state hover error; the\n  loops above serve only the non-finite-input fallback"
+        );
+        let _ = writeln!(
+            w,
+            "  Riccati residual {:.2e}; largest closed-loop pole with motor lag and delay {:.6}",
+            l.residual, l.spectral_radius
+        );
+        for (axis, m) in &l.margins {
+            let _ = writeln!(
+                w,
+                "  {:<4} loop-at-a-time at the actuator: phase {} deg, gain {} dB, crossover {} Hz",
+                axis,
+                figure(m.phase_margin_deg, 1),
+                figure(m.gain_margin_db, 1),
+                m.crossover_rad_s
+                    .map_or("-".into(), |c| figure(c / std::f64::consts::TAU, 2))
             );
         }
     }

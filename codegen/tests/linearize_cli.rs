@@ -92,3 +92,64 @@ fn bad_arguments_exit_2() {
         assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
     }
 }
+
+fn mul(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    (0..a.len())
+        .map(|i| {
+            (0..b[0].len())
+                .map(|j| (0..b.len()).map(|k| a[i][k] * b[k][j]).sum())
+                .collect()
+        })
+        .collect()
+}
+
+/// Largest eigenvalue magnitude by the growth of `|M^k x|`: `M` is stable when repeated
+/// application shrinks every vector.
+fn shrinks(m: &[Vec<f64>]) -> bool {
+    let n = m.len();
+    let mut x: Vec<Vec<f64>> = (0..n).map(|i| vec![1.0 + i as f64 * 0.1]).collect();
+    let start: f64 = x.iter().map(|r| r[0].abs()).sum();
+    for _ in 0..20_000 {
+        x = mul(m, &x);
+    }
+    x.iter().map(|r| r[0].abs()).sum::<f64>() < 1e-3 * start
+}
+
+#[test]
+fn json_has_q_r_and_a_stabilising_lqr_gain_for_the_printed_model() {
+    for reduced in [false, true] {
+        let mut args = vec!["linearize", "specs/quad_x.toml", "--json"];
+        if reduced {
+            args.push("--reduced");
+        }
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(0));
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        let (a, b) = (matrix(&doc["A"]), matrix(&doc["B"]));
+        let (q, r, k) = (matrix(&doc["Q"]), matrix(&doc["R"]), matrix(&doc["K"]));
+        let (nx, nu) = (a.len(), b[0].len());
+        assert_eq!(
+            (q.len(), q[0].len(), r.len(), k.len(), k[0].len()),
+            (nx, nx, nu, nu, nx)
+        );
+        // Q and R diagonal and positive.
+        for (m, size) in [(&q, nx), (&r, nu)] {
+            assert_eq!(m.len(), size);
+            for (i, row) in m.iter().enumerate() {
+                for (j, x) in row.iter().enumerate() {
+                    assert!(if i == j { *x > 0.0 } else { *x == 0.0 });
+                }
+            }
+        }
+        // u = -K x stabilises the discrete model.
+        let bk = mul(&b, &k);
+        let closed: Vec<Vec<f64>> = (0..nx)
+            .map(|i| (0..nx).map(|j| a[i][j] - bk[i][j]).collect())
+            .collect();
+        assert!(
+            shrinks(&closed),
+            "A - B K is not stable (reduced = {reduced})"
+        );
+        assert!(doc["lqr_residual"].as_f64().is_some_and(|x| x < 1e-8));
+    }
+}

@@ -273,3 +273,69 @@ fn the_euler_law_slower_loop_rates_and_tighter_limits_all_fly_the_step_and_helix
         );
     }
 }
+
+#[test]
+fn lqr_synthesis_is_stable_with_margins_and_flies_every_example() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs");
+    let mut specs: Vec<String> = std::fs::read_dir(&dir)
+        .expect("specs/")
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    specs.sort();
+    let results: Vec<_> = specs
+        .par_iter()
+        .map(|spec| {
+            let (a, d) = with_control(spec, "synthesis = \"lqr\"\n");
+            let model = Model::from_airframe(&a);
+            let fly_one = |name: &str| {
+                let s = Scenario::standard(name, a.rotor_count()).expect("scenario");
+                (s.clone(), fly(&model, &a, &d, &s).expect("controller"))
+            };
+            let runs = (fly_one("step"), fly_one("helix"), fly_one("turbulence"));
+            (spec.clone(), d.clone(), runs.0, runs.1, runs.2)
+        })
+        .collect();
+    for (spec, d, (step, r_step), (_, r_helix), (_, r_turb)) in results {
+        let l = d.lqr.as_ref().expect("lqr design");
+        assert!(
+            l.residual < 1e-8 && l.spectral_radius < 1.0,
+            "{spec}: {l:?}"
+        );
+        for (axis, m) in &l.margins {
+            assert!(
+                m.phase_margin_deg >= 45.0 && m.gain_margin_db >= 6.0,
+                "{spec} {axis}: {m:?}"
+            );
+        }
+        let Trajectory::Step { from, to, at } = step.trajectory else {
+            panic!("step is a step")
+        };
+        let s = step_response(&r_step.samples, &from, &to, at);
+        println!(
+            "{spec} lqr: step {:.2} s {:.1} %, helix {:.4} m, turbulence rms {:.4} m",
+            s.settling_time_s,
+            s.overshoot_pct,
+            r_helix.metrics.max_position_error_m,
+            r_turb.metrics.rms_position_error_m
+        );
+        assert!(
+            s.settling_time_s < 3.0 && s.overshoot_pct < 25.0,
+            "{spec}: {s:?}"
+        );
+        assert!(
+            r_helix.metrics.max_position_error_m < 0.05,
+            "{spec}: {:?}",
+            r_helix.metrics
+        );
+        assert!(
+            r_turb.metrics.rms_position_error_m < 0.05,
+            "{spec}: {:?}",
+            r_turb.metrics
+        );
+        assert!(
+            r_step.metrics.envelope_ok && r_turb.metrics.envelope_ok,
+            "{spec}"
+        );
+    }
+}

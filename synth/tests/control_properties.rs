@@ -3,6 +3,7 @@
 //! finite and within the actuator limits, and every integrator stays within its bound.
 
 use std::path::PathBuf;
+use std::sync::LazyLock;
 
 use proptest::prelude::*;
 use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, VehicleState};
@@ -10,10 +11,16 @@ use rotorgen_runtime::control::position::PositionSetpoint;
 use synth::control::{cascade_config, design};
 
 fn config<const N: usize>(spec: &str) -> CascadeConfig<N> {
+    config_with::<N>(spec, "")
+}
+
+/// The configuration of an example spec with `control` appended as its `[control]` section.
+fn config_with<const N: usize>(spec: &str, control: &str) -> CascadeConfig<N> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../specs")
         .join(spec);
-    let spec = synth::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let text = std::fs::read_to_string(&path).expect("spec") + "\n[control]\n" + control;
+    let spec = synth::spec::load_str(&path, text).unwrap_or_else(|e| panic!("{e}"));
     let d = design(&spec.airframe).unwrap_or_else(|e| panic!("{e}"));
     cascade_config::<N>(&spec.airframe, &d).expect("rotor count matches")
 }
@@ -135,22 +142,34 @@ fn steps() -> impl Strategy<Value = Vec<(VehicleState, PositionSetpoint)>> {
     prop::collection::vec((state(), setpoint()), 1..40)
 }
 
+// Designing the gains (LQR especially) costs far more than a case: do it once per airframe.
+static QUAD: LazyLock<CascadeConfig<4>> = LazyLock::new(|| config::<4>("quad_x.toml"));
+static HEXA: LazyLock<CascadeConfig<6>> = LazyLock::new(|| config::<6>("hexa_x_ppnnpn.toml"));
+static HEXA_LQR: LazyLock<CascadeConfig<6>> =
+    LazyLock::new(|| config_with::<6>("hexa_x_ppnnpn.toml", "synthesis = \"lqr\"\n"));
+static OCTO: LazyLock<CascadeConfig<8>> = LazyLock::new(|| config::<8>("coax_x8.toml"));
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
     #[test]
     fn quad_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..16) {
-        check::<4>(&config::<4>("quad_x.toml"), &s, mask)?;
+        check::<4>(&QUAD, &s, mask)?;
     }
 
     #[test]
     fn hexa_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..64) {
-        check::<6>(&config::<6>("hexa_x_ppnnpn.toml"), &s, mask)?;
+        check::<6>(&HEXA, &s, mask)?;
+    }
+
+    #[test]
+    fn lqr_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..64) {
+        check::<6>(&HEXA_LQR, &s, mask)?;
     }
 
     #[test]
     fn octo_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..256) {
-        check::<8>(&config::<8>("coax_x8.toml"), &s, mask)?;
+        check::<8>(&OCTO, &s, mask)?;
     }
 }
 

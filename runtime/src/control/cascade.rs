@@ -9,6 +9,7 @@
 //! thrust and zero torque. Either way [`ControlStatus::input_fault`] is set.
 
 use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_setpoint};
+use super::lqr::{LqrGains, LqrReference, LqrState};
 use super::motor::MotorMap;
 use super::position::{
     PositionController, PositionGains, PositionSetpoint, ThrustSetpoint, VehicleLimits,
@@ -74,6 +75,9 @@ pub struct CascadeConfig<const N: usize> {
     pub max_step: [f32; N],
     /// Speed -> throttle.
     pub motor: MotorMap<N>,
+    /// When set, LQR full-state feedback replaces the position, attitude and rate loops (which
+    /// still run the non-finite-input fallback).
+    pub lqr: Option<LqrGains>,
 }
 
 /// How a step went.
@@ -121,6 +125,7 @@ pub struct Cascade<const N: usize> {
     thrust_setpoint: ThrustSetpoint,
     rate_setpoint: Vec3,
     unallocated_torque: Vec3,
+    lqr: LqrState,
 }
 
 impl<const N: usize> Default for Cascade<N> {
@@ -149,6 +154,10 @@ impl<const N: usize> Cascade<N> {
             },
             rate_setpoint: [0.0; 3],
             unallocated_torque: [0.0; 3],
+            lqr: LqrState {
+                produced: [0.0; WRENCH],
+                commanded: [0.0; WRENCH],
+            },
         }
     }
 
@@ -201,7 +210,39 @@ impl<const N: usize> Cascade<N> {
         let tick = self.tick;
         self.tick = self.tick.wrapping_add(1);
 
+        let lqr_wrench = match (attitude, &config.lqr) {
+            (Some(r), Some(gains)) if rates_ok && inputs_ok => {
+                // The position loop, fed the reference as the measurement, leaves only its
+                // feedforward: the reference attitude, rate and thrust of the thrust vector.
+                let reference = self.position.step(
+                    &config.position,
+                    &config.vehicle,
+                    &setpoint.position,
+                    &setpoint.velocity,
+                    setpoint,
+                    config.period,
+                );
+                let reference = LqrReference {
+                    position: setpoint.position,
+                    velocity: setpoint.velocity,
+                    attitude: reference.attitude,
+                    angular_velocity: reference.angular_velocity,
+                    thrust: reference.thrust,
+                };
+                Some(super::lqr::wrench(
+                    gains,
+                    &self.lqr,
+                    &reference,
+                    &state.position,
+                    &state.velocity,
+                    &r,
+                    &state.angular_velocity,
+                ))
+            }
+            _ => None,
+        };
         let (thrust, torque, limited, fault) = match attitude {
+            Some(_) if lqr_wrench.is_some() => (0.0, [0.0; 3], false, false),
             Some(r) if rates_ok && inputs_ok => {
                 let position_divider = config.position_divider.max(1);
                 if tick.is_multiple_of(position_divider) {
@@ -248,7 +289,7 @@ impl<const N: usize> Cascade<N> {
         };
 
         let [tx, ty, tz] = torque;
-        let wrench = [0.0, 0.0, -thrust, tx, ty, tz];
+        let wrench = lqr_wrench.map_or([0.0, 0.0, -thrust, tx, ty, tz], |(w, _)| w);
         let previous = if self.has_previous {
             Some(&self.previous_speed)
         } else {
@@ -270,6 +311,14 @@ impl<const N: usize> Cascade<N> {
         }
         self.previous_speed = rotor_speed;
         self.has_previous = true;
+        if let (Some(gains), Some((_, feedforward))) = (&config.lqr, lqr_wrench) {
+            // The lag model runs on what the allocator actually asked of the rotors.
+            let mut achieved = allocation.achieved;
+            for (a, f) in achieved.iter_mut().zip(&feedforward) {
+                *a -= f;
+            }
+            self.lqr.advance(gains, &achieved);
+        }
         let [_, _, _, ux, uy, uz] = allocation.unallocated;
         self.unallocated_torque = [ux, uy, uz];
         let saturated = allocation

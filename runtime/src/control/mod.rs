@@ -3,6 +3,7 @@
 
 pub mod attitude;
 pub mod cascade;
+pub mod lqr;
 pub mod motor;
 pub mod position;
 pub mod rate;

@@ -139,6 +139,77 @@ impl Discrete {
             .fold(Complex::new(self.d, 0.0), |acc, (c, x)| acc + x * *c);
         Some(y)
     }
+
+    /// Margins of the negative-feedback loop `L = -G` this opened map `G` closes, sampled at
+    /// `period` s.
+    ///
+    /// A log-spaced sweep from 0.01 rad/s to Nyquist finds every crossing; each is then refined
+    /// by bisection to 1e-9 relative in frequency.
+    pub fn margins(&self, period: f64) -> Margins {
+        use std::f64::consts::PI;
+        let nyquist = PI / period;
+        let points = 600;
+        let low: f64 = 1e-2;
+        let ratio = (nyquist * 0.999 / low).ln();
+        let loop_gain = |w: f64| {
+            self.response(Complex::from_polar(1.0, w * period))
+                .map(|g| -g)
+        };
+        // Bisection on a sign change of `f` between `a` and `b`.
+        let refine = |mut a: f64, mut b: f64, f: &dyn Fn(Complex<f64>) -> f64| {
+            let fa = loop_gain(a).map_or(0.0, f);
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                let fm = loop_gain(m).map_or(0.0, f);
+                if (fm > 0.0) == (fa > 0.0) {
+                    a = m;
+                } else {
+                    b = m;
+                }
+                if b - a <= 1e-9 * b {
+                    break;
+                }
+            }
+            0.5 * (a + b)
+        };
+        let magnitude = |l: Complex<f64>| l.norm() - 1.0;
+        let imaginary = |l: Complex<f64>| l.im;
+        let mut phase_margin = f64::INFINITY;
+        let mut gain_margin = f64::INFINITY;
+        let mut crossover = None;
+        let mut previous: Option<(f64, Complex<f64>)> = None;
+        for k in 0..=points {
+            let w = low * (ratio * k as f64 / points as f64).exp();
+            let Some(l) = loop_gain(w) else { continue };
+            if let Some((w0, l0)) = previous {
+                if magnitude(l0) * magnitude(l) <= 0.0 && magnitude(l0) != magnitude(l) {
+                    let wc = refine(w0, w, &magnitude);
+                    if let Some(lc) = loop_gain(wc) {
+                        let pm = (lc.arg() + PI).rem_euclid(2.0 * PI);
+                        let pm = if pm > PI { pm - 2.0 * PI } else { pm }.to_degrees();
+                        if pm < phase_margin {
+                            phase_margin = pm;
+                            crossover = Some(wc);
+                        }
+                    }
+                }
+                if l0.im * l.im <= 0.0 && (l0.re < 0.0 || l.re < 0.0) && l0.im != l.im {
+                    let wp = refine(w0, w, &imaginary);
+                    if let Some(lp) = loop_gain(wp).filter(|lp| lp.re < 0.0) {
+                        // Both directions count: a crossing where |L| > 1 is how much the
+                        // gain may drop (integrators in an outer loop make those).
+                        gain_margin = gain_margin.min((20.0 * lp.norm().log10()).abs());
+                    }
+                }
+            }
+            previous = Some((w, l));
+        }
+        Margins {
+            crossover_rad_s: crossover,
+            phase_margin_deg: phase_margin,
+            gain_margin_db: gain_margin,
+        }
+    }
 }
 
 /// Stability margins of a loop, from its loop gain `L` on the unit circle.
@@ -158,6 +229,63 @@ impl Margins {
     pub fn meet(&self, phase_deg: f64, gain_db: f64) -> bool {
         self.phase_margin_deg >= phase_deg && self.gain_margin_db >= gain_db
     }
+}
+
+/// Eigenvalues of a square matrix, largest magnitude first; `None` when the matrix is not finite
+/// or the Schur iteration does not converge (nalgebra's unbounded version can loop forever).
+///
+/// The matrix is balanced first (a diagonal similarity by powers of two that evens out row and
+/// column norms, which leaves the eigenvalues exactly unchanged): closed loops mixing rotor
+/// speeds in rad/s with positions in m otherwise stall the QR iteration.
+pub fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
+    if !m.iter().all(|x| x.is_finite()) || !m.is_square() {
+        return None;
+    }
+    let balanced = balance(m);
+    let schur = nalgebra::linalg::Schur::try_new(balanced.clone(), f64::EPSILON, 10_000)
+        .or_else(|| nalgebra::linalg::Schur::try_new(balanced, 1e-12, 100_000))?;
+    let mut out: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    out.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+    Some(out)
+}
+
+/// Parlett-Reinsch balancing.
+fn balance(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut a = m.clone();
+    let n = a.nrows();
+    for _ in 0..100 {
+        let mut done = true;
+        for i in 0..n {
+            let c: f64 = (0..n).filter(|&j| j != i).map(|j| a[(j, i)].abs()).sum();
+            let r: f64 = (0..n).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let mut f = 1.0;
+            let (mut cc, mut rr) = (c, r);
+            while cc < rr / 2.0 {
+                f *= 2.0;
+                cc *= 2.0;
+                rr /= 2.0;
+            }
+            while cc > rr * 2.0 {
+                f /= 2.0;
+                cc /= 2.0;
+                rr *= 2.0;
+            }
+            if (cc + rr) < 0.95 * (c + r) {
+                done = false;
+                for j in 0..n {
+                    a[(i, j)] /= f;
+                    a[(j, i)] *= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    a
 }
 
 /// Plant state indices.
@@ -375,81 +503,14 @@ impl Chain {
     /// Closed-loop eigenvalues with loops up to `level` closed.
     pub fn poles(&self, level: Level) -> Vec<Complex<f64>> {
         let sys = self.system(level, None);
-        let mut poles: Vec<Complex<f64>> = sys.a.complex_eigenvalues().iter().copied().collect();
-        poles.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
-        poles
+        // A matrix whose eigenvalues cannot be computed is reported as unstable.
+        eigenvalues(&sys.a).unwrap_or_else(|| vec![Complex::new(f64::INFINITY, 0.0)])
     }
 
     /// Margins of the loop opened at `open` with loops up to `level` closed. `L = -G` for the
     /// opened map `G`, so that the closed loop is `1 / (1 + L)`.
-    ///
-    /// A log-spaced sweep from 0.01 rad/s to Nyquist finds every crossing; each is then refined
-    /// by bisection to 1e-9 relative in frequency.
     pub fn margins(&self, level: Level, open: Break) -> Margins {
-        use std::f64::consts::PI;
-        let sys = self.system(level, Some(open));
-        let nyquist = PI / self.period;
-        let points = 600;
-        let low: f64 = 1e-2;
-        let ratio = (nyquist * 0.999 / low).ln();
-        let loop_gain = |w: f64| {
-            sys.response(Complex::from_polar(1.0, w * self.period))
-                .map(|g| -g)
-        };
-        // Bisection on a sign change of `f` between `a` and `b`.
-        let refine = |mut a: f64, mut b: f64, f: &dyn Fn(Complex<f64>) -> f64| {
-            let fa = loop_gain(a).map_or(0.0, f);
-            for _ in 0..60 {
-                let m = 0.5 * (a + b);
-                let fm = loop_gain(m).map_or(0.0, f);
-                if (fm > 0.0) == (fa > 0.0) {
-                    a = m;
-                } else {
-                    b = m;
-                }
-                if b - a <= 1e-9 * b {
-                    break;
-                }
-            }
-            0.5 * (a + b)
-        };
-        let magnitude = |l: Complex<f64>| l.norm() - 1.0;
-        let imaginary = |l: Complex<f64>| l.im;
-        let mut phase_margin = f64::INFINITY;
-        let mut gain_margin = f64::INFINITY;
-        let mut crossover = None;
-        let mut previous: Option<(f64, Complex<f64>)> = None;
-        for k in 0..=points {
-            let w = low * (ratio * k as f64 / points as f64).exp();
-            let Some(l) = loop_gain(w) else { continue };
-            if let Some((w0, l0)) = previous {
-                if magnitude(l0) * magnitude(l) <= 0.0 && magnitude(l0) != magnitude(l) {
-                    let wc = refine(w0, w, &magnitude);
-                    if let Some(lc) = loop_gain(wc) {
-                        let pm = (lc.arg() + PI).rem_euclid(2.0 * PI);
-                        let pm = if pm > PI { pm - 2.0 * PI } else { pm }.to_degrees();
-                        if pm < phase_margin {
-                            phase_margin = pm;
-                            crossover = Some(wc);
-                        }
-                    }
-                }
-                if l0.im * l.im <= 0.0 && (l0.re < 0.0 || l.re < 0.0) && l0.im != l.im {
-                    let wp = refine(w0, w, &imaginary);
-                    if let Some(lp) = loop_gain(wp).filter(|lp| lp.re < 0.0) {
-                        // Both directions count: a crossing where |L| > 1 is how much the
-                        // gain may drop (integrators in an outer loop make those).
-                        gain_margin = gain_margin.min((20.0 * lp.norm().log10()).abs());
-                    }
-                }
-            }
-            previous = Some((w, l));
-        }
-        Margins {
-            crossover_rad_s: crossover,
-            phase_margin_deg: phase_margin,
-            gain_margin_db: gain_margin,
-        }
+        self.system(level, Some(open)).margins(self.period)
     }
 
     /// Largest closed-loop pole magnitude with every loop of the chain closed (< 1 is stable).

@@ -150,6 +150,9 @@ pub struct Design {
     pub achievable_rate_bandwidth_hz: f64,
     /// Per-chain analysis: roll, pitch, yaw, vertical.
     pub chains: Vec<ChainReport>,
+    /// With `synthesis = "lqr"`: the wrench LQR that replaces the loops (the cascade gains above
+    /// then serve only the non-finite-input fallback).
+    pub lqr: Option<super::lqr::WrenchLqr>,
 }
 
 fn law_name<S: serde::Serializer>(law: &AttitudeLawChoice, s: S) -> Result<S::Ok, S::Error> {
@@ -227,6 +230,14 @@ pub enum DesignError {
         /// Largest accepted, Hz.
         limit_hz: f64,
     },
+    /// LQR synthesis failed or its closed loop is not stable with motor lag and delay.
+    #[error("LQR synthesis at {rate_hz} Hz failed: {reason}")]
+    Lqr {
+        /// What went wrong.
+        reason: String,
+        /// Rate loop frequency, Hz.
+        rate_hz: f64,
+    },
     /// No gains with the required margins exist for this airframe and loop rate.
     #[error(
         "no cascade gains keep {MIN_PHASE_MARGIN_DEG} deg of phase margin and {MIN_GAIN_MARGIN_DB} dB of gain margin on this airframe at {rate_hz} Hz (worst: {loop_name} loop, {phase_margin_deg:.1} deg, {gain_margin_db:.1} dB); expected a faster loop rate or faster motors"
@@ -249,7 +260,7 @@ impl DesignError {
         match self {
             DesignError::Bandwidth { field, span, .. }
             | DesignError::Separation { field, span, .. } => Some((field, span.clone())),
-            DesignError::NoMargin { .. } => None,
+            DesignError::NoMargin { .. } | DesignError::Lqr { .. } => None,
         }
     }
 }
@@ -600,7 +611,27 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
             max_integral: 0.2,
         }
     });
+    let lqr = match spec.synthesis {
+        Synthesis::Cascade => None,
+        Synthesis::Lqr => {
+            let l = super::lqr::wrench_lqr(airframe, period).map_err(|e| DesignError::Lqr {
+                reason: e.to_string(),
+                rate_hz,
+            })?;
+            if l.spectral_radius >= 1.0 {
+                return Err(DesignError::Lqr {
+                    reason: format!(
+                        "with the motors' lag and one period of delay the closed loop has a pole of magnitude {:.6}",
+                        l.spectral_radius
+                    ),
+                    rate_hz,
+                });
+            }
+            Some(l)
+        }
+    };
     Ok(Design {
+        lqr,
         rate_hz,
         attitude_divider: divider(&spec.attitude_hz),
         position_divider: divider(&spec.position_hz),

@@ -4,6 +4,7 @@
 
 pub mod chain;
 pub mod design;
+pub mod lqr;
 pub mod runtime;
 
 pub use design::{Design, DesignError, design};

@@ -4,6 +4,7 @@
 
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
+use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::MotorMap;
 use rotorgen_runtime::control::position::{PositionGains, PositionSetpoint, VehicleLimits};
 use rotorgen_runtime::control::rate::RateGains;
@@ -89,6 +90,16 @@ pub fn cascade_config<const N: usize>(
             slope: per_rotor(airframe, |r| r.esc.a),
             offset: per_rotor(airframe, |r| r.esc.b),
         },
+        lqr: design.lqr.as_ref().map(|l| LqrGains {
+            lag_decay: l.lag_decay as f32,
+            k: std::array::from_fn(|i| {
+                std::array::from_fn(|j| {
+                    l.k.get(i)
+                        .and_then(|row| row.get(j))
+                        .map_or(0.0, |x| *x as f32)
+                })
+            }),
+        }),
     })
 }
 

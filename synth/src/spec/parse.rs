@@ -719,14 +719,6 @@ impl Walker {
             } else {
                 Synthesis::Lqr
             };
-            // Refused rather than silently flown with cascade gains.
-            if let (Synthesis::Lqr, Some(v)) = (spec.synthesis, get(t, "synthesis")) {
-                self.error(
-                    "control.synthesis",
-                    v.span(),
-                    "found \"lqr\": LQR synthesis is not available in this version of rotorgen, expected \"cascade\"".into(),
-                );
-            }
         }
         if let Some(v) = get(t, "rotor_speed_feedback") {
             match v.get_ref() {

@@ -1,0 +1,156 @@
+//! The LQR alternative to the cascade: one full-state feedback from the 12-state hover error to
+//! the wrench, `v = v_ff - K e`, with the allocator still enforcing every rotor limit.
+//!
+//! The error state is the one `synth::linearize` linearises on, `[p - p_r (world NED), v - v_r,
+//! e_R (body rotation vector from the reference attitude), w - w_r (body)]`. The reference
+//! attitude and rate come from the reference's acceleration and jerk as in the position loop
+//! (thrust vector, heading), and the reference thrust is fed forward, so tracking does not wait
+//! for the error.
+
+use super::rotation::{Mat3, Vec3, mul, mul_transpose_vec, mul_vec, skew_vee, sub, transpose};
+
+/// Rows of `K`: the wrench axes.
+pub const WRENCH: usize = 6;
+/// The 12 rigid-body error states.
+pub const RIGID: usize = 12;
+/// Columns of `K`: the rigid-body error, then the wrench the motors are estimated to be making
+/// (above the feedforward), then the wrench commanded last period (still in the computation
+/// delay). The last two are the controller's own: a first-order lag model run on its commands.
+pub const STATE: usize = RIGID + 2 * WRENCH;
+
+/// The gain, computed offline (discrete algebraic Riccati equation on the linearised model with
+/// the motor lag and the computation delay).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LqrGains {
+    /// `K`, wrench (N, N m) per unit state, row per wrench axis.
+    pub k: [[f32; STATE]; WRENCH],
+    /// `exp(-T / T_m)`: the motor lag's decay over one period.
+    pub lag_decay: f32,
+}
+
+/// The actuator states the law keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LqrState {
+    /// Wrench deviation the motors are estimated to be producing.
+    pub produced: [f32; WRENCH],
+    /// Wrench deviation commanded last period.
+    pub commanded: [f32; WRENCH],
+}
+
+impl LqrState {
+    /// Advances the lag model by one period, `achieved` the deviation the allocator actually
+    /// commanded this period (saturation included).
+    pub fn advance(&mut self, gains: &LqrGains, achieved: &[f32; WRENCH]) {
+        let a = gains.lag_decay;
+        for ((p, c), new) in self
+            .produced
+            .iter_mut()
+            .zip(self.commanded.iter_mut())
+            .zip(achieved)
+        {
+            *p = a * *p + (1.0 - a) * *c;
+            *c = if new.is_finite() { *new } else { 0.0 };
+        }
+    }
+}
+
+/// The reference the feedback is taken about.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LqrReference {
+    /// Position, m, world NED.
+    pub position: Vec3,
+    /// Velocity, m/s, world NED.
+    pub velocity: Vec3,
+    /// Attitude, body to world.
+    pub attitude: Mat3,
+    /// Angular velocity in the reference body frame, rad/s.
+    pub angular_velocity: Vec3,
+    /// Feedforward thrust along the reference body `-z`, N.
+    pub thrust: f32,
+}
+
+/// The wrench for attitude `r`, body rate `w`, position and velocity, about `reference`, and
+/// the feedforward it is a deviation from.
+pub fn wrench(
+    gains: &LqrGains,
+    actuator: &LqrState,
+    reference: &LqrReference,
+    position: &Vec3,
+    velocity: &Vec3,
+    r: &Mat3,
+    w: &Vec3,
+) -> ([f32; WRENCH], [f32; WRENCH]) {
+    let e_p = sub(position, &reference.position);
+    let e_v = sub(velocity, &reference.velocity);
+    // R = R_r exp([e]): e = vee(R_r^T R - R^T R_r) / 2 to first order.
+    let e_r = skew_vee(&mul(&transpose(&reference.attitude), r));
+    // Reference rate seen in the current body frame.
+    let w_r = mul_transpose_vec(
+        r,
+        &mul_vec(&reference.attitude, &reference.angular_velocity),
+    );
+    let e_w = sub(w, &w_r);
+    let mut e = [0.0f32; STATE];
+    for (slot, x) in e.iter_mut().zip(
+        e_p.iter()
+            .chain(&e_v)
+            .chain(&e_r)
+            .chain(&e_w)
+            .chain(&actuator.produced)
+            .chain(&actuator.commanded),
+    ) {
+        *slot = *x;
+    }
+    let feedforward = [0.0, 0.0, -reference.thrust, 0.0, 0.0, 0.0];
+    let mut out = feedforward;
+    for (o, row) in out.iter_mut().zip(&gains.k) {
+        *o -= row.iter().zip(&e).map(|(k, x)| k * x).sum::<f32>();
+    }
+    (out, feedforward)
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::super::rotation::IDENTITY;
+    use super::*;
+
+    #[test]
+    fn each_error_reaches_the_wrench_through_its_column() {
+        let mut k = [[0.0; STATE]; WRENCH];
+        k[2][2] = 10.0; // z error -> Fz
+        k[3][6] = 2.0; // roll error -> Mx
+        let gains = LqrGains { k, lag_decay: 0.9 };
+        let actuator = LqrState::default();
+        let reference = LqrReference {
+            position: [0.0, 0.0, -1.0],
+            velocity: [0.0; 3],
+            attitude: IDENTITY,
+            angular_velocity: [0.0; 3],
+            thrust: 14.7,
+        };
+        // 0.1 m low (z larger in NED): more upward force, i.e. more negative Fz.
+        let (v, _) = wrench(
+            &gains,
+            &actuator,
+            &reference,
+            &[0.0, 0.0, -0.9],
+            &[0.0; 3],
+            &IDENTITY,
+            &[0.0; 3],
+        );
+        assert!((v[2] - (-14.7 - 1.0)).abs() < 1e-5, "{v:?}");
+        let (s, c) = (0.05f32.sin(), 0.05f32.cos());
+        let rolled = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]];
+        let (v, _) = wrench(
+            &gains,
+            &actuator,
+            &reference,
+            &[0.0, 0.0, -1.0],
+            &[0.0; 3],
+            &rolled,
+            &[0.0; 3],
+        );
+        assert!((v[3] + 2.0 * s).abs() < 1e-5, "{v:?}");
+    }
+}
