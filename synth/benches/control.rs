@@ -51,7 +51,9 @@ fn bench(c: &mut Criterion) {
     }
     group.finish();
     let (airframe, _) = config("");
-    c.bench_function("design_cascade_hexa", |b| b.iter(|| design(black_box(&airframe))));
+    c.bench_function("design_cascade_hexa", |b| {
+        b.iter(|| design(black_box(&airframe)))
+    });
 }
 
 criterion_group!(benches, bench);

@@ -123,6 +123,23 @@ pub struct Discrete {
 }
 
 impl Discrete {
+    /// The system whose one-period map is `step(x, u) -> (x', y)`, which must be linear: its
+    /// matrices are read off by applying it to the zero state with a unit input (`B`, `D`) and
+    /// to each unit state with no input (the columns of `A`, the entries of `C`).
+    pub fn from_step(n: usize, step: impl Fn(&DVector<f64>, f64) -> (DVector<f64>, f64)) -> Self {
+        let (b, d) = step(&DVector::zeros(n), 1.0);
+        let mut a = DMatrix::zeros(n, n);
+        let mut c = DVector::zeros(n);
+        for j in 0..n {
+            let mut e = DVector::zeros(n);
+            e[j] = 1.0;
+            let (col, out) = step(&e, 0.0);
+            a.set_column(j, &col);
+            c[j] = out;
+        }
+        Self { a, b, c, d }
+    }
+
     /// `C (z I - A)^-1 B + D`, or `None` where `z I - A` is singular.
     pub fn response(&self, z: Complex<f64>) -> Option<Complex<f64>> {
         let n = self.a.nrows();
@@ -485,19 +502,9 @@ impl Chain {
     /// The loop as a linear system: closed (`open = None`, input ignored) or opened at `open`.
     pub fn system(&self, level: Level, open: Option<Break>) -> Discrete {
         let plant = self.discrete_plant(level);
-        let n = self.state_count(level);
-        let zero = DVector::zeros(n);
-        let (b, d) = self.step(&plant, &zero, level, open, 1.0);
-        let mut a = DMatrix::zeros(n, n);
-        let mut c = DVector::zeros(n);
-        for j in 0..n {
-            let mut e = DVector::zeros(n);
-            e[j] = 1.0;
-            let (col, out) = self.step(&plant, &e, level, open, 0.0);
-            a.set_column(j, &col);
-            c[j] = out;
-        }
-        Discrete { a, b, c, d }
+        Discrete::from_step(self.state_count(level), |x, input| {
+            self.step(&plant, x, level, open, input)
+        })
     }
 
     /// Closed-loop eigenvalues with loops up to `level` closed.

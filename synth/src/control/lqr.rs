@@ -292,20 +292,7 @@ pub fn wrench_lqr(airframe: &Airframe, period: f64) -> Result<WrenchLqr, LqrErro
         next.rows_mut(12 + 2 * n + 6, 6).copy_from(&wrench);
         (next, opened)
     };
-    let system = |open: Option<usize>| {
-        let zero = DVector::zeros(nx);
-        let (b, d) = step(&zero, open, 1.0);
-        let mut a = DMatrix::zeros(nx, nx);
-        let mut c = DVector::zeros(nx);
-        for j in 0..nx {
-            let mut e = DVector::zeros(nx);
-            e[j] = 1.0;
-            let (col, out) = step(&e, open, 0.0);
-            a.set_column(j, &col);
-            c[j] = out;
-        }
-        Discrete { a, b, c, d }
-    };
+    let system = |open: Option<usize>| Discrete::from_step(nx, |x, input| step(x, open, input));
     let spectral_radius = super::chain::eigenvalues(&system(None).a)
         .and_then(|p| p.first().map(|p| p.norm()))
         .unwrap_or(f64::INFINITY);
