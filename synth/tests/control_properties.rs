@@ -198,3 +198,39 @@ fn a_nan_state_gives_hover_thrust_and_a_fault_flag() {
         "{hover:?}"
     );
 }
+
+#[test]
+fn measured_rotor_speeds_close_the_speed_loop_when_the_spec_asks_for_it() {
+    let c = config_with::<6>("hexa_x.toml", "rotor_speed_feedback = true\n");
+    assert!(c.speed_loop.is_some());
+    let open = config::<6>("hexa_x.toml");
+    assert!(open.speed_loop.is_none());
+    let hover = VehicleState {
+        position: [0.0, 0.0, -1.0],
+        ..VehicleState::LEVEL
+    };
+    let sp = PositionSetpoint {
+        position: [0.0, 0.0, -1.0],
+        ..PositionSetpoint::default()
+    };
+    let mut cascade = Cascade::<6>::new();
+    // Rotor 1 measured 50 rad/s slow: its throttle rises above the open-loop map's, and keeps
+    // rising while the error persists (the integral).
+    let mut previous = 0.0;
+    for k in 0..50 {
+        let probe = cascade.step(&c, &hover, &sp);
+        let mut measured = probe.rotor_speed;
+        measured[0] -= 50.0;
+        cascade.reset();
+        for _ in 0..k {
+            cascade.step_with_rotor_speeds(&c, &hover, &sp, &measured);
+        }
+        let out = cascade.step_with_rotor_speeds(&c, &hover, &sp, &measured);
+        let open_loop = c.motor.throttle(&out.rotor_speed, 0);
+        assert!(out.throttle[0] > open_loop[0], "step {k}");
+        assert!((out.throttle[1] - open_loop[1]).abs() < 1e-6, "step {k}");
+        assert!(out.throttle[0] >= previous - 1e-7, "step {k}");
+        previous = out.throttle[0];
+        cascade.reset();
+    }
+}

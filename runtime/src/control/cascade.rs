@@ -10,7 +10,7 @@
 
 use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_setpoint};
 use super::lqr::{LqrGains, LqrReference, LqrState};
-use super::motor::MotorMap;
+use super::motor::{MotorMap, SpeedGains, SpeedLoop};
 use super::position::{
     PositionController, PositionGains, PositionSetpoint, ThrustSetpoint, VehicleLimits,
 };
@@ -78,6 +78,8 @@ pub struct CascadeConfig<const N: usize> {
     /// When set, LQR full-state feedback replaces the position, attitude and rate loops (which
     /// still run the non-finite-input fallback).
     pub lqr: Option<LqrGains>,
+    /// When set, [`Cascade::step_with_rotor_speeds`] closes a speed PI around the ESC map.
+    pub speed_loop: Option<SpeedGains>,
 }
 
 /// How a step went.
@@ -126,6 +128,7 @@ pub struct Cascade<const N: usize> {
     rate_setpoint: Vec3,
     unallocated_torque: Vec3,
     lqr: LqrState,
+    speed: SpeedLoop<N>,
 }
 
 impl<const N: usize> Default for Cascade<N> {
@@ -158,6 +161,7 @@ impl<const N: usize> Cascade<N> {
                 produced: [0.0; WRENCH],
                 commanded: [0.0; WRENCH],
             },
+            speed: SpeedLoop::new(),
         }
     }
 
@@ -340,6 +344,30 @@ impl<const N: usize> Cascade<N> {
                 input_fault: fault,
             },
         }
+    }
+
+    /// [`Cascade::step`] for firmware that measures rotor speed (rad/s): when the configuration
+    /// has a speed loop, the throttles come from it (PI on the speed error around the ESC map)
+    /// instead of the open-loop map.
+    pub fn step_with_rotor_speeds(
+        &mut self,
+        config: &CascadeConfig<N>,
+        state: &VehicleState,
+        setpoint: &PositionSetpoint,
+        rotor_speed: &[f32; N],
+    ) -> CascadeOutput<N> {
+        let mut out = self.step(config, state, setpoint);
+        if let Some(gains) = &config.speed_loop {
+            out.throttle = self.speed.step(
+                &config.motor,
+                gains,
+                &out.rotor_speed,
+                rotor_speed,
+                self.failed_mask,
+                config.period,
+            );
+        }
+        out
     }
 
     /// Rate loop plus the gyroscopic feedforward `w x J w`.

@@ -5,7 +5,7 @@
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
 use rotorgen_runtime::control::lqr::LqrGains;
-use rotorgen_runtime::control::motor::MotorMap;
+use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::position::{PositionGains, PositionSetpoint, VehicleLimits};
 use rotorgen_runtime::control::rate::RateGains;
 
@@ -90,6 +90,11 @@ pub fn cascade_config<const N: usize>(
             slope: per_rotor(airframe, |r| r.esc.a),
             offset: per_rotor(airframe, |r| r.esc.b),
         },
+        speed_loop: design.speed_loop.map(|s| SpeedGains {
+            kp: s.kp as f32,
+            ki: s.ki as f32,
+            max_integral: s.max_integral as f32,
+        }),
         lqr: design.lqr.as_ref().map(|l| LqrGains {
             lag_decay: l.lag_decay as f32,
             k: std::array::from_fn(|i| {
