@@ -59,7 +59,14 @@ pub fn cascade_config<const N: usize>(
         position: PositionGains {
             kp: f32s(&design.position.kp),
             kv: f32s(&design.position.kv),
-            ki: f32s(&design.position.ki),
+            // Under LQR the position loop only turns the reference into attitude and thrust
+            // feedforward (it is fed the reference as its measurement); with no integral a
+            // reference faster than max_speed cannot wind one up.
+            ki: if design.lqr.is_some() {
+                [0.0; 3]
+            } else {
+                f32s(&design.position.ki)
+            },
             max_speed: l.max_speed_m_s as f32,
             max_accel: l.max_accel_m_s2 as f32,
             max_integral: design.position.max_integral as f32,
