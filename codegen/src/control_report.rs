@@ -62,7 +62,7 @@ pub fn text(d: &Design) -> String {
     let _ = writeln!(w, "  position P    kp {} 1/s", triple(&p.kp));
     let _ = writeln!(
         w,
-        "  motor lag {:.1} ms; largest rate crossover with the margins: {:.2} Hz",
+        "  motor lag {:.1} ms; largest rate crossover with the margins (rate loop alone): {:.2} Hz",
         d.motor_time_constant_s * 1e3,
         d.achievable_rate_bandwidth_hz
     );

@@ -339,3 +339,28 @@ fn lqr_synthesis_is_stable_with_margins_and_flies_every_example() {
         );
     }
 }
+
+#[test]
+fn the_achievable_bandwidth_in_the_error_is_achievable() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs/quad_x.toml");
+    let load = |control: &str| {
+        let text = std::fs::read_to_string(&path).expect("spec") + "\n[control]\n" + control;
+        synth::spec::load_str(&path, text)
+    };
+    let Err(synth::SpecError::Invalid { diagnostics, .. }) = load("rate_bandwidth_hz = 60.0\n")
+    else {
+        panic!("60 Hz must be refused")
+    };
+    let message = &diagnostics[0].message;
+    assert_eq!(diagnostics[0].field, "control.rate_bandwidth_hz");
+    let achievable: f64 = message
+        .rsplit("at most ")
+        .next()
+        .and_then(|t| t.trim_end_matches(" Hz").parse().ok())
+        .unwrap_or_else(|| panic!("no figure in {message}"));
+    assert!(achievable > 5.0 && achievable < 60.0, "{message}");
+    let asked = format!("rate_bandwidth_hz = {}\n", achievable * 0.99);
+    let spec = load(&asked).unwrap_or_else(|e| panic!("{asked}: {e}"));
+    let d = design(&spec.airframe).expect("design");
+    assert!(d.worst_margins().0 >= 45.0 && d.worst_margins().1 >= 6.0);
+}

@@ -194,7 +194,7 @@ impl Design {
 pub enum DesignError {
     /// A bandwidth target beyond what the motors and loop rate allow.
     #[error(
-        "`control.{field}`: the {loop_name} loop cannot reach {requested_hz:.2} Hz with the required margins ({MIN_PHASE_MARGIN_DEG} deg, {MIN_GAIN_MARGIN_DB} dB) given the motors' {time_constant_ms:.0} ms time constant and the {rate_hz} Hz loop; expected at most {achievable_hz:.2} Hz"
+        "`control.{field}`: the {loop_name} loop cannot reach {requested_hz:.2} Hz with the required margins ({MIN_PHASE_MARGIN_DEG} deg, {MIN_GAIN_MARGIN_DB} dB) on it and the loops around it, given the motors' {time_constant_ms:.0} ms time constant and the {rate_hz} Hz loop; expected at most {achievable_hz:.2} Hz"
     )]
     Bandwidth {
         /// Spec field.
@@ -238,6 +238,23 @@ pub enum DesignError {
         /// Rate loop frequency, Hz.
         rate_hz: f64,
     },
+    /// The spec's bandwidth targets together leave a loop short of its margins, and lowering
+    /// any one of them alone does not help.
+    #[error(
+        "`control.{field}`: with the [control] bandwidth targets the {loop_name} loop keeps only {phase_margin_deg:.1} deg and {gain_margin_db:.1} dB (required {MIN_PHASE_MARGIN_DEG} deg, {MIN_GAIN_MARGIN_DB} dB); expected lower targets, further apart (leave them out for the defaults)"
+    )]
+    Targets {
+        /// The first target the spec set.
+        field: &'static str,
+        /// Where it was written.
+        span: std::ops::Range<usize>,
+        /// Loop short of its margins.
+        loop_name: String,
+        /// Its phase margin, degrees.
+        phase_margin_deg: f64,
+        /// Its gain margin, dB.
+        gain_margin_db: f64,
+    },
     /// No gains with the required margins exist for this airframe and loop rate.
     #[error(
         "no cascade gains keep {MIN_PHASE_MARGIN_DEG} deg of phase margin and {MIN_GAIN_MARGIN_DB} dB of gain margin on this airframe at {rate_hz} Hz (worst: {loop_name} loop, {phase_margin_deg:.1} deg, {gain_margin_db:.1} dB); expected a faster loop rate or faster motors"
@@ -259,7 +276,8 @@ impl DesignError {
     pub fn location(&self) -> Option<(&'static str, std::ops::Range<usize>)> {
         match self {
             DesignError::Bandwidth { field, span, .. }
-            | DesignError::Separation { field, span, .. } => Some((field, span.clone())),
+            | DesignError::Separation { field, span, .. }
+            | DesignError::Targets { field, span, .. } => Some((field, span.clone())),
             DesignError::NoMargin { .. } | DesignError::Lqr { .. } => None,
         }
     }
@@ -468,75 +486,52 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
     let hz = |w: f64| w / std::f64::consts::TAU;
 
     // Targets: the spec's, checked, or the defaults.
+    let meets = |t: &Targets| {
+        kinds.iter().all(|(_, kind)| {
+            let c = chain(*kind, tau, period, t);
+            c.spectral_radius() < 1.0
+                && [
+                    Level::Rate,
+                    Level::Attitude,
+                    Level::Velocity,
+                    Level::Position,
+                ]
+                .into_iter()
+                .filter(|l| *l >= c.innermost() && *l <= c.outermost())
+                .all(|l| {
+                    c.margins(l, Break::Actuator)
+                        .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
+                })
+        })
+    };
     let rate = match located(&spec.rate_bandwidth_hz) {
         Some((f, span)) => {
             let w = f * std::f64::consts::TAU;
-            if w > achievable {
-                return Err(DesignError::Bandwidth {
-                    field: "rate_bandwidth_hz",
-                    span,
-                    loop_name: "roll/pitch rate".into(),
-                    requested_hz: f,
-                    achievable_hz: hz(achievable),
-                    time_constant_ms: tau_ms,
-                    rate_hz,
-                });
+            let fits = |w: f64| targets_for(spec, w).is_ok_and(|t| meets(&t));
+            if w > achievable || !fits(w) {
+                // The most the whole cascade allows with this rate target's outer loops as the
+                // spec sets them (or at their default ratios), in 1 % steps down.
+                let mut best = w.min(achievable);
+                while best > 0.05 && !fits(best) {
+                    best *= 0.99;
+                }
+                if best > 0.05 {
+                    return Err(DesignError::Bandwidth {
+                        field: "rate_bandwidth_hz",
+                        span,
+                        loop_name: "roll/pitch rate".into(),
+                        requested_hz: f,
+                        achievable_hz: hz(best),
+                        time_constant_ms: tau_ms,
+                        rate_hz,
+                    });
+                }
             }
             w
         }
         None => 0.6 * achievable,
     };
-    let outer = |field: &'static str,
-                 given: &Option<Located<f64>>,
-                 inner: f64,
-                 inner_name: &'static str,
-                 ratio: f64|
-     -> Result<f64, DesignError> {
-        match located(given) {
-            Some((f, span)) => {
-                let w = f * std::f64::consts::TAU;
-                if w * MIN_SEPARATION > inner * (1.0 + 1e-9) {
-                    return Err(DesignError::Separation {
-                        field,
-                        span,
-                        requested_hz: f,
-                        inner: inner_name,
-                        inner_hz: hz(inner),
-                        limit_hz: hz(inner / MIN_SEPARATION),
-                    });
-                }
-                Ok(w)
-            }
-            None => Ok(inner / ratio),
-        }
-    };
-    let attitude = outer(
-        "attitude_bandwidth_hz",
-        &spec.attitude_bandwidth_hz,
-        rate,
-        "rate",
-        SEPARATION,
-    )?;
-    let velocity = outer(
-        "velocity_bandwidth_hz",
-        &spec.velocity_bandwidth_hz,
-        attitude,
-        "attitude",
-        3.0,
-    )?;
-    let position = outer(
-        "position_bandwidth_hz",
-        &spec.position_bandwidth_hz,
-        velocity,
-        "velocity",
-        2.0,
-    )?;
-    let targets = Targets {
-        rate,
-        attitude,
-        velocity,
-        position,
-    };
+    let targets = targets_for(spec, rate)?;
 
     let chains: Vec<ChainReport> = kinds
         .iter()
@@ -544,43 +539,65 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
         .collect();
     // Every loop of every chain must keep the margins, and every chain must be stable.
     for c in &chains {
-        for l in &c.loops {
-            let ok = l.margins.meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB);
-            if ok && c.spectral_radius < 1.0 {
-                continue;
+        // The innermost loop short of its margins is the one to blame; a chain whose loops all
+        // keep their margins yet is unstable overall blames its outermost loop.
+        let failing = c
+            .loops
+            .iter()
+            .find(|l| !l.margins.meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB))
+            .or_else(|| c.loops.last().filter(|_| c.spectral_radius >= 1.0));
+        if let Some(l) = failing {
+            // Blame the failing loop if lowering its own target helps, else the first loop
+            // around it whose target the spec set and whose lowering does.
+            for level in [
+                Level::Rate,
+                Level::Attitude,
+                Level::Velocity,
+                Level::Position,
+            ] {
+                if level < l.level || level > c.chain.outermost() {
+                    continue;
+                }
+                let (field, given) = match level {
+                    Level::Rate => ("rate_bandwidth_hz", &spec.rate_bandwidth_hz),
+                    Level::Attitude => ("attitude_bandwidth_hz", &spec.attitude_bandwidth_hz),
+                    Level::Velocity => ("velocity_bandwidth_hz", &spec.velocity_bandwidth_hz),
+                    Level::Position => ("position_bandwidth_hz", &spec.position_bandwidth_hz),
+                };
+                let Some((f, span)) = located(given) else {
+                    continue;
+                };
+                let achievable = achievable_outer(c.chain.kind, tau, period, &targets, level);
+                if achievable > 0.0 {
+                    return Err(DesignError::Bandwidth {
+                        field,
+                        span,
+                        achievable_hz: hz(achievable),
+                        loop_name: format!("{} {}", c.name, level.name()),
+                        requested_hz: f,
+                        time_constant_ms: tau_ms,
+                        rate_hz,
+                    });
+                }
             }
-            let loop_name = format!("{} {}", c.name, l.level.name());
-            let given = match l.level {
-                Level::Rate => ("rate_bandwidth_hz", &spec.rate_bandwidth_hz, rate),
-                Level::Attitude => (
-                    "attitude_bandwidth_hz",
-                    &spec.attitude_bandwidth_hz,
-                    attitude,
-                ),
-                Level::Velocity => (
-                    "velocity_bandwidth_hz",
-                    &spec.velocity_bandwidth_hz,
-                    velocity,
-                ),
-                Level::Position => (
-                    "position_bandwidth_hz",
-                    &spec.position_bandwidth_hz,
-                    position,
-                ),
-            };
-            if let Some((f, span)) = located(given.1) {
-                return Err(DesignError::Bandwidth {
-                    field: given.0,
-                    span,
-                    achievable_hz: hz(achievable_outer(c.chain, l.level, given.2)),
-                    loop_name,
-                    requested_hz: f,
-                    time_constant_ms: tau_ms,
-                    rate_hz,
+            // No single target can be lowered alone: point at the targets the spec set.
+            let set = [
+                ("rate_bandwidth_hz", &spec.rate_bandwidth_hz),
+                ("attitude_bandwidth_hz", &spec.attitude_bandwidth_hz),
+                ("velocity_bandwidth_hz", &spec.velocity_bandwidth_hz),
+                ("position_bandwidth_hz", &spec.position_bandwidth_hz),
+            ];
+            if let Some((field, Some(given))) = set.iter().find(|(_, g)| g.is_some()) {
+                return Err(DesignError::Targets {
+                    field,
+                    span: given.span.clone(),
+                    loop_name: format!("{} {}", c.name, l.level.name()),
+                    phase_margin_deg: l.margins.phase_margin_deg,
+                    gain_margin_db: l.margins.gain_margin_db,
                 });
             }
             return Err(DesignError::NoMargin {
-                loop_name,
+                loop_name: format!("{} {}", c.name, l.level.name()),
                 phase_margin_deg: l.margins.phase_margin_deg,
                 gain_margin_db: l.margins.gain_margin_db,
                 rate_hz,
@@ -653,42 +670,113 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
     })
 }
 
-/// Largest crossover (rad/s) of `level` in `chain`, inner loops as designed, that keeps the
-/// margins; searched downward from `from`.
-fn achievable_outer(chain: Chain, level: Level, from: f64) -> f64 {
-    let mut w = from;
-    for _ in 0..200 {
-        w *= 0.97;
-        let mut c = chain;
-        match level {
-            Level::Rate => {
-                let (inertia, reaction) = inertia_and_reaction(c.kind);
-                let (kp, kd) = rate_pd(inertia, reaction, c.motor_time_constant, w);
-                c.gains.rate_kp = kp;
-                c.gains.rate_ki = kp * w / 6.0;
-                c.gains.rate_kd = kd;
+/// Crossover targets for a rate-loop target `rate` (rad/s): each outer loop's from the spec,
+/// checked to be at most half the loop inside it, or the default ratio.
+fn targets_for(spec: &crate::spec::ControlSpec, rate: f64) -> Result<Targets, DesignError> {
+    let hz = |w: f64| w / std::f64::consts::TAU;
+    let outer = |field: &'static str,
+                 given: &Option<Located<f64>>,
+                 inner: f64,
+                 inner_name: &'static str,
+                 ratio: f64|
+     -> Result<f64, DesignError> {
+        match located(given) {
+            Some((f, span)) => {
+                let w = f * std::f64::consts::TAU;
+                if w * MIN_SEPARATION > inner * (1.0 + 1e-9) {
+                    return Err(DesignError::Separation {
+                        field,
+                        span,
+                        requested_hz: f,
+                        inner: inner_name,
+                        inner_hz: hz(inner),
+                        limit_hz: hz(inner / MIN_SEPARATION),
+                    });
+                }
+                Ok(w)
             }
-            Level::Attitude => c.gains.attitude_kp = w,
-            Level::Velocity => {
-                c.gains.velocity_kp = w;
-                c.gains.velocity_ki = w * w / 4.0;
-            }
-            Level::Position => c.gains.position_kp = w,
+            None => Ok(inner / ratio),
         }
-        let ok = [
-            Level::Rate,
-            Level::Attitude,
-            Level::Velocity,
-            Level::Position,
-        ]
-        .into_iter()
-        .filter(|l| *l >= c.innermost() && *l <= level)
-        .all(|l| {
-            c.margins(l, Break::Actuator)
-                .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
-        });
-        if ok && c.poles(level).iter().all(|p| p.norm() < 1.0) {
-            return w;
+    };
+    let attitude = outer(
+        "attitude_bandwidth_hz",
+        &spec.attitude_bandwidth_hz,
+        rate,
+        "rate",
+        SEPARATION,
+    )?;
+    let velocity = outer(
+        "velocity_bandwidth_hz",
+        &spec.velocity_bandwidth_hz,
+        attitude,
+        "attitude",
+        3.0,
+    )?;
+    let position = outer(
+        "position_bandwidth_hz",
+        &spec.position_bandwidth_hz,
+        velocity,
+        "velocity",
+        2.0,
+    )?;
+    Ok(Targets {
+        rate,
+        attitude,
+        velocity,
+        position,
+    })
+}
+
+/// Largest target (rad/s, in the spec's terms) for `level` at which `kind`'s chain, every other
+/// target as given, keeps the margins on every loop and is stable; searched downward from the
+/// given target in 3 % steps.
+fn achievable_outer(
+    kind: ChainKind,
+    tau: f64,
+    period: f64,
+    targets: &Targets,
+    level: Level,
+) -> f64 {
+    let mut scale = 1.0;
+    for _ in 0..200 {
+        scale *= 0.97;
+        let mut t = *targets;
+        let value = {
+            let slot = match level {
+                Level::Rate => &mut t.rate,
+                Level::Attitude => &mut t.attitude,
+                Level::Velocity => &mut t.velocity,
+                Level::Position => &mut t.position,
+            };
+            *slot *= scale;
+            *slot
+        };
+        // Lower than twice the loop around it would break the separation the spec must keep.
+        let outer = match level {
+            Level::Rate => Some(t.attitude),
+            Level::Attitude if !matches!(kind, ChainKind::Yaw { .. }) => Some(t.velocity),
+            Level::Velocity => Some(t.position),
+            _ => None,
+        };
+        if outer.is_some_and(|o| value < MIN_SEPARATION * o) {
+            return 0.0;
+        }
+        let c = chain(kind, tau, period, &t);
+        let ok = c.spectral_radius() < 1.0
+            && [
+                Level::Rate,
+                Level::Attitude,
+                Level::Velocity,
+                Level::Position,
+            ]
+            .into_iter()
+            .filter(|l| *l >= c.innermost() && *l <= c.outermost())
+            .all(|l| {
+                c.margins(l, Break::Actuator)
+                    .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
+            });
+        if ok {
+            return value;
         }
     }
     0.0
