@@ -347,6 +347,19 @@ impl Chain {
         }
     }
 
+    /// The loops this chain has, innermost first.
+    pub fn levels(&self) -> impl Iterator<Item = Level> + use<> {
+        let (inner, outer) = (self.innermost(), self.outermost());
+        [
+            Level::Rate,
+            Level::Attitude,
+            Level::Velocity,
+            Level::Position,
+        ]
+        .into_iter()
+        .filter(move |l| *l >= inner && *l <= outer)
+    }
+
     /// The innermost loop this chain has.
     pub fn innermost(&self) -> Level {
         match self.kind {

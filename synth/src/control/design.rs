@@ -395,16 +395,31 @@ fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
     lo
 }
 
+/// Every loop of the chain keeps the required margins (opened at the actuator, with it and the
+/// loops inside closed) and the whole chain is stable.
+fn acceptable(c: &Chain) -> bool {
+    c.spectral_radius() < 1.0
+        && c.levels().all(|l| {
+            c.margins(l, Break::Actuator)
+                .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
+        })
+}
+
+/// The `[control]` field holding `level`'s bandwidth target, and its value.
+fn target_field(
+    spec: &crate::spec::ControlSpec,
+    level: Level,
+) -> (&'static str, &Option<Located<f64>>) {
+    match level {
+        Level::Rate => ("rate_bandwidth_hz", &spec.rate_bandwidth_hz),
+        Level::Attitude => ("attitude_bandwidth_hz", &spec.attitude_bandwidth_hz),
+        Level::Velocity => ("velocity_bandwidth_hz", &spec.velocity_bandwidth_hz),
+        Level::Position => ("position_bandwidth_hz", &spec.position_bandwidth_hz),
+    }
+}
+
 fn report(name: &'static str, c: Chain) -> ChainReport {
-    let levels: Vec<Level> = [
-        Level::Rate,
-        Level::Attitude,
-        Level::Velocity,
-        Level::Position,
-    ]
-    .into_iter()
-    .filter(|l| *l >= c.innermost() && *l <= c.outermost())
-    .collect();
+    let levels: Vec<Level> = c.levels().collect();
     let loops = levels
         .iter()
         .map(|&level| {
@@ -487,22 +502,9 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
 
     // Targets: the spec's, checked, or the defaults.
     let meets = |t: &Targets| {
-        kinds.iter().all(|(_, kind)| {
-            let c = chain(*kind, tau, period, t);
-            c.spectral_radius() < 1.0
-                && [
-                    Level::Rate,
-                    Level::Attitude,
-                    Level::Velocity,
-                    Level::Position,
-                ]
-                .into_iter()
-                .filter(|l| *l >= c.innermost() && *l <= c.outermost())
-                .all(|l| {
-                    c.margins(l, Break::Actuator)
-                        .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
-                })
-        })
+        kinds
+            .iter()
+            .all(|(_, kind)| acceptable(&chain(*kind, tau, period, t)))
     };
     let rate = match located(&spec.rate_bandwidth_hz) {
         Some((f, span)) => {
@@ -549,21 +551,8 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
         if let Some(l) = failing {
             // Blame the failing loop if lowering its own target helps, else the first loop
             // around it whose target the spec set and whose lowering does.
-            for level in [
-                Level::Rate,
-                Level::Attitude,
-                Level::Velocity,
-                Level::Position,
-            ] {
-                if level < l.level || level > c.chain.outermost() {
-                    continue;
-                }
-                let (field, given) = match level {
-                    Level::Rate => ("rate_bandwidth_hz", &spec.rate_bandwidth_hz),
-                    Level::Attitude => ("attitude_bandwidth_hz", &spec.attitude_bandwidth_hz),
-                    Level::Velocity => ("velocity_bandwidth_hz", &spec.velocity_bandwidth_hz),
-                    Level::Position => ("position_bandwidth_hz", &spec.position_bandwidth_hz),
-                };
+            for level in c.chain.levels().filter(|level| *level >= l.level) {
+                let (field, given) = target_field(spec, level);
                 let Some((f, span)) = located(given) else {
                     continue;
                 };
@@ -581,13 +570,16 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
                 }
             }
             // No single target can be lowered alone: point at the targets the spec set.
-            let set = [
-                ("rate_bandwidth_hz", &spec.rate_bandwidth_hz),
-                ("attitude_bandwidth_hz", &spec.attitude_bandwidth_hz),
-                ("velocity_bandwidth_hz", &spec.velocity_bandwidth_hz),
-                ("position_bandwidth_hz", &spec.position_bandwidth_hz),
-            ];
-            if let Some((field, Some(given))) = set.iter().find(|(_, g)| g.is_some()) {
+            let first_set = [
+                Level::Rate,
+                Level::Attitude,
+                Level::Velocity,
+                Level::Position,
+            ]
+            .into_iter()
+            .map(|level| target_field(spec, level))
+            .find(|(_, g)| g.is_some());
+            if let Some((field, Some(given))) = first_set {
                 return Err(DesignError::Targets {
                     field,
                     span: given.span.clone(),
@@ -761,21 +753,7 @@ fn achievable_outer(
         if outer.is_some_and(|o| value < MIN_SEPARATION * o) {
             return 0.0;
         }
-        let c = chain(kind, tau, period, &t);
-        let ok = c.spectral_radius() < 1.0
-            && [
-                Level::Rate,
-                Level::Attitude,
-                Level::Velocity,
-                Level::Position,
-            ]
-            .into_iter()
-            .filter(|l| *l >= c.innermost() && *l <= c.outermost())
-            .all(|l| {
-                c.margins(l, Break::Actuator)
-                    .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
-            });
-        if ok {
+        if acceptable(&chain(kind, tau, period, &t)) {
             return value;
         }
     }
