@@ -172,14 +172,7 @@ fn simulate(
         );
         return ExitCode::from(EXIT_USER_ERROR);
     }
-    let design = match synth::control::design(&spec.airframe) {
-        Ok(d) => d,
-        Err(err) => {
-            eprintln!("error: {}: controller design failed: {err}", path.display());
-            return ExitCode::from(EXIT_INTERNAL);
-        }
-    };
-    let (doc, result) = match run(&spec, &design, &chosen) {
+    let (doc, result) = match run(&spec, &chosen) {
         Ok(r) => r,
         Err(SimulateError::Usage(m)) => {
             eprintln!("error: {m}");
@@ -274,19 +267,11 @@ fn check(path: &std::path::Path, json: bool) -> ExitCode {
             return ExitCode::from(EXIT_INTERNAL);
         }
     };
-    // `load` already ran the design (a spec without acceptable gains is a user error), so this
-    // can fail only if the two disagree: a bug.
-    let control = match synth::control::design(&spec.airframe) {
-        Ok(d) => d,
-        Err(err) => {
-            eprintln!("error: {}: controller design failed: {err}", path.display());
-            return ExitCode::from(EXIT_INTERNAL);
-        }
-    };
+    let control = &spec.control;
     let report = if json {
-        check_report::json(&spec, &analysis, &control)
+        check_report::json(&spec, &analysis, control)
     } else {
-        check_report::text(&spec, &analysis, &control)
+        check_report::text(&spec, &analysis, control)
     };
     if print_stdout(&report) {
         ExitCode::SUCCESS

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use serde::Serialize;
-use synth::control::{Design, fly, max_yaw_rate};
+use synth::control::{fly, max_yaw_rate};
 use synth::model::Model;
 use synth::sim::{Metrics, RunResult, STARTUP_S, Scenario, Trajectory, step_response};
 use synth::spec::LoadedSpec;
@@ -56,13 +56,12 @@ pub fn scenario(name: &str, rotor_count: usize) -> Result<Scenario, SimulateErro
     })
 }
 
-/// Flies `scenario` and builds the JSON document and the run.
+/// Flies `scenario` with the controller designed when the spec was loaded.
 pub fn run(
     spec: &LoadedSpec,
-    design: &Design,
     scenario: &Scenario,
 ) -> Result<(SimulateJson, RunResult), SimulateError> {
-    let a = &spec.airframe;
+    let (a, design) = (&spec.airframe, &spec.control);
     let model = Model::from_airframe(a);
     let result = fly(&model, a, design, scenario).ok_or_else(|| {
         SimulateError::Internal("no runtime controller for this rotor count".into())

@@ -11,12 +11,10 @@ fn pipeline(text: &str) {
     match synth::spec::load_str(path, text.to_string()) {
         Ok(spec) => {
             let _ = codegen::diagnostics::render(&spec.path, &spec.text, &spec.warnings);
-            // A spec that loads has a controller design: `load` rejects the others.
-            let control = synth::control::design(&spec.airframe)
-                .expect("a loaded spec has a controller design");
+            let control = &spec.control;
             if let Ok(analysis) = synth::analyse(&spec.airframe) {
-                let _ = codegen::check_report::text(&spec, &analysis, &control);
-                let json = codegen::check_report::json(&spec, &analysis, &control);
+                let _ = codegen::check_report::text(&spec, &analysis, control);
+                let json = codegen::check_report::json(&spec, &analysis, control);
                 assert!(
                     serde_json::from_str::<serde_json::Value>(&json).is_ok(),
                     "{json}"

@@ -17,6 +17,14 @@ const AXIS_MEANING: [&str; 6] = [
 
 /// Errors and warnings about what the airframe can physically do.
 pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
+    physics_and_design(airframe).0
+}
+
+/// [`check_physics`], and the controller design it computed on the way (`None` when an
+/// earlier check failed or no acceptable gains exist), so a caller need not compute it again.
+pub fn physics_and_design(
+    airframe: &Airframe,
+) -> (Vec<Diagnostic>, Option<crate::control::Design>) {
     let mut out = Vec::new();
     let b = effectiveness(&airframe.rotors);
     let rotor_span = airframe
@@ -34,7 +42,7 @@ pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
             rotor_span,
             "`rotor_defaults`: the rotor coefficients, positions and speed limits overflow when combined (ct * omega_max^2 or arm * thrust is not a finite number); expected physical magnitudes".to_string(),
         ));
-        return out;
+        return (out, None);
     }
 
     let core = [FZ, MX, MY, MZ];
@@ -62,7 +70,7 @@ pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
                 dependent.join(", ")
             ),
         ));
-        return out;
+        return (out, None);
     }
 
     let weight = airframe.body.weight();
@@ -107,17 +115,21 @@ pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
             format!("`body.mass`: the hover feasibility check could not be solved: {e}"),
         )),
     }
-    if !out.iter().any(Diagnostic::is_error)
-        && let Err(e) = crate::control::design(airframe)
-    {
-        let (field, span) = match e.location() {
-            Some((field, span)) => (format!("control.{field}"), span),
-            None => (
-                "control".to_string(),
-                airframe.control.span.clone().unwrap_or(0..0),
-            ),
-        };
-        out.push(Diagnostic::error(field, span, e.to_string()));
+    if out.iter().any(Diagnostic::is_error) {
+        return (out, None);
     }
-    out
+    match crate::control::design(airframe) {
+        Ok(design) => (out, Some(design)),
+        Err(e) => {
+            let (field, span) = match e.location() {
+                Some((field, span)) => (format!("control.{field}"), span),
+                None => (
+                    "control".to_string(),
+                    airframe.control.span.clone().unwrap_or(0..0),
+                ),
+            };
+            out.push(Diagnostic::error(field, span, e.to_string()));
+            (out, None)
+        }
+    }
 }

@@ -280,6 +280,8 @@ pub struct LoadedSpec {
     pub airframe: Airframe,
     /// Warnings found while parsing and checking.
     pub warnings: Vec<Diagnostic>,
+    /// The controller designed for it while checking (`load` fails when none is acceptable).
+    pub control: crate::control::Design,
 }
 
 /// Why a spec could not be used.
@@ -395,17 +397,19 @@ pub fn load_str(path: &Path, text: String) -> Result<LoadedSpec, SpecError> {
         Ok(parsed) => parsed,
         Err(diagnostics) => return Err(invalid(text, diagnostics)),
     };
-    let physics = crate::validate::check_physics(&airframe);
+    let (physics, control) = crate::validate::physics_and_design(&airframe);
     let failed = physics.iter().any(Diagnostic::is_error);
     warnings.extend(physics);
     warnings.sort_by_key(|d| (d.span.start, d.severity));
-    if failed {
+    // No design comes back only together with an error.
+    let (false, Some(control)) = (failed, control) else {
         return Err(invalid(text, warnings));
-    }
+    };
     Ok(LoadedSpec {
         path: path.to_path_buf(),
         text,
         airframe,
         warnings,
+        control,
     })
 }
