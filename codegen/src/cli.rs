@@ -91,6 +91,24 @@ pub enum Command {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+    /// Generate the airframe's `no_std` controller crate (default `generated/<name>/`), or
+    /// every spec's with `--all DIR`; `--check` regenerates in memory and fails, naming each
+    /// stale file, when anything on disk differs.
+    Generate {
+        /// The airframe spec (TOML).
+        #[arg(required_unless_present = "all")]
+        spec: Option<PathBuf>,
+        /// Generate a crate for every `.toml` spec in this directory.
+        #[arg(long, value_name = "DIR", conflicts_with = "spec")]
+        all: Option<PathBuf>,
+        /// The crate's directory (one spec only). Inside a rotorgen checkout it must be a
+        /// workspace member (`generated/*`) to build; elsewhere it builds on its own.
+        #[arg(long, value_name = "DIR", conflicts_with = "all")]
+        out: Option<PathBuf>,
+        /// Write nothing; exit 1 when a generated file differs from what the spec gives.
+        #[arg(long)]
+        check: bool,
+    },
 }
 
 /// Parses `args` (including the program name) and runs the command.
@@ -129,6 +147,12 @@ where
             json,
             csv,
         } => simulate(&spec, &scenario, json, csv.as_deref()),
+        Command::Generate {
+            spec,
+            all,
+            out,
+            check,
+        } => crate::generate_cmd::run(spec.as_deref(), all.as_deref(), out.as_deref(), check),
     }
 }
 

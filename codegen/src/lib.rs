@@ -7,4 +7,6 @@ pub mod check_report;
 pub mod cli;
 pub mod control_report;
 pub mod diagnostics;
+pub mod generate;
+pub mod generate_cmd;
 pub mod simulate_report;

@@ -13,6 +13,7 @@ pub mod model;
 pub mod sim;
 pub mod spec;
 pub mod validate;
+pub mod verify;
 
 pub use analysis::{Analysis, analyse};
 pub use effectiveness::effectiveness;

@@ -63,6 +63,20 @@ const MAX_NAME_LEN: usize = 48;
 const SAME_POINT_M: f64 = 1e-6;
 
 /// Rust keywords (strict, reserved and 2018+), which cannot name a crate.
+/// Names a generated crate cannot take: built-in crates and the crates it depends on.
+const RESERVED_CRATE_NAMES: &[&str] = &[
+    "alloc",
+    "codegen",
+    "core",
+    "libm",
+    "proc_macro",
+    "rotorgen",
+    "rotorgen_runtime",
+    "std",
+    "synth",
+    "test",
+];
+
 const RUST_KEYWORDS: &[&str] = &[
     "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
     "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
@@ -748,6 +762,19 @@ impl Walker {
                 span,
                 format!(
                     "found {name:?}, a Rust keyword, which cannot name a crate; expected {expected}"
+                ),
+            );
+            return None;
+        }
+        if RESERVED_CRATE_NAMES.contains(&name) {
+            self.error(
+                "name",
+                span,
+                format!(
+                    "found {name:?}, which the generated crate cannot take: it is the name of a \
+                     crate it depends on or of a built-in crate; expected {expected}, other than \
+                     {}",
+                    RESERVED_CRATE_NAMES.join(", ")
                 ),
             );
             return None;

@@ -1,0 +1,359 @@
+//! Runtime values as Rust expressions: every constant a generated crate holds is emitted from
+//! the very value the host flies, so the crate and the host verification cannot drift apart.
+//!
+//! Floats are printed in their shortest form that reads back to the same `f32`, so the
+//! emitted constant is bit-for-bit the value computed here.
+
+use proc_macro2::{Literal, TokenStream};
+use quote::quote;
+use rotorgen_runtime::allocation::AllocatorData;
+use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
+use rotorgen_runtime::control::cascade::CascadeConfig;
+use rotorgen_runtime::control::lqr::LqrGains;
+use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
+use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
+use rotorgen_runtime::control::rate::RateGains;
+
+/// A value that can be written as a Rust constant expression.
+pub trait Emit {
+    /// The expression.
+    fn emit(&self) -> TokenStream;
+}
+
+/// The shortest decimal text that parses back to exactly `v` (finite `v`), always in float
+/// syntax (`1.0`, `2.5e-7`), without sign.
+pub fn float_text(v: f32) -> String {
+    let a = v.abs();
+    let text = if a != 0.0 && !(1e-4..1e7).contains(&a) {
+        format!("{a:e}")
+    } else {
+        format!("{a}")
+    };
+    if text.contains(['.', 'e']) {
+        text
+    } else {
+        format!("{text}.0")
+    }
+}
+
+impl Emit for f32 {
+    fn emit(&self) -> TokenStream {
+        let v = *self;
+        if v.is_nan() {
+            return quote!(f32::NAN);
+        }
+        if v.is_infinite() {
+            return if v > 0.0 {
+                quote!(f32::INFINITY)
+            } else {
+                quote!(f32::NEG_INFINITY)
+            };
+        }
+        let lit: TokenStream = match float_text(v).parse() {
+            Ok(t) => t,
+            // float_text only produces digits, '.', 'e' and '-' in the exponent.
+            Err(_) => quote!(f32::NAN),
+        };
+        if v.is_sign_negative() {
+            quote!(-#lit)
+        } else {
+            lit
+        }
+    }
+}
+
+impl Emit for u32 {
+    fn emit(&self) -> TokenStream {
+        let lit = Literal::u32_unsuffixed(*self);
+        quote!(#lit)
+    }
+}
+
+impl Emit for usize {
+    fn emit(&self) -> TokenStream {
+        let lit = Literal::usize_unsuffixed(*self);
+        quote!(#lit)
+    }
+}
+
+impl Emit for bool {
+    fn emit(&self) -> TokenStream {
+        if *self { quote!(true) } else { quote!(false) }
+    }
+}
+
+impl<T: Emit, const K: usize> Emit for [T; K] {
+    fn emit(&self) -> TokenStream {
+        let items = self.iter().map(Emit::emit);
+        quote!([#(#items),*])
+    }
+}
+
+impl<T: Emit> Emit for Option<T> {
+    fn emit(&self) -> TokenStream {
+        match self {
+            Some(v) => {
+                let v = v.emit();
+                quote!(Some(#v))
+            }
+            None => quote!(None),
+        }
+    }
+}
+
+// The structs below are destructured exhaustively: a field added to a runtime type fails to
+// compile here instead of silently taking a default in generated crates.
+
+impl Emit for VehicleLimits {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            mass,
+            gravity,
+            min_thrust,
+            max_thrust,
+        } = self;
+        let (mass, gravity, min_thrust, max_thrust) = (
+            mass.emit(),
+            gravity.emit(),
+            min_thrust.emit(),
+            max_thrust.emit(),
+        );
+        quote!(VehicleLimits { mass: #mass, gravity: #gravity, min_thrust: #min_thrust,
+            max_thrust: #max_thrust })
+    }
+}
+
+impl Emit for PositionGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            kp,
+            kv,
+            ki,
+            max_speed,
+            max_accel,
+            max_integral,
+            tan_max_tilt,
+        } = self;
+        let (kp, kv, ki) = (kp.emit(), kv.emit(), ki.emit());
+        let (max_speed, max_accel, max_integral, tan_max_tilt) = (
+            max_speed.emit(),
+            max_accel.emit(),
+            max_integral.emit(),
+            tan_max_tilt.emit(),
+        );
+        quote!(PositionGains { kp: #kp, kv: #kv, ki: #ki, max_speed: #max_speed,
+            max_accel: #max_accel, max_integral: #max_integral, tan_max_tilt: #tan_max_tilt })
+    }
+}
+
+impl Emit for AttitudeLaw {
+    fn emit(&self) -> TokenStream {
+        match self {
+            AttitudeLaw::Geometric => quote!(AttitudeLaw::Geometric),
+            AttitudeLaw::Euler => quote!(AttitudeLaw::Euler),
+        }
+    }
+}
+
+impl Emit for AttitudeGains {
+    fn emit(&self) -> TokenStream {
+        let Self { kp, max_rate } = self;
+        let (kp, max_rate) = (kp.emit(), max_rate.emit());
+        quote!(AttitudeGains { kp: #kp, max_rate: #max_rate })
+    }
+}
+
+impl Emit for RateGains<f32> {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            kp,
+            ki,
+            kd,
+            derivative_cutoff,
+            error_limit,
+            output_limit,
+            integral_limit,
+        } = self;
+        let (kp, ki, kd, cutoff) = (kp.emit(), ki.emit(), kd.emit(), derivative_cutoff.emit());
+        let (error_limit, output_limit, integral_limit) = (
+            error_limit.emit(),
+            output_limit.emit(),
+            integral_limit.emit(),
+        );
+        quote!(RateGains { kp: #kp, ki: #ki, kd: #kd, derivative_cutoff: #cutoff,
+            error_limit: #error_limit, output_limit: #output_limit,
+            integral_limit: #integral_limit })
+    }
+}
+
+impl<const N: usize> Emit for AllocatorData<N, f32> {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            rotor_wrench,
+            rows,
+            row_index,
+            row_weight,
+            columns,
+            u_scale,
+            u_scale_inv,
+            gamma,
+            x_pref,
+            wrench_gain,
+            u_offset,
+            multiplier_tolerance,
+            max_iterations,
+        } = self;
+        let (rotor_wrench, rows, row_index, row_weight) = (
+            rotor_wrench.emit(),
+            rows.emit(),
+            row_index.emit(),
+            row_weight.emit(),
+        );
+        let (columns, u_scale, u_scale_inv, gamma) = (
+            columns.emit(),
+            u_scale.emit(),
+            u_scale_inv.emit(),
+            gamma.emit(),
+        );
+        let (x_pref, wrench_gain, u_offset) = (x_pref.emit(), wrench_gain.emit(), u_offset.emit());
+        let (tolerance, max_iterations) = (multiplier_tolerance.emit(), max_iterations.emit());
+        quote!(AllocatorData { rotor_wrench: #rotor_wrench, rows: #rows, row_index: #row_index,
+            row_weight: #row_weight, columns: #columns, u_scale: #u_scale,
+            u_scale_inv: #u_scale_inv, gamma: #gamma, x_pref: #x_pref,
+            wrench_gain: #wrench_gain, u_offset: #u_offset, multiplier_tolerance: #tolerance,
+            max_iterations: #max_iterations })
+    }
+}
+
+impl<const N: usize> Emit for MotorMap<N> {
+    fn emit(&self) -> TokenStream {
+        let Self { slope, offset } = self;
+        let (slope, offset) = (slope.emit(), offset.emit());
+        quote!(MotorMap { slope: #slope, offset: #offset })
+    }
+}
+
+impl Emit for SpeedGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            kp,
+            ki,
+            max_integral,
+        } = self;
+        let (kp, ki, max_integral) = (kp.emit(), ki.emit(), max_integral.emit());
+        quote!(SpeedGains { kp: #kp, ki: #ki, max_integral: #max_integral })
+    }
+}
+
+impl Emit for LqrGains {
+    fn emit(&self) -> TokenStream {
+        let Self { k, lag_decay } = self;
+        let (k, lag_decay) = (k.emit(), lag_decay.emit());
+        quote!(LqrGains { k: #k, lag_decay: #lag_decay })
+    }
+}
+
+/// The pieces of a [`CascadeConfig`], each emitted as its own documented constant; the
+/// configuration itself refers to them by these names.
+pub struct ConfigParts {
+    /// `(constant name, type, expression)` per part, in the order the config lists them.
+    pub parts: Vec<(&'static str, TokenStream, TokenStream)>,
+    /// The `CascadeConfig` expression referring to the parts.
+    pub config: TokenStream,
+}
+
+/// Splits `config` into named constants.
+pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
+    let CascadeConfig {
+        period,
+        attitude_divider,
+        position_divider,
+        vehicle,
+        inertia,
+        position,
+        attitude_law,
+        attitude,
+        rate,
+        allocator,
+        omega_min,
+        omega_max,
+        max_step,
+        motor,
+        lqr,
+        speed_loop,
+    } = config;
+    let parts = vec![
+        ("VEHICLE_LIMITS", quote!(VehicleLimits), vehicle.emit()),
+        ("INERTIA", quote!([[f32; 3]; 3]), inertia.emit()),
+        ("POSITION_GAINS", quote!(PositionGains), position.emit()),
+        ("ATTITUDE_LAW", quote!(AttitudeLaw), attitude_law.emit()),
+        ("ATTITUDE_GAINS", quote!(AttitudeGains), attitude.emit()),
+        ("RATE_GAINS", quote!(RateGains<f32>), rate.emit()),
+        (
+            "ALLOCATOR",
+            quote!(AllocatorData<ROTOR_COUNT>),
+            allocator.emit(),
+        ),
+        ("OMEGA_MIN", quote!([f32; ROTOR_COUNT]), omega_min.emit()),
+        ("OMEGA_MAX", quote!([f32; ROTOR_COUNT]), omega_max.emit()),
+        (
+            "MAX_SPEED_STEP",
+            quote!([f32; ROTOR_COUNT]),
+            max_step.emit(),
+        ),
+        ("MOTOR_MAP", quote!(MotorMap<ROTOR_COUNT>), motor.emit()),
+        ("LQR_GAINS", quote!(Option<LqrGains>), lqr.emit()),
+        ("SPEED_LOOP", quote!(Option<SpeedGains>), speed_loop.emit()),
+    ];
+    let (period, attitude_divider, position_divider) = (
+        period.emit(),
+        attitude_divider.emit(),
+        position_divider.emit(),
+    );
+    let config = quote!(CascadeConfig {
+        period: #period,
+        attitude_divider: #attitude_divider,
+        position_divider: #position_divider,
+        vehicle: VEHICLE_LIMITS,
+        inertia: INERTIA,
+        position: POSITION_GAINS,
+        attitude_law: ATTITUDE_LAW,
+        attitude: ATTITUDE_GAINS,
+        rate: RATE_GAINS,
+        allocator: ALLOCATOR,
+        omega_min: OMEGA_MIN,
+        omega_max: OMEGA_MAX,
+        max_step: MAX_SPEED_STEP,
+        motor: MOTOR_MAP,
+        lqr: LQR_GAINS,
+        speed_loop: SPEED_LOOP,
+    });
+    ConfigParts { parts, config }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn every_finite_f32_reads_back_bit_for_bit(bits in any::<u32>()) {
+            let v = f32::from_bits(bits);
+            prop_assume!(v.is_finite());
+            let text = float_text(v);
+            let back: f32 = text.parse().map_err(|e| TestCaseError::fail(format!("{text}: {e}")))?;
+            prop_assert_eq!(back.to_bits(), v.abs().to_bits(), "{}", text);
+            // Rust float-literal syntax: a '.' or an exponent, so `1` never reads as an integer.
+            prop_assert!(text.contains(['.', 'e']));
+        }
+    }
+
+    #[test]
+    fn negative_values_and_specials_emit_as_expressions() {
+        assert_eq!((-2.5f32).emit().to_string(), "- 2.5");
+        assert_eq!(1e-7f32.emit().to_string(), "1e-7");
+        assert_eq!(f32::INFINITY.emit().to_string(), "f32 :: INFINITY");
+        assert_eq!([1.0f32, 0.0].emit().to_string(), "[1.0 , 0.0]");
+    }
+}

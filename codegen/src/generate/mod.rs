@@ -1,0 +1,441 @@
+//! Code generation: from a checked spec to a tailored `no_std` controller crate.
+//!
+//! [`generate`] computes every file of the crate in memory ([`GeneratedCrate`]); [`output`]
+//! writes it atomically, only where content changed, or compares it with what is on disk
+//! (`--check`). Rust source goes `quote!` -> `syn` -> `prettyplease`; other text comes from the
+//! askama templates in `templates/crate/`. Every file starts with an `@generated` line naming
+//! the spec file and its SHA-256; nothing depends on the time, the machine or absolute paths.
+
+pub mod library;
+pub mod literal;
+pub mod output;
+mod tests_rs;
+mod text;
+
+use std::collections::BTreeMap;
+
+use sha2::{Digest, Sha256};
+use synth::LoadedSpec;
+use synth::allocation::{AllocationProblem, AllocationSettings};
+
+use literal::ConfigParts;
+
+/// Where the generated crate finds the workspace crates it depends on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GenerateSettings {
+    /// Path of the runtime crate relative to the generated crate's directory.
+    pub runtime_path: String,
+    /// Path of the `synth` crate (the simulator its tests fly) relative to the crate.
+    pub synth_path: String,
+}
+
+impl Default for GenerateSettings {
+    /// The layout of this repository: crates in `generated/<name>/`.
+    fn default() -> Self {
+        Self {
+            runtime_path: "../../runtime".into(),
+            synth_path: "../../synth".into(),
+        }
+    }
+}
+
+impl GenerateSettings {
+    /// Sets [`GenerateSettings::runtime_path`].
+    pub fn runtime_path(mut self, path: impl Into<String>) -> Self {
+        self.runtime_path = path.into();
+        self
+    }
+
+    /// Sets [`GenerateSettings::synth_path`].
+    pub fn synth_path(mut self, path: impl Into<String>) -> Self {
+        self.synth_path = path.into();
+        self
+    }
+}
+
+/// Why a crate could not be generated.
+#[derive(Debug, thiserror::Error)]
+pub enum GenerateError {
+    /// The airframe has more rotors than the runtime supports or its tables could not be
+    /// built.
+    #[error("{spec}: cannot build the controller constants: {reason}")]
+    Constants {
+        /// Spec file name.
+        spec: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The analysis failed (a bug or a solver breakdown).
+    #[error("{spec}: analysis failed: {reason}")]
+    Analysis {
+        /// Spec file name.
+        spec: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// Emitted Rust did not parse (a generator bug).
+    #[error("{file}: emitted Rust does not parse: {reason}")]
+    Syntax {
+        /// File being emitted.
+        file: String,
+        /// Parser message.
+        reason: String,
+    },
+    /// A template failed to render (a generator bug).
+    #[error("{file}: template failed: {reason}")]
+    Template {
+        /// File being emitted.
+        file: String,
+        /// Renderer message.
+        reason: String,
+    },
+}
+
+/// A generated crate: file contents by path relative to the crate directory (sorted).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GeneratedCrate {
+    /// The spec's `name`, which is also the crate's.
+    pub name: String,
+    /// Path -> content.
+    pub files: BTreeMap<String, String>,
+}
+
+/// Everything the emitted files say, computed once in f64 from the spec.
+pub struct Facts {
+    /// Spec name (crate name).
+    pub name: String,
+    /// Spec file name (no directory: output must not depend on where the spec lives).
+    pub file_name: String,
+    /// SHA-256 of the spec text, hex.
+    pub hash: String,
+    /// The spec's description.
+    pub description: Option<String>,
+    /// Rotors.
+    pub rotor_count: usize,
+    /// Vehicle mass, kg.
+    pub mass_kg: f64,
+    /// Base period, s.
+    pub period_s: f64,
+    /// Attitude loop divider.
+    pub attitude_divider: u32,
+    /// Position loop divider.
+    pub position_divider: u32,
+    /// Effectiveness rows.
+    pub effectiveness: [Vec<f64>; 6],
+    /// `omega_min^2`.
+    pub u_min: Vec<f64>,
+    /// `omega_max^2`.
+    pub u_max: Vec<f64>,
+    /// `W_v` diagonal.
+    pub output_weights: Vec<f64>,
+    /// `W_u` diagonal.
+    pub input_weights: Vec<f64>,
+    /// Preferred `u`.
+    pub u_pref: Vec<f64>,
+    /// Hover rotor speeds, rad/s.
+    pub hover_speed: Vec<f64>,
+    /// The runtime configuration, split into constants.
+    pub config: ConfigParts,
+    /// Rotors (1-based) whose failure the analysis calls controllable.
+    pub controllable_failures: Vec<usize>,
+    /// The analysis, for the README.
+    pub analysis: synth::Analysis,
+    /// The design, for the README.
+    pub design: synth::control::Design,
+    /// Hover throttle per rotor from the motor map.
+    pub hover_throttle: Vec<f64>,
+    /// Where the workspace crates are.
+    pub settings: GenerateSettings,
+}
+
+/// The first line of every generated file, without comment syntax.
+pub fn header(file_name: &str, hash: &str) -> String {
+    format!(
+        "@generated by rotorgen from {file_name} (sha256 {hash}). Do not edit: regenerate with \
+         `rotorgen generate`."
+    )
+}
+
+/// Description text made safe for Markdown docs: no code blocks (rustdoc would compile and
+/// run them), no raw HTML, no control characters. Line breaks are kept.
+pub fn plain_text(text: &str) -> String {
+    text.lines()
+        .map(|line| {
+            let mut out = String::new();
+            for c in line.trim_start().chars() {
+                match c {
+                    '`' | '~' | '<' | '>' | '&' | '\\' | '*' | '_' | '[' | ']' | '#' | '|' => {
+                        out.push('\\');
+                        out.push(c);
+                    }
+                    c if c.is_control() => out.push(' '),
+                    c => out.push(c),
+                }
+            }
+            out.trim_end().to_string()
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// `text` with each line broken at spaces to at most `width` characters where possible.
+pub fn wrap(text: &str, width: usize) -> String {
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let mut current = String::new();
+        for word in line.split(' ').filter(|w| !w.is_empty()) {
+            if !current.is_empty() && current.chars().count() + 1 + word.chars().count() > width {
+                out.push(std::mem::take(&mut current));
+            }
+            if !current.is_empty() {
+                current.push(' ');
+            }
+            current.push_str(word);
+        }
+        out.push(current);
+    }
+    out.join("\n")
+}
+
+impl Facts {
+    /// The header line.
+    pub fn header(&self) -> String {
+        header(&self.file_name, &self.hash)
+    }
+
+    /// The crate-level documentation, including a doc-tested 1 kHz loop example.
+    pub fn crate_doc(&self) -> String {
+        let mut doc = format!(
+            "Flight controller for the `{}` airframe ({} rotors), generated by rotorgen from\n\
+             `{}`.\n",
+            self.name, self.rotor_count, self.file_name
+        );
+        if let Some(d) = &self.description {
+            doc.push('\n');
+            doc.push_str(&wrap(&plain_text(d), 96));
+            doc.push('\n');
+        }
+        doc.push_str(&format!(
+            "\nEverything airframe-specific is a constant here, computed by rotorgen in f64 and\n\
+             rounded once to f32; the control laws and the allocator are the `rotorgen-runtime`\n\
+             crate's. No heap, no panicking paths, bounded work per call.\n\n\
+             # Example: the control loop\n\n\
+             ```\n\
+             use {name}::{{CONTROL_PERIOD_S, Controller, Setpoint, State}};\n\n\
+             let mut controller = Controller::new();\n\
+             let hold = Setpoint {{ position: [0.0, 0.0, -1.0], ..Setpoint::default() }};\n\
+             // Every CONTROL_PERIOD_S ({hz:.0} Hz): read the estimator, step, write the ESCs.\n\
+             for _ in 0..3 {{\n\
+             \x20   let state = State::LEVEL; // from your estimator\n\
+             \x20   let out = controller.step(&state, &hold);\n\
+             \x20   assert!(out.throttle.iter().all(|t| (0.0..=1.0).contains(t)));\n\
+             \x20   // write out.throttle (or out.rotor_speed) to the ESCs\n\
+             }}\n\
+             // A rotor stops: tell the controller, the same code flies on.\n\
+             controller.set_failed_rotors(1 << 0);\n\
+             # let _ = CONTROL_PERIOD_S;\n\
+             ```\n",
+            name = self.name,
+            hz = 1.0 / self.period_s
+        ));
+        doc
+    }
+}
+
+/// The documentation of each configuration constant: where its numbers came from.
+pub fn part_doc(name: &str) -> &'static str {
+    match name {
+        "VEHICLE_LIMITS" => {
+            "Mass (kg), gravity (m/s^2) and the total thrust range (N) the position loop may ask\n\
+             for: from `[body]` and the rotors' speed limits."
+        }
+        "INERTIA" => "Inertia about the centre of gravity, body FRD, kg m^2, from `[body]`.",
+        "POSITION_GAINS" => {
+            "Position (P, 1/s) and velocity (PI, 1/s and 1/s^2) gains with the speed,\n\
+             acceleration and tilt limits: designed by rotorgen for `[control]`'s velocity and\n\
+             position bandwidths (defaults from the airframe), see `rotorgen check`."
+        }
+        "ATTITUDE_LAW" => "The attitude law chosen by `[control] attitude`.",
+        "ATTITUDE_GAINS" => {
+            "Attitude gains (rad/s per rad) and body-rate limits (rad/s): designed for the\n\
+             attitude bandwidth; the limits come from `[control] max_rate` or the airframe."
+        }
+        "RATE_GAINS" => {
+            "Rate-loop PID (N m per rad/s, per rad, per rad/s^2), derivative filter (rad/s) and\n\
+             limits: designed on the discrete model with motor lag and one period of delay."
+        }
+        "ALLOCATOR" => {
+            "Allocation tables, precomputed in f64: normalised weighted effectiveness, the\n\
+             unconstrained solution and the active-set iteration bound (3 n + 6)."
+        }
+        "OMEGA_MIN" => "Lower speed limit per rotor, rad/s (`omega_min`).",
+        "OMEGA_MAX" => "Upper speed limit per rotor, rad/s (`omega_max`).",
+        "MAX_SPEED_STEP" => {
+            "Largest speed change per base period per rotor, rad/s: `max_acceleration` (or\n\
+             `omega_max / time_constant`) times the period."
+        }
+        "MOTOR_MAP" => {
+            "ESC map per rotor: `throttle = slope * w + offset`, from each rotor's `esc`."
+        }
+        "LQR_GAINS" => "Full-state LQR gains when `[control] synthesis = \"lqr\"`, else `None`.",
+        "SPEED_LOOP" => {
+            "Rotor speed PI around the motor map when `[control] rotor_speed_feedback`, else\n\
+             `None`."
+        }
+        _ => "A configuration constant.",
+    }
+}
+
+macro_rules! config_for {
+    ($airframe:expr, $design:expr, $($n:literal)*) => {
+        match $airframe.rotor_count() {
+            $($n => synth::control::cascade_config::<$n>($airframe, $design)
+                .map(|c| literal::config_parts(&c)),)*
+            _ => None,
+        }
+    };
+}
+
+fn sha256_hex(text: &str) -> String {
+    Sha256::digest(text.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// File name of a spec path, as it appears in headers.
+fn file_name(spec: &LoadedSpec) -> String {
+    spec.path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_else(|| format!("{}.toml", spec.airframe.name))
+}
+
+/// Computes the facts for `spec`.
+pub fn facts(spec: &LoadedSpec, settings: &GenerateSettings) -> Result<Facts, GenerateError> {
+    let a = &spec.airframe;
+    let d = &spec.control;
+    let name = file_name(spec);
+    let config = config_for!(a, d,
+        1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
+    .ok_or_else(|| GenerateError::Constants {
+        spec: name.clone(),
+        reason: format!(
+            "{} rotors: the runtime supports 1 to {}",
+            a.rotor_count(),
+            synth::spec::MAX_ROTORS
+        ),
+    })?;
+    let analysis = synth::analyse(a).map_err(|e| GenerateError::Analysis {
+        spec: name.clone(),
+        reason: e.to_string(),
+    })?;
+    let problem = AllocationProblem::new(a, AllocationSettings::from_spec(a));
+    let effectiveness =
+        std::array::from_fn(|k| (0..a.rotor_count()).map(|i| problem.b[(k, i)]).collect());
+    let hover_speed = analysis.hover.omega.clone();
+    let hover_throttle = a
+        .rotors
+        .iter()
+        .zip(&hover_speed)
+        .map(|(r, w)| (r.esc.a * w + r.esc.b).clamp(0.0, 1.0))
+        .collect();
+    let controllable_failures = analysis
+        .failures
+        .iter()
+        .filter(|f| f.controllable)
+        .map(|f| f.rotor)
+        .collect();
+    Ok(Facts {
+        name: a.name.clone(),
+        file_name: name,
+        hash: sha256_hex(&spec.text),
+        description: a.description.clone(),
+        rotor_count: a.rotor_count(),
+        mass_kg: a.body.mass,
+        period_s: d.period(),
+        attitude_divider: d.attitude_divider,
+        position_divider: d.position_divider,
+        effectiveness,
+        u_min: problem.u_min.clone(),
+        u_max: problem.u_max.clone(),
+        output_weights: problem.output_weights.to_vec(),
+        input_weights: problem.input_weights.clone(),
+        u_pref: problem.u_pref.clone(),
+        hover_speed,
+        config,
+        controllable_failures,
+        analysis,
+        design: d.clone(),
+        hover_throttle,
+        settings: settings.clone(),
+    })
+}
+
+/// Formats emitted Rust: `syn` parses it (so a generator bug cannot emit invalid code) and
+/// `prettyplease` prints it; the `@generated` line goes first.
+pub fn rust_file(
+    file: &str,
+    header: &str,
+    tokens: proc_macro2::TokenStream,
+) -> Result<String, GenerateError> {
+    let mut parsed: syn::File = syn::parse2(tokens).map_err(|e| GenerateError::Syntax {
+        file: file.into(),
+        reason: e.to_string(),
+    })?;
+    // `cargo fmt --all` reaches the generated crates (they are workspace members); skipping
+    // every item keeps prettyplease's layout, so `generate --check` stays true after it.
+    let skip: syn::Attribute = syn::parse_quote!(#[rustfmt::skip]);
+    for item in &mut parsed.items {
+        if let Some(attrs) = item_attrs(item) {
+            attrs.push(skip.clone());
+        }
+    }
+    Ok(format!("// {header}\n{}", prettyplease::unparse(&parsed)))
+}
+
+fn item_attrs(item: &mut syn::Item) -> Option<&mut Vec<syn::Attribute>> {
+    use syn::Item;
+    Some(match item {
+        Item::Const(i) => &mut i.attrs,
+        Item::Enum(i) => &mut i.attrs,
+        Item::Fn(i) => &mut i.attrs,
+        Item::Impl(i) => &mut i.attrs,
+        Item::Mod(i) => &mut i.attrs,
+        Item::Static(i) => &mut i.attrs,
+        Item::Struct(i) => &mut i.attrs,
+        Item::Trait(i) => &mut i.attrs,
+        Item::Type(i) => &mut i.attrs,
+        Item::Use(i) => &mut i.attrs,
+        _ => return None,
+    })
+}
+
+/// Generates the crate for `spec` in memory.
+pub fn generate(
+    spec: &LoadedSpec,
+    settings: &GenerateSettings,
+) -> Result<GeneratedCrate, GenerateError> {
+    let f = facts(spec, settings)?;
+    let header = f.header();
+    let mut files = BTreeMap::new();
+    files.insert(
+        "src/lib.rs".to_string(),
+        rust_file("src/lib.rs", &header, library::lib_rs(&f))?,
+    );
+    files.insert(
+        "tests/closed_loop.rs".to_string(),
+        rust_file("tests/closed_loop.rs", &header, tests_rs::closed_loop(&f))?,
+    );
+    files.insert("Cargo.toml".to_string(), text::cargo_toml(&f)?);
+    files.insert("README.md".to_string(), text::readme(&f)?);
+    // The tests fly the model of exactly this spec; a copy keeps the crate self-contained.
+    files.insert(
+        "spec.toml".to_string(),
+        format!("# {header}\n{}", spec.text),
+    );
+    Ok(GeneratedCrate {
+        name: f.name.clone(),
+        files,
+    })
+}

@@ -1,0 +1,123 @@
+//! The generated crate's `tests/closed_loop.rs`: the control-law issue's acceptance scenarios,
+//! flown on the nonlinear model of the crate's own spec through the crate's public API only.
+//! Thresholds live once, in `synth::verify`.
+
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+
+use super::Facts;
+
+/// Monte Carlo runs per generated crate (seeds 0 to this); `rotorgen verify` and synth's tests
+/// run the large campaigns.
+pub const MONTE_CARLO_RUNS: u64 = 100;
+
+/// The tokens of `tests/closed_loop.rs`.
+pub fn closed_loop(f: &Facts) -> TokenStream {
+    let krate = format_ident!("{}", f.name);
+    let failures = f.controllable_failures.iter().map(|k| {
+        let test = format_ident!("rotor_{}_failure_keeps_hovering_with_bounded_yaw_rate", k);
+        quote! {
+            #[test]
+            fn #test() {
+                run(Check::RotorFailure(#k));
+            }
+        }
+    });
+    let runs = MONTE_CARLO_RUNS;
+    let failure_count = f.controllable_failures.len();
+    quote! {
+        //! Closed-loop acceptance of this crate's `Controller`, through its public API, on the
+        //! nonlinear model of `spec.toml`. Thresholds: `synth::verify`.
+
+        use rotorgen_runtime::control::cascade::VehicleState;
+        use rotorgen_runtime::control::position::PositionSetpoint;
+        use synth::verify::{ApiController, Check, check};
+        use #krate::{CONFIG, CONTROL_PERIOD_S, Controller, ROTOR_COUNT, Setpoint, State};
+
+        /// The crate's controller behind the simulator's step interface.
+        struct Api(Controller);
+
+        impl ApiController for Api {
+            fn period(&self) -> f64 {
+                f64::from(CONTROL_PERIOD_S)
+            }
+            fn set_failed_rotors(&mut self, mask: u32) {
+                self.0.set_failed_rotors(mask);
+            }
+            fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> Vec<f64> {
+                let state = State {
+                    position: state.position,
+                    velocity: state.velocity,
+                    attitude: state.attitude,
+                    angular_velocity: state.angular_velocity,
+                };
+                let setpoint = Setpoint {
+                    position: setpoint.position,
+                    velocity: setpoint.velocity,
+                    acceleration: setpoint.acceleration,
+                    yaw: setpoint.yaw,
+                    yaw_rate: setpoint.yaw_rate,
+                };
+                let out = self.0.step(&state, &setpoint);
+                out.rotor_speed.iter().map(|w| f64::from(*w)).collect()
+            }
+        }
+
+        fn spec() -> synth::LoadedSpec {
+            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
+            synth::load(std::path::Path::new(path)).expect("spec.toml loads")
+        }
+
+        fn run(c: Check) {
+            let spec = spec();
+            match check(&spec.airframe, c, &mut Api(Controller::new())) {
+                Ok(v) => println!("{}", v.summary),
+                Err(e) => panic!("{e}"),
+            }
+        }
+
+        #[test]
+        fn constants_are_exactly_the_host_design_of_the_spec() {
+            let spec = spec();
+            let host = synth::control::cascade_config::<ROTOR_COUNT>(&spec.airframe, &spec.control)
+                .expect("host configuration");
+            assert_eq!(CONFIG, host);
+            assert_eq!(
+                synth::verify::controllable_failures(&spec.airframe).len(),
+                #failure_count,
+                "the failure tests below are the analysis's controllable failures"
+            );
+        }
+
+        #[test]
+        fn one_metre_step_settles_within_3_s_and_overshoots_under_10_percent() {
+            run(Check::Step);
+        }
+
+        #[test]
+        fn seed_004_helix_with_its_disturbance_tracks_within_5_cm() {
+            run(Check::Helix);
+        }
+
+        #[test]
+        fn seed_003_octagonal_helix_in_wind_tracks_within_10_cm() {
+            run(Check::OctagonalHelix);
+        }
+
+        #[test]
+        fn hover_in_turbulence_with_sensor_errors_stays_within_bounds() {
+            run(Check::Turbulence);
+        }
+
+        #(#failures)*
+
+        #[test]
+        fn monte_carlo_runs_stay_in_the_envelope() {
+            let spec = spec();
+            let failed: Vec<String> = (0..#runs)
+                .filter_map(|seed| check(&spec.airframe, Check::MonteCarlo(seed), &mut Api(Controller::new())).err())
+                .collect();
+            assert!(failed.is_empty(), "{}", failed.join("\n"));
+        }
+    }
+}

@@ -1,0 +1,273 @@
+//! `rotorgen generate`: one spec or a directory of them, written or checked.
+
+use std::path::{Component, Path, PathBuf};
+use std::process::ExitCode;
+
+use crate::cli::{EXIT_INTERNAL, EXIT_USER_ERROR};
+use crate::generate::output::{self, Change, Difference};
+use crate::generate::{GenerateSettings, GeneratedCrate, generate};
+
+/// The specs a `generate` call covers, in order.
+fn specs(spec: Option<&Path>, all: Option<&Path>) -> Result<Vec<PathBuf>, String> {
+    match (spec, all) {
+        (Some(s), None) => Ok(vec![s.to_path_buf()]),
+        (None, Some(dir)) => {
+            let entries = std::fs::read_dir(dir).map_err(|e| {
+                format!(
+                    "--all: cannot read {}: {e}; expected a directory of specs",
+                    dir.display()
+                )
+            })?;
+            let mut list: Vec<PathBuf> = entries
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+                .collect();
+            list.sort();
+            if list.is_empty() {
+                return Err(format!("--all: {} holds no .toml specs", dir.display()));
+            }
+            Ok(list)
+        }
+        (Some(_), Some(_)) => Err("give either a SPEC or --all DIR, not both".into()),
+        (None, None) => Err("expected a SPEC file or --all DIR".into()),
+    }
+}
+
+/// `path` made absolute without requiring it to exist (`..` and `.` resolved lexically after
+/// the longest existing ancestor is canonicalised).
+fn absolute(path: &Path) -> std::io::Result<PathBuf> {
+    let joined = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir()?.join(path)
+    };
+    let mut existing = joined.clone();
+    let mut rest = Vec::new();
+    while !existing.exists() {
+        match (existing.file_name(), existing.parent()) {
+            (Some(name), Some(parent)) => {
+                rest.push(name.to_os_string());
+                existing = parent.to_path_buf();
+            }
+            _ => break,
+        }
+    }
+    let mut out = existing.canonicalize()?;
+    for part in rest.iter().rev() {
+        match Path::new(part).components().next() {
+            Some(Component::ParentDir) => {
+                out.pop();
+            }
+            Some(Component::CurDir) => {}
+            _ => out.push(part),
+        }
+    }
+    Ok(out)
+}
+
+/// `to` relative to `from` (both absolute), with `/` separators.
+fn relative(from: &Path, to: &Path) -> String {
+    let f: Vec<_> = from.components().collect();
+    let t: Vec<_> = to.components().collect();
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    let mut parts: Vec<String> = vec!["..".into(); f.len() - common];
+    parts.extend(
+        t[common..]
+            .iter()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned()),
+    );
+    if parts.is_empty() {
+        ".".into()
+    } else {
+        parts.join("/")
+    }
+}
+
+fn is_rotorgen_root(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("runtime/Cargo.toml"))
+        .is_ok_and(|t| t.contains("name = \"rotorgen-runtime\""))
+        && dir.join("synth/Cargo.toml").is_file()
+}
+
+/// The rotorgen workspace the crate at `out` should depend on: the nearest enclosing one,
+/// else the one this binary was built from.
+fn workspace_root(out: &Path) -> Option<PathBuf> {
+    let mut dir = out.parent();
+    while let Some(d) = dir {
+        if is_rotorgen_root(d) {
+            return Some(d.to_path_buf());
+        }
+        dir = d.parent();
+    }
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    built.canonicalize().ok().filter(|d| is_rotorgen_root(d))
+}
+
+struct Planned {
+    spec: PathBuf,
+    out: PathBuf,
+    krate: GeneratedCrate,
+}
+
+fn plan(spec: &Path, out: Option<&Path>) -> Result<Planned, (u8, String)> {
+    let loaded = synth::load(spec).map_err(|e| {
+        (
+            EXIT_USER_ERROR,
+            crate::diagnostics::render_spec_error(&e)
+                .trim_end()
+                .to_string(),
+        )
+    })?;
+    let out = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| Path::new("generated").join(&loaded.airframe.name));
+    let abs = absolute(&out).map_err(|e| {
+        (
+            EXIT_USER_ERROR,
+            format!("--out: cannot resolve {}: {e}", out.display()),
+        )
+    })?;
+    let root = workspace_root(&abs).ok_or_else(|| {
+        (
+            EXIT_USER_ERROR,
+            format!(
+                "{}: cannot find the rotorgen workspace (the runtime and synth crates the \
+                 generated crate depends on); generate inside a rotorgen checkout",
+                out.display()
+            ),
+        )
+    })?;
+    let settings = GenerateSettings::default()
+        .runtime_path(relative(&abs, &root.join("runtime")))
+        .synth_path(relative(&abs, &root.join("synth")));
+    let krate = generate(&loaded, &settings).map_err(|e| (EXIT_INTERNAL, format!("error: {e}")))?;
+    Ok(Planned {
+        spec: spec.to_path_buf(),
+        out,
+        krate,
+    })
+}
+
+/// Runs `rotorgen generate`.
+pub fn run(spec: Option<&Path>, all: Option<&Path>, out: Option<&Path>, check: bool) -> ExitCode {
+    let list = match specs(spec, all) {
+        Ok(l) => l,
+        Err(m) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    if out.is_some() && list.len() > 1 {
+        eprintln!("error: --out names one crate's directory; it cannot be used with --all");
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    // Everything is generated in memory before anything is written: one bad spec in --all
+    // leaves every crate as it was.
+    let mut planned = Vec::new();
+    let mut worst = 0u8;
+    for s in &list {
+        match plan(s, out) {
+            Ok(p) => planned.push(p),
+            Err((code, m)) => {
+                eprintln!("{m}");
+                worst = worst.max(code);
+            }
+        }
+    }
+    let mut names = std::collections::BTreeMap::new();
+    for p in &planned {
+        if let Some(first) = names.insert(p.out.clone(), p.spec.clone()) {
+            eprintln!(
+                "error: {} and {} would both generate {}; give them different `name`s",
+                first.display(),
+                p.spec.display(),
+                p.out.display()
+            );
+            worst = worst.max(EXIT_USER_ERROR);
+        }
+    }
+    if worst != 0 {
+        return ExitCode::from(worst);
+    }
+    if check {
+        return run_check(&planned);
+    }
+    for p in &planned {
+        match output::write(&p.krate, &p.out) {
+            Ok(changes) => {
+                let changed = changes
+                    .iter()
+                    .filter(|(_, c)| *c != Change::Unchanged)
+                    .count();
+                println!(
+                    "{}: {} ({} of {} files changed)",
+                    p.spec.display(),
+                    p.out.display(),
+                    changed,
+                    p.krate.files.len()
+                );
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                let code = match e {
+                    output::OutputError::NotGenerated(_) => EXIT_USER_ERROR,
+                    output::OutputError::Io { .. } => EXIT_USER_ERROR,
+                };
+                return ExitCode::from(code);
+            }
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+fn run_check(planned: &[Planned]) -> ExitCode {
+    let mut stale = 0;
+    for p in planned {
+        for (rel, d) in output::differences(&p.krate, &p.out) {
+            stale += 1;
+            let what = match d {
+                Difference::Missing => "missing",
+                Difference::Stale => "differs from what the spec generates",
+                Difference::Extra => "generated earlier but no longer produced",
+            };
+            eprintln!(
+                "stale: {}: {what}; fix with `rotorgen generate {}{}`",
+                p.out.join(&rel).display(),
+                p.spec.display(),
+                if p.out == Path::new("generated").join(&p.krate.name) {
+                    String::new()
+                } else {
+                    format!(" --out {}", p.out.display())
+                }
+            );
+        }
+    }
+    if stale == 0 {
+        println!(
+            "generated crates are up to date ({} checked)",
+            planned.len()
+        );
+        ExitCode::SUCCESS
+    } else {
+        eprintln!("error: {stale} generated file(s) are stale");
+        ExitCode::from(EXIT_INTERNAL)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_paths_walk_up_then_down() {
+        assert_eq!(
+            relative(Path::new("/a/b/generated/x"), Path::new("/a/b/runtime")),
+            "../../runtime"
+        );
+        assert_eq!(
+            relative(Path::new("/tmp/x"), Path::new("/a/runtime")),
+            "../../a/runtime"
+        );
+    }
+}

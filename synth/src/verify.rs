@@ -1,0 +1,283 @@
+//! The closed-loop acceptance checks of a controller, with the control-law issue's thresholds,
+//! for any controller reachable through a plain step function: the synthesised cascade, or a
+//! generated crate's public `Controller` (its generated tests call these through a small
+//! adapter, so they exercise exactly the API firmware uses).
+//!
+//! Each check flies one standard scenario on the nonlinear model of the airframe and returns
+//! the figures it judged, or why it failed.
+
+use rotorgen_runtime::control::cascade::VehicleState;
+use rotorgen_runtime::control::position::PositionSetpoint;
+
+use crate::control::runtime::{FAILURE_DETECTION_S, runtime_inputs};
+use crate::model::Model;
+use crate::sim::{self, Measurement, ReferencePoint, RunResult, Scenario, Trajectory};
+use crate::spec::Airframe;
+
+/// A controller seen through a firmware-style API: fixed period, a failed-rotor mask and one
+/// step from the measured state and the setpoint to rotor speed commands.
+pub trait ApiController {
+    /// Period between steps, s.
+    fn period(&self) -> f64;
+    /// Rotors to treat as stopped: bit `i` = rotor `i + 1`.
+    fn set_failed_rotors(&mut self, mask: u32);
+    /// Rotor speed commands, rad/s.
+    fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> Vec<f64>;
+}
+
+/// Largest settling time (to 2 %) of the 1 m step, s.
+pub const STEP_SETTLING_S: f64 = 3.0;
+/// Largest overshoot of the 1 m step, percent.
+pub const STEP_OVERSHOOT_PCT: f64 = 10.0;
+/// Largest position error on seed 004's helix with its disturbance, m.
+pub const HELIX_ERROR_M: f64 = 0.05;
+/// Largest position error on seed 003's octagonal helix in wind, m.
+pub const OCTAGONAL_HELIX_ERROR_M: f64 = 0.1;
+/// Largest RMS position error hovering in turbulence with sensor errors, m.
+pub const TURBULENCE_RMS_M: f64 = 0.05;
+/// Largest position error hovering in turbulence, m.
+pub const TURBULENCE_MAX_M: f64 = 0.2;
+/// Largest tilt hovering in turbulence, degrees.
+pub const TURBULENCE_TILT_DEG: f64 = 15.0;
+/// Largest position error after a controllable rotor failure, m.
+pub const FAILURE_ERROR_M: f64 = 0.5;
+/// Largest yaw rate after a controllable rotor failure, rad/s.
+pub const FAILURE_YAW_RATE: f64 = 1.0;
+
+/// One acceptance check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Check {
+    /// 1 m step: settling and overshoot.
+    Step,
+    /// Seed 004's helix with its force and torque disturbance.
+    Helix,
+    /// Seed 003's octagonal helix in wind.
+    OctagonalHelix,
+    /// Hover in turbulence with sensor errors.
+    Turbulence,
+    /// Hover while rotor `k` (1-based) stops at t = 5 s, reported to the controller
+    /// [`FAILURE_DETECTION_S`] later.
+    RotorFailure(usize),
+    /// One Monte Carlo run (model error, wind, gust, sensor errors): stay in the envelope.
+    MonteCarlo(u64),
+}
+
+/// What a passing check measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    /// The run.
+    pub run: RunResult,
+    /// One line naming the figures judged.
+    pub summary: String,
+}
+
+struct Adapter<'a, C: ApiController> {
+    inner: &'a mut C,
+    failures: Vec<(f64, u32)>,
+    mask: u32,
+}
+
+impl<C: ApiController> sim::Controller for Adapter<'_, C> {
+    fn period(&self) -> f64 {
+        self.inner.period()
+    }
+
+    fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
+        let due = self
+            .failures
+            .iter()
+            .filter(|(at, _)| *at <= t + 1e-12)
+            .fold(0, |m, (_, bit)| m | bit);
+        if due != self.mask {
+            self.mask = due;
+            self.inner.set_failed_rotors(due);
+        }
+        let (state, setpoint) = runtime_inputs(measurement, reference);
+        self.inner.step(&state, &setpoint)
+    }
+}
+
+/// Flies `scenario` on `airframe`'s model with `controller`; rotor stops in the scenario reach
+/// its failure mask [`FAILURE_DETECTION_S`] after they happen.
+pub fn fly_api<C: ApiController>(
+    airframe: &Airframe,
+    scenario: &Scenario,
+    controller: &mut C,
+) -> RunResult {
+    let failures = scenario
+        .faults
+        .iter()
+        .filter(|f| matches!(f.kind, sim::FaultKind::Stop) && f.rotor < 32)
+        .map(|f| (f.time + FAILURE_DETECTION_S, 1u32 << f.rotor))
+        .collect();
+    let mut adapter = Adapter {
+        inner: controller,
+        failures,
+        mask: 0,
+    };
+    sim::simulate(&Model::from_airframe(airframe), scenario, &mut adapter)
+}
+
+fn scenario(name: &str, airframe: &Airframe) -> Result<Scenario, String> {
+    Scenario::standard(name, airframe.rotor_count())
+        .ok_or_else(|| format!("no standard scenario {name:?}"))
+}
+
+fn judge(ok: bool, summary: String, run: RunResult) -> Result<Verdict, String> {
+    if ok {
+        Ok(Verdict { run, summary })
+    } else {
+        Err(format!("{summary}; metrics {:?}", run.metrics))
+    }
+}
+
+/// Runs one check.
+pub fn check<C: ApiController>(
+    airframe: &Airframe,
+    check: Check,
+    controller: &mut C,
+) -> Result<Verdict, String> {
+    match check {
+        Check::Step => {
+            let s = scenario("step", airframe)?;
+            let Trajectory::Step { from, to, at } = s.trajectory else {
+                return Err("the standard step is not a step".into());
+            };
+            let run = fly_api(airframe, &s, controller);
+            let r = sim::step_response(&run.samples, &from, &to, at);
+            judge(
+                r.settling_time_s < STEP_SETTLING_S
+                    && r.overshoot_pct < STEP_OVERSHOOT_PCT
+                    && run.metrics.envelope_ok,
+                format!(
+                    "step: settling {:.3} s (limit {STEP_SETTLING_S}), overshoot {:.2} % \
+                     (limit {STEP_OVERSHOOT_PCT})",
+                    r.settling_time_s, r.overshoot_pct
+                ),
+                run,
+            )
+        }
+        Check::Helix | Check::OctagonalHelix => {
+            let (name, limit) = if check == Check::Helix {
+                ("helix", HELIX_ERROR_M)
+            } else {
+                ("octagonal_helix", OCTAGONAL_HELIX_ERROR_M)
+            };
+            let run = fly_api(airframe, &scenario(name, airframe)?, controller);
+            let e = run.metrics.max_position_error_m;
+            judge(
+                e < limit && run.metrics.envelope_ok,
+                format!("{name}: max error {e:.4} m (limit {limit} m)"),
+                run,
+            )
+        }
+        Check::Turbulence => {
+            let run = fly_api(airframe, &scenario("turbulence", airframe)?, controller);
+            let m = &run.metrics;
+            let ok = m.rms_position_error_m < TURBULENCE_RMS_M
+                && m.max_position_error_m < TURBULENCE_MAX_M
+                && m.max_tilt_deg < TURBULENCE_TILT_DEG
+                && m.envelope_ok;
+            let summary = format!(
+                "turbulence: rms {:.4} m (limit {TURBULENCE_RMS_M}), max {:.4} m (limit \
+                 {TURBULENCE_MAX_M}), tilt {:.2} deg (limit {TURBULENCE_TILT_DEG})",
+                m.rms_position_error_m, m.max_position_error_m, m.max_tilt_deg
+            );
+            judge(ok, summary, run)
+        }
+        Check::RotorFailure(k) => {
+            let name = format!("rotor_failure_{k}");
+            let run = fly_api(airframe, &scenario(&name, airframe)?, controller);
+            let yaw = crate::control::max_yaw_rate(&run);
+            let e = run.metrics.max_position_error_m;
+            judge(
+                e < FAILURE_ERROR_M && yaw < FAILURE_YAW_RATE && run.metrics.envelope_ok,
+                format!(
+                    "rotor {k} stopped: max error {e:.4} m (limit {FAILURE_ERROR_M} m), yaw \
+                     rate {yaw:.3} rad/s (limit {FAILURE_YAW_RATE})"
+                ),
+                run,
+            )
+        }
+        Check::MonteCarlo(seed) => {
+            let run = fly_api(airframe, &Scenario::monte_carlo(seed), controller);
+            let ok = run.metrics.envelope_ok;
+            let summary = format!(
+                "monte carlo seed {seed}: max error {:.4} m, envelope {}",
+                run.metrics.max_position_error_m,
+                if ok { "kept" } else { "left" }
+            );
+            judge(ok, summary, run)
+        }
+    }
+}
+
+/// Rotors (1-based) whose failure the analysis calls controllable: the failure checks a
+/// controller must pass.
+pub fn controllable_failures(airframe: &Airframe) -> Vec<usize> {
+    match crate::analyse(airframe) {
+        Ok(a) => a
+            .failures
+            .iter()
+            .filter(|f| f.controllable)
+            .map(|f| f.rotor)
+            .collect(),
+        Err(_) => Vec::new(),
+    }
+}
+
+impl ApiController for crate::control::FlightController {
+    fn period(&self) -> f64 {
+        sim::Controller::period(self)
+    }
+    fn set_failed_rotors(&mut self, mask: u32) {
+        crate::control::FlightController::set_failed_rotors(self, mask);
+    }
+    fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> Vec<f64> {
+        self.step_state(state, setpoint).rotor_speed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A controller that never changes the rotor speeds cannot pass: the checks can fail.
+    struct Idle(usize);
+    impl ApiController for Idle {
+        fn period(&self) -> f64 {
+            0.002
+        }
+        fn set_failed_rotors(&mut self, _: u32) {}
+        fn step(&mut self, _: &VehicleState, _: &PositionSetpoint) -> Vec<f64> {
+            vec![0.0; self.0]
+        }
+    }
+
+    fn quad() -> Airframe {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/quad_x.toml");
+        crate::load(std::path::Path::new(path))
+            .expect("example spec loads")
+            .airframe
+    }
+
+    #[test]
+    fn a_controller_that_does_nothing_fails_the_step_and_the_helix() {
+        let a = quad();
+        assert!(check(&a, Check::Step, &mut Idle(4)).is_err());
+        assert!(check(&a, Check::Helix, &mut Idle(4)).is_err());
+    }
+
+    #[test]
+    fn the_synthesised_cascade_passes_the_step_through_the_api_adapter() {
+        let spec = crate::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../specs/quad_x.toml"
+        )))
+        .expect("example spec loads");
+        let mut c = crate::control::FlightController::new(&spec.airframe, &spec.control)
+            .expect("controller");
+        let v = check(&spec.airframe, Check::Step, &mut c).expect("step passes");
+        assert!(v.summary.contains("settling"));
+    }
+}
