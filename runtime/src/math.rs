@@ -163,3 +163,11 @@ mod tests {
         assert!((atan2(0.0, -1.0) - core::f32::consts::PI).abs() < 1e-7);
     }
 }
+
+/// `x` limited to `[lo, hi]` without `f32::clamp`'s panic (it asserts `lo <= hi` and panics on
+/// NaN bounds, a panicking path the firmware link check rejects). `hi` wins when the bounds
+/// cross; a NaN `x` gives `lo` (or `hi` if `lo` is NaN too).
+#[inline]
+pub fn clamp(x: f32, lo: f32, hi: f32) -> f32 {
+    x.max(lo).min(hi)
+}

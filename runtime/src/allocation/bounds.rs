@@ -49,7 +49,7 @@ pub fn bounds<const N: usize>(
             let p = prev.get(i).copied().unwrap_or(w_min);
             let step = max_step.get(i).copied().unwrap_or(0.0);
             if p.is_finite() && step.is_finite() && step >= 0.0 {
-                let p = p.clamp(w_min, w_max);
+                let p = crate::math::clamp(p, w_min, w_max);
                 a = (p - step).max(w_min);
                 b = (p + step).min(w_max);
             } else {

@@ -336,6 +336,16 @@ fn most_violated<const N: usize, T: Real>(
 
 /// Lower bounds below 0 or non-finite become 0; upper bounds below the lower bound or
 /// non-finite become the lower bound.
+/// `a.swap(i, j)` with the bounds tested first: `slice::swap` panics out of bounds, and the
+/// optimiser cannot always prove the pivot indices are in range, which would leave a
+/// panicking path in the firmware (the M4 link check finds those).
+#[inline]
+fn swap<E, const L: usize>(a: &mut [E; L], i: usize, j: usize) {
+    if i < L && j < L {
+        a.swap(i, j);
+    }
+}
+
 #[inline]
 fn sanitise<T: Real>(lo: T, hi: T) -> (T, T) {
     let l = if lo.is_finite() {
@@ -601,10 +611,10 @@ fn orthogonal<const N: usize, T: Real>(
                 best = c;
             }
         }
-        order.swap(j, best);
+        swap(&mut order, j, best);
         // R's columns follow the pivot order, including the entries of earlier rows.
         for row in rr.iter_mut().take(j) {
-            row.swap(j, best);
+            swap(row, j, best);
         }
         let norm = best_norm2.max(T::ZERO).sqrt();
         if j == 0 {

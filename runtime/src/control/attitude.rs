@@ -110,7 +110,7 @@ fn limit(v: &Vec3, max: &Vec3) -> Vec3 {
     let mut out = *v;
     for (x, m) in out.iter_mut().zip(max) {
         let m = m.abs();
-        *x = x.clamp(-m, m);
+        *x = crate::math::clamp(*x, -m, m);
     }
     out
 }

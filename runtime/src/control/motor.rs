@@ -38,7 +38,7 @@ impl<const N: usize> MotorMap<N> {
             *t = if failed || !sigma.is_finite() {
                 0.0
             } else {
-                sigma.clamp(0.0, 1.0)
+                crate::math::clamp(sigma, 0.0, 1.0)
             };
         }
         out
@@ -99,11 +99,11 @@ impl<const N: usize> SpeedLoop<N> {
                 continue;
             }
             let raw = *t + gains.kp * error + *i;
-            let clipped = raw.clamp(0.0, 1.0);
+            let clipped = crate::math::clamp(raw, 0.0, 1.0);
             let increment = gains.ki * error * dt;
             if raw == clipped || (increment > 0.0) != (raw > clipped) {
                 let bound = gains.max_integral.abs();
-                *i = (*i + increment).clamp(-bound, bound);
+                *i = crate::math::clamp((*i + increment), -bound, bound);
             }
             *t = clipped;
         }

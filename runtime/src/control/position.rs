@@ -95,7 +95,7 @@ pub struct PositionController {
 
 /// `v` with each component clipped to `[-limit, limit]` (NaN stays NaN: the cascade rejects it).
 fn bounded(v: &Vec3, limit: f32) -> Vec3 {
-    v.map(|x| x.clamp(-limit, limit))
+    v.map(|x| crate::math::clamp(x, -limit, limit))
 }
 
 fn clamp_norm_xy(v: &mut Vec3, max: f32) -> bool {
@@ -142,7 +142,7 @@ impl PositionController {
         limited |= clamp_norm_xy(&mut v_sp, gains.max_speed);
         let vz_max = gains.max_speed.max(0.0);
         if v_sp[2].abs() > vz_max {
-            v_sp[2] = v_sp[2].clamp(-vz_max, vz_max);
+            v_sp[2] = crate::math::clamp(v_sp[2], -vz_max, vz_max);
             limited = true;
         }
         // Acceleration.
@@ -154,13 +154,13 @@ impl PositionController {
         let unlimited = accel;
         let horizontal_limited = clamp_norm_xy(&mut accel, gains.max_accel);
         let a_max = gains.max_accel.max(0.0);
-        accel[2] = accel[2].clamp(-a_max, a_max);
+        accel[2] = crate::math::clamp(accel[2], -a_max, a_max);
 
         // Force the rotors must make: m (a - g e_z), NED. Vertical first.
         let m = vehicle.mass;
         let mut force = scale(&sub(&accel, &[0.0, 0.0, vehicle.gravity]), m);
         let up_max = vehicle.max_thrust.max(vehicle.min_thrust);
-        let up = (-force[2]).clamp(vehicle.min_thrust, up_max);
+        let up = crate::math::clamp((-force[2]), vehicle.min_thrust, up_max);
         let vertical_limited = up != -force[2];
         force[2] = -up;
         let xy_max = (up * gains.tan_max_tilt.max(0.0)).min(sqrt(up_max * up_max - up * up));
@@ -181,7 +181,7 @@ impl PositionController {
             let clipped = (want - got).abs() > 1.0e-4 * (1.0 + want.abs());
             if !(clipped && (increment > 0.0) == (want > got)) {
                 let bound = gains.max_integral.abs();
-                *i = (*i + increment).clamp(-bound, bound);
+                *i = crate::math::clamp((*i + increment), -bound, bound);
             }
         }
 

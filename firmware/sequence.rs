@@ -1,0 +1,214 @@
+//! The scripted sequence both builds of a generated crate run: the Cortex-M4 image under QEMU
+//! and the host reference. Inputs come from an integer generator and exact f32 arithmetic, so
+//! both see bit-identical inputs; every output is reported as raw bits through the platform.
+//!
+//! The measured calls sit between `begin` and `end` so the instruction counter can attribute
+//! them. Phases, in order:
+//! 1. nominal: hover near the setpoint with small, slowly drifting errors;
+//! 2. saturated: a far setpoint, large attitude and rate errors, and rotor 1 failing half-way
+//!    (the allocator's active-set path, the limits of every loop);
+//! 3. allocate: the allocator alone on random demands inside and far outside what the rotors
+//!    can give, with random single failures.
+
+use airframe::{
+    AllocationStatus, Controller, EFFECTIVENESS, ROTOR_COUNT, Setpoint, State, U_MAX,
+};
+
+/// Calls measured in each phase.
+pub const CALLS_PER_PHASE: u32 = 300;
+
+/// What the sequence needs from the machine it runs on.
+pub trait Platform {
+    /// Reports one output word.
+    fn emit(&mut self, word: u32);
+    /// Just before a measured call.
+    fn begin(&mut self);
+    /// Just after a measured call.
+    fn end(&mut self);
+    /// Marks the unused stack below the caller, so `stack_used` can find the deepest use.
+    fn paint_stack(&mut self);
+    /// Bytes of stack used below the `paint_stack` caller since it ran (0 where unknown).
+    fn stack_used(&mut self) -> u32;
+}
+
+struct Noise(u32);
+
+impl Noise {
+    /// Uniform in [-1, 1), exactly representable.
+    fn next(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        ((self.0 >> 8) as i32 - (1 << 23)) as f32 / (1u32 << 23) as f32
+    }
+    fn vec3(&mut self, scale: f32) -> [f32; 3] {
+        [self.next() * scale, self.next() * scale, self.next() * scale]
+    }
+}
+
+fn emit_output<P: Platform>(p: &mut P, out: &airframe::Output) {
+    for w in out.rotor_speed.iter().chain(out.throttle.iter()) {
+        p.emit(w.to_bits());
+    }
+    p.emit(out.status.iterations);
+    p.emit(u32::from(out.status.saturated) | u32::from(out.status.input_fault) << 1);
+}
+
+fn status_code(s: AllocationStatus) -> u32 {
+    match s {
+        AllocationStatus::Unconstrained => 0,
+        AllocationStatus::Optimal => 1,
+        AllocationStatus::IterationLimit => 2,
+        AllocationStatus::InvalidDemand => 3,
+    }
+}
+
+// One wrapper per phase, so callgrind can attribute each on the host.
+
+// Distinct bodies (the black_box) keep the optimiser from merging the two wrappers.
+
+#[inline(never)]
+fn measured_nominal_step(c: &mut Controller, state: &State, sp: &Setpoint) -> airframe::Output {
+    core::hint::black_box(1u8);
+    step(c, state, sp)
+}
+
+#[inline(never)]
+fn measured_saturated_step(c: &mut Controller, state: &State, sp: &Setpoint) -> airframe::Output {
+    core::hint::black_box(2u8);
+    step(c, state, sp)
+}
+
+#[inline(never)]
+fn measured_allocate(wrench: &[f32; 6], mask: u32) -> airframe::Allocation {
+    allocation(wrench, mask)
+}
+
+#[cfg(not(feature = "baseline"))]
+#[inline(always)]
+fn step(c: &mut Controller, state: &State, sp: &Setpoint) -> airframe::Output {
+    c.step(state, sp)
+}
+
+#[cfg(not(feature = "baseline"))]
+#[inline(always)]
+fn allocation(wrench: &[f32; 6], mask: u32) -> airframe::Allocation {
+    airframe::allocate(wrench, mask)
+}
+
+// The baseline image (flash of everything but the controller) answers without it.
+
+#[cfg(feature = "baseline")]
+#[inline(always)]
+fn step(_: &mut Controller, state: &State, _: &Setpoint) -> airframe::Output {
+    airframe::Output {
+        rotor_speed: [state.position[0]; ROTOR_COUNT],
+        throttle: [0.0; ROTOR_COUNT],
+        u: [0.0; ROTOR_COUNT],
+        wrench: [0.0; 6],
+        status: airframe::Status {
+            allocation: AllocationStatus::Unconstrained,
+            iterations: 0,
+            saturated: false,
+            unallocated: [0.0; 6],
+            limited: false,
+            input_fault: false,
+        },
+    }
+}
+
+#[cfg(feature = "baseline")]
+#[inline(always)]
+fn allocation(wrench: &[f32; 6], _: u32) -> airframe::Allocation {
+    airframe::Allocation {
+        u: [wrench[0]; ROTOR_COUNT],
+        rotor_speed: [0.0; ROTOR_COUNT],
+        achieved: [0.0; 6],
+        unallocated: [0.0; 6],
+        active: airframe::ActiveSet::new(),
+        status: AllocationStatus::Unconstrained,
+        iterations: 0,
+    }
+}
+
+/// Runs the whole sequence.
+pub fn run<P: Platform>(p: &mut P) {
+    p.emit(ROTOR_COUNT as u32);
+    p.emit(core::mem::size_of::<Controller>() as u32);
+    // Empty intervals first: the counter's own overhead, subtracted from every measurement.
+    for _ in 0..3 {
+        p.begin();
+        p.end();
+    }
+    let mut noise = Noise(0x2545_f491);
+    let mut controller = Controller::new();
+    p.paint_stack();
+    let hold = Setpoint {
+        position: [0.0, 0.0, -1.0],
+        ..Setpoint::default()
+    };
+    // Hover: errors that drift slowly (low-pass filtered noise), as an estimator delivers them.
+    let mut drift = [0.0f32; 12];
+    for _ in 0..CALLS_PER_PHASE {
+        for d in drift.iter_mut() {
+            *d = 0.98 * *d + 0.02 * noise.next();
+        }
+        let [px, py, pz, vx, vy, vz, qx, qy, qz, wx, wy, wz] = drift;
+        let state = State {
+            position: [0.2 * px, 0.2 * py, -1.0 + 0.2 * pz],
+            velocity: [0.3 * vx, 0.3 * vy, 0.3 * vz],
+            attitude: [1.0, 0.05 * qx, 0.05 * qy, 0.05 * qz],
+            angular_velocity: [0.3 * wx, 0.3 * wy, 0.3 * wz],
+        };
+        p.begin();
+        let out = measured_nominal_step(&mut controller, &state, &hold);
+        p.end();
+        emit_output(p, &out);
+    }
+    let far = Setpoint {
+        position: [5.0, -5.0, -6.0],
+        velocity: [2.0, -2.0, -1.0],
+        acceleration: [3.0, 0.0, -2.0],
+        yaw: 3.0,
+        yaw_rate: 1.0,
+    };
+    for k in 0..CALLS_PER_PHASE {
+        if k == CALLS_PER_PHASE / 2 {
+            controller.set_failed_rotors(1);
+        }
+        let state = State {
+            position: noise.vec3(1.0),
+            velocity: noise.vec3(3.0),
+            attitude: [0.8, 0.4 + noise.next() * 0.2, -0.3, noise.next() * 0.3],
+            angular_velocity: noise.vec3(4.0),
+        };
+        p.begin();
+        let out = measured_saturated_step(&mut controller, &state, &far);
+        p.end();
+        emit_output(p, &out);
+    }
+    for _ in 0..CALLS_PER_PHASE {
+        // B u for u anywhere from 0 to 1.5 u_max: demands the rotors can and cannot give.
+        let mut wrench = [0.0f32; 6];
+        for (row, w) in EFFECTIVENESS.iter().zip(wrench.iter_mut()) {
+            *w = 0.0;
+            for (b, u_max) in row.iter().zip(U_MAX.iter()) {
+                *w += b * u_max * (0.75 + 0.75 * noise.next());
+            }
+        }
+        let pick = (noise.next() * 0.5 + 0.5) * (ROTOR_COUNT as f32 + 1.0);
+        let mask = if pick >= 1.0 && (pick as u32) <= ROTOR_COUNT as u32 && ROTOR_COUNT < 32 {
+            1u32 << (pick as u32 - 1)
+        } else {
+            0
+        };
+        p.begin();
+        let a = measured_allocate(&wrench, mask);
+        p.end();
+        for u in a.u.iter() {
+            p.emit(u.to_bits());
+        }
+        p.emit(a.iterations);
+        p.emit(status_code(a.status));
+    }
+    let used = p.stack_used();
+    p.emit(used);
+}

@@ -1,0 +1,124 @@
+#!/usr/bin/env bash
+# The Cortex-M4F proof for generated crates (default: every crate under generated/):
+#   1. builds a bare-metal image per crate for thumbv7em-none-eabihf whose panic handler calls
+#      an undefined symbol, so the link fails if any panicking path survives (no-panic check);
+#   2. runs it under QEMU (mps2-an386) on a scripted sequence and compares every output with
+#      the host build of the same crate (f32 within 1e-5 relative);
+#   3. counts executed instructions per step (nominal, saturated) and per allocation on the M4
+#      (QEMU plugin) and on x86-64 (callgrind), and measures flash and RAM.
+# Prints one markdown table row per crate (docs/benchmarks.md); exits non-zero on any failure.
+# See docs/firmware.md.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$PWD
+scripts/m4-toolchain.sh >/dev/null
+work=$root/target/m4
+# Optimisation level of the firmware images: 3 (speed, the default) or "s" / "z" (size).
+opt=${M4_OPT:-3}
+[[ $opt =~ ^[0-3]$ ]] || opt="\"$opt\""
+mkdir -p "$work"
+cc -shared -fPIC -O2 -o "$work/insn-count.so" firmware/insn-count.c
+
+manifest() { # name kind
+    cat <<TOML
+[package]
+name = "$2-$1"
+version = "0.0.0"
+edition = "2024"
+publish = false
+
+[workspace]
+
+[features]
+baseline = []
+find-panics = []
+
+[dependencies]
+airframe = { package = "$1", path = "$root/generated/$1" }
+
+[[bin]]
+name = "$2"
+path = "src/main.rs"
+test = false
+bench = false
+
+[profile.release]
+opt-level = $opt
+lto = "fat"
+codegen-units = 1
+panic = "abort"
+debug = false
+TOML
+}
+
+crates=("$@")
+if [ ${#crates[@]} -eq 0 ]; then
+    for d in generated/*/; do crates+=("$(basename "$d")"); done
+fi
+echo "| Airframe | Rotors | M4 step, hover (median) | M4 step, worst of hover and saturated | M4 allocate alone, worst | x86-64 step, mean hover / saturated | Flash: controller + constants | RAM: controller state + step stack | M4 vs host |"
+echo "|---|---|---|---|---|---|---|---|---|"
+status=0
+for name in "${crates[@]}"; do
+    d=$work/$name
+    for kind in m4 host; do
+        mkdir -p "$d/$kind/src"
+        manifest "$name" "$kind" >"$d/$kind/Cargo.toml.new"
+        cmp -s "$d/$kind/Cargo.toml.new" "$d/$kind/Cargo.toml" 2>/dev/null \
+            && rm "$d/$kind/Cargo.toml.new" || mv "$d/$kind/Cargo.toml.new" "$d/$kind/Cargo.toml"
+        cp -p firmware/sequence.rs "$d/$kind/src/sequence.rs"
+        cp -p "firmware/$kind/main.rs" "$d/$kind/src/main.rs"
+    done
+    log=$d/build.log
+    for variant in baseline full; do
+        features=()
+        [ $variant = baseline ] && features=(--features baseline)
+        if ! scripts/m4-cargo.sh build -q --release --manifest-path "$d/m4/Cargo.toml" "${features[@]}" >"$log" 2>&1; then
+            echo "$name: M4 $variant image failed to build or link (a panicking path?):" >&2
+            cat "$log" >&2
+            status=1
+            continue 2
+        fi
+        cp "$work/target-m4/thumbv7em-none-eabihf/release/m4" "$d/$variant.elf"
+    done
+    cargo build -q --release --manifest-path "$d/host/Cargo.toml" --target-dir "$work/target-host"
+    host=$work/target-host/release/host
+    begin=$(arm-none-eabi-nm "$d/full.elf" | awk '/ rotorgen_mark_begin$/ {print $1}')
+    end=$(arm-none-eabi-nm "$d/full.elf" | awk '/ rotorgen_mark_end$/ {print $1}')
+    begin=$(printf '%x' $((0x$begin & ~1)))
+    end=$(printf '%x' $((0x$end & ~1)))
+    if ! timeout 300 qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic -monitor none \
+        -serial none -semihosting-config enable=on,target=native \
+        -plugin "$work/insn-count.so,begin=$begin,end=$end,out=$d/counts.txt" \
+        -kernel "$d/full.elf" >"$d/qemu.out" 2>&1; then
+        echo "$name: the M4 image failed under QEMU:" >&2
+        tail -5 "$d/qemu.out" >&2
+        status=1
+        continue
+    fi
+    if ! compare=$("$host" "$d/qemu.out" 2>"$d/compare.err"); then
+        echo "$name: M4 and host outputs differ: $compare" >&2
+        head -20 "$d/compare.err" >&2
+        status=1
+        continue
+    fi
+    calls=$(awk -v calls=300 'NR<=3 {if (c == "" || $1 < c) c = $1; next}
+        {print int((NR - 4) / calls), $1 - c}' "$d/counts.txt")
+    hover_median=$(echo "$calls" | awk '$1 == 0 {print $2}' | sort -n | awk '{v[NR] = $1} END {print v[int((NR + 1) / 2)]}')
+    step_worst=$(echo "$calls" | awk '$1 <= 1 && $2 > m {m = $2} END {print m}')
+    alloc_worst=$(echo "$calls" | awk '$1 == 2 && $2 > m {m = $2} END {print m}')
+    x86=()
+    for fn in measured_nominal_step measured_saturated_step; do
+        valgrind --tool=callgrind --callgrind-out-file="$d/cg.out" \
+            --toggle-collect="*$fn*" "$host" --print >/dev/null 2>"$d/cg.err"
+        total=$(grep -E '^(summary|totals):' "$d/cg.out" | head -1 | awk '{print $2}')
+        x86+=($((total / 300)))
+    done
+    read -r ftext fdata _ <<<"$(arm-none-eabi-size -A "$d/full.elf" | awk '$1 ~ /^\.(text|rodata|vector_table)$/ {t += $2} $1 == ".data" {dt += $2} END {print t, dt}')"
+    read -r btext _ <<<"$(arm-none-eabi-size -A "$d/baseline.elf" | awk '$1 ~ /^\.(text|rodata|vector_table)$/ {t += $2} END {print t}')"
+    state=$(echo "$compare" | sed -E 's/.*Controller ([0-9]+) bytes.*/\1/')
+    stack=$(echo "$compare" | sed -E 's/.*step stack ([0-9]+) bytes.*/\1/')
+    rotors=$(head -1 "$d/qemu.out" | tr -d '\r' | xargs -I{} printf '%d' 0x{})
+    same=$(echo "$compare" | sed -E 's/compared ([0-9]+) words: ([0-9]+) bit-identical, largest relative difference ([^,]+),.*/\2 of \1 bit-identical, worst \3/')
+    echo "| $name | $rotors | $hover_median | $step_worst | $alloc_worst | ${x86[0]} / ${x86[1]} | $((ftext - btext)) B | $state + $stack B | $same |"
+done
+exit $status
