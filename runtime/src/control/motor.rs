@@ -103,7 +103,7 @@ impl<const N: usize> SpeedLoop<N> {
             let increment = gains.ki * error * dt;
             if raw == clipped || (increment > 0.0) != (raw > clipped) {
                 let bound = gains.max_integral.abs();
-                *i = crate::math::clamp((*i + increment), -bound, bound);
+                *i = crate::math::clamp(*i + increment, -bound, bound);
             }
             *t = clipped;
         }

@@ -160,7 +160,7 @@ impl PositionController {
         let m = vehicle.mass;
         let mut force = scale(&sub(&accel, &[0.0, 0.0, vehicle.gravity]), m);
         let up_max = vehicle.max_thrust.max(vehicle.min_thrust);
-        let up = crate::math::clamp((-force[2]), vehicle.min_thrust, up_max);
+        let up = crate::math::clamp(-force[2], vehicle.min_thrust, up_max);
         let vertical_limited = up != -force[2];
         force[2] = -up;
         let xy_max = (up * gains.tan_max_tilt.max(0.0)).min(sqrt(up_max * up_max - up * up));
@@ -181,7 +181,7 @@ impl PositionController {
             let clipped = (want - got).abs() > 1.0e-4 * (1.0 + want.abs());
             if !(clipped && (increment > 0.0) == (want > got)) {
                 let bound = gains.max_integral.abs();
-                *i = crate::math::clamp((*i + increment), -bound, bound);
+                *i = crate::math::clamp(*i + increment, -bound, bound);
             }
         }
 
