@@ -100,6 +100,14 @@ pub fn atan2(y: f32, x: f32) -> f32 {
     if y < 0.0 { -a } else { a }
 }
 
+/// `x` limited to `[lo, hi]` without `f32::clamp`'s panic (it asserts `lo <= hi` and panics on
+/// NaN bounds, a panicking path the firmware link check rejects). `hi` wins when the bounds
+/// cross; a NaN `x` gives `lo` (or `hi` if `lo` is NaN too).
+#[inline]
+pub fn clamp(x: f32, lo: f32, hi: f32) -> f32 {
+    x.max(lo).min(hi)
+}
+
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {
@@ -162,12 +170,13 @@ mod tests {
         assert_eq!(atan2(f32::NAN, 1.0), 0.0);
         assert!((atan2(0.0, -1.0) - core::f32::consts::PI).abs() < 1e-7);
     }
-}
 
-/// `x` limited to `[lo, hi]` without `f32::clamp`'s panic (it asserts `lo <= hi` and panics on
-/// NaN bounds, a panicking path the firmware link check rejects). `hi` wins when the bounds
-/// cross; a NaN `x` gives `lo` (or `hi` if `lo` is NaN too).
-#[inline]
-pub fn clamp(x: f32, lo: f32, hi: f32) -> f32 {
-    x.max(lo).min(hi)
+    #[test]
+    fn clamp_never_panics_and_limits_finite_values() {
+        assert_eq!(clamp(5.0, -1.0, 1.0), 1.0);
+        assert_eq!(clamp(-5.0, -1.0, 1.0), -1.0);
+        assert_eq!(clamp(f32::NAN, -1.0, 1.0), -1.0);
+        assert_eq!(clamp(0.5, 1.0, -1.0), -1.0);
+        assert_eq!(clamp(0.5, f32::NAN, f32::NAN), 0.5);
+    }
 }
