@@ -4,13 +4,16 @@
 #
 # rustup here has only the x86-64 target, so the compiler comes from Debian's `rustc-web`
 # packages, unpacked (never installed: they conflict with rustup) into target/m4-toolchain.
-# The linker driver and QEMU are ordinary Debian packages. Idempotent; a second run is instant.
+# The linker driver, QEMU, valgrind and a C compiler (for the counting plugin) are ordinary
+# Debian packages. Idempotent; a second run is instant.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dest="$PWD/target/m4-toolchain"
 need=()
 command -v arm-none-eabi-gcc >/dev/null || need+=(gcc-arm-none-eabi)
 command -v qemu-system-arm >/dev/null || need+=(qemu-system-arm)
+command -v valgrind >/dev/null || need+=(valgrind)
+command -v cc >/dev/null || need+=(gcc)
 if [ ${#need[@]} -gt 0 ]; then
     export DEBIAN_FRONTEND=noninteractive
     apt-get update -qq >&2 || true

@@ -303,12 +303,23 @@ fn sha256_hex(text: &str) -> String {
         .collect()
 }
 
-/// File name of a spec path, as it appears in headers.
+/// File name of a spec path, as it appears in headers and docs: letters, digits and `.-_+`
+/// only (anything else becomes `_`), so a hostile file name cannot end a comment or a line.
 fn file_name(spec: &LoadedSpec) -> String {
-    spec.path
+    let raw = spec
+        .path
         .file_name()
         .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_else(|| format!("{}.toml", spec.airframe.name))
+        .unwrap_or_else(|| format!("{}.toml", spec.airframe.name));
+    raw.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_' | '+') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// Computes the facts for `spec`.

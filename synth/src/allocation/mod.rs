@@ -287,7 +287,7 @@ mod tests {
     use super::*;
 
     const SPEC: &str = r#"
-        name = "alloc"
+        name = "alloc_test"
         [body]
         mass = 1.5
         inertia = [0.03, 0.03, 0.05]
