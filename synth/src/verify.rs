@@ -71,13 +71,13 @@ pub struct Verdict {
     pub summary: String,
 }
 
-struct Adapter<'a, C: ApiController> {
+struct Adapter<'a, C: ApiController + ?Sized> {
     inner: &'a mut C,
     failures: Vec<(f64, u32)>,
     mask: u32,
 }
 
-impl<C: ApiController> sim::Controller for Adapter<'_, C> {
+impl<C: ApiController + ?Sized> sim::Controller for Adapter<'_, C> {
     fn period(&self) -> f64 {
         self.inner.period()
     }
@@ -97,10 +97,11 @@ impl<C: ApiController> sim::Controller for Adapter<'_, C> {
     }
 }
 
-/// Flies `scenario` on `airframe`'s model with `controller`; rotor stops in the scenario reach
-/// its failure mask [`FAILURE_DETECTION_S`] after they happen.
-pub fn fly_api<C: ApiController>(
-    airframe: &Airframe,
+/// Flies `scenario` on `model` with `controller`; rotor stops in the scenario reach its
+/// failure mask [`FAILURE_DETECTION_S`] after they happen (the firmware's failure detector,
+/// which the simulator does not model, is assumed to flag them then).
+pub fn fly_api<C: ApiController + ?Sized>(
+    model: &Model,
     scenario: &Scenario,
     controller: &mut C,
 ) -> RunResult {
@@ -115,7 +116,7 @@ pub fn fly_api<C: ApiController>(
         failures,
         mask: 0,
     };
-    sim::simulate(&Model::from_airframe(airframe), scenario, &mut adapter)
+    sim::simulate(model, scenario, &mut adapter)
 }
 
 fn scenario(name: &str, airframe: &Airframe) -> Result<Scenario, String> {
@@ -143,7 +144,7 @@ pub fn check<C: ApiController>(
             let Trajectory::Step { from, to, at } = s.trajectory else {
                 return Err("the standard step is not a step".into());
             };
-            let run = fly_api(airframe, &s, controller);
+            let run = fly_api(&Model::from_airframe(airframe), &s, controller);
             let r = sim::step_response(&run.samples, &from, &to, at);
             judge(
                 r.settling_time_s < STEP_SETTLING_S
@@ -163,7 +164,11 @@ pub fn check<C: ApiController>(
             } else {
                 ("octagonal_helix", OCTAGONAL_HELIX_ERROR_M)
             };
-            let run = fly_api(airframe, &scenario(name, airframe)?, controller);
+            let run = fly_api(
+                &Model::from_airframe(airframe),
+                &scenario(name, airframe)?,
+                controller,
+            );
             let e = run.metrics.max_position_error_m;
             judge(
                 e < limit && run.metrics.envelope_ok,
@@ -172,7 +177,11 @@ pub fn check<C: ApiController>(
             )
         }
         Check::Turbulence => {
-            let run = fly_api(airframe, &scenario("turbulence", airframe)?, controller);
+            let run = fly_api(
+                &Model::from_airframe(airframe),
+                &scenario("turbulence", airframe)?,
+                controller,
+            );
             let m = &run.metrics;
             let ok = m.rms_position_error_m < TURBULENCE_RMS_M
                 && m.max_position_error_m < TURBULENCE_MAX_M
@@ -187,7 +196,11 @@ pub fn check<C: ApiController>(
         }
         Check::RotorFailure(k) => {
             let name = format!("rotor_failure_{k}");
-            let run = fly_api(airframe, &scenario(&name, airframe)?, controller);
+            let run = fly_api(
+                &Model::from_airframe(airframe),
+                &scenario(&name, airframe)?,
+                controller,
+            );
             let yaw = crate::control::max_yaw_rate(&run);
             let e = run.metrics.max_position_error_m;
             judge(
@@ -200,7 +213,11 @@ pub fn check<C: ApiController>(
             )
         }
         Check::MonteCarlo(seed) => {
-            let run = fly_api(airframe, &Scenario::monte_carlo(seed), controller);
+            let run = fly_api(
+                &Model::from_airframe(airframe),
+                &Scenario::monte_carlo(seed),
+                controller,
+            );
             let ok = run.metrics.envelope_ok;
             let summary = format!(
                 "monte carlo seed {seed}: max error {:.4} m, envelope {}",
@@ -228,7 +245,7 @@ pub fn controllable_failures(airframe: &Airframe) -> Vec<usize> {
 
 impl ApiController for crate::control::FlightController {
     fn period(&self) -> f64 {
-        sim::Controller::period(self)
+        self.period()
     }
     fn set_failed_rotors(&mut self, mask: u32) {
         crate::control::FlightController::set_failed_rotors(self, mask);

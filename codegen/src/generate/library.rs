@@ -66,7 +66,6 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         quote!(#doc pub const #ident: #ty = #value;)
     });
     let config = &f.config.config;
-    let state_docs = docs("The measured vehicle state, from the firmware's estimator.");
     quote! {
         #crate_docs
         #![no_std]
@@ -79,7 +78,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
 
         use rotorgen_runtime::allocation::{AllocatorData, failed_bounds};
         use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
-        use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
+        use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig};
         use rotorgen_runtime::control::lqr::LqrGains;
         use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
         use rotorgen_runtime::control::position::{PositionGains, PositionSetpoint, VehicleLimits};
@@ -87,6 +86,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
 
         pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus};
         pub use rotorgen_runtime::control::cascade::ControlStatus as Status;
+        pub use rotorgen_runtime::control::cascade::VehicleState;
+        pub use rotorgen_runtime::control::cascade::CascadeOutput;
 
         /// Number of rotors; index `i` of every per-rotor array is rotor `i + 1` of the spec.
         pub const ROTOR_COUNT: usize = #n;
@@ -126,28 +127,11 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         /// Everything the runtime cascade needs for this airframe.
         pub const CONFIG: CascadeConfig<ROTOR_COUNT> = #config;
 
-        #state_docs
-        #[derive(Debug, Clone, Copy, PartialEq)]
-        pub struct State {
-            /// Position, world NED, m.
-            pub position: [f32; 3],
-            /// Velocity, world NED, m/s.
-            pub velocity: [f32; 3],
-            /// Attitude quaternion `[w, x, y, z]`, rotating body FRD into world NED.
-            pub attitude: [f32; 4],
-            /// Body angular velocity (FRD), rad/s.
-            pub angular_velocity: [f32; 3],
-        }
-
-        impl State {
-            /// At rest at the origin, level, facing north.
-            pub const LEVEL: Self = Self {
-                position: [0.0; 3],
-                velocity: [0.0; 3],
-                attitude: [1.0, 0.0, 0.0, 0.0],
-                angular_velocity: [0.0; 3],
-            };
-        }
+        /// The measured vehicle state, from the firmware's estimator: `position` (world NED, m),
+        /// `velocity` (world NED, m/s), `attitude` (quaternion `[w, x, y, z]` rotating body FRD
+        /// into world NED), `angular_velocity` (body FRD, rad/s). `State::LEVEL` is at rest at
+        /// the origin, level, facing north.
+        pub type State = VehicleState;
 
         /// What the vehicle should do, world NED.
         #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -164,20 +148,11 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             pub yaw_rate: f32,
         }
 
-        /// One step's commands and how the step went.
-        #[derive(Debug, Clone, Copy, PartialEq)]
-        pub struct Output {
-            /// Rotor speed commands, rad/s (0 for stopped rotors).
-            pub rotor_speed: [f32; ROTOR_COUNT],
-            /// ESC commands from the motor map, 0 to 1.
-            pub throttle: [f32; ROTOR_COUNT],
-            /// `u = w^2` per rotor, rad^2/s^2.
-            pub u: [f32; ROTOR_COUNT],
-            /// Wrench asked of the allocator: Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD.
-            pub wrench: [f32; 6],
-            /// Saturation, the wrench that could not be allocated, limits hit, input faults.
-            pub status: Status,
-        }
+        /// One step's commands and how the step went: `rotor_speed` (rad/s, 0 for stopped
+        /// rotors), `throttle` (0 to 1, from the motor map), `u = w^2` (rad^2/s^2), `wrench` (asked
+        /// of the allocator: Fx, Fy, Fz in N, Mx, My, Mz in N m, body FRD) and `status`
+        /// (saturation, the wrench that could not be allocated, limits hit, input faults).
+        pub type Output = CascadeOutput<ROTOR_COUNT>;
 
         /// The whole flight controller for this airframe: position, attitude and rate loops,
         /// constrained allocation and the motor map. Fixed size, no heap; every call is bounded.
@@ -192,15 +167,6 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             }
         }
 
-        fn vehicle_state(state: &State) -> VehicleState {
-            VehicleState {
-                position: state.position,
-                velocity: state.velocity,
-                attitude: state.attitude,
-                angular_velocity: state.angular_velocity,
-            }
-        }
-
         fn position_setpoint(setpoint: &Setpoint, jerk: &[f32; 3]) -> PositionSetpoint {
             PositionSetpoint {
                 position: setpoint.position,
@@ -209,16 +175,6 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
                 jerk: *jerk,
                 yaw: setpoint.yaw,
                 yaw_rate: setpoint.yaw_rate,
-            }
-        }
-
-        fn output(out: CascadeOutput<ROTOR_COUNT>) -> Output {
-            Output {
-                rotor_speed: out.rotor_speed,
-                throttle: out.throttle,
-                u: out.u,
-                wrench: out.wrench,
-                status: out.status,
             }
         }
 
@@ -252,14 +208,14 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             /// [`Controller::step`] with a jerk feedforward (m/s^3, world NED) for smooth
             /// trajectories.
             pub fn step_with_jerk(&mut self, state: &State, setpoint: &Setpoint, jerk: &[f32; 3]) -> Output {
-                output(self.cascade.step(&CONFIG, &vehicle_state(state), &position_setpoint(setpoint, jerk)))
+                self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, jerk))
             }
 
             /// [`Controller::step`] for firmware that measures rotor speeds (rad/s): when the spec
             /// asks for `rotor_speed_feedback`, the throttles come from a speed PI around the
             /// motor map.
             pub fn step_with_rotor_speeds(&mut self, state: &State, setpoint: &Setpoint, rotor_speed: &[f32; ROTOR_COUNT]) -> Output {
-                output(self.cascade.step_with_rotor_speeds(&CONFIG, &vehicle_state(state), &position_setpoint(setpoint, &[0.0; 3]), rotor_speed))
+                self.cascade.step_with_rotor_speeds(&CONFIG, state, &position_setpoint(setpoint, &[0.0; 3]), rotor_speed)
             }
         }
 

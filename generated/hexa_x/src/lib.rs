@@ -38,9 +38,7 @@ use rotorgen_runtime::allocation::{AllocatorData, failed_bounds};
 #[rustfmt::skip]
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 #[rustfmt::skip]
-use rotorgen_runtime::control::cascade::{
-    Cascade, CascadeConfig, CascadeOutput, VehicleState,
-};
+use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig};
 #[rustfmt::skip]
 use rotorgen_runtime::control::lqr::LqrGains;
 #[rustfmt::skip]
@@ -55,6 +53,10 @@ use rotorgen_runtime::control::rate::RateGains;
 pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus};
 #[rustfmt::skip]
 pub use rotorgen_runtime::control::cascade::ControlStatus as Status;
+#[rustfmt::skip]
+pub use rotorgen_runtime::control::cascade::VehicleState;
+#[rustfmt::skip]
+pub use rotorgen_runtime::control::cascade::CascadeOutput;
 /// Number of rotors; index `i` of every per-rotor array is rotor `i + 1` of the spec.
 #[rustfmt::skip]
 pub const ROTOR_COUNT: usize = 6;
@@ -279,29 +281,12 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     lqr: LQR_GAINS,
     speed_loop: SPEED_LOOP,
 };
-/// The measured vehicle state, from the firmware's estimator.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The measured vehicle state, from the firmware's estimator: `position` (world NED, m),
+/// `velocity` (world NED, m/s), `attitude` (quaternion `[w, x, y, z]` rotating body FRD
+/// into world NED), `angular_velocity` (body FRD, rad/s). `State::LEVEL` is at rest at
+/// the origin, level, facing north.
 #[rustfmt::skip]
-pub struct State {
-    /// Position, world NED, m.
-    pub position: [f32; 3],
-    /// Velocity, world NED, m/s.
-    pub velocity: [f32; 3],
-    /// Attitude quaternion `[w, x, y, z]`, rotating body FRD into world NED.
-    pub attitude: [f32; 4],
-    /// Body angular velocity (FRD), rad/s.
-    pub angular_velocity: [f32; 3],
-}
-#[rustfmt::skip]
-impl State {
-    /// At rest at the origin, level, facing north.
-    pub const LEVEL: Self = Self {
-        position: [0.0; 3],
-        velocity: [0.0; 3],
-        attitude: [1.0, 0.0, 0.0, 0.0],
-        angular_velocity: [0.0; 3],
-    };
-}
+pub type State = VehicleState;
 /// What the vehicle should do, world NED.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[rustfmt::skip]
@@ -317,21 +302,12 @@ pub struct Setpoint {
     /// Heading rate feedforward, rad/s.
     pub yaw_rate: f32,
 }
-/// One step's commands and how the step went.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One step's commands and how the step went: `rotor_speed` (rad/s, 0 for stopped
+/// rotors), `throttle` (0 to 1, from the motor map), `u = w^2` (rad^2/s^2), `wrench` (asked
+/// of the allocator: Fx, Fy, Fz in N, Mx, My, Mz in N m, body FRD) and `status`
+/// (saturation, the wrench that could not be allocated, limits hit, input faults).
 #[rustfmt::skip]
-pub struct Output {
-    /// Rotor speed commands, rad/s (0 for stopped rotors).
-    pub rotor_speed: [f32; ROTOR_COUNT],
-    /// ESC commands from the motor map, 0 to 1.
-    pub throttle: [f32; ROTOR_COUNT],
-    /// `u = w^2` per rotor, rad^2/s^2.
-    pub u: [f32; ROTOR_COUNT],
-    /// Wrench asked of the allocator: Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD.
-    pub wrench: [f32; 6],
-    /// Saturation, the wrench that could not be allocated, limits hit, input faults.
-    pub status: Status,
-}
+pub type Output = CascadeOutput<ROTOR_COUNT>;
 /// The whole flight controller for this airframe: position, attitude and rate loops,
 /// constrained allocation and the motor map. Fixed size, no heap; every call is bounded.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -346,15 +322,6 @@ impl Default for Controller {
     }
 }
 #[rustfmt::skip]
-fn vehicle_state(state: &State) -> VehicleState {
-    VehicleState {
-        position: state.position,
-        velocity: state.velocity,
-        attitude: state.attitude,
-        angular_velocity: state.angular_velocity,
-    }
-}
-#[rustfmt::skip]
 fn position_setpoint(setpoint: &Setpoint, jerk: &[f32; 3]) -> PositionSetpoint {
     PositionSetpoint {
         position: setpoint.position,
@@ -363,16 +330,6 @@ fn position_setpoint(setpoint: &Setpoint, jerk: &[f32; 3]) -> PositionSetpoint {
         jerk: *jerk,
         yaw: setpoint.yaw,
         yaw_rate: setpoint.yaw_rate,
-    }
-}
-#[rustfmt::skip]
-fn output(out: CascadeOutput<ROTOR_COUNT>) -> Output {
-    Output {
-        rotor_speed: out.rotor_speed,
-        throttle: out.throttle,
-        u: out.u,
-        wrench: out.wrench,
-        status: out.status,
     }
 }
 #[rustfmt::skip]
@@ -406,11 +363,7 @@ impl Controller {
         setpoint: &Setpoint,
         jerk: &[f32; 3],
     ) -> Output {
-        output(
-            self
-                .cascade
-                .step(&CONFIG, &vehicle_state(state), &position_setpoint(setpoint, jerk)),
-        )
+        self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, jerk))
     }
     /// [`Controller::step`] for firmware that measures rotor speeds (rad/s): when the spec
     /// asks for `rotor_speed_feedback`, the throttles come from a speed PI around the
@@ -421,16 +374,13 @@ impl Controller {
         setpoint: &Setpoint,
         rotor_speed: &[f32; ROTOR_COUNT],
     ) -> Output {
-        output(
-            self
-                .cascade
-                .step_with_rotor_speeds(
-                    &CONFIG,
-                    &vehicle_state(state),
-                    &position_setpoint(setpoint, &[0.0; 3]),
-                    rotor_speed,
-                ),
-        )
+        self.cascade
+            .step_with_rotor_speeds(
+                &CONFIG,
+                state,
+                &position_setpoint(setpoint, &[0.0; 3]),
+                rotor_speed,
+            )
     }
 }
 /// Result of [`allocate`]: `u` (rad^2/s^2), `rotor_speed` (rad/s), the achieved and the

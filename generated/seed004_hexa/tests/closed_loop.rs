@@ -21,12 +21,7 @@ impl ApiController for Api {
         self.0.set_failed_rotors(mask);
     }
     fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> Vec<f64> {
-        let state = State {
-            position: state.position,
-            velocity: state.velocity,
-            attitude: state.attitude,
-            angular_velocity: state.angular_velocity,
-        };
+        let state: State = *state;
         let setpoint = Setpoint {
             position: setpoint.position,
             velocity: setpoint.velocity,

@@ -12,7 +12,7 @@ use rotorgen_runtime::control::rate::RateGains;
 use super::Design;
 use crate::allocation::embedded::EmbeddedTables;
 use crate::allocation::{AllocationProblem, AllocationSettings};
-use crate::sim::{Controller, Measurement, ReferencePoint};
+use crate::sim::{Measurement, ReferencePoint};
 use crate::spec::{Airframe, AttitudeLawChoice};
 
 fn f32s<const K: usize>(x: &[f64; K]) -> [f32; K] {
@@ -167,12 +167,11 @@ macro_rules! instantiate {
     };
 }
 
-/// The runtime cascade for an airframe, flyable by the simulator.
+/// The runtime cascade for an airframe, flyable by the simulator through
+/// [`crate::verify::fly_api`].
 pub struct FlightController {
     inner: Box<dyn Fly>,
     period: f64,
-    failures: Vec<(f64, u32)>,
-    mask: u32,
 }
 
 /// Time between a rotor failing and the firmware flagging it to the controller, s.
@@ -186,19 +185,12 @@ impl FlightController {
         Some(Self {
             inner,
             period: design.period(),
-            failures: Vec::new(),
-            mask: 0,
         })
     }
 
-    /// Tells the controller rotor `rotor` (0-based) stopped `FAILURE_DETECTION_S` after `time`:
-    /// the firmware's failure detector, which the simulator does not model, is assumed to flag
-    /// it then.
-    pub fn with_failure_at(mut self, rotor: usize, time: f64) -> Self {
-        if rotor < 32 {
-            self.failures.push((time + FAILURE_DETECTION_S, 1 << rotor));
-        }
-        self
+    /// Base period, s.
+    pub fn period(&self) -> f64 {
+        self.period
     }
 
     /// One step on runtime types.
@@ -208,7 +200,6 @@ impl FlightController {
 
     /// Sets the failed-rotor mask now.
     pub fn set_failed_rotors(&mut self, mask: u32) {
-        self.mask = mask;
         self.inner.set_failed_rotors(mask);
     }
 }
@@ -238,25 +229,6 @@ pub fn runtime_inputs(m: &Measurement, r: &ReferencePoint) -> (VehicleState, Pos
     )
 }
 
-impl Controller for FlightController {
-    fn period(&self) -> f64 {
-        self.period
-    }
-
-    fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
-        let due = self
-            .failures
-            .iter()
-            .filter(|(at, _)| *at <= t + 1e-12)
-            .fold(0, |m, (_, bit)| m | bit);
-        if due != self.mask {
-            self.set_failed_rotors(due);
-        }
-        let (state, setpoint) = runtime_inputs(measurement, reference);
-        self.inner.step(&state, &setpoint).rotor_speed
-    }
-}
-
 /// Flies `scenario` on `model` with the runtime cascade built from `airframe` and `design`. Rotor
 /// stops in the scenario reach the controller's failure mask [`FAILURE_DETECTION_S`] after
 /// they happen. `None` for more than 32 rotors.
@@ -267,12 +239,7 @@ pub fn fly(
     scenario: &crate::sim::Scenario,
 ) -> Option<crate::sim::RunResult> {
     let mut controller = FlightController::new(airframe, design)?;
-    for f in &scenario.faults {
-        if matches!(f.kind, crate::sim::FaultKind::Stop) {
-            controller = controller.with_failure_at(f.rotor, f.time);
-        }
-    }
-    Some(crate::sim::simulate(model, scenario, &mut controller))
+    Some(crate::verify::fly_api(model, scenario, &mut controller))
 }
 
 /// Largest yaw rate magnitude over a run, rad/s (body z rate).
