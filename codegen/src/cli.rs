@@ -109,6 +109,58 @@ pub enum Command {
         #[arg(long)]
         check: bool,
     },
+    /// Write a rotorgen spec from another tool's airframe description.
+    Import {
+        /// The source format.
+        #[command(subcommand)]
+        from: ImportFrom,
+    },
+    /// Write a spec's airframe in another tool's format.
+    Export {
+        /// The target format.
+        #[command(subcommand)]
+        to: ExportTo,
+    },
+}
+
+/// Formats `rotorgen import` reads.
+#[derive(Debug, Subcommand)]
+pub enum ImportFrom {
+    /// PX4 control-allocation parameters (CA_ROTOR_COUNT, CA_ROTORn_PX/PY/PZ/AX/AY/AZ/CT/KM)
+    /// from a ground-station parameter file or an airframe start-up script.
+    Px4 {
+        /// The parameter file or start-up script.
+        params: PathBuf,
+        /// The rotorgen spec whose body (mass, inertia, drag), rotor limits, [allocation] and
+        /// [control] the imported airframe takes (PX4 does not hold them).
+        #[arg(long, value_name = "SPEC")]
+        base: Option<PathBuf>,
+        /// The imported spec's `name` (default: the base's).
+        #[arg(long)]
+        name: Option<String>,
+        /// Rotor top speed, rad/s, turning PX4's CT into ct (default: the base's).
+        #[arg(long, value_name = "W")]
+        omega_max: Option<f64>,
+        /// Write the spec here (atomically) instead of stdout.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Formats `rotorgen export` writes.
+#[derive(Debug, Subcommand)]
+pub enum ExportTo {
+    /// PX4 control-allocation parameters.
+    Px4 {
+        /// The airframe spec (TOML).
+        spec: PathBuf,
+        /// `params` (QGroundControl parameter file) or `script` (start-up script lines).
+        #[arg(long, value_enum, default_value = "params")]
+        format: crate::px4_cmd::ExportFormat,
+        /// Write here (atomically) instead of stdout.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
 }
 
 /// Parses `args` (including the program name) and runs the command.
@@ -153,12 +205,31 @@ where
             out,
             check,
         } => crate::generate_cmd::run(spec.as_deref(), all.as_deref(), out.as_deref(), check),
+        Command::Import {
+            from:
+                ImportFrom::Px4 {
+                    params,
+                    base,
+                    name,
+                    omega_max,
+                    out,
+                },
+        } => crate::px4_cmd::import(
+            &params,
+            base.as_deref(),
+            name.as_deref(),
+            omega_max,
+            out.as_deref(),
+        ),
+        Command::Export {
+            to: ExportTo::Px4 { spec, format, out },
+        } => crate::px4_cmd::export(&spec, format, out.as_deref()),
     }
 }
 
 /// Writes `text` to `path` through a temporary file in the same directory, so a failure leaves
 /// no partial file behind.
-fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<()> {
+pub(crate) fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => std::path::Path::new("."),
@@ -226,7 +297,7 @@ fn simulate(
     }
 }
 
-fn print_stdout(text: &str) -> bool {
+pub(crate) fn print_stdout(text: &str) -> bool {
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes())
         .and_then(|()| {

@@ -9,4 +9,6 @@ pub mod control_report;
 pub mod diagnostics;
 pub mod generate;
 pub mod generate_cmd;
+pub mod px4;
+pub mod px4_cmd;
 pub mod simulate_report;
