@@ -5,7 +5,8 @@
 #   2. runs it under QEMU (mps2-an386) on a scripted sequence and compares every output with
 #      the host build of the same crate (f32 within 1e-5 relative);
 #   3. counts executed instructions per step (nominal, saturated) and per allocation on the M4
-#      (QEMU plugin) and on x86-64 (callgrind), and measures flash and RAM.
+#      (QEMU plugin) and on x86-64 (callgrind), and measures flash and RAM;
+#   4. builds each crate's C ABI static library (ffi/) for the M4 and checks its entry points.
 # Prints one markdown table row per crate (docs/benchmarks.md); exits non-zero on any failure.
 # See docs/firmware.md.
 set -euo pipefail
@@ -121,4 +122,26 @@ for name in "${crates[@]}"; do
     same=$(echo "$compare" | sed -E 's/compared ([0-9]+) words: ([0-9]+) bit-identical, largest relative difference ([^,]+),.*/\2 of \1 bit-identical, worst \3/')
     echo "| $name | $rotors | $hover_median | $step_worst | $alloc_worst | ${x86[0]} / ${x86[1]} | $((ftext - btext)) B | $state + $stack B | $same |"
 done
+# The C ABI static libraries for the M4, with their entry points.
+ffi=()
+for name in "${crates[@]}"; do ffi+=(-p "${name}_ffi"); done
+if scripts/m4-cargo.sh build -q --release --manifest-path "$root/Cargo.toml" "${ffi[@]}" \
+    >"$work/ffi-build.log" 2>&1; then
+    for name in "${crates[@]}"; do
+        lib=$work/target-m4/thumbv7em-none-eabihf/release/lib${name}_ffi.a
+        symbols=$(arm-none-eabi-nm "$lib" 2>/dev/null || true)
+        for fn in init reset set_failed_rotors step allocate; do
+            if ! grep -q " T ${name}_$fn$" <<<"$symbols"; then
+                echo "$name: ${name}_$fn missing from the M4 static library" >&2
+                status=1
+            fi
+        done
+    done
+    echo
+    echo "C ABI static libraries for thumbv7em-none-eabihf: built for ${crates[*]}"
+else
+    echo "the C ABI static libraries failed to build for thumbv7em-none-eabihf:" >&2
+    cat "$work/ffi-build.log" >&2
+    status=1
+fi
 exit $status

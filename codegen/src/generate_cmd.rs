@@ -193,6 +193,8 @@ pub fn run(spec: Option<&Path>, all: Option<&Path>, out: Option<&Path>, check: b
     if check {
         return run_check(&planned);
     }
+    // Lines are printed after every crate is written: a closed stdout must not stop the work.
+    let mut report = String::new();
     for p in &planned {
         match output::write(&p.krate, &p.out) {
             Ok(changes) => {
@@ -200,13 +202,13 @@ pub fn run(spec: Option<&Path>, all: Option<&Path>, out: Option<&Path>, check: b
                     .iter()
                     .filter(|(_, c)| *c != Change::Unchanged)
                     .count();
-                println!(
-                    "{}: {} ({} of {} files changed)",
+                report.push_str(&format!(
+                    "{}: {} ({} of {} files changed)\n",
                     p.spec.display(),
                     p.out.display(),
                     changed,
                     p.krate.files.len()
-                );
+                ));
             }
             Err(e) => {
                 eprintln!("error: {e}");
@@ -214,11 +216,16 @@ pub fn run(spec: Option<&Path>, all: Option<&Path>, out: Option<&Path>, check: b
                     output::OutputError::NotGenerated(_) => EXIT_USER_ERROR,
                     output::OutputError::Io { .. } => EXIT_USER_ERROR,
                 };
+                crate::cli::print_stdout(&report);
                 return ExitCode::from(code);
             }
         }
     }
-    ExitCode::SUCCESS
+    if crate::cli::print_stdout(&report) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_INTERNAL)
+    }
 }
 
 fn run_check(planned: &[Planned]) -> ExitCode {
@@ -244,10 +251,10 @@ fn run_check(planned: &[Planned]) -> ExitCode {
         }
     }
     if stale == 0 {
-        println!(
+        crate::cli::print_stdout(&format!(
             "generated crates are up to date ({} checked)",
             planned.len()
-        );
+        ));
         ExitCode::SUCCESS
     } else {
         eprintln!("error: {stale} generated file(s) are stale");

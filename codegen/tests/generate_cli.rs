@@ -91,7 +91,7 @@ fn generating_twice_gives_identical_bytes_in_any_directory() {
         assert!(o.status.success(), "{}", text(&o.stderr));
     }
     let (ta, tb) = (tree(&a.path().join("crate")), tree(&b.path().join("crate")));
-    assert_eq!(ta.len(), 5);
+    assert_eq!(ta.len(), 10);
     // Only the relative paths to the workspace crates may differ between the two places, and
     // here both are the same depth below /tmp.
     assert_eq!(ta, tb);
@@ -130,7 +130,7 @@ fn unchanged_files_are_not_rewritten_and_check_names_each_stale_file() {
     assert!(!err.contains("README.md"), "{err}");
     let o = rotorgen(&["generate", spec, "--out", out_s], tmp.path());
     assert!(
-        text(&o.stdout).contains("1 of 5 files changed"),
+        text(&o.stdout).contains("1 of 10 files changed"),
         "{}",
         text(&o.stdout)
     );

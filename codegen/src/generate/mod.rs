@@ -6,6 +6,7 @@
 //! askama templates in `templates/crate/`. Every file starts with an `@generated` line naming
 //! the spec file and its SHA-256; nothing depends on the time, the machine or absolute paths.
 
+pub mod ffi;
 pub mod library;
 pub mod literal;
 pub mod output;
@@ -136,6 +137,10 @@ pub struct Facts {
     pub hover_speed: Vec<f64>,
     /// The runtime configuration, split into constants.
     pub config: ConfigParts,
+    /// `size_of::<Controller>()` on the host, bytes (the C header's storage size).
+    pub controller_size: usize,
+    /// `align_of::<Controller>()` on the host.
+    pub controller_align: usize,
     /// Rotors (1-based) whose failure the analysis calls controllable.
     pub controllable_failures: Vec<usize>,
     /// The analysis, for the README.
@@ -289,8 +294,14 @@ pub fn part_doc(name: &str) -> &'static str {
 macro_rules! config_for {
     ($airframe:expr, $design:expr, $($n:literal)*) => {
         match $airframe.rotor_count() {
-            $($n => synth::control::cascade_config::<$n>($airframe, $design)
-                .map(|c| literal::config_parts(&c)),)*
+            $($n => synth::control::cascade_config::<$n>($airframe, $design).map(|c| {
+                type C = rotorgen_runtime::control::cascade::Cascade<$n>;
+                (
+                    literal::config_parts(&c),
+                    std::mem::size_of::<C>(),
+                    std::mem::align_of::<C>(),
+                )
+            }),)*
             _ => None,
         }
     };
@@ -327,7 +338,7 @@ pub fn facts(spec: &LoadedSpec, settings: &GenerateSettings) -> Result<Facts, Ge
     let a = &spec.airframe;
     let d = &spec.control;
     let name = file_name(spec);
-    let config = config_for!(a, d,
+    let (config, controller_size, controller_align) = config_for!(a, d,
         1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
     .ok_or_else(|| GenerateError::Constants {
         spec: name.clone(),
@@ -375,6 +386,8 @@ pub fn facts(spec: &LoadedSpec, settings: &GenerateSettings) -> Result<Facts, Ge
         u_pref: problem.u_pref.clone(),
         hover_speed,
         config,
+        controller_size,
+        controller_align,
         controllable_failures,
         analysis,
         design: d.clone(),
@@ -440,6 +453,17 @@ pub fn generate(
     );
     files.insert("Cargo.toml".to_string(), text::cargo_toml(&f)?);
     files.insert("README.md".to_string(), text::readme(&f)?);
+    files.insert(
+        "ffi/src/lib.rs".to_string(),
+        rust_file("ffi/src/lib.rs", &header, ffi::lib_rs(&f))?,
+    );
+    files.insert(
+        "ffi/tests/c_abi.rs".to_string(),
+        rust_file("ffi/tests/c_abi.rs", &header, ffi::c_abi_test(&f))?,
+    );
+    files.insert("ffi/Cargo.toml".to_string(), text::ffi_cargo_toml(&f)?);
+    files.insert(format!("ffi/include/{}.h", f.name), text::ffi_header(&f)?);
+    files.insert("ffi/tests/c_abi.c".to_string(), text::ffi_test_c(&f)?);
     // The tests fly the model of exactly this spec; a copy keeps the crate self-contained.
     files.insert(
         "spec.toml".to_string(),

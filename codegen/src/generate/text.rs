@@ -17,6 +17,79 @@ struct CargoToml<'a> {
     synth_path: String,
 }
 
+#[derive(Template)]
+#[template(path = "crate/ffi.Cargo.toml", escape = "none")]
+struct FfiCargoToml<'a> {
+    header: String,
+    name: &'a str,
+    description: String,
+}
+
+#[derive(Template)]
+#[template(path = "crate/ffi.h", escape = "none")]
+struct FfiHeader<'a> {
+    header: String,
+    name: &'a str,
+    upper: String,
+    rotor_count: usize,
+    period: String,
+    size: usize,
+    align: usize,
+}
+
+#[derive(Template)]
+#[template(path = "crate/ffi_test.c", escape = "none")]
+struct FfiTest<'a> {
+    header: String,
+    name: &'a str,
+    upper: String,
+    steps: usize,
+}
+
+/// `ffi/Cargo.toml`.
+pub fn ffi_cargo_toml(f: &Facts) -> Result<String, GenerateError> {
+    render(
+        "ffi/Cargo.toml",
+        &FfiCargoToml {
+            header: f.header(),
+            name: &f.name,
+            description: toml_string(&format!(
+                "C ABI of the rotorgen-generated {} flight controller",
+                f.name
+            )),
+        },
+    )
+}
+
+/// `ffi/include/<name>.h`.
+pub fn ffi_header(f: &Facts) -> Result<String, GenerateError> {
+    render(
+        "ffi/include header",
+        &FfiHeader {
+            header: f.header(),
+            name: &f.name,
+            upper: f.name.to_ascii_uppercase(),
+            rotor_count: f.rotor_count,
+            period: super::literal::float_text(f.period_s as f32),
+            size: f.controller_size,
+            align: super::ffi::storage_align(f),
+        },
+    )
+}
+
+/// `ffi/tests/c_abi.c`.
+pub fn ffi_test_c(f: &Facts) -> Result<String, GenerateError> {
+    render(
+        "ffi/tests/c_abi.c",
+        &FfiTest {
+            header: f.header(),
+            name: &f.name,
+            upper: f.name.to_ascii_uppercase(),
+            steps: super::ffi::C_TEST_STEPS,
+        },
+    )
+}
+
 struct RotorRow {
     number: usize,
     speed: String,
