@@ -109,6 +109,24 @@ pub enum Command {
         #[arg(long)]
         check: bool,
     },
+    /// Fly the Monte Carlo campaign (model error up to 20 %, wind, gust, sensor errors) with
+    /// the airframe's controller; exit 1 naming the seeds of any run that leaves the envelope.
+    Verify {
+        /// The airframe spec (TOML).
+        spec: PathBuf,
+        /// Number of runs.
+        #[arg(long, default_value_t = 1000)]
+        runs: u64,
+        /// Worker threads (default: one per core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// First seed; run k uses seed + k (replay one run with --seed S --runs 1).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print the summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a rotorgen spec from another tool's airframe description.
     Import {
         /// The source format.
@@ -205,6 +223,13 @@ where
             out,
             check,
         } => crate::generate_cmd::run(spec.as_deref(), all.as_deref(), out.as_deref(), check),
+        Command::Verify {
+            spec,
+            runs,
+            jobs,
+            seed,
+            json,
+        } => crate::verify_cmd::run(&spec, runs, jobs, seed, json),
         Command::Import {
             from:
                 ImportFrom::Px4 {

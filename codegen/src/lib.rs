@@ -12,3 +12,4 @@ pub mod generate_cmd;
 pub mod px4;
 pub mod px4_cmd;
 pub mod simulate_report;
+pub mod verify_cmd;

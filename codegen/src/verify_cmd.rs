@@ -1,0 +1,274 @@
+//! `rotorgen verify`: the Monte Carlo campaign of the control laws at any size, in parallel,
+//! with progress, a summary and the seeds of any run that left the envelope.
+//!
+//! Run `k` flies `Scenario::monte_carlo(seed + k)` (model error up to 20 %, wind, gust, sensor
+//! errors) with the airframe's synthesised controller, the runtime crate's code that the
+//! generated crate holds. A failing run is replayed alone with `--seed S --runs 1`.
+
+use std::io::IsTerminal as _;
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+use synth::control::FlightController;
+use synth::model::Model;
+use synth::sim::Scenario;
+
+use crate::cli::{EXIT_INTERNAL, EXIT_USER_ERROR};
+
+/// The most runs one campaign may ask for.
+pub const MAX_RUNS: u64 = 10_000_000;
+
+/// One run's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Seed of `Scenario::monte_carlo`.
+    pub seed: u64,
+    /// Largest position error after start-up, m.
+    pub max_position_error_m: f64,
+    /// Largest tilt, degrees.
+    pub max_tilt_deg: f64,
+    /// Stayed inside the envelope.
+    pub envelope_ok: bool,
+}
+
+/// The campaign's summary (`--json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Spec `name`.
+    pub airframe: String,
+    /// Runs flown.
+    pub runs: u64,
+    /// First seed.
+    pub seed: u64,
+    /// Worker threads.
+    pub jobs: usize,
+    /// Runs that stayed in the envelope.
+    pub passed: u64,
+    /// Seeds of the runs that left it, ascending.
+    pub failing_seeds: Vec<u64>,
+    /// Distribution of the largest position error over runs, m.
+    pub max_position_error_m: Distribution,
+    /// The five runs with the largest position error, worst first.
+    pub worst: Vec<RunSummary>,
+    /// Wall-clock time, s.
+    pub elapsed_s: f64,
+}
+
+/// Order statistics of one figure.
+#[derive(Debug, Clone, Serialize)]
+pub struct Distribution {
+    /// Smallest.
+    pub min: f64,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+fn distribution(mut values: Vec<f64>) -> Distribution {
+    values.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        let i = ((values.len() as f64 - 1.0) * q).round() as usize;
+        values.get(i).copied().unwrap_or(f64::NAN)
+    };
+    Distribution {
+        min: at(0.0),
+        median: at(0.5),
+        p95: at(0.95),
+        max: at(1.0),
+    }
+}
+
+/// Progress on stderr: a bar on a terminal, a plain line every tenth otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    done: AtomicUsize,
+    total: u64,
+}
+
+impl Progress {
+    fn new(total: u64) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs ({eta} left)",
+            ) {
+                b.set_style(style);
+            }
+            b
+        });
+        Self {
+            bar,
+            done: AtomicUsize::new(0),
+            total,
+        }
+    }
+
+    fn tick(&self) {
+        let done = self.done.fetch_add(1, Ordering::Relaxed) as u64 + 1;
+        match &self.bar {
+            Some(b) => b.inc(1),
+            None => {
+                let step = (self.total / 10).max(1);
+                if done % step == 0 || done == self.total {
+                    eprintln!("verify: {done}/{} runs", self.total);
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Runs `rotorgen verify`.
+pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bool) -> ExitCode {
+    if runs == 0 || runs > MAX_RUNS {
+        eprintln!("error: --runs: found {runs}, expected 1 to {MAX_RUNS}");
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    if seed.checked_add(runs - 1).is_none() {
+        eprintln!("error: --seed: {seed} + {runs} runs overflows the seed range");
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    let jobs = match jobs {
+        Some(0) => {
+            eprintln!("error: --jobs: found 0, expected at least 1 worker");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+        Some(j) => j,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let spec = match synth::load(spec_path) {
+        Ok(s) => s,
+        Err(e) => {
+            eprint!("{}", crate::diagnostics::render_spec_error(&e));
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(jobs).build() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: cannot start {jobs} worker threads: {e}");
+            return ExitCode::from(EXIT_INTERNAL);
+        }
+    };
+    let airframe = &spec.airframe;
+    let design = &spec.control;
+    let model = Model::from_airframe(airframe);
+    let progress = Progress::new(runs);
+    let start = Instant::now();
+    let results: Vec<Option<RunSummary>> = pool.install(|| {
+        (seed..=seed + (runs - 1))
+            .into_par_iter()
+            .map(|s| {
+                let mut controller = FlightController::new(airframe, design)?;
+                let run =
+                    synth::verify::fly_api(&model, &Scenario::monte_carlo(s), &mut controller);
+                progress.tick();
+                Some(RunSummary {
+                    seed: s,
+                    max_position_error_m: run.metrics.max_position_error_m,
+                    max_tilt_deg: run.metrics.max_tilt_deg,
+                    envelope_ok: run.metrics.envelope_ok,
+                })
+            })
+            .collect()
+    });
+    progress.finish();
+    let Some(results) = results.into_iter().collect::<Option<Vec<_>>>() else {
+        eprintln!(
+            "error: {}: no controller for {} rotors",
+            spec_path.display(),
+            airframe.rotor_count()
+        );
+        return ExitCode::from(EXIT_INTERNAL);
+    };
+    let failing_seeds: Vec<u64> = results
+        .iter()
+        .filter(|r| !r.envelope_ok)
+        .map(|r| r.seed)
+        .collect();
+    let mut worst = results.clone();
+    worst.sort_by(|a, b| b.max_position_error_m.total_cmp(&a.max_position_error_m));
+    worst.truncate(5);
+    let summary = Summary {
+        airframe: airframe.name.clone(),
+        runs,
+        seed,
+        jobs,
+        passed: runs - failing_seeds.len() as u64,
+        failing_seeds,
+        max_position_error_m: distribution(
+            results.iter().map(|r| r.max_position_error_m).collect(),
+        ),
+        worst,
+        elapsed_s: start.elapsed().as_secs_f64(),
+    };
+    let text = if json {
+        serde_json::to_string_pretty(&summary)
+            .unwrap_or_else(|e| format!("{{\"error\": \"serialisation failed: {e}\"}}"))
+    } else {
+        text(&summary, spec_path)
+    };
+    let printed = crate::cli::print_stdout(&text);
+    if !summary.failing_seeds.is_empty() {
+        for s in &summary.failing_seeds {
+            eprintln!(
+                "left the envelope: seed {s} (replay: rotorgen verify {} --seed {s} --runs 1)",
+                spec_path.display()
+            );
+        }
+        return ExitCode::from(1);
+    }
+    if printed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_INTERNAL)
+    }
+}
+
+fn text(s: &Summary, path: &Path) -> String {
+    let d = &s.max_position_error_m;
+    let mut out = format!(
+        "{}: {} Monte Carlo runs (seeds {} to {}, {} workers, {:.1} s)\n\
+         stayed in the envelope: {} of {}\n\
+         max position error, m: min {:.4}, median {:.4}, 95 % {:.4}, max {:.4}\n\
+         worst runs:\n",
+        path.display(),
+        s.runs,
+        s.seed,
+        s.seed + (s.runs - 1),
+        s.jobs,
+        s.elapsed_s,
+        s.passed,
+        s.runs,
+        d.min,
+        d.median,
+        d.p95,
+        d.max
+    );
+    for w in &s.worst {
+        out.push_str(&format!(
+            "  seed {}: {:.4} m, tilt {:.1} deg{}\n",
+            w.seed,
+            w.max_position_error_m,
+            w.max_tilt_deg,
+            if w.envelope_ok {
+                ""
+            } else {
+                ", LEFT THE ENVELOPE"
+            }
+        ));
+    }
+    out
+}

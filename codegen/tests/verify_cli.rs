@@ -1,0 +1,128 @@
+//! `rotorgen verify`: a campaign that passes, one that does not (exit 1, seeds named, each
+//! replayable alone), progress when stderr is not a terminal, and bad arguments.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn rotorgen(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rotorgen"))
+        .args(args)
+        .output()
+        .expect("rotorgen runs")
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout).expect("JSON on stdout")
+}
+
+#[test]
+fn a_small_campaign_passes_with_its_summary_and_progress_lines() {
+    let spec = root().join("specs/quad_x.toml");
+    let o = rotorgen(&[
+        "verify",
+        spec.to_str().expect("path"),
+        "--runs",
+        "8",
+        "--jobs",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let j = json(&o);
+    assert_eq!(j["airframe"], "quad_x");
+    assert_eq!(j["runs"], 8);
+    assert_eq!(j["passed"], 8);
+    assert_eq!(j["jobs"], 2);
+    assert_eq!(j["failing_seeds"].as_array().map(Vec::len), Some(0));
+    let d = &j["max_position_error_m"];
+    let (min, med, max) = (
+        d["min"].as_f64().expect("min"),
+        d["median"].as_f64().expect("median"),
+        d["max"].as_f64().expect("max"),
+    );
+    assert!(0.0 < min && min <= med && med <= max && max < 1.0, "{d}");
+    assert_eq!(j["worst"].as_array().map(Vec::len), Some(5));
+    assert_eq!(j["worst"][0]["max_position_error_m"].as_f64(), Some(max));
+    // stderr is a pipe here: plain progress lines, the last one complete.
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.lines().any(|l| l == "verify: 8/8 runs"), "{err}");
+}
+
+#[test]
+fn runs_that_leave_the_envelope_exit_1_with_their_seeds_and_replay_alone() {
+    // A 4-degree tilt limit cannot hold the campaign's step in its wind.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let weak = tmp.path().join("weak.toml");
+    let base = std::fs::read_to_string(root().join("specs/quad_x.toml")).expect("spec");
+    std::fs::write(&weak, format!("{base}\n[control]\nmax_tilt_deg = 4\n")).expect("write");
+    let w = weak.to_str().expect("path");
+    let o = rotorgen(&["verify", w, "--runs", "10", "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let j = json(&o);
+    let failing: Vec<u64> = j["failing_seeds"]
+        .as_array()
+        .expect("seeds")
+        .iter()
+        .map(|s| s.as_u64().expect("seed"))
+        .collect();
+    assert!(!failing.is_empty() && failing.len() < 10, "{failing:?}");
+    assert_eq!(j["passed"].as_u64(), Some(10 - failing.len() as u64));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let first = failing[0];
+    assert!(
+        err.contains(&format!(
+            "seed {first} (replay: rotorgen verify {w} --seed {first} --runs 1)"
+        )),
+        "{err}"
+    );
+    // The replay is the same run.
+    let seed = first.to_string();
+    let o = rotorgen(&["verify", w, "--seed", &seed, "--runs", "1", "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(json(&o)["failing_seeds"], serde_json::json!([first]));
+    // And a passing seed replays as passing.
+    if let Some(ok) = (0..10u64).find(|s| !failing.contains(s)) {
+        let seed = ok.to_string();
+        let o = rotorgen(&["verify", w, "--seed", &seed, "--runs", "1"]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
+
+#[test]
+fn zero_runs_zero_jobs_and_a_bad_spec_exit_2() {
+    let spec = root().join("specs/quad_x.toml");
+    let s = spec.to_str().expect("path");
+    for args in [
+        vec!["verify", s, "--runs", "0"],
+        vec!["verify", s, "--jobs", "0"],
+        vec!["verify", s, "--runs", "-3"],
+        vec!["verify", "/nonexistent.toml"],
+    ] {
+        let o = rotorgen(&args);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(o.stdout.is_empty(), "{args:?}");
+    }
+    let bad = root().join("tests/malformed/mass_negative.toml");
+    let o = rotorgen(&["verify", bad.to_str().expect("path"), "--runs", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("mass"));
+}
