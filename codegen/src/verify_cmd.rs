@@ -116,7 +116,7 @@ impl Progress {
             Some(b) => b.inc(1),
             None => {
                 let step = (self.total / 10).max(1);
-                if done % step == 0 || done == self.total {
+                if done.is_multiple_of(step) || done == self.total {
                     eprintln!("verify: {done}/{} runs", self.total);
                 }
             }
