@@ -90,6 +90,9 @@ pub enum Command {
         /// Write the time series (one row per controller tick) to this CSV file.
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// Draw position against reference (rotor limits shaded) to this SVG file.
+        #[arg(long, value_name = "FILE.svg")]
+        plot: Option<PathBuf>,
     },
     /// Generate the airframe's `no_std` controller crate (default `generated/<name>/`), or
     /// every spec's with `--all DIR`; `--check` regenerates in memory and fails, naming each
@@ -126,6 +129,19 @@ pub enum Command {
         /// Print the summary as JSON on stdout.
         #[arg(long)]
         json: bool,
+    },
+    /// Write the verification report: a self-contained HTML page with the airframe, its
+    /// torque authority per failure, the loops' margins and Bode plots, every standard
+    /// scenario flown, and a Monte Carlo summary (default directory `reports/<name>/`).
+    Report {
+        /// The airframe spec (TOML).
+        spec: PathBuf,
+        /// The report's directory (replaced whole; never a directory that is not a report).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Monte Carlo runs in the summary (0 for none).
+        #[arg(long, default_value_t = 200)]
+        runs: u64,
     },
     /// Write a rotorgen spec from another tool's airframe description.
     Import {
@@ -216,13 +232,15 @@ where
             scenario,
             json,
             csv,
-        } => simulate(&spec, &scenario, json, csv.as_deref()),
+            plot,
+        } => simulate(&spec, &scenario, json, csv.as_deref(), plot.as_deref()),
         Command::Generate {
             spec,
             all,
             out,
             check,
         } => crate::generate_cmd::run(spec.as_deref(), all.as_deref(), out.as_deref(), check),
+        Command::Report { spec, out, runs } => crate::report::run(&spec, out.as_deref(), runs),
         Command::Verify {
             spec,
             runs,
@@ -252,6 +270,31 @@ where
     }
 }
 
+/// Gives a staged file the usual `rw-r--r--` instead of the temporary file's private mode.
+pub(crate) fn readable(file: &std::fs::File) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        file.set_permissions(std::fs::Permissions::from_mode(0o644))?;
+    }
+    #[cfg(not(unix))]
+    let _ = file;
+    Ok(())
+}
+
+/// Gives a staged directory the usual `rwxr-xr-x` instead of the temporary directory's
+/// private mode.
+pub(crate) fn readable_dir(dir: &std::path::Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755))?;
+    }
+    #[cfg(not(unix))]
+    let _ = dir;
+    Ok(())
+}
+
 /// Writes `text` to `path` through a temporary file in the same directory, so a failure leaves
 /// no partial file behind.
 pub(crate) fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<()> {
@@ -262,6 +305,7 @@ pub(crate) fn write_atomically(path: &std::path::Path, text: &str) -> std::io::R
     let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
     tmp.write_all(text.as_bytes())?;
     tmp.flush()?;
+    readable(tmp.as_file())?;
     tmp.persist(path).map(|_| ()).map_err(|e| e.error)
 }
 
@@ -270,6 +314,7 @@ fn simulate(
     scenario: &str,
     json: bool,
     csv: Option<&std::path::Path>,
+    plot: Option<&std::path::Path>,
 ) -> ExitCode {
     use crate::simulate_report::{SimulateError, run};
     let spec = match synth::spec::load(path) {
@@ -283,6 +328,15 @@ fn simulate(
             return ExitCode::from(EXIT_USER_ERROR);
         }
     };
+    if let Some(p) = plot
+        && (p.is_dir() || p.extension().is_none_or(|e| e != "svg"))
+    {
+        eprintln!(
+            "error: --plot: found {}, expected a file path ending in .svg",
+            p.display()
+        );
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
     if let Some(csv) = csv
         && csv.is_dir()
     {
@@ -308,6 +362,23 @@ fn simulate(
     {
         eprintln!("error: --csv: cannot write {}: {e}", csv.display());
         return ExitCode::from(EXIT_USER_ERROR);
+    }
+    if let Some(p) = plot {
+        let a = &spec.airframe;
+        let lo: Vec<f64> = a.rotors.iter().map(|r| r.omega_min).collect();
+        let hi: Vec<f64> = a.rotors.iter().map(|r| r.omega_max).collect();
+        let chart = crate::report::figures::position_chart(scenario, &result, &lo, &hi);
+        let svg = match crate::report::plot::line_chart(&chart, 800, 450) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("error: --plot: {e}");
+                return ExitCode::from(EXIT_INTERNAL);
+            }
+        };
+        if let Err(e) = write_atomically(p, &svg) {
+            eprintln!("error: --plot: cannot write {}: {e}", p.display());
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
     }
     let text = if json {
         serde_json::to_string_pretty(&doc)

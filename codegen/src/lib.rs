@@ -11,5 +11,6 @@ pub mod generate;
 pub mod generate_cmd;
 pub mod px4;
 pub mod px4_cmd;
+pub mod report;
 pub mod simulate_report;
 pub mod verify_cmd;

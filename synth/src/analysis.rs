@@ -171,13 +171,7 @@ pub fn authority(
     b: &DMatrix<f64>,
     stopped: &[usize],
 ) -> Result<Option<Authority>, AnalysisError> {
-    let n = airframe.rotor_count();
-    let mut lower = DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_min()));
-    let mut upper = DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_max()));
-    for &i in stopped {
-        lower[i] = 0.0;
-        upper[i] = 0.0;
-    }
+    let (lower, upper) = speed_box(airframe, stopped);
     let target = hover_wrench(airframe);
     let case = if stopped.is_empty() {
         "all rotors".to_string()
@@ -216,6 +210,65 @@ pub fn authority(
         my: ranges[1],
         mz: ranges[2],
     }))
+}
+
+/// Bounds on `u` from the speed limits, with the rotors in `stopped` (0-based) at 0.
+fn speed_box(airframe: &Airframe, stopped: &[usize]) -> (DVector<f64>, DVector<f64>) {
+    let n = airframe.rotor_count();
+    let mut lower = DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_min()));
+    let mut upper = DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_max()));
+    for &i in stopped {
+        if i < n {
+            lower[i] = 0.0;
+            upper[i] = 0.0;
+        }
+    }
+    (lower, upper)
+}
+
+/// The attainable roll/pitch moment set at hover (Fx, Fy, Fz at their hover values, Mz = 0),
+/// with the rotors in `stopped` (0-based) stopped: its boundary points `[Mx, My]` (N m), one
+/// per support direction, in counter-clockwise order (`directions` of them, evenly spaced).
+/// Empty when hover itself is infeasible.
+pub fn attainable_roll_pitch(
+    airframe: &Airframe,
+    b: &DMatrix<f64>,
+    stopped: &[usize],
+    directions: usize,
+) -> Result<Vec<[f64; 2]>, AnalysisError> {
+    let (lower, upper) = speed_box(airframe, stopped);
+    let target = hover_wrench(airframe);
+    let others = [0, 1, 2, MZ];
+    let equality = b.select_rows(others.iter());
+    let equality_rhs = target.select_rows(others.iter());
+    let mut out = Vec::with_capacity(directions);
+    for k in 0..directions {
+        let theta = std::f64::consts::TAU * k as f64 / directions as f64;
+        let (c, s) = (theta.cos(), theta.sin());
+        // Maximise c Mx + s My (minimise its negative).
+        let objective = -(b.row(MX).transpose() * c + b.row(MY).transpose() * s);
+        let lp = LinearProgram {
+            objective,
+            equality: equality.clone(),
+            equality_rhs: equality_rhs.clone(),
+            lower: lower.clone(),
+            upper: upper.clone(),
+        };
+        match solve_lp(&lp) {
+            Ok(Outcome::Optimal { x, .. }) => {
+                out.push([(b.row(MX) * &x)[0], (b.row(MY) * &x)[0]]);
+            }
+            Ok(Outcome::Infeasible) => return Ok(Vec::new()),
+            Err(source) => {
+                return Err(AnalysisError::Solver {
+                    axis: crate::effectiveness::WRENCH_AXES[MX],
+                    case: format!("roll/pitch set, direction {k}"),
+                    source,
+                });
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// Whether some `u` within the speed limits produces the hover wrench (an LP feasibility problem).

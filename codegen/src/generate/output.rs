@@ -156,6 +156,7 @@ pub fn write(krate: &GeneratedCrate, dir: &Path) -> Result<Vec<(String, Change)>
             .tempdir_in(&parent)
             .map_err(io(&parent))?;
         write_tree(krate, staging.path())?;
+        crate::cli::readable_dir(staging.path()).map_err(io(staging.path()))?;
         if dir.exists() {
             std::fs::remove_dir(dir).map_err(io(dir))?;
         }
@@ -195,6 +196,7 @@ pub fn write(krate: &GeneratedCrate, dir: &Path) -> Result<Vec<(String, Change)>
             .map_err(io(&parent))?;
         tmp.write_all(content.as_bytes())
             .and_then(|()| tmp.flush())
+            .and_then(|()| crate::cli::readable(tmp.as_file()))
             .map_err(io(&path))?;
         staged.push((tmp, path));
     }
