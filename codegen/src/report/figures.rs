@@ -735,7 +735,10 @@ mod tests {
             assert!(support(p) > 0.0 && support(q) > 0.0, "direction {k}");
         }
         // Maximising Mx with My free reaches at least the authority's Mx (My held at 0).
-        let authority = synth::analyse(a).expect("analysis").authority.expect("hover");
+        let authority = synth::analyse(a)
+            .expect("analysis")
+            .authority
+            .expect("hover");
         assert!(support_x(&nominal) >= authority.mx[1] * (1.0 - 1e-6));
     }
 
