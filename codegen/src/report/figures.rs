@@ -454,6 +454,74 @@ pub fn sections(spec: &LoadedSpec, runs: u64) -> Result<Vec<Section>, String> {
             ),
         )?);
     }
+    let gain_rows: Vec<Vec<String>> = d
+        .chains
+        .iter()
+        .map(|c| {
+            let g = &c.chain.gains;
+            let e = |x: f64| {
+                if x == 0.0 {
+                    "-".to_string()
+                } else {
+                    format!("{x:.4e}")
+                }
+            };
+            vec![
+                c.name.to_string(),
+                e(g.rate_kp),
+                e(g.rate_ki),
+                e(g.rate_kd),
+                e(g.attitude_kp),
+                e(g.velocity_kp),
+                e(g.velocity_ki),
+                e(g.position_kp),
+            ]
+        })
+        .collect();
+    let pole_outlines = vec![Outline {
+        label: "unit circle".into(),
+        points: (0..120)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / 120.0;
+                (t.cos(), t.sin())
+            })
+            .collect(),
+    }];
+    let pole_markers: Vec<Marker> = d
+        .chains
+        .iter()
+        .enumerate()
+        .flat_map(|(i, c)| {
+            c.poles.iter().map(move |p| Marker {
+                at: (p[0], p[1]),
+                radius: 3,
+                label: String::new(),
+                colour: i + 1,
+                towards: None,
+            })
+        })
+        .collect();
+    bode_figures.push(figure(
+        "closed-loop-poles",
+        format!(
+            "Closed-loop poles of every axis in the z-plane (colours: {}), inside the unit circle.",
+            d.chains
+                .iter()
+                .map(|c| c.name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        plot::plane_chart(
+            &PlaneChart {
+                title: "Closed-loop poles (z-plane)".into(),
+                x_label: "Re z".into(),
+                y_label: "Im z".into(),
+                outlines: pole_outlines,
+                markers: pole_markers,
+            },
+            SQUARE,
+        ),
+    )?);
     let pole_rows = d
         .chains
         .iter()
@@ -486,6 +554,22 @@ pub fn sections(spec: &LoadedSpec, runs: u64) -> Result<Vec<Section>, String> {
                     "gain margin, dB".into(),
                 ],
                 rows: loop_rows,
+            },
+            Table {
+                caption: "Gains (runtime units: rate N m per rad/s, per rad, per rad/s^2; \
+                          attitude, velocity and position P 1/s; velocity I 1/s^2)"
+                    .into(),
+                header: vec![
+                    "axis".into(),
+                    "rate P".into(),
+                    "rate I".into(),
+                    "rate D".into(),
+                    "attitude P".into(),
+                    "velocity P".into(),
+                    "velocity I".into(),
+                    "position P".into(),
+                ],
+                rows: gain_rows,
             },
             Table {
                 caption: "Closed-loop poles".into(),
