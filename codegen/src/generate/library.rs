@@ -81,7 +81,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig};
         use rotorgen_runtime::control::lqr::LqrGains;
         use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
-        use rotorgen_runtime::control::position::{PositionGains, PositionSetpoint, VehicleLimits};
+        use rotorgen_runtime::control::position::{JerkEstimate, PositionGains, PositionSetpoint, VehicleLimits};
         use rotorgen_runtime::control::rate::RateGains;
 
         pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus};
@@ -159,6 +159,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub struct Controller {
             cascade: Cascade<ROTOR_COUNT>,
+            jerk: JerkEstimate,
         }
 
         impl Default for Controller {
@@ -181,12 +182,13 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         impl Controller {
             /// Integrators empty, no rotor failed, no previous command.
             pub const fn new() -> Self {
-                Self { cascade: Cascade::new() }
+                Self { cascade: Cascade::new(), jerk: JerkEstimate::new() }
             }
 
             /// Empties the integrators and forgets the previous command (keeps the failure mask).
             pub fn reset(&mut self) {
                 self.cascade.reset();
+                self.jerk = JerkEstimate::new();
             }
 
             /// Rotors to treat as stopped from the next step: bit `i` = rotor `i + 1`. Any set is
@@ -200,14 +202,17 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
                 self.cascade.failed_rotors()
             }
 
-            /// One control period: call every [`CONTROL_PERIOD_S`].
+            /// One control period: call every [`CONTROL_PERIOD_S`]. The jerk feedforward is
+            /// estimated from successive acceleration setpoints (clipped; see `JerkEstimate`).
             pub fn step(&mut self, state: &State, setpoint: &Setpoint) -> Output {
-                self.step_with_jerk(state, setpoint, &[0.0; 3])
+                let jerk = self.jerk.update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
+                self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, &jerk))
             }
 
-            /// [`Controller::step`] with a jerk feedforward (m/s^3, world NED) for smooth
-            /// trajectories.
+            /// [`Controller::step`] with the jerk feedforward given (m/s^3, world NED), for
+            /// firmware whose trajectory generator provides it.
             pub fn step_with_jerk(&mut self, state: &State, setpoint: &Setpoint, jerk: &[f32; 3]) -> Output {
+                let _ = self.jerk.update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
                 self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, jerk))
             }
 
@@ -215,7 +220,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             /// asks for `rotor_speed_feedback`, the throttles come from a speed PI around the
             /// motor map.
             pub fn step_with_rotor_speeds(&mut self, state: &State, setpoint: &Setpoint, rotor_speed: &[f32; ROTOR_COUNT]) -> Output {
-                self.cascade.step_with_rotor_speeds(&CONFIG, state, &position_setpoint(setpoint, &[0.0; 3]), rotor_speed)
+                let jerk = self.jerk.update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
+                self.cascade.step_with_rotor_speeds(&CONFIG, state, &position_setpoint(setpoint, &jerk), rotor_speed)
             }
         }
 

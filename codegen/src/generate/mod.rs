@@ -137,7 +137,8 @@ pub struct Facts {
     pub hover_speed: Vec<f64>,
     /// The runtime configuration, split into constants.
     pub config: ConfigParts,
-    /// `size_of::<Controller>()` on the host, bytes (the C header's storage size).
+    /// Storage for the generated `Controller`, bytes (the C header's size; at least
+    /// `size_of::<Controller>()`, which the ffi crate asserts).
     pub controller_size: usize,
     /// `align_of::<Controller>()` on the host.
     pub controller_align: usize,
@@ -296,10 +297,14 @@ macro_rules! config_for {
         match $airframe.rotor_count() {
             $($n => synth::control::cascade_config::<$n>($airframe, $design).map(|c| {
                 type C = rotorgen_runtime::control::cascade::Cascade<$n>;
+                type J = rotorgen_runtime::control::position::JerkEstimate;
+                // The generated Controller is { Cascade<N>, JerkEstimate }: room for both plus
+                // padding, rounded to 8 (the ffi crate asserts it on every target).
+                let size = (std::mem::size_of::<C>() + std::mem::size_of::<J>() + 4).div_ceil(8) * 8;
                 (
                     literal::config_parts(&c),
-                    std::mem::size_of::<C>(),
-                    std::mem::align_of::<C>(),
+                    size,
+                    std::mem::align_of::<C>().max(std::mem::align_of::<J>()),
                 )
             }),)*
             _ => None,

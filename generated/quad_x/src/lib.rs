@@ -45,7 +45,7 @@ use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 #[rustfmt::skip]
 use rotorgen_runtime::control::position::{
-    PositionGains, PositionSetpoint, VehicleLimits,
+    JerkEstimate, PositionGains, PositionSetpoint, VehicleLimits,
 };
 #[rustfmt::skip]
 use rotorgen_runtime::control::rate::RateGains;
@@ -276,6 +276,7 @@ pub type Output = CascadeOutput<ROTOR_COUNT>;
 #[rustfmt::skip]
 pub struct Controller {
     cascade: Cascade<ROTOR_COUNT>,
+    jerk: JerkEstimate,
 }
 #[rustfmt::skip]
 impl Default for Controller {
@@ -298,11 +299,15 @@ fn position_setpoint(setpoint: &Setpoint, jerk: &[f32; 3]) -> PositionSetpoint {
 impl Controller {
     /// Integrators empty, no rotor failed, no previous command.
     pub const fn new() -> Self {
-        Self { cascade: Cascade::new() }
+        Self {
+            cascade: Cascade::new(),
+            jerk: JerkEstimate::new(),
+        }
     }
     /// Empties the integrators and forgets the previous command (keeps the failure mask).
     pub fn reset(&mut self) {
         self.cascade.reset();
+        self.jerk = JerkEstimate::new();
     }
     /// Rotors to treat as stopped from the next step: bit `i` = rotor `i + 1`. Any set is
     /// handled by the same code; bits beyond [`ROTOR_COUNT`] are ignored.
@@ -313,18 +318,25 @@ impl Controller {
     pub fn failed_rotors(&self) -> u32 {
         self.cascade.failed_rotors()
     }
-    /// One control period: call every [`CONTROL_PERIOD_S`].
+    /// One control period: call every [`CONTROL_PERIOD_S`]. The jerk feedforward is
+    /// estimated from successive acceleration setpoints (clipped; see `JerkEstimate`).
     pub fn step(&mut self, state: &State, setpoint: &Setpoint) -> Output {
-        self.step_with_jerk(state, setpoint, &[0.0; 3])
+        let jerk = self
+            .jerk
+            .update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
+        self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, &jerk))
     }
-    /// [`Controller::step`] with a jerk feedforward (m/s^3, world NED) for smooth
-    /// trajectories.
+    /// [`Controller::step`] with the jerk feedforward given (m/s^3, world NED), for
+    /// firmware whose trajectory generator provides it.
     pub fn step_with_jerk(
         &mut self,
         state: &State,
         setpoint: &Setpoint,
         jerk: &[f32; 3],
     ) -> Output {
+        let _ = self
+            .jerk
+            .update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
         self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, jerk))
     }
     /// [`Controller::step`] for firmware that measures rotor speeds (rad/s): when the spec
@@ -336,11 +348,14 @@ impl Controller {
         setpoint: &Setpoint,
         rotor_speed: &[f32; ROTOR_COUNT],
     ) -> Output {
+        let jerk = self
+            .jerk
+            .update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
         self.cascade
             .step_with_rotor_speeds(
                 &CONFIG,
                 state,
-                &position_setpoint(setpoint, &[0.0; 3]),
+                &position_setpoint(setpoint, &jerk),
                 rotor_speed,
             )
     }

@@ -86,6 +86,45 @@ pub struct ThrustSetpoint {
     pub limited: bool,
 }
 
+/// Jerk feedforward for setpoints that carry none: the difference of successive acceleration
+/// setpoints over the period, each component clipped to `10 max_accel` per second so that a
+/// jump in the acceleration setpoint only nudges the attitude for one period. Non-finite input
+/// gives zero and forgets the history.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JerkEstimate {
+    previous: Vec3,
+    valid: bool,
+}
+
+impl JerkEstimate {
+    /// No history: the first estimate is zero.
+    pub const fn new() -> Self {
+        Self {
+            previous: [0.0; 3],
+            valid: false,
+        }
+    }
+
+    /// The jerk estimate (m/s^3) for this period's acceleration setpoint (m/s^2).
+    pub fn update(&mut self, acceleration: &Vec3, period: f32, max_accel: f32) -> Vec3 {
+        let finite = acceleration.iter().all(|a| a.is_finite());
+        let usable = finite && period.is_finite() && period > 0.0 && max_accel.is_finite();
+        let jerk = if usable && self.valid {
+            let limit = 10.0 * max_accel.abs();
+            let mut j = [0.0; 3];
+            for ((jk, a), p) in j.iter_mut().zip(acceleration).zip(&self.previous) {
+                *jk = crate::math::clamp((a - p) / period, -limit, limit);
+            }
+            j
+        } else {
+            [0.0; 3]
+        };
+        self.valid = finite;
+        self.previous = if finite { *acceleration } else { [0.0; 3] };
+        jerk
+    }
+}
+
 /// The loop's state: the velocity integral.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PositionController {
@@ -301,5 +340,20 @@ mod tests {
             "{:?}",
             out.angular_velocity
         );
+    }
+
+    #[test]
+    fn jerk_estimate_differences_the_acceleration_clips_jumps_and_survives_nan() {
+        let mut j = JerkEstimate::new();
+        assert_eq!(j.update(&[1.0, 0.0, 0.0], 0.01, 8.0), [0.0; 3]);
+        let e = j.update(&[1.02, -0.01, 0.0], 0.01, 8.0);
+        assert!(
+            (e[0] - 2.0).abs() < 1e-3 && (e[1] + 1.0).abs() < 1e-3,
+            "{e:?}"
+        );
+        // A jump of 5 m/s^2 in one period is clipped to 10 max_accel per second.
+        assert_eq!(j.update(&[6.02, -0.01, 0.0], 0.01, 8.0)[0], 80.0);
+        assert_eq!(j.update(&[f32::NAN, 0.0, 0.0], 0.01, 8.0), [0.0; 3]);
+        assert_eq!(j.update(&[1.0, 0.0, 0.0], 0.01, 8.0), [0.0; 3]);
     }
 }

@@ -22,7 +22,7 @@ extern "C" {
 /** Call coax_x8_step at this period, s. */
 #define COAX_X8_CONTROL_PERIOD_S 0.001f
 /** Size of coax_x8_controller_t, bytes. */
-#define COAX_X8_CONTROLLER_SIZE 264
+#define COAX_X8_CONTROLLER_SIZE 288
 /** Alignment of coax_x8_controller_t, bytes. */
 #define COAX_X8_CONTROLLER_ALIGN 8
 
@@ -34,7 +34,7 @@ extern "C" {
 
 /** Caller-owned controller storage; initialise with coax_x8_init. */
 typedef struct {
-    _Alignas(8) unsigned char opaque[264];
+    _Alignas(8) unsigned char opaque[288];
 } coax_x8_controller_t;
 
 /** Measured state. */

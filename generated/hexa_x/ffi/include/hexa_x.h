@@ -22,7 +22,7 @@ extern "C" {
 /** Call hexa_x_step at this period, s. */
 #define HEXA_X_CONTROL_PERIOD_S 0.001f
 /** Size of hexa_x_controller_t, bytes. */
-#define HEXA_X_CONTROLLER_SIZE 244
+#define HEXA_X_CONTROLLER_SIZE 264
 /** Alignment of hexa_x_controller_t, bytes. */
 #define HEXA_X_CONTROLLER_ALIGN 8
 
@@ -34,7 +34,7 @@ extern "C" {
 
 /** Caller-owned controller storage; initialise with hexa_x_init. */
 typedef struct {
-    _Alignas(8) unsigned char opaque[244];
+    _Alignas(8) unsigned char opaque[264];
 } hexa_x_controller_t;
 
 /** Measured state. */

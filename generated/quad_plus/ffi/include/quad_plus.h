@@ -22,7 +22,7 @@ extern "C" {
 /** Call quad_plus_step at this period, s. */
 #define QUAD_PLUS_CONTROL_PERIOD_S 0.001f
 /** Size of quad_plus_controller_t, bytes. */
-#define QUAD_PLUS_CONTROLLER_SIZE 228
+#define QUAD_PLUS_CONTROLLER_SIZE 248
 /** Alignment of quad_plus_controller_t, bytes. */
 #define QUAD_PLUS_CONTROLLER_ALIGN 8
 
@@ -34,7 +34,7 @@ extern "C" {
 
 /** Caller-owned controller storage; initialise with quad_plus_init. */
 typedef struct {
-    _Alignas(8) unsigned char opaque[228];
+    _Alignas(8) unsigned char opaque[248];
 } quad_plus_controller_t;
 
 /** Measured state. */

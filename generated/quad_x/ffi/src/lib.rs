@@ -13,7 +13,7 @@
 use quad_x::{AllocationStatus, Controller, ROTOR_COUNT, Setpoint, State};
 /// Bytes of caller-owned storage a controller needs (`_CONTROLLER_SIZE` in the header).
 #[rustfmt::skip]
-pub const CONTROLLER_SIZE: usize = 228;
+pub const CONTROLLER_SIZE: usize = 248;
 /// Alignment of that storage (`_CONTROLLER_ALIGN`).
 #[rustfmt::skip]
 pub const CONTROLLER_ALIGN: usize = 8;

@@ -22,7 +22,7 @@ extern "C" {
 /** Call seed000_hexa_step at this period, s. */
 #define SEED000_HEXA_CONTROL_PERIOD_S 0.001f
 /** Size of seed000_hexa_controller_t, bytes. */
-#define SEED000_HEXA_CONTROLLER_SIZE 244
+#define SEED000_HEXA_CONTROLLER_SIZE 264
 /** Alignment of seed000_hexa_controller_t, bytes. */
 #define SEED000_HEXA_CONTROLLER_ALIGN 8
 
@@ -34,7 +34,7 @@ extern "C" {
 
 /** Caller-owned controller storage; initialise with seed000_hexa_init. */
 typedef struct {
-    _Alignas(8) unsigned char opaque[244];
+    _Alignas(8) unsigned char opaque[264];
 } seed000_hexa_controller_t;
 
 /** Measured state. */

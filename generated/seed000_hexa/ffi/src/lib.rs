@@ -13,7 +13,7 @@
 use seed000_hexa::{AllocationStatus, Controller, ROTOR_COUNT, Setpoint, State};
 /// Bytes of caller-owned storage a controller needs (`_CONTROLLER_SIZE` in the header).
 #[rustfmt::skip]
-pub const CONTROLLER_SIZE: usize = 244;
+pub const CONTROLLER_SIZE: usize = 264;
 /// Alignment of that storage (`_CONTROLLER_ALIGN`).
 #[rustfmt::skip]
 pub const CONTROLLER_ALIGN: usize = 8;

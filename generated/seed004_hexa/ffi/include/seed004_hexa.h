@@ -22,7 +22,7 @@ extern "C" {
 /** Call seed004_hexa_step at this period, s. */
 #define SEED004_HEXA_CONTROL_PERIOD_S 0.001f
 /** Size of seed004_hexa_controller_t, bytes. */
-#define SEED004_HEXA_CONTROLLER_SIZE 244
+#define SEED004_HEXA_CONTROLLER_SIZE 264
 /** Alignment of seed004_hexa_controller_t, bytes. */
 #define SEED004_HEXA_CONTROLLER_ALIGN 8
 
@@ -34,7 +34,7 @@ extern "C" {
 
 /** Caller-owned controller storage; initialise with seed004_hexa_init. */
 typedef struct {
-    _Alignas(8) unsigned char opaque[244];
+    _Alignas(8) unsigned char opaque[264];
 } seed004_hexa_controller_t;
 
 /** Measured state. */
