@@ -230,7 +230,25 @@ fn with_control(spec: &str, control: &str) -> (Airframe, Design) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../specs")
         .join(spec);
-    let text = std::fs::read_to_string(&path).expect("spec") + "\n[control]\n" + control;
+    let original = std::fs::read_to_string(&path).expect("spec");
+    // A spec with its own [control] section gets the lines inside it, minus keys it sets.
+    let text = match original.find("\n[control]\n") {
+        Some(at) => {
+            let (head, tail) = original.split_at(at + "\n[control]\n".len());
+            let extra: String = control
+                .lines()
+                .filter(|l| {
+                    let key = l.split('=').next().unwrap_or("").trim();
+                    !tail
+                        .lines()
+                        .any(|t| t.split('=').next().unwrap_or("").trim() == key)
+                })
+                .map(|l| format!("{l}\n"))
+                .collect();
+            format!("{head}{extra}{tail}")
+        }
+        None => original + "\n[control]\n" + control,
+    };
     let spec = synth::spec::load_str(&path, text).unwrap_or_else(|e| panic!("{e}"));
     let d = design(&spec.airframe).unwrap_or_else(|e| panic!("{e}"));
     (spec.airframe, d)
@@ -344,7 +362,25 @@ fn lqr_synthesis_is_stable_with_margins_and_flies_every_example() {
 fn the_achievable_bandwidth_in_the_error_is_achievable() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs/quad_x.toml");
     let load = |control: &str| {
-        let text = std::fs::read_to_string(&path).expect("spec") + "\n[control]\n" + control;
+        let original = std::fs::read_to_string(&path).expect("spec");
+        // A spec with its own [control] section gets the lines inside it, minus keys it sets.
+        let text = match original.find("\n[control]\n") {
+            Some(at) => {
+                let (head, tail) = original.split_at(at + "\n[control]\n".len());
+                let extra: String = control
+                    .lines()
+                    .filter(|l| {
+                        let key = l.split('=').next().unwrap_or("").trim();
+                        !tail
+                            .lines()
+                            .any(|t| t.split('=').next().unwrap_or("").trim() == key)
+                    })
+                    .map(|l| format!("{l}\n"))
+                    .collect();
+                format!("{head}{extra}{tail}")
+            }
+            None => original + "\n[control]\n" + control,
+        };
         synth::spec::load_str(&path, text)
     };
     let Err(synth::SpecError::Invalid { diagnostics, .. }) = load("rate_bandwidth_hz = 60.0\n")
