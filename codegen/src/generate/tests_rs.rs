@@ -84,6 +84,47 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
             );
         }
 
+        /// Every item of the crate's public contract, with its type: this fails to compile if
+        /// one goes missing or changes shape.
+        #[test]
+        fn the_public_contract_is_there() {
+            let _: usize = #krate::ROTOR_COUNT;
+            let _: f32 = #krate::CONTROL_PERIOD_S;
+            let _: [[f32; ROTOR_COUNT]; 6] = #krate::EFFECTIVENESS;
+            let _: [f32; ROTOR_COUNT] = #krate::U_MIN;
+            let _: [f32; ROTOR_COUNT] = #krate::U_MAX;
+            let _: [f32; 6] = #krate::ALLOCATION_OUTPUT_WEIGHTS;
+            let _: [f32; ROTOR_COUNT] = #krate::ALLOCATION_INPUT_WEIGHTS;
+            let _: [f32; ROTOR_COUNT] = #krate::U_PREFERRED;
+            const CONTROLLER: Controller = Controller::new();
+            let mut c = CONTROLLER;
+            c.reset();
+            c.set_failed_rotors(0);
+            let state = State {
+                position: [0.0; 3],
+                velocity: [0.0; 3],
+                attitude: [1.0, 0.0, 0.0, 0.0],
+                angular_velocity: [0.0; 3],
+            };
+            let setpoint = Setpoint {
+                position: [0.0; 3],
+                velocity: [0.0; 3],
+                acceleration: [0.0; 3],
+                yaw: 0.0,
+                yaw_rate: 0.0,
+            };
+            let out: #krate::Output = c.step(&state, &setpoint);
+            let _: [f32; ROTOR_COUNT] = out.rotor_speed;
+            let _: [f32; ROTOR_COUNT] = out.throttle;
+            let _: bool = out.status.saturated;
+            let _: [f32; 6] = out.status.unallocated;
+            let _: bool = out.status.input_fault;
+            let a: #krate::Allocation = #krate::allocate(&[0.0; 6], 0);
+            let _: ([f32; ROTOR_COUNT], [f32; ROTOR_COUNT], [f32; 6], u32) =
+                (a.u, a.rotor_speed, a.achieved, a.iterations);
+            let _ = a.status;
+        }
+
         #[test]
         fn one_metre_step_settles_within_3_s_and_overshoots_under_10_percent() {
             run(Check::Step);

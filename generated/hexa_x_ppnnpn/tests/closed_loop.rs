@@ -60,6 +60,51 @@ fn constants_are_exactly_the_host_design_of_the_spec() {
         "the failure tests below are the analysis's controllable failures"
     );
 }
+/// Every item of the crate's public contract, with its type: this fails to compile if
+/// one goes missing or changes shape.
+#[test]
+#[rustfmt::skip]
+fn the_public_contract_is_there() {
+    let _: usize = hexa_x_ppnnpn::ROTOR_COUNT;
+    let _: f32 = hexa_x_ppnnpn::CONTROL_PERIOD_S;
+    let _: [[f32; ROTOR_COUNT]; 6] = hexa_x_ppnnpn::EFFECTIVENESS;
+    let _: [f32; ROTOR_COUNT] = hexa_x_ppnnpn::U_MIN;
+    let _: [f32; ROTOR_COUNT] = hexa_x_ppnnpn::U_MAX;
+    let _: [f32; 6] = hexa_x_ppnnpn::ALLOCATION_OUTPUT_WEIGHTS;
+    let _: [f32; ROTOR_COUNT] = hexa_x_ppnnpn::ALLOCATION_INPUT_WEIGHTS;
+    let _: [f32; ROTOR_COUNT] = hexa_x_ppnnpn::U_PREFERRED;
+    const CONTROLLER: Controller = Controller::new();
+    let mut c = CONTROLLER;
+    c.reset();
+    c.set_failed_rotors(0);
+    let state = State {
+        position: [0.0; 3],
+        velocity: [0.0; 3],
+        attitude: [1.0, 0.0, 0.0, 0.0],
+        angular_velocity: [0.0; 3],
+    };
+    let setpoint = Setpoint {
+        position: [0.0; 3],
+        velocity: [0.0; 3],
+        acceleration: [0.0; 3],
+        yaw: 0.0,
+        yaw_rate: 0.0,
+    };
+    let out: hexa_x_ppnnpn::Output = c.step(&state, &setpoint);
+    let _: [f32; ROTOR_COUNT] = out.rotor_speed;
+    let _: [f32; ROTOR_COUNT] = out.throttle;
+    let _: bool = out.status.saturated;
+    let _: [f32; 6] = out.status.unallocated;
+    let _: bool = out.status.input_fault;
+    let a: hexa_x_ppnnpn::Allocation = hexa_x_ppnnpn::allocate(&[0.0; 6], 0);
+    let _: ([f32; ROTOR_COUNT], [f32; ROTOR_COUNT], [f32; 6], u32) = (
+        a.u,
+        a.rotor_speed,
+        a.achieved,
+        a.iterations,
+    );
+    let _ = a.status;
+}
 #[test]
 #[rustfmt::skip]
 fn one_metre_step_settles_within_3_s_and_overshoots_under_10_percent() {

@@ -34,19 +34,17 @@
 #![deny(clippy::panic)]
 #![deny(clippy::indexing_slicing)]
 #[rustfmt::skip]
-use rotorgen_runtime::allocation::{AllocatorData, failed_bounds};
+use rotorgen_runtime::allocation::AllocatorData;
 #[rustfmt::skip]
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 #[rustfmt::skip]
-use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig};
+use rotorgen_runtime::control::cascade::CascadeConfig;
 #[rustfmt::skip]
 use rotorgen_runtime::control::lqr::LqrGains;
 #[rustfmt::skip]
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 #[rustfmt::skip]
-use rotorgen_runtime::control::position::{
-    JerkEstimate, PositionGains, PositionSetpoint, VehicleLimits,
-};
+use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 #[rustfmt::skip]
 use rotorgen_runtime::control::rate::RateGains;
 #[rustfmt::skip]
@@ -329,117 +327,32 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
 /// the origin, level, facing north.
 #[rustfmt::skip]
 pub type State = VehicleState;
-/// What the vehicle should do, world NED.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// What the vehicle should do, world NED: `position` (m), `velocity` (m/s) and
+/// `acceleration` (m/s^2) feedforward, `yaw` (rad, 0 = north, positive clockwise seen
+/// from above) and `yaw_rate` (rad/s).
 #[rustfmt::skip]
-pub struct Setpoint {
-    /// Position, m.
-    pub position: [f32; 3],
-    /// Velocity feedforward, m/s.
-    pub velocity: [f32; 3],
-    /// Acceleration feedforward, m/s^2.
-    pub acceleration: [f32; 3],
-    /// Heading, rad (0 = north, positive clockwise seen from above).
-    pub yaw: f32,
-    /// Heading rate feedforward, rad/s.
-    pub yaw_rate: f32,
-}
+pub type Setpoint = rotorgen_runtime::control::api::Setpoint;
 /// One step's commands and how the step went: `rotor_speed` (rad/s, 0 for stopped
 /// rotors), `throttle` (0 to 1, from the motor map), `u = w^2` (rad^2/s^2), `wrench` (asked
 /// of the allocator: Fx, Fy, Fz in N, Mx, My, Mz in N m, body FRD) and `status`
 /// (saturation, the wrench that could not be allocated, limits hit, input faults).
 #[rustfmt::skip]
 pub type Output = CascadeOutput<ROTOR_COUNT>;
-/// The whole flight controller for this airframe: position, attitude and rate loops,
-/// constrained allocation and the motor map. Fixed size, no heap; every call is bounded.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// This airframe's constants, for the runtime's controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[rustfmt::skip]
-pub struct Controller {
-    cascade: Cascade<ROTOR_COUNT>,
-    jerk: JerkEstimate,
-}
+pub struct Frame;
 #[rustfmt::skip]
-impl Default for Controller {
-    fn default() -> Self {
-        Self::new()
-    }
+impl rotorgen_runtime::control::api::Airframe<ROTOR_COUNT> for Frame {
+    const CONFIG: &'static CascadeConfig<ROTOR_COUNT> = &CONFIG;
 }
+/// The whole flight controller for this airframe: `new()` (const), `reset`,
+/// `set_failed_rotors` (bit `i` = rotor `i + 1`), `failed_rotors`, `step` (every
+/// [`CONTROL_PERIOD_S`]; the jerk feedforward is estimated from successive acceleration
+/// setpoints), `step_with_jerk` and `step_with_rotor_speeds`. Position, attitude and rate
+/// loops, constrained allocation and the motor map; fixed size, no heap, bounded work.
 #[rustfmt::skip]
-fn position_setpoint(setpoint: &Setpoint, jerk: &[f32; 3]) -> PositionSetpoint {
-    PositionSetpoint {
-        position: setpoint.position,
-        velocity: setpoint.velocity,
-        acceleration: setpoint.acceleration,
-        jerk: *jerk,
-        yaw: setpoint.yaw,
-        yaw_rate: setpoint.yaw_rate,
-    }
-}
-#[rustfmt::skip]
-impl Controller {
-    /// Integrators empty, no rotor failed, no previous command.
-    pub const fn new() -> Self {
-        Self {
-            cascade: Cascade::new(),
-            jerk: JerkEstimate::new(),
-        }
-    }
-    /// Empties the integrators and forgets the previous command (keeps the failure mask).
-    pub fn reset(&mut self) {
-        self.cascade.reset();
-        self.jerk = JerkEstimate::new();
-    }
-    /// Rotors to treat as stopped from the next step: bit `i` = rotor `i + 1`. Any set is
-    /// handled by the same code; bits beyond [`ROTOR_COUNT`] are ignored.
-    pub fn set_failed_rotors(&mut self, mask: u32) {
-        self.cascade.set_failed_rotors(mask);
-    }
-    /// The failure mask in force.
-    pub fn failed_rotors(&self) -> u32 {
-        self.cascade.failed_rotors()
-    }
-    /// One control period: call every [`CONTROL_PERIOD_S`]. The jerk feedforward is
-    /// estimated from successive acceleration setpoints (clipped; see `JerkEstimate`).
-    pub fn step(&mut self, state: &State, setpoint: &Setpoint) -> Output {
-        let jerk = self
-            .jerk
-            .update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
-        self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, &jerk))
-    }
-    /// [`Controller::step`] with the jerk feedforward given (m/s^3, world NED), for
-    /// firmware whose trajectory generator provides it.
-    pub fn step_with_jerk(
-        &mut self,
-        state: &State,
-        setpoint: &Setpoint,
-        jerk: &[f32; 3],
-    ) -> Output {
-        let _ = self
-            .jerk
-            .update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
-        self.cascade.step(&CONFIG, state, &position_setpoint(setpoint, jerk))
-    }
-    /// [`Controller::step`] for firmware that measures rotor speeds (rad/s): when the spec
-    /// asks for `rotor_speed_feedback`, the throttles come from a speed PI around the
-    /// motor map.
-    pub fn step_with_rotor_speeds(
-        &mut self,
-        state: &State,
-        setpoint: &Setpoint,
-        rotor_speed: &[f32; ROTOR_COUNT],
-    ) -> Output {
-        let jerk = self
-            .jerk
-            .update(&setpoint.acceleration, CONTROL_PERIOD_S, POSITION_GAINS.max_accel);
-        self.cascade
-            .step_with_rotor_speeds(
-                &CONFIG,
-                state,
-                &position_setpoint(setpoint, &jerk),
-                rotor_speed,
-            )
-    }
-}
+pub type Controller = rotorgen_runtime::control::api::Controller<Frame, ROTOR_COUNT>;
 /// Result of [`allocate`]: `u` (rad^2/s^2), `rotor_speed` (rad/s), the achieved and the
 /// unallocated wrench, the active set, the status and the iterations used.
 #[rustfmt::skip]
@@ -460,6 +373,12 @@ pub fn allocate_warm(
     failed_mask: u32,
     warm: &mut ActiveSet<ROTOR_COUNT>,
 ) -> Allocation {
-    let bounds = failed_bounds(&U_MIN, &U_MAX, failed_mask);
-    rotorgen_runtime::allocation::allocate(&ALLOCATOR, wrench, &bounds, warm)
+    rotorgen_runtime::control::api::allocate_within(
+        &ALLOCATOR,
+        &U_MIN,
+        &U_MAX,
+        wrench,
+        failed_mask,
+        warm,
+    )
 }

@@ -26,6 +26,9 @@ fn feasibility_tolerance<T: Real>() -> T {
 /// valid start. The returned `u` is always within the (sanitised) bounds: lower bounds below 0
 /// or non-finite become 0, upper bounds below the lower bound or non-finite become the lower
 /// bound.
+// Never inlined: the controller and the standalone allocator call it from two places, and two
+// inlined copies of the active-set loop would double its (already dominant) flash.
+#[inline(never)]
 pub fn allocate<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     demand: &[T; WRENCH],

@@ -1,6 +1,7 @@
 //! The control loops, one module per loop, and [`cascade`], which chains them:
 //! position -> attitude -> angular rate -> allocation -> motor map.
 
+pub mod api;
 pub mod attitude;
 pub mod cascade;
 pub mod lqr;
