@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use rotorgen_runtime::allocation::{AllocationStatus, BoundState};
-use synth::allocation::demands::demand_set;
+use synth::allocation::demands::{demand_set, demand_walk};
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings, reference};
 
@@ -157,6 +157,73 @@ certify_examples!(
     coax_x8,
     tilted_hexa
 );
+
+/// Mean and maximum iterations of `solver` over `walk`, carrying the active set between calls
+/// (`warm`) or resetting it before each (cold).
+fn iterations_over(
+    solver: &EmbeddedAllocator,
+    walk: &[synth::allocation::demands::Demand],
+    warm: bool,
+) -> (f64, u32) {
+    let mut active = Vec::new();
+    let (mut total, mut max) = (0u64, 0u32);
+    for d in walk {
+        if !warm {
+            active.clear();
+        }
+        let a = solver.solve(&d.wrench, &d.lo, &d.hi, &mut active);
+        assert_ne!(a.status, AllocationStatus::IterationLimit);
+        total += u64::from(a.iterations);
+        max = max.max(a.iterations);
+    }
+    (total as f64 / walk.len().max(1) as f64, max)
+}
+
+/// On consecutive calls as a vehicle makes them, remembering the active set must pay: the warm
+/// start needs clearly fewer iterations on average than starting cold every call, and never
+/// more in the worst case. (On unrelated demands, as in the certification set, it must not
+/// hurt: that set alternates warm and cold runs and its maximum is checked against the bound.)
+#[test]
+fn warm_start_pays_on_correlated_demands() {
+    for name in ["hexa_x", "coax_x8", "quad_x"] {
+        let spec = synth::spec::load(&spec_path(name)).expect("example spec");
+        let problem = AllocationProblem::new(
+            &spec.airframe,
+            AllocationSettings::from_spec(&spec.airframe),
+        );
+        let tables = EmbeddedTables::new(&problem);
+        let solver = EmbeddedAllocator::new(&tables).expect("rotor count");
+        let mut walk = Vec::new();
+        for (k, start) in demand_set(&spec.airframe, &problem, 20, 7)
+            .iter()
+            .enumerate()
+        {
+            let mut active = Vec::new();
+            walk.extend(demand_walk(
+                &spec.airframe,
+                &problem,
+                start,
+                200,
+                k as u64,
+                |v, lo, hi| solver.solve(v, lo, hi, &mut active).rotor_speed,
+            ));
+        }
+        let (warm_mean, warm_max) = iterations_over(&solver, &walk, true);
+        let (cold_mean, cold_max) = iterations_over(&solver, &walk, false);
+        eprintln!(
+            "{name}: {} calls, iterations warm mean {warm_mean:.2} max {warm_max}, cold mean {cold_mean:.2} max {cold_max}",
+            walk.len()
+        );
+        assert!(
+            warm_mean < 0.8 * cold_mean,
+            "{name}: warm {warm_mean} vs cold {cold_mean}"
+        );
+        assert!(
+            warm_max <= cold_max,
+            "{name}: warm max {warm_max} vs cold {cold_max}"
+        );
+    }
+}
 
 /// A larger sweep with other seeds: `cargo test -p synth --release --test allocation_certification -- --ignored`.
 #[test]

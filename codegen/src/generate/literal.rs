@@ -194,6 +194,7 @@ impl<const N: usize> Emit for AllocatorData<N, f32> {
             row_index,
             row_weight,
             columns,
+            gram,
             u_scale,
             u_scale_inv,
             gamma,
@@ -215,10 +216,15 @@ impl<const N: usize> Emit for AllocatorData<N, f32> {
             u_scale_inv.emit(),
             gamma.emit(),
         );
-        let (x_pref, wrench_gain, u_offset) = (x_pref.emit(), wrench_gain.emit(), u_offset.emit());
+        let (gram, x_pref, wrench_gain, u_offset) = (
+            gram.emit(),
+            x_pref.emit(),
+            wrench_gain.emit(),
+            u_offset.emit(),
+        );
         let (tolerance, max_iterations) = (multiplier_tolerance.emit(), max_iterations.emit());
         quote!(AllocatorData { rotor_wrench: #rotor_wrench, rows: #rows, row_index: #row_index,
-            row_weight: #row_weight, columns: #columns, u_scale: #u_scale,
+            row_weight: #row_weight, columns: #columns, gram: #gram, u_scale: #u_scale,
             u_scale_inv: #u_scale_inv, gamma: #gamma, x_pref: #x_pref,
             wrench_gain: #wrench_gain, u_offset: #u_offset, multiplier_tolerance: #tolerance,
             max_iterations: #max_iterations })

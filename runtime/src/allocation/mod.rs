@@ -47,6 +47,10 @@ pub struct AllocatorData<const N: usize, T = f32> {
     /// on the controlled axes. Entries from `rows` on must be 0: the solver's dot products run
     /// over all 6 (fixed-length loops are cheaper than counting to `rows`).
     pub columns: [[T; WRENCH]; N],
+    /// Gram matrix `C^T C` (entry `[i][j]` is the dot product of columns `i` and `j`), computed
+    /// in f64 offline: the rotor-space subproblem gathers its matrix from here instead of
+    /// forming dot products on every iteration. Must match [`AllocatorData::columns`].
+    pub gram: [[T; N]; N],
     /// `u_scale_i` (rad^2/s^2): `u_i = u_scale_i x_i`.
     pub u_scale: [T; N],
     /// `1 / u_scale_i`.
@@ -75,6 +79,7 @@ impl<const N: usize, T: Real> AllocatorData<N, T> {
             row_index: [0; WRENCH],
             row_weight: [T::ZERO; WRENCH],
             columns: [[T::ZERO; WRENCH]; N],
+            gram: [[T::ZERO; N]; N],
             u_scale: [T::ONE; N],
             u_scale_inv: [T::ONE; N],
             gamma: T::ONE,

@@ -95,42 +95,50 @@ pub fn allocate<const N: usize, T: Real>(
         *tk = w * demand.get(row).copied().unwrap_or(T::ZERO);
     }
 
+    // Two feasible starting points: the cold one (rotors whose unconstrained command leaves
+    // the box at the bound it crosses, the others free at that command) and the warm one (the
+    // bounds remembered from the previous call kept, the rest as cold). The solve starts from
+    // whichever has the lower objective: after a small change of demand the remembered set is
+    // nearly right, after a large one the unconstrained solution is the better guess, and
+    // either way a wrong guess costs one iteration per rotor to undo.
     let mut xl = [T::ZERO; N];
     let mut xh = [T::ZERO; N];
     let mut x = [T::ZERO; N];
     let mut state = [BoundState::Free; N];
+    let mut x_warm = [T::ZERO; N];
+    let mut state_warm = [BoundState::Free; N];
+    let mut warm_differs = false;
     for i in 0..N {
         let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
         let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
         let h = hi.get(i).copied().unwrap_or(T::ZERO) * inv;
         let x_unc = u.get(i).copied().unwrap_or(T::ZERO) * inv;
-        // Rotors whose unconstrained command leaves the box start at the bound it crosses
-        // (adding them one per iteration would cost a zero-length step each); the others keep
-        // their state from the previous call.
-        let s = if l >= h {
-            BoundState::Fixed
+        let (cold, cold_x) = if l >= h {
+            (BoundState::Fixed, l)
         } else if x_unc < l {
-            BoundState::Lower
+            (BoundState::Lower, l)
         } else if x_unc > h {
-            BoundState::Upper
+            (BoundState::Upper, h)
         } else {
-            match warm.state.get(i).copied().unwrap_or_default() {
-                BoundState::Lower => BoundState::Lower,
-                BoundState::Upper => BoundState::Upper,
-                BoundState::Free | BoundState::Fixed => BoundState::Free,
-            }
+            (BoundState::Free, x_unc)
         };
-        let xi = match s {
-            BoundState::Lower | BoundState::Fixed => l,
-            BoundState::Upper => h,
-            BoundState::Free => x_unc.clamp_to(l, h),
+        let (remembered, remembered_x) = match warm.state.get(i).copied().unwrap_or_default() {
+            BoundState::Lower if cold != BoundState::Fixed => (BoundState::Lower, l),
+            BoundState::Upper if cold != BoundState::Fixed => (BoundState::Upper, h),
+            _ => (cold, cold_x),
         };
+        warm_differs |= remembered != cold;
         set(&mut xl, i, l);
         set(&mut xh, i, h);
-        set(&mut x, i, xi);
-        if let Some(slot) = state.get_mut(i) {
-            *slot = s;
+        set(&mut x, i, cold_x);
+        set(&mut x_warm, i, remembered_x);
+        if let (Some(c), Some(w)) = (state.get_mut(i), state_warm.get_mut(i)) {
+            (*c, *w) = (cold, remembered);
         }
+    }
+    if warm_differs && objective(data, &t, &x_warm, m) < objective(data, &t, &x, m) {
+        x = x_warm;
+        state = state_warm;
     }
 
     let mut status = AllocationStatus::IterationLimit;
@@ -277,6 +285,24 @@ fn residual<const N: usize, T: Real>(
     r
 }
 
+/// The objective in normalised units, `|C x - t|^2 + gamma |x - x_pref|^2`.
+fn objective<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    t: &[T; WRENCH],
+    x: &[T; N],
+    m: usize,
+) -> T {
+    let mut j = T::ZERO;
+    for r in residual(data, t, x, m) {
+        j += r * r;
+    }
+    let mut p = T::ZERO;
+    for (&xi, &xp) in x.iter().zip(data.x_pref.iter()) {
+        p += (xi - xp) * (xi - xp);
+    }
+    j + data.gamma * p
+}
+
 /// `C x - W_v v` with every product and sum carried as an unevaluated pair, so the result is
 /// accurate to a few ulp of itself rather than of its largest term.
 fn accurate_residual<const N: usize, T: Real>(
@@ -375,6 +401,13 @@ fn set<const N: usize, T: Real>(a: &mut [T; N], i: usize, value: T) {
 /// this ratio every pivot is known to about 0.03 %.
 const PIVOT_RESOLUTION: f32 = 1.0e-3;
 
+/// Smallest pivot-to-diagonal ratio above which the wrench-space solution skips its correction
+/// step. The cancellation the correction repairs grows like the inverse of that ratio: above
+/// 0.1 it costs at most about one decimal digit of `x`, which is below what the multiplier
+/// tests and the objective tolerance resolve (the certification is unchanged, demand for
+/// demand, with or without the step there).
+const CORRECTION_RESOLUTION: f32 = 0.1;
+
 /// Multipliers (normalised units) at least this far on the right side of zero cannot have
 /// their sign decided by rounding: the plain f32 gradient is good to about 1e-4 at the default
 /// priorities, so the compensated re-check is skipped.
@@ -431,44 +464,51 @@ fn rotor_space<const N: usize, T: Real>(
     out: &mut [T; N],
 ) -> bool {
     let gamma = data.gamma;
-    let mut index = [0usize; MAX_SYSTEM];
-    let mut k = 0usize;
-    for (i, st) in state.iter().enumerate() {
-        if *st == BoundState::Free {
-            match index.get_mut(k) {
-                Some(slot) => *slot = i,
-                None => return false,
-            }
-            k += 1;
-        }
-    }
-    let zero = [T::ZERO; WRENCH];
     let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
     let mut b = [T::ZERO; MAX_SYSTEM];
-    for (p, (row, bp)) in a.iter_mut().zip(b.iter_mut()).enumerate().take(k) {
-        let ip = index.get(p).copied().unwrap_or(0);
-        let cp = data.columns.get(ip).unwrap_or(&zero);
-        let mut rhs = gamma * get(&data.x_pref, ip);
-        for (c, rr) in cp.iter().zip(r.iter()) {
+    // Row p of the system belongs to the p-th free rotor; its entries are gathered from the
+    // precomputed Gram matrix, lower triangle only.
+    let mut k = 0usize;
+    for (i, (((st, column), gram_row), &xp)) in state
+        .iter()
+        .zip(data.columns.iter())
+        .zip(data.gram.iter())
+        .zip(data.x_pref.iter())
+        .enumerate()
+    {
+        if *st != BoundState::Free {
+            continue;
+        }
+        let (Some(row), Some(bk)) = (a.get_mut(k), b.get_mut(k)) else {
+            return false;
+        };
+        let mut rhs = gamma * xp;
+        for (c, rr) in column.iter().zip(r.iter()) {
             rhs += *c * *rr;
         }
-        *bp = rhs;
-        for (q, slot) in row.iter_mut().enumerate().take(p + 1) {
-            let iq = index.get(q).copied().unwrap_or(0);
-            let cq = data.columns.get(iq).unwrap_or(&zero);
-            let mut dot = if p == q { gamma } else { T::ZERO };
-            for (x1, x2) in cp.iter().zip(cq.iter()) {
-                dot += *x1 * *x2;
+        *bk = rhs;
+        let mut q = 0usize;
+        for (j, (sj, &g)) in state.iter().zip(gram_row.iter()).enumerate().take(i + 1) {
+            if *sj != BoundState::Free {
+                continue;
             }
-            *slot = dot;
+            if let Some(slot) = row.get_mut(q) {
+                *slot = if j == i { g + gamma } else { g };
+            }
+            q += 1;
         }
+        k += 1;
     }
     if factor_in_place(&mut a, k, T::HALF * gamma) < T::from_f32(PIVOT_RESOLUTION) {
         return false;
     }
     solve_factored(&a, &mut b, k);
-    for (&ip, &bp) in index.iter().zip(b.iter()).take(k) {
-        set(out, ip, bp);
+    let mut p = 0usize;
+    for (o, st) in out.iter_mut().zip(state.iter()) {
+        if *st == BoundState::Free {
+            *o = b.get(p).copied().unwrap_or(*o);
+            p += 1;
+        }
     }
     true
 }
@@ -509,7 +549,8 @@ fn wrench_space<const N: usize, T: Real>(
             }
         }
     }
-    if factor_in_place(&mut a, m, T::HALF * gamma) < T::from_f32(PIVOT_RESOLUTION) {
+    let resolution = factor_in_place(&mut a, m, T::HALF * gamma);
+    if resolution < T::from_f32(PIVOT_RESOLUTION) {
         return false;
     }
     solve_factored(&a, &mut b, m);
@@ -527,6 +568,9 @@ fn wrench_space<const N: usize, T: Real>(
             }
             *o = v;
         }
+    }
+    if resolution >= T::from_f32(CORRECTION_RESOLUTION) {
+        return true;
     }
     // Correction. Where a pivot is small, `y` is large and forming `x_pref + C_F^T y` cancels.
     // The exact solution has weighted residual `C_F x - r = -gamma y`, so
@@ -753,6 +797,7 @@ mod tests {
         d.row_index[0] = 2;
         d.row_weight[0] = 1.0;
         d.columns = [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; 2];
+        d.gram = [[1.0; 2]; 2];
         d.x_pref = [0.5, 0.5];
         d.gamma = GAMMA;
         let g = 1.0 / (2.0 + GAMMA);

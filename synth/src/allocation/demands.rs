@@ -131,3 +131,42 @@ pub fn worst_saturated(
                 .iterations
         })
 }
+
+/// A run of `steps` consecutive allocation calls as a vehicle makes them: the demand drifts
+/// (each component by up to 2 % of its row scale per call, a random walk that wanders deep
+/// into saturation), and each call's rate box is one 1 ms period around the rotor speeds the
+/// previous call chose (`solve` maps a demand and bounds to those speeds). Starts from a
+/// [`demand_set`] demand (keeping its failure mask) at hover speeds. Returns the demands with
+/// the bounds each call saw.
+pub fn demand_walk(
+    airframe: &Airframe,
+    problem: &AllocationProblem,
+    start: &Demand,
+    steps: usize,
+    seed: u64,
+    mut solve: impl FnMut(&[f64; 6], &[f64], &[f64]) -> Vec<f64>,
+) -> Vec<Demand> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let max_step: Vec<f64> = airframe
+        .rotors
+        .iter()
+        .map(|r| r.max_acceleration * 1e-3)
+        .collect();
+    let mut speed: Vec<f64> = problem.u_pref.iter().map(|u| u.sqrt()).collect();
+    let mut wrench = start.wrench;
+    (0..steps)
+        .map(|_| {
+            for (w, &scale) in wrench.iter_mut().zip(&problem.row_scale) {
+                *w += rng.random_range(-1.0..1.0) * 0.02 * scale;
+            }
+            let (lo, hi) = problem.rate_bounds(&speed, &max_step, start.failed_mask);
+            speed = solve(&wrench, &lo, &hi);
+            Demand {
+                wrench,
+                lo,
+                hi,
+                failed_mask: start.failed_mask,
+            }
+        })
+        .collect()
+}

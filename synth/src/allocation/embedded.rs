@@ -126,6 +126,14 @@ impl EmbeddedTables {
             for (r, c) in self.columns[i].iter().enumerate() {
                 d.columns[i][r] = T::from_f64(*c);
             }
+            for j in 0..N {
+                let dot: f64 = self.columns[i]
+                    .iter()
+                    .zip(&self.columns[j])
+                    .map(|(a, b)| a * b)
+                    .sum();
+                d.gram[i][j] = T::from_f64(dot);
+            }
             d.u_scale[i] = T::from_f64(self.u_scale[i]);
             d.u_scale_inv[i] = T::from_f64(1.0 / self.u_scale[i]);
             d.x_pref[i] = T::from_f64(self.x_pref[i]);
