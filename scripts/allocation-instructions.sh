@@ -1,19 +1,43 @@
 #!/usr/bin/env bash
-# Deterministic x86-64 instruction counts of one embedded allocation, per airframe and case.
-# Usage: scripts/allocation-instructions.sh [SPEC...]   (default: quad_x hexa_x coax_x8)
+# Deterministic x86-64 instruction counts of the embedded allocation, per airframe and case.
+# Usage: scripts/allocation-instructions.sh [SPEC...]
+#   (default: quad_x, hexa_x, coax_x8 and the 12-rotor synth/benches/specs/coax_hexa12.toml)
+#
+# unsaturated: hover plus a small torque (the precomputed fast path).
+# worst:       the nominal demand (no failure, no rate box) with the most iterations from a cold
+#              start among 2,000 certification demands.
+# sweep:       every one of the certification test's 10,000 demands in its order (failures,
+#              rate boxes, runs of 50 warm then 50 cold calls), each call counted on its own
+#              (callgrind dumps after every call); prints the median, 99th percentile and
+#              maximum over the calls that needed the active-set solver.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build -q --release -p synth --example allocation_instructions
 bin=target/release/examples/allocation_instructions
 specs=("$@")
-[ ${#specs[@]} -gt 0 ] || specs=(specs/quad_x.toml specs/hexa_x.toml specs/coax_x8.toml)
+[ ${#specs[@]} -gt 0 ] || specs=(specs/quad_x.toml specs/hexa_x.toml specs/coax_x8.toml synth/benches/specs/coax_hexa12.toml)
 out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+measured='allocation_instructions::measured_allocate'
 for spec in "${specs[@]}"; do
     for case in unsaturated worst; do
         valgrind --tool=callgrind --callgrind-out-file="$out/cg" \
-            --toggle-collect='*measured_allocate*' "$bin" "$spec" "$case" >"$out/stdout" 2>"$out/stderr"
+            --toggle-collect="$measured" "$bin" "$spec" "$case" >"$out/stdout" 2>"$out/stderr"
         count=$(grep -E '^summary:|^totals:' "$out/cg" | head -1 | awk '{print $2}')
         echo "$spec $case: $count instructions ($(cat "$out/stdout"))"
     done
+    mkdir "$out/sweep"
+    valgrind --tool=callgrind --callgrind-out-file="$out/sweep/cg" --toggle-collect="$measured" \
+        --dump-after="$measured" "$bin" "$spec" sweep >"$out/calls" 2>"$out/stderr"
+    # Dump k (cg.k) holds call k-1; the final dump at exit (cg) is empty.
+    find "$out/sweep" -name 'cg.*' -print0 | xargs -0 awk '/^totals:/ {
+        n = FILENAME; sub(/.*\./, "", n); print n - 1, $2; nextfile }' | sort -n >"$out/counts"
+    join <(sort -k1,1 "$out/calls") <(sort -k1,1 "$out/counts") |
+        awk '$3 != "Unconstrained" { print $4, $2 }' | sort -n >"$out/constrained"
+    n=$(wc -l <"$out/constrained")
+    median=$(sed -n "$(((n + 1) / 2))p" "$out/constrained" | cut -d' ' -f1)
+    p99=$(sed -n "$((n * 99 / 100))p" "$out/constrained" | cut -d' ' -f1)
+    read -r max iterations < <(tail -1 "$out/constrained")
+    echo "$spec sweep: $n constrained calls of 10000, median $median, p99 $p99, max $max ($iterations iterations)"
+    rm -rf "$out/sweep"
 done
-rm -rf "$out"

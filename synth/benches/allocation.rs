@@ -12,40 +12,6 @@ use synth::allocation::demands::worst_saturated;
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings};
 
-/// A 12-rotor coaxial hexacopter, built here so the benchmark does not need a 13th example.
-const DODECA: &str = r#"
-name = "coax_hexa12"
-[body]
-mass = 4.0
-inertia = [0.12, 0.12, 0.2]
-[rotor_defaults]
-ct = 1.4e-5
-cm = 2.3e-7
-omega_min = 90.0
-omega_max = 850.0
-time_constant = 0.04
-"#;
-
-fn dodeca_text() -> String {
-    let mut t = DODECA.to_string();
-    for i in 0..6 {
-        let phi = (30.0 + 60.0 * i as f64).to_radians();
-        let (x, y) = (0.35 * phi.cos(), 0.35 * phi.sin());
-        let (up, low) = if i % 2 == 0 {
-            ("ccw", "cw")
-        } else {
-            ("cw", "ccw")
-        };
-        t.push_str(&format!(
-            "[[rotor]]\nposition = [{x}, {y}, -0.05]\nspin = \"{up}\"\n"
-        ));
-        t.push_str(&format!(
-            "[[rotor]]\nposition = [{x}, {y}, 0.05]\nspin = \"{low}\"\nct = 1.12e-5\n"
-        ));
-    }
-    t
-}
-
 fn bench_case<const N: usize>(c: &mut Criterion, label: &str, text: String) {
     let spec = synth::spec::load_str(Path::new(label), text).expect("spec");
     let problem = AllocationProblem::new(
@@ -93,18 +59,20 @@ fn bench_case<const N: usize>(c: &mut Criterion, label: &str, text: String) {
     group.finish();
 }
 
-fn read(name: &str) -> String {
-    std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml")),
-    )
-    .expect("spec")
+/// A spec file, by path relative to `synth/`.
+fn read(path: &str) -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).expect("spec")
 }
 
 fn allocation(c: &mut Criterion) {
-    bench_case::<4>(c, "quad_x.toml", read("quad_x"));
-    bench_case::<6>(c, "hexa_x.toml", read("hexa_x"));
-    bench_case::<8>(c, "coax_x8.toml", read("coax_x8"));
-    bench_case::<12>(c, "coax_hexa12.toml", dodeca_text());
+    bench_case::<4>(c, "quad_x.toml", read("../specs/quad_x.toml"));
+    bench_case::<6>(c, "hexa_x.toml", read("../specs/hexa_x.toml"));
+    bench_case::<8>(c, "coax_x8.toml", read("../specs/coax_x8.toml"));
+    bench_case::<12>(
+        c,
+        "coax_hexa12.toml",
+        read("benches/specs/coax_hexa12.toml"),
+    );
 }
 
 criterion_group!(benches, allocation);

@@ -2,12 +2,16 @@
 //! `scripts/allocation-instructions.sh` runs this under
 //! `valgrind --tool=callgrind --toggle-collect=*measured_allocate*`.
 //!
-//! Usage: `allocation_instructions SPEC CASE` with CASE `unsaturated` or `worst`.
+//! Usage: `allocation_instructions SPEC CASE` with CASE `unsaturated`, `worst` or `sweep`.
+//! `sweep` solves the certification test's 10,000 demands in its order (failures, rate boxes,
+//! runs of 50 warm-started then 50 cold-started calls), one `measured_allocate` call each, and
+//! prints one line per call (index, iterations, status); run under callgrind with
+//! `--dump-after=*measured_allocate*` it gives every call's own count.
 
 use std::hint::black_box;
 
 use rotorgen_runtime::allocation::{ActiveSet, Allocation, AllocatorData, Bounds, allocate};
-use synth::allocation::demands::worst_saturated;
+use synth::allocation::demands::{demand_set, worst_saturated};
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings};
 
@@ -38,6 +42,10 @@ fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, 
     } else {
         [0.0, 0.0, -airframe.body.weight() as f32, 0.01, -0.01, 0.001]
     };
+    if case == "sweep" {
+        sweep(&data, problem, airframe);
+        return;
+    }
     let mut warm = ActiveSet::new();
     let a = measured_allocate(
         black_box(&data),
@@ -49,6 +57,33 @@ fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, 
         "{} rotors, {case}: status {:?}, {} iterations",
         N, a.status, a.iterations
     );
+}
+
+/// The demand set and warm/cold pattern of `synth/tests/allocation_certification.rs`.
+fn sweep<const N: usize>(
+    data: &AllocatorData<N>,
+    problem: &AllocationProblem,
+    airframe: &synth::Airframe,
+) {
+    let demands = demand_set(airframe, problem, 10_000, 0x5eed_0001);
+    let mut warm = ActiveSet::new();
+    for (k, d) in demands.iter().enumerate() {
+        if (k / 50) % 2 == 1 {
+            warm = ActiveSet::new();
+        }
+        let bounds = Bounds::<N> {
+            lo: std::array::from_fn(|i| d.lo[i] as f32),
+            hi: std::array::from_fn(|i| d.hi[i] as f32),
+        };
+        let v = d.wrench.map(|x| x as f32);
+        let a = measured_allocate(
+            black_box(data),
+            black_box(&v),
+            black_box(&bounds),
+            &mut warm,
+        );
+        println!("{k} {} {:?}", a.iterations, a.status);
+    }
 }
 
 fn main() {
