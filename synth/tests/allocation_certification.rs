@@ -4,6 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
+use proptest::prelude::*;
+
 use rotorgen_runtime::allocation::{AllocationStatus, BoundState};
 use synth::allocation::demands::{demand_set, demand_walk};
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
@@ -29,15 +31,16 @@ struct Report {
 
 fn certify(name: &str, count: usize, seed: u64) -> Report {
     let spec = synth::spec::load(&spec_path(name)).expect("example spec");
-    let problem = AllocationProblem::new(
-        &spec.airframe,
-        AllocationSettings::from_spec(&spec.airframe),
-    );
+    certify_airframe(name, &spec.airframe, count, seed)
+}
+
+fn certify_airframe(name: &str, airframe: &synth::Airframe, count: usize, seed: u64) -> Report {
+    let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
     let tables = EmbeddedTables::new(&problem);
     let solver = EmbeddedAllocator::new(&tables).expect("rotor count");
     let solver64 = EmbeddedAllocator::new_f64(&tables).expect("rotor count");
     let mut warm64: Vec<BoundState> = Vec::new();
-    let demands = demand_set(&spec.airframe, &problem, count, seed);
+    let demands = demand_set(airframe, &problem, count, seed);
     let mut warm: Vec<BoundState> = Vec::new();
     let mut report = Report {
         demands: demands.len(),
@@ -157,6 +160,108 @@ certify_examples!(
     coax_x8,
     tilted_hexa
 );
+
+/// One rotor of a random airframe, as factors on the airframe's nominal values.
+#[derive(Debug, Clone)]
+struct RandomRotor {
+    /// Arm angle offset, as a fraction of the sector between arms.
+    angle: f64,
+    /// Arm length factor.
+    radius: f64,
+    /// Height, m.
+    z: f64,
+    /// Thrust coefficient factor.
+    ct: f64,
+    /// Moment-to-thrust ratio factor.
+    km: f64,
+    /// Top speed factor.
+    omega_max: f64,
+}
+
+fn random_rotor() -> impl Strategy<Value = RandomRotor> {
+    (
+        -0.05f64..0.05,
+        0.93f64..1.07,
+        -0.03f64..0.03,
+        0.95f64..1.05,
+        0.9f64..1.1,
+        0.97f64..1.03,
+    )
+        .prop_map(|(angle, radius, z, ct, km, omega_max)| RandomRotor {
+            angle,
+            radius,
+            z,
+            ct,
+            km,
+            omega_max,
+        })
+}
+
+/// A random airframe as a spec file: an even number of rotors with alternating spins on a ring
+/// whose angles, arm lengths, heights, coefficients and top speeds all vary (by up to 5 % of a
+/// sector, 7 %, 3 cm, 5 %, 10 % and 3 %), thrust axes tilted by `tilt` (rad) about their arms,
+/// alternately one way and the other (a fully actuated airframe when it is not zero), and a
+/// mass giving `thrust_to_weight`.
+fn random_spec(rotors: &[RandomRotor], radius: f64, tilt: f64, thrust_to_weight: f64) -> String {
+    let n = rotors.len();
+    let (ct0, km0, omega0) = (1.1e-5, 0.016, 900.0);
+    let mut max_thrust = 0.0;
+    let mut text = String::new();
+    for (i, r) in rotors.iter().enumerate() {
+        let phi = std::f64::consts::TAU * (i as f64 + 0.5 + r.angle) / n as f64;
+        let (x, y) = (radius * r.radius * phi.cos(), radius * r.radius * phi.sin());
+        // Tilted about the arm: the axis leans along the tangent of the ring.
+        let lean = if i % 2 == 0 { tilt } else { -tilt };
+        let axis = [-lean.sin() * phi.sin(), lean.sin() * phi.cos(), -lean.cos()];
+        let (ct, omega_max) = (ct0 * r.ct, omega0 * r.omega_max);
+        max_thrust += ct * omega_max * omega_max * tilt.cos();
+        let spin = if i % 2 == 0 { "ccw" } else { "cw" };
+        text.push_str(&format!(
+            "\n[[rotor]]\nposition = [{x}, {y}, {}]\naxis = {axis:?}\nspin = \"{spin}\"\n\
+             ct = {ct}\ncm = {}\nomega_max = {omega_max}\n",
+            r.z,
+            km0 * r.km * ct
+        ));
+    }
+    let mass = max_thrust / (9.80665 * thrust_to_weight);
+    format!(
+        "name = \"random\"\n[body]\nmass = {mass}\ninertia = [0.03, 0.03, 0.05]\n\
+         [rotor_defaults]\nomega_min = 80.0\ntime_constant = 0.04\n{text}"
+    )
+}
+
+proptest! {
+    // Twelve airframes that pass validation; more than 24 refused ones fails the test, so it
+    // cannot pass by generating nothing it checks.
+    #![proptest_config(ProptestConfig {
+        cases: 12,
+        max_global_rejects: 24,
+        ..ProptestConfig::default()
+    })]
+
+    /// The certification on airframes nobody wrote: whatever the layout, the embedded solver
+    /// stays in its bounds, reaches clarabel's optimum and stays under its iteration bound
+    /// (`certify_airframe` asserts all of it, on 1,000 demands each).
+    #[test]
+    fn random_airframes_are_certified(
+        rotors in (2usize..=6).prop_flat_map(|k| prop::collection::vec(random_rotor(), 2 * k)),
+        radius in 0.12f64..0.45,
+        tilt in prop_oneof![2 => Just(0.0), 1 => 0.05f64..0.35],
+        thrust_to_weight in 1.8f64..3.0,
+        seed in any::<u64>(),
+    ) {
+        // Tilted quadrotors cannot hover: four rotors, six wrench components to balance.
+        let tilt = if rotors.len() >= 6 { tilt } else { 0.0 };
+        let text = random_spec(&rotors, radius, tilt, thrust_to_weight);
+        let spec = synth::spec::load_str(Path::new("random.toml"), text.clone());
+        prop_assume!(spec.is_ok(), "refused: {:?}", spec.err());
+        let Ok(spec) = spec else { unreachable!() };
+        // Shown only when the case fails: the spec to reproduce it with `rotorgen allocate`.
+        eprintln!("airframe under test (demand seed {seed}):\n{text}");
+        let report = certify_airframe("random", &spec.airframe, 1_000, seed);
+        prop_assert_eq!(report.f32_misses, 0, "{}", text);
+    }
+}
 
 /// Mean and maximum iterations of `solver` over `walk`, carrying the active set between calls
 /// (`warm`) or resetting it before each (cold).

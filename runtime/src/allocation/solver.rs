@@ -413,10 +413,12 @@ const CORRECTION_RESOLUTION: f32 = 0.1;
 /// priorities, so the compensated re-check is skipped.
 const CLEAR_MULTIPLIER: f32 = 1.0e-3;
 
-/// Rank threshold of the orthogonalisation, relative to the largest wrench-row norm: about 100
-/// times the f32 rounding of a Gram-Schmidt residual, so only rows dependent to rounding level
-/// are treated as dependent.
-const RANK_TOLERANCE: f32 = 1.0e-5;
+/// Rank threshold of the orthogonalisation, relative to the largest wrench-row norm: about 17
+/// f32 ulps, just above the rounding of a reorthogonalised Gram-Schmidt residual, so only rows
+/// dependent to rounding level are treated as dependent. Dropping a row that is merely weak is
+/// not harmless: with `gamma` = 1e-4 a direction of relative norm 8e-6 still moved a random
+/// hexacopter's optimum by 7.5e-5 of its objective (at 1e-5 it was dropped, in f64 as well).
+const RANK_TOLERANCE: f32 = 2.0e-6;
 
 /// Minimiser of the objective over the free rotors with the others held where they are.
 /// Entries of rotors not free are returned unchanged.
@@ -663,6 +665,32 @@ fn orthogonal<const N: usize, T: Real>(
         for row in rr.iter_mut().take(j) {
             swap(row, j, best);
         }
+        // Orthogonalise the pivot row once more against the basis so far ("twice is enough"):
+        // what is left of a nearly dependent row is small, and the rounding of the large
+        // components removed from it would otherwise tilt q_j towards the strong directions
+        // by eps * largest / norm, which the weights amplify (a perturbed hexacopter missed
+        // the optimum by 5e-4 relative without this).
+        let pj = order.get(j).copied().unwrap_or(0);
+        if j > 0
+            && let Some(row) = rows.get_mut(pj)
+        {
+            for (l, ql) in q.iter().enumerate().take(j) {
+                let mut d = T::ZERO;
+                for (a, b) in ql.iter().zip(row.iter()).take(k) {
+                    d += *a * *b;
+                }
+                for (a, b) in row.iter_mut().zip(ql.iter()).take(k) {
+                    *a -= d * *b;
+                }
+                if let Some(slot) = rr.get_mut(l).and_then(|r| r.get_mut(j)) {
+                    *slot += d;
+                }
+            }
+            best_norm2 = T::ZERO;
+            for v in row.iter().take(k) {
+                best_norm2 += *v * *v;
+            }
+        }
         let norm = best_norm2.max(T::ZERO).sqrt();
         if j == 0 {
             largest = norm;
@@ -670,7 +698,6 @@ fn orthogonal<const N: usize, T: Real>(
         if norm.is_nan() || norm <= T::from_f32(RANK_TOLERANCE) * largest || norm <= T::ZERO {
             break;
         }
-        let pj = order.get(j).copied().unwrap_or(0);
         let mut qj = [T::ZERO; N];
         let inv = T::ONE / norm;
         if let Some(row) = rows.get(pj) {
