@@ -12,7 +12,8 @@
 //! [`bounds`]). Everything that does not depend on the demand is computed offline in f64 and
 //! arrives as an [`AllocatorData`]; the solver ([`allocate`]) first tries the precomputed
 //! unconstrained solution and otherwise runs a primal active-set method with a hard iteration
-//! bound, warm-started from the previous call's active set.
+//! bound, started from whichever has the lower objective: the cold point (the unconstrained
+//! solution with the bounds it crosses) or the warm one (the previous call's active set kept).
 
 mod bounds;
 mod ldl;
