@@ -202,24 +202,53 @@ fn random_rotor() -> impl Strategy<Value = RandomRotor> {
 /// sector, 7 %, 3 cm, 5 %, 10 % and 3 %), thrust axes tilted by `tilt` (rad) about their arms,
 /// alternately one way and the other (a fully actuated airframe when it is not zero), and a
 /// mass giving `thrust_to_weight`.
-fn random_spec(rotors: &[RandomRotor], radius: f64, tilt: f64, thrust_to_weight: f64) -> String {
+///
+/// `coaxial` stacks the rotors in pairs on `n / 2` arms instead (the layout of an X8 or a Y6):
+/// each pair shares the arm of its upper rotor, 10 cm apart, spins opposite, and the lower
+/// rotor, in the upper one's wake, has 80 % of its `ct`.
+fn random_spec(
+    rotors: &[RandomRotor],
+    radius: f64,
+    tilt: f64,
+    coaxial: bool,
+    thrust_to_weight: f64,
+) -> String {
     let n = rotors.len();
     let (ct0, km0, omega0) = (1.1e-5, 0.016, 900.0);
     let mut max_thrust = 0.0;
     let mut text = String::new();
     for (i, r) in rotors.iter().enumerate() {
-        let phi = std::f64::consts::TAU * (i as f64 + 0.5 + r.angle) / n as f64;
-        let (x, y) = (radius * r.radius * phi.cos(), radius * r.radius * phi.sin());
+        let (arm, arms) = if coaxial { (i / 2, n / 2) } else { (i, n) };
+        // A lower coaxial rotor sits on its upper rotor's arm.
+        let placed = if coaxial { &rotors[2 * arm] } else { r };
+        let phi = std::f64::consts::TAU * (arm as f64 + 0.5 + placed.angle) / arms as f64;
+        let (x, y) = (
+            radius * placed.radius * phi.cos(),
+            radius * placed.radius * phi.sin(),
+        );
+        let lower = coaxial && i % 2 == 1;
+        let z = match (coaxial, lower) {
+            (false, _) => r.z,
+            (true, false) => -0.05,
+            (true, true) => 0.05,
+        };
         // Tilted about the arm: the axis leans along the tangent of the ring.
         let lean = if i % 2 == 0 { tilt } else { -tilt };
         let axis = [-lean.sin() * phi.sin(), lean.sin() * phi.cos(), -lean.cos()];
-        let (ct, omega_max) = (ct0 * r.ct, omega0 * r.omega_max);
+        let wake = if lower { 0.8 } else { 1.0 };
+        let (ct, omega_max) = (ct0 * r.ct * wake, omega0 * r.omega_max);
         max_thrust += ct * omega_max * omega_max * tilt.cos();
-        let spin = if i % 2 == 0 { "ccw" } else { "cw" };
+        // Alternating around the ring; in coaxial pairs, the upper rotors alternate by arm and
+        // each lower rotor turns against its upper one.
+        let ccw = if coaxial {
+            (arm + i) % 2 == 0
+        } else {
+            i % 2 == 0
+        };
+        let spin = if ccw { "ccw" } else { "cw" };
         text.push_str(&format!(
-            "\n[[rotor]]\nposition = [{x}, {y}, {}]\naxis = {axis:?}\nspin = \"{spin}\"\n\
+            "\n[[rotor]]\nposition = [{x}, {y}, {z}]\naxis = {axis:?}\nspin = \"{spin}\"\n\
              ct = {ct}\ncm = {}\nomega_max = {omega_max}\n",
-            r.z,
             km0 * r.km * ct
         ));
     }
@@ -247,12 +276,15 @@ proptest! {
         rotors in (2usize..=6).prop_flat_map(|k| prop::collection::vec(random_rotor(), 2 * k)),
         radius in 0.12f64..0.45,
         tilt in prop_oneof![2 => Just(0.0), 1 => 0.05f64..0.35],
+        coaxial in prop::bool::weighted(0.3),
         thrust_to_weight in 1.8f64..3.0,
         seed in any::<u64>(),
     ) {
-        // Tilted quadrotors cannot hover: four rotors, six wrench components to balance.
+        // Tilted quadrotors cannot hover (four rotors, six wrench components to balance), and
+        // two coaxial arms cannot roll and pitch.
         let tilt = if rotors.len() >= 6 { tilt } else { 0.0 };
-        let text = random_spec(&rotors, radius, tilt, thrust_to_weight);
+        let coaxial = coaxial && rotors.len() >= 6;
+        let text = random_spec(&rotors, radius, tilt, coaxial, thrust_to_weight);
         let spec = synth::spec::load_str(Path::new("random.toml"), text.clone());
         prop_assume!(spec.is_ok(), "refused: {:?}", spec.err());
         let Ok(spec) = spec else { unreachable!() };
