@@ -295,6 +295,32 @@ proptest! {
     }
 }
 
+/// Airframes on which the random certification found faults, kept as drawn (proptest's saved
+/// seeds stop reproducing them once its strategy changes): the certification must pass on each
+/// with its original demand seed, and with a margin, since the second missed by 7.5e-5, inside
+/// the 1e-4 tolerance.
+#[test]
+fn airframes_found_by_the_random_certification() {
+    for (file, seed) in [
+        ("perturbed_hexa_weak_direction", 16_200_185_988_962_664_623),
+        (
+            "perturbed_hexa_dropped_direction",
+            13_594_003_062_553_721_924,
+        ),
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/allocation")
+            .join(format!("{file}.toml"));
+        let spec = synth::spec::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let report = certify_airframe(file, &spec.airframe, 1_000, seed);
+        assert!(
+            report.worst_relative <= 1e-5,
+            "{file}: worst relative excess {:e}",
+            report.worst_relative
+        );
+    }
+}
+
 /// Mean and maximum iterations of `solver` over `walk`, carrying the active set between calls
 /// (`warm`) or resetting it before each (cold).
 fn iterations_over(
