@@ -649,12 +649,7 @@ fn orthogonal<const N: usize, T: Real>(
         let mut best = j;
         let mut best_norm2 = -T::ONE;
         for (c, &p) in order.iter().enumerate().take(m).skip(j) {
-            let mut n2 = T::ZERO;
-            if let Some(row) = rows.get(p) {
-                for v in row.iter().take(k) {
-                    n2 += *v * *v;
-                }
-            }
+            let n2 = rows.get(p).map_or(T::ZERO, |row| dot_prefix(row, row, k));
             if n2 > best_norm2 {
                 best_norm2 = n2;
                 best = c;
@@ -675,21 +670,12 @@ fn orthogonal<const N: usize, T: Real>(
             && let Some(row) = rows.get_mut(pj)
         {
             for (l, ql) in q.iter().enumerate().take(j) {
-                let mut d = T::ZERO;
-                for (a, b) in ql.iter().zip(row.iter()).take(k) {
-                    d += *a * *b;
-                }
-                for (a, b) in row.iter_mut().zip(ql.iter()).take(k) {
-                    *a -= d * *b;
-                }
+                let d = remove_component(row, ql, k);
                 if let Some(slot) = rr.get_mut(l).and_then(|r| r.get_mut(j)) {
                     *slot += d;
                 }
             }
-            best_norm2 = T::ZERO;
-            for v in row.iter().take(k) {
-                best_norm2 += *v * *v;
-            }
+            best_norm2 = dot_prefix(row, row, k);
         }
         let norm = best_norm2.max(T::ZERO).sqrt();
         if j == 0 {
@@ -711,13 +697,7 @@ fn orthogonal<const N: usize, T: Real>(
         for c in (j + 1)..m {
             let pc = order.get(c).copied().unwrap_or(0);
             if let Some(row) = rows.get_mut(pc) {
-                let mut dot = T::ZERO;
-                for (a, b) in qj.iter().zip(row.iter()).take(k) {
-                    dot += *a * *b;
-                }
-                for (a, b) in row.iter_mut().zip(qj.iter()).take(k) {
-                    *a -= dot * *b;
-                }
+                let dot = remove_component(row, &qj, k);
                 if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(c)) {
                     *slot = dot;
                 }
@@ -768,6 +748,27 @@ fn orthogonal<const N: usize, T: Real>(
         *o = v;
         f += 1;
     }
+}
+
+/// Dot product of the first `k` entries of `a` and `b`.
+#[inline(always)]
+fn dot_prefix<const L: usize, T: Real>(a: &[T; L], b: &[T; L], k: usize) -> T {
+    let mut sum = T::ZERO;
+    for (x, y) in a.iter().zip(b.iter()).take(k) {
+        sum += *x * *y;
+    }
+    sum
+}
+
+/// Removes from the first `k` entries of `row` its component along the unit vector `q`, and
+/// returns that component.
+#[inline(always)]
+fn remove_component<const L: usize, T: Real>(row: &mut [T; L], q: &[T; L], k: usize) -> T {
+    let d = dot_prefix(q, row, k);
+    for (a, b) in row.iter_mut().zip(q.iter()).take(k) {
+        *a -= d * *b;
+    }
+    d
 }
 
 #[inline(always)]
