@@ -18,7 +18,7 @@ fn bench_case<const N: usize>(c: &mut Criterion, label: &str, text: String) {
         &spec.airframe,
         AllocationSettings::from_spec(&spec.airframe),
     );
-    let tables = EmbeddedTables::new(&problem);
+    let tables = EmbeddedTables::new(&problem).expect("tables");
     let data: AllocatorData<N> = tables.to_runtime::<N, f32>().expect("rotor count");
     let (lo, hi) = problem.failed_bounds(0);
     let bounds = Bounds::<N> {

@@ -26,7 +26,7 @@ fn measured_allocate<const N: usize>(
 }
 
 fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, case: &str) {
-    let tables = EmbeddedTables::new(problem);
+    let tables = EmbeddedTables::new(problem).expect("tables");
     let data: AllocatorData<N> = tables.to_runtime::<N, f32>().expect("rotor count");
     let (lo, hi) = problem.failed_bounds(0);
     let bounds = Bounds::<N> {

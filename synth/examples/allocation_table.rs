@@ -35,7 +35,7 @@ fn main() {
             &spec.airframe,
             AllocationSettings::from_spec(&spec.airframe),
         );
-        let tables = EmbeddedTables::new(&problem);
+        let tables = EmbeddedTables::new(&problem).expect("tables");
         let solver = EmbeddedAllocator::new(&tables).expect("solver");
         let demands = demand_set(&spec.airframe, &problem, 2000, 7);
         let (mut ours, mut pinv, mut seq) = (Vec::new(), Vec::new(), Vec::new());

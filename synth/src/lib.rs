@@ -10,6 +10,7 @@ pub mod convex;
 pub mod effectiveness;
 pub mod linearize;
 pub mod model;
+pub mod numerics;
 pub mod sim;
 pub mod spec;
 pub mod validate;

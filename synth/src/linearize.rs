@@ -246,13 +246,16 @@ pub fn jacobians(
     (a, b)
 }
 
-/// Zero-order-hold discretisation: the top blocks of `exp([[A, B], [0, 0]] dt)`.
+/// Zero-order-hold discretisation: the top blocks of `exp([[A, B], [0, 0]] dt)`. Every entry is
+/// NaN when the exponential cannot be computed ([`crate::numerics::expm`]), so callers check
+/// the result is finite.
 pub fn discretize(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let (nx, nu) = (a.nrows(), b.ncols());
     let mut m = DMatrix::zeros(nx + nu, nx + nu);
     m.view_mut((0, 0), (nx, nx)).copy_from(&(a * dt));
     m.view_mut((0, nx), (nx, nu)).copy_from(&(b * dt));
-    let e = m.exp();
+    let e = crate::numerics::expm(&m)
+        .unwrap_or_else(|| DMatrix::from_element(nx + nu, nx + nu, f64::NAN));
     (
         e.view((0, 0), (nx, nx)).into_owned(),
         e.view((0, nx), (nx, nu)).into_owned(),

@@ -36,7 +36,7 @@ fn certify(name: &str, count: usize, seed: u64) -> Report {
 
 fn certify_airframe(name: &str, airframe: &synth::Airframe, count: usize, seed: u64) -> Report {
     let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
-    let tables = EmbeddedTables::new(&problem);
+    let tables = EmbeddedTables::new(&problem).expect("tables");
     let solver = EmbeddedAllocator::new(&tables).expect("rotor count");
     let solver64 = EmbeddedAllocator::new_f64(&tables).expect("rotor count");
     let mut warm64: Vec<BoundState> = Vec::new();
@@ -354,7 +354,7 @@ fn warm_start_pays_on_correlated_demands() {
             &spec.airframe,
             AllocationSettings::from_spec(&spec.airframe),
         );
-        let tables = EmbeddedTables::new(&problem);
+        let tables = EmbeddedTables::new(&problem).expect("tables");
         let solver = EmbeddedAllocator::new(&tables).expect("rotor count");
         let mut walk = Vec::new();
         for (k, start) in demand_set(&spec.airframe, &problem, 20, 7)

@@ -28,10 +28,8 @@ pub fn pseudo_inverse_clip(
 /// Pseudo-inverse of the weighted normalised rows, and which axes they are.
 fn weighted_pinv(problem: &AllocationProblem) -> (Vec<usize>, DMatrix<f64>) {
     let (c, axes) = problem.weighted_rows();
-    let pinv = c
-        .clone()
-        .pseudo_inverse(1e-12)
-        .unwrap_or_else(|_| DMatrix::zeros(c.ncols(), c.nrows()));
+    let pinv = crate::numerics::pseudo_inverse(&c, 1e-12)
+        .unwrap_or_else(|| DMatrix::zeros(c.ncols(), c.nrows()));
     (axes, pinv)
 }
 

@@ -54,12 +54,32 @@ pub struct EmbeddedTables {
     pub condition: f64,
 }
 
+/// Why the embedded allocator's tables cannot be computed for a problem.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TablesError {
+    /// No wrench axis is allocated (every controllable axis has priority 0).
+    #[error("no wrench axis is allocated: every axis the rotors can make has priority 0")]
+    NoAxes,
+    /// `C C^T + gamma I` could not be inverted or its conditioning measured in f64.
+    #[error(
+        "the weighted allocation matrix C C^T + gamma I cannot be inverted in f64 (priorities or regularisation too far apart)"
+    )]
+    Singular,
+    /// A table entry is not a finite number.
+    #[error("an allocation table entry is not a finite number")]
+    NotFinite,
+}
+
 impl EmbeddedTables {
-    /// Computes the tables.
-    pub fn new(problem: &AllocationProblem) -> Self {
+    /// Computes the tables, or says why they cannot be (every step is bounded: Cholesky, then
+    /// the capped pseudo-inverse and eigenvalue routines of [`crate::numerics`]).
+    pub fn new(problem: &AllocationProblem) -> Result<Self, TablesError> {
         let n = problem.rotor_count();
         let (c, axes) = problem.weighted_rows();
         let m = axes.len();
+        if m == 0 {
+            return Err(TablesError::NoAxes);
+        }
         let gamma = problem.settings.regularization;
         let x_pref = DVector::from_fn(n, |i, _| problem.u_pref[i] / problem.u_max[i]);
         let mm = &c * c.transpose() + DMatrix::identity(m, m) * gamma;
@@ -67,10 +87,7 @@ impl EmbeddedTables {
         // arithmetic; the pseudo-inverse is the fallback for rounding at extreme scales.
         let m_inv = match mm.clone().cholesky() {
             Some(ch) => ch.inverse(),
-            None => mm
-                .clone()
-                .pseudo_inverse(1e-300)
-                .unwrap_or_else(|_| DMatrix::zeros(m, m)),
+            None => crate::numerics::pseudo_inverse(&mm, 1e-300).ok_or(TablesError::Singular)?,
         };
         let k = c.transpose() * m_inv; // n x m
         let x0 = &x_pref - &k * (&c * &x_pref);
@@ -86,9 +103,13 @@ impl EmbeddedTables {
             .collect();
         let d = DVector::from_fn(m, |r, _| 1.0 / mm[(r, r)].sqrt());
         let equilibrated = DMatrix::from_fn(m, m, |a, b| d[a] * mm[(a, b)] * d[b]);
-        let eig = equilibrated.symmetric_eigenvalues();
-        let condition = if m == 0 { 1.0 } else { eig.max() / eig.min() };
-        Self {
+        let eig =
+            crate::numerics::symmetric_eigenvalues(&equilibrated).ok_or(TablesError::Singular)?;
+        let condition = eig.max() / eig.min();
+        if !(condition.is_finite() && condition > 0.0) {
+            return Err(TablesError::Singular);
+        }
+        let tables = Self {
             effectiveness: (0..n)
                 .map(|i| std::array::from_fn(|k| problem.b[(k, i)]))
                 .collect(),
@@ -103,7 +124,24 @@ impl EmbeddedTables {
             multiplier_tolerance: MULTIPLIER_TOLERANCE * gamma,
             max_iterations: iteration_bound(n),
             condition,
+        };
+        if tables.is_finite() {
+            Ok(tables)
+        } else {
+            Err(TablesError::NotFinite)
         }
+    }
+
+    fn is_finite(&self) -> bool {
+        let all = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        all(&self.row_weight)
+            && all(&self.u_scale)
+            && all(&self.x_pref)
+            && all(&self.u_offset)
+            && self.gamma.is_finite()
+            && self.wrench_gain.iter().all(|r| all(r))
+            && self.effectiveness.iter().all(|r| all(r))
+            && self.columns.iter().all(|c| all(c))
     }
 
     /// Number of rotors.
@@ -194,6 +232,7 @@ impl<const N: usize, T: Real + Send + Sync> Solve for Sized<N, T> {
             lo: std::array::from_fn(|i| T::from_f64(lo.get(i).copied().unwrap_or(0.0))),
             hi: std::array::from_fn(|i| T::from_f64(hi.get(i).copied().unwrap_or(0.0))),
         };
+        let demand = *v;
         let v = v.map(T::from_f64);
         let mut active = ActiveSet::<N>::new();
         for (s, w) in active.state.iter_mut().zip(warm.iter()) {
@@ -205,7 +244,13 @@ impl<const N: usize, T: Real + Send + Sync> Solve for Sized<N, T> {
             u: a.u.iter().map(|x| x.to_f64()).collect(),
             rotor_speed: a.rotor_speed.iter().map(|x| x.to_f64()).collect(),
             achieved: a.achieved.map(Real::to_f64),
-            unallocated: a.unallocated.map(Real::to_f64),
+            // The runtime reports nothing unallocated for a demand it cannot represent (beyond
+            // T's range); the host knows the demand in f64, so it says what was left.
+            unallocated: if a.status == AllocationStatus::InvalidDemand {
+                std::array::from_fn(|k| demand[k] - a.achieved[k].to_f64())
+            } else {
+                a.unallocated.map(Real::to_f64)
+            },
             active: a.active.state.to_vec(),
             status: a.status,
             iterations: a.iterations,

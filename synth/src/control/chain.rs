@@ -234,11 +234,24 @@ impl Discrete {
 pub struct Margins {
     /// Gain crossover (`|L| = 1`), rad/s; `None` when `|L|` never crosses 1.
     pub crossover_rad_s: Option<f64>,
-    /// Phase margin at the worst gain crossover, degrees (`inf` without one).
+    /// Phase margin at the worst gain crossover, degrees (`inf` without one; JSON `"inf"`).
+    #[serde(serialize_with = "infinity_as_text")]
     pub phase_margin_deg: f64,
     /// Gain margin at the worst phase crossover, dB (`inf` without one): the smallest factor,
     /// up or down, by which the loop gain may change before the closed loop goes unstable.
+    /// JSON `"inf"` when infinite.
+    #[serde(serialize_with = "infinity_as_text")]
     pub gain_margin_db: f64,
+}
+
+/// Serialises an infinite margin as the text `"inf"` (JSON has no infinity; `null` would read as
+/// a missing number). NaN stays a JSON `null`, which validation refuses before any output.
+fn infinity_as_text<S: serde::Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+    if *x == f64::INFINITY {
+        s.serialize_str("inf")
+    } else {
+        s.serialize_f64(*x)
+    }
 }
 
 impl Margins {
@@ -416,7 +429,9 @@ impl Chain {
         let mut m = DMatrix::zeros(n + 1, n + 1);
         m.view_mut((0, 0), (n, n)).copy_from(&(a * self.period));
         m.view_mut((0, n), (n, 1)).copy_from(&(b * self.period));
-        let e = m.exp();
+        // An exponential that cannot be computed (only for inputs outside the spec's bounds)
+        // becomes NaN, which every margin and pole downstream reports as not finite.
+        let e = crate::numerics::expm(&m).unwrap_or_else(|| DMatrix::from_element(n + 1, n + 1, f64::NAN));
         (
             e.view((0, 0), (n, n)).into_owned(),
             e.view((0, n), (n, 1)).column(0).into_owned(),

@@ -170,6 +170,78 @@ fn synthesis_name<S: serde::Serializer>(x: &Synthesis, s: S) -> Result<S::Ok, S:
 }
 
 impl Design {
+    /// The first figure of the design that is not a finite number, by name (e.g.
+    /// `chains[roll].spectral_radius`), or `None` when every one is. Margins may be infinite (a
+    /// loop without a crossover) but not NaN; a crossover may be absent but not non-finite.
+    pub fn first_non_finite(&self) -> Option<String> {
+        let mut figures: Vec<(String, f64)> = Vec::new();
+        let mut add = |name: &str, values: &[f64]| {
+            for (i, x) in values.iter().enumerate() {
+                figures.push((format!("{name}[{i}]"), *x));
+            }
+        };
+        let l = &self.limits;
+        add("limits.max_tilt_rad", &[l.max_tilt_rad]);
+        add("limits.max_rate_rad_s", &l.max_rate_rad_s);
+        add("limits.speed_accel_thrust", &[l.max_speed_m_s, l.max_accel_m_s2, l.min_thrust_n, l.max_thrust_n]);
+        add("limits.max_torque_nm", &l.max_torque_nm);
+        let r = &self.rate;
+        add("rate.kp", &r.kp);
+        add("rate.ki", &r.ki);
+        add("rate.kd", &r.kd);
+        add("rate.derivative_cutoff", &[r.derivative_cutoff]);
+        add("rate.integral_limit", &r.integral_limit);
+        add("attitude_kp", &self.attitude_kp);
+        let p = &self.position;
+        add("position.kp", &p.kp);
+        add("position.kv", &p.kv);
+        add("position.ki", &p.ki);
+        add("position.max_integral", &[p.max_integral]);
+        if let Some(s) = &self.speed_loop {
+            add("speed_loop", &[s.kp, s.ki, s.max_integral]);
+        }
+        add("motor_time_constant_s", &[self.motor_time_constant_s]);
+        add("achievable_rate_bandwidth_hz", &[self.achievable_rate_bandwidth_hz]);
+        let mut margins: Vec<(String, &Margins)> = Vec::new();
+        for c in &self.chains {
+            add(&format!("chains[{}].spectral_radius", c.name), &[c.spectral_radius]);
+            for pole in &c.poles {
+                add(&format!("chains[{}].poles", c.name), pole);
+            }
+            for lr in &c.loops {
+                if let Some(b) = lr.bandwidth_hz {
+                    add(&format!("chains[{}].bandwidth_hz", c.name), &[b]);
+                }
+                margins.push((format!("chains[{}].margins", c.name), &lr.margins));
+            }
+        }
+        if let Some(q) = &self.lqr {
+            add("lqr.q", &q.q);
+            add("lqr.r", &q.r);
+            for row in &q.k {
+                add("lqr.k", row);
+            }
+            add("lqr.figures", &[q.motor_time_constant_s, q.lag_decay, q.residual, q.spectral_radius]);
+            for pole in &q.design_poles {
+                add("lqr.design_poles", pole);
+            }
+            for (name, m) in &q.margins {
+                margins.push((format!("lqr.margins[{name}]"), m));
+            }
+        }
+        if let Some((name, _)) = figures.iter().find(|(_, x)| !x.is_finite()) {
+            return Some(name.clone());
+        }
+        margins.into_iter().find_map(|(name, m)| {
+            let bad = m.phase_margin_deg.is_nan()
+                || m.gain_margin_db.is_nan()
+                || m.crossover_rad_s.is_some_and(|w| !w.is_finite());
+            bad.then_some(name)
+        })
+    }
+}
+
+impl Design {
     /// Base period, s.
     pub fn period(&self) -> f64 {
         1.0 / self.rate_hz
@@ -771,7 +843,10 @@ fn reaction_leads(airframe: &Airframe) -> [f64; 3] {
         return [0.0; 3];
     };
     let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
-    let tables = EmbeddedTables::new(&problem);
+    // Validation refuses a spec whose tables cannot be computed before the design runs.
+    let Ok(tables) = EmbeddedTables::new(&problem) else {
+        return [0.0; 3];
+    };
     let mut lead = [0.0; 3];
     for (axis, slot) in lead.iter_mut().enumerate() {
         *slot = airframe

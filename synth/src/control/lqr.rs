@@ -35,6 +35,9 @@ pub enum LqrError {
     /// No hover trim to linearise about.
     #[error("no hover trim within the speed limits to linearise about")]
     NoTrim,
+    /// The allocator's tables, which map the wrench to rotor speeds, cannot be computed.
+    #[error("{0}")]
+    Allocation(#[from] crate::allocation::embedded::TablesError),
 }
 
 /// A solved LQR problem.
@@ -192,7 +195,7 @@ pub fn wrench_lqr(airframe: &Airframe, period: f64) -> Result<WrenchLqr, LqrErro
     let tables = EmbeddedTables::new(&AllocationProblem::new(
         airframe,
         AllocationSettings::from_spec(airframe),
-    ));
+    ))?;
     // Wrench -> rotor speed deviation through the allocator's unconstrained gain at hover.
     let s = DMatrix::from_fn(n, 6, |i, j| {
         tables.wrench_gain[i][j] / (2.0 * op.state.rotor_speed[i].max(1e-9))

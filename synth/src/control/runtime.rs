@@ -40,7 +40,7 @@ pub fn cascade_config<const N: usize>(
         return None;
     }
     let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
-    let allocator = EmbeddedTables::new(&problem).to_runtime::<N, f32>()?;
+    let allocator = EmbeddedTables::new(&problem).ok()?.to_runtime::<N, f32>()?;
     let period = design.period();
     let l = &design.limits;
     let r = &design.rate;

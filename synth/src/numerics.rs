@@ -1,0 +1,100 @@
+//! Capped wrappers around nalgebra's iterative and scaling routines.
+//!
+//! nalgebra's convenience methods (`exp`, `symmetric_eigenvalues`, `pseudo_inverse`) have no
+//! iteration cap and panic or loop on input they cannot handle: `exp` squares `log2(norm)` times
+//! (2^64 times for an infinite norm), `symmetric_eigenvalues` iterates until convergence and
+//! panics on an empty matrix. Every host routine calls these instead; each refuses non-finite
+//! input, bounds its work and returns `None` rather than looping or panicking. The SVD's wrapper
+//! is [`crate::effectiveness::svd`].
+
+use nalgebra::{DMatrix, DVector};
+
+/// Largest 1-norm [`expm`] accepts. Scaling and squaring then needs at most
+/// `log2(1e6 / 4.25)`, about 18, squarings. rotorgen exponentiates `A dt` for one control period,
+/// whose norm is far below 1 for any airframe within the spec's plausibility bounds.
+pub const EXPM_MAX_ONE_NORM: f64 = 1e6;
+
+/// Iteration cap of the symmetric eigenvalue iteration (it converges in a few sweeps per
+/// eigenvalue; the cap only stops pathological input).
+pub const EIGEN_MAX_ITERATIONS: usize = 10_000;
+
+/// The matrix exponential `e^m`, or `None` when `m` is not finite, not square, its 1-norm exceeds
+/// [`EXPM_MAX_ONE_NORM`], or the result is not finite.
+pub fn expm(m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    if !m.is_square() || !m.iter().all(|x| x.is_finite()) || m.one_norm() > EXPM_MAX_ONE_NORM {
+        return None;
+    }
+    if m.nrows() == 0 {
+        return Some(m.clone());
+    }
+    let e = m.exp();
+    e.iter().all(|x| x.is_finite()).then_some(e)
+}
+
+/// Eigenvalues of the symmetric matrix `m` (unsorted), or `None` when `m` is empty, not square,
+/// not finite, or the iteration does not converge within [`EIGEN_MAX_ITERATIONS`].
+pub fn symmetric_eigenvalues(m: &DMatrix<f64>) -> Option<DVector<f64>> {
+    if m.nrows() == 0 || !m.is_square() || !m.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    nalgebra::linalg::SymmetricEigen::try_new(m.clone(), f64::EPSILON, EIGEN_MAX_ITERATIONS)
+        .map(|e| e.eigenvalues)
+}
+
+/// The Moore-Penrose pseudo-inverse of `m`, singular values at or below `tolerance` times the
+/// largest treated as zero; `None` when `m` is not finite or its SVD does not converge.
+pub fn pseudo_inverse(m: &DMatrix<f64>, tolerance: f64) -> Option<DMatrix<f64>> {
+    if m.nrows() == 0 || m.ncols() == 0 {
+        return Some(DMatrix::zeros(m.ncols(), m.nrows()));
+    }
+    let svd = crate::effectiveness::svd(m)?;
+    let (u, v_t) = (svd.u.as_ref()?, svd.v_t.as_ref()?);
+    let largest = svd.singular_values.max();
+    let mut out = DMatrix::zeros(m.ncols(), m.nrows());
+    for (i, &s) in svd.singular_values.iter().enumerate() {
+        if s > tolerance * largest && s > 0.0 {
+            out += v_t.row(i).transpose() * u.column(i).transpose() / s;
+        }
+    }
+    out.iter().all(|x| x.is_finite()).then_some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expm_matches_the_scalar_exponential_and_refuses_huge_or_non_finite_input() {
+        let m = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, -1.0]);
+        let e = expm(&m).expect("finite");
+        assert!((e[(0, 0)] - 0.5f64.exp()).abs() < 1e-14);
+        assert!((e[(1, 1)] - (-1.0f64).exp()).abs() < 1e-14);
+        let huge = DMatrix::from_row_slice(2, 2, &[1e300, 0.0, 0.0, 1.0]);
+        assert!(expm(&huge).is_none());
+        let nan = DMatrix::from_row_slice(2, 2, &[f64::NAN, 0.0, 0.0, 1.0]);
+        assert!(expm(&nan).is_none());
+    }
+
+    #[test]
+    fn symmetric_eigenvalues_refuse_empty_and_non_finite_matrices() {
+        assert!(symmetric_eigenvalues(&DMatrix::zeros(0, 0)).is_none());
+        let inf = DMatrix::from_row_slice(2, 2, &[f64::INFINITY, 0.0, 0.0, 1.0]);
+        assert!(symmetric_eigenvalues(&inf).is_none());
+        let m = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
+        let mut e: Vec<f64> = symmetric_eigenvalues(&m).expect("converges").iter().copied().collect();
+        e.sort_by(f64::total_cmp);
+        assert!((e[0] - 1.0).abs() < 1e-12 && (e[1] - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pseudo_inverse_inverts_full_rank_and_drops_null_directions() {
+        let m = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.0, 2.0, 0.0]);
+        let p = pseudo_inverse(&m, 1e-12).expect("converges");
+        let id = &m * &p;
+        assert!((id - DMatrix::identity(2, 2)).amax() < 1e-12);
+        let scaled = DMatrix::from_row_slice(1, 2, &[1e300, 1e-300]);
+        assert!(pseudo_inverse(&scaled, 1e-12).is_some());
+        let nan = DMatrix::from_row_slice(1, 1, &[f64::NAN]);
+        assert!(pseudo_inverse(&nan, 1e-12).is_none());
+    }
+}
