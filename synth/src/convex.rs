@@ -107,6 +107,10 @@ fn independent_equalities(
     if (&d - projected).norm() > CONSISTENCY_TOLERANCE * (1.0 + d.norm()) {
         return None;
     }
+    if out_rows.is_empty() {
+        // Every singular value negligible (only for data at extreme scales).
+        return Some((DMatrix::zeros(0, n), DVector::zeros(0)));
+    }
     Some((DMatrix::from_rows(&out_rows), DVector::from_vec(out_rhs)))
 }
 
@@ -132,8 +136,125 @@ fn check_data(
     Ok(())
 }
 
-/// Solves a linear programme, conditioning it first (see the module docs).
+/// How [`solve_lp`] maps each free variable to the solver's: `u = offset + scale y`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Scaling {
+    /// `u = max(|lo|, |hi|) y`: the box becomes `[lo/s, hi/s]` within `[-1, 1]`.
+    Magnitude,
+    /// `u = lo + (hi - lo) y`: the box becomes `[0, 1]`. A box with a lower bound near 0 but
+    /// not at it (a rotor idling at a few rad/s) leaves a sliver `[1e-5, 1]` under
+    /// [`Scaling::Magnitude`], on which clarabel can stall; here it is the unit interval.
+    Affine,
+}
+
+/// How far outside its scaled box (about unit size) a variable fixed by the equalities may lie
+/// and still count as feasible: the rounding of the equality reduction, not a physical margin.
+const POINT_TOLERANCE: f64 = 1e-9;
+
+/// Iteration cap of the first attempt and of the retry.
+const LP_MAX_ITERATIONS: [u32; 2] = [200, 1000];
+
+/// Solves a linear programme, conditioning it first (see the module docs). When clarabel stops
+/// without an answer (iteration limit, numerical trouble), the problem is solved once more with
+/// the box mapped to `[0, 1]` and a larger iteration cap; only if that also fails is the
+/// solver's status returned as an error.
 pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
+    let first = match solve_lp_with(lp, Scaling::Magnitude, LP_MAX_ITERATIONS[0]) {
+        Err(ConvexError::Solver(status)) => status,
+        other => return other,
+    };
+    let second = match solve_lp_with(lp, Scaling::Affine, LP_MAX_ITERATIONS[1]) {
+        Err(ConvexError::Solver(status)) => status,
+        other => return other,
+    };
+    let third = match solve_on_thin_set(lp) {
+        Err(ConvexError::Solver(status)) => status,
+        other => return other,
+    };
+    Err(ConvexError::Solver(format!(
+        "{first}; {second} with the box scaled to [0, 1]; {third} with the variables pinned at their bounds"
+    )))
+}
+
+/// How close to 0 the widest interior margin must be for the feasible set to count as thin
+/// (only on the boundary of the box), in box-scaled units.
+const THIN_MARGIN: f64 = 1e-7;
+
+/// The last resort for an LP clarabel stalls on: its feasible set is empty or has no interior
+/// (some variable can only sit at a bound, e.g. the rotor opposite a stopped one that must idle
+/// exactly at `omega_min`). A phase-one LP, which always has an interior, finds the point with
+/// the widest margin `t` to the box; `t < 0` means infeasible, `t ~ 0` marks the variables whose
+/// margin is `t` as pinned. They are fixed at their nearer bound and the smaller LP solved.
+fn solve_on_thin_set(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
+    let n = lp.objective.len();
+    let m = lp.equality.nrows();
+    let free: Vec<usize> = (0..n).filter(|&i| lp.upper[i] > lp.lower[i]).collect();
+    let nf = free.len();
+    if nf == 0 {
+        return Err(ConvexError::Solver("no free variable".into()));
+    }
+    // Variables: y (nf, box [-1, 2]), t ([-1, 0.5]), s, r (nf each, [0, 3]), u = lo + (hi-lo) y,
+    // with y - t - s = 0 and y + t + r = 1.
+    let nv = 3 * nf + 1;
+    let (ti, si, ri) = (nf, nf + 1, 2 * nf + 1);
+    let mut eq = DMatrix::zeros(m + 2 * nf, nv);
+    let mut rhs = DVector::zeros(m + 2 * nf);
+    let mut base = lp.equality_rhs.clone();
+    for i in 0..n {
+        base -= lp.equality.column(i) * lp.lower[i];
+    }
+    for (k, &i) in free.iter().enumerate() {
+        for row in 0..m {
+            eq[(row, k)] = lp.equality[(row, i)] * (lp.upper[i] - lp.lower[i]);
+        }
+        eq[(m + k, k)] = 1.0;
+        eq[(m + k, ti)] = -1.0;
+        eq[(m + k, si + k)] = -1.0;
+        eq[(m + nf + k, k)] = 1.0;
+        eq[(m + nf + k, ti)] = 1.0;
+        eq[(m + nf + k, ri + k)] = 1.0;
+        rhs[m + nf + k] = 1.0;
+    }
+    rhs.rows_mut(0, m).copy_from(&base);
+    let mut lower = DVector::zeros(nv);
+    let mut upper = DVector::from_element(nv, 3.0);
+    lower.rows_mut(0, nf).fill(-1.0);
+    upper.rows_mut(0, nf).fill(2.0);
+    lower[ti] = -1.0;
+    upper[ti] = 0.5;
+    let mut objective = DVector::zeros(nv);
+    objective[ti] = -1.0;
+    let phase_one = LinearProgram {
+        objective,
+        equality: eq,
+        equality_rhs: rhs,
+        lower,
+        upper,
+    };
+    let (y, t) = match solve_lp_with(&phase_one, Scaling::Affine, LP_MAX_ITERATIONS[1])? {
+        Outcome::Optimal { x, .. } => (x.rows(0, nf).into_owned(), x[ti]),
+        Outcome::Infeasible => return Ok(Outcome::Infeasible),
+    };
+    if t < -THIN_MARGIN {
+        return Ok(Outcome::Infeasible);
+    }
+    if t > THIN_MARGIN {
+        return Err(ConvexError::Solver(format!(
+            "the feasible set has an interior (margin {t:.1e}) yet the solver stalled"
+        )));
+    }
+    let mut pinned = lp.clone();
+    for (k, &i) in free.iter().enumerate() {
+        if y[k] <= t + THIN_MARGIN {
+            pinned.upper[i] = lp.lower[i];
+        } else if 1.0 - y[k] <= t + THIN_MARGIN {
+            pinned.lower[i] = lp.upper[i];
+        }
+    }
+    solve_lp_with(&pinned, Scaling::Affine, LP_MAX_ITERATIONS[1])
+}
+
+fn solve_lp_with(lp: &LinearProgram, scaling: Scaling, max_iter: u32) -> Result<Outcome, ConvexError> {
     let n = lp.objective.len();
     let m = lp.equality.nrows();
     if lp.equality.ncols() != n
@@ -160,16 +281,20 @@ pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
     for i in (0..n).filter(|i| !free.contains(i)) {
         rhs -= lp.equality.column(i) * lp.lower[i];
     }
-    let scale: Vec<f64> = free
+    let (scale, offset): (Vec<f64>, Vec<f64>) = free
         .iter()
-        .map(|&i| lp.lower[i].abs().max(lp.upper[i].abs()))
-        .collect();
+        .map(|&i| match scaling {
+            Scaling::Magnitude => (lp.lower[i].abs().max(lp.upper[i].abs()), 0.0),
+            Scaling::Affine => (lp.upper[i] - lp.lower[i], lp.lower[i]),
+        })
+        .unzip();
     let nf = free.len();
     let mut e_free = DMatrix::zeros(m, nf);
     let mut c_free = DVector::zeros(nf);
     for (k, &i) in free.iter().enumerate() {
         e_free.set_column(k, &(lp.equality.column(i) * scale[k]));
         c_free[k] = lp.objective[i] * scale[k];
+        rhs -= lp.equality.column(i) * offset[k];
     }
     let Some((eq, eq_rhs)) = independent_equalities(&e_free, &rhs) else {
         return Ok(Outcome::Infeasible);
@@ -183,22 +308,43 @@ pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
         });
     }
 
+    let r = eq.nrows();
+    if r == nf {
+        // The equalities fix every free variable (an airframe with as many rotors left as
+        // wrench axes held): the feasible set is one point or empty, which an interior-point
+        // method cannot approach from inside. `eq` has orthonormal rows, so it is inverted by
+        // its transpose.
+        let y = eq.transpose() * &eq_rhs;
+        for (k, &i) in free.iter().enumerate() {
+            let lo = (lp.lower[i] - offset[k]) / scale[k];
+            let hi = (lp.upper[i] - offset[k]) / scale[k];
+            if y[k] < lo - POINT_TOLERANCE || y[k] > hi + POINT_TOLERANCE {
+                return Ok(Outcome::Infeasible);
+            }
+            x[i] = (offset[k] + y[k] * scale[k]).clamp(lp.lower[i], lp.upper[i]);
+        }
+        let objective = lp.objective.dot(&x);
+        return Ok(Outcome::Optimal {
+            x,
+            objective,
+            reduced_accuracy: false,
+        });
+    }
     let c_norm = c_free.amax();
     let q: Vec<f64> = if c_norm > 0.0 {
         c_free.iter().map(|c| c / c_norm).collect()
     } else {
         vec![0.0; nf]
     };
-    let r = eq.nrows();
     let mut a = DMatrix::zeros(r + 2 * nf, nf);
     let mut b = vec![0.0; r + 2 * nf];
     a.view_mut((0, 0), (r, nf)).copy_from(&eq);
     b[..r].copy_from_slice(eq_rhs.as_slice());
     for (k, &i) in free.iter().enumerate() {
         a[(r + k, k)] = 1.0;
-        b[r + k] = lp.upper[i] / scale[k];
+        b[r + k] = (lp.upper[i] - offset[k]) / scale[k];
         a[(r + nf + k, k)] = -1.0;
-        b[r + nf + k] = -lp.lower[i] / scale[k];
+        b[r + nf + k] = -(lp.lower[i] - offset[k]) / scale[k];
     }
     let a_rows: Vec<Vec<f64>> = (0..a.nrows())
         .map(|i| a.row(i).iter().copied().collect())
@@ -212,7 +358,7 @@ pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
     cones.push(NonnegativeConeT(2 * nf));
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
-        .max_iter(200)
+        .max_iter(max_iter)
         .build()
         .map_err(|e| ConvexError::Malformed(format!("settings: {e}")))?;
     let mut solver = DefaultSolver::new(&p, &q, &a_csc, &b, &cones, settings)
@@ -229,7 +375,7 @@ pub fn solve_lp(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
     };
     for (k, &i) in free.iter().enumerate() {
         // The interior point may sit a hair outside the box; the box is the contract.
-        x[i] = (solver.solution.x[k] * scale[k]).clamp(lp.lower[i], lp.upper[i]);
+        x[i] = (offset[k] + solver.solution.x[k] * scale[k]).clamp(lp.lower[i], lp.upper[i]);
     }
     let objective = lp.objective.dot(&x);
     Ok(Outcome::Optimal {
