@@ -115,21 +115,84 @@ pub fn physics_and_design(
             format!("`body.mass`: the hover feasibility check could not be solved: {e}"),
         )),
     }
+    if max_up > crate::spec::bounds::THRUST_TO_WEIGHT_MAX * weight {
+        out.push(Diagnostic::error(
+            "body.mass",
+            airframe.spans.mass.clone(),
+            format!(
+                "`body.mass`: the rotors' {max_up:.3e} N of upward thrust is {:.3e} times the weight {weight:.3e} N, expected a thrust-to-weight ratio of at most {} (rotorgen's plausibility bound; racing quadrotors reach about 20): check ct, omega_max and the mass",
+                max_up / weight,
+                crate::spec::bounds::THRUST_TO_WEIGHT_MAX
+            ),
+        ));
+    }
     if out.iter().any(Diagnostic::is_error) {
         return (out, None);
     }
+    let problem = crate::allocation::AllocationProblem::new(
+        airframe,
+        crate::allocation::AllocationSettings::from_spec(airframe),
+    );
+    if let Err(e) = crate::allocation::embedded::EmbeddedTables::new(&problem) {
+        let (field, span) = match &airframe.spans.allocation {
+            Some(span) => ("allocation", span.clone()),
+            None => ("layout", rotor_span.clone()),
+        };
+        out.push(Diagnostic::error(
+            field,
+            span,
+            format!("`{field}`: the embedded allocator cannot be built: {e}; expected priorities that allocate thrust and torque"),
+        ));
+        return (out, None);
+    }
     match crate::control::design(airframe) {
-        Ok(design) => (out, Some(design)),
+        Ok(design) => match design.first_non_finite() {
+            None => (out, Some(design)),
+            Some(figure) => {
+                let (field, span) = design_location(airframe, &rotor_span);
+                out.push(Diagnostic::error(
+                    field.clone(),
+                    span,
+                    format!(
+                        "`{field}`: the controller design's figure `{figure}` is not a finite number; expected an airframe and [control] targets whose design is computable (check the loop rates, bandwidths and the motors' time constant)"
+                    ),
+                ));
+                (out, None)
+            }
+        },
         Err(e) => {
-            let (field, span) = match e.location() {
-                Some((field, span)) => (format!("control.{field}"), span),
-                None => (
-                    "control".to_string(),
-                    airframe.control.span.clone().unwrap_or(0..0),
-                ),
+            let (field, span, message) = match e.location() {
+                // These messages name their own field.
+                Some((field, span)) => (format!("control.{field}"), span, e.to_string()),
+                None => {
+                    let (field, span) = design_location(airframe, &rotor_span);
+                    let message = format!("`{field}`: {e}");
+                    (field, span, message)
+                }
             };
-            out.push(Diagnostic::error(field, span, e.to_string()));
+            out.push(Diagnostic::error(field, span, message));
             (out, None)
         }
     }
+}
+
+/// Where a design problem without a field of its own is reported: the rate loop's frequency
+/// when the spec sets it, else the `[control]` table, else the rotors (whose time constant
+/// and the default loop rate are what limit the design).
+fn design_location(
+    airframe: &Airframe,
+    rotor_span: &std::ops::Range<usize>,
+) -> (String, std::ops::Range<usize>) {
+    let c = &airframe.control;
+    if let Some(rate) = &c.rate_hz {
+        return ("control.rate_hz".to_string(), rate.span.clone());
+    }
+    if let Some(span) = &c.span {
+        return ("control".to_string(), span.clone());
+    }
+    let field = match airframe.rotors.first().map(|r| r.origin) {
+        Some(crate::spec::RotorOrigin::Explicit { index }) => format!("rotor[{}].time_constant", index + 1),
+        _ => "rotor_defaults.time_constant".to_string(),
+    };
+    (field, rotor_span.clone())
 }

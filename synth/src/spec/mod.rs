@@ -4,7 +4,9 @@
 //! every problem in a file is reported at once, each with its own position, instead of stopping at
 //! the first. Everything downstream sees only the resolved, validated [`Airframe`] in SI units.
 
+pub mod bounds;
 mod diagnostic;
+pub mod read;
 mod parse;
 
 use std::ops::Range;
@@ -166,6 +168,8 @@ pub struct SectionSpans {
     pub mass: Range<usize>,
     /// The `[layout]` table, when present.
     pub layout: Option<Range<usize>>,
+    /// The `[allocation]` table, when present.
+    pub allocation: Option<Range<usize>>,
 }
 
 /// A parsed and field-validated airframe, in SI units.
@@ -295,13 +299,19 @@ pub enum SpecError {
         /// What the operating system said.
         source: std::io::Error,
     },
-    /// The file is larger than [`MAX_SPEC_BYTES`].
-    #[error("{}: the spec is {bytes} bytes, expected at most {MAX_SPEC_BYTES} (1 MiB)", path.display())]
+    /// The file is larger than [`MAX_SPEC_BYTES`] (found while reading, which stops there).
+    #[error("{}: the spec is larger than 1 MiB, expected at most {MAX_SPEC_BYTES} bytes", path.display())]
     TooLarge {
         /// File the user named.
         path: PathBuf,
-        /// Its size.
-        bytes: u64,
+    },
+    /// The path is a directory, device, FIFO or socket.
+    #[error("{}: cannot read the spec: it is {kind}, expected a regular file", path.display())]
+    NotAFile {
+        /// File the user named.
+        path: PathBuf,
+        /// What it is instead.
+        kind: &'static str,
     },
     /// The file is not UTF-8 text.
     #[error("{}:{line}:{column}: the spec is not valid UTF-8 text (byte {offset})", path.display())]
@@ -333,6 +343,7 @@ impl SpecError {
         match self {
             SpecError::Read { path, .. }
             | SpecError::TooLarge { path, .. }
+            | SpecError::NotAFile { path, .. }
             | SpecError::NotUtf8 { path, .. }
             | SpecError::Invalid { path, .. } => path,
         }
@@ -354,21 +365,21 @@ pub fn load(path: &Path) -> Result<LoadedSpec, SpecError> {
         path: path.to_path_buf(),
         source,
     };
-    let metadata = std::fs::metadata(path).map_err(read_error)?;
-    if metadata.len() > MAX_SPEC_BYTES {
-        return Err(SpecError::TooLarge {
-            path: path.to_path_buf(),
-            bytes: metadata.len(),
-        });
-    }
-    let bytes = std::fs::read(path).map_err(read_error)?;
-    // The file may have grown between the two calls; the limit is on what we actually hold.
-    if bytes.len() as u64 > MAX_SPEC_BYTES {
-        return Err(SpecError::TooLarge {
-            path: path.to_path_buf(),
-            bytes: bytes.len() as u64,
-        });
-    }
+    let bytes = match read::read_bounded(path, MAX_SPEC_BYTES, "1 MiB") {
+        Ok(bytes) => bytes,
+        Err(read::ReadError::Io(source)) => return Err(read_error(source)),
+        Err(read::ReadError::TooLarge { .. }) => {
+            return Err(SpecError::TooLarge {
+                path: path.to_path_buf(),
+            });
+        }
+        Err(read::ReadError::NotAFile(kind)) => {
+            return Err(SpecError::NotAFile {
+                path: path.to_path_buf(),
+                kind,
+            });
+        }
+    };
     let text = match String::from_utf8(bytes) {
         Ok(text) => text,
         Err(err) => {

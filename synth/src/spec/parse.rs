@@ -6,6 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
+use super::bounds::{self, Bound};
 use super::{
     Airframe, AllocationSpec, AttitudeLawChoice, Body, ControlSpec, Diagnostic, Esc, Located,
     MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY, SectionSpans, Spin, Synthesis,
@@ -249,6 +250,24 @@ fn type_name(value: &DeValue<'_>) -> &'static str {
     }
 }
 
+/// The principal moments of a finite symmetric tensor, ascending (capped iteration).
+fn principal_moments(m: &Matrix3<f64>) -> Option<[f64; 3]> {
+    let d = nalgebra::DMatrix::from_fn(3, 3, |r, c| m[(r, c)]);
+    let e = crate::numerics::symmetric_eigenvalues(&d)?;
+    let mut out = [e[0], e[1], e[2]];
+    out.sort_by(f64::total_cmp);
+    Some(out)
+}
+
+/// A number quoted as written: 1.6e-7 rather than 0.00000016.
+fn written(value: &Value<'_>, x: f64) -> String {
+    match value.get_ref() {
+        DeValue::Float(f) => f.as_str().to_string(),
+        DeValue::Integer(i) => i.to_string(),
+        _ => x.to_string(),
+    }
+}
+
 fn get<'a, 'i>(table: &'a DeTable<'i>, key: &str) -> Option<&'a Value<'i>> {
     table
         .iter()
@@ -390,19 +409,27 @@ impl Walker {
         if ok(x) {
             Some(x)
         } else {
-            // Quote the number as written: 1.6e-7 rather than 0.00000016.
-            let written = match value.get_ref() {
-                DeValue::Float(f) => f.as_str().to_string(),
-                DeValue::Integer(i) => i.to_string(),
-                _ => x.to_string(),
-            };
             self.error(
                 field,
                 value.span(),
-                format!("found {written}, expected {expected}"),
+                format!("found {}, expected {expected}", written(value, x)),
             );
             None
         }
+    }
+
+    /// A finite number within a plausibility bound.
+    fn bounded(&mut self, field: &str, value: &Value<'_>, bound: &Bound) -> Option<f64> {
+        let x = self.number(field, value)?;
+        if bound.contains(x) {
+            return Some(x);
+        }
+        self.error(
+            field,
+            value.span(),
+            format!("found {}, expected {}", written(value, x), bound.expected()),
+        );
+        None
     }
 
     fn array<'a, 'i>(
@@ -536,7 +563,11 @@ impl Walker {
             );
         }
 
-        let rotors = self.resolve(placed, defaults, layout_span.clone());
+        let largest_moment = body
+            .as_ref()
+            .and_then(|((b, _), _)| principal_moments(&b.inertia))
+            .map(|m| m[2]);
+        let rotors = self.resolve(placed, defaults, layout_span.clone(), largest_moment);
         self.geometry(&rotors);
         let allocation = match get(doc, "allocation") {
             Some(v) => self
@@ -564,6 +595,7 @@ impl Walker {
                 body: body_span,
                 mass: body.1.clone(),
                 layout: layout_span,
+                allocation: get(doc, "allocation").map(|v| v.span()),
             },
             body: body.0,
             rotors,
@@ -581,31 +613,52 @@ impl Walker {
             self.known_keys(p, "allocation.priority", PRIORITY_FIELDS);
             for (slot, key) in spec.priority.iter_mut().zip(PRIORITY_FIELDS) {
                 if let Some(v) = get(p, key) {
-                    *slot = self.number_where(
-                        &format!("allocation.priority.{key}"),
-                        v,
-                        |x| x >= 0.0,
-                        "a priority weight >= 0",
-                    );
+                    let field = format!("allocation.priority.{key}");
+                    *slot = self.number(&field, v).and_then(|x| {
+                        if x == 0.0 || bounds::PRIORITY.contains(x) {
+                            Some(x)
+                        } else {
+                            self.error(
+                                &field,
+                                v.span(),
+                                format!(
+                                    "found {}, expected {}",
+                                    written(v, x),
+                                    bounds::PRIORITY.expected()
+                                ),
+                            );
+                            None
+                        }
+                    });
                 }
             }
         }
-        if let Some(v) = get(t, "regularization") {
-            spec.regularization = self.number_where(
-                "allocation.regularization",
-                v,
-                |x| x > 0.0 && x <= 1.0,
-                "a regularisation weight gamma in (0, 1]",
+        if let Some(v) = get(t, "priority")
+            && spec.priority.iter().all(|p| *p == Some(0.0))
+        {
+            self.error(
+                "allocation.priority",
+                v.span(),
+                "found every axis at priority 0, expected at least one wrench axis with a priority > 0 (the allocator would have nothing to allocate)".into(),
             );
+        }
+        if let Some(v) = get(t, "regularization") {
+            spec.regularization =
+                self.bounded("allocation.regularization", v, &bounds::REGULARIZATION);
         }
         spec
     }
 
     fn control(&mut self, t: &DeTable<'_>, span: Range<usize>) -> ControlSpec {
         self.known_keys(t, "control", CONTROL_FIELDS);
-        let mut number = |key: &str, ok: fn(f64) -> bool, expected: &str, scale: f64| {
+        let mut number = |key: &str, ok: &dyn Fn(f64) -> bool, expected: &str, scale: f64| {
             let v = get(t, key)?;
-            let x = self.number_where(&format!("control.{key}"), v, ok, expected)?;
+            let field = format!("control.{key}");
+            let x = self.number(&field, v)?;
+            if !ok(x) {
+                self.error(&field, v.span(), format!("found {}, expected {expected}", written(v, x)));
+                return None;
+            }
             Some(Located {
                 value: x * scale,
                 span: v.span(),
@@ -613,72 +666,55 @@ impl Walker {
         };
         let deg = std::f64::consts::PI / 180.0;
         let frequency = "a loop frequency in Hz between 20 and 20000";
-        let bandwidth = "a crossover frequency in Hz > 0 and at most 1000";
+        // A control field within its plausibility bound.
+        fn bounded(
+            number: &mut impl FnMut(&str, &dyn Fn(f64) -> bool, &str, f64) -> Option<Located<f64>>,
+            key: &str,
+            bound: &Bound,
+            scale: f64,
+        ) -> Option<Located<f64>> {
+            number(key, &|x| bound.contains(x), &bound.expected(), scale)
+        }
         let mut spec = ControlSpec {
             rate_hz: number(
                 "rate_hz",
-                |x| (20.0..=20_000.0).contains(&x),
+                &|x| (20.0..=20_000.0).contains(&x),
                 frequency,
                 1.0,
             ),
             attitude_hz: number(
                 "attitude_hz",
-                |x| (20.0..=20_000.0).contains(&x),
+                &|x| (20.0..=20_000.0).contains(&x),
                 frequency,
                 1.0,
             ),
             position_hz: number(
                 "position_hz",
-                |x| (1.0..=20_000.0).contains(&x),
+                &|x| (1.0..=20_000.0).contains(&x),
                 "a loop frequency in Hz between 1 and 20000",
                 1.0,
             ),
-            max_tilt: number(
-                "max_tilt_deg",
-                |x| x > 0.0 && x <= 85.0,
-                "a tilt limit in degrees in (0, 85]",
-                deg,
-            ),
-            max_rate: number(
-                "max_rate_dps",
-                |x| x > 0.0 && x <= 3600.0,
-                "a body-rate limit in deg/s in (0, 3600]",
-                deg,
-            ),
-            max_speed: number(
-                "max_speed",
-                |x| x > 0.0 && x <= 100.0,
-                "a speed limit in m/s in (0, 100]",
-                1.0,
-            ),
-            max_accel: number(
-                "max_accel",
-                |x| x > 0.0 && x <= 100.0,
-                "an acceleration limit in m/s^2 in (0, 100]",
-                1.0,
-            ),
-            rate_bandwidth_hz: number(
-                "rate_bandwidth_hz",
-                |x| x > 0.0 && x <= 1000.0,
-                bandwidth,
-                1.0,
-            ),
-            attitude_bandwidth_hz: number(
+            max_tilt: bounded(&mut number, "max_tilt_deg", &bounds::MAX_TILT, deg),
+            max_rate: bounded(&mut number, "max_rate_dps", &bounds::MAX_RATE, deg),
+            max_speed: bounded(&mut number, "max_speed", &bounds::MAX_SPEED, 1.0),
+            max_accel: bounded(&mut number, "max_accel", &bounds::MAX_ACCEL, 1.0),
+            rate_bandwidth_hz: bounded(&mut number, "rate_bandwidth_hz", &bounds::BANDWIDTH, 1.0),
+            attitude_bandwidth_hz: bounded(
+                &mut number,
                 "attitude_bandwidth_hz",
-                |x| x > 0.0 && x <= 1000.0,
-                bandwidth,
+                &bounds::BANDWIDTH,
                 1.0,
             ),
-            velocity_bandwidth_hz: number(
+            velocity_bandwidth_hz: bounded(
+                &mut number,
                 "velocity_bandwidth_hz",
-                |x| x > 0.0 && x <= 1000.0,
-                bandwidth,
+                &bounds::BANDWIDTH,
                 1.0,
             ),
-            position_bandwidth_hz: number(
+            position_bandwidth_hz: bounded(
+                &mut number,
                 "position_bandwidth_hz",
-                |x| x > 0.0 && x <= 1000.0,
-                bandwidth,
+                &bounds::BANDWIDTH,
                 1.0,
             ),
             span: Some(span),
@@ -787,7 +823,7 @@ impl Walker {
         self.known_keys(t, "body", BODY_FIELDS);
         let mass = match get(t, "mass") {
             Some(v) => self
-                .number_where("body.mass", v, |x| x > 0.0, "a mass in kg > 0")
+                .bounded("body.mass", v, &bounds::MASS)
                 .map(|m| (m, v.span())),
             None => {
                 self.error(
@@ -811,12 +847,7 @@ impl Walker {
             }
         };
         let gravity = match get(t, "gravity") {
-            Some(v) => self.number_where(
-                "body.gravity",
-                v,
-                |x| x > 0.0,
-                "an acceleration in m/s^2 > 0",
-            ),
+            Some(v) => self.bounded("body.gravity", v, &bounds::GRAVITY),
             None => Some(STANDARD_GRAVITY),
         };
         let drag = match get(t, "drag") {
@@ -840,6 +871,24 @@ impl Walker {
             None => Some(Vector3::zeros()),
         };
         let (mass, mass_span) = mass?;
+        if let (Some(d), Some(v)) = (drag, get(t, "drag")) {
+            let per_mass = d.max() / mass;
+            if !bounds::DRAG_PER_MASS.contains(per_mass) {
+                self.error(
+                    "body.drag",
+                    v.span(),
+                    format!(
+                        "found [{}, {}, {}] for a mass of {mass} kg ({per_mass:e} per kg), expected {}: at most {} N/(m/s) on each axis",
+                        d.x,
+                        d.y,
+                        d.z,
+                        bounds::DRAG_PER_MASS.expected(),
+                        bounds::DRAG_PER_MASS.max * mass
+                    ),
+                );
+                return None;
+            }
+        }
         Some((
             Body {
                 mass,
@@ -898,7 +947,7 @@ impl Walker {
             return None;
         };
         if matrix.cholesky().is_none() || matrix.diagonal().iter().any(|d| *d <= 0.0) {
-            let eig = matrix.symmetric_eigenvalues();
+            let eig = principal_moments(&matrix).unwrap_or([f64::NAN; 3]);
             self.error(
                 field,
                 v.span(),
@@ -911,8 +960,43 @@ impl Walker {
         }
         // A real rigid body's principal moments obey the triangle inequality; breaking it usually
         // means a typo or a value from the wrong axis.
-        let mut eig: Vec<f64> = matrix.symmetric_eigenvalues().iter().copied().collect();
-        eig.sort_by(f64::total_cmp);
+        let Some(eig) = principal_moments(&matrix) else {
+            self.error(
+                field,
+                v.span(),
+                "the principal moments of the tensor cannot be computed, expected a symmetric positive definite tensor in kg m^2".into(),
+            );
+            return None;
+        };
+        if !(bounds::INERTIA.contains(eig[0]) && bounds::INERTIA.contains(eig[2])) {
+            self.error(
+                field,
+                v.span(),
+                format!(
+                    "principal moments {:e}, {:e}, {:e}, expected {}",
+                    eig[0],
+                    eig[1],
+                    eig[2],
+                    bounds::INERTIA.expected()
+                ),
+            );
+            return None;
+        }
+        if eig[2] > bounds::INERTIA_RATIO_MAX * eig[0] {
+            self.error(
+                field,
+                v.span(),
+                format!(
+                    "principal moments {:e}, {:e}, {:e} differ by a factor {:.3e}, expected at most {:e} between the largest and the smallest (rotorgen's plausibility bound)",
+                    eig[0],
+                    eig[1],
+                    eig[2],
+                    eig[2] / eig[0],
+                    bounds::INERTIA_RATIO_MAX
+                ),
+            );
+            return None;
+        }
         if eig[0] + eig[1] < eig[2] * (1.0 - 1e-9) {
             self.warning(
                 field,
@@ -928,35 +1012,29 @@ impl Walker {
 
     fn params(&mut self, t: &DeTable<'_>, path: &str) -> Params {
         let (esc_a, esc_b) = self.esc(t, path);
-        let mut field = |key: &str, ok: fn(f64) -> bool, expected: &str| match get(t, key) {
+        let mut field = |key: &str, bound: &Bound| match get(t, key) {
             None => Given::Absent,
-            Some(v) => match self.number_where(&join(path, key), v, ok, expected) {
+            Some(v) => match self.bounded(&join(path, key), v, bound) {
                 Some(x) => Given::Valid(At::new(x, v.span())),
                 None => Given::Invalid,
             },
         };
+        // cm is bounded relative to ct once both are known (in `resolve`); alone it must be >= 0.
+        let cm_alone = Bound {
+            max: f64::MAX,
+            quantity: "a reaction-torque coefficient in N m/(rad/s)^2",
+            ..bounds::CM_PER_CT
+        };
         Params {
             esc_a,
             esc_b,
-            ct: field("ct", |x| x > 0.0, "a thrust coefficient in N/(rad/s)^2 > 0"),
-            cm: field(
-                "cm",
-                |x| x >= 0.0,
-                "a reaction-torque coefficient in N m/(rad/s)^2 >= 0",
-            ),
-            omega_min: field("omega_min", |x| x >= 0.0, "an idle speed in rad/s >= 0"),
-            omega_max: field("omega_max", |x| x > 0.0, "a maximum speed in rad/s > 0"),
-            time_constant: field(
-                "time_constant",
-                |x| x > 0.0,
-                "a motor time constant in s > 0",
-            ),
-            inertia: field("inertia", |x| x >= 0.0, "a rotor inertia in kg m^2 >= 0"),
-            max_acceleration: field(
-                "max_acceleration",
-                |x| x > 0.0,
-                "a rotor acceleration limit in rad/s^2 > 0",
-            ),
+            ct: field("ct", &bounds::CT),
+            cm: field("cm", &cm_alone),
+            omega_min: field("omega_min", &bounds::OMEGA_MIN),
+            omega_max: field("omega_max", &bounds::OMEGA_MAX),
+            time_constant: field("time_constant", &bounds::TIME_CONSTANT),
+            inertia: field("inertia", &bounds::ROTOR_INERTIA),
+            max_acceleration: field("max_acceleration", &bounds::MAX_ACCELERATION),
         }
     }
 
@@ -984,7 +1062,11 @@ impl Walker {
                 None => Given::Invalid,
             },
         };
-        let a = one("a", |x| x > 0.0, "a throttle slope in 1/(rad/s) > 0");
+        let a = one(
+            "a",
+            |x| bounds::ESC_A.contains(x),
+            "a throttle slope in 1/(rad/s) from 1e-9 to 100 (rotorgen's plausibility bound)",
+        );
         let b = one(
             "b",
             |x| x.abs() <= 10.0,
@@ -1018,6 +1100,46 @@ impl Walker {
                 ),
             );
         }
+    }
+
+    /// Bounds between a rotor's parameters (cm against ct) and against the body (the rotor's
+    /// inertia is part of the body's); false when one is broken (and reported).
+    fn relative_bounds(&mut self, p: &Placed, merged: &Params, largest_moment: Option<f64>) -> bool {
+        let table = |own: Given| match p.origin {
+            RotorOrigin::Explicit { index } if own.is_written() => format!("rotor[{}]", index + 1),
+            _ => "rotor_defaults".to_string(),
+        };
+        let mut ok = true;
+        if let (Some(ct), Some(cm)) = (merged.ct.valid(), merged.cm.valid())
+            && !bounds::CM_PER_CT.contains(cm.value / ct.value)
+        {
+            ok = false;
+            self.error(
+                &join(&table(p.own.cm), "cm"),
+                cm.range(),
+                format!(
+                    "found cm = {:e} with ct = {:e} ({:.3e} m), expected cm at most {} times ct (the reaction torque's lever arm; real propellers have 0.005 to 0.1 m; rotorgen's plausibility bound)",
+                    cm.value,
+                    ct.value,
+                    cm.value / ct.value,
+                    bounds::CM_PER_CT.max
+                ),
+            );
+        }
+        if let (Some(j), Some(largest)) = (merged.inertia.valid(), largest_moment)
+            && j.value > largest
+        {
+            ok = false;
+            self.error(
+                &join(&table(p.own.inertia), "inertia"),
+                j.range(),
+                format!(
+                    "found a rotor inertia of {:e} kg m^2, expected at most the body's largest principal moment {largest:e} kg m^2 (the body's inertia includes its rotors)",
+                    j.value
+                ),
+            );
+        }
+        ok
     }
 
     /// `omega_min < omega_max` where both are known from the same place.
@@ -1092,14 +1214,14 @@ impl Walker {
             }
         });
         let radius = get(t, "radius").and_then(|v| {
-            self.number_where("layout.radius", v, |x| x > 0.0, "an arm length in m > 0")
+            self.bounded("layout.radius", v, &bounds::RADIUS)
         });
         let first_angle = match get(t, "first_angle_deg") {
-            Some(v) => self.number("layout.first_angle_deg", v),
+            Some(v) => self.bounded("layout.first_angle_deg", v, &bounds::FIRST_ANGLE),
             None => Some(0.0),
         };
         let z = match get(t, "z") {
-            Some(v) => self.number("layout.z", v),
+            Some(v) => self.bounded("layout.z", v, &bounds::COORDINATE),
             None => Some(0.0),
         };
         let spins = get(t, "spin").and_then(|v| self.layout_spins(v, count.as_ref().map(|c| c.0)));
@@ -1202,11 +1324,26 @@ impl Walker {
             let span = item.span();
             let which = format!("the {} [[rotor]] table", ordinal(index + 1));
             let position = match get(t, "position") {
-                Some(p) => self.vector3(
-                    &join(&path, "position"),
-                    p,
-                    "the hub position in m, body FRD",
-                ),
+                Some(p) => self
+                    .vector3(&join(&path, "position"), p, "the hub position in m, body FRD")
+                    .and_then(|x| {
+                        if x.iter().all(|c| bounds::COORDINATE.contains(*c)) {
+                            Some(x)
+                        } else {
+                            self.error(
+                                &join(&path, "position"),
+                                p.span(),
+                                format!(
+                                    "found [{}, {}, {}], expected {}",
+                                    x.x,
+                                    x.y,
+                                    x.z,
+                                    bounds::COORDINATE.expected()
+                                ),
+                            );
+                            None
+                        }
+                    }),
                 None => {
                     self.error(
                         &join(&path, "position"),
@@ -1267,6 +1404,7 @@ impl Walker {
         placed: Vec<Placed>,
         defaults: Params,
         layout_span: Option<Range<usize>>,
+        largest_moment: Option<f64>,
     ) -> Option<Vec<Rotor>> {
         let mut rotors = Vec::with_capacity(placed.len());
         let mut ok = true;
@@ -1316,7 +1454,7 @@ impl Walker {
                     }
                 }
             }
-            if !usable {
+            if !usable || !self.relative_bounds(&p, &merged, largest_moment) {
                 ok = false;
                 continue;
             }

@@ -1,0 +1,235 @@
+//! Plausibility bounds: the range of every number a spec may hold.
+//!
+//! Each bound lies orders of magnitude beyond any real multirotor (a 1 g insect-scale vehicle to a
+//! 10 t lifter, seed 000's normalised units with `ct = cm = 1` included), so a value outside one is a
+//! typo, a unit mix-up or a hostile file, never an airframe. They exist so that the numerics
+//! downstream (SVDs, eigenvalues, matrix exponentials, linear programmes, the simulator) only ever
+//! see conditioned inputs: without them `omega_max = 1e154` overflows the effectiveness matrix and
+//! `priority = { mx = 1e300 }` stalls an SVD. The README's table of bounds is checked against
+//! [`BOUNDS`] by `synth/tests/plausibility.rs`.
+
+/// The closed range `[min, max]` a spec field must lie in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    /// The field as a spec writes it (per-rotor parameters without their table, e.g. `ct`).
+    pub field: &'static str,
+    /// What the number is, for messages ("a mass in kg").
+    pub quantity: &'static str,
+    /// Smallest accepted value.
+    pub min: f64,
+    /// Largest accepted value.
+    pub max: f64,
+}
+
+impl Bound {
+    /// Whether `x` lies within the bound.
+    pub fn contains(&self, x: f64) -> bool {
+        x.is_finite() && (self.min..=self.max).contains(&x)
+    }
+
+    /// What a message says is expected: `a mass in kg from 0.001 to 10000`.
+    pub fn expected(&self) -> String {
+        format!(
+            "{} from {} to {} (rotorgen's plausibility bound, far beyond any real airframe)",
+            self.quantity,
+            number(self.min),
+            number(self.max)
+        )
+    }
+}
+
+/// A bound as people write it: `1e-12` rather than `0.000000000001`, `10000` as is.
+pub fn number(x: f64) -> String {
+    if x != 0.0 && !(1e-3..1e5).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// `body.mass`, kg.
+pub const MASS: Bound = Bound {
+    field: "body.mass",
+    quantity: "a mass in kg",
+    min: 1e-3,
+    max: 1e4,
+};
+/// Each principal moment of `body.inertia`, kg m^2.
+pub const INERTIA: Bound = Bound {
+    field: "body.inertia",
+    quantity: "principal moments of inertia in kg m^2",
+    min: 1e-9,
+    max: 1e5,
+};
+/// Largest over smallest principal moment of `body.inertia`: even a rod-like frame stays far
+/// inside it, and beyond it the attitude dynamics are too stiff to discretise honestly.
+pub const INERTIA_RATIO_MAX: f64 = 1e4;
+/// `body.gravity`, m/s^2 (the Moon's 1.6 and Mars's 3.7 are well inside).
+pub const GRAVITY: Bound = Bound {
+    field: "body.gravity",
+    quantity: "an acceleration in m/s^2",
+    min: 0.1,
+    max: 100.0,
+};
+/// `body.drag` per unit mass, 1/s: drag over mass is the rate at which airspeed decays.
+/// Real frames have 0.05 to 1; 100 would stop the vehicle within 10 ms.
+pub const DRAG_PER_MASS: Bound = Bound {
+    field: "body.drag",
+    quantity: "drag coefficients in N/(m/s) per kg of mass (1/s)",
+    min: 0.0,
+    max: 100.0,
+};
+/// `ct`, N/(rad/s)^2.
+pub const CT: Bound = Bound {
+    field: "ct",
+    quantity: "a thrust coefficient in N/(rad/s)^2",
+    min: 1e-12,
+    max: 100.0,
+};
+/// `cm / ct`, m: the reaction torque's lever arm (real propellers: 0.005 to 0.1 m).
+pub const CM_PER_CT: Bound = Bound {
+    field: "cm",
+    quantity: "a reaction-torque coefficient cm, as a multiple of ct in m,",
+    min: 0.0,
+    max: 10.0,
+};
+/// `omega_max`, rad/s.
+pub const OMEGA_MAX: Bound = Bound {
+    field: "omega_max",
+    quantity: "a maximum speed in rad/s",
+    min: 0.1,
+    max: 1e5,
+};
+/// `omega_min`, rad/s (and below `omega_max`).
+pub const OMEGA_MIN: Bound = Bound {
+    field: "omega_min",
+    quantity: "an idle speed in rad/s",
+    min: 0.0,
+    max: 1e5,
+};
+/// `time_constant`, s.
+pub const TIME_CONSTANT: Bound = Bound {
+    field: "time_constant",
+    quantity: "a motor time constant in s",
+    min: 1e-4,
+    max: 10.0,
+};
+/// Rotor `inertia`, kg m^2 (and at most the body's largest principal moment, which includes it).
+pub const ROTOR_INERTIA: Bound = Bound {
+    field: "inertia",
+    quantity: "a rotor inertia in kg m^2",
+    min: 0.0,
+    max: 1e3,
+};
+/// `max_acceleration`, rad/s^2.
+pub const MAX_ACCELERATION: Bound = Bound {
+    field: "max_acceleration",
+    quantity: "a rotor acceleration limit in rad/s^2",
+    min: 0.1,
+    max: 1e8,
+};
+/// `esc.a`, throttle per rad/s.
+pub const ESC_A: Bound = Bound {
+    field: "esc.a",
+    quantity: "a throttle slope in 1/(rad/s)",
+    min: 1e-9,
+    max: 100.0,
+};
+/// `layout.radius`, m.
+pub const RADIUS: Bound = Bound {
+    field: "layout.radius",
+    quantity: "an arm length in m",
+    min: 1e-3,
+    max: 100.0,
+};
+/// Every coordinate of a rotor position (`layout.z`, `rotor[i].position`), m.
+pub const COORDINATE: Bound = Bound {
+    field: "position",
+    quantity: "a hub coordinate in m",
+    min: -100.0,
+    max: 100.0,
+};
+/// `layout.first_angle_deg`, degrees.
+pub const FIRST_ANGLE: Bound = Bound {
+    field: "layout.first_angle_deg",
+    quantity: "an angle in degrees",
+    min: -3600.0,
+    max: 3600.0,
+};
+/// Each `allocation.priority` weight that is not 0.
+pub const PRIORITY: Bound = Bound {
+    field: "allocation.priority",
+    quantity: "a priority weight, 0 or",
+    min: 1e-6,
+    max: 1e6,
+};
+/// `allocation.regularization`.
+pub const REGULARIZATION: Bound = Bound {
+    field: "allocation.regularization",
+    quantity: "a regularisation weight gamma",
+    min: 1e-9,
+    max: 1.0,
+};
+/// Every `control.*_bandwidth_hz`, Hz.
+pub const BANDWIDTH: Bound = Bound {
+    field: "control.*_bandwidth_hz",
+    quantity: "a crossover frequency in Hz",
+    min: 0.01,
+    max: 1000.0,
+};
+/// `control.max_tilt_deg`, degrees.
+pub const MAX_TILT: Bound = Bound {
+    field: "control.max_tilt_deg",
+    quantity: "a tilt limit in degrees",
+    min: 0.1,
+    max: 85.0,
+};
+/// `control.max_rate_dps`, deg/s.
+pub const MAX_RATE: Bound = Bound {
+    field: "control.max_rate_dps",
+    quantity: "a body-rate limit in deg/s",
+    min: 1.0,
+    max: 3600.0,
+};
+/// `control.max_speed`, m/s.
+pub const MAX_SPEED: Bound = Bound {
+    field: "control.max_speed",
+    quantity: "a speed limit in m/s",
+    min: 0.01,
+    max: 100.0,
+};
+/// `control.max_accel`, m/s^2.
+pub const MAX_ACCEL: Bound = Bound {
+    field: "control.max_accel",
+    quantity: "an acceleration limit in m/s^2",
+    min: 0.01,
+    max: 100.0,
+};
+/// Largest upward thrust over weight (racing quadrotors reach about 20).
+pub const THRUST_TO_WEIGHT_MAX: f64 = 1000.0;
+
+/// Every bound, in the order the README lists them.
+pub const BOUNDS: &[Bound] = &[
+    MASS,
+    INERTIA,
+    GRAVITY,
+    DRAG_PER_MASS,
+    CT,
+    CM_PER_CT,
+    OMEGA_MIN,
+    OMEGA_MAX,
+    TIME_CONSTANT,
+    ROTOR_INERTIA,
+    MAX_ACCELERATION,
+    ESC_A,
+    RADIUS,
+    COORDINATE,
+    FIRST_ANGLE,
+    PRIORITY,
+    REGULARIZATION,
+    BANDWIDTH,
+    MAX_TILT,
+    MAX_RATE,
+    MAX_SPEED,
+    MAX_ACCEL,
+];
