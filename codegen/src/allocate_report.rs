@@ -43,11 +43,54 @@ pub fn parse_wrench(text: &str) -> Result<[f64; 6], AllocateError> {
     Ok(out)
 }
 
+/// How many times what the rotors together can make a demanded component may be. Beyond it the
+/// demand is no test of saturation but a number out of range (f32 overflows at 3.4e38 and the
+/// reference solver's scaling breaks down long before).
+pub const WRENCH_SCALE_LIMIT: f64 = 1e3;
+
+/// Refuses a demand component beyond [`WRENCH_SCALE_LIMIT`] times the airframe's capacity on
+/// that kind of axis (force or torque: the sum over rotors of `|B_ki| u_max_i`, the largest over
+/// the three axes of its kind, so that an axis the rotors cannot make at all is bounded too).
+fn check_wrench_scale(problem: &AllocationProblem, wrench: &[f64; 6]) -> Result<(), AllocateError> {
+    let capacity = |k: usize| -> f64 {
+        (0..problem.rotor_count())
+            .map(|i| problem.b[(k, i)].abs() * problem.u_max[i])
+            .sum()
+    };
+    let force = (0..3).map(capacity).fold(0.0, f64::max);
+    let torque = (3..6).map(capacity).fold(0.0, f64::max);
+    for (k, &x) in wrench.iter().enumerate() {
+        let (limit, unit) = if k < 3 {
+            (WRENCH_SCALE_LIMIT * force, "N")
+        } else {
+            (WRENCH_SCALE_LIMIT * torque, "N m")
+        };
+        if x.abs() > limit {
+            return Err(AllocateError::Usage(format!(
+                "--wrench: {} = {x:e} {unit} is beyond {WRENCH_SCALE_LIMIT} times what the rotors together can make on that kind of axis; expected |{}| <= {limit:.4e} {unit}",
+                WRENCH_AXES[k],
+                WRENCH_AXES[k].to_lowercase()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Parses `2,5` (1-based rotor numbers) into a mask.
 pub fn parse_failed(text: Option<&str>, rotors: usize) -> Result<u32, AllocateError> {
     let Some(text) = text else { return Ok(0) };
+    if text.trim().is_empty() {
+        return Err(AllocateError::Usage(format!(
+            "--failed: found an empty list, expected 1-based rotor numbers separated by commas (1 to {rotors}), e.g. 2,5"
+        )));
+    }
     let mut mask = 0u32;
-    for p in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+    for p in text.split(',').map(str::trim) {
+        if p.is_empty() {
+            return Err(AllocateError::Usage(format!(
+                "--failed: found an empty item in {text:?}, expected 1-based rotor numbers separated by commas (1 to {rotors})"
+            )));
+        }
         let i: usize = p.parse().map_err(|_| {
             AllocateError::Usage(format!(
                 "--failed: {p:?} is not a rotor number (expected 1 to {rotors})"
@@ -56,6 +99,11 @@ pub fn parse_failed(text: Option<&str>, rotors: usize) -> Result<u32, AllocateEr
         if i == 0 || i > rotors {
             return Err(AllocateError::Usage(format!(
                 "--failed: rotor {i} does not exist, expected 1 to {rotors}"
+            )));
+        }
+        if mask & (1 << (i - 1)) != 0 {
+            return Err(AllocateError::Usage(format!(
+                "--failed: rotor {i} is listed twice in {text:?}, expected each failed rotor once"
             )));
         }
         mask |= 1 << (i - 1);
@@ -117,7 +165,9 @@ pub fn run(
         &spec.airframe,
         AllocationSettings::from_spec(&spec.airframe),
     );
-    let tables = EmbeddedTables::new(&problem);
+    check_wrench_scale(&problem, &wrench)?;
+    let tables = EmbeddedTables::new(&problem)
+        .map_err(|e| AllocateError::Internal(format!("allocator tables: {e}")))?;
     let solver = EmbeddedAllocator::new(&tables)
         .ok_or_else(|| AllocateError::Internal("rotor count outside 1..=32".into()))?;
     let (lo, hi) = problem.failed_bounds(failed_mask);

@@ -17,6 +17,9 @@ pub const EXIT_USER_ERROR: u8 = 2;
 /// Exit status for internal failures.
 pub const EXIT_INTERNAL: u8 = 1;
 
+/// Smallest `linearize --dt`, s: below it the discrete model is the identity to f64 precision.
+pub const MIN_LINEARIZE_DT: f64 = 1e-5;
+
 /// rotorgen: from a multirotor airframe spec to a verified, firmware-ready controller.
 #[derive(Debug, Parser)]
 #[command(name = "rotorgen", version, about, long_about = None)]
@@ -514,8 +517,10 @@ fn linearize(
     json: bool,
 ) -> ExitCode {
     use synth::linearize::{RotorDynamics, constant_velocity, hover, linearize};
-    if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
-        eprintln!("error: --dt: found {dt}, expected a period in s, > 0 and <= 1");
+    if !(dt.is_finite() && (MIN_LINEARIZE_DT..=1.0).contains(&dt)) {
+        eprintln!(
+            "error: --dt: found {dt}, expected a period in s from {MIN_LINEARIZE_DT} (a 100 kHz loop) to 1"
+        );
         return ExitCode::from(EXIT_USER_ERROR);
     }
     if !yaw_deg.is_finite() {
@@ -562,6 +567,17 @@ fn linearize(
         RotorDynamics::Lagged
     };
     let lin = linearize(&model, &op, rotors, dt);
+    let finite = |m: &nalgebra::DMatrix<f64>| m.iter().all(|x| x.is_finite());
+    if ![&lin.a_continuous, &lin.b_continuous, &lin.a, &lin.b]
+        .into_iter()
+        .all(finite)
+    {
+        eprintln!(
+            "error: {}: the linear model at dt = {dt} s is not finite (the matrix exponential of A dt cannot be computed); expected a smaller --dt",
+            path.display()
+        );
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
     let text = if json {
         // Q, R and the LQR gain of this very model (u = -K x on its states and inputs).
         let (q, r, lqr) = synth::control::lqr::for_linearization(&lin, &spec.airframe);
@@ -588,8 +604,12 @@ fn linearize(
                     );
                 }
                 Err(e) => {
-                    obj.insert("K".into(), serde_json::Value::Null);
-                    obj.insert("lqr_error".into(), serde_json::json!(e.to_string()));
+                    // No gain to print: the model is the user's spec at the user's dt.
+                    eprintln!(
+                        "error: {}: no LQR gain for this model at dt = {dt} s: {e}; expected a spec and --dt whose discrete model is stabilisable",
+                        path.display()
+                    );
+                    return ExitCode::from(EXIT_USER_ERROR);
                 }
             }
         }

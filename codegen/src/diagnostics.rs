@@ -94,6 +94,24 @@ fn handler() -> GraphicalReportHandler {
     GraphicalReportHandler::new_themed(theme).with_context_lines(1)
 }
 
+/// Longest line, in bytes, shown in a snippet.
+const MAX_SNIPPET_LINE: usize = 1000;
+
+/// Whether every line a snippet of `start..end` shows (with one line of context on each side)
+/// is short enough to render.
+fn snippet_fits(text: &str, start: usize, end: usize) -> bool {
+    if !(text.is_char_boundary(start) && text.is_char_boundary(end)) {
+        return false;
+    }
+    let from = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let from = text[..from.saturating_sub(1)].rfind('\n').map_or(0, |i| i + 1);
+    let to = text[end..].find('\n').map_or(text.len(), |i| end + i);
+    let to = text[(to + 1).min(text.len())..]
+        .find('\n')
+        .map_or(text.len(), |i| to + 1 + i);
+    text[from..to].split('\n').all(|line| line.len() <= MAX_SNIPPET_LINE)
+}
+
 /// Renders diagnostics with a source snippet each, in file order.
 pub fn render(path: &Path, text: &str, diagnostics: &[Diagnostic]) -> String {
     let handler = handler();
@@ -101,6 +119,15 @@ pub fn render(path: &Path, text: &str, diagnostics: &[Diagnostic]) -> String {
     for d in diagnostics {
         let start = d.span.start.min(text.len());
         let end = d.span.end.clamp(start, text.len());
+        if !snippet_fits(text, start, end) {
+            // miette's renderer cannot format columns past 65,535 (it panics), and a snippet of
+            // a line that long would not help anyone: give the located headline alone.
+            out.push_str(&format!(
+                "  × {}\n    (the line is too long to show; the position above locates it)\n",
+                headline(path, text, d)
+            ));
+            continue;
+        }
         let located = Located {
             headline: headline(path, text, d),
             severity: d.severity,

@@ -42,14 +42,9 @@ pub fn import(
     omega_max: Option<f64>,
     out: Option<&Path>,
 ) -> ExitCode {
-    let text = match std::fs::read_to_string(params_path) {
+    let text = match read_params(params_path) {
         Ok(t) => t,
-        Err(e) => {
-            return user_error(format!(
-                "{}: cannot read the PX4 parameters: {e}",
-                params_path.display()
-            ));
-        }
+        Err(message) => return user_error(message),
     };
     let set = match params::parse(&text) {
         Ok(s) => s,
@@ -81,19 +76,70 @@ pub fn import(
     for n in &notes {
         eprintln!("note: {}: {n}", params_path.display());
     }
-    // The result must be a spec rotorgen accepts before anything is written.
-    let label = out.map_or_else(
-        || Path::new("<imported spec>").to_path_buf(),
-        Path::to_path_buf,
-    );
-    if let Err(e) = synth::spec::load_str(&label, spec_text.clone()) {
-        eprint!("{}", crate::diagnostics::render_spec_error(&e));
+    // The result must be a spec rotorgen accepts before anything is written. Its problems are
+    // reported at the parameter-file lines they come from: the spec was never written, so a
+    // position in it would point nowhere.
+    let label = Path::new("<imported spec>");
+    if let Err(e) = synth::spec::load_str(label, spec_text.clone()) {
+        if let synth::SpecError::Invalid { diagnostics, .. } = &e {
+            for d in diagnostics.iter().filter(|d| d.is_error()) {
+                let line = source_line(&set, &d.field);
+                eprintln!(
+                    "error: {}:line {line}: the imported airframe: `{}`: {}",
+                    params_path.display(),
+                    d.field,
+                    d.message
+                );
+            }
+        } else {
+            eprintln!("error: {e}");
+        }
         return user_error(format!(
             "{}: the imported airframe is not a valid spec (see above); nothing was written",
             params_path.display()
         ));
     }
     emit(&spec_text, out)
+}
+
+/// Largest parameter file read, bytes: a full PX4 parameter dump is about 60 KB.
+const MAX_PARAMS_BYTES: u64 = 1024 * 1024;
+
+/// The parameter file's text, read with its size limit applied while reading; errors name the
+/// file, and a UTF-8 error its line and column.
+fn read_params(path: &Path) -> Result<String, String> {
+    let bytes = synth::spec::read::read_bounded(path, MAX_PARAMS_BYTES, "1 MiB")
+        .map_err(|e| format!("{}: cannot read the PX4 parameters: {e}", path.display()))?;
+    String::from_utf8(bytes).map_err(|err| {
+        let offset = err.utf8_error().valid_up_to();
+        let valid = String::from_utf8_lossy(&err.as_bytes()[..offset]).into_owned();
+        let (line, column) = synth::spec::line_column(&valid, offset);
+        format!(
+            "{}:line {line}: the PX4 parameters are not valid UTF-8 text (column {column}, byte {offset}); expected a text file",
+            path.display()
+        )
+    })
+}
+
+/// The parameter-file line behind a field of the imported spec: a rotor's own table comes from
+/// its `CA_ROTORn_*` parameters, everything else from the rotor count (and the base spec).
+fn source_line(set: &params::ParamSet, field: &str) -> usize {
+    let rotor = field
+        .strip_prefix("rotor[")
+        .and_then(|rest| rest.split(']').next())
+        .and_then(|k| k.parse::<usize>().ok());
+    let line_of = |name: &str| set.params.get(name).map(|p| p.line);
+    rotor
+        .and_then(|k| {
+            let prefix = format!("CA_ROTOR{}_", k.saturating_sub(1));
+            set.params
+                .iter()
+                .filter(|(name, _)| name.starts_with(&prefix))
+                .map(|(_, p)| p.line)
+                .min()
+        })
+        .or_else(|| line_of("CA_ROTOR_COUNT"))
+        .unwrap_or(1)
 }
 
 /// Export formats.

@@ -29,12 +29,25 @@ pub struct SimulateJson {
     pub metrics: Metrics,
     /// Largest body yaw rate, rad/s.
     pub max_yaw_rate_rad_s: f64,
-    /// Step scenarios only: settling time to 2 %, s.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Step scenarios only: settling time to 2 %, s (the text `"inf"` when it never settles).
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "infinity_as_text"
+    )]
     pub settling_time_s: Option<f64>,
     /// Step scenarios only: overshoot, % of the step.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub overshoot_pct: Option<f64>,
+}
+
+/// JSON has no infinity and `null` would read as a missing number: a step that never settles
+/// says `"inf"`.
+fn infinity_as_text<S: serde::Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    match x {
+        Some(v) if v.is_infinite() => s.serialize_str("inf"),
+        Some(v) => s.serialize_f64(*v),
+        None => s.serialize_none(),
+    }
 }
 
 /// Why `simulate` could not run.
@@ -113,6 +126,13 @@ pub fn text(doc: &SimulateJson, path: &Path) -> String {
         "  rotors at a speed limit {:.1} % of the time",
         m.saturated_fraction * 100.0
     );
+    if m.flown_s < doc.duration_s - 1e-9 {
+        let _ = writeln!(
+            w,
+            "  the flight stopped at {:.3} s of {} s: the state became non-finite (the errors above cover every tick flown)",
+            m.flown_s, doc.duration_s
+        );
+    }
     if let (Some(t), Some(o)) = (doc.settling_time_s, doc.overshoot_pct) {
         let _ = writeln!(w, "  step: settles to 2 % in {t:.3} s, overshoot {o:.2} %");
     }

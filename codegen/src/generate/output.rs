@@ -66,9 +66,18 @@ pub enum Change {
     Removed,
 }
 
+/// Largest file read back from a crate directory, bytes (the biggest generated file is tens
+/// of kilobytes); anything larger, or a device or FIFO in its place, counts as not ours.
+const MAX_READ_BACK: u64 = 16 * 1024 * 1024;
+
+/// The bytes of a file in a crate directory, read with [`MAX_READ_BACK`] applied while reading.
+fn read_back(path: &Path) -> Option<Vec<u8>> {
+    synth::spec::read::read_bounded(path, MAX_READ_BACK, "16 MiB").ok()
+}
+
 fn is_generated(path: &Path) -> bool {
-    std::fs::read_to_string(path)
-        .ok()
+    read_back(path)
+        .and_then(|b| String::from_utf8(b).ok())
         .and_then(|t| t.lines().next().map(|l| l.contains(MARKER)))
         .unwrap_or(false)
 }
@@ -114,10 +123,11 @@ fn guard(dir: &Path) -> Result<(), OutputError> {
 pub fn differences(krate: &GeneratedCrate, dir: &Path) -> Vec<(String, Difference)> {
     let mut out = Vec::new();
     for (rel, content) in &krate.files {
-        match std::fs::read(dir.join(rel)) {
-            Ok(bytes) if bytes == content.as_bytes() => {}
-            Ok(_) => out.push((rel.clone(), Difference::Stale)),
-            Err(_) => out.push((rel.clone(), Difference::Missing)),
+        match read_back(&dir.join(rel)) {
+            Some(bytes) if bytes == content.as_bytes() => {}
+            Some(_) => out.push((rel.clone(), Difference::Stale)),
+            None if dir.join(rel).exists() => out.push((rel.clone(), Difference::Stale)),
+            None => out.push((rel.clone(), Difference::Missing)),
         }
     }
     for rel in generated_on_disk(dir) {
@@ -154,9 +164,21 @@ pub fn write(krate: &GeneratedCrate, dir: &Path) -> Result<Vec<(String, Change)>
         let staging = tempfile::Builder::new()
             .prefix(".rotorgen-")
             .tempdir_in(&parent)
-            .map_err(io(&parent))?;
-        write_tree(krate, staging.path())?;
-        crate::cli::readable_dir(staging.path()).map_err(io(staging.path()))?;
+            .map_err(io(dir))?;
+        // Errors name the crate's directory, never the hidden staging one beside it.
+        let named = |e: OutputError| match e {
+            OutputError::Io { path, source } => OutputError::Io {
+                path: path
+                    .strip_prefix(staging.path())
+                    .map_or_else(|_| dir.to_path_buf(), |rel| dir.join(rel)),
+                source,
+            },
+            other => other,
+        };
+        write_tree(krate, staging.path()).map_err(named)?;
+        crate::cli::readable_dir(staging.path())
+            .map_err(io(staging.path()))
+            .map_err(named)?;
         if dir.exists() {
             std::fs::remove_dir(dir).map_err(io(dir))?;
         }
@@ -179,10 +201,11 @@ pub fn write(krate: &GeneratedCrate, dir: &Path) -> Result<Vec<(String, Change)>
     let mut changes = Vec::new();
     for (rel, content) in &krate.files {
         let path = dir.join(rel);
-        let change = match std::fs::read(&path) {
-            Ok(bytes) if bytes == content.as_bytes() => Change::Unchanged,
-            Ok(_) => Change::Updated,
-            Err(_) => Change::Created,
+        let change = match read_back(&path) {
+            Some(bytes) if bytes == content.as_bytes() => Change::Unchanged,
+            Some(_) => Change::Updated,
+            None if path.exists() => Change::Updated,
+            None => Change::Created,
         };
         changes.push((rel.clone(), change));
         if change == Change::Unchanged {

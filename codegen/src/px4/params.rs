@@ -60,6 +60,15 @@ fn number(text: &str, name: &str, line: usize) -> Result<f64, LineError> {
     }
 }
 
+/// `vehicle component NAME VALUE TYPE` with numeric vehicle, component and type.
+fn is_ground_station_line(c: &str) -> bool {
+    let fields: Vec<&str> = c.split_whitespace().collect();
+    matches!(fields.as_slice(), [vehicle, component, _, _, kind]
+        if vehicle.parse::<u32>().is_ok()
+            && component.parse::<u32>().is_ok()
+            && kind.parse::<u32>().is_ok())
+}
+
 fn content(line: &str) -> &str {
     line.split('#').next().unwrap_or("").trim()
 }
@@ -75,6 +84,29 @@ pub fn parse(text: &str) -> Result<ParamSet, Vec<LineError>> {
     } else {
         Format::GroundStation
     };
+    if script
+        && let Some((i, l)) = text
+            .lines()
+            .enumerate()
+            .find(|(_, l)| is_ground_station_line(content(l)))
+    {
+        // A script line among ground-station lines would otherwise make every tab-separated
+        // line look like shell and be skipped ("CA_ROTOR_COUNT is missing").
+        let script_line = text
+            .lines()
+            .position(|l| {
+                let c = content(l);
+                c.starts_with("param set ") || c.starts_with("param set-default ")
+            })
+            .map_or(0, |p| p + 1);
+        return Err(vec![LineError {
+            line: i + 1,
+            message: format!(
+                "found the parameter-file line {:?} in a file that also has start-up script                  lines (`param set`, first at line {script_line}); expected one format:                  `vehicle component NAME VALUE TYPE` lines or `param set-default NAME VALUE`                  lines",
+                content(l)
+            ),
+        }]);
+    }
     let mut params: BTreeMap<String, Param> = BTreeMap::new();
     let mut errors = Vec::new();
     for (i, raw) in text.lines().enumerate() {

@@ -109,8 +109,58 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> WriteError + '_ {
 }
 
 /// Writes `files` as the directory `dir`, whole or not at all: assembled beside it, then
-/// swapped in. A previous report there is replaced; anything else is left alone.
+/// swapped in. A previous report there is replaced; anything else is left alone. Errors name
+/// `dir`, never the hidden staging directory beside it.
 pub fn write(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), WriteError> {
+    write_staged(files, dir).map_err(|e| match e {
+        WriteError::Io { source, .. } => WriteError::Io {
+            path: dir.to_path_buf(),
+            source,
+        },
+        other => other,
+    })
+}
+
+/// Refuses a destination that cannot become a report directory, before any work: an existing
+/// file on the way (`afile/sub`), or a parent where nothing can be created.
+pub fn check_destination(dir: &Path) -> Result<(), String> {
+    for ancestor in dir.ancestors().filter(|a| !a.as_os_str().is_empty()) {
+        if ancestor.exists() {
+            if !ancestor.is_dir() {
+                return Err(if ancestor == dir {
+                    format!("{} is a file, expected a directory", dir.display())
+                } else {
+                    format!(
+                        "{} is a file, so {} cannot be a directory; expected a directory path",
+                        ancestor.display(),
+                        dir.display()
+                    )
+                });
+            }
+            break;
+        }
+    }
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    // The nearest existing ancestor must take a new directory.
+    let Some(existing) = parent.ancestors().find(|a| a.as_os_str().is_empty() || a.exists()) else {
+        return Ok(());
+    };
+    let existing = if existing.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        existing
+    };
+    tempfile::Builder::new()
+        .prefix(".rotorgen-report-probe-")
+        .tempdir_in(existing)
+        .map(drop)
+        .map_err(|e| format!("cannot write {}: {e}", dir.display()))
+}
+
+fn write_staged(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), WriteError> {
     if dir.exists() {
         let is_report =
             std::fs::read_to_string(dir.join("report.html")).is_ok_and(|t| t.contains(MARKER));
@@ -184,11 +234,8 @@ pub fn run(spec_path: &Path, out: Option<&Path>, runs: u64) -> std::process::Exi
         .map(Path::to_path_buf)
         .unwrap_or_else(|| Path::new("reports").join(&spec.airframe.name));
     // Refuse a bad destination before the minutes of simulation.
-    if dir.exists() && !dir.is_dir() {
-        eprintln!(
-            "error: --out: {} is a file, expected a directory",
-            dir.display()
-        );
+    if let Err(e) = check_destination(&dir) {
+        eprintln!("error: --out: {e}");
         return ExitCode::from(EXIT_USER_ERROR);
     }
     let sections = match figures::sections(&spec, runs) {

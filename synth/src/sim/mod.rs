@@ -114,6 +114,10 @@ pub struct Metrics {
     pub saturated_time_s: f64,
     /// Every sample finite, position error and tilt within the envelope.
     pub envelope_ok: bool,
+    /// Simulated time actually flown, s: the scenario's duration, or less when the state
+    /// became non-finite and the run stopped (the errors above then cover every finite tick,
+    /// start-up included, so an early stop never reads as a perfect flight).
+    pub flown_s: f64,
 }
 
 /// A run: its time series and metrics.
@@ -166,6 +170,9 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     let ticks = (scenario.duration / period).round().max(0.0) as usize;
     let mut samples = Vec::with_capacity(ticks);
     let (mut max_err, mut sum_sq, mut counted) = (0.0f64, 0.0f64, 0usize);
+    // Over every finite tick, start-up included: what an early stop reports.
+    let (mut max_err_all, mut sum_sq_all, mut counted_all) = (0.0f64, 0.0f64, 0usize);
+    let mut max_att_all = 0.0f64;
     let (mut max_att, mut max_tilt, mut saturated) = (0.0f64, 0.0f64, 0usize);
     let mut finite = true;
     let g = Vector3::new(0.0, 0.0, model.gravity);
@@ -195,6 +202,12 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
         let tilt = (state.attitude * Vector3::z())
             .angle(&Vector3::z())
             .to_degrees();
+        if error.is_finite() {
+            max_err_all = max_err_all.max(error);
+            sum_sq_all += error * error;
+            counted_all += 1;
+            max_att_all = max_att_all.max(attitude_error);
+        }
         if t >= STARTUP_S - 1e-12 {
             max_err = max_err.max(error);
             sum_sq += error * error;
@@ -245,6 +258,14 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             turbulence.advance(&scenario.disturbances, h, &mut rng);
         }
     }
+    let flown_s = samples.len() as f64 * period;
+    if !finite || samples.len() < ticks {
+        // The run stopped early: report what was flown, not the empty after-start-up window.
+        max_err = max_err_all;
+        max_att = max_att_all;
+        sum_sq = sum_sq_all;
+        counted = counted_all;
+    }
     let rms = if counted > 0 {
         (sum_sq / counted as f64).sqrt()
     } else {
@@ -269,6 +290,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             },
             saturated_time_s: saturated as f64 * period,
             envelope_ok,
+            flown_s,
         },
         samples,
         final_state: state,
