@@ -1,0 +1,297 @@
+//! Issue 14's defects, each as a fixture (`tests/hostile/`) or an argument list, through the real
+//! binary under a time limit: user errors exit 2 with a located message, valid input exits 0,
+//! nothing panics, hangs or exits 1.
+
+use std::io::Read as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("workspace root")
+        .to_path_buf()
+}
+
+struct Run {
+    code: Option<i32>,
+    stdout: String,
+    stderr: String,
+    elapsed: Duration,
+}
+
+/// Runs rotorgen with a deadline; a run past it is killed and fails the test (a hang).
+fn rotorgen_within(args: &[&str], dir: &Path, limit: Duration) -> Run {
+    let started = Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rotorgen"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run rotorgen");
+    let mut out = child.stdout.take().expect("stdout");
+    let mut err = child.stderr.take().expect("stderr");
+    let reader = std::thread::spawn(move || {
+        let mut s = Vec::new();
+        let _ = out.read_to_end(&mut s);
+        s
+    });
+    let err_reader = std::thread::spawn(move || {
+        let mut s = Vec::new();
+        let _ = err.read_to_end(&mut s);
+        s
+    });
+    let code = loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            break status.code();
+        }
+        if started.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("rotorgen {args:?} ran past {limit:?}: a hang");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let stdout = String::from_utf8_lossy(&reader.join().expect("stdout")).into_owned();
+    let stderr = String::from_utf8_lossy(&err_reader.join().expect("stderr")).into_owned();
+    assert!(
+        !stderr.contains("panicked") && code != Some(101),
+        "rotorgen {args:?} panicked:\n{stderr}"
+    );
+    Run {
+        code,
+        stdout,
+        stderr,
+        elapsed: started.elapsed(),
+    }
+}
+
+fn rotorgen(args: &[&str]) -> Run {
+    rotorgen_within(args, &root(), Duration::from_secs(60))
+}
+
+fn fixtures(ext: &str) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(root().join("tests/hostile"))
+        .expect("tests/hostile")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == ext))
+        .collect();
+    out.sort();
+    out
+}
+
+fn header<'a>(text: &'a str, key: &str) -> Vec<&'a str> {
+    text.lines()
+        .take_while(|l| l.starts_with('#'))
+        .filter_map(|l| l.strip_prefix(key))
+        .collect()
+}
+
+/// Each spec fixture: `# expect-exit: N` and, for 2, `# expect: FIELD @ LINE:COL` lines, for
+/// `check` (text and JSON); accepted fixtures must also generate and simulate.
+#[test]
+fn every_hostile_spec_gets_its_expected_exit_status_and_location() {
+    let specs = fixtures("toml");
+    assert!(specs.len() >= 15, "only {} fixtures", specs.len());
+    for f in specs {
+        let text = std::fs::read_to_string(&f).expect("fixture");
+        let name = f.display().to_string();
+        let exit: i32 = header(&text, "# expect-exit: ")
+            .first()
+            .and_then(|e| e.trim().parse().ok())
+            .unwrap_or_else(|| panic!("{name}: no # expect-exit"));
+        let expectations = header(&text, "# expect: ");
+        let plain = rotorgen(&["check", &name]);
+        assert_eq!(plain.code, Some(exit), "{name}: exit status\n{}", plain.stderr);
+        let json = rotorgen(&["check", &name, "--json"]);
+        assert_eq!(json.code, Some(exit), "{name}: --json exit status");
+        let doc: serde_json::Value =
+            serde_json::from_str(&json.stdout).unwrap_or_else(|e| panic!("{name}: JSON: {e}"));
+        for e in &expectations {
+            let (field, at) = e.split_once(" @ ").expect("FIELD @ LINE:COL");
+            let headline = format!("{name}:{at}: `{field}`");
+            assert!(plain.stderr.contains(&headline), "{name}: expected `{headline}` in:\n{}", plain.stderr);
+            let (line, column) = at.split_once(':').expect("LINE:COL");
+            let found = doc["errors"].as_array().is_some_and(|errors| {
+                errors.iter().any(|d| {
+                    d["field"] == field
+                        && d["line"].as_u64() == line.parse().ok()
+                        && d["column"].as_u64() == column.parse().ok()
+                })
+            });
+            assert!(found, "{name}: {field} @ {at} not in the JSON errors");
+        }
+        if exit == 0 {
+            let tmp = tempfile::tempdir().expect("tmp");
+            let out = tmp.path().join("crate");
+            let g = rotorgen(&["generate", &name, "--out", out.to_str().expect("path")]);
+            assert_eq!(g.code, Some(0), "{name}: generate\n{}", g.stderr);
+            let s = rotorgen(&["simulate", &name, "--scenario", "hover", "--json"]);
+            assert_eq!(s.code, Some(0), "{name}: simulate\n{}", s.stderr);
+            assert!(!s.stdout.contains("null"), "{name}: simulate printed null:\n{}", s.stdout);
+            assert!(!json.stdout.contains("\"gain_margin_db\": null"), "{name}");
+        }
+    }
+}
+
+/// Each PX4 fixture: `import px4` exits as stated and names the parameter line.
+#[test]
+fn every_hostile_parameter_file_is_refused_at_its_line() {
+    let files = fixtures("params");
+    assert!(files.len() >= 3);
+    let base = root().join("specs/hexa_x.toml");
+    for f in files {
+        let bytes = std::fs::read(&f).expect("fixture");
+        let text = String::from_utf8_lossy(&bytes);
+        let name = f.display().to_string();
+        let exit: i32 = header(&text, "# expect-exit: ")
+            .first()
+            .and_then(|e| e.trim().parse().ok())
+            .unwrap_or_else(|| panic!("{name}: no # expect-exit"));
+        let r = rotorgen(&[
+            "import", "px4", &name, "--base", base.to_str().expect("path"), "--name", "imported",
+        ]);
+        assert_eq!(r.code, Some(exit), "{name}:\n{}", r.stderr);
+        for e in header(&text, "# expect: ") {
+            let located = format!("{name}:{e}");
+            assert!(r.stderr.contains(&located), "{name}: expected `{located}` in:\n{}", r.stderr);
+        }
+        assert!(!r.stderr.contains("<imported spec>:"), "{name}: points into an unwritten spec");
+    }
+}
+
+/// Item 4: every file read stops at its limit while reading; a device exits 2 at once.
+#[cfg(unix)]
+#[test]
+fn dev_zero_as_any_input_exits_2_within_a_second() {
+    let base = root().join("specs/hexa_x.toml");
+    let base = base.to_str().expect("path");
+    let params = root().join("tests/px4/quad_x_px4_defaults.params");
+    let params = params.to_str().expect("path");
+    for args in [
+        vec!["check", "/dev/zero"],
+        vec!["generate", "/dev/zero"],
+        vec!["simulate", "/dev/zero", "--scenario", "hover"],
+        vec!["import", "px4", "/dev/zero", "--base", base],
+        vec!["import", "px4", params, "--base", "/dev/zero"],
+        vec!["export", "px4", "/dev/zero"],
+    ] {
+        let r = rotorgen_within(&args, &root(), Duration::from_secs(10));
+        assert_eq!(r.code, Some(2), "{args:?}:\n{}", r.stderr);
+        assert!(r.stderr.contains("/dev/zero") && r.stderr.contains("a device"), "{args:?}: {}", r.stderr);
+        assert!(r.elapsed < Duration::from_secs(1), "{args:?} took {:?}", r.elapsed);
+    }
+}
+
+/// Item 4: a FIFO is refused without blocking on it.
+#[cfg(unix)]
+#[test]
+fn a_fifo_is_refused_without_waiting_for_a_writer() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let fifo = tmp.path().join("spec.toml");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    if !made.is_ok_and(|s| s.success()) {
+        eprintln!("mkfifo unavailable; skipping");
+        return;
+    }
+    let r = rotorgen_within(&["check", fifo.to_str().expect("path")], &root(), Duration::from_secs(10));
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("FIFO"), "{}", r.stderr);
+}
+
+/// Item 5: huge finite wrenches are user errors naming the axis and the bound.
+#[test]
+fn huge_finite_wrenches_are_refused_with_the_bound() {
+    for (wrench, axis) in [
+        ("0,0,-14.7,0,0,1e39", "Mz"),
+        ("0,0,-3.4e38,0,0,0", "Fz"),
+        ("1e39,0,-14.7,0,0,0", "Fx"),
+    ] {
+        let r = rotorgen(&["allocate", "specs/hexa_x.toml", "--wrench", wrench, "--json"]);
+        assert_eq!(r.code, Some(2), "{wrench}:\n{}", r.stderr);
+        assert!(r.stderr.contains(&format!("{axis} = ")) && r.stderr.contains("expected |"), "{}", r.stderr);
+    }
+    // A large but plausible demand saturates, and what is left is reported.
+    let r = rotorgen(&["allocate", "specs/hexa_x.toml", "--wrench", "100,0,-14.7,0,0,50", "--json"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
+    let left = doc["unallocated"].as_array().expect("unallocated");
+    assert!(left[0].as_f64().is_some_and(|x| (x - 100.0).abs() < 1e-6), "{doc}");
+    assert!(left[5].as_f64().is_some_and(|x| x > 1.0), "{doc}");
+}
+
+/// Item 8: malformed `--failed` lists.
+#[test]
+fn failed_rotor_lists_must_name_each_rotor_once() {
+    for failed in ["2,2", "", ",", "1,,2", " "] {
+        let r = rotorgen(&[
+            "allocate", "specs/hexa_x.toml", "--wrench", "0,0,-14.7,0,0,0", &format!("--failed={failed}"),
+        ]);
+        assert_eq!(r.code, Some(2), "--failed {failed:?}:\n{}", r.stderr);
+        assert!(r.stderr.contains("--failed"), "{}", r.stderr);
+    }
+    let r = rotorgen(&["allocate", "specs/hexa_x.toml", "--wrench", "0,0,-14.7,0,0,0", "--failed", "2,5"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+}
+
+/// Item 8: `linearize --dt` within its bound, and no `null` gain.
+#[test]
+fn linearize_refuses_a_period_beyond_its_bound() {
+    for dt in ["1e-300", "0", "-1", "2", "nan"] {
+        let r = rotorgen(&["linearize", "specs/hexa_x.toml", &format!("--dt={dt}"), "--json"]);
+        assert_eq!(r.code, Some(2), "--dt {dt}:\n{}", r.stderr);
+        assert!(r.stderr.contains("--dt"), "{}", r.stderr);
+    }
+    let r = rotorgen(&["linearize", "specs/hexa_x.toml", "--dt", "1e-5", "--json"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(!r.stdout.contains("null") && !r.stdout.contains("lqr_error"), "{}", &r.stdout[..200.min(r.stdout.len())]);
+}
+
+/// Item 8: report destinations that cannot be directories, named as the user wrote them.
+#[test]
+fn report_destinations_are_refused_before_any_work_with_the_users_path() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let afile = tmp.path().join("afile");
+    std::fs::write(&afile, "x").expect("write");
+    let sub = afile.join("sub");
+    let r = rotorgen(&["report", "specs/hexa_x.toml", "--out", sub.to_str().expect("path"), "--runs", "0"]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("is a file, so") && !r.stderr.contains("File exists"), "{}", r.stderr);
+    assert!(r.elapsed < Duration::from_secs(5), "refused only after the work: {:?}", r.elapsed);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        let locked = tmp.path().join("locked");
+        std::fs::create_dir(&locked).expect("dir");
+        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o555)).expect("chmod");
+        // root ignores permissions; only test where the directory is really read-only.
+        if tempfile::tempdir_in(&locked).is_err() {
+            let out = locked.join("report");
+            let r = rotorgen(&["report", "specs/hexa_x.toml", "--out", out.to_str().expect("path"), "--runs", "0"]);
+            assert_eq!(r.code, Some(2), "{}", r.stderr);
+            assert!(r.stderr.contains(out.to_str().expect("path")) && !r.stderr.contains(".rotorgen-"), "{}", r.stderr);
+        }
+    }
+}
+
+/// Item 6: a flight that stops early says so and never reports a perfect flight.
+#[test]
+fn simulate_on_the_hostile_drag_is_refused_and_a_normal_flight_reports_what_it_flew() {
+    let r = rotorgen(&["simulate", "tests/hostile/drag_1e4.toml", "--scenario", "hover", "--json"]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    let r = rotorgen(&["simulate", "specs/hexa_x.toml", "--scenario", "hover", "--json"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
+    assert_eq!(doc["flown_s"].as_f64(), doc["duration_s"].as_f64(), "{doc}");
+}
+
+/// Item 3: an error past column 65,535 is rendered (no panic) and JSON still reaches stdout.
+#[test]
+fn an_error_past_column_65535_still_prints_its_json() {
+    let r = rotorgen(&["check", "tests/hostile/error_past_column_65535.toml", "--json"]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stdout.contains("\"errors\""), "{}", r.stdout);
+    assert!(r.stderr.contains("too long to show"), "{}", r.stderr);
+}
