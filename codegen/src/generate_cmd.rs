@@ -85,8 +85,9 @@ fn relative(from: &Path, to: &Path) -> String {
 }
 
 fn is_rotorgen_root(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join("runtime/Cargo.toml"))
-        .is_ok_and(|t| t.contains("name = \"rotorgen-runtime\""))
+    // Any ancestor of --out is probed; a FIFO named like a manifest must not block.
+    synth::spec::read::read_bounded(&dir.join("runtime/Cargo.toml"), 1024 * 1024, "1 MiB")
+        .is_ok_and(|t| String::from_utf8_lossy(&t).contains("name = \"rotorgen-runtime\""))
         && dir.join("synth/Cargo.toml").is_file()
 }
 

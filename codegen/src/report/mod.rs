@@ -163,7 +163,8 @@ pub fn check_destination(dir: &Path) -> Result<(), String> {
 fn write_staged(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), WriteError> {
     if dir.exists() {
         let is_report =
-            std::fs::read_to_string(dir.join("report.html")).is_ok_and(|t| t.contains(MARKER));
+            synth::spec::read::read_bounded(&dir.join("report.html"), 256 * 1024 * 1024, "256 MiB")
+                .is_ok_and(|t| String::from_utf8_lossy(&t).contains(MARKER));
         let empty = std::fs::read_dir(dir).map_err(io(dir))?.next().is_none();
         if !is_report && !empty {
             return Err(WriteError::NotAReport(dir.to_path_buf()));

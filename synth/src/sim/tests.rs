@@ -179,3 +179,24 @@ fn dryden_turbulence_has_the_requested_intensity() {
     // 3,900 s of a 10 s correlation time: the estimate is good to a few percent.
     assert!((rms - 1.5).abs() < 0.1, "rms {rms}");
 }
+
+#[test]
+fn a_run_that_stops_early_reports_what_it_flew_not_a_perfect_flight() {
+    // Rotor commands that turn non-finite at 0.5 s, before the 2 s start-up ends: the run stops
+    // there. Before, every error was taken over the empty after-start-up window and read 0.
+    let model = hexa();
+    let w0 = trim_commands(&model);
+    let fast: Vec<f64> = w0.iter().map(|w| w * 1.3).collect();
+    let broken = vec![f64::NAN; w0.len()];
+    let mut c = ScriptedCommands {
+        period: 0.001,
+        script: vec![(0.0, fast), (0.5, broken)],
+    };
+    let scenario = Scenario::standard("hover", 6).expect("hover");
+    let run = simulate(&model, &scenario, &mut c);
+    let m = &run.metrics;
+    assert!(!m.envelope_ok);
+    assert!(m.flown_s < 0.6 && m.flown_s > 0.4, "{m:?}");
+    assert!(m.max_position_error_m > 0.05, "the climb before the stop counts: {m:?}");
+    assert!(m.rms_position_error_m > 0.0 && m.rms_position_error_m.is_finite(), "{m:?}");
+}
