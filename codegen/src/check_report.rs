@@ -41,6 +41,9 @@ pub fn json(spec: &LoadedSpec, analysis: &Analysis, control: &synth::control::De
 
 /// Why a failure case is or is not controllable, in words.
 pub fn verdict(failure: &Failure, nominal: Option<&Authority>) -> String {
+    if let Some(why) = &failure.undetermined {
+        return format!("UNDETERMINED (counted as not controllable): {why}");
+    }
     if failure.controllable {
         return "controllable: hovers with two-sided roll, pitch and yaw control".into();
     }

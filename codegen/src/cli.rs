@@ -301,6 +301,15 @@ pub(crate) fn readable_dir(dir: &std::path::Path) -> std::io::Result<()> {
 /// Writes `text` to `path` through a temporary file in the same directory, so a failure leaves
 /// no partial file behind.
 pub(crate) fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<()> {
+    // The rename would replace whatever is there: refuse to put a file in place of a device,
+    // FIFO or directory (as root, `--csv /dev/zero` would otherwise replace the device node).
+    if let Ok(m) = std::fs::metadata(path)
+        && !m.is_file()
+    {
+        return Err(std::io::Error::other(
+            "it exists and is not a regular file (a directory, device or FIFO); expected a file path",
+        ));
+    }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => std::path::Path::new("."),
@@ -332,7 +341,8 @@ fn simulate(
         }
     };
     if let Some(p) = plot
-        && (p.is_dir() || p.extension().is_none_or(|e| e != "svg"))
+        && (std::fs::metadata(p).is_ok_and(|m| !m.is_file())
+            || p.extension().is_none_or(|e| e != "svg"))
     {
         eprintln!(
             "error: --plot: found {}, expected a file path ending in .svg",
@@ -341,10 +351,10 @@ fn simulate(
         return ExitCode::from(EXIT_USER_ERROR);
     }
     if let Some(csv) = csv
-        && csv.is_dir()
+        && std::fs::metadata(csv).is_ok_and(|m| !m.is_file())
     {
         eprintln!(
-            "error: --csv: {} is a directory, expected a file path",
+            "error: --csv: {} exists and is not a regular file (a directory, device or FIFO), expected a file path",
             csv.display()
         );
         return ExitCode::from(EXIT_USER_ERROR);

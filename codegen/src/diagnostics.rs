@@ -104,12 +104,16 @@ fn snippet_fits(text: &str, start: usize, end: usize) -> bool {
         return false;
     }
     let from = text[..start].rfind('\n').map_or(0, |i| i + 1);
-    let from = text[..from.saturating_sub(1)].rfind('\n').map_or(0, |i| i + 1);
+    let from = text[..from.saturating_sub(1)]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
     let to = text[end..].find('\n').map_or(text.len(), |i| end + i);
     let to = text[(to + 1).min(text.len())..]
         .find('\n')
         .map_or(text.len(), |i| to + 1 + i);
-    text[from..to].split('\n').all(|line| line.len() <= MAX_SNIPPET_LINE)
+    text[from..to]
+        .split('\n')
+        .all(|line| line.len() <= MAX_SNIPPET_LINE)
 }
 
 /// Renders diagnostics with a source snippet each, in file order.

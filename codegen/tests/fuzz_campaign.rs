@@ -24,11 +24,18 @@ fn campaign(cases: u64, seed: u64, time_limit_s: u64, simulate_every: u64) {
         simulate_every,
     };
     let report = fuzz::run(&c, &seeds);
-    println!("fuzz campaign, seed {seed}, {cases} cases: {}", report.summary());
+    println!(
+        "fuzz campaign, seed {seed}, {cases} cases: {}",
+        report.summary()
+    );
     let total: u64 = report.counts.values().sum();
     assert_eq!(total, cases, "every case is counted once");
     // A campaign that only ever rejects would test nothing past the parser.
-    let accepted = report.counts.get(&fuzz::Outcome::Accepted).copied().unwrap_or(0);
+    let accepted = report
+        .counts
+        .get(&fuzz::Outcome::Accepted)
+        .copied()
+        .unwrap_or(0);
     assert!(
         accepted * 20 >= cases,
         "only {accepted} of {cases} mutants were accepted: the mutations no longer reach the design, generator and simulator"

@@ -104,7 +104,12 @@ fn every_hostile_spec_gets_its_expected_exit_status_and_location() {
             .unwrap_or_else(|| panic!("{name}: no # expect-exit"));
         let expectations = header(&text, "# expect: ");
         let plain = rotorgen(&["check", &name]);
-        assert_eq!(plain.code, Some(exit), "{name}: exit status\n{}", plain.stderr);
+        assert_eq!(
+            plain.code,
+            Some(exit),
+            "{name}: exit status\n{}",
+            plain.stderr
+        );
         let json = rotorgen(&["check", &name, "--json"]);
         assert_eq!(json.code, Some(exit), "{name}: --json exit status");
         let doc: serde_json::Value =
@@ -112,7 +117,11 @@ fn every_hostile_spec_gets_its_expected_exit_status_and_location() {
         for e in &expectations {
             let (field, at) = e.split_once(" @ ").expect("FIELD @ LINE:COL");
             let headline = format!("{name}:{at}: `{field}`");
-            assert!(plain.stderr.contains(&headline), "{name}: expected `{headline}` in:\n{}", plain.stderr);
+            assert!(
+                plain.stderr.contains(&headline),
+                "{name}: expected `{headline}` in:\n{}",
+                plain.stderr
+            );
             let (line, column) = at.split_once(':').expect("LINE:COL");
             let found = doc["errors"].as_array().is_some_and(|errors| {
                 errors.iter().any(|d| {
@@ -130,7 +139,11 @@ fn every_hostile_spec_gets_its_expected_exit_status_and_location() {
             assert_eq!(g.code, Some(0), "{name}: generate\n{}", g.stderr);
             let s = rotorgen(&["simulate", &name, "--scenario", "hover", "--json"]);
             assert_eq!(s.code, Some(0), "{name}: simulate\n{}", s.stderr);
-            assert!(!s.stdout.contains("null"), "{name}: simulate printed null:\n{}", s.stdout);
+            assert!(
+                !s.stdout.contains("null"),
+                "{name}: simulate printed null:\n{}",
+                s.stdout
+            );
             assert!(!json.stdout.contains("\"gain_margin_db\": null"), "{name}");
         }
     }
@@ -151,14 +164,27 @@ fn every_hostile_parameter_file_is_refused_at_its_line() {
             .and_then(|e| e.trim().parse().ok())
             .unwrap_or_else(|| panic!("{name}: no # expect-exit"));
         let r = rotorgen(&[
-            "import", "px4", &name, "--base", base.to_str().expect("path"), "--name", "imported",
+            "import",
+            "px4",
+            &name,
+            "--base",
+            base.to_str().expect("path"),
+            "--name",
+            "imported",
         ]);
         assert_eq!(r.code, Some(exit), "{name}:\n{}", r.stderr);
         for e in header(&text, "# expect: ") {
             let located = format!("{name}:{e}");
-            assert!(r.stderr.contains(&located), "{name}: expected `{located}` in:\n{}", r.stderr);
+            assert!(
+                r.stderr.contains(&located),
+                "{name}: expected `{located}` in:\n{}",
+                r.stderr
+            );
         }
-        assert!(!r.stderr.contains("<imported spec>:"), "{name}: points into an unwritten spec");
+        assert!(
+            !r.stderr.contains("<imported spec>:"),
+            "{name}: points into an unwritten spec"
+        );
     }
 }
 
@@ -177,11 +203,23 @@ fn dev_zero_as_any_input_exits_2_within_a_second() {
         vec!["import", "px4", "/dev/zero", "--base", base],
         vec!["import", "px4", params, "--base", "/dev/zero"],
         vec!["export", "px4", "/dev/zero"],
+        vec!["verify", "/dev/zero", "--runs", "1"],
+        vec!["report", "/dev/zero", "--runs", "0"],
+        vec!["linearize", "/dev/zero"],
+        vec!["allocate", "/dev/zero", "--wrench", "0,0,-14.7,0,0,0"],
     ] {
         let r = rotorgen_within(&args, &root(), Duration::from_secs(10));
         assert_eq!(r.code, Some(2), "{args:?}:\n{}", r.stderr);
-        assert!(r.stderr.contains("/dev/zero") && r.stderr.contains("a device"), "{args:?}: {}", r.stderr);
-        assert!(r.elapsed < Duration::from_secs(1), "{args:?} took {:?}", r.elapsed);
+        assert!(
+            r.stderr.contains("/dev/zero") && r.stderr.contains("a device"),
+            "{args:?}: {}",
+            r.stderr
+        );
+        assert!(
+            r.elapsed < Duration::from_secs(1),
+            "{args:?} took {:?}",
+            r.elapsed
+        );
     }
 }
 
@@ -196,9 +234,33 @@ fn a_fifo_is_refused_without_waiting_for_a_writer() {
         eprintln!("mkfifo unavailable; skipping");
         return;
     }
-    let r = rotorgen_within(&["check", fifo.to_str().expect("path")], &root(), Duration::from_secs(10));
+    let f = fifo.to_str().expect("path");
+    let r = rotorgen_within(&["check", f], &root(), Duration::from_secs(10));
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     assert!(r.stderr.contains("FIFO"), "{}", r.stderr);
+    // Nor is an output put in its place (a rename would replace the FIFO, or as root a device).
+    for args in [
+        vec![
+            "simulate",
+            "specs/hexa_x.toml",
+            "--scenario",
+            "hover",
+            "--csv",
+            f,
+        ],
+        vec!["export", "px4", "specs/hexa_x.toml", "--out", f],
+    ] {
+        let r = rotorgen_within(&args, &root(), Duration::from_secs(60));
+        assert_eq!(r.code, Some(2), "{args:?}: {}", r.stderr);
+        assert!(
+            r.stderr.contains("not a regular file"),
+            "{args:?}: {}",
+            r.stderr
+        );
+        let kind = std::fs::metadata(&fifo).expect("still there").file_type();
+        use std::os::unix::fs::FileTypeExt as _;
+        assert!(kind.is_fifo(), "{args:?} replaced the FIFO");
+    }
 }
 
 /// Item 5: huge finite wrenches are user errors naming the axis and the bound.
@@ -209,16 +271,35 @@ fn huge_finite_wrenches_are_refused_with_the_bound() {
         ("0,0,-3.4e38,0,0,0", "Fz"),
         ("1e39,0,-14.7,0,0,0", "Fx"),
     ] {
-        let r = rotorgen(&["allocate", "specs/hexa_x.toml", "--wrench", wrench, "--json"]);
+        let r = rotorgen(&[
+            "allocate",
+            "specs/hexa_x.toml",
+            "--wrench",
+            wrench,
+            "--json",
+        ]);
         assert_eq!(r.code, Some(2), "{wrench}:\n{}", r.stderr);
-        assert!(r.stderr.contains(&format!("{axis} = ")) && r.stderr.contains("expected |"), "{}", r.stderr);
+        assert!(
+            r.stderr.contains(&format!("{axis} = ")) && r.stderr.contains("expected |"),
+            "{}",
+            r.stderr
+        );
     }
     // A large but plausible demand saturates, and what is left is reported.
-    let r = rotorgen(&["allocate", "specs/hexa_x.toml", "--wrench", "100,0,-14.7,0,0,50", "--json"]);
+    let r = rotorgen(&[
+        "allocate",
+        "specs/hexa_x.toml",
+        "--wrench",
+        "100,0,-14.7,0,0,50",
+        "--json",
+    ]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
     let left = doc["unallocated"].as_array().expect("unallocated");
-    assert!(left[0].as_f64().is_some_and(|x| (x - 100.0).abs() < 1e-6), "{doc}");
+    assert!(
+        left[0].as_f64().is_some_and(|x| (x - 100.0).abs() < 1e-6),
+        "{doc}"
+    );
     assert!(left[5].as_f64().is_some_and(|x| x > 1.0), "{doc}");
 }
 
@@ -227,12 +308,23 @@ fn huge_finite_wrenches_are_refused_with_the_bound() {
 fn failed_rotor_lists_must_name_each_rotor_once() {
     for failed in ["2,2", "", ",", "1,,2", " "] {
         let r = rotorgen(&[
-            "allocate", "specs/hexa_x.toml", "--wrench", "0,0,-14.7,0,0,0", &format!("--failed={failed}"),
+            "allocate",
+            "specs/hexa_x.toml",
+            "--wrench",
+            "0,0,-14.7,0,0,0",
+            &format!("--failed={failed}"),
         ]);
         assert_eq!(r.code, Some(2), "--failed {failed:?}:\n{}", r.stderr);
         assert!(r.stderr.contains("--failed"), "{}", r.stderr);
     }
-    let r = rotorgen(&["allocate", "specs/hexa_x.toml", "--wrench", "0,0,-14.7,0,0,0", "--failed", "2,5"]);
+    let r = rotorgen(&[
+        "allocate",
+        "specs/hexa_x.toml",
+        "--wrench",
+        "0,0,-14.7,0,0,0",
+        "--failed",
+        "2,5",
+    ]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
 }
 
@@ -240,13 +332,22 @@ fn failed_rotor_lists_must_name_each_rotor_once() {
 #[test]
 fn linearize_refuses_a_period_beyond_its_bound() {
     for dt in ["1e-300", "0", "-1", "2", "nan"] {
-        let r = rotorgen(&["linearize", "specs/hexa_x.toml", &format!("--dt={dt}"), "--json"]);
+        let r = rotorgen(&[
+            "linearize",
+            "specs/hexa_x.toml",
+            &format!("--dt={dt}"),
+            "--json",
+        ]);
         assert_eq!(r.code, Some(2), "--dt {dt}:\n{}", r.stderr);
         assert!(r.stderr.contains("--dt"), "{}", r.stderr);
     }
     let r = rotorgen(&["linearize", "specs/hexa_x.toml", "--dt", "1e-5", "--json"]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
-    assert!(!r.stdout.contains("null") && !r.stdout.contains("lqr_error"), "{}", &r.stdout[..200.min(r.stdout.len())]);
+    assert!(
+        !r.stdout.contains("null") && !r.stdout.contains("lqr_error"),
+        "{}",
+        &r.stdout[..200.min(r.stdout.len())]
+    );
 }
 
 /// Item 8: report destinations that cannot be directories, named as the user wrote them.
@@ -256,10 +357,25 @@ fn report_destinations_are_refused_before_any_work_with_the_users_path() {
     let afile = tmp.path().join("afile");
     std::fs::write(&afile, "x").expect("write");
     let sub = afile.join("sub");
-    let r = rotorgen(&["report", "specs/hexa_x.toml", "--out", sub.to_str().expect("path"), "--runs", "0"]);
+    let r = rotorgen(&[
+        "report",
+        "specs/hexa_x.toml",
+        "--out",
+        sub.to_str().expect("path"),
+        "--runs",
+        "0",
+    ]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
-    assert!(r.stderr.contains("is a file, so") && !r.stderr.contains("File exists"), "{}", r.stderr);
-    assert!(r.elapsed < Duration::from_secs(5), "refused only after the work: {:?}", r.elapsed);
+    assert!(
+        r.stderr.contains("is a file, so") && !r.stderr.contains("File exists"),
+        "{}",
+        r.stderr
+    );
+    assert!(
+        r.elapsed < Duration::from_secs(5),
+        "refused only after the work: {:?}",
+        r.elapsed
+    );
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt as _;
@@ -269,9 +385,20 @@ fn report_destinations_are_refused_before_any_work_with_the_users_path() {
         // root ignores permissions; only test where the directory is really read-only.
         if tempfile::tempdir_in(&locked).is_err() {
             let out = locked.join("report");
-            let r = rotorgen(&["report", "specs/hexa_x.toml", "--out", out.to_str().expect("path"), "--runs", "0"]);
+            let r = rotorgen(&[
+                "report",
+                "specs/hexa_x.toml",
+                "--out",
+                out.to_str().expect("path"),
+                "--runs",
+                "0",
+            ]);
             assert_eq!(r.code, Some(2), "{}", r.stderr);
-            assert!(r.stderr.contains(out.to_str().expect("path")) && !r.stderr.contains(".rotorgen-"), "{}", r.stderr);
+            assert!(
+                r.stderr.contains(out.to_str().expect("path")) && !r.stderr.contains(".rotorgen-"),
+                "{}",
+                r.stderr
+            );
         }
     }
 }
@@ -279,9 +406,21 @@ fn report_destinations_are_refused_before_any_work_with_the_users_path() {
 /// Item 6: a flight that stops early says so and never reports a perfect flight.
 #[test]
 fn simulate_on_the_hostile_drag_is_refused_and_a_normal_flight_reports_what_it_flew() {
-    let r = rotorgen(&["simulate", "tests/hostile/drag_1e4.toml", "--scenario", "hover", "--json"]);
+    let r = rotorgen(&[
+        "simulate",
+        "tests/hostile/drag_1e4.toml",
+        "--scenario",
+        "hover",
+        "--json",
+    ]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
-    let r = rotorgen(&["simulate", "specs/hexa_x.toml", "--scenario", "hover", "--json"]);
+    let r = rotorgen(&[
+        "simulate",
+        "specs/hexa_x.toml",
+        "--scenario",
+        "hover",
+        "--json",
+    ]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
     assert_eq!(doc["flown_s"].as_f64(), doc["duration_s"].as_f64(), "{doc}");
@@ -290,7 +429,11 @@ fn simulate_on_the_hostile_drag_is_refused_and_a_normal_flight_reports_what_it_f
 /// Item 3: an error past column 65,535 is rendered (no panic) and JSON still reaches stdout.
 #[test]
 fn an_error_past_column_65535_still_prints_its_json() {
-    let r = rotorgen(&["check", "tests/hostile/error_past_column_65535.toml", "--json"]);
+    let r = rotorgen(&[
+        "check",
+        "tests/hostile/error_past_column_65535.toml",
+        "--json",
+    ]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     assert!(r.stdout.contains("\"errors\""), "{}", r.stdout);
     assert!(r.stderr.contains("too long to show"), "{}", r.stderr);

@@ -68,6 +68,11 @@ pub struct Failure {
     pub authority: Option<Authority>,
     /// Every `min < 0 < max`: the vehicle still hovers with two-sided roll, pitch and yaw control.
     pub controllable: bool,
+    /// Why the case could not be decided, when the reference solver could not solve one of its
+    /// LPs even after rescaling and retrying (it then counts as not controllable, the safe side,
+    /// and `authority` is `None`). Absent from JSON when the case was decided.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub undetermined: Option<String>,
 }
 
 /// Everything `rotorgen check` reports about an airframe.
@@ -327,15 +332,23 @@ pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
     let max_thrust = max_upward_thrust(airframe, &b);
     let nominal = authority(airframe, &b, &[])?;
     let failures = (0..airframe.rotor_count())
-        .map(|i| {
-            let a = authority(airframe, &b, &[i])?;
-            Ok(Failure {
+        .map(|i| match authority(airframe, &b, &[i]) {
+            Ok(a) => Failure {
                 rotor: i + 1,
                 controllable: is_controllable(a.as_ref(), nominal.as_ref()),
                 authority: a,
-            })
+                undetermined: None,
+            },
+            // A failure case the solver cannot decide is reported as such, never as a crash of
+            // the whole analysis of a valid airframe.
+            Err(e) => Failure {
+                rotor: i + 1,
+                controllable: false,
+                authority: None,
+                undetermined: Some(e.to_string()),
+            },
         })
-        .collect::<Result<Vec<_>, AnalysisError>>()?;
+        .collect::<Vec<_>>();
     let hover = Hover {
         thrust_fraction: airframe
             .rotors

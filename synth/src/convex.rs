@@ -254,7 +254,11 @@ fn solve_on_thin_set(lp: &LinearProgram) -> Result<Outcome, ConvexError> {
     solve_lp_with(&pinned, Scaling::Affine, LP_MAX_ITERATIONS[1])
 }
 
-fn solve_lp_with(lp: &LinearProgram, scaling: Scaling, max_iter: u32) -> Result<Outcome, ConvexError> {
+fn solve_lp_with(
+    lp: &LinearProgram,
+    scaling: Scaling,
+    max_iter: u32,
+) -> Result<Outcome, ConvexError> {
     let n = lp.objective.len();
     let m = lp.equality.nrows();
     if lp.equality.ncols() != n

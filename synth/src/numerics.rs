@@ -81,7 +81,11 @@ mod tests {
         let inf = DMatrix::from_row_slice(2, 2, &[f64::INFINITY, 0.0, 0.0, 1.0]);
         assert!(symmetric_eigenvalues(&inf).is_none());
         let m = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
-        let mut e: Vec<f64> = symmetric_eigenvalues(&m).expect("converges").iter().copied().collect();
+        let mut e: Vec<f64> = symmetric_eigenvalues(&m)
+            .expect("converges")
+            .iter()
+            .copied()
+            .collect();
         e.sort_by(f64::total_cmp);
         assert!((e[0] - 1.0).abs() < 1e-12 && (e[1] - 3.0).abs() < 1e-12);
     }

@@ -191,7 +191,9 @@ fn design_location(
         return ("control".to_string(), span.clone());
     }
     let field = match airframe.rotors.first().map(|r| r.origin) {
-        Some(crate::spec::RotorOrigin::Explicit { index }) => format!("rotor[{}].time_constant", index + 1),
+        Some(crate::spec::RotorOrigin::Explicit { index }) => {
+            format!("rotor[{}].time_constant", index + 1)
+        }
         _ => "rotor_defaults.time_constant".to_string(),
     };
     (field, rotor_span.clone())

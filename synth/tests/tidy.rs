@@ -25,7 +25,11 @@ fn offenders(crates: &[&str], patterns: &[&str], allowed: &[&str]) -> Vec<String
     }
     let mut out = Vec::new();
     for f in files {
-        let rel = f.strip_prefix(&root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
+        let rel = f
+            .strip_prefix(&root)
+            .unwrap_or(&f)
+            .to_string_lossy()
+            .replace('\\', "/");
         if allowed.iter().any(|a| rel.ends_with(a)) {
             continue;
         }
@@ -57,14 +61,26 @@ fn uncapped_linear_algebra_is_called_only_from_its_wrappers() {
         ],
         &["synth/src/numerics.rs", "synth/src/effectiveness.rs"],
     );
-    assert!(found.is_empty(), "call the capped wrappers in synth::numerics or effectiveness::svd instead:\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "call the capped wrappers in synth::numerics or effectiveness::svd instead:\n{}",
+        found.join("\n")
+    );
 }
 
 #[test]
 fn matrix_exponentials_go_through_numerics() {
     // `m.exp()` on a matrix: the operands rotorgen exponentiates are named `m` or `*_mat`.
-    let found = offenders(&["synth/src", "codegen/src"], &[" m.exp()", "(m.exp()", "mat.exp()"], &["synth/src/numerics.rs"]);
-    assert!(found.is_empty(), "use synth::numerics::expm:\n{}", found.join("\n"));
+    let found = offenders(
+        &["synth/src", "codegen/src"],
+        &[" m.exp()", "(m.exp()", "mat.exp()"],
+        &["synth/src/numerics.rs"],
+    );
+    assert!(
+        found.is_empty(),
+        "use synth::numerics::expm:\n{}",
+        found.join("\n")
+    );
 }
 
 #[test]
@@ -74,7 +90,11 @@ fn user_files_are_read_through_the_bounded_reader() {
         &["fs::read(", "fs::read_to_string(", "File::open("],
         &["synth/src/spec/read.rs"],
     );
-    assert!(found.is_empty(), "read user files with synth::spec::read::read_bounded:\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "read user files with synth::spec::read::read_bounded:\n{}",
+        found.join("\n")
+    );
 }
 
 #[test]

@@ -145,7 +145,10 @@ pub fn check_destination(dir: &Path) -> Result<(), String> {
         _ => PathBuf::from("."),
     };
     // The nearest existing ancestor must take a new directory.
-    let Some(existing) = parent.ancestors().find(|a| a.as_os_str().is_empty() || a.exists()) else {
+    let Some(existing) = parent
+        .ancestors()
+        .find(|a| a.as_os_str().is_empty() || a.exists())
+    else {
         return Ok(());
     };
     let existing = if existing.as_os_str().is_empty() {

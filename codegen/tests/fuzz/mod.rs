@@ -86,7 +86,12 @@ fn files_in(dir: &Path, ext: &str) -> Vec<PathBuf> {
 pub fn seeds() -> Vec<Seed> {
     let r = repo();
     let mut out = Vec::new();
-    for dir in ["specs", "tests/malformed", "tests/allocation", "tests/hostile"] {
+    for dir in [
+        "specs",
+        "tests/malformed",
+        "tests/allocation",
+        "tests/hostile",
+    ] {
         for path in files_in(&r.join(dir), "toml") {
             let text = std::fs::read_to_string(&path).unwrap_or_default();
             out.push(Seed {
@@ -112,19 +117,87 @@ pub fn seeds() -> Vec<Seed> {
 }
 
 const EXTREMES: &[&str] = &[
-    "0", "-0.0", "1", "-1", "1e-300", "1e300", "1e154", "-1e154", "1e39", "3.4e38", "1e-45",
-    "5e-324", "1.7976931348623157e308", "nan", "inf", "-inf", "0.5", "2", "4.68", "1e4", "1e-6",
-    "1e6", "1e10", "-1e10", "9223372036854775807", "-9223372036854775808", "0x7f", "1_000",
-    "65536", "32", "33", "0.001", "100000", "1e100",
+    "0",
+    "-0.0",
+    "1",
+    "-1",
+    "1e-300",
+    "1e300",
+    "1e154",
+    "-1e154",
+    "1e39",
+    "3.4e38",
+    "1e-45",
+    "5e-324",
+    "1.7976931348623157e308",
+    "nan",
+    "inf",
+    "-inf",
+    "0.5",
+    "2",
+    "4.68",
+    "1e4",
+    "1e-6",
+    "1e6",
+    "1e10",
+    "-1e10",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "0x7f",
+    "1_000",
+    "65536",
+    "32",
+    "33",
+    "0.001",
+    "100000",
+    "1e100",
 ];
 
 const KEYS: &[&str] = &[
-    "name", "description", "mass", "inertia", "gravity", "drag", "ct", "cm", "omega_min",
-    "omega_max", "time_constant", "max_acceleration", "esc", "count", "radius", "first_angle_deg",
-    "spin", "z", "position", "axis", "priority", "regularization", "rate_hz", "attitude_hz",
-    "position_hz", "max_tilt_deg", "max_rate_dps", "max_speed", "max_accel", "rate_bandwidth_hz",
-    "attitude_bandwidth_hz", "velocity_bandwidth_hz", "position_bandwidth_hz", "attitude",
-    "synthesis", "rotor_speed_feedback", "a", "b", "fx", "fy", "fz", "mx", "my", "mz",
+    "name",
+    "description",
+    "mass",
+    "inertia",
+    "gravity",
+    "drag",
+    "ct",
+    "cm",
+    "omega_min",
+    "omega_max",
+    "time_constant",
+    "max_acceleration",
+    "esc",
+    "count",
+    "radius",
+    "first_angle_deg",
+    "spin",
+    "z",
+    "position",
+    "axis",
+    "priority",
+    "regularization",
+    "rate_hz",
+    "attitude_hz",
+    "position_hz",
+    "max_tilt_deg",
+    "max_rate_dps",
+    "max_speed",
+    "max_accel",
+    "rate_bandwidth_hz",
+    "attitude_bandwidth_hz",
+    "velocity_bandwidth_hz",
+    "position_bandwidth_hz",
+    "attitude",
+    "synthesis",
+    "rotor_speed_feedback",
+    "a",
+    "b",
+    "fx",
+    "fy",
+    "fz",
+    "mx",
+    "my",
+    "mz",
 ];
 
 const HEADERS: &[&str] = &[
@@ -181,13 +254,23 @@ fn value(rng: &mut ChaCha8Rng) -> String {
                 .collect();
             format!("[{}]", items.join(", "))
         }
-        3 => format!("{:e}", rng.random::<f64>() * 10f64.powi(rng.random_range(-12..12))),
+        3 => format!(
+            "{:e}",
+            rng.random::<f64>() * 10f64.powi(rng.random_range(-12..12))
+        ),
         4 => {
             let k = KEYS[rng.random_range(0..KEYS.len())];
-            format!("{{ {k} = {} }}", EXTREMES[rng.random_range(0..EXTREMES.len())])
+            format!(
+                "{{ {k} = {} }}",
+                EXTREMES[rng.random_range(0..EXTREMES.len())]
+            )
         }
-        _ => ["true", "false", "1979-05-27T07:32:00Z", "[[1, 2, 3], [4, 5, 6], [7, 8, 9]]"]
-            [rng.random_range(0..4)]
+        _ => [
+            "true",
+            "false",
+            "1979-05-27T07:32:00Z",
+            "[[1, 2, 3], [4, 5, 6], [7, 8, 9]]",
+        ][rng.random_range(0..4)]
         .to_string(),
     }
 }
@@ -205,7 +288,8 @@ fn numbers(text: &str) -> Vec<(usize, usize)> {
         if starts && !after_word {
             let mut j = i + 1;
             while j < bytes.len()
-                && (bytes[j].is_ascii_alphanumeric() || matches!(bytes[j], b'.' | b'-' | b'+' | b'_'))
+                && (bytes[j].is_ascii_alphanumeric()
+                    || matches!(bytes[j], b'.' | b'-' | b'+' | b'_'))
             {
                 j += 1;
             }
@@ -288,8 +372,12 @@ fn mutate(text: &str, px4: bool, rng: &mut ChaCha8Rng) -> String {
                     0 => format!("1\t1\t{name}\t{val}\t9"),
                     1 => format!("param set-default {name} {val}"),
                     2 => format!("param set {name} {val}"),
-                    _ => [". ${R}etc/init.d/rc.mc_defaults", "set MIXER hexa_x", "if [ 1 ]", "fi"]
-                        [rng.random_range(0..4)]
+                    _ => [
+                        ". ${R}etc/init.d/rc.mc_defaults",
+                        "set MIXER hexa_x",
+                        "if [ 1 ]",
+                        "fi",
+                    ][rng.random_range(0..4)]
                     .to_string(),
                 }
             } else if rng.random_bool(0.25) {
@@ -322,8 +410,10 @@ fn mutate(text: &str, px4: bool, rng: &mut ChaCha8Rng) -> String {
             if rng.random_bool(0.5) {
                 let noise: String = (0..rng.random_range(1..4))
                     .map(|_| {
-                        ['[', ']', '{', '}', '=', ',', '"', '\'', '#', '\n', '\t', '\u{0}', 'é', '\u{FEFF}', '1', '.']
-                            [rng.random_range(0..16)]
+                        [
+                            '[', ']', '{', '}', '=', ',', '"', '\'', '#', '\n', '\t', '\u{0}', 'é',
+                            '\u{FEFF}', '1', '.',
+                        ][rng.random_range(0..16)]
                     })
                     .collect();
                 format!("{}{noise}{}", &text[..at], &text[at..])
@@ -342,7 +432,11 @@ fn mutate(text: &str, px4: bool, rng: &mut ChaCha8Rng) -> String {
             let mut v = owned();
             let pad = " ".repeat(rng.random_range(60_000..80_000));
             let at = if v.is_empty() { 0 } else { pick_line(rng) };
-            let line = format!("{pad}{} = {}", KEYS[rng.random_range(0..KEYS.len())], value(rng));
+            let line = format!(
+                "{pad}{} = {}",
+                KEYS[rng.random_range(0..KEYS.len())],
+                value(rng)
+            );
             v.insert(at.min(v.len()), line);
             join(v)
         }
@@ -406,8 +500,8 @@ pub fn null_number(v: &serde_json::Value, path: &str) -> Option<String> {
 
 /// Everything `check`, `generate` and a short `simulate` do with an accepted spec.
 fn accepted(spec: &synth::LoadedSpec, simulate: bool) -> Result<(), (Outcome, String)> {
-    let analysis =
-        synth::analyse(&spec.airframe).map_err(|e| (Outcome::Internal, format!("analysis: {e}")))?;
+    let analysis = synth::analyse(&spec.airframe)
+        .map_err(|e| (Outcome::Internal, format!("analysis: {e}")))?;
     let _ = codegen::check_report::text(spec, &analysis, &spec.control);
     let json = codegen::check_report::json(spec, &analysis, &spec.control);
     let doc: serde_json::Value = serde_json::from_str(&json)
@@ -426,7 +520,10 @@ fn accepted(spec: &synth::LoadedSpec, simulate: bool) -> Result<(), (Outcome, St
         let v = serde_json::to_value(&doc)
             .map_err(|e| (Outcome::BadOutput, format!("simulate JSON: {e}")))?;
         if let Some(path) = null_number(&v, "") {
-            return Err((Outcome::BadOutput, format!("simulate --json: null at {path}")));
+            return Err((
+                Outcome::BadOutput,
+                format!("simulate --json: null at {path}"),
+            ));
         }
     }
     Ok(())
@@ -517,8 +614,16 @@ impl Report {
 
     /// One line of counts.
     pub fn summary(&self) -> String {
-        let parts: Vec<String> = self.counts.iter().map(|(o, n)| format!("{o:?} {n}")).collect();
-        format!("{} (slowest case {:.3} s)", parts.join(", "), self.slowest_s)
+        let parts: Vec<String> = self
+            .counts
+            .iter()
+            .map(|(o, n)| format!("{o:?} {n}"))
+            .collect();
+        format!(
+            "{} (slowest case {:.3} s)",
+            parts.join(", "),
+            self.slowest_s
+        )
     }
 }
 

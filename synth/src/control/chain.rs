@@ -431,7 +431,8 @@ impl Chain {
         m.view_mut((0, n), (n, 1)).copy_from(&(b * self.period));
         // An exponential that cannot be computed (only for inputs outside the spec's bounds)
         // becomes NaN, which every margin and pole downstream reports as not finite.
-        let e = crate::numerics::expm(&m).unwrap_or_else(|| DMatrix::from_element(n + 1, n + 1, f64::NAN));
+        let e = crate::numerics::expm(&m)
+            .unwrap_or_else(|| DMatrix::from_element(n + 1, n + 1, f64::NAN));
         (
             e.view((0, 0), (n, n)).into_owned(),
             e.view((0, n), (n, 1)).column(0).into_owned(),

@@ -183,7 +183,15 @@ impl Design {
         let l = &self.limits;
         add("limits.max_tilt_rad", &[l.max_tilt_rad]);
         add("limits.max_rate_rad_s", &l.max_rate_rad_s);
-        add("limits.speed_accel_thrust", &[l.max_speed_m_s, l.max_accel_m_s2, l.min_thrust_n, l.max_thrust_n]);
+        add(
+            "limits.speed_accel_thrust",
+            &[
+                l.max_speed_m_s,
+                l.max_accel_m_s2,
+                l.min_thrust_n,
+                l.max_thrust_n,
+            ],
+        );
         add("limits.max_torque_nm", &l.max_torque_nm);
         let r = &self.rate;
         add("rate.kp", &r.kp);
@@ -201,10 +209,16 @@ impl Design {
             add("speed_loop", &[s.kp, s.ki, s.max_integral]);
         }
         add("motor_time_constant_s", &[self.motor_time_constant_s]);
-        add("achievable_rate_bandwidth_hz", &[self.achievable_rate_bandwidth_hz]);
+        add(
+            "achievable_rate_bandwidth_hz",
+            &[self.achievable_rate_bandwidth_hz],
+        );
         let mut margins: Vec<(String, &Margins)> = Vec::new();
         for c in &self.chains {
-            add(&format!("chains[{}].spectral_radius", c.name), &[c.spectral_radius]);
+            add(
+                &format!("chains[{}].spectral_radius", c.name),
+                &[c.spectral_radius],
+            );
             for pole in &c.poles {
                 add(&format!("chains[{}].poles", c.name), pole);
             }
@@ -221,7 +235,15 @@ impl Design {
             for row in &q.k {
                 add("lqr.k", row);
             }
-            add("lqr.figures", &[q.motor_time_constant_s, q.lag_decay, q.residual, q.spectral_radius]);
+            add(
+                "lqr.figures",
+                &[
+                    q.motor_time_constant_s,
+                    q.lag_decay,
+                    q.residual,
+                    q.spectral_radius,
+                ],
+            );
             for pole in &q.design_poles {
                 add("lqr.design_poles", pole);
             }

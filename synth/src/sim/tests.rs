@@ -197,6 +197,12 @@ fn a_run_that_stops_early_reports_what_it_flew_not_a_perfect_flight() {
     let m = &run.metrics;
     assert!(!m.envelope_ok);
     assert!(m.flown_s < 0.6 && m.flown_s > 0.4, "{m:?}");
-    assert!(m.max_position_error_m > 0.05, "the climb before the stop counts: {m:?}");
-    assert!(m.rms_position_error_m > 0.0 && m.rms_position_error_m.is_finite(), "{m:?}");
+    assert!(
+        m.max_position_error_m > 0.05,
+        "the climb before the stop counts: {m:?}"
+    );
+    assert!(
+        m.rms_position_error_m > 0.0 && m.rms_position_error_m.is_finite(),
+        "{m:?}"
+    );
 }

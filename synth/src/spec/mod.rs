@@ -6,8 +6,8 @@
 
 pub mod bounds;
 mod diagnostic;
-pub mod read;
 mod parse;
+pub mod read;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};

@@ -656,7 +656,11 @@ impl Walker {
             let field = format!("control.{key}");
             let x = self.number(&field, v)?;
             if !ok(x) {
-                self.error(&field, v.span(), format!("found {}, expected {expected}", written(v, x)));
+                self.error(
+                    &field,
+                    v.span(),
+                    format!("found {}, expected {expected}", written(v, x)),
+                );
                 return None;
             }
             Some(Located {
@@ -1104,7 +1108,12 @@ impl Walker {
 
     /// Bounds between a rotor's parameters (cm against ct) and against the body (the rotor's
     /// inertia is part of the body's); false when one is broken (and reported).
-    fn relative_bounds(&mut self, p: &Placed, merged: &Params, largest_moment: Option<f64>) -> bool {
+    fn relative_bounds(
+        &mut self,
+        p: &Placed,
+        merged: &Params,
+        largest_moment: Option<f64>,
+    ) -> bool {
         let table = |own: Given| match p.origin {
             RotorOrigin::Explicit { index } if own.is_written() => format!("rotor[{}]", index + 1),
             _ => "rotor_defaults".to_string(),
@@ -1213,9 +1222,8 @@ impl Walker {
                 None
             }
         });
-        let radius = get(t, "radius").and_then(|v| {
-            self.bounded("layout.radius", v, &bounds::RADIUS)
-        });
+        let radius =
+            get(t, "radius").and_then(|v| self.bounded("layout.radius", v, &bounds::RADIUS));
         let first_angle = match get(t, "first_angle_deg") {
             Some(v) => self.bounded("layout.first_angle_deg", v, &bounds::FIRST_ANGLE),
             None => Some(0.0),
@@ -1325,7 +1333,11 @@ impl Walker {
             let which = format!("the {} [[rotor]] table", ordinal(index + 1));
             let position = match get(t, "position") {
                 Some(p) => self
-                    .vector3(&join(&path, "position"), p, "the hub position in m, body FRD")
+                    .vector3(
+                        &join(&path, "position"),
+                        p,
+                        "the hub position in m, body FRD",
+                    )
                     .and_then(|x| {
                         if x.iter().all(|c| bounds::COORDINATE.contains(*c)) {
                             Some(x)

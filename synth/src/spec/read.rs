@@ -80,9 +80,15 @@ mod tests {
     #[test]
     fn devices_and_directories_are_refused_without_reading() {
         let zero = read_bounded(Path::new("/dev/zero"), 1024, "1 KiB");
-        assert!(matches!(zero, Err(ReadError::NotAFile("a device"))), "{zero:?}");
+        assert!(
+            matches!(zero, Err(ReadError::NotAFile("a device"))),
+            "{zero:?}"
+        );
         let dir = read_bounded(Path::new("/"), 1024, "1 KiB");
-        assert!(matches!(dir, Err(ReadError::NotAFile("a directory"))), "{dir:?}");
+        assert!(
+            matches!(dir, Err(ReadError::NotAFile("a directory"))),
+            "{dir:?}"
+        );
     }
 
     #[test]
