@@ -68,7 +68,9 @@ pub fn import(
         Ok(r) => r,
         Err(errors) => {
             for e in &errors {
-                eprintln!("error: {}: {e}", params_path.display());
+                // Located errors read `FILE:line N: ...`, as the parser's do.
+                let sep = if e.starts_with("line ") { "" } else { " " };
+                eprintln!("error: {}:{sep}{e}", params_path.display());
             }
             return ExitCode::from(EXIT_USER_ERROR);
         }

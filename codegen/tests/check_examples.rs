@@ -391,6 +391,15 @@ fn every_example_matches_the_independent_computation() {
         let t_max: f64 = (0..n)
             .map(|i| -b[(2, i)] * frame.rotors[i].omega_max.powi(2))
             .sum();
+        // Every example is balanced at full speed (no torque, no lateral force with every
+        // rotor at omega_max), so the largest zero-torque thrust is that sum.
+        for k in [0, 1, 3, 4, 5] {
+            let (net, scale) = (0..n).fold((0.0f64, 0.0f64), |(net, scale), i| {
+                let w = b[(k, i)] * frame.rotors[i].omega_max.powi(2);
+                (net + w, scale + w.abs())
+            });
+            assert!(net.abs() <= 1e-6 * scale.max(1e-300), "{what}: row {k} at full speed {net}");
+        }
         let t2w = hover["thrust_to_weight"].as_f64().expect("t/w");
         assert!(
             (t2w - t_max / frame.weight).abs() < 1e-12 * t2w,

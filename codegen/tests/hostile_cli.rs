@@ -438,3 +438,19 @@ fn an_error_past_column_65535_still_prints_its_json() {
     assert!(r.stdout.contains("\"errors\""), "{}", r.stdout);
     assert!(r.stderr.contains("too long to show"), "{}", r.stderr);
 }
+
+/// Issue 15 item 1: thrust-to-weight is the largest upward thrust with zero torque (an LP), not
+/// every rotor at omega_max, which for PX4's omnicopter geometry cancels to 0 N.
+#[test]
+fn thrust_to_weight_of_opposing_axes_is_the_zero_torque_optimum() {
+    let r = rotorgen(&["check", "tests/hostile/omnicopter_unidirectional.toml", "--json"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
+    let t2w = doc["hover"]["thrust_to_weight"].as_f64().expect("t/w");
+    let max = doc["max_thrust_n"].as_f64().expect("max thrust");
+    // Four rotors tilted 54.7 deg from vertical pair up against four pointing down: at most the
+    // four upward ones' vertical share, 4 x 10 N x cos(54.7 deg) = 23.1 N, and at least what
+    // hover needs.
+    assert!(max > doc["weight_n"].as_f64().expect("weight") && max < 23.1, "{max}");
+    assert!(t2w > 1.0 && t2w < 2.36, "{t2w}");
+}

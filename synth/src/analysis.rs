@@ -50,7 +50,8 @@ pub struct Hover {
     /// Some `u` within the speed limits produces the hover wrench (an LP; may hold when the
     /// minimum-norm `u` does not).
     pub feasible_within_limits: bool,
-    /// Upward thrust (`-Fz`) with every rotor at `omega_max`, divided by the weight.
+    /// The largest upward thrust with zero torque and zero lateral force
+    /// ([`max_upward_thrust`]), divided by the weight.
     pub thrust_to_weight: f64,
     /// Per rotor, `u / omega_max^2`: the fraction of its maximum thrust used at hover.
     pub thrust_fraction: Vec<f64>,
@@ -89,7 +90,8 @@ pub struct Analysis {
     pub rank: usize,
     /// Weight, N.
     pub weight_n: f64,
-    /// Upward thrust with every rotor at `omega_max`, N.
+    /// The largest upward thrust with zero torque and zero lateral force, N
+    /// ([`max_upward_thrust`]).
     pub max_thrust_n: f64,
     /// Hover trim.
     pub hover: Hover,
@@ -292,8 +294,49 @@ pub fn hover_feasible_within_limits(
     Ok(matches!(solve_lp(&lp)?, Outcome::Optimal { .. }))
 }
 
-/// Upward thrust (`-Fz`) with every rotor at `omega_max`, N.
+/// A frame counts as balanced at full speed when each held wrench row there is within this
+/// fraction of its scale (`sum |B_ki| u_max_i`): axes written to six decimals leave about 1e-9.
+const FULL_SPEED_BALANCE: f64 = 1e-6;
+
+/// The largest upward thrust (`-Fz`, N) the rotors can make with zero torque and zero lateral
+/// force, every rotor within its speed limits: a linear programme, like the authority. With every
+/// rotor at `omega_max` a balanced frame makes the same, but rotors on opposing axes (an
+/// omnicopter) cancel out there, and an unbalanced frame cannot use them all at once. Zero when
+/// no such thrust is upward. Should clarabel fail even after its retries, the sum of every
+/// rotor's upward thrust at `omega_max` (an upper bound) is returned instead.
 pub fn max_upward_thrust(airframe: &Airframe, b: &DMatrix<f64>) -> f64 {
+    let n = airframe.rotor_count();
+    let held = [0usize, 1, MX, MY, MZ];
+    // Every rotor at full speed maximises the upward thrust over the box when no rotor pushes
+    // down; if that point also makes no torque and no lateral force it is the optimum, exactly
+    // (a balanced frame: no solver rounding in the figures a design is built on).
+    let u_max = DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_max()));
+    let balanced_at_full_speed = (0..n).all(|i| b[(FZ, i)] <= 0.0)
+        && held.iter().all(|&k| {
+            let scale: f64 = (0..n).map(|i| (b[(k, i)] * u_max[i]).abs()).sum();
+            (b.row(k) * &u_max)[0].abs() <= FULL_SPEED_BALANCE * scale.max(f64::MIN_POSITIVE)
+        });
+    if balanced_at_full_speed {
+        return all_rotors_upward_thrust(airframe, b);
+    }
+    let lp = LinearProgram {
+        // Minimise Fz = B_z u, i.e. maximise the upward thrust -Fz.
+        objective: b.row(FZ).transpose(),
+        equality: b.select_rows(held.iter()),
+        equality_rhs: DVector::zeros(held.len()),
+        lower: DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_min())),
+        upper: DVector::from_iterator(n, airframe.rotors.iter().map(|r| r.u_max())),
+    };
+    match solve_lp(&lp) {
+        Ok(Outcome::Optimal { objective, .. }) => (-objective).max(0.0),
+        Ok(Outcome::Infeasible) => 0.0,
+        Err(_) => all_rotors_upward_thrust(airframe, b),
+    }
+}
+
+/// Upward thrust (`-Fz`) with every rotor at `omega_max`, N: an upper bound on
+/// [`max_upward_thrust`].
+pub fn all_rotors_upward_thrust(airframe: &Airframe, b: &DMatrix<f64>) -> f64 {
     airframe
         .rotors
         .iter()

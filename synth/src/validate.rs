@@ -88,9 +88,14 @@ pub fn physics_and_design(
         Ok(true) => {}
         Ok(false) => {
             let (_, exact) = minimum_norm_solution(&b, &hover_wrench(airframe));
+            let balanced_max = crate::analysis::max_upward_thrust(airframe, &b);
             let why = if weight > max_up {
                 format!(
                     "the weight {weight:.3} N exceeds the {max_up:.3} N of upward thrust with every rotor at omega_max"
+                )
+            } else if weight > balanced_max {
+                format!(
+                    "the weight {weight:.3} N exceeds the {balanced_max:.3} N of upward thrust the rotors can make with zero torque and zero lateral force (every rotor at omega_max would make {max_up:.3} N, but not balanced)"
                 )
             } else if weight < min_up {
                 format!(

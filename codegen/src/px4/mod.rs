@@ -141,6 +141,23 @@ pub fn rotors(set: &ParamSet) -> Result<(Vec<Px4Rotor>, Vec<String>), Vec<String
             ]);
         }
     };
+    // PX4 lets a motor reverse (CA_R_REV, a bit per rotor) to push both ways; rotorgen's
+    // rotors make thrust along their axis only (0 <= omega_min), so such an airframe would
+    // be analysed, designed and flown as something it is not.
+    if let Some(Param { value, line }) = set.params.get("CA_R_REV")
+        && *value != 0.0
+    {
+        let mask = *value as u64;
+        let reversible: Vec<String> = (0..count)
+            .filter(|i| mask & (1 << i) != 0)
+            .map(|i| i.to_string())
+            .collect();
+        errors.push(format!(
+            "line {line}: CA_R_REV = {value}: reversible rotors (PX4 rotors {}) are not supported: rotorgen's rotors push along their axis only (omega from omega_min >= 0 to omega_max); expected CA_R_REV = 0 or absent",
+            if reversible.is_empty() { "none of 0 to count - 1, yet the mask is set".to_string() } else { reversible.join(", ") }
+        ));
+        return Err(errors);
+    }
     let mut out = Vec::new();
     for n in 0..count {
         let mut get = |field: &str, default: Option<f64>| -> f64 {
