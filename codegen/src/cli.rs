@@ -172,7 +172,8 @@ pub enum ImportFrom {
         /// [control] the imported airframe takes (PX4 does not hold them).
         #[arg(long, value_name = "SPEC")]
         base: Option<PathBuf>,
-        /// The imported spec's `name` (default: the base's).
+        /// The imported spec's `name` (default: from the parameter file's name, e.g.
+        /// `10019_omnicopter.params` gives `px4_10019_omnicopter`; never the base's).
         #[arg(long)]
         name: Option<String>,
         /// Rotor top speed, rad/s, turning PX4's CT into ct (default: the base's).

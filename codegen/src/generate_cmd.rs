@@ -214,7 +214,8 @@ pub fn run(spec: Option<&Path>, all: Option<&Path>, out: Option<&Path>, check: b
             Err(e) => {
                 eprintln!("error: {e}");
                 let code = match e {
-                    output::OutputError::NotGenerated(_) => EXIT_USER_ERROR,
+                    output::OutputError::NotGenerated(_)
+                    | output::OutputError::OtherSpec { .. } => EXIT_USER_ERROR,
                     output::OutputError::Io { .. } => EXIT_USER_ERROR,
                 };
                 crate::cli::print_stdout(&report);

@@ -398,7 +398,10 @@ fn every_example_matches_the_independent_computation() {
                 let w = b[(k, i)] * frame.rotors[i].omega_max.powi(2);
                 (net + w, scale + w.abs())
             });
-            assert!(net.abs() <= 1e-6 * scale.max(1e-300), "{what}: row {k} at full speed {net}");
+            assert!(
+                net.abs() <= 1e-6 * scale.max(1e-300),
+                "{what}: row {k} at full speed {net}"
+            );
         }
         let t2w = hover["thrust_to_weight"].as_f64().expect("t/w");
         assert!(

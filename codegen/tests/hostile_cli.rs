@@ -443,7 +443,11 @@ fn an_error_past_column_65535_still_prints_its_json() {
 /// every rotor at omega_max, which for PX4's omnicopter geometry cancels to 0 N.
 #[test]
 fn thrust_to_weight_of_opposing_axes_is_the_zero_torque_optimum() {
-    let r = rotorgen(&["check", "tests/hostile/omnicopter_unidirectional.toml", "--json"]);
+    let r = rotorgen(&[
+        "check",
+        "tests/hostile/omnicopter_unidirectional.toml",
+        "--json",
+    ]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
     let t2w = doc["hover"]["thrust_to_weight"].as_f64().expect("t/w");
@@ -451,6 +455,63 @@ fn thrust_to_weight_of_opposing_axes_is_the_zero_torque_optimum() {
     // Four rotors tilted 54.7 deg from vertical pair up against four pointing down: at most the
     // four upward ones' vertical share, 4 x 10 N x cos(54.7 deg) = 23.1 N, and at least what
     // hover needs.
-    assert!(max > doc["weight_n"].as_f64().expect("weight") && max < 23.1, "{max}");
+    assert!(
+        max > doc["weight_n"].as_f64().expect("weight") && max < 23.1,
+        "{max}"
+    );
     assert!(t2w > 1.0 && t2w < 2.36, "{t2w}");
+}
+
+/// Issue 15 item 4: an import without --name no longer takes the base's name, and generate
+/// refuses to replace a crate generated from another spec file.
+#[test]
+fn an_import_never_overwrites_the_base_examples_crate() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec = tmp.path().join("imported.toml");
+    let r = rotorgen(&[
+        "import",
+        "px4",
+        "tests/px4/quad_x_px4_defaults.params",
+        "--base",
+        "specs/quad_x.toml",
+        "--out",
+        spec.to_str().expect("path"),
+    ]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let text = std::fs::read_to_string(&spec).expect("spec");
+    assert!(text.contains("name = \"quad_x_px4_defaults\""), "{text}");
+    // The same spec under the example's name, aimed at the example's crate (in a copy).
+    let work = tmp.path().join("generated/quad_x");
+    std::fs::create_dir_all(work.parent().expect("parent")).expect("dir");
+    let g = rotorgen(&[
+        "generate",
+        "specs/quad_x.toml",
+        "--out",
+        work.to_str().expect("path"),
+    ]);
+    assert_eq!(g.code, Some(0), "{}", g.stderr);
+    let renamed = tmp.path().join("my_quad.toml");
+    std::fs::write(
+        &renamed,
+        text.replace("name = \"quad_x_px4_defaults\"", "name = \"quad_x\""),
+    )
+    .expect("write");
+    let before = std::fs::read_to_string(work.join("src/lib.rs")).expect("lib");
+    let r = rotorgen(&[
+        "generate",
+        renamed.to_str().expect("path"),
+        "--out",
+        work.to_str().expect("path"),
+    ]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("quad_x.toml") && r.stderr.contains("my_quad.toml"),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(
+        std::fs::read_to_string(work.join("src/lib.rs")).expect("lib"),
+        before,
+        "replaced"
+    );
 }

@@ -253,7 +253,12 @@ pub fn import(
         ]);
     };
     let b = &base.airframe;
-    let name = options.name.clone().unwrap_or_else(|| b.name.clone());
+    // Never the base's name: a spec that shares it would make `generate` replace the base's
+    // crate (issue 15). Without --name, one is derived from the parameter file's name.
+    let name = options
+        .name
+        .clone()
+        .unwrap_or_else(|| name_from_file(source, &b.name));
     let stem = source
         .file_name()
         .map(|f| f.to_string_lossy().into_owned())
@@ -346,4 +351,36 @@ pub fn import(
          {omega_max} rad/s), cm = |KM| ct, spin from the sign of KM (positive = ccw).\n"
     );
     Ok((format!("{header}{text}"), notes))
+}
+
+/// A spec `name` (`[a-z][a-z0-9_]{0,47}`) made from a parameter file's name: lower case, other
+/// characters as `_`, `px4_` in front when it does not start with a letter (PX4's airframe
+/// files are numbered, `10019_omnicopter`), and `_px4` after when it would equal `avoid` (the
+/// base spec's name) or a name a crate cannot take.
+pub fn name_from_file(source: &Path, avoid: &str) -> String {
+    let stem = source
+        .file_stem()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut name: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if !name.starts_with(|c: char| c.is_ascii_lowercase()) {
+        name = format!("px4_{name}");
+    }
+    name.truncate(44);
+    let taken = synth::spec::parse(&format!("name = \"{name}\""))
+        .err()
+        .is_some_and(|d| d.iter().any(|d| d.field == "name"));
+    if name == avoid || taken {
+        name.push_str("_px4");
+    }
+    name
 }
