@@ -47,8 +47,11 @@ pub fn verdict(failure: &Failure, nominal: Option<&Authority>) -> String {
     if failure.controllable {
         return "controllable: hovers with two-sided roll, pitch and yaw control".into();
     }
+    if failure.verdict == synth::analysis::Verdict::HoverWithoutYaw {
+        return "hovers without yaw control: roll, pitch and thrust kept, yaw given up (the vehicle spins)".into();
+    }
     let Some(a) = failure.authority.as_ref() else {
-        return "NOT controllable: cannot hover with zero torque on the remaining rotors".into();
+        return "cannot hover: no zero-torque hover on the remaining rotors".into();
     };
     let mut lost = Vec::new();
     for (k, (range, nominal)) in a
@@ -66,7 +69,10 @@ pub fn verdict(failure: &Failure, nominal: Option<&Authority>) -> String {
             lost.push(format!("no positive {axis}"));
         }
     }
-    format!("NOT controllable: hovers, but {}", lost.join(", "))
+    format!(
+        "cannot hover: the remaining rotors balance, but {}",
+        lost.join(", ")
+    )
 }
 
 fn range(r: [f64; 2]) -> String {
@@ -202,10 +208,20 @@ pub fn text(spec: &LoadedSpec, analysis: &Analysis, control: &synth::control::De
         );
     }
     let survivable = analysis.failures.iter().filter(|f| f.controllable).count();
+    let without_yaw = analysis
+        .failures
+        .iter()
+        .filter(|f| f.verdict == synth::analysis::Verdict::HoverWithoutYaw)
+        .count();
     let _ = writeln!(
         w,
-        "  {survivable} of {} single-rotor failures leave the vehicle controllable",
-        analysis.failures.len()
+        "  {survivable} of {} single-rotor failures leave the vehicle controllable{}",
+        analysis.failures.len(),
+        if without_yaw > 0 {
+            format!("; {without_yaw} more leave it hovering without yaw control")
+        } else {
+            String::new()
+        }
     );
     let lateral = analysis.effectiveness[..2]
         .iter()

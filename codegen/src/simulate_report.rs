@@ -29,6 +29,10 @@ pub struct SimulateJson {
     pub metrics: Metrics,
     /// Largest body yaw rate, rad/s.
     pub max_yaw_rate_rad_s: f64,
+    /// The scenario stops a rotor whose failure leaves the vehicle hovering without yaw control
+    /// (check's verdict `hover_without_yaw`): yaw error and yaw rate are left out of the
+    /// envelope, and the vehicle is expected to spin.
+    pub yaw_given_up: bool,
     /// Step scenarios only: settling time to 2 %, s (the text `"inf"` when it never settles).
     #[serde(
         skip_serializing_if = "Option::is_none",
@@ -76,6 +80,26 @@ pub fn run(
 ) -> Result<(SimulateJson, RunResult), SimulateError> {
     let (a, design) = (&spec.airframe, &spec.control);
     let model = Model::from_airframe(a);
+    // check and simulate agree on what a failure leaves: a rotor whose loss gives up yaw
+    // flies a yaw-free envelope.
+    let mut scenario = scenario.clone();
+    let yaw_given_up = match scenario
+        .name
+        .strip_prefix("rotor_failure_")
+        .and_then(|i| i.parse::<usize>().ok())
+    {
+        Some(i) => {
+            let analysis =
+                synth::analyse(a).map_err(|e| SimulateError::Internal(format!("analysis: {e}")))?;
+            analysis
+                .failures
+                .get(i.wrapping_sub(1))
+                .is_some_and(|f| f.verdict == synth::analysis::Verdict::HoverWithoutYaw)
+        }
+        None => false,
+    };
+    scenario.envelope.yaw_free = yaw_given_up;
+    let scenario = &scenario;
     let result = fly(&model, a, design, scenario).ok_or_else(|| {
         SimulateError::Internal("no runtime controller for this rotor count".into())
     })?;
@@ -91,6 +115,7 @@ pub fn run(
         startup_s: STARTUP_S,
         metrics: result.metrics.clone(),
         max_yaw_rate_rad_s: max_yaw_rate(&result),
+        yaw_given_up,
         settling_time_s: step.map(|s| s.settling_time_s),
         overshoot_pct: step.map(|s| s.overshoot_pct),
     };
@@ -136,10 +161,21 @@ pub fn text(doc: &SimulateJson, path: &Path) -> String {
     if let (Some(t), Some(o)) = (doc.settling_time_s, doc.overshoot_pct) {
         let _ = writeln!(w, "  step: settles to 2 % in {t:.3} s, overshoot {o:.2} %");
     }
+    if doc.yaw_given_up {
+        let _ = writeln!(
+            w,
+            "  yaw given up: this failure leaves the vehicle hovering without yaw control (check's verdict), so it spins; yaw error and yaw rate are outside the envelope"
+        );
+    }
     let _ = writeln!(
         w,
-        "  envelope: {}",
-        if m.envelope_ok { "ok" } else { "LEFT" }
+        "  envelope: {} (position error, tilt, attitude error and body rates{})",
+        if m.envelope_ok { "ok" } else { "LEFT" },
+        if doc.yaw_given_up {
+            ", yaw excepted"
+        } else {
+            ""
+        }
     );
     out
 }

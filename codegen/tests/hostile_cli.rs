@@ -515,3 +515,65 @@ fn an_import_never_overwrites_the_base_examples_crate() {
         "replaced"
     );
 }
+
+/// Issue 15 item 3: a failure check calls "hover without yaw" flies a yaw-free envelope and says
+/// so; the same flight judged with yaw in the envelope (180 deg of attitude error) is not ok; a
+/// failure check calls "cannot hover" leaves the envelope.
+#[test]
+fn check_and_simulate_agree_on_a_failure_that_gives_up_yaw() {
+    let c = rotorgen(&["check", "specs/hexa_x.toml", "--json"]);
+    let doc: serde_json::Value = serde_json::from_str(&c.stdout).expect("JSON");
+    assert_eq!(
+        doc["failures"][0]["verdict"], "hover_without_yaw",
+        "{}",
+        doc["failures"][0]
+    );
+    assert_eq!(doc["failures"][0]["controllable"], false);
+    let s = rotorgen(&[
+        "simulate",
+        "specs/hexa_x.toml",
+        "--scenario",
+        "rotor_failure_1",
+        "--json",
+    ]);
+    assert_eq!(s.code, Some(0), "{}", s.stderr);
+    let run: serde_json::Value = serde_json::from_str(&s.stdout).expect("JSON");
+    assert_eq!(run["yaw_given_up"], true, "{run}");
+    assert_eq!(run["envelope_ok"], true, "{run}");
+    assert!(
+        run["max_attitude_error_deg"].as_f64().expect("att") > 90.0,
+        "it spins: {run}"
+    );
+    let text = rotorgen(&[
+        "simulate",
+        "specs/hexa_x.toml",
+        "--scenario",
+        "rotor_failure_1",
+    ]);
+    assert!(text.stdout.contains("yaw given up"), "{}", text.stdout);
+
+    let c = rotorgen(&["check", "specs/quad_x.toml", "--json"]);
+    let doc: serde_json::Value = serde_json::from_str(&c.stdout).expect("JSON");
+    assert_eq!(doc["failures"][0]["verdict"], "cannot_hover");
+    let s = rotorgen(&[
+        "simulate",
+        "specs/quad_x.toml",
+        "--scenario",
+        "rotor_failure_1",
+        "--json",
+    ]);
+    let run: serde_json::Value = serde_json::from_str(&s.stdout).expect("JSON");
+    assert_eq!(run["yaw_given_up"], false);
+    assert_eq!(run["envelope_ok"], false, "{run}");
+    // A hover keeps yaw in the envelope.
+    let s = rotorgen(&[
+        "simulate",
+        "specs/coax_x8.toml",
+        "--scenario",
+        "rotor_failure_1",
+        "--json",
+    ]);
+    let run: serde_json::Value = serde_json::from_str(&s.stdout).expect("JSON");
+    assert_eq!(run["yaw_given_up"], false);
+    assert_eq!(run["envelope_ok"], true, "{run}");
+}

@@ -59,6 +59,63 @@ pub struct Hover {
     pub speed_fraction: Vec<f64>,
 }
 
+/// What a single-rotor failure leaves the vehicle able to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Hovers with two-sided roll, pitch and yaw control.
+    Controllable,
+    /// Hovers with two-sided roll and pitch control and thrust, but not yaw: the vehicle holds
+    /// its position while it spins, a real and useful way to land.
+    HoverWithoutYaw,
+    /// Cannot hover: no zero-torque hover at all, roll or pitch control lost one way, or the
+    /// case could not be decided.
+    CannotHover,
+}
+
+impl Verdict {
+    /// The spelling in `check --json` and in words.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Controllable => "controllable",
+            Verdict::HoverWithoutYaw => "hover_without_yaw",
+            Verdict::CannotHover => "cannot_hover",
+        }
+    }
+}
+
+/// The three-way verdict for `candidate` (the authority with a rotor stopped) against the
+/// nominal authority: each axis is two-sided when `min < 0 < max` beyond the tolerance of
+/// [`is_controllable`].
+/// `yaw_free` is the roll and pitch authority with the yaw torque left free
+/// ([`roll_pitch_authority_yaw_free`]): a vehicle that gives up yaw may spin, so its roll and
+/// pitch need not balance a zero yaw torque.
+pub fn verdict(
+    candidate: Option<&Authority>,
+    yaw_free: Option<&[[f64; 2]; 2]>,
+    nominal: Option<&Authority>,
+) -> Verdict {
+    let Some(nominal) = nominal else {
+        return Verdict::CannotHover;
+    };
+    let two_sided = |c: &[f64; 2], n: &[f64; 2]| {
+        let tolerance = CONTROLLABILITY_TOLERANCE * (n[1] - n[0]).abs().max(f64::MIN_POSITIVE);
+        c[0] < -tolerance && c[1] > tolerance
+    };
+    let n = nominal.axes();
+    if let Some(c) = candidate
+        && c.axes().iter().zip(&n).all(|(c, n)| two_sided(c, n))
+    {
+        return Verdict::Controllable;
+    }
+    match yaw_free {
+        Some(rp) if two_sided(&rp[0], &n[0]) && two_sided(&rp[1], &n[1]) => {
+            Verdict::HoverWithoutYaw
+        }
+        _ => Verdict::CannotHover,
+    }
+}
+
 /// The analysis with rotor `rotor` stopped (`u = 0`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Failure {
@@ -69,6 +126,8 @@ pub struct Failure {
     pub authority: Option<Authority>,
     /// Every `min < 0 < max`: the vehicle still hovers with two-sided roll, pitch and yaw control.
     pub controllable: bool,
+    /// Controllable, hovers without yaw control, or cannot hover.
+    pub verdict: Verdict,
     /// Why the case could not be decided, when the reference solver could not solve one of its
     /// LPs even after rescaling and retrying (it then counts as not controllable, the safe side,
     /// and `authority` is `None`). Absent from JSON when the case was decided.
@@ -178,6 +237,35 @@ pub fn authority(
     b: &DMatrix<f64>,
     stopped: &[usize],
 ) -> Result<Option<Authority>, AnalysisError> {
+    let ranges = axis_ranges(airframe, b, stopped, &[MX, MY, MZ], &[])?;
+    Ok(ranges.map(|r| Authority {
+        mx: r[0],
+        my: r[1],
+        mz: r[2],
+    }))
+}
+
+/// Extreme roll and pitch torques, `[[Mx min, max], [My min, max]]` (N m), at the hover thrust
+/// with the rotors in `stopped` held at `u = 0` and the yaw torque left free (the vehicle may
+/// spin); `Ok(None)` when no `u` within the limits hovers even so.
+pub fn roll_pitch_authority_yaw_free(
+    airframe: &Airframe,
+    b: &DMatrix<f64>,
+    stopped: &[usize],
+) -> Result<Option<[[f64; 2]; 2]>, AnalysisError> {
+    let ranges = axis_ranges(airframe, b, stopped, &[MX, MY], &[MZ])?;
+    Ok(ranges.map(|r| [r[0], r[1]]))
+}
+
+/// `[min, max]` of each axis in `axes` with every other wrench row held at its hover value,
+/// except the rows in `free`.
+fn axis_ranges(
+    airframe: &Airframe,
+    b: &DMatrix<f64>,
+    stopped: &[usize],
+    axes: &[usize],
+    free: &[usize],
+) -> Result<Option<Vec<[f64; 2]>>, AnalysisError> {
     let (lower, upper) = speed_box(airframe, stopped);
     let target = hover_wrench(airframe);
     let case = if stopped.is_empty() {
@@ -186,9 +274,11 @@ pub fn authority(
         let list: Vec<String> = stopped.iter().map(|i| (i + 1).to_string()).collect();
         format!("rotor {} stopped", list.join(", "))
     };
-    let mut ranges = [[0.0; 2]; 3];
-    for (slot, axis) in [MX, MY, MZ].into_iter().enumerate() {
-        let others: Vec<usize> = (0..6).filter(|&r| r != axis).collect();
+    let mut ranges = vec![[0.0; 2]; axes.len()];
+    for (slot, &axis) in axes.iter().enumerate() {
+        let others: Vec<usize> = (0..6)
+            .filter(|&r| r != axis && !free.contains(&r))
+            .collect();
         let equality = b.select_rows(others.iter());
         let equality_rhs = target.select_rows(others.iter());
         for (side, sign) in [(0, 1.0), (1, -1.0)] {
@@ -212,11 +302,7 @@ pub fn authority(
             }
         }
     }
-    Ok(Some(Authority {
-        mx: ranges[0],
-        my: ranges[1],
-        mz: ranges[2],
-    }))
+    Ok(Some(ranges))
 }
 
 /// Bounds on `u` from the speed limits, with the rotors in `stopped` (0-based) at 0.
@@ -375,10 +461,24 @@ pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
     let max_thrust = max_upward_thrust(airframe, &b);
     let nominal = authority(airframe, &b, &[])?;
     let failures = (0..airframe.rotor_count())
-        .map(|i| match authority(airframe, &b, &[i]) {
-            Ok(a) => Failure {
+        .map(|i| {
+            let decided = authority(airframe, &b, &[i]).and_then(|a| {
+                let controllable = is_controllable(a.as_ref(), nominal.as_ref());
+                // Only a failure that loses yaw needs the yaw-free roll and pitch LPs.
+                let yaw_free = if controllable {
+                    None
+                } else {
+                    roll_pitch_authority_yaw_free(airframe, &b, &[i])?
+                };
+                Ok((a, controllable, yaw_free))
+            });
+            (i, decided)
+        })
+        .map(|(i, decided)| match decided {
+            Ok((a, controllable, yaw_free)) => Failure {
                 rotor: i + 1,
-                controllable: is_controllable(a.as_ref(), nominal.as_ref()),
+                controllable,
+                verdict: verdict(a.as_ref(), yaw_free.as_ref(), nominal.as_ref()),
                 authority: a,
                 undetermined: None,
             },
@@ -387,6 +487,7 @@ pub fn analyse(airframe: &Airframe) -> Result<Analysis, AnalysisError> {
             Err(e) => Failure {
                 rotor: i + 1,
                 controllable: false,
+                verdict: Verdict::CannotHover,
                 authority: None,
                 undetermined: Some(e.to_string()),
             },

@@ -108,11 +108,14 @@ pub struct Metrics {
     pub max_attitude_error_deg: f64,
     /// Largest tilt from level, deg.
     pub max_tilt_deg: f64,
+    /// Largest roll/pitch body rate `sqrt(p^2 + q^2)` after the start-up, rad/s.
+    pub max_roll_pitch_rate_rad_s: f64,
     /// Fraction of ticks at which some working rotor's command was at or beyond a speed limit.
     pub saturated_fraction: f64,
     /// Time spent so, s.
     pub saturated_time_s: f64,
-    /// Every sample finite, position error and tilt within the envelope.
+    /// Every sample finite; position error, tilt, attitude error and body rates within the
+    /// envelope (yaw error and yaw rate excepted when it is yaw-free).
     pub envelope_ok: bool,
     /// Simulated time actually flown, s: the scenario's duration, or less when the state
     /// became non-finite and the run stopped (the errors above then cover every finite tick,
@@ -173,6 +176,8 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     // Over every finite tick, start-up included: what an early stop reports.
     let (mut max_err_all, mut sum_sq_all, mut counted_all) = (0.0f64, 0.0f64, 0usize);
     let mut max_att_all = 0.0f64;
+    // After the start-up: tilt (the attitude error of a yaw-free envelope) and body rates.
+    let (mut max_tilt_after, mut max_rp_rate, mut max_yaw_rate) = (0.0f64, 0.0f64, 0.0f64);
     let (mut max_att, mut max_tilt, mut saturated) = (0.0f64, 0.0f64, 0usize);
     let mut finite = true;
     let g = Vector3::new(0.0, 0.0, model.gravity);
@@ -209,6 +214,10 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             max_att_all = max_att_all.max(attitude_error);
         }
         if t >= STARTUP_S - 1e-12 {
+            max_tilt_after = max_tilt_after.max(tilt);
+            let w = &state.angular_velocity;
+            max_rp_rate = max_rp_rate.max(w.x.hypot(w.y));
+            max_yaw_rate = max_yaw_rate.max(w.z.abs());
             max_err = max_err.max(error);
             sum_sq += error * error;
             counted += 1;
@@ -271,10 +280,18 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     } else {
         0.0
     };
+    let e = &scenario.envelope;
+    let attitude_in = if e.yaw_free {
+        max_tilt_after <= e.max_attitude_error_deg
+    } else {
+        max_att <= e.max_attitude_error_deg && max_yaw_rate <= e.max_body_rate_rad_s
+    };
     let envelope_ok = finite
         && samples.len() == ticks
-        && max_err <= scenario.envelope.max_position_error_m
-        && max_tilt <= scenario.envelope.max_tilt_deg;
+        && max_err <= e.max_position_error_m
+        && max_tilt <= e.max_tilt_deg
+        && max_rp_rate <= e.max_body_rate_rad_s
+        && attitude_in;
     RunResult {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
@@ -283,6 +300,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             rms_position_error_m: rms,
             max_attitude_error_deg: max_att,
             max_tilt_deg: max_tilt,
+            max_roll_pitch_rate_rad_s: max_rp_rate,
             saturated_fraction: if ticks > 0 {
                 saturated as f64 / ticks as f64
             } else {

@@ -67,14 +67,27 @@ pub struct Envelope {
     pub max_position_error_m: f64,
     /// Largest tilt at any time, deg.
     pub max_tilt_deg: f64,
+    /// Largest attitude error after the start-up (the angle to level flight at the reference
+    /// heading, so yaw counts), deg; with `yaw_free` only the tilt counts.
+    pub max_attitude_error_deg: f64,
+    /// Largest roll/pitch body rate `sqrt(p^2 + q^2)` and yaw rate `|r|` after the start-up,
+    /// rad/s; with `yaw_free` the yaw rate is not bounded.
+    pub max_body_rate_rad_s: f64,
+    /// The vehicle has given up yaw (a failure that leaves it hovering without yaw control):
+    /// yaw error and yaw rate are not part of the envelope.
+    pub yaw_free: bool,
 }
 
 impl Default for Envelope {
-    /// 2 m and 60 degrees: far outside normal tracking, well inside a crash.
+    /// 2 m, 60 degrees of tilt and of attitude error, 2 turns per second: far outside normal
+    /// tracking, well inside a crash or a spin.
     fn default() -> Self {
         Self {
             max_position_error_m: 2.0,
             max_tilt_deg: 60.0,
+            max_attitude_error_deg: 60.0,
+            max_body_rate_rad_s: 4.0 * std::f64::consts::PI,
+            yaw_free: false,
         }
     }
 }

@@ -206,3 +206,31 @@ fn a_run_that_stops_early_reports_what_it_flew_not_a_perfect_flight() {
         "{m:?}"
     );
 }
+
+#[test]
+fn the_envelope_bounds_attitude_error_and_body_rates_unless_yaw_is_given_up() {
+    // The same spinning flight (yaw rate 3 rad/s, level, in place) judged twice.
+    let model = hexa();
+    let scenario = Scenario::standard("hover", 6).expect("hover");
+    let spin = |yaw_free: bool| {
+        let mut s = scenario.clone();
+        s.envelope.yaw_free = yaw_free;
+        let mut st = model.hover_trim().expect("hover");
+        st.position = Vector3::new(0.0, 0.0, -1.0);
+        st.angular_velocity = Vector3::new(0.0, 0.0, 3.0);
+        s.initial = Initial::State(st);
+        simulate(&model, &s, &mut hold(&model))
+    };
+    let judged = spin(false);
+    assert!(
+        judged.metrics.max_attitude_error_deg > 60.0,
+        "{:?}",
+        judged.metrics
+    );
+    assert!(
+        !judged.metrics.envelope_ok,
+        "a 180 deg yaw error is not a flight in the envelope"
+    );
+    let free = spin(true);
+    assert!(free.metrics.envelope_ok, "{:?}", free.metrics);
+}
