@@ -20,9 +20,23 @@ pub const EXIT_INTERNAL: u8 = 1;
 /// Smallest `linearize --dt`, s: below it the discrete model is the identity to f64 precision.
 pub const MIN_LINEARIZE_DT: f64 = 1e-5;
 
-/// rotorgen: from a multirotor airframe spec to a verified, firmware-ready controller.
+/// What every verb's help ends with.
+const EXIT_CODES: &str = "Exit status: 0 success; 1 an internal failure (a bug or a numerical \
+breakdown, please report it); 2 a problem you can fix (a bad spec, argument or file: the \
+message names the file, position and field). `generate --check` and `verify` also exit 1 when \
+a generated file is stale or a run leaves the envelope.";
+
+/// rotorgen turns a multirotor airframe spec into an analysis of what the airframe can do and
+/// a verified, firmware-ready `no_std` controller crate.
 #[derive(Debug, Parser)]
-#[command(name = "rotorgen", version, about, long_about = None)]
+#[command(
+    name = "rotorgen",
+    version,
+    about = "rotorgen: from a multirotor airframe spec (TOML) to an analysis of what the airframe can do and a verified, firmware-ready no_std controller crate",
+    long_about = None,
+    after_help = EXIT_CODES,
+    subcommand_help_heading = "Commands"
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -34,6 +48,7 @@ pub struct Cli {
 pub enum Command {
     /// Validate a spec and report what the airframe can do: effectiveness matrix, hover,
     /// thrust margin, torque authority and single-rotor failures.
+    #[command(after_help = EXIT_CODES)]
     Check {
         /// The airframe spec (TOML).
         spec: PathBuf,
@@ -43,6 +58,7 @@ pub enum Command {
     },
     /// Linearise the flight dynamics about hover (or trimmed flight at `--velocity`) and print
     /// the continuous and zero-order-hold discrete error-state models.
+    #[command(after_help = EXIT_CODES)]
     Linearize {
         /// The airframe spec (TOML).
         spec: PathBuf,
@@ -65,6 +81,7 @@ pub enum Command {
     },
     /// Allocate one wrench with the embedded solver (the code the vehicle runs) and show the
     /// clarabel optimum of the same problem beside it.
+    #[command(after_help = EXIT_CODES)]
     Allocate {
         /// The airframe spec (TOML).
         spec: PathBuf,
@@ -80,6 +97,7 @@ pub enum Command {
     },
     /// Fly one standard scenario with the synthesised controller (the runtime crate's code) on
     /// the nonlinear model and print its metrics.
+    #[command(after_help = EXIT_CODES)]
     Simulate {
         /// The airframe spec (TOML).
         spec: PathBuf,
@@ -100,6 +118,7 @@ pub enum Command {
     /// Generate the airframe's `no_std` controller crate (default `generated/<name>/`), or
     /// every spec's with `--all DIR`; `--check` regenerates in memory and fails, naming each
     /// stale file, when anything on disk differs.
+    #[command(after_help = EXIT_CODES)]
     Generate {
         /// The airframe spec (TOML).
         #[arg(required_unless_present = "all")]
@@ -117,6 +136,7 @@ pub enum Command {
     },
     /// Fly the Monte Carlo campaign (model error up to 20 %, wind, gust, sensor errors) with
     /// the airframe's controller; exit 1 naming the seeds of any run that leaves the envelope.
+    #[command(after_help = EXIT_CODES)]
     Verify {
         /// The airframe spec (TOML).
         spec: PathBuf,
@@ -136,6 +156,7 @@ pub enum Command {
     /// Write the verification report: a self-contained HTML page with the airframe, its
     /// torque authority per failure, the loops' margins and Bode plots, every standard
     /// scenario flown, and a Monte Carlo summary (default directory `reports/<name>/`).
+    #[command(after_help = EXIT_CODES)]
     Report {
         /// The airframe spec (TOML).
         spec: PathBuf,
@@ -147,12 +168,14 @@ pub enum Command {
         runs: u64,
     },
     /// Write a rotorgen spec from another tool's airframe description.
+    #[command(after_help = EXIT_CODES)]
     Import {
         /// The source format.
         #[command(subcommand)]
         from: ImportFrom,
     },
     /// Write a spec's airframe in another tool's format.
+    #[command(after_help = EXIT_CODES)]
     Export {
         /// The target format.
         #[command(subcommand)]
@@ -169,9 +192,9 @@ pub enum ImportFrom {
         /// The parameter file or start-up script.
         params: PathBuf,
         /// The rotorgen spec whose body (mass, inertia, drag), rotor limits, [allocation] and
-        /// [control] the imported airframe takes (PX4 does not hold them).
+        /// [control] the imported airframe takes (PX4 does not hold them). Required.
         #[arg(long, value_name = "SPEC")]
-        base: Option<PathBuf>,
+        base: PathBuf,
         /// The imported spec's `name` (default: from the parameter file's name, e.g.
         /// `10019_omnicopter.params` gives `px4_10019_omnicopter`; never the base's).
         #[arg(long)]
@@ -182,6 +205,9 @@ pub enum ImportFrom {
         /// Write the spec here (atomically) instead of stdout.
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
+        /// Print every PX4 default the import used, one note each (else one summary line).
+        #[arg(long)]
+        verbose: bool,
     },
 }
 
@@ -260,13 +286,15 @@ where
                     name,
                     omega_max,
                     out,
+                    verbose,
                 },
         } => crate::px4_cmd::import(
             &params,
-            base.as_deref(),
+            Some(base.as_path()),
             name.as_deref(),
             omega_max,
             out.as_deref(),
+            verbose,
         ),
         Command::Export {
             to: ExportTo::Px4 { spec, format, out },

@@ -41,6 +41,7 @@ pub fn import(
     name: Option<&str>,
     omega_max: Option<f64>,
     out: Option<&Path>,
+    verbose: bool,
 ) -> ExitCode {
     let text = match read_params(params_path) {
         Ok(t) => t,
@@ -75,8 +76,17 @@ pub fn import(
             return ExitCode::from(EXIT_USER_ERROR);
         }
     };
-    for n in &notes {
-        eprintln!("note: {}: {n}", params_path.display());
+    // PX4's defaults for PZ, the axis, CT and KM are the norm, not news: one line unless asked.
+    if verbose || notes.len() <= 1 {
+        for n in &notes {
+            eprintln!("note: {}: {n}", params_path.display());
+        }
+    } else {
+        eprintln!(
+            "note: {}: {} parameters not given took PX4's defaults (--verbose lists them)",
+            params_path.display(),
+            notes.len()
+        );
     }
     // The result must be a spec rotorgen accepts before anything is written. Its problems are
     // reported at the parameter-file lines they come from: the spec was never written, so a
@@ -84,12 +94,33 @@ pub fn import(
     let label = Path::new("<imported spec>");
     if let Err(e) = synth::spec::load_str(label, spec_text.clone()) {
         if let synth::SpecError::Invalid { diagnostics, .. } = &e {
-            for d in diagnostics.iter().filter(|d| d.is_error()) {
-                let line = source_line(&set, &d.field);
+            // A bad --omega-max is the flag's problem, said once, not every rotor's.
+            let errors: Vec<_> = diagnostics.iter().filter(|d| d.is_error()).collect();
+            let flag_wrong =
+                omega_max.is_some() && errors.iter().any(|d| d.field.ends_with(".omega_max"));
+            // ct = CT / omega_max^2, so a wrong --omega-max breaks every ct as well.
+            let from_flag = |d: &&&synth::spec::Diagnostic| {
+                flag_wrong && (d.field.ends_with(".omega_max") || d.field.ends_with(".ct"))
+            };
+            if let (true, Some(w), Some(d)) = (
+                flag_wrong,
+                omega_max,
+                errors.iter().find(|d| d.field.ends_with(".omega_max")),
+            ) {
+                let what = d
+                    .message
+                    .split_once(": ")
+                    .map_or(d.message.as_str(), |(_, m)| m);
                 eprintln!(
-                    "error: {}:line {line}: the imported airframe: `{}`: {}",
+                    "error: --omega-max {w}: {what} (the ct it gives each rotor, PX4's CT / omega_max^2, is then out of range too)"
+                );
+            }
+            for d in errors.iter().filter(|d| !from_flag(d)) {
+                let line = source_line(&set, &d.field);
+                // The message names its field already (`rotor[2].position`: ...).
+                eprintln!(
+                    "error: {}:line {line}: the imported airframe: {}",
                     params_path.display(),
-                    d.field,
                     d.message
                 );
             }

@@ -216,11 +216,8 @@ fn what_px4_cannot_hold_and_what_it_does_not_say_are_clear_errors() {
     // No base: mass, inertia and motor limits are not PX4 parameters.
     let o = rotorgen(&["import", "px4", p, "--omega-max", "1000"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        text(&o.stderr).contains("--base SPEC"),
-        "{}",
-        text(&o.stderr)
-    );
+    // clap says a required flag is missing, and names it.
+    assert!(text(&o.stderr).contains("--base"), "{}", text(&o.stderr));
     // No omega_max at all.
     let o = rotorgen(&["import", "px4", p]);
     assert_eq!(o.status.code(), Some(2));

@@ -454,30 +454,7 @@ pub fn sections(spec: &LoadedSpec, runs: u64) -> Result<Vec<Section>, String> {
             ),
         )?);
     }
-    let gain_rows: Vec<Vec<String>> = d
-        .chains
-        .iter()
-        .map(|c| {
-            let g = &c.chain.gains;
-            let e = |x: f64| {
-                if x == 0.0 {
-                    "-".to_string()
-                } else {
-                    format!("{x:.4e}")
-                }
-            };
-            vec![
-                c.name.to_string(),
-                e(g.rate_kp),
-                e(g.rate_ki),
-                e(g.rate_kd),
-                e(g.attitude_kp),
-                e(g.velocity_kp),
-                e(g.velocity_ki),
-                e(g.position_kp),
-            ]
-        })
-        .collect();
+    let gain_rows = gain_rows(d);
     let pole_outlines = vec![Outline {
         label: "unit circle".into(),
         points: (0..120)
@@ -756,6 +733,37 @@ pub fn sections(spec: &LoadedSpec, runs: u64) -> Result<Vec<Section>, String> {
     Ok(sections)
 }
 
+/// The gains table: one row per axis, `-` for a loop the axis does not have.
+fn gain_rows(d: &synth::control::Design) -> Vec<Vec<String>> {
+    d.chains
+        .iter()
+        .map(|c| {
+            let g = &c.chain.gains;
+            // Only the loops this axis has: yaw has no velocity or position loop, the
+            // vertical axis no rate or attitude loop (their fields hold unused values).
+            let levels: Vec<synth::control::chain::Level> = c.chain.levels().collect();
+            let e = |x: f64, level: synth::control::chain::Level| {
+                if x == 0.0 || !levels.contains(&level) {
+                    "-".to_string()
+                } else {
+                    format!("{x:.4e}")
+                }
+            };
+            use synth::control::chain::Level::{Attitude, Position, Rate, Velocity};
+            vec![
+                c.name.to_string(),
+                e(g.rate_kp, Rate),
+                e(g.rate_ki, Rate),
+                e(g.rate_kd, Rate),
+                e(g.attitude_kp, Attitude),
+                e(g.velocity_kp, Velocity),
+                e(g.velocity_ki, Velocity),
+                e(g.position_kp, Position),
+            ]
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -765,6 +773,26 @@ mod tests {
             .join("../specs")
             .join(name);
         synth::load(&p).expect("example loads")
+    }
+
+    #[test]
+    fn the_gains_table_shows_only_the_loops_each_axis_has() {
+        let spec = load("hexa_x.toml");
+        let rows = gain_rows(&spec.control);
+        let row = |name: &str| rows.iter().find(|r| r[0] == name).expect("row").clone();
+        let yaw = row("yaw");
+        assert!(
+            yaw[1] != "-" && yaw[4] != "-",
+            "yaw has rate and attitude gains: {yaw:?}"
+        );
+        assert_eq!(
+            &yaw[5..],
+            &["-", "-", "-"],
+            "yaw has no velocity or position loop"
+        );
+        let vertical = row("vertical");
+        assert_eq!(&vertical[1..5], &["-", "-", "-", "-"], "{vertical:?}");
+        assert!(vertical[5] != "-" && vertical[7] != "-", "{vertical:?}");
     }
 
     #[test]

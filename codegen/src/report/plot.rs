@@ -186,12 +186,22 @@ pub struct PlaneChart {
     pub markers: Vec<Marker>,
 }
 
-/// Renders a plane chart with the same scale on both axes.
+/// Width of the legend panel beside a plane chart, px.
+const LEGEND_PANEL: u32 = 190;
+
+/// Renders a plane chart with the same scale on both axes. Its legend sits in a panel to the
+/// right of the square plot: drawn inside, it covered the attainable sets it names.
 pub fn plane_chart(c: &PlaneChart, size: u32) -> Result<String> {
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (size, size)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+        let panel = if c.outlines.is_empty() {
+            0
+        } else {
+            LEGEND_PANEL
+        };
+        let whole = SVGBackend::with_string(&mut svg, (size + panel, size)).into_drawing_area();
+        whole.fill(&WHITE).map_err(err)?;
+        let (root, legend) = whole.split_horizontally(size);
         let xs = c
             .outlines
             .iter()
@@ -227,9 +237,14 @@ pub fn plane_chart(c: &PlaneChart, size: u32) -> Result<String> {
             let style = colour(i).stroke_width(if i == 0 { 3 } else { 1 });
             chart
                 .draw_series(LineSeries::new(closed, style))
-                .map_err(err)?
-                .label(o.label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour(i)));
+                .map_err(err)?;
+            let y = 40 + 20 * i as i32;
+            legend
+                .draw(&PathElement::new(vec![(8, y), (26, y)], style))
+                .map_err(err)?;
+            legend
+                .draw(&Text::new(o.label.clone(), (32, y - 7), ("sans-serif", 13)))
+                .map_err(err)?;
         }
         for m in &c.markers {
             if let Some(to) = m.towards {
@@ -253,15 +268,7 @@ pub fn plane_chart(c: &PlaneChart, size: u32) -> Result<String> {
                 ))
                 .map_err(err)?;
         }
-        if !c.outlines.is_empty() {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(err)?;
-        }
-        root.present().map_err(err)?;
+        whole.present().map_err(err)?;
     }
     Ok(svg)
 }
@@ -348,6 +355,35 @@ mod tests {
         assert_eq!(range(std::iter::empty()), (0.0, 1.0));
         let (a, b) = range([0.0, 10.0, f64::NAN].into_iter());
         assert!((a + 0.5).abs() < 1e-12 && (b - 10.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_plane_charts_legend_sits_beside_the_plot_not_on_it() {
+        let square = |label: &str, r: f64| Outline {
+            label: label.into(),
+            points: vec![(-r, -r), (r, -r), (r, r), (-r, r)],
+        };
+        let c = PlaneChart {
+            title: "roll/pitch".into(),
+            x_label: "Mx".into(),
+            y_label: "My".into(),
+            outlines: vec![square("nominal", 1.0), square("rotor 1 stopped", 0.5)],
+            markers: Vec::new(),
+        };
+        let svg = plane_chart(&c, 400).expect("svg");
+        assert!(svg.contains("width=\"590\""), "{}", &svg[..100]);
+        // Every legend label starts right of the 400 px square the data is drawn in.
+        for label in ["nominal", "rotor 1 stopped"] {
+            let at = svg.find(&format!(">\n{label}\n<")).expect("label");
+            let tag = &svg[svg[..at].rfind("<text").expect("text tag")..at];
+            let x: f64 = tag
+                .split("x=\"")
+                .nth(1)
+                .and_then(|t| t.split('"').next())
+                .and_then(|x| x.parse().ok())
+                .expect("x");
+            assert!(x > 400.0, "{label} at x = {x}");
+        }
     }
 
     #[test]
