@@ -97,24 +97,81 @@ pub(super) fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagn
         } else {
             String::new()
         };
-        return Err(vec![Diagnostic::error(
+        let span = first.span().unwrap_or(0..0);
+        let mut out = vec![Diagnostic::error(
             "(syntax)",
-            first.span().unwrap_or(0..0),
+            span.clone(),
             format!(
                 "TOML syntax error: {}{tail}",
                 first.message().trim_end().replace('\n', "; ")
             ),
-        )]);
+        )];
+        // A `]` left out is found only where the next line starts ("missing comma"): point at
+        // the bracket that was never closed as well.
+        if let Some(open) = unclosed_bracket_before(text, span.start) {
+            out.push(Diagnostic::error(
+                "(syntax)",
+                open..open + 1,
+                "TOML syntax error: this `[` is never closed, expected `]` before the line the error above points at".to_string(),
+            ));
+        }
+        return Err(out);
     }
     let mut walker = Walker::default();
     let airframe = walker.document(document.get_ref());
-    let diagnostics = sorted(walker.diagnostics);
+    let diagnostics = sorted(without_echoes(walker.diagnostics, &walker.typos));
     match airframe {
         Some(airframe) if !diagnostics.iter().any(Diagnostic::is_error) => {
             Ok((airframe, diagnostics))
         }
         _ => Err(diagnostics),
     }
+}
+
+/// Drops the errors a misspelt field causes (the field it meant is then "missing", and so is
+/// every rotor parameter a misspelt `[rotor_defaults]` held) and says how many on the typo.
+fn without_echoes(diagnostics: Vec<Diagnostic>, typos: &[(String, String)]) -> Vec<Diagnostic> {
+    let caused_by = |d: &Diagnostic, meant: &str| -> bool {
+        if !d.is_error() {
+            return false;
+        }
+        let missing = d.message.starts_with("missing") || d.message.contains(": missing");
+        let under = d.field == meant || d.field.starts_with(&format!("{meant}."));
+        // A rotor table's parameter that it could have taken from [rotor_defaults].
+        let from_defaults = meant.starts_with("rotor_defaults")
+            && d.field.starts_with("rotor[")
+            && d.message.contains("[rotor_defaults]")
+            && (meant == "rotor_defaults"
+                || d.field.rsplit('.').next() == meant.rsplit('.').next());
+        let no_rotors = (meant == "layout" || meant == "rotor") && d.field == "rotor";
+        (missing && (under || from_defaults)) || (no_rotors && d.message.contains("no rotors:"))
+    };
+    let mut echoes = vec![0usize; typos.len()];
+    let mut kept: Vec<Diagnostic> = Vec::with_capacity(diagnostics.len());
+    for d in diagnostics {
+        match typos.iter().position(|(_, meant)| caused_by(&d, meant)) {
+            Some(t) => echoes[t] += 1,
+            None => kept.push(d),
+        }
+    }
+    for ((typo, _), n) in typos.iter().zip(echoes) {
+        if n == 0 {
+            continue;
+        }
+        if let Some(d) = kept
+            .iter_mut()
+            .find(|d| &d.field == typo && d.message.contains("unknown field"))
+        {
+            let what = if n == 1 {
+                "1 error that follows".to_string()
+            } else {
+                format!("{n} errors that follow")
+            };
+            d.message
+                .push_str(&format!(" (and {what} from it, not shown)"));
+        }
+    }
+    kept
 }
 
 fn sorted(mut diagnostics: Vec<Diagnostic>) -> Vec<Diagnostic> {
@@ -228,6 +285,8 @@ struct Placed {
 #[derive(Default)]
 struct Walker {
     diagnostics: Vec<Diagnostic>,
+    /// Unknown fields with a close known name: `(the misspelt field, the one it likely meant)`.
+    typos: Vec<(String, String)>,
 }
 
 fn join(path: &str, key: &str) -> String {
@@ -257,6 +316,36 @@ fn principal_moments(m: &Matrix3<f64>) -> Option<[f64; 3]> {
     let mut out = [e[0], e[1], e[2]];
     out.sort_by(f64::total_cmp);
     Some(out)
+}
+
+/// The byte offset of the last `[` opening an array value (after `=` on its line, outside
+/// strings and comments) that is still open at `at`, when the array starts on an earlier line.
+fn unclosed_bracket_before(text: &str, at: usize) -> Option<usize> {
+    let at = at.min(text.len());
+    let before = text.get(..at)?;
+    let mut open: Vec<usize> = Vec::new();
+    let mut offset = 0;
+    for line in before.split_inclusive('\n') {
+        let (mut in_string, mut after_equals) = (None::<char>, false);
+        for (i, c) in line.char_indices() {
+            match (in_string, c) {
+                (Some(q), c) if c == q => in_string = None,
+                (Some(_), _) => {}
+                (None, '"' | '\'') => in_string = Some(c),
+                (None, '#') => break,
+                (None, '=') => after_equals = true,
+                (None, '[') if after_equals || !open.is_empty() => open.push(offset + i),
+                (None, ']') => {
+                    open.pop();
+                }
+                _ => {}
+            }
+        }
+        offset += line.len();
+    }
+    let last = *open.last()?;
+    // Only a bracket from an earlier line: on the error's own line the message says enough.
+    before[last..].contains('\n').then_some(last)
 }
 
 /// A number quoted as written: 1.6e-7 rather than 0.00000016.
@@ -325,6 +414,9 @@ impl Walker {
                 None => String::new(),
             };
             let field = join(path, name);
+            if let Some((_, meant)) = closest {
+                self.typos.push((field.clone(), join(path, meant)));
+            }
             self.error(
                 &field,
                 key.span(),
