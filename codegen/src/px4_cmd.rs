@@ -56,6 +56,9 @@ pub fn import(
             return ExitCode::from(EXIT_USER_ERROR);
         }
     };
+    for n in &set.notes {
+        eprintln!("note: {}:{n}", params_path.display());
+    }
     let base = match base.map(load_spec).transpose() {
         Ok(b) => b,
         Err(code) => return code,
@@ -77,15 +80,22 @@ pub fn import(
         }
     };
     // PX4's defaults for PZ, the axis, CT and KM are the norm, not news: one line unless asked.
-    if verbose || notes.len() <= 1 {
-        for n in &notes {
+    let (defaults, other): (Vec<&String>, Vec<&String>) = notes
+        .iter()
+        .partition(|n| n.contains("not given: PX4's default"));
+    for n in other {
+        let sep = if n.starts_with("line ") { "" } else { " " };
+        eprintln!("note: {}:{sep}{n}", params_path.display());
+    }
+    if verbose || defaults.len() <= 1 {
+        for n in &defaults {
             eprintln!("note: {}: {n}", params_path.display());
         }
     } else {
         eprintln!(
             "note: {}: {} parameters not given took PX4's defaults (--verbose lists them)",
             params_path.display(),
-            notes.len()
+            defaults.len()
         );
     }
     // The result must be a spec rotorgen accepts before anything is written. Its problems are

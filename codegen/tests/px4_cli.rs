@@ -142,10 +142,23 @@ fn a_hand_written_px4_quad_x_imports_to_the_hand_derived_matrix() {
         "1000",
         "--out",
         out.to_str().expect("path"),
+        "--verbose",
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    // The defaults used are said, not silent.
+    // The defaults used are said, not silent: each one with --verbose, else one summary line.
     assert!(text(&o.stderr).contains("CA_ROTOR0_AZ not given: PX4's default -1"));
+    let quiet = rotorgen(&[
+        "import",
+        "px4",
+        params.to_str().expect("path"),
+        "--base",
+        base.to_str().expect("path"),
+        "--name",
+        "px4_quad",
+    ]);
+    let notes = text(&quiet.stderr);
+    assert_eq!(notes.lines().count(), 1, "{notes}");
+    assert!(notes.contains("parameters not given took PX4's defaults (--verbose lists them)"));
     let o = rotorgen(&["check", out.to_str().expect("path"), "--json"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
@@ -218,16 +231,19 @@ fn what_px4_cannot_hold_and_what_it_does_not_say_are_clear_errors() {
     assert_eq!(o.status.code(), Some(2));
     // clap says a required flag is missing, and names it.
     assert!(text(&o.stderr).contains("--base"), "{}", text(&o.stderr));
-    // No omega_max at all.
-    let o = rotorgen(&["import", "px4", p]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(
-        text(&o.stderr).contains("--omega-max"),
-        "{}",
-        text(&o.stderr)
-    );
+    // The help says --base is required.
+    let o = rotorgen(&["import", "px4", "--help"]);
+    assert!(text(&o.stdout).contains("--base <SPEC>") && text(&o.stdout).contains("Required"));
+    assert!(!text(&o.stdout).contains("[--base"), "{}", text(&o.stdout));
     // An unreadable file.
-    let o = rotorgen(&["import", "px4", "/nonexistent.params", "--omega-max", "1"]);
+    let base = root().join("specs/quad_x.toml");
+    let o = rotorgen(&[
+        "import",
+        "px4",
+        "/nonexistent.params",
+        "--base",
+        base.to_str().expect("path"),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     // More rotors than PX4 holds.
     let tmp = tempfile::tempdir().expect("tmp");

@@ -133,14 +133,13 @@ pub fn rotors(set: &ParamSet) -> Result<(Vec<Px4Rotor>, Vec<String>), Vec<String
             }
             (*value as usize, *line)
         }
-        None => {
-            return Err(vec![
-                "CA_ROTOR_COUNT is missing: expected the number of rotors (PX4's control \
-                 allocation parameters)"
-                    .into(),
-            ]);
-        }
+        None => return Err(vec![missing_geometry(set)]),
     };
+    if let Some((line, mixer)) = set.mixers.first() {
+        notes.push(format!(
+            "line {line}: `set MIXER {mixer}` ignored: the CA_ROTOR parameters give the geometry"
+        ));
+    }
     // PX4 lets a motor reverse (CA_R_REV, a bit per rotor) to push both ways; rotorgen's
     // rotors make thrust along their axis only (0 <= omega_min), so such an airframe would
     // be analysed, designed and flown as something it is not.
@@ -383,4 +382,22 @@ pub fn name_from_file(source: &Path, avoid: &str) -> String {
         name.push_str("_px4");
     }
     name
+}
+
+/// Why a file without `CA_ROTOR_COUNT` has no geometry rotorgen can read: a legacy mixer
+/// (PX4 before 1.13 named a mixer file instead of listing the rotors), a defaults script that
+/// is not followed, or simply nothing.
+fn missing_geometry(set: &ParamSet) -> String {
+    if let Some((line, mixer)) = set.mixers.first() {
+        return format!(
+            "line {line}: legacy mixer airframe: `set MIXER {mixer}` names one of PX4's mixer geometry files (PX4 before 1.13), and rotorgen reads the rotors from the CA_ROTOR parameters of PX4 1.13 and later; expected CA_ROTOR_COUNT and CA_ROTORn_PX/PY/... (set the airframe up in a current PX4 and export its parameters)"
+        );
+    }
+    if let Some((line, target)) = set.includes.first() {
+        return format!(
+            "line {line}: CA_ROTOR_COUNT is missing: this airframe takes everything from `{target}`, which is not followed (rotorgen reads one file); expected the CA_ROTOR parameters in this file (export them from QGroundControl)"
+        );
+    }
+    "CA_ROTOR_COUNT is missing: expected the number of rotors (PX4's control allocation parameters)"
+        .into()
 }

@@ -30,6 +30,14 @@ pub struct ParamSet {
     pub format: Format,
     /// Parameters by name.
     pub params: BTreeMap<String, Param>,
+    /// Scripts a start-up script includes (`. ${R}etc/init.d/rc.mc_defaults`), by line: not
+    /// followed (rotorgen reads one file).
+    pub includes: Vec<(usize, String)>,
+    /// Legacy mixers a start-up script names (`set MIXER quad_x`, PX4 before 1.13), by line;
+    /// `skip` and `none` are left out.
+    pub mixers: Vec<(usize, String)>,
+    /// What the reader did not apply and says so: each line once.
+    pub notes: Vec<String>,
 }
 
 /// A problem at one line of a parameter file.
@@ -75,10 +83,14 @@ fn content(line: &str) -> &str {
 
 /// Parses `text`, reporting every problem with its line.
 pub fn parse(text: &str) -> Result<ParamSet, Vec<LineError>> {
-    let script = text.lines().any(|l| {
-        let c = content(l);
-        c.starts_with("param set ") || c.starts_with("param set-default ")
-    });
+    let script = text.starts_with("#!")
+        || text.lines().any(|l| {
+            let c = content(l);
+            c.starts_with("param set ")
+                || c.starts_with("param set-default ")
+                || c.starts_with(". ")
+                || c.starts_with("set MIXER")
+        });
     let format = if script {
         Format::Script
     } else {
@@ -102,13 +114,16 @@ pub fn parse(text: &str) -> Result<ParamSet, Vec<LineError>> {
         return Err(vec![LineError {
             line: i + 1,
             message: format!(
-                "found the parameter-file line {:?} in a file that also has start-up script                  lines (`param set`, first at line {script_line}); expected one format:                  `vehicle component NAME VALUE TYPE` lines or `param set-default NAME VALUE`                  lines",
+                "found the parameter-file line {:?} in a file that also has start-up script lines (`param set`, first at line {script_line}); expected one format: `vehicle component NAME VALUE TYPE` lines or `param set-default NAME VALUE` lines",
                 content(l)
             ),
         }]);
     }
     let mut params: BTreeMap<String, Param> = BTreeMap::new();
     let mut errors = Vec::new();
+    let (mut includes, mut mixers, mut notes) = (Vec::new(), Vec::new(), Vec::new());
+    // Open `if` blocks: the line each opened at and its condition.
+    let mut conditions: Vec<(usize, String)> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let c = content(raw);
@@ -116,6 +131,21 @@ pub fn parse(text: &str) -> Result<ParamSet, Vec<LineError>> {
             continue;
         }
         let fields: Vec<&str> = c.split_whitespace().collect();
+        if format == Format::Script
+            && let Some(handled) = shell_line(
+                &fields,
+                c,
+                line,
+                &mut includes,
+                &mut mixers,
+                &mut conditions,
+            )
+        {
+            if let Some(note) = handled {
+                notes.push(note);
+            }
+            continue;
+        }
         let (name, value) = match format {
             Format::Script => match fields.as_slice() {
                 ["param", "set" | "set-default", name, value] => (*name, *value),
@@ -170,6 +200,25 @@ pub fn parse(text: &str) -> Result<ParamSet, Vec<LineError>> {
                 continue;
             }
         };
+        // PX4 evaluates a condition rotorgen cannot (the board, an autoconfig flag): a
+        // geometry parameter inside one would be applied or not by chance, so it is refused.
+        if let Some((opened, condition)) = conditions.last()
+            && name.starts_with("CA_")
+        {
+            // One error per block, at its first geometry parameter.
+            if !errors
+                .iter()
+                .any(|e: &LineError| e.message.contains(&format!("opened at line {opened}:")))
+            {
+                errors.push(LineError {
+                    line,
+                    message: format!(
+                        "{name} is set inside the conditional block `{condition}` opened at line {opened}: rotorgen does not evaluate start-up script conditions, so it cannot tell whether PX4 applies it or the CA_ parameters after it in the block; expected the CA_ parameters outside `if` blocks (or export them from QGroundControl as a parameter file)"
+                    ),
+                });
+            }
+            continue;
+        }
         if let Some(first) = params.get(name) {
             errors.push(LineError {
                 line,
@@ -182,10 +231,60 @@ pub fn parse(text: &str) -> Result<ParamSet, Vec<LineError>> {
         }
         params.insert(name.to_string(), Param { value, line });
     }
+    if let Some((opened, condition)) = conditions.last() {
+        errors.push(LineError {
+            line: *opened,
+            message: format!("the conditional block `{condition}` is never closed; expected `fi`"),
+        });
+    }
     if errors.is_empty() {
-        Ok(ParamSet { format, params })
+        Ok(ParamSet {
+            format,
+            params,
+            includes,
+            mixers,
+            notes,
+        })
     } else {
         Err(errors)
+    }
+}
+
+/// A start-up script's shell line other than `param set`: `Some(note)` when it is handled
+/// (an include or a mixer recorded, a conditional block opened or closed, other shell
+/// skipped), `None` for a `param` line, which the caller reads.
+fn shell_line(
+    fields: &[&str],
+    c: &str,
+    line: usize,
+    includes: &mut Vec<(usize, String)>,
+    mixers: &mut Vec<(usize, String)>,
+    conditions: &mut Vec<(usize, String)>,
+) -> Option<Option<String>> {
+    match fields {
+        ["param", ..] => None,
+        ["." | "source" | "sh", target, ..] => {
+            includes.push((line, (*target).to_string()));
+            Some(Some(format!(
+                "line {line}: `{c}` includes another script, which is not followed: rotorgen reads this file only"
+            )))
+        }
+        ["set", "MIXER" | "MIXER_AUX", name, ..] => {
+            if !matches!(*name, "skip" | "none") {
+                mixers.push((line, (*name).to_string()));
+            }
+            Some(None)
+        }
+        ["if", ..] => {
+            conditions.push((line, c.trim_end_matches("; then").to_string()));
+            Some(None)
+        }
+        ["fi", ..] => {
+            conditions.pop();
+            Some(None)
+        }
+        // `then`, `else`, variable assignments, `echo`, ...: shell that sets no parameter.
+        _ => Some(None),
     }
 }
 

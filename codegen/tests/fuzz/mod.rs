@@ -82,7 +82,7 @@ fn files_in(dir: &Path, ext: &str) -> Vec<PathBuf> {
 }
 
 /// Every example spec and fixture: `specs/`, `tests/malformed/`, `tests/allocation/`,
-/// `tests/hostile/`, and the PX4 parameter files under `tests/px4/`.
+/// `tests/hostile/`, and the PX4 parameter files and start-up scripts under `tests/px4/`.
 pub fn seeds() -> Vec<Seed> {
     let r = repo();
     let mut out = Vec::new();
@@ -102,14 +102,21 @@ pub fn seeds() -> Vec<Seed> {
             });
         }
     }
-    for dir in ["tests/px4", "tests/px4/malformed", "tests/hostile"] {
-        for path in files_in(&r.join(dir), "params") {
+    for dir in [
+        "tests/px4",
+        "tests/px4/malformed",
+        "tests/px4/airframes",
+        "tests/hostile",
+    ] {
+        let mut paths = files_in(&r.join(dir), "params");
+        paths.extend(files_in(&r.join(dir), "sh"));
+        for path in paths {
             let text = std::fs::read_to_string(&path).unwrap_or_default();
             out.push(Seed {
                 path,
                 text,
                 px4: true,
-                valid: dir == "tests/px4",
+                valid: dir == "tests/px4" || dir == "tests/px4/airframes",
             });
         }
     }
