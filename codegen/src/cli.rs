@@ -126,8 +126,9 @@ pub enum Command {
         /// Generate a crate for every `.toml` spec in this directory.
         #[arg(long, value_name = "DIR", conflicts_with = "spec")]
         all: Option<PathBuf>,
-        /// The crate's directory (one spec only). Inside a rotorgen checkout it must be a
-        /// workspace member (`generated/*`) to build; elsewhere it builds on its own.
+        /// The crate's directory (one spec only). Under a checkout's `generated/` it is a
+        /// workspace member; anywhere else it is its own workspace and builds there, outside a
+        /// checkout with absolute paths to the runtime (it still builds when moved).
         #[arg(long, value_name = "DIR", conflicts_with = "all")]
         out: Option<PathBuf>,
         /// Write nothing; exit 1 when a generated file differs from what the spec gives.

@@ -139,9 +139,30 @@ fn plan(spec: &Path, out: Option<&Path>) -> Result<Planned, (u8, String)> {
             ),
         )
     })?;
+    // Inside the checkout that holds it, a crate under generated/ is a workspace member and
+    // refers to the runtime by a relative path (reproducible, checked in). Anywhere else it is
+    // its own workspace; outside a checkout the paths are absolute, so the crate still builds
+    // when moved (it then depends on where the rotorgen checkout is).
+    let enclosing = abs.ancestors().skip(1).any(|d| d == root);
+    let member = enclosing
+        && abs
+            .strip_prefix(&root)
+            .is_ok_and(|rel| rel.parent() == Some(Path::new("generated")));
+    let (runtime, synth_crate) = if enclosing {
+        (
+            relative(&abs, &root.join("runtime")),
+            relative(&abs, &root.join("synth")),
+        )
+    } else {
+        (
+            root.join("runtime").to_string_lossy().replace('\\', "/"),
+            root.join("synth").to_string_lossy().replace('\\', "/"),
+        )
+    };
     let settings = GenerateSettings::default()
-        .runtime_path(relative(&abs, &root.join("runtime")))
-        .synth_path(relative(&abs, &root.join("synth")));
+        .runtime_path(runtime)
+        .synth_path(synth_crate)
+        .standalone(!member);
     let krate = generate(&loaded, &settings).map_err(|e| (EXIT_INTERNAL, format!("error: {e}")))?;
     Ok(Planned {
         spec: spec.to_path_buf(),

@@ -577,3 +577,58 @@ fn check_and_simulate_agree_on_a_failure_that_gives_up_yaw() {
     assert_eq!(run["yaw_given_up"], false);
     assert_eq!(run["envelope_ok"], true, "{run}");
 }
+
+fn cargo_build(dir: &Path, target: &Path) -> std::process::Output {
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(["build", "--offline", "--quiet"])
+        .current_dir(dir)
+        .env("CARGO_TARGET_DIR", target)
+        .output()
+        .expect("run cargo")
+}
+
+/// Issue 15 item 6: a crate generated anywhere builds: inside the checkout but outside
+/// generated/ it is its own workspace; outside the checkout it refers to the runtime by an
+/// absolute path, so it still builds after it is moved.
+#[test]
+fn a_crate_generated_anywhere_builds_and_still_builds_when_moved() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let target = tmp.path().join("target");
+    // Outside the checkout, then moved.
+    let out = tmp.path().join("made_here");
+    let r = rotorgen(&[
+        "generate",
+        "specs/quad_x.toml",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let manifest = std::fs::read_to_string(out.join("Cargo.toml")).expect("manifest");
+    assert!(manifest.contains("[workspace]"), "{manifest}");
+    let moved = tmp.path().join("elsewhere/quad");
+    std::fs::create_dir_all(moved.parent().expect("parent")).expect("dir");
+    std::fs::rename(&out, &moved).expect("move");
+    let b = cargo_build(&moved, &target);
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    // Inside the checkout, outside generated/ (target/ is ignored by git).
+    let inside = root().join(format!("target/rotorgen-test-{}/quad", std::process::id()));
+    let r = rotorgen(&[
+        "generate",
+        "specs/quad_x.toml",
+        "--out",
+        inside.to_str().expect("path"),
+    ]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let manifest = std::fs::read_to_string(inside.join("Cargo.toml")).expect("manifest");
+    assert!(
+        manifest.contains("[workspace]") && manifest.contains("\"../../../runtime\""),
+        "{manifest}"
+    );
+    let b = cargo_build(&inside, &target);
+    let _ = std::fs::remove_dir_all(inside.parent().expect("parent"));
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    // The checked-in crates are members and have no [workspace] of their own.
+    let member =
+        std::fs::read_to_string(root().join("generated/quad_x/Cargo.toml")).expect("manifest");
+    assert!(!member.contains("[workspace]"));
+}

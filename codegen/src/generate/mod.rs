@@ -28,6 +28,9 @@ pub struct GenerateSettings {
     pub runtime_path: String,
     /// Path of the `synth` crate (the simulator its tests fly) relative to the crate.
     pub synth_path: String,
+    /// The crate declares its own `[workspace]` (with `ffi/` as member) because it is not a
+    /// member of a rotorgen workspace (`generated/*` of a checkout).
+    pub standalone: bool,
 }
 
 impl Default for GenerateSettings {
@@ -36,6 +39,7 @@ impl Default for GenerateSettings {
         Self {
             runtime_path: "../../runtime".into(),
             synth_path: "../../synth".into(),
+            standalone: false,
         }
     }
 }
@@ -44,6 +48,12 @@ impl GenerateSettings {
     /// Sets [`GenerateSettings::runtime_path`].
     pub fn runtime_path(mut self, path: impl Into<String>) -> Self {
         self.runtime_path = path.into();
+        self
+    }
+
+    /// Sets [`GenerateSettings::standalone`].
+    pub fn standalone(mut self, standalone: bool) -> Self {
+        self.standalone = standalone;
         self
     }
 

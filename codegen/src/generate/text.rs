@@ -15,6 +15,9 @@ struct CargoToml<'a> {
     description: String,
     runtime_path: String,
     synth_path: String,
+    /// The crate is its own workspace (with its ffi/ sibling as member): it is not a member of
+    /// the rotorgen workspace it was generated in, or there is none around it.
+    standalone: bool,
 }
 
 #[derive(Template)]
@@ -152,6 +155,7 @@ pub fn cargo_toml(f: &Facts) -> Result<String, GenerateError> {
             description: toml_string(&description),
             runtime_path: toml_string(&f.settings.runtime_path),
             synth_path: toml_string(&f.settings.synth_path),
+            standalone: f.settings.standalone,
         },
     )
 }
