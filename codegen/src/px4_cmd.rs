@@ -51,13 +51,13 @@ pub fn import(
         Ok(s) => s,
         Err(errors) => {
             for e in &errors {
-                eprintln!("error: {}:{e}", params_path.display());
+                eprintln!("error: {}", at(params_path, &e.to_string()));
             }
             return ExitCode::from(EXIT_USER_ERROR);
         }
     };
     for n in &set.notes {
-        eprintln!("note: {}:{n}", params_path.display());
+        eprintln!("note: {}", at(params_path, n));
     }
     let base = match base.map(load_spec).transpose() {
         Ok(b) => b,
@@ -72,9 +72,7 @@ pub fn import(
         Ok(r) => r,
         Err(errors) => {
             for e in &errors {
-                // Located errors read `FILE:line N: ...`, as the parser's do.
-                let sep = if e.starts_with("line ") { "" } else { " " };
-                eprintln!("error: {}:{sep}{e}", params_path.display());
+                eprintln!("error: {}", at(params_path, e));
             }
             return ExitCode::from(EXIT_USER_ERROR);
         }
@@ -84,8 +82,7 @@ pub fn import(
         .iter()
         .partition(|n| n.contains("not given: PX4's default"));
     for n in other {
-        let sep = if n.starts_with("line ") { "" } else { " " };
-        eprintln!("note: {}:{sep}{n}", params_path.display());
+        eprintln!("note: {}", at(params_path, n));
     }
     if verbose || defaults.len() <= 1 {
         for n in &defaults {
@@ -129,7 +126,7 @@ pub fn import(
                 let line = source_line(&set, &d.field);
                 // The message names its field already (`rotor[2].position`: ...).
                 eprintln!(
-                    "error: {}:line {line}: the imported airframe: {}",
+                    "error: {}:{line}:1: the imported airframe: {}",
                     params_path.display(),
                     d.message
                 );
@@ -145,6 +142,17 @@ pub fn import(
     emit(&spec_text, out)
 }
 
+/// `FILE:LINE:1: message` for a message about one line (`line N: ...` from the reader and the
+/// converter), the same shape as a spec's `FILE:LINE:COLUMN:`; `FILE: message` otherwise.
+fn at(path: &Path, message: &str) -> String {
+    let located = message.strip_prefix("line ").and_then(|rest| {
+        let (n, text) = rest.split_once(": ")?;
+        let n: usize = n.parse().ok()?;
+        Some(format!("{}:{n}:1: {text}", path.display()))
+    });
+    located.unwrap_or_else(|| format!("{}: {message}", path.display()))
+}
+
 /// Largest parameter file read, bytes: a full PX4 parameter dump is about 60 KB.
 const MAX_PARAMS_BYTES: u64 = 1024 * 1024;
 
@@ -158,7 +166,7 @@ fn read_params(path: &Path) -> Result<String, String> {
         let valid = String::from_utf8_lossy(&err.as_bytes()[..offset]).into_owned();
         let (line, column) = synth::spec::line_column(&valid, offset);
         format!(
-            "{}:line {line}: the PX4 parameters are not valid UTF-8 text (column {column}, byte {offset}); expected a text file",
+            "{}:{line}:{column}: the PX4 parameters are not valid UTF-8 text (byte {offset}); expected a text file",
             path.display()
         )
     })

@@ -213,11 +213,14 @@ fn malformed_parameter_files_are_errors_with_line_numbers() {
         assert_eq!(o.status.code(), Some(2), "{}", f.display());
         let err = text(&o.stderr);
         assert!(err.contains(expect), "{}: {err}", f.display());
-        assert!(
-            err.contains("line "),
-            "{}: no line number: {err}",
-            f.display()
-        );
+        // Located as a spec's errors are: FILE:LINE:COLUMN:.
+        let name = f.display().to_string();
+        let located = err.lines().any(|l| {
+            l.strip_prefix(&format!("error: {name}:"))
+                .and_then(|rest| rest.split(':').next())
+                .is_some_and(|n| n.parse::<usize>().is_ok())
+        });
+        assert!(located, "{}: no FILE:LINE: position: {err}", f.display());
         assert!(o.stdout.is_empty(), "{}: wrote a spec", f.display());
     }
 }

@@ -2,7 +2,7 @@
 #
 # rotorgen fixture: PX4's init.d/airframes/10016_3dr_iris before 1.13 (3DR Iris Quadrotor):
 # rate-loop gains as parameters, the geometry as the legacy mixer quad_w.
-# expect: refused: line 14: legacy mixer airframe: `set MIXER quad_w`
+# expect: refused: 14:1: legacy mixer airframe: `set MIXER quad_w`
 #
 # @name 3DR Iris Quadrotor
 # @type Quadrotor Wide

@@ -2,7 +2,7 @@
 #
 # rotorgen fixture: PX4's init.d-posix/airframes/10019_omnicopter (6DoF Omnicopter SITL):
 # eight rotors on tilted, opposing axes, all reversible (CA_R_REV 255).
-# expect: refused: line 13: CA_R_REV = 255: reversible rotors
+# expect: refused: 13:1: CA_R_REV = 255: reversible rotors
 #
 # @name 6DoF Omnicopter SITL
 # @type Quadrotor Wide

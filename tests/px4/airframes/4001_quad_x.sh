@@ -3,7 +3,7 @@
 # rotorgen fixture: PX4's ROMFS/px4fmu_common/init.d/airframes/4001_quad_x as of PX4 1.14
 # (Generic Quadcopter), a generic frame whose start-up script only includes a defaults
 # script: the geometry is not in the file.
-# expect: refused: line 26: CA_ROTOR_COUNT is missing: this airframe takes everything from
+# expect: refused: 26:1: CA_ROTOR_COUNT is missing: this airframe takes everything from
 #
 # @name Generic Quadcopter
 #

@@ -4,7 +4,7 @@
 # X: hubs 0.159 m along each body axis) in the PX4 1.8 layout, where the parameters sat in an
 # `if [ $AUTOCNF = yes ]` block, here with the rotors written as CA_ parameters inside it.
 # rotorgen cannot evaluate the condition, so it refuses rather than half-apply the block.
-# expect: refused: line 16: CA_ROTOR_COUNT is set inside the conditional block `if [ $AUTOCNF = yes ]`
+# expect: refused: 16:1: CA_ROTOR_COUNT is set inside the conditional block `if [ $AUTOCNF = yes ]`
 #
 # @name DJI Flame Wheel F450
 # @type Quadrotor x
