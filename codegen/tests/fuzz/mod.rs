@@ -160,52 +160,13 @@ const EXTREMES: &[&str] = &[
     "1e100",
 ];
 
-const KEYS: &[&str] = &[
-    "name",
-    "description",
-    "mass",
-    "inertia",
-    "gravity",
-    "drag",
-    "ct",
-    "cm",
-    "omega_min",
-    "omega_max",
-    "time_constant",
-    "max_acceleration",
-    "esc",
-    "count",
-    "radius",
-    "first_angle_deg",
-    "spin",
-    "z",
-    "position",
-    "axis",
-    "priority",
-    "regularization",
-    "rate_hz",
-    "attitude_hz",
-    "position_hz",
-    "max_tilt_deg",
-    "max_rate_dps",
-    "max_speed",
-    "max_accel",
-    "rate_bandwidth_hz",
-    "attitude_bandwidth_hz",
-    "velocity_bandwidth_hz",
-    "position_bandwidth_hz",
-    "attitude",
-    "synthesis",
-    "rotor_speed_feedback",
-    "a",
-    "b",
-    "fx",
-    "fy",
-    "fz",
-    "mx",
-    "my",
-    "mz",
-];
+/// Field names to insert: every one a spec may hold (from the parser itself), and a few it
+/// may not.
+fn keys() -> Vec<&'static str> {
+    let mut k = synth::spec::field_names();
+    k.extend(["omega_mx", "rotor_default", "Mass", "extra"]);
+    k
+}
 
 const HEADERS: &[&str] = &[
     "[body]",
@@ -266,7 +227,8 @@ fn value(rng: &mut ChaCha8Rng) -> String {
             rng.random::<f64>() * 10f64.powi(rng.random_range(-12..12))
         ),
         4 => {
-            let k = KEYS[rng.random_range(0..KEYS.len())];
+            let keys = keys();
+            let k = keys[rng.random_range(0..keys.len())];
             format!(
                 "{{ {k} = {} }}",
                 EXTREMES[rng.random_range(0..EXTREMES.len())]
@@ -390,7 +352,8 @@ fn mutate(text: &str, px4: bool, rng: &mut ChaCha8Rng) -> String {
             } else if rng.random_bool(0.25) {
                 HEADERS[rng.random_range(0..HEADERS.len())].to_string()
             } else {
-                format!("{} = {}", KEYS[rng.random_range(0..KEYS.len())], value(rng))
+                let keys = keys();
+                format!("{} = {}", keys[rng.random_range(0..keys.len())], value(rng))
             };
             let at = if v.is_empty() { 0 } else { pick_line(rng) + 1 };
             v.insert(at.min(v.len()), line);
@@ -439,9 +402,10 @@ fn mutate(text: &str, px4: bool, rng: &mut ChaCha8Rng) -> String {
             let mut v = owned();
             let pad = " ".repeat(rng.random_range(60_000..80_000));
             let at = if v.is_empty() { 0 } else { pick_line(rng) };
+            let keys = keys();
             let line = format!(
                 "{pad}{} = {}",
-                KEYS[rng.random_range(0..KEYS.len())],
+                keys[rng.random_range(0..keys.len())],
                 value(rng)
             );
             v.insert(at.min(v.len()), line);
@@ -455,12 +419,20 @@ pub fn mutant(seeds: &[Seed], seed: u64, case: u64) -> (usize, String) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ case.wrapping_mul(0x9E37_79B9_7F4A_7C15));
     // Most mutants start from a valid example, so that many get past the parser and reach
     // the design, the generator and the simulator; the rest from any fixture.
-    let valid: Vec<usize> = (0..seeds.len()).filter(|&i| seeds[i].valid).collect();
-    let which = if !valid.is_empty() && rng.random_bool(0.6) {
-        valid[rng.random_range(0..valid.len())]
-    } else {
-        rng.random_range(0..seeds.len())
+    let pick = |rng: &mut ChaCha8Rng, px4: bool| {
+        let valid: Vec<usize> = (0..seeds.len())
+            .filter(|&i| seeds[i].valid && seeds[i].px4 == px4)
+            .collect();
+        (!valid.is_empty()).then(|| valid[rng.random_range(0..valid.len())])
     };
+    // Half from a valid example spec, a sixth from a PX4 file that imports, the rest from any
+    // seed (fixtures that are refused included).
+    let which = match rng.random_range(0..6) {
+        0..=2 => pick(&mut rng, false),
+        3 => pick(&mut rng, true),
+        _ => None,
+    }
+    .unwrap_or_else(|| rng.random_range(0..seeds.len()));
     let s = &seeds[which];
     let mut text = s.text.clone();
     let edits = match rng.random_range(0..8) {

@@ -359,6 +359,11 @@ pub fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagnostic>>
     parse::parse(text)
 }
 
+/// Every field name a spec may hold, in any of its tables, sorted.
+pub fn field_names() -> Vec<&'static str> {
+    parse::field_names()
+}
+
 /// Reads, parses and fully validates (fields and physics) the spec at `path`.
 pub fn load(path: &Path) -> Result<LoadedSpec, SpecError> {
     let read_error = |source| SpecError::Read {

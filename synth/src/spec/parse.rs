@@ -57,6 +57,25 @@ const PRIORITY_FIELDS: &[&str] = &["fx", "fy", "fz", "mx", "my", "mz"];
 const LAYOUT_FIELDS: &[&str] = &["count", "radius", "first_angle_deg", "spin", "z"];
 const ROTOR_GEOMETRY_FIELDS: &[&str] = &["position", "axis", "spin"];
 
+/// Every field name a spec may hold, in any table (for tools that write or mutate specs).
+pub(super) fn field_names() -> Vec<&'static str> {
+    let mut all: Vec<&'static str> = [
+        TOP_FIELDS,
+        BODY_FIELDS,
+        PARAM_FIELDS,
+        ESC_FIELDS,
+        ALLOCATION_FIELDS,
+        CONTROL_FIELDS,
+        PRIORITY_FIELDS,
+        LAYOUT_FIELDS,
+        ROTOR_GEOMETRY_FIELDS,
+    ]
+    .concat();
+    all.sort_unstable();
+    all.dedup();
+    all
+}
+
 /// Longest accepted `name`, in characters.
 const MAX_NAME_LEN: usize = 48;
 
