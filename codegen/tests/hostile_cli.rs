@@ -632,3 +632,123 @@ fn a_crate_generated_anywhere_builds_and_still_builds_when_moved() {
         std::fs::read_to_string(root().join("generated/quad_x/Cargo.toml")).expect("manifest");
     assert!(!member.contains("[workspace]"));
 }
+
+/// Bad argument lists (as the mutation campaign's 72 did): each exits 2 with a message on
+/// stderr, never a panic, a hang or exit 1.
+#[test]
+fn bad_argument_lists_exit_2() {
+    let h = "specs/hexa_x.toml";
+    let lists: Vec<Vec<&str>> = vec![
+        vec![],
+        vec!["frobnicate"],
+        vec!["check"],
+        vec!["check", h, "--jsn"],
+        vec!["check", "/nonexistent.toml"],
+        vec!["check", "specs"],
+        vec!["check", ""],
+        vec!["linearize", h, "--dt", "abc"],
+        vec!["linearize", h, "--dt", "inf"],
+        vec!["linearize", h, "--velocity", "1,2"],
+        vec!["linearize", h, "--velocity", "nan,0,0"],
+        vec!["linearize", h, "--velocity", "1e300,0,0"],
+        vec!["linearize", h, "--yaw-deg", "inf"],
+        vec!["allocate", h],
+        vec!["allocate", h, "--wrench", ""],
+        vec!["allocate", h, "--wrench", "1,2,3"],
+        vec!["allocate", h, "--wrench", "0,0,-14.7,0,0,nan"],
+        vec![
+            "allocate",
+            h,
+            "--wrench",
+            "0,0,-14.7,0,0,0",
+            "--failed",
+            "0",
+        ],
+        vec![
+            "allocate",
+            h,
+            "--wrench",
+            "0,0,-14.7,0,0,0",
+            "--failed",
+            "7",
+        ],
+        vec![
+            "allocate",
+            h,
+            "--wrench",
+            "0,0,-14.7,0,0,0",
+            "--failed",
+            "1,2,3,4,5,6",
+        ],
+        vec![
+            "allocate",
+            h,
+            "--wrench",
+            "0,0,-14.7,0,0,0",
+            "--failed",
+            "-1",
+        ],
+        vec!["simulate", h],
+        vec!["simulate", h, "--scenario", "loop_the_loop"],
+        vec!["simulate", h, "--scenario", "rotor_failure_0"],
+        vec!["simulate", h, "--scenario", "rotor_failure_7"],
+        vec!["simulate", h, "--scenario", "hover", "--plot", "x.png"],
+        vec!["simulate", h, "--scenario", "hover", "--csv", "specs"],
+        vec!["generate"],
+        vec!["generate", h, "--all", "specs"],
+        vec!["generate", "--all", "/nonexistent"],
+        vec!["generate", "--all", "codegen/src"],
+        vec!["verify", h, "--runs", "abc"],
+        vec!["verify", h, "--runs", "-1"],
+        vec!["verify", h, "--jobs", "0", "--runs", "1"],
+        vec!["report", h, "--runs", "1000000"],
+        vec!["report", h, "--out", "specs", "--runs", "0"],
+        vec!["import", "px4"],
+        vec!["import", "px4", "tests/px4/quad_x_px4_defaults.params"],
+        vec![
+            "import",
+            "px4",
+            "tests/px4/quad_x_px4_defaults.params",
+            "--base",
+            h,
+            "--omega-max",
+            "-5",
+        ],
+        vec![
+            "import",
+            "px4",
+            "tests/px4/quad_x_px4_defaults.params",
+            "--base",
+            h,
+            "--omega-max",
+            "nan",
+        ],
+        vec![
+            "import",
+            "px4",
+            "tests/px4/quad_x_px4_defaults.params",
+            "--base",
+            h,
+            "--name",
+            "Bad Name",
+        ],
+        vec![
+            "import",
+            "px4",
+            "tests/px4/quad_x_px4_defaults.params",
+            "--base",
+            h,
+            "--name",
+            "fn",
+        ],
+        vec!["import", "px4", h, "--base", h],
+        vec!["import", "ardupilot", "x"],
+        vec!["export", "px4", h, "--format", "yaml"],
+        vec!["export", "px4", "/nonexistent.toml"],
+    ];
+    for args in lists {
+        let r = rotorgen(&args);
+        assert_eq!(r.code, Some(2), "{args:?}: exit {:?}\n{}", r.code, r.stderr);
+        assert!(!r.stderr.trim().is_empty(), "{args:?}: no message");
+    }
+}
