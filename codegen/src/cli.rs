@@ -330,7 +330,21 @@ pub(crate) fn readable_dir(dir: &std::path::Path) -> std::io::Result<()> {
 
 /// Writes `text` to `path` through a temporary file in the same directory, so a failure leaves
 /// no partial file behind.
+/// An I/O error's message without the temporary path the `tempfile` crate appends (` at path
+/// "/dir/.tmpXXXX"`): the user named the destination, and the message names that instead.
+pub fn io_message(e: &std::io::Error) -> String {
+    let text = e.to_string();
+    match text.find(" at path \"") {
+        Some(i) => text[..i].to_string(),
+        None => text,
+    }
+}
+
 pub(crate) fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<()> {
+    write_staged(path, text).map_err(|e| std::io::Error::new(e.kind(), io_message(&e)))
+}
+
+fn write_staged(path: &std::path::Path, text: &str) -> std::io::Result<()> {
     // The rename would replace whatever is there: refuse to put a file in place of a device,
     // FIFO or directory (as root, `--csv /dev/zero` would otherwise replace the device node).
     if let Ok(m) = std::fs::metadata(path)

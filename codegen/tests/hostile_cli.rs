@@ -752,3 +752,64 @@ fn bad_argument_lists_exit_2() {
         assert!(!r.stderr.trim().is_empty(), "{args:?}: no message");
     }
 }
+
+/// Item 8: a destination nothing can be written in is named as the user wrote it, never as the
+/// hidden staging file or directory beside it (/proc refuses new files even to root).
+#[cfg(target_os = "linux")]
+#[test]
+fn unwritable_destinations_name_the_users_path_not_the_staging_one() {
+    for (args, named) in [
+        (
+            vec![
+                "report",
+                "specs/hexa_x.toml",
+                "--out",
+                "/proc/rotorgen/report",
+                "--runs",
+                "0",
+            ],
+            "/proc/rotorgen/report",
+        ),
+        (
+            vec![
+                "generate",
+                "specs/quad_x.toml",
+                "--out",
+                "/proc/rotorgen_crate",
+            ],
+            "/proc/rotorgen_crate",
+        ),
+        (
+            vec![
+                "export",
+                "px4",
+                "specs/quad_x.toml",
+                "--out",
+                "/proc/rotorgen.params",
+            ],
+            "/proc/rotorgen.params",
+        ),
+        (
+            vec![
+                "simulate",
+                "specs/quad_x.toml",
+                "--scenario",
+                "hover",
+                "--csv",
+                "/proc/rotorgen.csv",
+            ],
+            "/proc/rotorgen.csv",
+        ),
+    ] {
+        let r = rotorgen(&args);
+        assert_eq!(r.code, Some(2), "{args:?}: {}", r.stderr);
+        assert!(r.stderr.contains(named), "{args:?}: {}", r.stderr);
+        assert!(
+            !r.stderr.contains(".rotorgen-")
+                && !r.stderr.contains(".tmp")
+                && !r.stderr.contains("at path"),
+            "{args:?}: {}",
+            r.stderr
+        );
+    }
+}

@@ -40,7 +40,7 @@ pub enum OutputError {
         ours: String,
     },
     /// The file system refused.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {}", path.display(), crate::cli::io_message(source))]
     Io {
         /// File or directory involved.
         path: PathBuf,

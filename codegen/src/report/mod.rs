@@ -92,7 +92,7 @@ pub enum WriteError {
     #[error("{}: exists and is not a rotorgen report; refusing to replace it, choose another --out", .0.display())]
     NotAReport(PathBuf),
     /// The file system refused.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {}", path.display(), crate::cli::io_message(source))]
     Io {
         /// Where.
         path: PathBuf,
@@ -160,7 +160,13 @@ pub fn check_destination(dir: &Path) -> Result<(), String> {
         .prefix(".rotorgen-report-probe-")
         .tempdir_in(existing)
         .map(drop)
-        .map_err(|e| format!("cannot write {}: {e}", dir.display()))
+        .map_err(|e| {
+            format!(
+                "cannot write {}: {}",
+                dir.display(),
+                crate::cli::io_message(&e)
+            )
+        })
 }
 
 fn write_staged(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), WriteError> {
