@@ -98,10 +98,6 @@ pub fn verdict(
     let Some(nominal) = nominal else {
         return Verdict::CannotHover;
     };
-    let two_sided = |c: &[f64; 2], n: &[f64; 2]| {
-        let tolerance = CONTROLLABILITY_TOLERANCE * (n[1] - n[0]).abs().max(f64::MIN_POSITIVE);
-        c[0] < -tolerance && c[1] > tolerance
-    };
     let n = nominal.axes();
     if let Some(c) = candidate
         && c.axes().iter().zip(&n).all(|(c, n)| two_sided(c, n))
@@ -437,10 +433,19 @@ pub fn is_controllable(candidate: Option<&Authority>, nominal: Option<&Authority
     let (Some(candidate), Some(nominal)) = (candidate, nominal) else {
         return false;
     };
-    candidate.axes().iter().zip(nominal.axes()).all(|(c, n)| {
-        let tolerance = CONTROLLABILITY_TOLERANCE * (n[1] - n[0]).abs().max(f64::MIN_POSITIVE);
-        c[0] < -tolerance && c[1] > tolerance
-    })
+    candidate
+        .axes()
+        .iter()
+        .zip(nominal.axes())
+        .all(|(c, n)| two_sided(c, &n))
+}
+
+/// `min < 0 < max` for the range `c`, bounds within [`CONTROLLABILITY_TOLERANCE`] of the
+/// nominal range `n` counted as zero: the one test both the controllable and the yaw-free
+/// verdicts use.
+fn two_sided(c: &[f64; 2], n: &[f64; 2]) -> bool {
+    let tolerance = CONTROLLABILITY_TOLERANCE * (n[1] - n[0]).abs().max(f64::MIN_POSITIVE);
+    c[0] < -tolerance && c[1] > tolerance
 }
 
 /// Runs the whole analysis.
