@@ -16,6 +16,9 @@ use crate::diagnostics::{self, DiagnosticJson};
 pub const EXIT_USER_ERROR: u8 = 2;
 /// Exit status for internal failures.
 pub const EXIT_INTERNAL: u8 = 1;
+/// Exit status for a check that ran to the end and found a problem: a stale generated file
+/// (`generate --check`) or a verification run that left its envelope (`verify`).
+pub const EXIT_CHECK_FAILED: u8 = 3;
 
 /// Smallest `linearize --dt`, s: below it the discrete model is the identity to f64 precision.
 pub const MIN_LINEARIZE_DT: f64 = 1e-5;
@@ -23,8 +26,8 @@ pub const MIN_LINEARIZE_DT: f64 = 1e-5;
 /// What every verb's help ends with.
 const EXIT_CODES: &str = "Exit status: 0 success; 1 an internal failure (a bug or a numerical \
 breakdown, please report it); 2 a problem you can fix (a bad spec, argument or file: the \
-message names the file, position and field). `generate --check` and `verify` also exit 1 when \
-a generated file is stale or a run leaves the envelope.";
+message names the file, position and field); 3 a check that ran and failed (`generate --check` \
+found a stale file, `verify` a run that left the envelope).";
 
 /// rotorgen turns a multirotor airframe spec into an analysis of what the airframe can do and
 /// a verified, firmware-ready `no_std` controller crate.

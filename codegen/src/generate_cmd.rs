@@ -105,6 +105,31 @@ fn workspace_root(out: &Path) -> Option<PathBuf> {
     built.canonicalize().ok().filter(|d| is_rotorgen_root(d))
 }
 
+/// Where `scripts/m4-check.sh` records the figures the generated READMEs quote.
+pub const M4_FIGURES: &str = "firmware/m4-figures.json";
+
+/// The recorded M4 figures of crate `name` in the checkout at `root`, if there are any (a
+/// missing or unreadable record only means the README says how to measure).
+fn m4_figures(root: &Path, name: &str) -> Option<crate::generate::M4Figures> {
+    let bytes =
+        synth::spec::read::read_bounded(&root.join(M4_FIGURES), 1 << 20, "M4 figures").ok()?;
+    let json: serde_json::Value = serde_json::from_slice(&bytes).ok()?;
+    let entry = json.get("crates")?.get(name)?;
+    let text_of = |key: &str| entry.get(key)?.as_str().map(str::to_string);
+    let number = |key: &str| entry.get(key)?.as_u64();
+    Some(crate::generate::M4Figures {
+        spec_sha256: text_of("spec_sha256")?,
+        rotorgen_version: text_of("rotorgen_version")?,
+        opt: json.get("opt")?.as_str()?.to_string(),
+        step_hover_median: number("step_hover_median")?,
+        step_worst: number("step_worst")?,
+        allocate_worst: number("allocate_worst")?,
+        flash_bytes: number("flash_bytes")?,
+        ram_state_bytes: number("ram_state_bytes")?,
+        ram_stack_bytes: number("ram_stack_bytes")?,
+    })
+}
+
 struct Planned {
     spec: PathBuf,
     out: PathBuf,
@@ -162,7 +187,8 @@ fn plan(spec: &Path, out: Option<&Path>) -> Result<Planned, (u8, String)> {
     let settings = GenerateSettings::default()
         .runtime_path(runtime)
         .synth_path(synth_crate)
-        .standalone(!member);
+        .standalone(!member)
+        .m4(m4_figures(&root, &loaded.airframe.name));
     let krate = generate(&loaded, &settings).map_err(|e| (EXIT_INTERNAL, format!("error: {e}")))?;
     Ok(Planned {
         spec: spec.to_path_buf(),
@@ -281,7 +307,7 @@ fn run_check(planned: &[Planned]) -> ExitCode {
         ExitCode::SUCCESS
     } else {
         eprintln!("error: {stale} generated file(s) are stale");
-        ExitCode::from(EXIT_INTERNAL)
+        ExitCode::from(crate::cli::EXIT_CHECK_FAILED)
     }
 }
 

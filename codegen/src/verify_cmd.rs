@@ -228,7 +228,7 @@ pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bo
                 spec_path.display()
             );
         }
-        return ExitCode::from(1);
+        return ExitCode::from(crate::cli::EXIT_CHECK_FAILED);
     }
     if printed {
         ExitCode::SUCCESS

@@ -58,7 +58,7 @@ fn a_small_campaign_passes_with_its_summary_and_progress_lines() {
 }
 
 #[test]
-fn runs_that_leave_the_envelope_exit_1_with_their_seeds_and_replay_alone() {
+fn runs_that_leave_the_envelope_exit_3_with_their_seeds_and_replay_alone() {
     // A 4-degree tilt limit cannot hold the campaign's step in its wind.
     let tmp = tempfile::tempdir().expect("tmp");
     let weak = tmp.path().join("weak.toml");
@@ -66,7 +66,7 @@ fn runs_that_leave_the_envelope_exit_1_with_their_seeds_and_replay_alone() {
     std::fs::write(&weak, format!("{base}\n[control]\nmax_tilt_deg = 4\n")).expect("write");
     let w = weak.to_str().expect("path");
     let o = rotorgen(&["verify", w, "--runs", "10", "--json"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(3));
     let j = json(&o);
     let failing: Vec<u64> = j["failing_seeds"]
         .as_array()
@@ -87,7 +87,7 @@ fn runs_that_leave_the_envelope_exit_1_with_their_seeds_and_replay_alone() {
     // The replay is the same run.
     let seed = first.to_string();
     let o = rotorgen(&["verify", w, "--seed", &seed, "--runs", "1", "--json"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(3));
     assert_eq!(json(&o)["failing_seeds"], serde_json::json!([first]));
     // And a passing seed replays as passing.
     if let Some(ok) = (0..10u64).find(|s| !failing.contains(s)) {

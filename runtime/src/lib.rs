@@ -24,3 +24,8 @@ pub mod allocation;
 pub mod control;
 pub mod math;
 pub mod real;
+pub mod tables;
+
+/// This crate's version: a generated crate asserts at compile time that it is built against
+/// the runtime it was generated for.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

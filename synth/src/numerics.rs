@@ -59,6 +59,30 @@ pub fn pseudo_inverse(m: &DMatrix<f64>, tolerance: f64) -> Option<DMatrix<f64>> 
     out.iter().all(|x| x.is_finite()).then_some(out)
 }
 
+/// Relative size below which a computed table entry is rounding noise and is flushed to exact
+/// zero before it is emitted: `1e-9` of the largest magnitude in its group (the entries it is
+/// combined with, e.g. one wrench component across the rotors). Far above the f64 rounding of a
+/// well-conditioned computation (about `1e-16` times its condition) and far below the f32
+/// resolution the vehicle computes at (`6e-8`), so flushing changes no flown result: an entry
+/// that small contributes less than one f32 unit to any sum it enters.
+pub const NOISE_FLOOR: f64 = 1e-9;
+
+/// Sets every entry of `values` smaller than [`NOISE_FLOOR`] times the group's largest
+/// magnitude to exact zero (non-finite entries are left for the caller's finiteness check).
+pub fn flush_noise<'a>(values: impl IntoIterator<Item = &'a mut f64>) {
+    let mut values: Vec<&mut f64> = values.into_iter().collect();
+    let largest = values
+        .iter()
+        .map(|v| v.abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max);
+    for v in values.iter_mut() {
+        if v.abs() < NOISE_FLOOR * largest {
+            **v = 0.0;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -100,5 +124,16 @@ mod tests {
         assert!(pseudo_inverse(&scaled, 1e-12).is_some());
         let nan = DMatrix::from_row_slice(1, 1, &[f64::NAN]);
         assert!(pseudo_inverse(&nan, 1e-12).is_none());
+    }
+
+    #[test]
+    fn noise_below_the_floor_of_its_group_is_flushed_and_the_rest_kept() {
+        let mut g = [104_972.73, 1.0012152e-11, -5.0397633e-12, 1e-3, f64::NAN];
+        flush_noise(g.iter_mut());
+        assert_eq!(g[..4], [104_972.73, 0.0, 0.0, 1e-3]);
+        assert!(g[4].is_nan());
+        let mut tiny = [1e-30, 2e-30];
+        flush_noise(tiny.iter_mut());
+        assert_eq!(tiny, [1e-30, 2e-30], "the floor is relative, not absolute");
     }
 }

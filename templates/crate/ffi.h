@@ -1,12 +1,20 @@
 /* {{ header }} */
 /*
- * C ABI of the rotorgen-generated `{{ name }}` flight controller ({{ rotor_count }} rotors).
+ * C ABI of the rotorgen-generated `{{ name }}` flight controller ({{ rotor_count }} rotors), for C99
+ * and later and for C++11 and later.
  *
  * Storage is the caller's: declare a {{ name }}_controller_t (static, or on a stack with
- * {{ upper }}_CONTROLLER_SIZE bytes to spare), call {{ name }}_init once, then {{ name }}_step every
- * {{ upper }}_CONTROL_PERIOD_S seconds. No heap, no globals, no panics; every call is bounded.
- * Units and frames: SI, world NED, body FRD, quaternion [w, x, y, z] rotating body into world.
- * Rotor i of every array is rotor i + 1 of the spec. Null pointers make a call do nothing.
+ * {{ upper }}_CONTROLLER_SIZE bytes to spare), call {{ name }}_init once, then {{ name }}_step (or a
+ * variant) every {{ upper }}_CONTROL_PERIOD_S seconds. No heap, no globals, no panics; every call
+ * is bounded. Units and frames: SI, world NED, body FRD, quaternion [w, x, y, z] rotating body
+ * into world. Rotor i of every array is rotor i + 1 of the spec.
+ *
+ * Every entry point returns a {{ name }}_status_t: {{ upper }}_OK, or why it did not do what it says.
+ * A step whose output pointer is valid always writes it: with a null state or setpoint the
+ * controller flies its fallback (hover thrust, level at the current heading when the state is
+ * known) and returns {{ upper }}_ERROR_NULL_POINTER; with storage that is null, misaligned or was
+ * never initialised every rotor is commanded stopped and input_fault is set. Check the status
+ * on every call: only {{ upper }}_OK means the output is the controller's answer to valid inputs.
  */
 #ifndef {{ upper }}_H
 #define {{ upper }}_H
@@ -25,6 +33,19 @@ extern "C" {
 #define {{ upper }}_CONTROLLER_SIZE {{ size }}
 /** Alignment of {{ name }}_controller_t, bytes. */
 #define {{ upper }}_CONTROLLER_ALIGN {{ align }}
+/** SHA-256 of the spec this library was generated from; {{ name }}_build_info gives the linked one. */
+#define {{ upper }}_SPEC_SHA256 "{{ spec_sha256 }}"
+/** rotorgen version that generated this header. */
+#define {{ upper }}_ROTORGEN_VERSION "{{ rotorgen_version }}"
+/** rotorgen-runtime version the library was generated for. */
+#define {{ upper }}_RUNTIME_VERSION "{{ runtime_version }}"
+
+/** Return code of every entry point. */
+typedef int32_t {{ name }}_status_t;
+{%- for c in codes %}
+/** {{ c.2 }}. */
+#define {{ upper }}_{{ c.0 }} {{ c.1 }}
+{%- endfor %}
 
 /** Allocation status codes ({{ name }}_output_t.allocation_status, {{ name }}_allocation_t.status). */
 #define {{ upper }}_ALLOCATION_UNCONSTRAINED 0u
@@ -32,9 +53,25 @@ extern "C" {
 #define {{ upper }}_ALLOCATION_ITERATION_LIMIT 2u
 #define {{ upper }}_ALLOCATION_INVALID_DEMAND 3u
 
+/** Bound states of {{ name }}_active_set_t.state. */
+#define {{ upper }}_BOUND_FREE 0u
+#define {{ upper }}_BOUND_LOWER 1u
+#define {{ upper }}_BOUND_UPPER 2u
+#define {{ upper }}_BOUND_FIXED 3u
+
+#if defined(__cplusplus)
+#define {{ upper }}_ALIGNED(n) alignas(n)
+#elif defined(__STDC_VERSION__) && __STDC_VERSION__ >= 201112L
+#define {{ upper }}_ALIGNED(n) _Alignas(n)
+#elif defined(__GNUC__) || defined(__clang__)
+#define {{ upper }}_ALIGNED(n) __attribute__((aligned(n)))
+#else
+#error "{{ name }}.h needs C11, C++11, or a compiler with GCC's aligned attribute"
+#endif
+
 /** Caller-owned controller storage; initialise with {{ name }}_init. */
 typedef struct {
-    _Alignas({{ align }}) unsigned char opaque[{{ size }}];
+    {{ upper }}_ALIGNED({{ align }}) unsigned char opaque[{{ size }}];
 } {{ name }}_controller_t;
 
 /** Measured state. */
@@ -65,7 +102,7 @@ typedef struct {
     uint32_t iterations;        /* allocation subproblem solves */
     uint8_t saturated;          /* some working rotor at a speed or rate bound */
     uint8_t limited;            /* a position-loop limit was active */
-    uint8_t input_fault;        /* a non-finite input: the output is the safe fallback */
+    uint8_t input_fault;        /* a non-finite or missing input: the output is the fallback */
     uint8_t reserved;
 } {{ name }}_output_t;
 
@@ -79,18 +116,48 @@ typedef struct {
     uint32_t iterations;
 } {{ name }}_allocation_t;
 
+/** Warm-start state of {{ name }}_allocate_warm; {{ name }}_active_set_init is the cold start. */
+typedef struct {
+    uint8_t state[{{ rotor_count }}]; /* {{ upper }}_BOUND_*; any other value counts as free */
+} {{ name }}_active_set_t;
+
+/** What the linked library was generated from (static strings, NUL-terminated). */
+typedef struct {
+    const char *spec_sha256;
+    const char *rotorgen_version;
+    const char *runtime_version;
+    uint32_t rotor_count;
+} {{ name }}_build_info_t;
+
 /** Initialises (or re-initialises) the controller in caller storage. */
-void {{ name }}_init({{ name }}_controller_t *controller);
+{{ name }}_status_t {{ name }}_init({{ name }}_controller_t *controller);
 /** Empties the integrators, keeps the failure mask. */
-void {{ name }}_reset({{ name }}_controller_t *controller);
+{{ name }}_status_t {{ name }}_reset({{ name }}_controller_t *controller);
 /** Rotors to treat as stopped from the next step: bit i = rotor i + 1. */
-void {{ name }}_set_failed_rotors({{ name }}_controller_t *controller, uint32_t mask);
-/** One control period. */
-void {{ name }}_step({{ name }}_controller_t *controller, const {{ name }}_state_t *state,
+{{ name }}_status_t {{ name }}_set_failed_rotors({{ name }}_controller_t *controller, uint32_t mask);
+/** The failure mask in force, into *mask. */
+{{ name }}_status_t {{ name }}_failed_rotors({{ name }}_controller_t *controller, uint32_t *mask);
+/** One control period; the jerk feedforward is estimated from successive acceleration setpoints. */
+{{ name }}_status_t {{ name }}_step({{ name }}_controller_t *controller, const {{ name }}_state_t *state,
                     const {{ name }}_setpoint_t *setpoint, {{ name }}_output_t *output);
-/** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits. */
-void {{ name }}_allocate(const float wrench[6], uint32_t failed_mask,
+/** One control period with the jerk feedforward given (m/s^3, world NED). */
+{{ name }}_status_t {{ name }}_step_with_jerk({{ name }}_controller_t *controller, const {{ name }}_state_t *state,
+                    const {{ name }}_setpoint_t *setpoint, const float jerk[3],
+                    {{ name }}_output_t *output);
+/** One control period with measured rotor speeds (rad/s): the speed loop, when the spec has one. */
+{{ name }}_status_t {{ name }}_step_with_rotor_speeds({{ name }}_controller_t *controller,
+                    const {{ name }}_state_t *state, const {{ name }}_setpoint_t *setpoint,
+                    const float rotor_speed[{{ rotor_count }}], {{ name }}_output_t *output);
+/** The cold start for {{ name }}_allocate_warm. */
+{{ name }}_status_t {{ name }}_active_set_init({{ name }}_active_set_t *warm);
+/** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits, cold start. */
+{{ name }}_status_t {{ name }}_allocate(const float wrench[6], uint32_t failed_mask,
                         {{ name }}_allocation_t *allocation);
+/** The allocator warm-started from (and updating) *warm; a null warm is a cold start. */
+{{ name }}_status_t {{ name }}_allocate_warm(const float wrench[6], uint32_t failed_mask,
+                        {{ name }}_active_set_t *warm, {{ name }}_allocation_t *allocation);
+/** The spec hash and versions the linked library was generated from. */
+{{ name }}_status_t {{ name }}_build_info({{ name }}_build_info_t *info);
 
 #ifdef __cplusplus
 }

@@ -1,7 +1,8 @@
 /* {{ header }} */
 /*
- * Drives the {{ name }} C ABI through a scripted sequence and prints every output word as
- * hex; tests/c_abi.rs runs the same sequence through the Rust API and compares bit for bit.
+ * Drives the {{ name }} C ABI through a scripted sequence and prints every status and output word
+ * as hex (and the build information as text lines); tests/c_abi.rs compiles it as C99, C11,
+ * C++11 and C++17, runs the same sequence through the Rust API and compares bit for bit.
  * Inputs come from an integer generator and single f32 operations (build with
  * -ffp-contract=off), so both sides see the same bits.
  */
@@ -19,51 +20,140 @@ static float noise(void) {
 
 static void word(uint32_t w) { printf("%08x\n", (unsigned)w); }
 
+static void status(int32_t s) { word((uint32_t)s); }
+
 static void bits(float f) {
     uint32_t w;
     memcpy(&w, &f, sizeof w);
     word(w);
 }
 
+static void output(const {{ name }}_output_t *out) {
+    int i;
+    for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(out->rotor_speed[i]);
+    for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(out->throttle[i]);
+    for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(out->u[i]);
+    for (i = 0; i < 6; i++) bits(out->wrench[i]);
+    for (i = 0; i < 6; i++) bits(out->unallocated[i]);
+    word(out->allocation_status);
+    word(out->iterations);
+    word((uint32_t)out->saturated | (uint32_t)out->limited << 1 | (uint32_t)out->input_fault << 2);
+}
+
+static void allocation(const {{ name }}_allocation_t *a) {
+    int i;
+    for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(a->u[i]);
+    for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(a->rotor_speed[i]);
+    for (i = 0; i < 6; i++) bits(a->achieved[i]);
+    for (i = 0; i < 6; i++) bits(a->unallocated[i]);
+    word(a->status);
+    word(a->iterations);
+}
+
+static {{ name }}_state_t noisy_state(void) {
+    {{ name }}_state_t s;
+    int i;
+    for (i = 0; i < 3; i++) s.position[i] = noise() * 0.2f;
+    s.position[2] -= 1.0f;
+    for (i = 0; i < 3; i++) s.velocity[i] = noise() * 0.5f;
+    s.attitude[0] = 1.0f;
+    for (i = 1; i < 4; i++) s.attitude[i] = noise() * 0.05f;
+    for (i = 0; i < 3; i++) s.angular_velocity[i] = noise() * 0.5f;
+    return s;
+}
+
 int main(void) {
-    static {{ name }}_controller_t controller; /* caller-owned storage */
-    {{ name }}_init(&controller);
+    /* Caller-owned storage; the second is never initialised (zeroed, as a static is). */
+    static {{ name }}_controller_t controller, never_initialised;
     {{ name }}_setpoint_t setpoint = {{ "{{" }}0.0f, 0.0f, -1.0f}, {0.0f}, {0.0f}, 0.0f, 0.0f};
-    for (int k = 0; k < {{ steps }}; k++) {
+    {{ name }}_output_t out;
+    {{ name }}_allocation_t a;
+    {{ name }}_active_set_t warm;
+    {{ name }}_build_info_t info;
+    float last_speed[{{ upper }}_ROTOR_COUNT] = {0.0f};
+    float wrench[6];
+    uint32_t mask = 0xffffffffu;
+    int i, k;
+
+    status({{ name }}_init(&controller));
+    for (k = 0; k < {{ steps }}; k++) {
+        {{ name }}_state_t s;
         if (k == {{ steps }} / 2) {
-            {{ name }}_set_failed_rotors(&controller, 1u);
+            status({{ name }}_set_failed_rotors(&controller, 1u));
+            status({{ name }}_failed_rotors(&controller, &mask));
+            word(mask);
             setpoint.position[0] = 5.0f;
             setpoint.yaw = 1.0f;
         }
         if (k == 3 * {{ steps }} / 4) {
-            {{ name }}_reset(&controller);
+            status({{ name }}_reset(&controller));
         }
-        {{ name }}_state_t s;
-        for (int i = 0; i < 3; i++) s.position[i] = noise() * 0.2f;
-        s.position[2] -= 1.0f;
-        for (int i = 0; i < 3; i++) s.velocity[i] = noise() * 0.5f;
-        s.attitude[0] = 1.0f;
-        for (int i = 1; i < 4; i++) s.attitude[i] = noise() * 0.05f;
-        for (int i = 0; i < 3; i++) s.angular_velocity[i] = noise() * 0.5f;
-        {{ name }}_output_t out;
-        {{ name }}_step(&controller, &s, &setpoint, &out);
-        for (int i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(out.rotor_speed[i]);
-        for (int i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(out.throttle[i]);
-        for (int i = 0; i < 6; i++) bits(out.unallocated[i]);
-        word(out.allocation_status);
-        word(out.iterations);
-        word((uint32_t)out.saturated | (uint32_t)out.limited << 1 | (uint32_t)out.input_fault << 2);
+        s = noisy_state();
+        if (k % 3 == 0) {
+            status({{ name }}_step(&controller, &s, &setpoint, &out));
+        } else if (k % 3 == 1) {
+            float jerk[3];
+            for (i = 0; i < 3; i++) jerk[i] = noise() * 2.0f;
+            status({{ name }}_step_with_jerk(&controller, &s, &setpoint, jerk, &out));
+        } else {
+            float measured[{{ upper }}_ROTOR_COUNT];
+            for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) measured[i] = last_speed[i] + noise() * 10.0f;
+            status({{ name }}_step_with_rotor_speeds(&controller, &s, &setpoint, measured, &out));
+        }
+        output(&out);
+        for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) last_speed[i] = out.rotor_speed[i];
     }
-    for (int k = 0; k < {{ steps }} / 4; k++) {
-        float wrench[6];
-        for (int i = 0; i < 6; i++) wrench[i] = noise() * 10.0f;
+
+    status({{ name }}_active_set_init(&warm));
+    for (k = 0; k < {{ steps }} / 4; k++) {
+        for (i = 0; i < 6; i++) wrench[i] = noise() * 10.0f;
         wrench[2] -= 15.0f;
-        {{ name }}_allocation_t a;
-        {{ name }}_allocate(wrench, (uint32_t)k % 3u == 0u ? 2u : 0u, &a);
-        for (int i = 0; i < {{ upper }}_ROTOR_COUNT; i++) bits(a.u[i]);
-        for (int i = 0; i < 6; i++) bits(a.achieved[i]);
-        word(a.status);
-        word(a.iterations);
+        if (k % 2 == 0) {
+            status({{ name }}_allocate(wrench, (uint32_t)k % 3u == 0u ? 2u : 0u, &a));
+        } else {
+            status({{ name }}_allocate_warm(wrench, (uint32_t)k % 3u == 0u ? 2u : 0u, &warm, &a));
+            for (i = 0; i < {{ upper }}_ROTOR_COUNT; i++) word(warm.state[i]);
+        }
+        allocation(&a);
     }
+
+    /* What every entry point does with what it cannot use. */
+    {
+        {{ name }}_state_t s = noisy_state();
+        status({{ name }}_init(NULL));
+        status({{ name }}_reset(NULL));
+        status({{ name }}_set_failed_rotors(NULL, 1u));
+        status({{ name }}_failed_rotors(&controller, NULL));
+        status({{ name }}_step(&controller, &s, &setpoint, NULL));
+        status({{ name }}_step(&controller, NULL, &setpoint, &out));
+        output(&out);
+        status({{ name }}_step(&controller, &s, NULL, &out));
+        output(&out);
+        status({{ name }}_step_with_jerk(&controller, &s, &setpoint, NULL, &out));
+        output(&out);
+        status({{ name }}_step_with_rotor_speeds(&controller, &s, &setpoint, NULL, &out));
+        output(&out);
+        status({{ name }}_step(NULL, &s, &setpoint, &out));
+        output(&out);
+        status({{ name }}_step(&never_initialised, &s, &setpoint, &out));
+        output(&out);
+        memset(&s.velocity, 0xff, sizeof s.velocity); /* NaN bit patterns */
+        status({{ name }}_step(&controller, &s, &setpoint, &out));
+        output(&out);
+        status({{ name }}_allocate(NULL, 0u, &a));
+        allocation(&a);
+        status({{ name }}_allocate(wrench, 0u, NULL));
+        status({{ name }}_allocate_warm(wrench, 0u, NULL, &a));
+        allocation(&a);
+        status({{ name }}_active_set_init(NULL));
+        status({{ name }}_build_info(NULL));
+    }
+
+    status({{ name }}_build_info(&info));
+    word(info.rotor_count);
+    printf("text %s\n", info.spec_sha256);
+    printf("text %s\n", info.rotorgen_version);
+    printf("text %s\n", info.runtime_version);
+    printf("text %s\n", {{ upper }}_SPEC_SHA256);
     return 0;
 }

@@ -17,24 +17,70 @@ pub fn storage_align(f: &Facts) -> usize {
     f.controller_align.max(8)
 }
 
+/// Return codes of every C entry point, in the header's order: `(suffix, value, meaning)`.
+pub const STATUS_CODES: [(&str, i32, &str); 5] = [
+    ("OK", 0, "the call did what it says"),
+    (
+        "ERROR_NULL_POINTER",
+        1,
+        "a pointer argument was null: an output that is not null still holds the documented fallback",
+    ),
+    (
+        "ERROR_MISALIGNED",
+        2,
+        "controller storage not aligned to _CONTROLLER_ALIGN: nothing was read or written there",
+    ),
+    (
+        "ERROR_NOT_INITIALISED",
+        3,
+        "controller storage never initialised by _init (or overwritten): nothing was run",
+    ),
+    (
+        "INPUT_FAULT",
+        4,
+        "an input was not finite: the output is the controller's safe fallback",
+    ),
+];
+
+/// The word `_init` writes after the controller and every other entry point checks: the first
+/// 32 bits of the spec's hash, so storage initialised for another airframe is refused too.
+pub fn storage_magic(f: &Facts) -> u32 {
+    u32::from_str_radix(f.hash.get(..8).unwrap_or("0"), 16).unwrap_or(0) | 1
+}
+
 /// The tokens of `ffi/src/lib.rs`.
 pub fn lib_rs(f: &Facts) -> TokenStream {
     let krate = format_ident!("{}", f.name);
     let size = f.controller_size.emit();
     let align = storage_align(f).emit();
     let align_lit = proc_macro2::Literal::usize_unsuffixed(storage_align(f));
+    let magic = proc_macro2::Literal::u32_suffixed(storage_magic(f));
     let fname = |s: &str| format_ident!("{}_{}", f.name, s);
-    let (init, reset, failed, step, allocate) = (
+    let (init, reset, set_failed, failed, step, step_jerk, step_speeds) = (
         fname("init"),
         fname("reset"),
         fname("set_failed_rotors"),
+        fname("failed_rotors"),
         fname("step"),
-        fname("allocate"),
+        fname("step_with_jerk"),
+        fname("step_with_rotor_speeds"),
     );
+    let (allocate, allocate_warm, active_init, build_info) = (
+        fname("allocate"),
+        fname("allocate_warm"),
+        fname("active_set_init"),
+        fname("build_info"),
+    );
+    let codes = STATUS_CODES.iter().map(|(name, value, meaning)| {
+        let ident = format_ident!("{}", name);
+        let doc = format!(" `_{name}`: {meaning}.");
+        quote!(#[doc = #doc] pub const #ident: i32 = #value;)
+    });
     let doc = format!(
         " C ABI of the `{name}` controller: the entry points and structs of\n \
          `include/{name}.h`. Build it as a static library (`cargo build -p {name}_ffi`) and link\n \
-         it into C or C++ firmware.",
+         it into C or C++ firmware. Every entry point returns a status code (`OK`, or why it\n \
+         did not do what it says) and checks its pointers first.",
         name = f.name
     );
     let doc_lines = doc.lines().map(|l| l.to_string());
@@ -48,16 +94,32 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         #![deny(clippy::panic)]
         #![deny(clippy::indexing_slicing)]
 
-        use #krate::{AllocationStatus, Controller, ROTOR_COUNT, Setpoint, State};
+        use #krate::{
+            Allocation, AllocationStatus, ActiveSet, BoundState, Controller, Output, ROTOR_COUNT,
+            Setpoint, State,
+        };
 
         /// Bytes of caller-owned storage a controller needs (`_CONTROLLER_SIZE` in the header).
         pub const CONTROLLER_SIZE: usize = #size;
         /// Alignment of that storage (`_CONTROLLER_ALIGN`).
         pub const CONTROLLER_ALIGN: usize = #align;
 
+        #(#codes)*
+
+        /// What `_init` writes after the controller (the first bits of the spec's hash).
+        const MAGIC: u32 = #magic;
+
+        /// The layout of controller storage: the controller, then the word that says `_init`
+        /// ran for this airframe.
+        #[repr(C)]
+        struct Slot {
+            controller: Controller,
+            magic: u32,
+        }
+
         // The header's size and alignment hold for the target being built, or it does not build.
-        const _: () = assert!(core::mem::size_of::<Controller>() <= CONTROLLER_SIZE);
-        const _: () = assert!(core::mem::align_of::<Controller>() <= CONTROLLER_ALIGN);
+        const _: () = assert!(core::mem::size_of::<Slot>() <= CONTROLLER_SIZE);
+        const _: () = assert!(core::mem::align_of::<Slot>() <= CONTROLLER_ALIGN);
 
         /// Caller-owned controller storage (`_controller_t`).
         #[repr(C, align(#align_lit))]
@@ -117,7 +179,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             pub saturated: u8,
             /// A position-loop limit was active.
             pub limited: u8,
-            /// A non-finite input.
+            /// A non-finite input, a null input pointer or unusable storage.
             pub input_fault: u8,
             /// Padding.
             pub reserved: u8,
@@ -141,6 +203,48 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             pub iterations: u32,
         }
 
+        /// `_active_set_t`: each rotor's bound state at the last allocation (`_BOUND_*`), for
+        /// warm starts. Any byte is valid: an unknown value counts as free (a cold start).
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy)]
+        pub struct CActiveSet {
+            /// Per rotor: 0 free, 1 at the lower bound, 2 at the upper bound, 3 fixed.
+            pub state: [u8; ROTOR_COUNT],
+        }
+
+        /// `_build_info_t`: what this library was generated from.
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy)]
+        pub struct CBuildInfo {
+            /// SHA-256 of the spec, hex, NUL-terminated.
+            pub spec_sha256: *const core::ffi::c_char,
+            /// rotorgen's version, NUL-terminated.
+            pub rotorgen_version: *const core::ffi::c_char,
+            /// `rotorgen-runtime`'s version, NUL-terminated.
+            pub runtime_version: *const core::ffi::c_char,
+            /// Number of rotors.
+            pub rotor_count: u32,
+        }
+
+        /// `text` with a terminating NUL, at compile time (`L` is `text.len() + 1`).
+        #[allow(clippy::indexing_slicing)] // const-evaluated: an index error fails the build
+        const fn c_text<const L: usize>(text: &str) -> [u8; L] {
+            let bytes = text.as_bytes();
+            let mut out = [0u8; L];
+            let mut i = 0;
+            while i < bytes.len() && i + 1 < L {
+                out[i] = bytes[i];
+                i += 1;
+            }
+            out
+        }
+
+        static SPEC_SHA256: [u8; #krate::SPEC_SHA256.len() + 1] = c_text(#krate::SPEC_SHA256);
+        static ROTORGEN_VERSION: [u8; #krate::ROTORGEN_VERSION.len() + 1] =
+            c_text(#krate::ROTORGEN_VERSION);
+        static RUNTIME_VERSION: [u8; #krate::RUNTIME_VERSION.len() + 1] =
+            c_text(#krate::RUNTIME_VERSION);
+
         /// The header's code for an allocation status.
         pub fn status_code(s: AllocationStatus) -> u32 {
             match s {
@@ -151,90 +255,85 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             }
         }
 
-        /// The controller in `storage`, if it is not null.
-        ///
-        /// # Safety
-        /// `storage` is null or points to storage initialised by the `_init` entry point and
-        /// not accessed elsewhere during the call.
-        unsafe fn controller<'a>(storage: *mut CController) -> Option<&'a mut Controller> {
-            // SAFETY: the caller guarantees initialised, exclusive storage; size and alignment
-            // are checked at compile time above.
-            unsafe { storage.cast::<Controller>().as_mut() }
+        /// The header's code for a rotor's bound state.
+        pub fn bound_code(s: BoundState) -> u8 {
+            match s {
+                BoundState::Free => 0,
+                BoundState::Lower => 1,
+                BoundState::Upper => 2,
+                BoundState::Fixed => 3,
+            }
         }
 
-        /// Initialises the controller in `storage` (`_init`).
+        fn bound_state(code: u8) -> BoundState {
+            match code {
+                1 => BoundState::Lower,
+                2 => BoundState::Upper,
+                3 => BoundState::Fixed,
+                _ => BoundState::Free,
+            }
+        }
+
+        /// A state no step can use: what a null `state` pointer is flown as (the fallback).
+        const NO_STATE: State = State {
+            position: [f32::NAN; 3],
+            velocity: [f32::NAN; 3],
+            attitude: [f32::NAN; 4],
+            angular_velocity: [f32::NAN; 3],
+        };
+
+        /// A setpoint no step can use: what a null setpoint, jerk or rotor-speed pointer is
+        /// flown as (the fallback: level at the current heading on hover thrust).
+        const NO_SETPOINT: Setpoint = Setpoint {
+            position: [f32::NAN; 3],
+            velocity: [f32::NAN; 3],
+            acceleration: [f32::NAN; 3],
+            yaw: f32::NAN,
+            yaw_rate: f32::NAN,
+        };
+
+        /// The output written when no controller can run (null, misaligned or uninitialised
+        /// storage): every rotor stopped, flagged as a fault.
+        const STOPPED: COutput = COutput {
+            rotor_speed: [0.0; ROTOR_COUNT],
+            throttle: [0.0; ROTOR_COUNT],
+            u: [0.0; ROTOR_COUNT],
+            wrench: [0.0; 6],
+            unallocated: [0.0; 6],
+            allocation_status: 3,
+            iterations: 0,
+            saturated: 0,
+            limited: 0,
+            input_fault: 1,
+            reserved: 0,
+        };
+
+        /// The controller in `storage`, or the status code that says why there is none.
         ///
         /// # Safety
-        /// `storage` is null or valid for writes of `CONTROLLER_SIZE` bytes aligned to
-        /// `CONTROLLER_ALIGN`.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn #init(storage: *mut CController) {
+        /// `storage` is null or valid for reads and writes of `CONTROLLER_SIZE` bytes, not
+        /// accessed elsewhere during the call.
+        unsafe fn controller<'a>(storage: *mut CController) -> Result<&'a mut Controller, i32> {
             if storage.is_null() {
-                return;
+                return Err(ERROR_NULL_POINTER);
             }
-            // SAFETY: non-null, and the caller guarantees size and alignment (checked against
-            // the controller at compile time).
-            unsafe { storage.cast::<Controller>().write(Controller::new()) }
+            if !storage.is_aligned() {
+                return Err(ERROR_MISALIGNED);
+            }
+            let slot = storage.cast::<Slot>();
+            // SAFETY: non-null, aligned, and valid for reads of the slot (the caller's
+            // guarantee, sizes checked at compile time); the bytes come from foreign code, so
+            // any value may be read as a u32.
+            let magic = unsafe { core::ptr::addr_of!((*slot).magic).read() };
+            if magic != MAGIC {
+                return Err(ERROR_NOT_INITIALISED);
+            }
+            // SAFETY: the magic word says `_init` wrote a controller here.
+            Ok(unsafe { &mut (*slot).controller })
         }
 
-        /// Empties the integrators, keeps the failure mask (`_reset`).
-        ///
-        /// # Safety
-        /// As for [`controller`].
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn #reset(storage: *mut CController) {
-            // SAFETY: forwarded from the caller.
-            if let Some(c) = unsafe { controller(storage) } {
-                c.reset();
-            }
-        }
-
-        /// Rotors to treat as stopped: bit `i` = rotor `i + 1` (`_set_failed_rotors`).
-        ///
-        /// # Safety
-        /// As for [`controller`].
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn #failed(storage: *mut CController, mask: u32) {
-            // SAFETY: forwarded from the caller.
-            if let Some(c) = unsafe { controller(storage) } {
-                c.set_failed_rotors(mask);
-            }
-        }
-
-        /// One control period (`_step`).
-        ///
-        /// # Safety
-        /// As for [`controller`]; `state` and `setpoint` null or valid for reads, `output` null
-        /// or valid for writes.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn #step(
-            storage: *mut CController,
-            state: *const CState,
-            setpoint: *const CSetpoint,
-            output: *mut COutput,
-        ) {
-            // SAFETY: forwarded from the caller.
-            let pointers = unsafe {
-                (controller(storage), state.as_ref(), setpoint.as_ref(), output.as_mut())
-            };
-            let (Some(c), Some(s), Some(sp), Some(out)) = pointers else {
-                return;
-            };
-            let state = State {
-                position: s.position,
-                velocity: s.velocity,
-                attitude: s.attitude,
-                angular_velocity: s.angular_velocity,
-            };
-            let setpoint = Setpoint {
-                position: sp.position,
-                velocity: sp.velocity,
-                acceleration: sp.acceleration,
-                yaw: sp.yaw,
-                yaw_rate: sp.yaw_rate,
-            };
-            let o = c.step(&state, &setpoint);
-            *out = COutput {
+        fn c_output(o: &Output) -> COutput {
+            COutput {
                 rotor_speed: o.rotor_speed,
                 throttle: o.throttle,
                 u: o.u,
@@ -246,10 +345,248 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
                 limited: u8::from(o.status.limited),
                 input_fault: u8::from(o.status.input_fault),
                 reserved: 0,
-            };
+            }
         }
 
-        /// The allocator alone (`_allocate`).
+        fn c_allocation(a: &Allocation) -> CAllocation {
+            CAllocation {
+                u: a.u,
+                rotor_speed: a.rotor_speed,
+                achieved: a.achieved,
+                unallocated: a.unallocated,
+                status: status_code(a.status),
+                iterations: a.iterations,
+            }
+        }
+
+        fn state_of(s: &CState) -> State {
+            State {
+                position: s.position,
+                velocity: s.velocity,
+                attitude: s.attitude,
+                angular_velocity: s.angular_velocity,
+            }
+        }
+
+        fn setpoint_of(sp: &CSetpoint) -> Setpoint {
+            Setpoint {
+                position: sp.position,
+                velocity: sp.velocity,
+                acceleration: sp.acceleration,
+                yaw: sp.yaw,
+                yaw_rate: sp.yaw_rate,
+            }
+        }
+
+        /// The shared body of the step entry points: checks the pointers, flies `fly` (with the
+        /// fallback inputs for missing ones) and writes the output.
+        ///
+        /// # Safety
+        /// As for [`controller`]; `state` and `setpoint` null or valid for reads, `output` null
+        /// or valid for writes.
+        unsafe fn step_through(
+            storage: *mut CController,
+            state: *const CState,
+            setpoint: *const CSetpoint,
+            extra_missing: bool,
+            output: *mut COutput,
+            fly: impl FnOnce(&mut Controller, &State, &Setpoint) -> Output,
+        ) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let Some(out) = (unsafe { output.as_mut() }) else {
+                return ERROR_NULL_POINTER;
+            };
+            // SAFETY: forwarded from the caller.
+            let c = match unsafe { controller(storage) } {
+                Ok(c) => c,
+                Err(code) => {
+                    *out = STOPPED;
+                    return code;
+                }
+            };
+            // SAFETY: forwarded from the caller.
+            let (s, sp) = unsafe { (state.as_ref(), setpoint.as_ref()) };
+            let state = s.map_or(NO_STATE, state_of);
+            let setpoint = match sp {
+                Some(sp) if !extra_missing => setpoint_of(sp),
+                _ => NO_SETPOINT,
+            };
+            let o = fly(c, &state, &setpoint);
+            *out = c_output(&o);
+            if s.is_none() || sp.is_none() || extra_missing {
+                ERROR_NULL_POINTER
+            } else if o.status.input_fault {
+                INPUT_FAULT
+            } else {
+                OK
+            }
+        }
+
+        /// Initialises (or re-initialises) the controller in `storage` (`_init`).
+        ///
+        /// # Safety
+        /// `storage` is null or valid for writes of `CONTROLLER_SIZE` bytes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #init(storage: *mut CController) -> i32 {
+            if storage.is_null() {
+                return ERROR_NULL_POINTER;
+            }
+            if !storage.is_aligned() {
+                return ERROR_MISALIGNED;
+            }
+            let slot = Slot { controller: Controller::new(), magic: MAGIC };
+            // SAFETY: non-null and aligned; the caller guarantees the size (checked against
+            // the slot at compile time).
+            unsafe { storage.cast::<Slot>().write(slot) }
+            OK
+        }
+
+        /// Empties the integrators, keeps the failure mask (`_reset`).
+        ///
+        /// # Safety
+        /// As for [`controller`].
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #reset(storage: *mut CController) -> i32 {
+            // SAFETY: forwarded from the caller.
+            match unsafe { controller(storage) } {
+                Ok(c) => {
+                    c.reset();
+                    OK
+                }
+                Err(code) => code,
+            }
+        }
+
+        /// Rotors to treat as stopped: bit `i` = rotor `i + 1` (`_set_failed_rotors`).
+        ///
+        /// # Safety
+        /// As for [`controller`].
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #set_failed(storage: *mut CController, mask: u32) -> i32 {
+            // SAFETY: forwarded from the caller.
+            match unsafe { controller(storage) } {
+                Ok(c) => {
+                    c.set_failed_rotors(mask);
+                    OK
+                }
+                Err(code) => code,
+            }
+        }
+
+        /// The failure mask in force, into `mask` (`_failed_rotors`).
+        ///
+        /// # Safety
+        /// As for [`controller`]; `mask` null or valid for writes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #failed(storage: *mut CController, mask: *mut u32) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let Some(mask) = (unsafe { mask.as_mut() }) else {
+                return ERROR_NULL_POINTER;
+            };
+            // SAFETY: forwarded from the caller.
+            match unsafe { controller(storage) } {
+                Ok(c) => {
+                    *mask = c.failed_rotors();
+                    OK
+                }
+                Err(code) => code,
+            }
+        }
+
+        /// One control period (`_step`). A null `state` or `setpoint` flies the fallback
+        /// (hover thrust; level at the current heading when the state is known) and returns
+        /// `ERROR_NULL_POINTER`; unusable storage writes every rotor stopped.
+        ///
+        /// # Safety
+        /// As for [`controller`]; `state` and `setpoint` null or valid for reads, `output` null
+        /// or valid for writes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #step(
+            storage: *mut CController,
+            state: *const CState,
+            setpoint: *const CSetpoint,
+            output: *mut COutput,
+        ) -> i32 {
+            // SAFETY: forwarded from the caller.
+            unsafe {
+                step_through(storage, state, setpoint, false, output, |c, s, sp| c.step(s, sp))
+            }
+        }
+
+        /// `_step` with the jerk feedforward given, m/s^3 world NED (`_step_with_jerk`).
+        ///
+        /// # Safety
+        /// As for the step; `jerk` null or valid for reading 3 floats.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #step_jerk(
+            storage: *mut CController,
+            state: *const CState,
+            setpoint: *const CSetpoint,
+            jerk: *const [f32; 3],
+            output: *mut COutput,
+        ) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let jerk = unsafe { jerk.as_ref() };
+            let j = jerk.copied().unwrap_or([f32::NAN; 3]);
+            // SAFETY: forwarded from the caller.
+            unsafe {
+                step_through(storage, state, setpoint, jerk.is_none(), output, |c, s, sp| {
+                    c.step_with_jerk(s, sp, &j)
+                })
+            }
+        }
+
+        /// `_step` for firmware that measures rotor speeds, rad/s (`_step_with_rotor_speeds`).
+        ///
+        /// # Safety
+        /// As for the step; `rotor_speed` null or valid for reading `ROTOR_COUNT` floats.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #step_speeds(
+            storage: *mut CController,
+            state: *const CState,
+            setpoint: *const CSetpoint,
+            rotor_speed: *const [f32; ROTOR_COUNT],
+            output: *mut COutput,
+        ) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let speeds = unsafe { rotor_speed.as_ref() };
+            let w = speeds.copied().unwrap_or([f32::NAN; ROTOR_COUNT]);
+            // SAFETY: forwarded from the caller.
+            unsafe {
+                step_through(storage, state, setpoint, speeds.is_none(), output, |c, s, sp| {
+                    c.step_with_rotor_speeds(s, sp, &w)
+                })
+            }
+        }
+
+        /// Every rotor free: the cold start (`_active_set_init`).
+        ///
+        /// # Safety
+        /// `warm` null or valid for writes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #active_init(warm: *mut CActiveSet) -> i32 {
+            // SAFETY: forwarded from the caller.
+            match unsafe { warm.as_mut() } {
+                Some(w) => {
+                    *w = CActiveSet { state: [0; ROTOR_COUNT] };
+                    OK
+                }
+                None => ERROR_NULL_POINTER,
+            }
+        }
+
+        fn allocation_code(a: &Allocation, missing: bool) -> i32 {
+            if missing {
+                ERROR_NULL_POINTER
+            } else if a.status == AllocationStatus::InvalidDemand {
+                INPUT_FAULT
+            } else {
+                OK
+            }
+        }
+
+        /// The allocator alone, from a cold start (`_allocate`). A null `wrench` allocates the
+        /// fallback (the preferred command within the bounds).
         ///
         /// # Safety
         /// `wrench` null or valid for reading 6 floats; `allocation` null or valid for writes.
@@ -258,21 +595,71 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             wrench: *const [f32; 6],
             failed_mask: u32,
             allocation: *mut CAllocation,
-        ) {
+        ) -> i32 {
             // SAFETY: forwarded from the caller.
-            let pointers = unsafe { (wrench.as_ref(), allocation.as_mut()) };
-            let (Some(w), Some(out)) = pointers else {
-                return;
+            let (w, out) = unsafe { (wrench.as_ref(), allocation.as_mut()) };
+            let Some(out) = out else {
+                return ERROR_NULL_POINTER;
             };
-            let a = #krate::allocate(w, failed_mask);
-            *out = CAllocation {
-                u: a.u,
-                rotor_speed: a.rotor_speed,
-                achieved: a.achieved,
-                unallocated: a.unallocated,
-                status: status_code(a.status),
-                iterations: a.iterations,
+            let a = #krate::allocate(&w.copied().unwrap_or([f32::NAN; 6]), failed_mask);
+            *out = c_allocation(&a);
+            allocation_code(&a, w.is_none())
+        }
+
+        /// The allocator warm-started from (and updating) `warm` (`_allocate_warm`). A null
+        /// `warm` allocates from a cold start; a null `wrench` allocates the fallback.
+        ///
+        /// # Safety
+        /// `wrench` null or valid for reading 6 floats; `warm` null or valid for reads and
+        /// writes; `allocation` null or valid for writes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #allocate_warm(
+            wrench: *const [f32; 6],
+            failed_mask: u32,
+            warm: *mut CActiveSet,
+            allocation: *mut CAllocation,
+        ) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let (w, warm, out) = unsafe { (wrench.as_ref(), warm.as_mut(), allocation.as_mut()) };
+            let Some(out) = out else {
+                return ERROR_NULL_POINTER;
             };
+            let mut active = ActiveSet::new();
+            if let Some(c) = &warm {
+                for (s, code) in active.state.iter_mut().zip(c.state) {
+                    *s = bound_state(code);
+                }
+            }
+            let demand = w.copied().unwrap_or([f32::NAN; 6]);
+            let a = #krate::allocate_warm(&demand, failed_mask, &mut active);
+            let missing = w.is_none() || warm.is_none();
+            if let Some(c) = warm {
+                for (code, s) in c.state.iter_mut().zip(active.state) {
+                    *code = bound_code(s);
+                }
+            }
+            *out = c_allocation(&a);
+            allocation_code(&a, missing)
+        }
+
+        /// What this library was generated from (`_build_info`): the spec's hash and the
+        /// versions, to compare with the header's macros at start-up.
+        ///
+        /// # Safety
+        /// `info` null or valid for writes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #build_info(info: *mut CBuildInfo) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let Some(info) = (unsafe { info.as_mut() }) else {
+                return ERROR_NULL_POINTER;
+            };
+            *info = CBuildInfo {
+                spec_sha256: SPEC_SHA256.as_ptr().cast(),
+                rotorgen_version: ROTORGEN_VERSION.as_ptr().cast(),
+                runtime_version: RUNTIME_VERSION.as_ptr().cast(),
+                rotor_count: ROTOR_COUNT as u32,
+            };
+            OK
         }
 
         /// On a bare-metal target the library brings its own handler; no path reaches it (the
@@ -289,17 +676,23 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
 /// The tokens of `ffi/tests/c_abi.rs`.
 pub fn c_abi_test(f: &Facts) -> TokenStream {
     let krate = format_ident!("{}", f.name);
+    let ffi = format_ident!("{}_ffi", f.name);
+    let (init, step) = (
+        format_ident!("{}_init", f.name),
+        format_ident!("{}_step", f.name),
+    );
     let lib = format!("lib{}_ffi.a", f.name);
     let steps = C_TEST_STEPS;
     quote! {
-        //! Compiles `tests/c_abi.c` with the system C compiler against `include/` and this
-        //! crate's static library, runs it, and compares every output word with the same
-        //! sequence run through the Rust API: bit for bit.
+        //! Compiles `tests/c_abi.c` against `include/` and this crate's static library as C99,
+        //! C11, C++11 and C++17, runs each, and compares every line it prints with the same
+        //! sequence run through the Rust API (and, for what a call cannot use, with what the
+        //! header documents): bit for bit.
 
-        use std::path::PathBuf;
+        use std::path::{Path, PathBuf};
         use std::process::Command;
 
-        use #krate::{Controller, ROTOR_COUNT, Setpoint, State};
+        use #krate::{Allocation, BoundState, Controller, Output, ROTOR_COUNT, Setpoint, State};
 
         struct Noise(u32);
 
@@ -308,7 +701,41 @@ pub fn c_abi_test(f: &Facts) -> TokenStream {
                 self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
                 ((self.0 >> 8) as i32 - (1 << 23)) as f32 / (1u32 << 23) as f32
             }
+
+            fn state(&mut self) -> State {
+                let mut position = [0.0f32; 3];
+                for p in position.iter_mut() {
+                    *p = self.next() * 0.2;
+                }
+                position[2] -= 1.0;
+                let mut velocity = [0.0f32; 3];
+                for v in velocity.iter_mut() {
+                    *v = self.next() * 0.5;
+                }
+                let mut attitude = [1.0f32, 0.0, 0.0, 0.0];
+                for q in attitude.iter_mut().skip(1) {
+                    *q = self.next() * 0.05;
+                }
+                let mut angular_velocity = [0.0f32; 3];
+                for w in angular_velocity.iter_mut() {
+                    *w = self.next() * 0.5;
+                }
+                State { position, velocity, attitude, angular_velocity }
+            }
         }
+
+        const OK: u32 = 0;
+        const NULL_POINTER: u32 = 1;
+        const NOT_INITIALISED: u32 = 3;
+        const INPUT_FAULT: u32 = 4;
+
+        const NO_SETPOINT: Setpoint = Setpoint {
+            position: [f32::NAN; 3],
+            velocity: [f32::NAN; 3],
+            acceleration: [f32::NAN; 3],
+            yaw: f32::NAN,
+            yaw_rate: f32::NAN,
+        };
 
         fn code(s: #krate::AllocationStatus) -> u32 {
             match s {
@@ -319,73 +746,212 @@ pub fn c_abi_test(f: &Facts) -> TokenStream {
             }
         }
 
-        /// The C program's sequence through the Rust API.
-        fn rust_words() -> Vec<u32> {
-            let mut words = Vec::new();
-            let mut noise = Noise(0x2545_f491);
-            let mut controller = Controller::new();
-            let mut setpoint = Setpoint { position: [0.0, 0.0, -1.0], ..Setpoint::default() };
-            for k in 0..#steps {
-                if k == #steps / 2 {
-                    controller.set_failed_rotors(1);
-                    setpoint.position[0] = 5.0;
-                    setpoint.yaw = 1.0;
+        fn bound(s: BoundState) -> u32 {
+            match s {
+                BoundState::Free => 0,
+                BoundState::Lower => 1,
+                BoundState::Upper => 2,
+                BoundState::Fixed => 3,
+            }
+        }
+
+        /// What the C program prints, line by line.
+        #[derive(Default)]
+        struct Lines(Vec<String>);
+
+        impl Lines {
+            fn word(&mut self, w: u32) {
+                self.0.push(format!("{w:08x}"));
+            }
+
+            fn floats(&mut self, v: &[f32]) {
+                for x in v {
+                    self.word(x.to_bits());
                 }
-                if k == 3 * #steps / 4 {
-                    controller.reset();
-                }
-                let mut position = [0.0f32; 3];
-                for p in position.iter_mut() {
-                    *p = noise.next() * 0.2;
-                }
-                position[2] -= 1.0;
-                let mut velocity = [0.0f32; 3];
-                for v in velocity.iter_mut() {
-                    *v = noise.next() * 0.5;
-                }
-                let mut attitude = [1.0f32, 0.0, 0.0, 0.0];
-                for q in attitude.iter_mut().skip(1) {
-                    *q = noise.next() * 0.05;
-                }
-                let mut angular_velocity = [0.0f32; 3];
-                for w in angular_velocity.iter_mut() {
-                    *w = noise.next() * 0.5;
-                }
-                let state = State { position, velocity, attitude, angular_velocity };
-                let o = controller.step(&state, &setpoint);
-                words.extend(o.rotor_speed.iter().map(|x| x.to_bits()));
-                words.extend(o.throttle.iter().map(|x| x.to_bits()));
-                words.extend(o.status.unallocated.iter().map(|x| x.to_bits()));
-                words.push(code(o.status.allocation));
-                words.push(o.status.iterations);
-                words.push(
+            }
+
+            fn output(&mut self, o: &Output) {
+                self.floats(&o.rotor_speed);
+                self.floats(&o.throttle);
+                self.floats(&o.u);
+                self.floats(&o.wrench);
+                self.floats(&o.status.unallocated);
+                self.word(code(o.status.allocation));
+                self.word(o.status.iterations);
+                self.word(
                     u32::from(o.status.saturated)
                         | u32::from(o.status.limited) << 1
                         | u32::from(o.status.input_fault) << 2,
                 );
             }
+
+            /// The documented output of a step that has no usable controller.
+            fn stopped(&mut self) {
+                self.floats(&[0.0; ROTOR_COUNT]);
+                self.floats(&[0.0; ROTOR_COUNT]);
+                self.floats(&[0.0; ROTOR_COUNT]);
+                self.floats(&[0.0; 12]);
+                self.word(3);
+                self.word(0);
+                self.word(1 << 2);
+            }
+
+            fn allocation(&mut self, a: &Allocation) {
+                self.floats(&a.u);
+                self.floats(&a.rotor_speed);
+                self.floats(&a.achieved);
+                self.floats(&a.unallocated);
+                self.word(code(a.status));
+                self.word(a.iterations);
+            }
+        }
+
+        fn fault_code(o: &Output) -> u32 {
+            if o.status.input_fault { INPUT_FAULT } else { OK }
+        }
+
+        /// The C program's sequence through the Rust API.
+        fn rust_lines() -> Vec<String> {
+            let mut out = Lines::default();
+            let mut noise = Noise(0x2545_f491);
+            let mut controller = Controller::new();
+            let mut setpoint = Setpoint { position: [0.0, 0.0, -1.0], ..Setpoint::default() };
+            let mut last_speed = [0.0f32; ROTOR_COUNT];
+            out.word(OK);
+            for k in 0..#steps {
+                if k == #steps / 2 {
+                    controller.set_failed_rotors(1);
+                    out.word(OK);
+                    out.word(OK);
+                    out.word(controller.failed_rotors());
+                    setpoint.position[0] = 5.0;
+                    setpoint.yaw = 1.0;
+                }
+                if k == 3 * #steps / 4 {
+                    controller.reset();
+                    out.word(OK);
+                }
+                let state = noise.state();
+                let o = match k % 3 {
+                    0 => controller.step(&state, &setpoint),
+                    1 => {
+                        let jerk = [noise.next() * 2.0, noise.next() * 2.0, noise.next() * 2.0];
+                        controller.step_with_jerk(&state, &setpoint, &jerk)
+                    }
+                    _ => {
+                        let mut measured = [0.0f32; ROTOR_COUNT];
+                        for (m, w) in measured.iter_mut().zip(&last_speed) {
+                            *m = w + noise.next() * 10.0;
+                        }
+                        controller.step_with_rotor_speeds(&state, &setpoint, &measured)
+                    }
+                };
+                out.word(fault_code(&o));
+                out.output(&o);
+                last_speed = o.rotor_speed;
+            }
+            out.word(OK);
+            let mut warm = #krate::ActiveSet::new();
+            let mut wrench = [0.0f32; 6];
             for k in 0..#steps / 4 {
-                let mut wrench = [0.0f32; 6];
                 for w in wrench.iter_mut() {
                     *w = noise.next() * 10.0;
                 }
                 wrench[2] -= 15.0;
                 let mask = if k % 3 == 0 { 2 } else { 0 };
-                let a = #krate::allocate(&wrench, mask);
-                words.extend(a.u.iter().map(|x| x.to_bits()));
-                words.extend(a.achieved.iter().map(|x| x.to_bits()));
-                words.push(code(a.status));
-                words.push(a.iterations);
+                let a = if k % 2 == 0 {
+                    #krate::allocate(&wrench, mask)
+                } else {
+                    #krate::allocate_warm(&wrench, mask, &mut warm)
+                };
+                out.word(if a.status == #krate::AllocationStatus::InvalidDemand { INPUT_FAULT } else { OK });
+                if k % 2 == 1 {
+                    for s in warm.state {
+                        out.word(bound(s));
+                    }
+                }
+                out.allocation(&a);
             }
-            assert_eq!(
-                words.len(),
-                #steps * (2 * ROTOR_COUNT + 9) + #steps / 4 * (ROTOR_COUNT + 8)
-            );
-            words
+
+            // What each entry point does with what it cannot use, as the header says.
+            let state = noise.state();
+            for _ in 0..5 {
+                out.word(NULL_POINTER); // init, reset, set_failed_rotors, failed_rotors, step
+            }
+            let no_state = State {
+                position: [f32::NAN; 3],
+                velocity: [f32::NAN; 3],
+                attitude: [f32::NAN; 4],
+                angular_velocity: [f32::NAN; 3],
+            };
+            out.word(NULL_POINTER);
+            out.output(&controller.step(&no_state, &setpoint));
+            out.word(NULL_POINTER);
+            out.output(&controller.step(&state, &NO_SETPOINT));
+            out.word(NULL_POINTER);
+            out.output(&controller.step_with_jerk(&state, &NO_SETPOINT, &[f32::NAN; 3]));
+            out.word(NULL_POINTER);
+            out.output(&controller.step_with_rotor_speeds(&state, &NO_SETPOINT, &[f32::NAN; ROTOR_COUNT]));
+            out.word(NULL_POINTER);
+            out.stopped();
+            out.word(NOT_INITIALISED);
+            out.stopped();
+            let mut faulty = state;
+            faulty.velocity = [f32::from_bits(u32::MAX); 3];
+            let o = controller.step(&faulty, &setpoint);
+            assert!(o.status.input_fault, "a NaN velocity is an input fault");
+            out.word(INPUT_FAULT);
+            out.output(&o);
+            out.word(NULL_POINTER);
+            out.allocation(&#krate::allocate(&[f32::NAN; 6], 0));
+            out.word(NULL_POINTER);
+            out.word(NULL_POINTER);
+            out.allocation(&#krate::allocate(&wrench, 0));
+            out.word(NULL_POINTER);
+            out.word(NULL_POINTER);
+
+            out.word(OK);
+            out.word(ROTOR_COUNT as u32);
+            for text in [
+                #krate::SPEC_SHA256,
+                #krate::ROTORGEN_VERSION,
+                #krate::RUNTIME_VERSION,
+                #krate::SPEC_SHA256,
+            ] {
+                out.0.push(format!("text {text}"));
+            }
+            out.0
+        }
+
+        /// Compiles and runs the C program with `compiler` in `standard`, returning its lines.
+        fn c_lines(compiler: &str, standard: &str, cplusplus: bool, lib: &Path, out_dir: &Path) -> Vec<String> {
+            let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+            let program = out_dir.join(format!("{}-c-abi-{standard}", env!("CARGO_PKG_NAME")));
+            let mut cc = Command::new(compiler);
+            cc.arg(format!("-std={standard}"))
+                .args(["-O1", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-I"])
+                .arg(manifest.join("include"));
+            if cplusplus {
+                cc.args(["-x", "c++"]);
+            }
+            cc.arg(manifest.join("tests/c_abi.c"));
+            if cplusplus {
+                cc.args(["-x", "none"]);
+            }
+            let status = cc
+                .arg(lib)
+                .args(["-lpthread", "-ldl", "-lm", "-o"])
+                .arg(&program)
+                .status()
+                .expect("the system C/C++ compiler runs");
+            assert!(status.success(), "{compiler} -std={standard} failed");
+            let run = Command::new(&program).output().expect("the C program runs");
+            assert!(run.status.success(), "the {standard} program failed");
+            String::from_utf8_lossy(&run.stdout).lines().map(str::to_string).collect()
         }
 
         #[test]
-        fn a_c_program_through_the_header_and_static_library_matches_the_rust_api_bit_for_bit() {
+        fn c_and_cpp_programs_through_the_header_and_static_library_match_the_rust_api_bit_for_bit() {
             let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
             // `cargo test` links tests against the rlib only; build the static library the C
             // program links, in a target directory of its own.
@@ -401,29 +967,43 @@ pub fn c_abi_test(f: &Facts) -> TokenStream {
             assert!(status.success(), "building the static library failed");
             let lib = target.join("debug").join(#lib);
             assert!(lib.is_file(), "static library {} not built", lib.display());
-            let program = out_dir.join(concat!(env!("CARGO_PKG_NAME"), "-c-abi"));
             let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_string());
-            let status = Command::new(&cc)
-                .args(["-std=c11", "-O1", "-ffp-contract=off", "-Wall", "-Werror", "-I"])
-                .arg(manifest.join("include"))
-                .arg(manifest.join("tests/c_abi.c"))
-                .arg(&lib)
-                .args(["-lpthread", "-ldl", "-lm", "-o"])
-                .arg(&program)
-                .status()
-                .expect("the system C compiler runs");
-            assert!(status.success(), "{cc} failed");
-            let run = Command::new(&program).output().expect("the C program runs");
-            assert!(run.status.success());
-            let c_words: Vec<u32> = String::from_utf8_lossy(&run.stdout)
-                .lines()
-                .map(|l| u32::from_str_radix(l, 16).expect("hex word"))
-                .collect();
-            let rust = rust_words();
-            assert_eq!(c_words.len(), rust.len(), "word count");
-            for (i, (c, r)) in c_words.iter().zip(&rust).enumerate() {
-                assert_eq!(c, r, "word {i}: C {c:08x}, Rust {r:08x}");
+            let cxx = std::env::var("CXX").unwrap_or_else(|_| "c++".to_string());
+            let rust = rust_lines();
+            for (compiler, standard, cplusplus) in [
+                (&cc, "c99", false),
+                (&cc, "c11", false),
+                (&cxx, "c++11", true),
+                (&cxx, "c++17", true),
+            ] {
+                let c = c_lines(compiler, standard, cplusplus, &lib, &out_dir);
+                assert_eq!(c.len(), rust.len(), "{standard}: line count");
+                for (i, (c, r)) in c.iter().zip(&rust).enumerate() {
+                    assert_eq!(c, r, "{standard}, line {i}: C {c}, Rust {r}");
+                }
             }
+        }
+
+        #[test]
+        fn misaligned_storage_is_refused_without_being_touched() {
+            use #ffi::{CController, COutput, CONTROLLER_ALIGN, CONTROLLER_SIZE, ERROR_MISALIGNED};
+            #[repr(C, align(64))]
+            struct Buffer([u8; CONTROLLER_SIZE + 64]);
+            let mut buffer = Buffer([0xa5; CONTROLLER_SIZE + 64]);
+            const { assert!(CONTROLLER_ALIGN > 1 && CONTROLLER_ALIGN <= 64) };
+            let storage = buffer.0.as_mut_ptr().wrapping_add(1).cast::<CController>();
+            // SAFETY: the pointer is valid for CONTROLLER_SIZE bytes; only its alignment is
+            // wrong, which is what the entry points must refuse before touching it.
+            let (init, step) = unsafe {
+                let mut out = std::mem::MaybeUninit::<COutput>::zeroed().assume_init();
+                let init = #ffi::#init(storage);
+                let step = #ffi::#step(storage, std::ptr::null(), std::ptr::null(), &mut out);
+                assert_eq!(out.input_fault, 1);
+                assert!(out.throttle.iter().all(|t| *t == 0.0));
+                (init, step)
+            };
+            assert_eq!((init, step), (ERROR_MISALIGNED, ERROR_MISALIGNED));
+            assert!(buffer.0.iter().all(|b| *b == 0xa5), "misaligned storage was written");
         }
     }
 }

@@ -20,14 +20,6 @@ fn inner_docs(text: &str) -> TokenStream {
     quote!(#(#![doc = #lines])*)
 }
 
-fn f32_matrix<const K: usize>(rows: &[Vec<f64>; K]) -> TokenStream {
-    let rows = rows.iter().map(|r| {
-        let v: Vec<TokenStream> = r.iter().map(|x| (*x as f32).emit()).collect();
-        quote!([#(#v),*])
-    });
-    quote!([#(#rows),*])
-}
-
 fn f32_row(values: &[f64]) -> TokenStream {
     let v = values.iter().map(|x| (*x as f32).emit());
     quote!([#(#v),*])
@@ -37,14 +29,7 @@ fn f32_row(values: &[f64]) -> TokenStream {
 pub fn lib_rs(f: &Facts) -> TokenStream {
     let n = f.rotor_count.emit();
     let crate_docs = inner_docs(&f.crate_doc());
-    let period = (f.period_s as f32).emit();
-    let every = |n: u32| {
-        if n <= 1 {
-            "on every call".to_string()
-        } else {
-            format!("every {n} calls")
-        }
-    };
+    let every = super::text::every;
     let period_doc = docs(&format!(
         "Base control period, s ({:.0} Hz): call [`Controller::step`] at this period. The rate\n\
          loop, allocation and motor map run on every call, the attitude loop {} and the\n\
@@ -53,13 +38,11 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         every(f.attitude_divider),
         every(f.position_divider)
     ));
-    let b = f32_matrix::<6>(&f.effectiveness);
-    let u_min = f32_row(&f.u_min);
-    let u_max = f32_row(&f.u_max);
-    let w_v = f32_row(&f.output_weights);
-    let w_u = f32_row(&f.input_weights);
-    let u_pref = f32_row(&f.u_pref);
     let hover = f32_row(&f.hover_speed);
+    let w_u = f32_row(&f.input_weights);
+    let spec_hash = &f.hash;
+    let rotorgen_version = super::ROTORGEN_VERSION;
+    let runtime_version = rotorgen_runtime::VERSION;
     let part_items = f.config.parts.iter().map(|(name, ty, value)| {
         let ident = format_ident!("{}", name);
         let doc = docs(super::part_doc(name));
@@ -84,7 +67,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
         use rotorgen_runtime::control::rate::RateGains;
 
-        pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus};
+        pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus, BoundState};
         pub use rotorgen_runtime::control::cascade::ControlStatus as Status;
         pub use rotorgen_runtime::control::cascade::VehicleState;
         pub use rotorgen_runtime::control::cascade::CascadeOutput;
@@ -93,39 +76,74 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         pub const ROTOR_COUNT: usize = #n;
 
         #period_doc
-        pub const CONTROL_PERIOD_S: f32 = #period;
+        pub const CONTROL_PERIOD_S: f32 = CONFIG.period;
 
-        /// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
-        /// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's
-        /// rotor positions, axes, spins, `ct` and `cm`, rounded once.
-        pub const EFFECTIVENESS: [[f32; ROTOR_COUNT]; 6] = #b;
+        /// SHA-256 of the spec text this crate was generated from (hex), as in the `@generated`
+        /// line of every file.
+        pub const SPEC_SHA256: &str = #spec_hash;
 
-        /// Lower bound on `u = w^2` per rotor: `omega_min^2`, rad^2/s^2.
-        pub const U_MIN: [f32; ROTOR_COUNT] = #u_min;
+        /// Version of rotorgen that generated this crate.
+        pub const ROTORGEN_VERSION: &str = #rotorgen_version;
 
-        /// Upper bound on `u = w^2` per rotor: `omega_max^2`, rad^2/s^2.
-        pub const U_MAX: [f32; ROTOR_COUNT] = #u_max;
+        /// Version of `rotorgen-runtime` this crate was generated for; the build fails against
+        /// any other.
+        pub const RUNTIME_VERSION: &str = #runtime_version;
 
-        /// Diagonal of `Wv`: allocation minimises `|Wv (B u - v)|^2 + |Wu (u - U_PREFERRED)|^2`.
-        /// Each axis's priority from the spec's `[allocation]` divided by that axis's scale (the
-        /// wrench all rotors at full speed could give it); 0 for axes the airframe cannot
-        /// produce independently.
-        pub const ALLOCATION_OUTPUT_WEIGHTS: [f32; 6] = #w_v;
-
-        /// Diagonal of `Wu` (see [`ALLOCATION_OUTPUT_WEIGHTS`]): `sqrt(regularization)` over
-        /// each rotor's `U_MAX`, per rad^2/s^2.
-        pub const ALLOCATION_INPUT_WEIGHTS: [f32; ROTOR_COUNT] = #w_u;
-
-        /// Preferred `u = w^2`: the hover solution, clamped into the speed limits, rad^2/s^2.
-        pub const U_PREFERRED: [f32; ROTOR_COUNT] = #u_pref;
-
-        /// Rotor speeds that hold hover with no wind, rad/s.
-        pub const HOVER_ROTOR_SPEED: [f32; ROTOR_COUNT] = #hover;
+        const _: () = assert!(
+            rotorgen_runtime::tables::same_text(rotorgen_runtime::VERSION, RUNTIME_VERSION),
+            "built against a rotorgen-runtime other than the one this crate was generated for"
+        );
 
         #(#part_items)*
 
         /// Everything the runtime cascade needs for this airframe.
         pub const CONFIG: CascadeConfig<ROTOR_COUNT> = #config;
+
+        /// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
+        /// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's
+        /// rotor positions, axes, spins, `ct` and `cm`, rounded once: the allocator's own
+        /// table ([`ALLOCATOR`]), transposed.
+        pub const EFFECTIVENESS: [[f32; ROTOR_COUNT]; 6] =
+            rotorgen_runtime::tables::effectiveness(&ALLOCATOR);
+
+        /// Lower bound on `u = w^2` per rotor, rad^2/s^2: [`OMEGA_MIN`] squared, as the
+        /// allocator's bounds are formed.
+        pub const U_MIN: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::squared(&OMEGA_MIN);
+
+        /// Upper bound on `u = w^2` per rotor, rad^2/s^2: [`OMEGA_MAX`] squared.
+        pub const U_MAX: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::squared(&OMEGA_MAX);
+
+        /// Diagonal of `Wv`: allocation minimises `|Wv (B u - v)|^2 + |Wu (u - U_PREFERRED)|^2`.
+        /// Each axis's priority from the spec's `[allocation]` divided by that axis's scale (the
+        /// wrench all rotors at full speed could give it); 0 for axes the airframe cannot
+        /// produce independently. From [`ALLOCATOR`].
+        pub const ALLOCATION_OUTPUT_WEIGHTS: [f32; 6] =
+            rotorgen_runtime::tables::output_weights(&ALLOCATOR);
+
+        /// Diagonal of `Wu` (see [`ALLOCATION_OUTPUT_WEIGHTS`]): `sqrt(regularization)` over
+        /// each rotor's `U_MAX`, per rad^2/s^2 (asserted at compile time against the
+        /// allocator's `gamma` and `u_scale`, 1e-5 relative).
+        pub const ALLOCATION_INPUT_WEIGHTS: [f32; ROTOR_COUNT] = #w_u;
+
+        const _: () = assert!(
+            rotorgen_runtime::tables::input_weights_match(&ALLOCATION_INPUT_WEIGHTS, &ALLOCATOR, 1e-5),
+            "ALLOCATION_INPUT_WEIGHTS disagrees with the allocator's regularisation"
+        );
+
+        /// Preferred `u = w^2`: the hover solution, clamped into the speed limits, rad^2/s^2.
+        /// From [`ALLOCATOR`].
+        pub const U_PREFERRED: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::preferred(&ALLOCATOR);
+
+        /// Rotor speeds that hold hover with no wind, rad/s (the hover trim of `rotorgen
+        /// check`). Squared, it is [`U_PREFERRED`] wherever that is inside the speed limits
+        /// (asserted at compile time, 1e-5 relative).
+        pub const HOVER_ROTOR_SPEED: [f32; ROTOR_COUNT] = #hover;
+
+        const _: () = assert!(
+            rotorgen_runtime::tables::hover_matches(&HOVER_ROTOR_SPEED, &U_PREFERRED, &U_MIN, &U_MAX, 1e-5),
+            "HOVER_ROTOR_SPEED disagrees with the allocator's preferred command"
+        );
+
 
         /// The measured vehicle state, from the firmware's estimator: `position` (world NED, m),
         /// `velocity` (world NED, m/s), `attitude` (quaternion `[w, x, y, z]` rotating body FRD
@@ -174,7 +192,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
 
         /// [`allocate`] warm-started from (and updating) the active set of the previous call.
         pub fn allocate_warm(wrench: &[f32; 6], failed_mask: u32, warm: &mut ActiveSet<ROTOR_COUNT>) -> Allocation {
-            rotorgen_runtime::control::api::allocate_within(&ALLOCATOR, &U_MIN, &U_MAX, wrench, failed_mask, warm)
+            rotorgen_runtime::control::api::allocate_within(&CONFIG, wrench, failed_mask, warm)
         }
     }
 }

@@ -259,6 +259,19 @@ impl Emit for LqrGains {
     }
 }
 
+/// Whether an emitted expression holds a non-finite float (`f32::NAN`, `f32::INFINITY` or
+/// `f32::NEG_INFINITY`: the only way [`Emit`] writes one). Generation refuses such a constant:
+/// a NaN gain would fly as a silent input fault, an infinite limit as no limit.
+pub fn has_non_finite(tokens: &TokenStream) -> bool {
+    tokens.clone().into_iter().any(|t| match t {
+        proc_macro2::TokenTree::Ident(i) => {
+            matches!(i.to_string().as_str(), "NAN" | "INFINITY" | "NEG_INFINITY")
+        }
+        proc_macro2::TokenTree::Group(g) => has_non_finite(&g.stream()),
+        _ => false,
+    })
+}
+
 /// The pieces of a [`CascadeConfig`], each emitted as its own documented constant; the
 /// configuration itself refers to them by these names.
 pub struct ConfigParts {
@@ -353,6 +366,14 @@ mod tests {
             // Rust float-literal syntax: a '.' or an exponent, so `1` never reads as an integer.
             prop_assert!(text.contains(['.', 'e']));
         }
+    }
+
+    #[test]
+    fn non_finite_values_are_found_at_any_depth() {
+        assert!(!has_non_finite(&[1.0f32, -2.5e-7].emit()));
+        assert!(has_non_finite(&[[0.0f32, f32::NAN]].emit()));
+        assert!(has_non_finite(&[1.0f32, f32::NEG_INFINITY].emit()));
+        assert!(has_non_finite(&f32::INFINITY.emit()));
     }
 
     #[test]

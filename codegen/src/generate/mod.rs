@@ -31,6 +31,32 @@ pub struct GenerateSettings {
     /// The crate declares its own `[workspace]` (with `ffi/` as member) because it is not a
     /// member of a rotorgen workspace (`generated/*` of a checkout).
     pub standalone: bool,
+    /// What `scripts/m4-check.sh` last measured for this crate, if anything (the README
+    /// prints it when it was measured for this very spec).
+    pub m4: Option<M4Figures>,
+}
+
+/// One crate's figures from `scripts/m4-check.sh` (the `firmware/m4-figures.json` entry).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct M4Figures {
+    /// SHA-256 of the spec the measured crate was generated from.
+    pub spec_sha256: String,
+    /// rotorgen version that generated it.
+    pub rotorgen_version: String,
+    /// Optimisation level of the image (`3`, `"s"`).
+    pub opt: String,
+    /// Executed instructions of `Controller::step` at hover, median.
+    pub step_hover_median: u64,
+    /// Worst step over the hover and saturated sequences.
+    pub step_worst: u64,
+    /// Worst `allocate` call.
+    pub allocate_worst: u64,
+    /// Controller code and constants, bytes.
+    pub flash_bytes: u64,
+    /// `size_of::<Controller>()` on the M4, bytes.
+    pub ram_state_bytes: u64,
+    /// Deepest stack of a step, bytes.
+    pub ram_stack_bytes: u64,
 }
 
 impl Default for GenerateSettings {
@@ -40,6 +66,7 @@ impl Default for GenerateSettings {
             runtime_path: "../../runtime".into(),
             synth_path: "../../synth".into(),
             standalone: false,
+            m4: None,
         }
     }
 }
@@ -57,12 +84,22 @@ impl GenerateSettings {
         self
     }
 
+    /// Sets [`GenerateSettings::m4`].
+    pub fn m4(mut self, m4: Option<M4Figures>) -> Self {
+        self.m4 = m4;
+        self
+    }
+
     /// Sets [`GenerateSettings::synth_path`].
     pub fn synth_path(mut self, path: impl Into<String>) -> Self {
         self.synth_path = path.into();
         self
     }
 }
+
+/// Version of rotorgen written into every generated crate (`ROTORGEN_VERSION`, the C ABI's
+/// build information).
+pub const ROTORGEN_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// Why a crate could not be generated.
 #[derive(Debug, thiserror::Error)]
@@ -75,6 +112,15 @@ pub enum GenerateError {
         spec: String,
         /// What went wrong.
         reason: String,
+    },
+    /// A constant the crate would carry is not finite (a design or table the checks let
+    /// through: never emitted, since a NaN gain would fly as a silent input fault).
+    #[error("{spec}: constant {constant} is not finite; no crate is written")]
+    NonFinite {
+        /// Spec file name.
+        spec: String,
+        /// The constant's name in the generated crate.
+        constant: String,
     },
     /// The analysis failed (a bug or a solver breakdown).
     #[error("{spec}: analysis failed: {reason}")]
@@ -131,18 +177,8 @@ pub struct Facts {
     pub attitude_divider: u32,
     /// Position loop divider.
     pub position_divider: u32,
-    /// Effectiveness rows.
-    pub effectiveness: [Vec<f64>; 6],
-    /// `omega_min^2`.
-    pub u_min: Vec<f64>,
-    /// `omega_max^2`.
-    pub u_max: Vec<f64>,
-    /// `W_v` diagonal.
-    pub output_weights: Vec<f64>,
     /// `W_u` diagonal.
     pub input_weights: Vec<f64>,
-    /// Preferred `u`.
-    pub u_pref: Vec<f64>,
     /// Hover rotor speeds, rad/s.
     pub hover_speed: Vec<f64>,
     /// The runtime configuration, split into constants.
@@ -150,8 +186,12 @@ pub struct Facts {
     /// Storage for the generated `Controller`, bytes (the C header's size; at least
     /// `size_of::<Controller>()`, which the ffi crate asserts).
     pub controller_size: usize,
-    /// `align_of::<Controller>()` on the host.
+    /// `align_of` the C ABI's storage slot on the host.
     pub controller_align: usize,
+    /// `size_of::<Controller>()` on the host, bytes.
+    pub controller_state_bytes: usize,
+    /// The spec's rotors, in output order.
+    pub rotors: Vec<synth::spec::Rotor>,
     /// Rotors (1-based) whose failure the analysis calls controllable.
     pub controllable_failures: Vec<usize>,
     /// The analysis, for the README.
@@ -306,15 +346,19 @@ macro_rules! config_for {
     ($airframe:expr, $design:expr, $($n:literal)*) => {
         match $airframe.rotor_count() {
             $($n => synth::control::cascade_config::<$n>($airframe, $design).map(|c| {
-                type C = rotorgen_runtime::control::cascade::Cascade<$n>;
-                type J = rotorgen_runtime::control::position::JerkEstimate;
-                // The generated Controller is { Cascade<N>, JerkEstimate }: room for both plus
-                // padding, rounded to 8 (the ffi crate asserts it on every target).
-                let size = (std::mem::size_of::<C>() + std::mem::size_of::<J>() + 4).div_ceil(8) * 8;
+                // The C ABI's storage holds the controller and the word `_init` writes after
+                // it (the ffi crate's `Slot`, which asserts this size on every target). The
+                // marker type does not change the layout.
+                #[repr(C)]
+                struct Slot {
+                    _controller: rotorgen_runtime::control::api::Controller<(), $n>,
+                    _magic: u32,
+                }
                 (
                     literal::config_parts(&c),
-                    size,
-                    std::mem::align_of::<C>().max(std::mem::align_of::<J>()),
+                    std::mem::size_of::<Slot>().div_ceil(8) * 8,
+                    std::mem::align_of::<Slot>(),
+                    std::mem::size_of::<rotorgen_runtime::control::api::Controller<(), $n>>(),
                 )
             }),)*
             _ => None,
@@ -353,7 +397,7 @@ pub fn facts(spec: &LoadedSpec, settings: &GenerateSettings) -> Result<Facts, Ge
     let a = &spec.airframe;
     let d = &spec.control;
     let name = file_name(spec);
-    let (config, controller_size, controller_align) = config_for!(a, d,
+    let (config, controller_size, controller_align, controller_state_bytes) = config_for!(a, d,
         1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
     .ok_or_else(|| GenerateError::Constants {
         spec: name.clone(),
@@ -368,9 +412,31 @@ pub fn facts(spec: &LoadedSpec, settings: &GenerateSettings) -> Result<Facts, Ge
         reason: e.to_string(),
     })?;
     let problem = AllocationProblem::new(a, AllocationSettings::from_spec(a));
-    let effectiveness =
-        std::array::from_fn(|k| (0..a.rotor_count()).map(|i| problem.b[(k, i)]).collect());
     let hover_speed = analysis.hover.omega.clone();
+    let non_finite = |constant: &str| GenerateError::NonFinite {
+        spec: name.clone(),
+        constant: constant.to_string(),
+    };
+    if let Some((part, _, _)) = config
+        .parts
+        .iter()
+        .find(|(_, _, value)| literal::has_non_finite(value))
+    {
+        return Err(non_finite(part));
+    }
+    if literal::has_non_finite(&config.config) {
+        return Err(non_finite("CONFIG"));
+    }
+    if !hover_speed.iter().all(|w| (*w as f32).is_finite()) {
+        return Err(non_finite("HOVER_ROTOR_SPEED"));
+    }
+    if !problem
+        .input_weights
+        .iter()
+        .all(|w| (*w as f32).is_finite())
+    {
+        return Err(non_finite("ALLOCATION_INPUT_WEIGHTS"));
+    }
     let hover_throttle = a
         .rotors
         .iter()
@@ -393,16 +459,13 @@ pub fn facts(spec: &LoadedSpec, settings: &GenerateSettings) -> Result<Facts, Ge
         period_s: d.period(),
         attitude_divider: d.attitude_divider,
         position_divider: d.position_divider,
-        effectiveness,
-        u_min: problem.u_min.clone(),
-        u_max: problem.u_max.clone(),
-        output_weights: problem.output_weights.to_vec(),
         input_weights: problem.input_weights.clone(),
-        u_pref: problem.u_pref.clone(),
         hover_speed,
         config,
         controller_size,
         controller_align,
+        controller_state_bytes,
+        rotors: a.rotors.clone(),
         controllable_failures,
         analysis,
         design: d.clone(),

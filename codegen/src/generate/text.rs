@@ -18,6 +18,7 @@ struct CargoToml<'a> {
     /// The crate is its own workspace (with its ffi/ sibling as member): it is not a member of
     /// the rotorgen workspace it was generated in, or there is none around it.
     standalone: bool,
+    runtime_version: &'static str,
 }
 
 #[derive(Template)]
@@ -38,6 +39,10 @@ struct FfiHeader<'a> {
     period: String,
     size: usize,
     align: usize,
+    codes: Vec<(&'static str, i32, &'static str)>,
+    spec_sha256: &'a str,
+    rotorgen_version: &'static str,
+    runtime_version: &'static str,
 }
 
 #[derive(Template)]
@@ -76,6 +81,10 @@ pub fn ffi_header(f: &Facts) -> Result<String, GenerateError> {
             period: super::literal::float_text(f.period_s as f32),
             size: f.controller_size,
             align: super::ffi::storage_align(f),
+            codes: super::ffi::STATUS_CODES.to_vec(),
+            spec_sha256: &f.hash,
+            rotorgen_version: super::ROTORGEN_VERSION,
+            runtime_version: rotorgen_runtime::VERSION,
         },
     )
 }
@@ -101,6 +110,14 @@ struct RotorRow {
     failure: String,
 }
 
+struct MotorOutputRow {
+    index: usize,
+    rotor: usize,
+    position: String,
+    spin: &'static str,
+    axis: String,
+}
+
 struct LoopRow {
     axis: &'static str,
     level: &'static str,
@@ -123,8 +140,15 @@ struct Readme<'a> {
     rotors: Vec<RotorRow>,
     synthesis: &'static str,
     rate_hz: String,
-    attitude_divider: u32,
-    position_divider: u32,
+    attitude_every: String,
+    position_every: String,
+    motor_outputs: Vec<MotorOutputRow>,
+    m4: String,
+    spec_sha256: &'a str,
+    rotorgen_version: &'static str,
+    runtime_version: &'static str,
+    controller_size: usize,
+    controller_align: usize,
     loops: Vec<LoopRow>,
     failure_tests: String,
     monte_carlo_runs: u64,
@@ -156,6 +180,7 @@ pub fn cargo_toml(f: &Facts) -> Result<String, GenerateError> {
             runtime_path: toml_string(&f.settings.runtime_path),
             synth_path: toml_string(&f.settings.synth_path),
             standalone: f.settings.standalone,
+            runtime_version: rotorgen_runtime::VERSION,
         },
     )
 }
@@ -165,6 +190,48 @@ fn figure(x: f64, digits: usize) -> String {
         format!("{x:.digits$}")
     } else {
         "none".into()
+    }
+}
+
+/// "on every call" or "every N calls": how often a loop runs.
+pub(super) fn every(divider: u32) -> String {
+    if divider <= 1 {
+        "on every call".to_string()
+    } else {
+        format!("every {divider} calls")
+    }
+}
+
+/// The README's M4 section: the figures `scripts/m4-check.sh` measured for exactly this spec
+/// (looked up by the front end in `firmware/m4-figures.json`), or how to measure them.
+fn m4_text(f: &Facts) -> String {
+    match &f.settings.m4 {
+        Some(m) if m.spec_sha256 == f.hash => format!(
+            "Measured by `scripts/m4-check.sh` (QEMU `mps2-an386`, executed instructions, \
+             `opt-level = {opt}`, fat LTO) for this spec with rotorgen {version}:\n\n\
+             | | |\n|---|---|\n\
+             | `Controller::step`, hover (median) | {hover} instructions |\n\
+             | `Controller::step`, worst of hover and saturated | {worst} instructions |\n\
+             | `allocate`, worst | {alloc} instructions |\n\
+             | Flash: controller code and constants | {flash} B |\n\
+             | RAM: controller state + deepest step stack | {state} + {stack} B |\n\n\
+             CI fails when a figure exceeds this airframe's budget in `firmware/m4-budgets.json`.",
+            opt = m.opt,
+            version = m.rotorgen_version,
+            hover = m.step_hover_median,
+            worst = m.step_worst,
+            alloc = m.allocate_worst,
+            flash = m.flash_bytes,
+            state = m.ram_state_bytes,
+            stack = m.ram_stack_bytes,
+        ),
+        _ => format!(
+            "Not measured for this spec yet: in a rotorgen checkout, `scripts/m4-check.sh {}` \
+             builds it for `thumbv7em-none-eabihf`, proves it has no panicking path, runs it \
+             under QEMU and reports its instructions per step, flash and RAM. The controller's \
+             state is {} bytes on the host.",
+            f.name, f.controller_state_bytes
+        ),
     }
 }
 
@@ -194,6 +261,26 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
                 Some(_) => "not controllable".into(),
                 None => "not analysed".into(),
             },
+        })
+        .collect();
+    let triple = |v: &nalgebra::Vector3<f64>| {
+        // `+ 0.0` turns -0.0 into 0.0, so a zero prints without a sign.
+        let c = |x: f64| format!("{:.3}", x + 0.0);
+        format!("{}, {}, {}", c(v.x), c(v.y), c(v.z))
+    };
+    let motor_outputs = f
+        .rotors
+        .iter()
+        .enumerate()
+        .map(|(i, r)| MotorOutputRow {
+            index: i,
+            rotor: i + 1,
+            position: triple(&r.position),
+            spin: match r.spin {
+                synth::spec::Spin::Ccw => "ccw",
+                synth::spec::Spin::Cw => "cw",
+            },
+            axis: triple(&r.axis),
         })
         .collect();
     let d = &f.design;
@@ -239,8 +326,15 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
                 "Cascade: position P, velocity PI, attitude P, rate PID, then constrained allocation"
             },
             rate_hz: figure(1.0 / f.period_s, 0),
-            attitude_divider: f.attitude_divider,
-            position_divider: f.position_divider,
+            attitude_every: every(f.attitude_divider),
+            position_every: every(f.position_divider),
+            motor_outputs,
+            m4: m4_text(f),
+            spec_sha256: &f.hash,
+            rotorgen_version: super::ROTORGEN_VERSION,
+            runtime_version: rotorgen_runtime::VERSION,
+            controller_size: f.controller_size,
+            controller_align: super::ffi::storage_align(f),
             loops,
             failure_tests,
             monte_carlo_runs: super::tests_rs::MONTE_CARLO_RUNS,

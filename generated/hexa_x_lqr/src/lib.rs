@@ -48,7 +48,7 @@ use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 #[rustfmt::skip]
 use rotorgen_runtime::control::rate::RateGains;
 #[rustfmt::skip]
-pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus};
+pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus, BoundState};
 #[rustfmt::skip]
 pub use rotorgen_runtime::control::cascade::ControlStatus as Status;
 #[rustfmt::skip]
@@ -62,83 +62,23 @@ pub const ROTOR_COUNT: usize = 6;
 /// loop, allocation and motor map run on every call, the attitude loop on every call and the
 /// position loop on every call.
 #[rustfmt::skip]
-pub const CONTROL_PERIOD_S: f32 = 0.001;
-/// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
-/// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's
-/// rotor positions, axes, spins, `ct` and `cm`, rounded once.
+pub const CONTROL_PERIOD_S: f32 = CONFIG.period;
+/// SHA-256 of the spec text this crate was generated from (hex), as in the `@generated`
+/// line of every file.
 #[rustfmt::skip]
-pub const EFFECTIVENESS: [[f32; ROTOR_COUNT]; 6] = [
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [-1e-5, -1e-5, -1e-5, -1e-5, -1e-5, -1e-5],
-    [-1.375e-6, -2.75e-6, -1.375e-6, 1.375e-6, 2.75e-6, 1.375e-6],
-    [2.3815699e-6, 0.0, -2.3815699e-6, -2.3815699e-6, 0.0, 2.3815699e-6],
-    [1.6e-7, -1.6e-7, 1.6e-7, -1.6e-7, 1.6e-7, -1.6e-7],
-];
-/// Lower bound on `u = w^2` per rotor: `omega_min^2`, rad^2/s^2.
+pub const SPEC_SHA256: &str = "285ea988127cb65813c2d2526eff8526383d38bd9c78ee55b5562044cc33b0f1";
+/// Version of rotorgen that generated this crate.
 #[rustfmt::skip]
-pub const U_MIN: [f32; ROTOR_COUNT] = [
-    10000.0,
-    10000.0,
-    10000.0,
-    10000.0,
-    10000.0,
-    10000.0,
-];
-/// Upper bound on `u = w^2` per rotor: `omega_max^2`, rad^2/s^2.
+pub const ROTORGEN_VERSION: &str = "0.1.0";
+/// Version of `rotorgen-runtime` this crate was generated for; the build fails against
+/// any other.
 #[rustfmt::skip]
-pub const U_MAX: [f32; ROTOR_COUNT] = [
-    1000000.0,
-    1000000.0,
-    1000000.0,
-    1000000.0,
-    1000000.0,
-    1000000.0,
-];
-/// Diagonal of `Wv`: allocation minimises `|Wv (B u - v)|^2 + |Wu (u - U_PREFERRED)|^2`.
-/// Each axis's priority from the spec's `[allocation]` divided by that axis's scale (the
-/// wrench all rotors at full speed could give it); 0 for axes the airframe cannot
-/// produce independently.
+pub const RUNTIME_VERSION: &str = "0.1.0";
 #[rustfmt::skip]
-pub const ALLOCATION_OUTPUT_WEIGHTS: [f32; 6] = [
-    0.0,
-    0.0,
-    0.083333336,
-    2.7272727,
-    3.1491833,
-    1.0416666,
-];
-/// Diagonal of `Wu` (see [`ALLOCATION_OUTPUT_WEIGHTS`]): `sqrt(regularization)` over
-/// each rotor's `U_MAX`, per rad^2/s^2.
-#[rustfmt::skip]
-pub const ALLOCATION_INPUT_WEIGHTS: [f32; ROTOR_COUNT] = [
-    1e-8,
-    1e-8,
-    1e-8,
-    1e-8,
-    1e-8,
-    1e-8,
-];
-/// Preferred `u = w^2`: the hover solution, clamped into the speed limits, rad^2/s^2.
-#[rustfmt::skip]
-pub const U_PREFERRED: [f32; ROTOR_COUNT] = [
-    245166.25,
-    245166.25,
-    245166.25,
-    245166.25,
-    245166.25,
-    245166.25,
-];
-/// Rotor speeds that hold hover with no wind, rad/s.
-#[rustfmt::skip]
-pub const HOVER_ROTOR_SPEED: [f32; ROTOR_COUNT] = [
-    495.14267,
-    495.14267,
-    495.14267,
-    495.14267,
-    495.14267,
-    495.14267,
-];
+const _: () = assert!(
+    rotorgen_runtime::tables::same_text(rotorgen_runtime::VERSION, RUNTIME_VERSION),
+    "built against a rotorgen-runtime other than the one this crate was generated for"
+);
 /// Mass (kg), gravity (m/s^2) and the total thrust range (N) the position loop may ask
 /// for: from `[body]` and the rotors' speed limits.
 #[rustfmt::skip]
@@ -227,10 +167,10 @@ pub const ALLOCATOR: AllocatorData<ROTOR_COUNT> = AllocatorData {
     x_pref: [0.24516626, 0.24516626, 0.24516626, 0.24516626, 0.24516626, 0.24516626],
     wrench_gain: [
         [0.0, 0.0, -16666.268, -60606.023, 104972.73, 1041042.06],
-        [0.0, 0.0, -16666.268, -121212.05, 1.0012152e-11, -1041042.06],
+        [0.0, 0.0, -16666.268, -121212.05, 0.0, -1041042.06],
         [0.0, 0.0, -16666.268, -60606.023, -104972.73, 1041042.06],
         [0.0, 0.0, -16666.268, 60606.023, -104972.73, -1041042.06],
-        [0.0, 0.0, -16666.268, 121212.05, -5.0397633e-12, 1041042.06],
+        [0.0, 0.0, -16666.268, 121212.05, 0.0, 1041042.06],
         [0.0, 0.0, -16666.268, 60606.023, 104972.73, -1041042.06],
     ],
     u_offset: [5.8838487, 5.8838487, 5.8838487, 5.8838487, 5.8838487, 5.8838487],
@@ -317,107 +257,107 @@ pub const LQR_GAINS: Option<LqrGains> = Some(LqrGains {
             0.0,
         ],
         [
-            -6.364678e-11,
-            7.782071e-12,
+            0.0,
+            0.0,
             43.93023,
-            -4.181642e-11,
-            6.22379e-12,
+            0.0,
+            0.0,
             15.45114,
-            2.4212047e-11,
-            1.2845712e-10,
-            -5.5245926e-11,
-            5.109847e-12,
-            1.7186086e-11,
-            -4.2663522e-11,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             0.0,
             0.0,
             0.27272764,
-            -6.29025e-14,
-            5.222068e-12,
-            5.256089e-11,
+            0.0,
+            0.0,
+            0.0,
             0.0,
             0.0,
             0.009070692,
-            -2.1420527e-15,
-            1.7231884e-13,
-            1.7468614e-12,
+            0.0,
+            0.0,
+            0.0,
         ],
         [
-            1.8121126e-12,
+            0.0,
             5.7384906,
-            -1.0148344e-12,
-            1.0832869e-12,
+            0.0,
+            0.0,
             3.6537476,
-            -1.8816968e-13,
+            0.0,
             10.65629,
-            -2.9071361e-12,
-            5.224653e-16,
+            0.0,
+            0.0,
             1.2101959,
-            -2.489425e-13,
-            -3.0056107e-15,
             0.0,
             0.0,
-            -1.2873538e-15,
+            0.0,
+            0.0,
+            0.0,
             0.855836,
-            -1.353178e-13,
-            -1.9352789e-15,
             0.0,
             0.0,
-            -4.1536246e-17,
+            0.0,
+            0.0,
+            0.0,
             0.028330782,
-            -4.4471923e-15,
-            -6.468608e-17,
+            0.0,
+            0.0,
         ],
         [
             -6.6190834,
-            2.1241893e-12,
-            -9.763407e-12,
+            0.0,
+            0.0,
             -4.180186,
-            1.4229965e-12,
-            -3.1852812e-12,
-            4.4025495e-12,
+            0.0,
+            0.0,
+            0.0,
             12.0691185,
-            -2.6553638e-12,
-            5.811766e-13,
+            0.0,
+            0.0,
             1.3312063,
-            -1.8810051e-12,
             0.0,
             0.0,
-            1.2080412e-13,
-            -1.80424e-13,
+            0.0,
+            0.0,
+            0.0,
             0.921561,
-            9.7822184e-12,
             0.0,
             0.0,
-            3.989751e-15,
-            -5.929596e-15,
+            0.0,
+            0.0,
+            0.0,
             0.030490821,
-            3.2341442e-13,
+            0.0,
         ],
         [
-            -3.5192422e-13,
-            -7.978239e-17,
-            1.1258673e-12,
-            -2.2080445e-13,
-            -5.374118e-16,
-            3.2405738e-13,
-            -6.5386602e-15,
-            6.226841e-13,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             0.22541758,
-            -4.108526e-15,
-            5.861093e-14,
+            0.0,
+            0.0,
             0.15869819,
             0.0,
             0.0,
-            5.502769e-15,
-            -1.2410849e-17,
-            4.414987e-14,
+            0.0,
+            0.0,
+            0.0,
             0.091034405,
             0.0,
             0.0,
-            1.8288e-16,
-            -4.062075e-19,
-            1.4596828e-15,
+            0.0,
+            0.0,
+            0.0,
             0.0030321868,
         ],
     ],
@@ -451,6 +391,70 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     lqr: LQR_GAINS,
     speed_loop: SPEED_LOOP,
 };
+/// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
+/// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's
+/// rotor positions, axes, spins, `ct` and `cm`, rounded once: the allocator's own
+/// table ([`ALLOCATOR`]), transposed.
+#[rustfmt::skip]
+pub const EFFECTIVENESS: [[f32; ROTOR_COUNT]; 6] = rotorgen_runtime::tables::effectiveness(
+    &ALLOCATOR,
+);
+/// Lower bound on `u = w^2` per rotor, rad^2/s^2: [`OMEGA_MIN`] squared, as the
+/// allocator's bounds are formed.
+#[rustfmt::skip]
+pub const U_MIN: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::squared(&OMEGA_MIN);
+/// Upper bound on `u = w^2` per rotor, rad^2/s^2: [`OMEGA_MAX`] squared.
+#[rustfmt::skip]
+pub const U_MAX: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::squared(&OMEGA_MAX);
+/// Diagonal of `Wv`: allocation minimises `|Wv (B u - v)|^2 + |Wu (u - U_PREFERRED)|^2`.
+/// Each axis's priority from the spec's `[allocation]` divided by that axis's scale (the
+/// wrench all rotors at full speed could give it); 0 for axes the airframe cannot
+/// produce independently. From [`ALLOCATOR`].
+#[rustfmt::skip]
+pub const ALLOCATION_OUTPUT_WEIGHTS: [f32; 6] = rotorgen_runtime::tables::output_weights(
+    &ALLOCATOR,
+);
+/// Diagonal of `Wu` (see [`ALLOCATION_OUTPUT_WEIGHTS`]): `sqrt(regularization)` over
+/// each rotor's `U_MAX`, per rad^2/s^2 (asserted at compile time against the
+/// allocator's `gamma` and `u_scale`, 1e-5 relative).
+#[rustfmt::skip]
+pub const ALLOCATION_INPUT_WEIGHTS: [f32; ROTOR_COUNT] = [
+    1e-8,
+    1e-8,
+    1e-8,
+    1e-8,
+    1e-8,
+    1e-8,
+];
+#[rustfmt::skip]
+const _: () = assert!(
+    rotorgen_runtime::tables::input_weights_match(& ALLOCATION_INPUT_WEIGHTS, &
+    ALLOCATOR, 1e-5),
+    "ALLOCATION_INPUT_WEIGHTS disagrees with the allocator's regularisation"
+);
+/// Preferred `u = w^2`: the hover solution, clamped into the speed limits, rad^2/s^2.
+/// From [`ALLOCATOR`].
+#[rustfmt::skip]
+pub const U_PREFERRED: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::preferred(
+    &ALLOCATOR,
+);
+/// Rotor speeds that hold hover with no wind, rad/s (the hover trim of `rotorgen
+/// check`). Squared, it is [`U_PREFERRED`] wherever that is inside the speed limits
+/// (asserted at compile time, 1e-5 relative).
+#[rustfmt::skip]
+pub const HOVER_ROTOR_SPEED: [f32; ROTOR_COUNT] = [
+    495.14267,
+    495.14267,
+    495.14267,
+    495.14267,
+    495.14267,
+    495.14267,
+];
+#[rustfmt::skip]
+const _: () = assert!(
+    rotorgen_runtime::tables::hover_matches(& HOVER_ROTOR_SPEED, & U_PREFERRED, & U_MIN,
+    & U_MAX, 1e-5), "HOVER_ROTOR_SPEED disagrees with the allocator's preferred command"
+);
 /// The measured vehicle state, from the firmware's estimator: `position` (world NED, m),
 /// `velocity` (world NED, m/s), `attitude` (quaternion `[w, x, y, z]` rotating body FRD
 /// into world NED), `angular_velocity` (body FRD, rad/s). `State::LEVEL` is at rest at
@@ -503,12 +507,5 @@ pub fn allocate_warm(
     failed_mask: u32,
     warm: &mut ActiveSet<ROTOR_COUNT>,
 ) -> Allocation {
-    rotorgen_runtime::control::api::allocate_within(
-        &ALLOCATOR,
-        &U_MIN,
-        &U_MAX,
-        wrench,
-        failed_mask,
-        warm,
-    )
+    rotorgen_runtime::control::api::allocate_within(&CONFIG, wrench, failed_mask, warm)
 }

@@ -48,7 +48,7 @@ use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 #[rustfmt::skip]
 use rotorgen_runtime::control::rate::RateGains;
 #[rustfmt::skip]
-pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus};
+pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus, BoundState};
 #[rustfmt::skip]
 pub use rotorgen_runtime::control::cascade::ControlStatus as Status;
 #[rustfmt::skip]
@@ -62,83 +62,23 @@ pub const ROTOR_COUNT: usize = 6;
 /// loop, allocation and motor map run on every call, the attitude loop on every call and the
 /// position loop on every call.
 #[rustfmt::skip]
-pub const CONTROL_PERIOD_S: f32 = 0.001;
-/// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
-/// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's
-/// rotor positions, axes, spins, `ct` and `cm`, rounded once.
+pub const CONTROL_PERIOD_S: f32 = CONFIG.period;
+/// SHA-256 of the spec text this crate was generated from (hex), as in the `@generated`
+/// line of every file.
 #[rustfmt::skip]
-pub const EFFECTIVENESS: [[f32; ROTOR_COUNT]; 6] = [
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [-1e-5, -1e-5, -1e-5, -1e-5, -1e-5, -1e-5],
-    [-1.375e-6, -2.75e-6, -1.375e-6, 1.375e-6, 2.75e-6, 1.375e-6],
-    [2.3815699e-6, 0.0, -2.3815699e-6, -2.3815699e-6, 0.0, 2.3815699e-6],
-    [1.6e-7, 1.6e-7, -1.6e-7, -1.6e-7, 1.6e-7, -1.6e-7],
-];
-/// Lower bound on `u = w^2` per rotor: `omega_min^2`, rad^2/s^2.
+pub const SPEC_SHA256: &str = "e5dd8ea04a62273997a83ca34cf3ddd6adc89d4bd42c7969067057b7f7728d26";
+/// Version of rotorgen that generated this crate.
 #[rustfmt::skip]
-pub const U_MIN: [f32; ROTOR_COUNT] = [
-    10000.0,
-    10000.0,
-    10000.0,
-    10000.0,
-    10000.0,
-    10000.0,
-];
-/// Upper bound on `u = w^2` per rotor: `omega_max^2`, rad^2/s^2.
+pub const ROTORGEN_VERSION: &str = "0.1.0";
+/// Version of `rotorgen-runtime` this crate was generated for; the build fails against
+/// any other.
 #[rustfmt::skip]
-pub const U_MAX: [f32; ROTOR_COUNT] = [
-    1000000.0,
-    1000000.0,
-    1000000.0,
-    1000000.0,
-    1000000.0,
-    1000000.0,
-];
-/// Diagonal of `Wv`: allocation minimises `|Wv (B u - v)|^2 + |Wu (u - U_PREFERRED)|^2`.
-/// Each axis's priority from the spec's `[allocation]` divided by that axis's scale (the
-/// wrench all rotors at full speed could give it); 0 for axes the airframe cannot
-/// produce independently.
+pub const RUNTIME_VERSION: &str = "0.1.0";
 #[rustfmt::skip]
-pub const ALLOCATION_OUTPUT_WEIGHTS: [f32; 6] = [
-    0.0,
-    0.0,
-    0.083333336,
-    2.7272727,
-    3.1491833,
-    1.0416666,
-];
-/// Diagonal of `Wu` (see [`ALLOCATION_OUTPUT_WEIGHTS`]): `sqrt(regularization)` over
-/// each rotor's `U_MAX`, per rad^2/s^2.
-#[rustfmt::skip]
-pub const ALLOCATION_INPUT_WEIGHTS: [f32; ROTOR_COUNT] = [
-    1e-8,
-    1e-8,
-    1e-8,
-    1e-8,
-    1e-8,
-    1e-8,
-];
-/// Preferred `u = w^2`: the hover solution, clamped into the speed limits, rad^2/s^2.
-#[rustfmt::skip]
-pub const U_PREFERRED: [f32; ROTOR_COUNT] = [
-    245166.25,
-    245166.25,
-    245166.25,
-    245166.25,
-    245166.25,
-    245166.25,
-];
-/// Rotor speeds that hold hover with no wind, rad/s.
-#[rustfmt::skip]
-pub const HOVER_ROTOR_SPEED: [f32; ROTOR_COUNT] = [
-    495.14267,
-    495.14267,
-    495.14267,
-    495.14267,
-    495.14267,
-    495.14267,
-];
+const _: () = assert!(
+    rotorgen_runtime::tables::same_text(rotorgen_runtime::VERSION, RUNTIME_VERSION),
+    "built against a rotorgen-runtime other than the one this crate was generated for"
+);
 /// Mass (kg), gravity (m/s^2) and the total thrust range (N) the position loop may ask
 /// for: from `[body]` and the rotors' speed limits.
 #[rustfmt::skip]
@@ -287,6 +227,70 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     lqr: LQR_GAINS,
     speed_loop: SPEED_LOOP,
 };
+/// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
+/// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's
+/// rotor positions, axes, spins, `ct` and `cm`, rounded once: the allocator's own
+/// table ([`ALLOCATOR`]), transposed.
+#[rustfmt::skip]
+pub const EFFECTIVENESS: [[f32; ROTOR_COUNT]; 6] = rotorgen_runtime::tables::effectiveness(
+    &ALLOCATOR,
+);
+/// Lower bound on `u = w^2` per rotor, rad^2/s^2: [`OMEGA_MIN`] squared, as the
+/// allocator's bounds are formed.
+#[rustfmt::skip]
+pub const U_MIN: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::squared(&OMEGA_MIN);
+/// Upper bound on `u = w^2` per rotor, rad^2/s^2: [`OMEGA_MAX`] squared.
+#[rustfmt::skip]
+pub const U_MAX: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::squared(&OMEGA_MAX);
+/// Diagonal of `Wv`: allocation minimises `|Wv (B u - v)|^2 + |Wu (u - U_PREFERRED)|^2`.
+/// Each axis's priority from the spec's `[allocation]` divided by that axis's scale (the
+/// wrench all rotors at full speed could give it); 0 for axes the airframe cannot
+/// produce independently. From [`ALLOCATOR`].
+#[rustfmt::skip]
+pub const ALLOCATION_OUTPUT_WEIGHTS: [f32; 6] = rotorgen_runtime::tables::output_weights(
+    &ALLOCATOR,
+);
+/// Diagonal of `Wu` (see [`ALLOCATION_OUTPUT_WEIGHTS`]): `sqrt(regularization)` over
+/// each rotor's `U_MAX`, per rad^2/s^2 (asserted at compile time against the
+/// allocator's `gamma` and `u_scale`, 1e-5 relative).
+#[rustfmt::skip]
+pub const ALLOCATION_INPUT_WEIGHTS: [f32; ROTOR_COUNT] = [
+    1e-8,
+    1e-8,
+    1e-8,
+    1e-8,
+    1e-8,
+    1e-8,
+];
+#[rustfmt::skip]
+const _: () = assert!(
+    rotorgen_runtime::tables::input_weights_match(& ALLOCATION_INPUT_WEIGHTS, &
+    ALLOCATOR, 1e-5),
+    "ALLOCATION_INPUT_WEIGHTS disagrees with the allocator's regularisation"
+);
+/// Preferred `u = w^2`: the hover solution, clamped into the speed limits, rad^2/s^2.
+/// From [`ALLOCATOR`].
+#[rustfmt::skip]
+pub const U_PREFERRED: [f32; ROTOR_COUNT] = rotorgen_runtime::tables::preferred(
+    &ALLOCATOR,
+);
+/// Rotor speeds that hold hover with no wind, rad/s (the hover trim of `rotorgen
+/// check`). Squared, it is [`U_PREFERRED`] wherever that is inside the speed limits
+/// (asserted at compile time, 1e-5 relative).
+#[rustfmt::skip]
+pub const HOVER_ROTOR_SPEED: [f32; ROTOR_COUNT] = [
+    495.14267,
+    495.14267,
+    495.14267,
+    495.14267,
+    495.14267,
+    495.14267,
+];
+#[rustfmt::skip]
+const _: () = assert!(
+    rotorgen_runtime::tables::hover_matches(& HOVER_ROTOR_SPEED, & U_PREFERRED, & U_MIN,
+    & U_MAX, 1e-5), "HOVER_ROTOR_SPEED disagrees with the allocator's preferred command"
+);
 /// The measured vehicle state, from the firmware's estimator: `position` (world NED, m),
 /// `velocity` (world NED, m/s), `attitude` (quaternion `[w, x, y, z]` rotating body FRD
 /// into world NED), `angular_velocity` (body FRD, rad/s). `State::LEVEL` is at rest at
@@ -339,12 +343,5 @@ pub fn allocate_warm(
     failed_mask: u32,
     warm: &mut ActiveSet<ROTOR_COUNT>,
 ) -> Allocation {
-    rotorgen_runtime::control::api::allocate_within(
-        &ALLOCATOR,
-        &U_MIN,
-        &U_MAX,
-        wrench,
-        failed_mask,
-        warm,
-    )
+    rotorgen_runtime::control::api::allocate_within(&CONFIG, wrench, failed_mask, warm)
 }

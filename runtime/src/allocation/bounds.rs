@@ -62,25 +62,6 @@ pub fn bounds<const N: usize>(
     out
 }
 
-/// Speed-limit bounds with the rotors in `failed_mask` stopped and no rate limit.
-pub fn failed_bounds<const N: usize>(
-    u_min: &[f32; N],
-    u_max: &[f32; N],
-    failed_mask: u32,
-) -> Bounds<N> {
-    let mut out = Bounds {
-        lo: *u_min,
-        hi: *u_max,
-    };
-    for (i, (lo, hi)) in out.lo.iter_mut().zip(out.hi.iter_mut()).enumerate() {
-        if i < 32 && failed_mask & (1u32 << i) != 0 {
-            *lo = 0.0;
-            *hi = 0.0;
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {

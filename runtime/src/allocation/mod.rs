@@ -19,7 +19,7 @@ mod bounds;
 mod ldl;
 mod solver;
 
-pub use bounds::{bounds, failed_bounds};
+pub use bounds::bounds;
 pub use ldl::MAX_SYSTEM;
 pub use solver::allocate;
 

@@ -5,7 +5,7 @@ use core::marker::PhantomData;
 
 use super::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
 use super::position::{JerkEstimate, PositionSetpoint};
-use crate::allocation::{ActiveSet, Allocation, AllocatorData, allocate, failed_bounds};
+use crate::allocation::{ActiveSet, Allocation, allocate, bounds};
 
 /// An airframe's constants, provided by its generated crate.
 pub trait Airframe<const N: usize> {
@@ -157,16 +157,21 @@ impl<A: Airframe<N>, const N: usize> Controller<A, N> {
 }
 
 /// The allocator alone: `wrench` (Fx, Fy, Fz in N, Mx, My, Mz in N m, body FRD) within the
-/// speed-limit bounds `u_min..u_max` (rad^2/s^2) with the rotors in `failed_mask` stopped,
-/// warm-started from (and updating) `warm`, with no rate limit.
+/// speed limits of `config` with the rotors in `failed_mask` stopped, warm-started from (and
+/// updating) `warm`, with no rate limit. The bounds are formed by the same code as the
+/// cascade's ([`bounds`]), so the two allocate the same demand identically.
 pub fn allocate_within<const N: usize>(
-    data: &AllocatorData<N>,
-    u_min: &[f32; N],
-    u_max: &[f32; N],
+    config: &CascadeConfig<N>,
     wrench: &[f32; 6],
     failed_mask: u32,
     warm: &mut ActiveSet<N>,
 ) -> Allocation<N> {
-    let bounds = failed_bounds(u_min, u_max, failed_mask);
-    allocate(data, wrench, &bounds, warm)
+    let b = bounds(
+        &config.omega_min,
+        &config.omega_max,
+        None,
+        &config.max_step,
+        failed_mask,
+    );
+    allocate(&config.allocator, wrench, &b, warm)
 }

@@ -97,7 +97,7 @@ impl EmbeddedTables {
                 wrench_gain[i][axis] = problem.u_max[i] * k[(i, r)] * problem.output_weights[axis];
             }
         }
-        let u_offset = (0..n).map(|i| problem.u_max[i] * x0[i]).collect();
+        let u_offset: Vec<f64> = (0..n).map(|i| problem.u_max[i] * x0[i]).collect();
         let columns: Vec<Vec<f64>> = (0..n)
             .map(|i| (0..m).map(|r| c[(r, i)]).collect())
             .collect();
@@ -109,10 +109,23 @@ impl EmbeddedTables {
         if !(condition.is_finite() && condition > 0.0) {
             return Err(TablesError::Singular);
         }
+        let mut effectiveness: Vec<[f64; WRENCH]> = (0..n)
+            .map(|i| std::array::from_fn(|k| problem.b[(k, i)]))
+            .collect();
+        let mut columns = columns;
+        let mut u_offset: Vec<f64> = u_offset;
+        // Rounding noise (e.g. 1e-11 beside 1e5 in a gain column) would be emitted as a
+        // coefficient; each group is flushed against the entries it is summed with.
+        for k in 0..WRENCH {
+            crate::numerics::flush_noise(wrench_gain.iter_mut().map(|g| &mut g[k]));
+            crate::numerics::flush_noise(effectiveness.iter_mut().map(|e| &mut e[k]));
+        }
+        for r in 0..m {
+            crate::numerics::flush_noise(columns.iter_mut().map(|c| &mut c[r]));
+        }
+        crate::numerics::flush_noise(u_offset.iter_mut());
         let tables = Self {
-            effectiveness: (0..n)
-                .map(|i| std::array::from_fn(|k| problem.b[(k, i)]))
-                .collect(),
+            effectiveness,
             row_index: axes.clone(),
             row_weight: axes.iter().map(|&a| problem.output_weights[a]).collect(),
             columns,
@@ -156,6 +169,17 @@ impl EmbeddedTables {
             return None;
         }
         let mut d = AllocatorData::<N, T>::zeroed();
+        let mut gram: Vec<f64> = (0..N * N)
+            .map(|ij| {
+                let (i, j) = (ij / N, ij % N);
+                self.columns[i]
+                    .iter()
+                    .zip(&self.columns[j])
+                    .map(|(a, b)| a * b)
+                    .sum()
+            })
+            .collect();
+        crate::numerics::flush_noise(gram.iter_mut());
         for i in 0..N {
             for k in 0..WRENCH {
                 d.rotor_wrench[i][k] = T::from_f64(self.effectiveness[i][k]);
@@ -165,12 +189,7 @@ impl EmbeddedTables {
                 d.columns[i][r] = T::from_f64(*c);
             }
             for j in 0..N {
-                let dot: f64 = self.columns[i]
-                    .iter()
-                    .zip(&self.columns[j])
-                    .map(|(a, b)| a * b)
-                    .sum();
-                d.gram[i][j] = T::from_f64(dot);
+                d.gram[i][j] = T::from_f64(gram[i * N + j]);
             }
             d.u_scale[i] = T::from_f64(self.u_scale[i]);
             d.u_scale_inv[i] = T::from_f64(1.0 / self.u_scale[i]);

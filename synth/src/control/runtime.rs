@@ -105,11 +105,11 @@ pub fn cascade_config<const N: usize>(
         lqr: design.lqr.as_ref().map(|l| LqrGains {
             lag_decay: l.lag_decay as f32,
             k: std::array::from_fn(|i| {
-                std::array::from_fn(|j| {
-                    l.k.get(i)
-                        .and_then(|row| row.get(j))
-                        .map_or(0.0, |x| *x as f32)
-                })
+                // Each row is one wrench axis's sum over the state: its rounding noise (1e-11
+                // beside gains of order one) is flushed against the row's largest gain.
+                let mut row: Vec<f64> = l.k.get(i).cloned().unwrap_or_default();
+                crate::numerics::flush_noise(row.iter_mut());
+                std::array::from_fn(|j| row.get(j).map_or(0.0, |x| *x as f32))
             }),
         }),
     })
