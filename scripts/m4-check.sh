@@ -7,8 +7,11 @@
 #   3. counts executed instructions per step (nominal, saturated) and per allocation on the M4
 #      (QEMU plugin) and on x86-64 (callgrind), and measures flash and RAM;
 #   4. builds each crate's C ABI static library (ffi/) for the M4 and checks its entry points.
-# Prints one markdown table row per crate (docs/benchmarks.md); exits non-zero on any failure.
-# See docs/firmware.md.
+# Writes the figures as JSON (target/m4/figures-<opt>.json), prints them as the markdown table of
+# docs/benchmarks.md, and fails when one exceeds its budget in firmware/m4-budgets.json
+# (scripts/m4-figures.py). M4_RECORD=1 also records them in firmware/m4-figures.json (the
+# speed profile only), which `rotorgen generate` quotes in each generated README.
+# Exits non-zero on any failure. See docs/firmware.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -56,9 +59,9 @@ crates=("$@")
 if [ ${#crates[@]} -eq 0 ]; then
     for d in generated/*/; do crates+=("$(basename "$d")"); done
 fi
-echo "| Airframe | Rotors | M4 step, hover (median) | M4 step, worst of hover and saturated | M4 allocate alone, worst | x86-64 step, mean hover / saturated | Flash: controller + constants | RAM: controller state + step stack | M4 vs host |"
-echo "|---|---|---|---|---|---|---|---|---|"
 status=0
+rows=$work/figures-${M4_OPT:-3}.jsonl
+: >"$rows"
 for name in "${crates[@]}"; do
     d=$work/$name
     for kind in m4 host; do
@@ -119,9 +122,22 @@ for name in "${crates[@]}"; do
     state=$(echo "$compare" | sed -E 's/.*Controller ([0-9]+) bytes.*/\1/')
     stack=$(echo "$compare" | sed -E 's/.*step stack ([0-9]+) bytes.*/\1/')
     rotors=$(head -1 "$d/qemu.out" | tr -d '\r' | xargs -I{} printf '%d' 0x{})
-    same=$(echo "$compare" | sed -E 's/compared ([0-9]+) words: ([0-9]+) bit-identical, largest relative difference ([^,]+),.*/\2 of \1 bit-identical, worst \3/')
-    echo "| $name | $rotors | $hover_median | $step_worst | $alloc_worst | ${x86[0]} / ${x86[1]} | $((ftext - btext)) B | $state + $stack B | $same |"
+    read -r words same worst <<<"$(echo "$compare" | sed -E 's/compared ([0-9]+) words: ([0-9]+) bit-identical, largest relative difference ([^,]+),.*/\1 \2 \3/')"
+    hash=$(sed -nE 's/^pub const SPEC_SHA256: &str = "([0-9a-f]+)";/\1/p' "generated/$name/src/lib.rs")
+    version=$(sed -nE 's/^pub const ROTORGEN_VERSION: &str = "([^"]+)";/\1/p' "generated/$name/src/lib.rs")
+    printf '{"crate": "%s", "spec_sha256": "%s", "rotorgen_version": "%s", "rotors": %d, "step_hover_median": %d, "step_worst": %d, "allocate_worst": %d, "x86_step_mean_hover": %d, "x86_step_mean_saturated": %d, "flash_bytes": %d, "ram_state_bytes": %d, "ram_stack_bytes": %d, "compared_words": %d, "bit_identical_words": %d, "worst_relative_difference": "%s"}\n' \
+        "$name" "$hash" "$version" "$rotors" "$hover_median" "$step_worst" "$alloc_worst" "${x86[0]}" "${x86[1]}" \
+        "$((ftext - btext))" "$state" "$stack" "$words" "$same" "$worst" >>"$rows"
 done
+figures=$work/figures-${M4_OPT:-3}.json
+python3 scripts/m4-figures.py collect "${M4_OPT:-3}" "$rows" >"$figures"
+python3 scripts/m4-figures.py table "$figures"
+if ! python3 scripts/m4-figures.py gate "$figures" firmware/m4-budgets.json; then
+    status=1
+fi
+if [ "${M4_RECORD:-0}" = 1 ] && [ "${M4_OPT:-3}" = 3 ]; then
+    cp "$figures" firmware/m4-figures.json
+fi
 # The C ABI static libraries for the M4, with their entry points.
 ffi=()
 for name in "${crates[@]}"; do ffi+=(-p "${name}_ffi"); done
@@ -130,7 +146,8 @@ if scripts/m4-cargo.sh build -q --release --manifest-path "$root/Cargo.toml" "${
     for name in "${crates[@]}"; do
         lib=$work/target-m4/thumbv7em-none-eabihf/release/lib${name}_ffi.a
         symbols=$(arm-none-eabi-nm "$lib" 2>/dev/null || true)
-        for fn in init reset set_failed_rotors step allocate; do
+        for fn in init reset set_failed_rotors failed_rotors step step_with_jerk \
+            step_with_rotor_speeds active_set_init allocate allocate_warm build_info; do
             if ! grep -q " T ${name}_$fn$" <<<"$symbols"; then
                 echo "$name: ${name}_$fn missing from the M4 static library" >&2
                 status=1

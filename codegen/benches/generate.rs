@@ -33,7 +33,7 @@ fn generation(c: &mut Criterion) {
     for (name, path) in specs() {
         group.bench_function(&name, |b| {
             b.iter(|| {
-                let spec = synth::load(&path).expect("example spec loads");
+                let spec = synth::load_designed(&path).expect("example spec loads");
                 generate(&spec, &settings).expect("generates")
             })
         });

@@ -376,7 +376,7 @@ fn simulate(
     plot: Option<&std::path::Path>,
 ) -> ExitCode {
     use crate::simulate_report::{SimulateError, run};
-    let spec = match synth::spec::load(path) {
+    let spec = match synth::load_designed(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };
@@ -501,7 +501,7 @@ fn spec_error(err: &SpecError, json: bool) -> ExitCode {
 }
 
 fn check(path: &std::path::Path, json: bool) -> ExitCode {
-    let spec = match synth::spec::load(path) {
+    let spec = match synth::load_designed(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };
@@ -518,7 +518,7 @@ fn check(path: &std::path::Path, json: bool) -> ExitCode {
             return ExitCode::from(EXIT_INTERNAL);
         }
     };
-    let control = &spec.control;
+    let control = &spec.design;
     let report = if json {
         check_report::json(&spec, &analysis, control)
     } else {
@@ -540,7 +540,7 @@ fn allocate(path: &std::path::Path, wrench: &str, failed: Option<&str>, json: bo
             return ExitCode::from(EXIT_USER_ERROR);
         }
     };
-    let spec = match synth::spec::load(path) {
+    let spec = match synth::load_designed(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };
@@ -602,7 +602,7 @@ fn linearize(
             }
         }
     };
-    let spec = match synth::spec::load(path) {
+    let spec = match synth::load_designed(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };

@@ -137,7 +137,7 @@ struct Planned {
 }
 
 fn plan(spec: &Path, out: Option<&Path>) -> Result<Planned, (u8, String)> {
-    let loaded = synth::load(spec).map_err(|e| {
+    let loaded = synth::load_designed(spec).map_err(|e| {
         (
             EXIT_USER_ERROR,
             crate::diagnostics::render_spec_error(&e)

@@ -27,8 +27,8 @@ fn emit(text: &str, out: Option<&Path>) -> ExitCode {
     }
 }
 
-fn load_spec(path: &Path) -> Result<synth::LoadedSpec, ExitCode> {
-    synth::load(path).map_err(|e| {
+fn load_spec(path: &Path) -> Result<synth::DesignedSpec, ExitCode> {
+    synth::load_designed(path).map_err(|e| {
         eprint!("{}", crate::diagnostics::render_spec_error(&e));
         ExitCode::from(EXIT_USER_ERROR)
     })
@@ -64,7 +64,7 @@ pub fn import(
         Err(code) => return code,
     };
     let options = ImportOptions {
-        base: base.as_ref(),
+        base: base.as_deref(),
         name: name.map(str::to_string),
         omega_max,
     };
@@ -99,7 +99,7 @@ pub fn import(
     // reported at the parameter-file lines they come from: the spec was never written, so a
     // position in it would point nowhere.
     let label = Path::new("<imported spec>");
-    if let Err(e) = synth::spec::load_str(label, spec_text.clone()) {
+    if let Err(e) = synth::load_str_designed(label, spec_text.clone()) {
         if let synth::SpecError::Invalid { diagnostics, .. } = &e {
             // A bad --omega-max is the flag's problem, said once, not every rotor's.
             let errors: Vec<_> = diagnostics.iter().filter(|d| d.is_error()).collect();

@@ -6,10 +6,9 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use serde::Serialize;
-use synth::control::{fly, max_yaw_rate};
 use synth::model::Model;
 use synth::sim::{Metrics, RunResult, STARTUP_S, Scenario, Trajectory, step_response};
-use synth::spec::LoadedSpec;
+use synth::verify::{fly, max_yaw_rate};
 
 /// The `--json` document.
 #[derive(Debug, Serialize)]
@@ -73,12 +72,12 @@ pub fn scenario(name: &str, rotor_count: usize) -> Result<Scenario, SimulateErro
     })
 }
 
-/// Flies `scenario` with the controller designed when the spec was loaded.
+/// Flies `scenario` with the controller designed for the spec.
 pub fn run(
-    spec: &LoadedSpec,
+    spec: &synth::DesignedSpec,
     scenario: &Scenario,
 ) -> Result<(SimulateJson, RunResult), SimulateError> {
-    let (a, design) = (&spec.airframe, &spec.control);
+    let (a, design) = (&spec.airframe, &spec.design);
     let model = Model::from_airframe(a);
     // check and simulate agree on what a failure leaves: a rotor whose loss gives up yaw
     // flies a yaw-free envelope.

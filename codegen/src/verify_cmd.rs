@@ -148,7 +148,7 @@ pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bo
         Some(j) => j,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let spec = match synth::load(spec_path) {
+    let spec = match synth::load_designed(spec_path) {
         Ok(s) => s,
         Err(e) => {
             eprint!("{}", crate::diagnostics::render_spec_error(&e));
@@ -163,7 +163,7 @@ pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bo
         }
     };
     let airframe = &spec.airframe;
-    let design = &spec.control;
+    let design = &spec.design;
     let model = Model::from_airframe(airframe);
     let progress = Progress::new(runs);
     let start = Instant::now();

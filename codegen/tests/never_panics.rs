@@ -8,10 +8,10 @@ use proptest::prelude::*;
 /// Runs everything `rotorgen check` runs on `text`, rendering whatever comes out.
 fn pipeline(text: &str) {
     let path = Path::new("fuzz.toml");
-    match synth::spec::load_str(path, text.to_string()) {
+    match synth::load_str_designed(path, text.to_string()) {
         Ok(spec) => {
             let _ = codegen::diagnostics::render(&spec.path, &spec.text, &spec.warnings);
-            let control = &spec.control;
+            let control = &spec.design;
             if let Ok(analysis) = synth::analyse(&spec.airframe) {
                 let _ = codegen::check_report::text(&spec, &analysis, control);
                 let json = codegen::check_report::json(&spec, &analysis, control);

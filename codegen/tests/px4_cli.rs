@@ -74,7 +74,7 @@ fn export_then_import_gives_back_the_effectiveness_of_every_example() {
     let tmp = tempfile::tempdir().expect("tmp");
     for spec in examples() {
         let s = spec.to_str().expect("path");
-        let original = synth::load(&spec).expect("example loads");
+        let original = synth::load_designed(&spec).expect("example loads");
         let b0 = synth::effectiveness(&original.airframe.rotors);
         for format in ["params", "script"] {
             let exported = tmp.path().join(format!("exported.{format}"));
@@ -99,7 +99,7 @@ fn export_then_import_gives_back_the_effectiveness_of_every_example() {
                 imported.to_str().expect("path"),
             ]);
             assert!(o.status.success(), "{s} ({format}): {}", text(&o.stderr));
-            let back = synth::load(&imported).expect("imported spec loads");
+            let back = synth::load_designed(&imported).expect("imported spec loads");
             let b1 = synth::effectiveness(&back.airframe.rotors);
             let d = relative_difference(&b0, &b1);
             assert!(d <= 1e-9, "{s} ({format}): effectiveness differs by {d:e}");
@@ -116,7 +116,7 @@ fn px4s_formula_on_the_exported_parameters_is_rotorgens_matrix_times_omega_max_s
         assert!(o.status.success(), "{s}: {}", text(&o.stderr));
         let params = px4_params(&text(&o.stdout));
         let b_px4 = px4_effectiveness(&params);
-        let loaded = synth::load(&spec).expect("loads");
+        let loaded = synth::load_designed(&spec).expect("loads");
         let w = loaded.airframe.rotors[0].omega_max;
         let b = synth::effectiveness(&loaded.airframe.rotors) * (w * w);
         let d = relative_difference(&b_px4, &b);

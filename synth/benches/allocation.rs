@@ -13,7 +13,7 @@ use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings};
 
 fn bench_case<const N: usize>(c: &mut Criterion, label: &str, text: String) {
-    let spec = synth::spec::load_str(Path::new(label), text).expect("spec");
+    let spec = synth::load_str_designed(Path::new(label), text).expect("spec");
     let problem = AllocationProblem::new(
         &spec.airframe,
         AllocationSettings::from_spec(&spec.airframe),

@@ -29,7 +29,7 @@ fn check(c: &mut Criterion) {
     for (name, path, text) in specs() {
         group.bench_function(&name, |b| {
             b.iter(|| {
-                let spec = synth::spec::load_str(&path, text.clone()).expect("valid example");
+                let spec = synth::load_str_designed(&path, text.clone()).expect("valid example");
                 synth::analyse(&spec.airframe).expect("analysis")
             })
         });

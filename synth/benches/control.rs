@@ -14,7 +14,7 @@ use synth::control::{cascade_config, design};
 fn config(control: &str) -> (synth::spec::Airframe, CascadeConfig<6>) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/hexa_x_ppnnpn.toml");
     let text = std::fs::read_to_string(&path).expect("spec") + "\n[control]\n" + control;
-    let spec = synth::spec::load_str(&path, text).expect("spec");
+    let spec = synth::load_str(&path, text).expect("spec");
     let d = design(&spec.airframe).expect("design");
     let c = cascade_config::<6>(&spec.airframe, &d).expect("six rotors");
     (spec.airframe, c)

@@ -10,7 +10,7 @@ use synth::sim::{Scenario, ScriptedCommands, run_many, simulate};
 
 fn hexa() -> Model {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/hexa_x.toml");
-    Model::from_airframe(&synth::spec::load(&path).expect("spec").airframe)
+    Model::from_airframe(&synth::load_designed(&path).expect("spec").airframe)
 }
 
 fn bench(c: &mut Criterion) {

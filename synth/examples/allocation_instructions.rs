@@ -92,7 +92,7 @@ fn main() {
         eprintln!("usage: allocation_instructions SPEC unsaturated|worst");
         std::process::exit(2);
     };
-    let spec = synth::spec::load(std::path::Path::new(path)).expect("spec");
+    let spec = synth::load_designed(std::path::Path::new(path)).expect("spec");
     let problem = AllocationProblem::new(
         &spec.airframe,
         AllocationSettings::from_spec(&spec.airframe),

@@ -30,7 +30,7 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|");
     for path in specs {
-        let spec = synth::spec::load(&path).expect("spec");
+        let spec = synth::load_designed(&path).expect("spec");
         let problem = AllocationProblem::new(
             &spec.airframe,
             AllocationSettings::from_spec(&spec.airframe),

@@ -7,9 +7,10 @@
 use std::path::PathBuf;
 
 use rayon::prelude::*;
-use synth::control::{design, fly, max_yaw_rate};
+use synth::control::design;
 use synth::model::Model;
 use synth::sim::{Scenario, Trajectory, step_response};
+use synth::verify::{fly, max_yaw_rate};
 
 fn main() {
     let mut paths: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
@@ -28,7 +29,7 @@ fn main() {
     let rows: Vec<String> = paths
         .par_iter()
         .map(|path| {
-            let spec = match synth::load(path) {
+            let spec = match synth::load_designed(path) {
                 Ok(s) => s,
                 Err(e) => return format!("| {} | {e} |", path.display()),
             };

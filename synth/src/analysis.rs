@@ -193,7 +193,7 @@ pub fn minimum_norm_solution(b: &DMatrix<f64>, v: &DVector<f64>) -> (DVector<f64
             rhs[r] /= norm;
         }
     }
-    let Some(svd) = crate::effectiveness::svd(&scaled) else {
+    let Some(svd) = crate::numerics::svd(&scaled) else {
         return (DVector::zeros(b.ncols()), false);
     };
     let largest = svd.singular_values.max();

@@ -86,7 +86,7 @@ fn independent_equalities(
     let d = DVector::from_vec(rhs);
     // Inputs are checked finite by the caller, so a failed SVD cannot be blamed on the problem
     // being infeasible; report it as such only after a real consistency test below.
-    let svd = crate::effectiveness::svd(&a)?;
+    let svd = crate::numerics::svd(&a)?;
     let (Some(u), Some(v_t)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
         return None;
     };

@@ -73,34 +73,11 @@ pub fn rank_of_rows(b: &DMatrix<f64>, rows: &[usize]) -> usize {
         return 0;
     }
     let m = DMatrix::from_rows(&selected);
-    let Some(sv) = singular_values(&m) else {
+    let Some(sv) = crate::numerics::singular_values(&m) else {
         return 0;
     };
     let largest = sv.max();
     sv.iter().filter(|s| **s > largest * RANK_TOLERANCE).count()
-}
-
-/// Iteration cap for every SVD in rotorgen: nalgebra's default is unbounded, and non-finite or
-/// pathological input would otherwise loop forever.
-pub const SVD_MAX_ITERATIONS: usize = 10_000;
-
-/// Singular values of `m`, or `None` if `m` is not finite or the SVD does not converge.
-pub fn singular_values(m: &DMatrix<f64>) -> Option<nalgebra::DVector<f64>> {
-    if !m.iter().all(|x| x.is_finite()) {
-        return None;
-    }
-    m.clone()
-        .try_svd(false, false, f64::EPSILON * 5.0, SVD_MAX_ITERATIONS)
-        .map(|svd| svd.singular_values)
-}
-
-/// Full SVD of `m` with the iteration cap, or `None` if `m` is not finite or it does not converge.
-pub fn svd(m: &DMatrix<f64>) -> Option<nalgebra::SVD<f64, nalgebra::Dyn, nalgebra::Dyn>> {
-    if !m.iter().all(|x| x.is_finite()) {
-        return None;
-    }
-    m.clone()
-        .try_svd(true, true, f64::EPSILON * 5.0, SVD_MAX_ITERATIONS)
 }
 
 /// Whether `b` and every rotor's full-speed wrench are finite numbers. Spec values can be finite

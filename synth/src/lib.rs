@@ -11,6 +11,7 @@ pub mod effectiveness;
 pub mod linearize;
 pub mod model;
 pub mod numerics;
+pub mod pipeline;
 pub mod sim;
 pub mod spec;
 pub mod validate;
@@ -18,4 +19,5 @@ pub mod verify;
 
 pub use analysis::{Analysis, analyse};
 pub use effectiveness::effectiveness;
-pub use spec::{Airframe, LoadedSpec, SpecError, load};
+pub use pipeline::{DesignedSpec, design, load, load_designed, load_str, load_str_designed};
+pub use spec::{Airframe, LoadedSpec, SpecError};

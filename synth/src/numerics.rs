@@ -5,7 +5,7 @@
 //! (2^64 times for an infinite norm), `symmetric_eigenvalues` iterates until convergence and
 //! panics on an empty matrix. Every host routine calls these instead; each refuses non-finite
 //! input, bounds its work and returns `None` rather than looping or panicking. The SVD's wrapper
-//! is [`crate::effectiveness::svd`].
+//! is [`svd`] here too: nalgebra's `svd` iterates without a cap.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -47,7 +47,7 @@ pub fn pseudo_inverse(m: &DMatrix<f64>, tolerance: f64) -> Option<DMatrix<f64>> 
     if m.nrows() == 0 || m.ncols() == 0 {
         return Some(DMatrix::zeros(m.ncols(), m.nrows()));
     }
-    let svd = crate::effectiveness::svd(m)?;
+    let svd = svd(m)?;
     let (u, v_t) = (svd.u.as_ref()?, svd.v_t.as_ref()?);
     let largest = svd.singular_values.max();
     let mut out = DMatrix::zeros(m.ncols(), m.nrows());
@@ -57,6 +57,29 @@ pub fn pseudo_inverse(m: &DMatrix<f64>, tolerance: f64) -> Option<DMatrix<f64>> 
         }
     }
     out.iter().all(|x| x.is_finite()).then_some(out)
+}
+
+/// Iteration cap for every SVD in rotorgen: nalgebra's default is unbounded, and non-finite or
+/// pathological input would otherwise loop forever.
+pub const SVD_MAX_ITERATIONS: usize = 10_000;
+
+/// Singular values of `m`, or `None` if `m` is not finite or the SVD does not converge.
+pub fn singular_values(m: &DMatrix<f64>) -> Option<nalgebra::DVector<f64>> {
+    if !m.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    m.clone()
+        .try_svd(false, false, f64::EPSILON * 5.0, SVD_MAX_ITERATIONS)
+        .map(|svd| svd.singular_values)
+}
+
+/// Full SVD of `m` with the iteration cap, or `None` if `m` is not finite or it does not converge.
+pub fn svd(m: &DMatrix<f64>) -> Option<nalgebra::SVD<f64, nalgebra::Dyn, nalgebra::Dyn>> {
+    if !m.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    m.clone()
+        .try_svd(true, true, f64::EPSILON * 5.0, SVD_MAX_ITERATIONS)
 }
 
 /// Relative size below which a computed table entry is rounding noise and is flushed to exact

@@ -1,6 +1,6 @@
 //! Checks on the physics of a field-valid airframe: can it make independent thrust, roll, pitch
-//! and yaw, can it carry its own weight within its rotor speed limits, and do controller gains
-//! with the required stability margins exist for its `[control]` section?
+//! and yaw, can it carry its own weight within its rotor speed limits, and can the embedded
+//! allocator's tables be built?
 
 use crate::analysis::{hover_feasible_within_limits, hover_wrench, minimum_norm_solution};
 use crate::effectiveness::{FZ, MX, MY, MZ, WRENCH_AXES, effectiveness, rank_of_rows};
@@ -15,16 +15,9 @@ const AXIS_MEANING: [&str; 6] = [
     "yaw torque",
 ];
 
-/// Errors and warnings about what the airframe can physically do.
+/// Errors and warnings about what the airframe can physically do (the controller is designed
+/// afterwards, by `synth::pipeline::design`).
 pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
-    physics_and_design(airframe).0
-}
-
-/// [`check_physics`], and the controller design it computed on the way (`None` when an
-/// earlier check failed or no acceptable gains exist), so a caller need not compute it again.
-pub fn physics_and_design(
-    airframe: &Airframe,
-) -> (Vec<Diagnostic>, Option<crate::control::Design>) {
     let mut out = Vec::new();
     let b = effectiveness(&airframe.rotors);
     let rotor_span = airframe
@@ -42,7 +35,7 @@ pub fn physics_and_design(
             rotor_span,
             "`rotor_defaults`: the rotor coefficients, positions and speed limits overflow when combined (ct * omega_max^2 or arm * thrust is not a finite number); expected physical magnitudes".to_string(),
         ));
-        return (out, None);
+        return out;
     }
 
     let core = [FZ, MX, MY, MZ];
@@ -70,7 +63,7 @@ pub fn physics_and_design(
                 dependent.join(", ")
             ),
         ));
-        return (out, None);
+        return out;
     }
 
     let weight = airframe.body.weight();
@@ -132,7 +125,7 @@ pub fn physics_and_design(
         ));
     }
     if out.iter().any(Diagnostic::is_error) {
-        return (out, None);
+        return out;
     }
     let problem = crate::allocation::AllocationProblem::new(
         airframe,
@@ -148,58 +141,7 @@ pub fn physics_and_design(
             span,
             format!("`{field}`: the embedded allocator cannot be built: {e}; expected priorities that allocate thrust and torque"),
         ));
-        return (out, None);
+        return out;
     }
-    match crate::control::design(airframe) {
-        Ok(design) => match design.first_non_finite() {
-            None => (out, Some(design)),
-            Some(figure) => {
-                let (field, span) = design_location(airframe, &rotor_span);
-                out.push(Diagnostic::error(
-                    field.clone(),
-                    span,
-                    format!(
-                        "`{field}`: the controller design's figure `{figure}` is not a finite number; expected an airframe and [control] targets whose design is computable (check the loop rates, bandwidths and the motors' time constant)"
-                    ),
-                ));
-                (out, None)
-            }
-        },
-        Err(e) => {
-            let (field, span, message) = match e.location() {
-                // These messages name their own field.
-                Some((field, span)) => (format!("control.{field}"), span, e.to_string()),
-                None => {
-                    let (field, span) = design_location(airframe, &rotor_span);
-                    let message = format!("`{field}`: {e}");
-                    (field, span, message)
-                }
-            };
-            out.push(Diagnostic::error(field, span, message));
-            (out, None)
-        }
-    }
-}
-
-/// Where a design problem without a field of its own is reported: the rate loop's frequency
-/// when the spec sets it, else the `[control]` table, else the rotors (whose time constant
-/// and the default loop rate are what limit the design).
-fn design_location(
-    airframe: &Airframe,
-    rotor_span: &std::ops::Range<usize>,
-) -> (String, std::ops::Range<usize>) {
-    let c = &airframe.control;
-    if let Some(rate) = &c.rate_hz {
-        return ("control.rate_hz".to_string(), rate.span.clone());
-    }
-    if let Some(span) = &c.span {
-        return ("control".to_string(), span.clone());
-    }
-    let field = match airframe.rotors.first().map(|r| r.origin) {
-        Some(crate::spec::RotorOrigin::Explicit { index }) => {
-            format!("rotor[{}].time_constant", index + 1)
-        }
-        _ => "rotor_defaults.time_constant".to_string(),
-    };
-    (field, rotor_span.clone())
+    out
 }

@@ -201,7 +201,7 @@ pub fn check<C: ApiController>(
                 &scenario(&name, airframe)?,
                 controller,
             );
-            let yaw = crate::control::max_yaw_rate(&run);
+            let yaw = max_yaw_rate(&run);
             let e = run.metrics.max_position_error_m;
             judge(
                 e < FAILURE_ERROR_M && yaw < FAILURE_YAW_RATE && run.metrics.envelope_ok,
@@ -255,6 +255,28 @@ impl ApiController for crate::control::FlightController {
     }
 }
 
+/// Flies `scenario` on `model` with the runtime cascade built from `airframe` and `design`. Rotor
+/// stops in the scenario reach the controller's failure mask [`FAILURE_DETECTION_S`] after
+/// they happen. `None` for more than 32 rotors.
+pub fn fly(
+    model: &crate::model::Model,
+    airframe: &crate::spec::Airframe,
+    design: &crate::control::Design,
+    scenario: &crate::sim::Scenario,
+) -> Option<crate::sim::RunResult> {
+    let mut controller = crate::control::FlightController::new(airframe, design)?;
+    Some(fly_api(model, scenario, &mut controller))
+}
+
+/// Largest yaw rate magnitude over a run, rad/s (body z rate).
+pub fn max_yaw_rate(result: &crate::sim::RunResult) -> f64 {
+    result
+        .samples
+        .iter()
+        .map(|s| s.angular_velocity.z.abs())
+        .fold(0.0, f64::max)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,12 +309,12 @@ mod tests {
 
     #[test]
     fn the_synthesised_cascade_passes_the_step_through_the_api_adapter() {
-        let spec = crate::load(std::path::Path::new(concat!(
+        let spec = crate::load_designed(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../specs/quad_x.toml"
         )))
         .expect("example spec loads");
-        let mut c = crate::control::FlightController::new(&spec.airframe, &spec.control)
+        let mut c = crate::control::FlightController::new(&spec.airframe, &spec.design)
             .expect("controller");
         let v = check(&spec.airframe, Check::Step, &mut c).expect("step passes");
         assert!(v.summary.contains("settling"));

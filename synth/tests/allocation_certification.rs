@@ -30,7 +30,7 @@ struct Report {
 }
 
 fn certify(name: &str, count: usize, seed: u64) -> Report {
-    let spec = synth::spec::load(&spec_path(name)).expect("example spec");
+    let spec = synth::load_designed(&spec_path(name)).expect("example spec");
     certify_airframe(name, &spec.airframe, count, seed)
 }
 
@@ -285,7 +285,7 @@ proptest! {
         let tilt = if rotors.len() >= 6 { tilt } else { 0.0 };
         let coaxial = coaxial && rotors.len() >= 6;
         let text = random_spec(&rotors, radius, tilt, coaxial, thrust_to_weight);
-        let spec = synth::spec::load_str(Path::new("random.toml"), text.clone());
+        let spec = synth::load_str_designed(Path::new("random.toml"), text.clone());
         prop_assume!(spec.is_ok(), "refused: {:?}", spec.err());
         let Ok(spec) = spec else { unreachable!() };
         // Shown only when the case fails: the spec to reproduce it with `rotorgen allocate`.
@@ -311,7 +311,7 @@ fn airframes_found_by_the_random_certification() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../tests/allocation")
             .join(format!("{file}.toml"));
-        let spec = synth::spec::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let spec = synth::load_designed(&path).unwrap_or_else(|e| panic!("{e}"));
         let report = certify_airframe(file, &spec.airframe, 1_000, seed);
         assert!(
             report.worst_relative <= 1e-5,
@@ -349,7 +349,7 @@ fn iterations_over(
 #[test]
 fn warm_start_pays_on_correlated_demands() {
     for name in ["hexa_x", "coax_x8", "quad_x"] {
-        let spec = synth::spec::load(&spec_path(name)).expect("example spec");
+        let spec = synth::load_designed(&spec_path(name)).expect("example spec");
         let problem = AllocationProblem::new(
             &spec.airframe,
             AllocationSettings::from_spec(&spec.airframe),

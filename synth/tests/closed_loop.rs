@@ -5,10 +5,11 @@
 use std::path::PathBuf;
 
 use rayon::prelude::*;
-use synth::control::{Design, design, fly, max_yaw_rate};
+use synth::control::{Design, design};
 use synth::model::Model;
 use synth::sim::{RunResult, Scenario, Trajectory, step_response};
 use synth::spec::Airframe;
+use synth::verify::{fly, max_yaw_rate};
 
 fn examples() -> Vec<(String, Airframe, Design)> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs");
@@ -249,7 +250,7 @@ fn with_control(spec: &str, control: &str) -> (Airframe, Design) {
         }
         None => original + "\n[control]\n" + control,
     };
-    let spec = synth::spec::load_str(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    let spec = synth::load_str(&path, text).unwrap_or_else(|e| panic!("{e}"));
     let d = design(&spec.airframe).unwrap_or_else(|e| panic!("{e}"));
     (spec.airframe, d)
 }
@@ -381,7 +382,7 @@ fn the_achievable_bandwidth_in_the_error_is_achievable() {
             }
             None => original + "\n[control]\n" + control,
         };
-        synth::spec::load_str(&path, text)
+        synth::load_str_designed(&path, text)
     };
     let Err(synth::SpecError::Invalid { diagnostics, .. }) = load("rate_bandwidth_hz = 60.0\n")
     else {

@@ -20,7 +20,7 @@ fn config_with<const N: usize>(spec: &str, control: &str) -> CascadeConfig<N> {
         .join("../specs")
         .join(spec);
     let text = std::fs::read_to_string(&path).expect("spec") + "\n[control]\n" + control;
-    let spec = synth::spec::load_str(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    let spec = synth::load_str_designed(&path, text).unwrap_or_else(|e| panic!("{e}"));
     let d = design(&spec.airframe).unwrap_or_else(|e| panic!("{e}"));
     cascade_config::<N>(&spec.airframe, &d).expect("rotor count matches")
 }

@@ -8,7 +8,7 @@ use synth::linearize::{RotorDynamics, constant_velocity, discretize, hover, jaco
 use synth::model::{Environment, Model, RotorHealth};
 
 fn model(name: &str) -> Model {
-    let spec = synth::spec::load(
+    let spec = synth::load_designed(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml")),
     )
     .expect("spec");

@@ -57,7 +57,8 @@ fn thrust_to_weight_is_the_zero_torque_optimum_on_random_opposing_airframes() {
     let draws = 300;
     for _ in 0..draws {
         let (rotors, mass) = draw(&mut rng);
-        let Ok(loaded) = synth::spec::load_str(std::path::Path::new("r.toml"), spec(&rotors, mass))
+        let Ok(loaded) =
+            synth::load_str_designed(std::path::Path::new("r.toml"), spec(&rotors, mass))
         else {
             continue; // refused with a reason: no crate, nothing more to check
         };
@@ -90,7 +91,7 @@ fn thrust_to_weight_is_the_zero_torque_optimum_on_random_opposing_airframes() {
         let t2w = a.hover.thrust_to_weight;
         assert!((t2w - a.max_thrust_n / weight).abs() < 1e-9 * t2w);
         // The design's thrust limit comes from the same optimum.
-        assert!(loaded.control.limits.max_thrust_n <= a.max_thrust_n);
+        assert!(loaded.design.limits.max_thrust_n <= a.max_thrust_n);
         accepted += 1;
         if rotors.iter().any(|(_, axis, _)| axis[2] > 0.0) {
             with_downward += 1;

@@ -125,12 +125,12 @@ fn bound_errors_at(text: &str, field: &str) -> Vec<String> {
 }
 
 fn errors_at(text: &str, field: &str) -> Vec<String> {
-    let diagnostics = match synth::spec::load_str(std::path::Path::new("t.toml"), text.to_string())
-    {
-        Ok(spec) => spec.warnings,
-        Err(synth::SpecError::Invalid { diagnostics, .. }) => diagnostics,
-        Err(other) => panic!("{other}"),
-    };
+    let diagnostics =
+        match synth::load_str_designed(std::path::Path::new("t.toml"), text.to_string()) {
+            Ok(spec) => spec.spec.warnings,
+            Err(synth::SpecError::Invalid { diagnostics, .. }) => diagnostics,
+            Err(other) => panic!("{other}"),
+        };
     diagnostics
         .into_iter()
         .filter(|d| d.is_error() && d.field == field)

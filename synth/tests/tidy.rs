@@ -59,11 +59,11 @@ fn uncapped_linear_algebra_is_called_only_from_its_wrappers() {
             ".schur()",
             ".eigenvalues()",
         ],
-        &["synth/src/numerics.rs", "synth/src/effectiveness.rs"],
+        &["synth/src/numerics.rs"],
     );
     assert!(
         found.is_empty(),
-        "call the capped wrappers in synth::numerics or effectiveness::svd instead:\n{}",
+        "call the capped wrappers in synth::numerics instead:\n{}",
         found.join("\n")
     );
 }
@@ -103,4 +103,172 @@ fn the_checks_find_what_they_look_for() {
     assert!(!offenders(&["synth/src"], &["try_svd("], &[]).is_empty());
     assert!(!offenders(&["synth/src"], &["m.exp()"], &[]).is_empty());
     assert!(!offenders(&["synth/src"], &["File::open("], &[]).is_empty());
+}
+
+/// The `crate::<module>` references of every top-level module of `synth/src` (test code
+/// excluded: `tests.rs` files and everything after a `#[cfg(test)]`).
+fn module_graph() -> std::collections::BTreeMap<String, std::collections::BTreeSet<String>> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let modules: Vec<String> = std::fs::read_dir(&src)
+        .expect("src")
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let name = name.strip_suffix(".rs").map(str::to_string).unwrap_or(name);
+            (name != "lib").then_some(name)
+        })
+        .collect();
+    let mut files = Vec::new();
+    sources(&src, &mut files);
+    let mut graph = std::collections::BTreeMap::new();
+    for f in files {
+        let rel = f.strip_prefix(&src).expect("under src");
+        let first = rel.iter().next().expect("component").to_string_lossy();
+        let top = first.strip_suffix(".rs").unwrap_or(&first).to_string();
+        if top == "lib" || rel.file_name().is_some_and(|n| n == "tests.rs") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&f).expect("source");
+        let code: String = text
+            .split("#[cfg(test)]")
+            .next()
+            .unwrap_or("")
+            .lines()
+            .filter(|l| !l.trim_start().starts_with("//"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let code = code.as_str();
+        let deps = graph
+            .entry(top.clone())
+            .or_insert_with(std::collections::BTreeSet::new);
+        for m in &modules {
+            let direct =
+                code.contains(&format!("crate::{m}::")) || code.contains(&format!("crate::{m};"));
+            let grouped = code.split("use crate::{").skip(1).any(|g| {
+                let group = g.split('}').next().unwrap_or("");
+                group
+                    .split([',', ' ', '\n'])
+                    .any(|p| p.starts_with(&format!("{m}::")) || p == m)
+            });
+            if m != &top && (direct || grouped) {
+                deps.insert(m.clone());
+            }
+        }
+    }
+    graph
+}
+
+/// A cycle in `graph`, if any, as the path that closes it.
+fn find_cycle(
+    graph: &std::collections::BTreeMap<String, std::collections::BTreeSet<String>>,
+) -> Option<Vec<String>> {
+    fn visit(
+        node: &str,
+        graph: &std::collections::BTreeMap<String, std::collections::BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut std::collections::BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(i) = path.iter().position(|p| p == node) {
+            let mut cycle = path[i..].to_vec();
+            cycle.push(node.to_string());
+            return Some(cycle);
+        }
+        if done.contains(node) {
+            return None;
+        }
+        path.push(node.to_string());
+        for next in graph.get(node).into_iter().flatten() {
+            if let Some(c) = visit(next, graph, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.insert(node.to_string());
+        None
+    }
+    let mut done = std::collections::BTreeSet::new();
+    graph
+        .keys()
+        .find_map(|k| visit(k, graph, &mut Vec::new(), &mut done))
+}
+
+#[test]
+fn synth_modules_depend_on_each_other_without_cycles() {
+    let graph = module_graph();
+    assert!(
+        graph.contains_key("spec") && graph.contains_key("control"),
+        "{graph:?}"
+    );
+    if let Some(cycle) = find_cycle(&graph) {
+        panic!("synth's modules form a cycle: {}", cycle.join(" -> "));
+    }
+    // The layering ARCHITECTURE.md states: loading a spec neither validates physics by itself
+    // nor designs; control never flies the acceptance checks; numerics is the bottom.
+    let forbidden = [
+        ("spec", "validate"),
+        ("spec", "control"),
+        ("spec", "pipeline"),
+        ("control", "verify"),
+        ("control", "pipeline"),
+        ("numerics", "effectiveness"),
+        ("numerics", "spec"),
+    ];
+    for (from, to) in forbidden {
+        assert!(
+            !graph.get(from).is_some_and(|d| d.contains(to)),
+            "synth::{from} must not depend on synth::{to}"
+        );
+    }
+}
+
+#[test]
+fn the_cycle_check_finds_a_cycle() {
+    let mut graph = std::collections::BTreeMap::new();
+    let edge =
+        |to: &str| std::iter::once(to.to_string()).collect::<std::collections::BTreeSet<_>>();
+    graph.insert("spec".to_string(), edge("control"));
+    graph.insert("control".to_string(), edge("verify"));
+    graph.insert("verify".to_string(), edge("spec"));
+    let cycle = find_cycle(&graph).expect("a cycle");
+    assert_eq!(cycle.first(), cycle.last());
+    assert_eq!(cycle.len(), 4, "{cycle:?}");
+    graph.insert("verify".to_string(), std::collections::BTreeSet::new());
+    assert_eq!(find_cycle(&graph), None);
+}
+
+#[test]
+fn only_convex_talks_to_clarabel_and_the_runtime_has_no_serde() {
+    let found = offenders(
+        &["synth/src", "codegen/src"],
+        &["clarabel::"],
+        &["synth/src/convex.rs"],
+    );
+    assert!(
+        found.is_empty(),
+        "clarabel outside synth::convex:\n{}",
+        found.join("\n")
+    );
+    let found = offenders(
+        &["runtime/src"],
+        &["serde", "extern crate std", "alloc::"],
+        &[],
+    );
+    assert!(
+        found.is_empty(),
+        "the runtime is no_std and has no serde:\n{}",
+        found.join("\n")
+    );
+    let manifest = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/Cargo.toml"),
+    )
+    .expect("runtime manifest");
+    let deps = manifest.split("[dependencies]").nth(1).unwrap_or("");
+    let deps = deps.split("\n[").next().unwrap_or("");
+    assert!(
+        deps.lines()
+            .all(|l| l.trim().is_empty() || l.trim_start().starts_with('#')),
+        "the runtime depends on nothing:\n{deps}"
+    );
+    // And the checks can fail: they see what they police where it is allowed.
+    assert!(!offenders(&["synth/src"], &["clarabel::"], &[]).is_empty());
 }

@@ -393,9 +393,12 @@ fn file_name(spec: &LoadedSpec) -> String {
 }
 
 /// Computes the facts for `spec`.
-pub fn facts(spec: &LoadedSpec, settings: &GenerateSettings) -> Result<Facts, GenerateError> {
+pub fn facts(
+    spec: &synth::DesignedSpec,
+    settings: &GenerateSettings,
+) -> Result<Facts, GenerateError> {
     let a = &spec.airframe;
-    let d = &spec.control;
+    let d = &spec.design;
     let name = file_name(spec);
     let (config, controller_size, controller_align, controller_state_bytes) = config_for!(a, d,
         1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
@@ -515,7 +518,7 @@ fn item_attrs(item: &mut syn::Item) -> Option<&mut Vec<syn::Attribute>> {
 
 /// Generates the crate for `spec` in memory.
 pub fn generate(
-    spec: &LoadedSpec,
+    spec: &synth::DesignedSpec,
     settings: &GenerateSettings,
 ) -> Result<GeneratedCrate, GenerateError> {
     let f = facts(spec, settings)?;

@@ -58,9 +58,9 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
             }
         }
 
-        fn spec() -> synth::LoadedSpec {
+        fn spec() -> synth::DesignedSpec {
             let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
-            synth::load(std::path::Path::new(path)).expect("spec.toml loads")
+            synth::load_designed(std::path::Path::new(path)).expect("spec.toml loads")
         }
 
         fn run(c: Check) {
@@ -74,7 +74,7 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
         #[test]
         fn constants_are_exactly_the_host_design_of_the_spec() {
             let spec = spec();
-            let host = synth::control::cascade_config::<ROTOR_COUNT>(&spec.airframe, &spec.control)
+            let host = synth::control::cascade_config::<ROTOR_COUNT>(&spec.airframe, &spec.design)
                 .expect("host configuration");
             assert_eq!(CONFIG, host);
             assert_eq!(

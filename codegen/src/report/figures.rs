@@ -206,7 +206,7 @@ fn fmt(x: f64, digits: usize) -> String {
 }
 
 /// Every section of the report. `runs` Monte Carlo runs (0 for none).
-pub fn sections(spec: &LoadedSpec, runs: u64) -> Result<Vec<Section>, String> {
+pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, String> {
     let a = &spec.airframe;
     let analysis = synth::analyse(a).map_err(|e| format!("analysis failed: {e}"))?;
     let b = synth::effectiveness(&a.rotors);
@@ -392,7 +392,7 @@ pub fn sections(spec: &LoadedSpec, runs: u64) -> Result<Vec<Section>, String> {
     });
 
     // The controller.
-    let d = &spec.control;
+    let d = &spec.design;
     let mut loop_rows = Vec::new();
     let mut bode_figures = Vec::new();
     for c in &d.chains {
@@ -768,17 +768,17 @@ fn gain_rows(d: &synth::control::Design) -> Vec<Vec<String>> {
 mod tests {
     use super::*;
 
-    fn load(name: &str) -> LoadedSpec {
+    fn load(name: &str) -> synth::DesignedSpec {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../specs")
             .join(name);
-        synth::load(&p).expect("example loads")
+        synth::load_designed(&p).expect("example loads")
     }
 
     #[test]
     fn the_gains_table_shows_only_the_loops_each_axis_has() {
         let spec = load("hexa_x.toml");
-        let rows = gain_rows(&spec.control);
+        let rows = gain_rows(&spec.design);
         let row = |name: &str| rows.iter().find(|r| r[0] == name).expect("row").clone();
         let yaw = row("yaw");
         assert!(
@@ -816,9 +816,9 @@ mod tests {
     #[test]
     fn bode_crosses_0_db_at_the_reported_crossover() {
         let spec = load("hexa_x.toml");
-        let c = &spec.control.chains[0];
+        let c = &spec.design.chains[0];
         let l = &c.loops[0];
-        let data = bode(&c.chain, l.level, spec.control.period(), 400);
+        let data = bode(&c.chain, l.level, spec.design.period(), 400);
         let crossing = data
             .windows(2)
             .find(|w| w[0].1 > 0.0 && w[1].1 <= 0.0)

@@ -478,11 +478,11 @@ pub fn null_number(v: &serde_json::Value, path: &str) -> Option<String> {
 }
 
 /// Everything `check`, `generate` and a short `simulate` do with an accepted spec.
-fn accepted(spec: &synth::LoadedSpec, simulate: bool) -> Result<(), (Outcome, String)> {
+fn accepted(spec: &synth::DesignedSpec, simulate: bool) -> Result<(), (Outcome, String)> {
     let analysis = synth::analyse(&spec.airframe)
         .map_err(|e| (Outcome::Internal, format!("analysis: {e}")))?;
-    let _ = codegen::check_report::text(spec, &analysis, &spec.control);
-    let json = codegen::check_report::json(spec, &analysis, &spec.control);
+    let _ = codegen::check_report::text(spec, &analysis, &spec.design);
+    let json = codegen::check_report::json(spec, &analysis, &spec.design);
     let doc: serde_json::Value = serde_json::from_str(&json)
         .map_err(|e| (Outcome::BadOutput, format!("check --json is not JSON: {e}")))?;
     if let Some(path) = null_number(&doc, "") {
@@ -510,7 +510,7 @@ fn accepted(spec: &synth::LoadedSpec, simulate: bool) -> Result<(), (Outcome, St
 
 fn spec_case(text: &str, simulate: bool) -> Result<Outcome, (Outcome, String)> {
     let path = Path::new("fuzz.toml");
-    match synth::spec::load_str(path, text.to_string()) {
+    match synth::load_str_designed(path, text.to_string()) {
         Ok(spec) => {
             let _ = codegen::diagnostics::render(&spec.path, &spec.text, &spec.warnings);
             accepted(&spec, simulate)?;
@@ -543,7 +543,7 @@ fn px4_case(text: &str, base: &synth::LoadedSpec) -> Result<Outcome, (Outcome, S
     let Ok((spec_text, _)) = codegen::px4::import(&set, Path::new("fuzz.params"), &options) else {
         return Ok(Outcome::Px4Rejected);
     };
-    match synth::spec::load_str(Path::new("<imported spec>"), spec_text) {
+    match synth::load_str_designed(Path::new("<imported spec>"), spec_text) {
         Ok(spec) => {
             synth::analyse(&spec.airframe)
                 .map_err(|e| (Outcome::Internal, format!("import analysis: {e}")))?;
@@ -611,7 +611,8 @@ pub fn run(campaign: &Campaign, seeds: &[Seed]) -> Report {
     // Panics are expected to be caught and counted; keep their messages off the terminal.
     let previous = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
-    let base = synth::load(&repo().join("specs/hexa_x.toml")).expect("specs/hexa_x.toml loads");
+    let base =
+        synth::load_designed(&repo().join("specs/hexa_x.toml")).expect("specs/hexa_x.toml loads");
     let next = AtomicU64::new(0);
     let accepted = AtomicU64::new(0);
     let report = Mutex::new(Report::default());

@@ -34,9 +34,9 @@ impl ApiController for Api {
     }
 }
 #[rustfmt::skip]
-fn spec() -> synth::LoadedSpec {
+fn spec() -> synth::DesignedSpec {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
-    synth::load(std::path::Path::new(path)).expect("spec.toml loads")
+    synth::load_designed(std::path::Path::new(path)).expect("spec.toml loads")
 }
 #[rustfmt::skip]
 fn run(c: Check) {
@@ -52,7 +52,7 @@ fn constants_are_exactly_the_host_design_of_the_spec() {
     let spec = spec();
     let host = synth::control::cascade_config::<
         ROTOR_COUNT,
-    >(&spec.airframe, &spec.control)
+    >(&spec.airframe, &spec.design)
         .expect("host configuration");
     assert_eq!(CONFIG, host);
     assert_eq!(

@@ -8,4 +8,4 @@ pub mod lqr;
 pub mod runtime;
 
 pub use design::{Design, DesignError, design};
-pub use runtime::{FlightController, cascade_config, fly, max_yaw_rate};
+pub use runtime::{FlightController, cascade_config};

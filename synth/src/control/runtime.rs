@@ -168,7 +168,7 @@ macro_rules! instantiate {
 }
 
 /// The runtime cascade for an airframe, flyable by the simulator through
-/// [`crate::verify::fly_api`].
+/// `synth::verify::fly_api` (verify depends on control, never the reverse).
 pub struct FlightController {
     inner: Box<dyn Fly>,
     period: f64,
@@ -227,26 +227,4 @@ pub fn runtime_inputs(m: &Measurement, r: &ReferencePoint) -> (VehicleState, Pos
             yaw_rate: r.yaw_rate as f32,
         },
     )
-}
-
-/// Flies `scenario` on `model` with the runtime cascade built from `airframe` and `design`. Rotor
-/// stops in the scenario reach the controller's failure mask [`FAILURE_DETECTION_S`] after
-/// they happen. `None` for more than 32 rotors.
-pub fn fly(
-    model: &crate::model::Model,
-    airframe: &Airframe,
-    design: &Design,
-    scenario: &crate::sim::Scenario,
-) -> Option<crate::sim::RunResult> {
-    let mut controller = FlightController::new(airframe, design)?;
-    Some(crate::verify::fly_api(model, scenario, &mut controller))
-}
-
-/// Largest yaw rate magnitude over a run, rad/s (body z rate).
-pub fn max_yaw_rate(result: &crate::sim::RunResult) -> f64 {
-    result
-        .samples
-        .iter()
-        .map(|s| s.angular_velocity.z.abs())
-        .fold(0.0, f64::max)
 }

@@ -4,7 +4,7 @@ use nalgebra::DMatrix;
 fn example(name: &str) -> Model {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml"));
-    let spec = crate::spec::load(&path).expect("example spec");
+    let spec = crate::load(&path).expect("example spec");
     Model::from_airframe(&spec.airframe)
 }
 
@@ -132,7 +132,7 @@ fn rotor_forces_and_torques_follow_the_effectiveness_matrix() {
     for name in ["hexa_x", "tilted_hexa", "coax_x8"] {
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml"));
-        let spec = crate::spec::load(&path).expect("spec");
+        let spec = crate::load(&path).expect("spec");
         let b = crate::effectiveness::effectiveness(&spec.airframe.rotors);
         let mut model = Model::from_airframe(&spec.airframe);
         for r in &mut model.rotors {

@@ -2,7 +2,7 @@ use super::*;
 
 fn hexa() -> Model {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/hexa_x.toml");
-    Model::from_airframe(&crate::spec::load(&path).expect("spec").airframe)
+    Model::from_airframe(&crate::load(&path).expect("spec").airframe)
 }
 
 fn trim_commands(model: &Model) -> Vec<f64> {

@@ -284,8 +284,6 @@ pub struct LoadedSpec {
     pub airframe: Airframe,
     /// Warnings found while parsing and checking.
     pub warnings: Vec<Diagnostic>,
-    /// The controller designed for it while checking (`load` fails when none is acceptable).
-    pub control: crate::control::Design,
 }
 
 /// Why a spec could not be used.
@@ -354,7 +352,7 @@ impl SpecError {
 /// failure every diagnostic found (errors and warnings), sorted by position.
 ///
 /// This checks fields and geometry only; [`crate::validate::check_physics`] adds the checks that
-/// need the effectiveness matrix, and [`load`] runs both.
+/// need the effectiveness matrix, and `synth::load` runs both.
 pub fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagnostic>> {
     parse::parse(text)
 }
@@ -362,70 +360,4 @@ pub fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagnostic>>
 /// Every field name a spec may hold, in any of its tables, sorted.
 pub fn field_names() -> Vec<&'static str> {
     parse::field_names()
-}
-
-/// Reads, parses and fully validates (fields and physics) the spec at `path`.
-pub fn load(path: &Path) -> Result<LoadedSpec, SpecError> {
-    let read_error = |source| SpecError::Read {
-        path: path.to_path_buf(),
-        source,
-    };
-    let bytes = match read::read_bounded(path, MAX_SPEC_BYTES, "1 MiB") {
-        Ok(bytes) => bytes,
-        Err(read::ReadError::Io(source)) => return Err(read_error(source)),
-        Err(read::ReadError::TooLarge { .. }) => {
-            return Err(SpecError::TooLarge {
-                path: path.to_path_buf(),
-            });
-        }
-        Err(read::ReadError::NotAFile(kind)) => {
-            return Err(SpecError::NotAFile {
-                path: path.to_path_buf(),
-                kind,
-            });
-        }
-    };
-    let text = match String::from_utf8(bytes) {
-        Ok(text) => text,
-        Err(err) => {
-            let offset = err.utf8_error().valid_up_to();
-            let valid = String::from_utf8_lossy(&err.as_bytes()[..offset]).into_owned();
-            let (line, column) = line_column(&valid, offset);
-            return Err(SpecError::NotUtf8 {
-                path: path.to_path_buf(),
-                offset,
-                line,
-                column,
-            });
-        }
-    };
-    load_str(path, text)
-}
-
-/// Parses and fully validates spec `text` that came from `path` (used for messages only).
-pub fn load_str(path: &Path, text: String) -> Result<LoadedSpec, SpecError> {
-    let invalid = |text: String, diagnostics| SpecError::Invalid {
-        path: path.to_path_buf(),
-        text,
-        diagnostics,
-    };
-    let (airframe, mut warnings) = match parse::parse(&text) {
-        Ok(parsed) => parsed,
-        Err(diagnostics) => return Err(invalid(text, diagnostics)),
-    };
-    let (physics, control) = crate::validate::physics_and_design(&airframe);
-    let failed = physics.iter().any(Diagnostic::is_error);
-    warnings.extend(physics);
-    warnings.sort_by_key(|d| (d.span.start, d.severity));
-    // No design comes back only together with an error.
-    let (false, Some(control)) = (failed, control) else {
-        return Err(invalid(text, warnings));
-    };
-    Ok(LoadedSpec {
-        path: path.to_path_buf(),
-        text,
-        airframe,
-        warnings,
-        control,
-    })
 }

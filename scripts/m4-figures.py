@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""The Cortex-M4F figures of scripts/m4-check.sh: collected as JSON, printed as the markdown
+table of docs/benchmarks.md, and gated against the per-airframe budgets in
+firmware/m4-budgets.json.
+
+  m4-figures.py collect OPT ROWS.jsonl        > FIGURES.json
+  m4-figures.py table FIGURES.json            (markdown, as in docs/benchmarks.md)
+  m4-figures.py gate FIGURES.json BUDGETS.json
+  m4-figures.py update-doc FIGURES.json DOC   (rewrites the table between its markers)
+
+Budgets: {"<opt>": {"<crate>": {"<figure>": limit, ...}}}; a figure above its limit fails the
+gate, and so does a crate measured in a profile that has budgets but no entry for it (a new
+example must be given a budget deliberately). Figures: step_hover_median, step_worst,
+allocate_worst, flash_bytes, ram_state_bytes, ram_stack_bytes (instructions and bytes).
+"""
+import json
+import sys
+
+GATED = ["step_hover_median", "step_worst", "allocate_worst", "flash_bytes",
+         "ram_state_bytes", "ram_stack_bytes"]
+
+
+def collect(opt, rows_path):
+    crates = {}
+    with open(rows_path) as rows:
+        for line in rows:
+            if line.strip():
+                row = json.loads(line)
+                crates[row.pop("crate")] = row
+    return {"opt": opt, "crates": dict(sorted(crates.items()))}
+
+
+def table(figures):
+    lines = [
+        "| Airframe | Rotors | M4 step, hover (median) | M4 step, worst of hover and saturated "
+        "| M4 allocate alone, worst | x86-64 step, mean hover / saturated "
+        "| Flash: controller + constants | RAM: controller state + step stack | M4 vs host |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, c in figures["crates"].items():
+        lines.append(
+            f"| {name} | {c['rotors']} | {c['step_hover_median']} | {c['step_worst']} "
+            f"| {c['allocate_worst']} | {c['x86_step_mean_hover']} / {c['x86_step_mean_saturated']} "
+            f"| {c['flash_bytes']} B | {c['ram_state_bytes']} + {c['ram_stack_bytes']} B "
+            f"| {c['bit_identical_words']} of {c['compared_words']} bit-identical, "
+            f"worst {c['worst_relative_difference']} |")
+    return "\n".join(lines)
+
+
+def gate(figures, budgets):
+    profile = budgets.get(figures["opt"])
+    if profile is None:
+        print(f"m4 budgets: none for opt-level {figures['opt']}; nothing gated")
+        return []
+    failures = []
+    for name, c in figures["crates"].items():
+        limits = profile.get(name)
+        if limits is None:
+            failures.append(f"{name}: no budget in firmware/m4-budgets.json "
+                            f"(opt-level {figures['opt']})")
+            continue
+        for key in GATED:
+            if key in limits and c[key] > limits[key]:
+                failures.append(f"{name}: {key} = {c[key]} exceeds its budget of {limits[key]} "
+                                f"(opt-level {figures['opt']})")
+    return failures
+
+
+def update_doc(figures, doc_path):
+    begin = f"<!-- m4-table opt={figures['opt']} begin: scripts/m4-figures.py update-doc -->"
+    end = f"<!-- m4-table opt={figures['opt']} end -->"
+    with open(doc_path) as f:
+        text = f.read()
+    if begin not in text or end not in text:
+        sys.exit(f"{doc_path}: no markers for opt-level {figures['opt']}: {begin}")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    with open(doc_path, "w") as f:
+        f.write(head + begin + "\n" + table(figures) + "\n" + end + tail)
+
+
+def load(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def main(argv):
+    if len(argv) == 4 and argv[1] == "collect":
+        json.dump(collect(argv[2], argv[3]), sys.stdout, indent=1)
+        print()
+    elif len(argv) == 3 and argv[1] == "table":
+        print(table(load(argv[2])))
+    elif len(argv) == 4 and argv[1] == "gate":
+        failures = gate(load(argv[2]), load(argv[3]))
+        for f in failures:
+            print(f"m4 budget exceeded: {f}", file=sys.stderr)
+        if failures:
+            return 1
+        print(f"m4 budgets: every figure within its budget ({argv[3]})")
+    elif len(argv) == 4 and argv[1] == "update-doc":
+        update_doc(load(argv[2]), argv[3])
+    else:
+        print(__doc__, file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,183 @@
+//! The front end's steps, in order: load a spec (read it within its size limit, parse it,
+//! check its fields and physics: [`load`]), then design its controller ([`design`]). Each step
+//! reports located [`Diagnostic`]s in a [`SpecError`]; loading never designs, so a caller that
+//! only needs the airframe (PX4 export, the effectiveness matrix) never pays for a design, and
+//! `spec` depends on neither `validate` nor `control`.
+
+use std::ops::Deref;
+use std::path::Path;
+
+use crate::control::Design;
+use crate::spec::read;
+use crate::spec::{Airframe, Diagnostic, LoadedSpec, MAX_SPEC_BYTES, SpecError, line_column};
+
+/// Reads, parses and validates (fields and physics) the spec at `path`; no controller is
+/// designed (see [`design`]).
+pub fn load(path: &Path) -> Result<LoadedSpec, SpecError> {
+    let read_error = |source| SpecError::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let bytes = match read::read_bounded(path, MAX_SPEC_BYTES, "1 MiB") {
+        Ok(bytes) => bytes,
+        Err(read::ReadError::Io(source)) => return Err(read_error(source)),
+        Err(read::ReadError::TooLarge { .. }) => {
+            return Err(SpecError::TooLarge {
+                path: path.to_path_buf(),
+            });
+        }
+        Err(read::ReadError::NotAFile(kind)) => {
+            return Err(SpecError::NotAFile {
+                path: path.to_path_buf(),
+                kind,
+            });
+        }
+    };
+    let text = match String::from_utf8(bytes) {
+        Ok(text) => text,
+        Err(err) => {
+            let offset = err.utf8_error().valid_up_to();
+            let valid = String::from_utf8_lossy(&err.as_bytes()[..offset]).into_owned();
+            let (line, column) = line_column(&valid, offset);
+            return Err(SpecError::NotUtf8 {
+                path: path.to_path_buf(),
+                offset,
+                line,
+                column,
+            });
+        }
+    };
+    load_str(path, text)
+}
+
+/// Parses and validates (fields and physics) spec `text` that came from `path` (used for
+/// messages only).
+pub fn load_str(path: &Path, text: String) -> Result<LoadedSpec, SpecError> {
+    let invalid = |text: String, diagnostics| SpecError::Invalid {
+        path: path.to_path_buf(),
+        text,
+        diagnostics,
+    };
+    let (airframe, mut warnings) = match crate::spec::parse(&text) {
+        Ok(parsed) => parsed,
+        Err(diagnostics) => return Err(invalid(text, diagnostics)),
+    };
+    let physics = crate::validate::check_physics(&airframe);
+    let failed = physics.iter().any(Diagnostic::is_error);
+    warnings.extend(physics);
+    warnings.sort_by_key(|d| (d.span.start, d.severity));
+    if failed {
+        return Err(invalid(text, warnings));
+    }
+    Ok(LoadedSpec {
+        path: path.to_path_buf(),
+        text,
+        airframe,
+        warnings,
+    })
+}
+
+/// A loaded spec and the controller designed for it.
+#[derive(Debug, Clone)]
+pub struct DesignedSpec {
+    /// The spec as loaded.
+    pub spec: LoadedSpec,
+    /// Its controller: gains, limits and the margins they were checked to.
+    pub design: Design,
+}
+
+impl Deref for DesignedSpec {
+    type Target = LoadedSpec;
+
+    fn deref(&self) -> &LoadedSpec {
+        &self.spec
+    }
+}
+
+/// Designs the controller of a loaded spec, or reports why no acceptable design exists as a
+/// located error (the field whose value limits the design: the loop rate when the spec sets it,
+/// else `[control]`, else the rotors' time constant).
+pub fn design(spec: LoadedSpec) -> Result<DesignedSpec, SpecError> {
+    match located_design(&spec.airframe) {
+        Ok(design) => Ok(DesignedSpec { spec, design }),
+        Err(error) => {
+            let mut diagnostics = spec.warnings;
+            diagnostics.push(error);
+            diagnostics.sort_by_key(|d| (d.span.start, d.severity));
+            Err(SpecError::Invalid {
+                path: spec.path,
+                text: spec.text,
+                diagnostics,
+            })
+        }
+    }
+}
+
+/// [`load`] then [`design`].
+pub fn load_designed(path: &Path) -> Result<DesignedSpec, SpecError> {
+    design(load(path)?)
+}
+
+/// [`load_str`] then [`design`].
+pub fn load_str_designed(path: &Path, text: String) -> Result<DesignedSpec, SpecError> {
+    design(load_str(path, text)?)
+}
+
+fn located_design(airframe: &Airframe) -> Result<Design, Diagnostic> {
+    let rotor_span = airframe
+        .spans
+        .layout
+        .clone()
+        .or_else(|| airframe.rotors.first().map(|r| r.span.clone()))
+        .unwrap_or(0..0);
+    match crate::control::design(airframe) {
+        Ok(design) => match design.first_non_finite() {
+            None => Ok(design),
+            Some(figure) => {
+                let (field, span) = design_location(airframe, &rotor_span);
+                Err(Diagnostic::error(
+                    field.clone(),
+                    span,
+                    format!(
+                        "`{field}`: the controller design's figure `{figure}` is not a finite number; expected an airframe and [control] targets whose design is computable (check the loop rates, bandwidths and the motors' time constant)"
+                    ),
+                ))
+            }
+        },
+        Err(e) => {
+            let (field, span, message) = match e.location() {
+                // These messages name their own field.
+                Some((field, span)) => (format!("control.{field}"), span, e.to_string()),
+                None => {
+                    let (field, span) = design_location(airframe, &rotor_span);
+                    let message = format!("`{field}`: {e}");
+                    (field, span, message)
+                }
+            };
+            Err(Diagnostic::error(field, span, message))
+        }
+    }
+}
+
+/// Where a design problem without a field of its own is reported: the rate loop's frequency
+/// when the spec sets it, else the `[control]` table, else the rotors (whose time constant
+/// and the default loop rate are what limit the design).
+fn design_location(
+    airframe: &Airframe,
+    rotor_span: &std::ops::Range<usize>,
+) -> (String, std::ops::Range<usize>) {
+    let c = &airframe.control;
+    if let Some(rate) = &c.rate_hz {
+        return ("control.rate_hz".to_string(), rate.span.clone());
+    }
+    if let Some(span) = &c.span {
+        return ("control".to_string(), span.clone());
+    }
+    let field = match airframe.rotors.first().map(|r| r.origin) {
+        Some(crate::spec::RotorOrigin::Explicit { index }) => {
+            format!("rotor[{}].time_constant", index + 1)
+        }
+        _ => "rotor_defaults.time_constant".to_string(),
+    };
+    (field, rotor_span.clone())
+}
