@@ -144,16 +144,6 @@ struct Json<'a> {
     dropped_axes: Vec<String>,
 }
 
-fn state_name(s: rotorgen_runtime::allocation::BoundState) -> &'static str {
-    use rotorgen_runtime::allocation::BoundState;
-    match s {
-        BoundState::Free => "free",
-        BoundState::Lower => "lower",
-        BoundState::Upper => "upper",
-        BoundState::Fixed => "fixed",
-    }
-}
-
 /// Runs both solvers and renders the result.
 pub fn run(
     spec: &LoadedSpec,
@@ -197,7 +187,11 @@ pub fn run(
             rotor_speed: &e.rotor_speed,
             achieved: e.achieved,
             unallocated: e.unallocated,
-            active: e.active.iter().map(|s| state_name(*s)).collect(),
+            active: e
+                .active
+                .iter()
+                .map(|s| rotorgen_runtime::allocation::BoundState::name(*s))
+                .collect(),
             status: format!("{:?}", e.status),
             iterations: e.iterations,
             iteration_bound: tables.max_iterations,
@@ -242,7 +236,7 @@ pub fn run(
             i + 1,
             e.rotor_speed[i],
             e.u[i],
-            state_name(e.active[i]),
+            rotorgen_runtime::allocation::BoundState::name(e.active[i]),
             r.u[i],
             format!("{:?}", r.active[i]).to_lowercase()
         );

@@ -105,7 +105,7 @@ pub enum Command {
         /// The airframe spec (TOML).
         spec: PathBuf,
         /// Scenario: hover, step, helix, rectangle, octagonal_helix, turbulence or
-        /// rotor_failure_<i>.
+        /// rotor_failure_N (rotor N stopped).
         #[arg(long)]
         scenario: String,
         /// Print the metrics as JSON on stdout.
@@ -195,8 +195,8 @@ pub enum ImportFrom {
     Px4 {
         /// The parameter file or start-up script.
         params: PathBuf,
-        /// The rotorgen spec whose body (mass, inertia, drag), rotor limits, [allocation] and
-        /// [control] the imported airframe takes (PX4 does not hold them). Required.
+        /// The rotorgen spec whose body (mass, inertia, drag), rotor limits, `[allocation]` and
+        /// `[control]` the imported airframe takes (PX4 does not hold them). Required.
         #[arg(long, value_name = "SPEC")]
         base: PathBuf,
         /// The imported spec's `name` (default: from the parameter file's name, e.g.
@@ -306,68 +306,6 @@ where
     }
 }
 
-/// Gives a staged file the usual `rw-r--r--` instead of the temporary file's private mode.
-pub(crate) fn readable(file: &std::fs::File) -> std::io::Result<()> {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt as _;
-        file.set_permissions(std::fs::Permissions::from_mode(0o644))?;
-    }
-    #[cfg(not(unix))]
-    let _ = file;
-    Ok(())
-}
-
-/// Gives a staged directory the usual `rwxr-xr-x` instead of the temporary directory's
-/// private mode.
-pub(crate) fn readable_dir(dir: &std::path::Path) -> std::io::Result<()> {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt as _;
-        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755))?;
-    }
-    #[cfg(not(unix))]
-    let _ = dir;
-    Ok(())
-}
-
-/// Writes `text` to `path` through a temporary file in the same directory, so a failure leaves
-/// no partial file behind.
-/// An I/O error's message without the temporary path the `tempfile` crate appends (` at path
-/// "/dir/.tmpXXXX"`): the user named the destination, and the message names that instead.
-pub fn io_message(e: &std::io::Error) -> String {
-    let text = e.to_string();
-    match text.find(" at path \"") {
-        Some(i) => text[..i].to_string(),
-        None => text,
-    }
-}
-
-pub(crate) fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<()> {
-    write_staged(path, text).map_err(|e| std::io::Error::new(e.kind(), io_message(&e)))
-}
-
-fn write_staged(path: &std::path::Path, text: &str) -> std::io::Result<()> {
-    // The rename would replace whatever is there: refuse to put a file in place of a device,
-    // FIFO or directory (as root, `--csv /dev/zero` would otherwise replace the device node).
-    if let Ok(m) = std::fs::metadata(path)
-        && !m.is_file()
-    {
-        return Err(std::io::Error::other(
-            "it exists and is not a regular file (a directory, device or FIFO); expected a file path",
-        ));
-    }
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => std::path::Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
-    tmp.write_all(text.as_bytes())?;
-    tmp.flush()?;
-    readable(tmp.as_file())?;
-    tmp.persist(path).map(|_| ()).map_err(|e| e.error)
-}
-
 fn simulate(
     path: &std::path::Path,
     scenario: &str,
@@ -418,7 +356,8 @@ fn simulate(
         }
     };
     if let Some(csv) = csv
-        && let Err(e) = write_atomically(csv, &crate::simulate_report::csv(&result))
+        && let Err(e) =
+            crate::generate::fsio::write_atomically(csv, &crate::simulate_report::csv(&result))
     {
         eprintln!("error: --csv: cannot write {}: {e}", csv.display());
         return ExitCode::from(EXIT_USER_ERROR);
@@ -435,7 +374,7 @@ fn simulate(
                 return ExitCode::from(EXIT_INTERNAL);
             }
         };
-        if let Err(e) = write_atomically(p, &svg) {
+        if let Err(e) = crate::generate::fsio::write_atomically(p, &svg) {
             eprintln!("error: --plot: cannot write {}: {e}", p.display());
             return ExitCode::from(EXIT_USER_ERROR);
         }

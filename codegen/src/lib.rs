@@ -7,7 +7,9 @@ pub mod check_report;
 pub mod cli;
 pub mod control_report;
 pub mod diagnostics;
-pub mod generate;
+/// The code generator, a crate of its own (`rotorgen-generate`), under the name the CLI and its
+/// tests have always used.
+pub use rotorgen_generate as generate;
 pub mod generate_cmd;
 pub mod px4;
 pub mod px4_cmd;

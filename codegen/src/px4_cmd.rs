@@ -13,7 +13,7 @@ fn user_error(message: impl std::fmt::Display) -> ExitCode {
 
 fn emit(text: &str, out: Option<&Path>) -> ExitCode {
     match out {
-        Some(path) => match crate::cli::write_atomically(path, text) {
+        Some(path) => match crate::generate::fsio::write_atomically(path, text) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => user_error(format!("--out: cannot write {}: {e}", path.display())),
         },

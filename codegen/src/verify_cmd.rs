@@ -11,11 +11,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use rayon::prelude::*;
 use serde::Serialize;
-use synth::control::FlightController;
-use synth::model::Model;
-use synth::sim::Scenario;
 
 use crate::cli::{EXIT_INTERNAL, EXIT_USER_ERROR};
 
@@ -23,17 +19,7 @@ use crate::cli::{EXIT_INTERNAL, EXIT_USER_ERROR};
 pub const MAX_RUNS: u64 = 10_000_000;
 
 /// One run's outcome.
-#[derive(Debug, Clone, Serialize)]
-pub struct RunSummary {
-    /// Seed of `Scenario::monte_carlo`.
-    pub seed: u64,
-    /// Largest position error after start-up, m.
-    pub max_position_error_m: f64,
-    /// Largest tilt, degrees.
-    pub max_tilt_deg: f64,
-    /// Stayed inside the envelope.
-    pub envelope_ok: bool,
-}
+pub type RunSummary = synth::campaign::CampaignRun;
 
 /// The campaign's summary (`--json`).
 #[derive(Debug, Clone, Serialize)]
@@ -59,31 +45,7 @@ pub struct Summary {
 }
 
 /// Order statistics of one figure.
-#[derive(Debug, Clone, Serialize)]
-pub struct Distribution {
-    /// Smallest.
-    pub min: f64,
-    /// Median.
-    pub median: f64,
-    /// 95th percentile.
-    pub p95: f64,
-    /// Largest.
-    pub max: f64,
-}
-
-fn distribution(mut values: Vec<f64>) -> Distribution {
-    values.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        let i = ((values.len() as f64 - 1.0) * q).round() as usize;
-        values.get(i).copied().unwrap_or(f64::NAN)
-    };
-    Distribution {
-        min: at(0.0),
-        median: at(0.5),
-        p95: at(0.95),
-        max: at(1.0),
-    }
-}
+pub type Distribution = synth::campaign::Distribution;
 
 /// Progress on stderr: a bar on a terminal, a plain line every tenth otherwise.
 struct Progress {
@@ -164,28 +126,13 @@ pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bo
     };
     let airframe = &spec.airframe;
     let design = &spec.design;
-    let model = Model::from_airframe(airframe);
     let progress = Progress::new(runs);
     let start = Instant::now();
-    let results: Vec<Option<RunSummary>> = pool.install(|| {
-        (seed..=seed + (runs - 1))
-            .into_par_iter()
-            .map(|s| {
-                let mut controller = FlightController::new(airframe, design)?;
-                let run =
-                    synth::verify::fly_api(&model, &Scenario::monte_carlo(s), &mut controller);
-                progress.tick();
-                Some(RunSummary {
-                    seed: s,
-                    max_position_error_m: run.metrics.max_position_error_m,
-                    max_tilt_deg: run.metrics.max_tilt_deg,
-                    envelope_ok: run.metrics.envelope_ok,
-                })
-            })
-            .collect()
-    });
+    let tick = || progress.tick();
+    let results =
+        pool.install(|| synth::campaign::run(airframe, design, seed..=seed + (runs - 1), &tick));
     progress.finish();
-    let Some(results) = results.into_iter().collect::<Option<Vec<_>>>() else {
+    let Some(results) = results else {
         eprintln!(
             "error: {}: no controller for {} rotors",
             spec_path.display(),
@@ -208,7 +155,7 @@ pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bo
         jobs,
         passed: runs - failing_seeds.len() as u64,
         failing_seeds,
-        max_position_error_m: distribution(
+        max_position_error_m: Distribution::of(
             results.iter().map(|r| r.max_position_error_m).collect(),
         ),
         worst,

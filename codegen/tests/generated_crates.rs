@@ -247,3 +247,33 @@ fn the_lqr_gains_are_checked_for_noise_too() {
         "{v:?}"
     );
 }
+
+#[test]
+fn generated_test_names_do_not_restate_the_thresholds() {
+    // The thresholds live once, in synth::verify; a name that says "within 5 cm" goes stale
+    // the day the limit changes.
+    for entry in std::fs::read_dir(root().join("generated")).expect("generated/") {
+        let tests = entry.expect("entry").path().join("tests/closed_loop.rs");
+        let Ok(source) = std::fs::read_to_string(&tests) else {
+            continue;
+        };
+        for line in source.lines().filter(|l| l.trim_start().starts_with("fn ")) {
+            let name = line
+                .trim_start()
+                .trim_start_matches("fn ")
+                .split('(')
+                .next()
+                .unwrap_or("");
+            let words: Vec<&str> = name.split('_').collect();
+            for pair in words.windows(2) {
+                let is_number = pair[0].chars().all(|c| c.is_ascii_digit());
+                let unit = matches!(pair[1], "s" | "cm" | "m" | "percent" | "deg");
+                assert!(
+                    !(is_number && unit),
+                    "{}: {name} states a threshold",
+                    tests.display()
+                );
+            }
+        }
+    }
+}

@@ -82,6 +82,64 @@ pub fn svd(m: &DMatrix<f64>) -> Option<nalgebra::SVD<f64, nalgebra::Dyn, nalgebr
         .try_svd(true, true, f64::EPSILON * 5.0, SVD_MAX_ITERATIONS)
 }
 
+/// Eigenvalues of a square matrix, largest magnitude first; `None` when the matrix is not finite
+/// or the Schur iteration does not converge (nalgebra's unbounded version can loop forever).
+///
+/// The matrix is balanced first (a diagonal similarity by powers of two that evens out row and
+/// column norms, which leaves the eigenvalues exactly unchanged): closed loops mixing rotor
+/// speeds in rad/s with positions in m otherwise stall the QR iteration.
+pub fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<nalgebra::Complex<f64>>> {
+    if !m.iter().all(|x| x.is_finite()) || !m.is_square() {
+        return None;
+    }
+    let balanced = balance(m);
+    let schur = nalgebra::linalg::Schur::try_new(balanced.clone(), f64::EPSILON, 10_000)
+        .or_else(|| nalgebra::linalg::Schur::try_new(balanced, 1e-12, 100_000))?;
+    let mut out: Vec<nalgebra::Complex<f64>> =
+        schur.complex_eigenvalues().iter().copied().collect();
+    out.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+    Some(out)
+}
+
+/// Parlett-Reinsch balancing.
+fn balance(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut a = m.clone();
+    let n = a.nrows();
+    for _ in 0..100 {
+        let mut done = true;
+        for i in 0..n {
+            let c: f64 = (0..n).filter(|&j| j != i).map(|j| a[(j, i)].abs()).sum();
+            let r: f64 = (0..n).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let mut f = 1.0;
+            let (mut cc, mut rr) = (c, r);
+            while cc < rr / 2.0 {
+                f *= 2.0;
+                cc *= 2.0;
+                rr /= 2.0;
+            }
+            while cc > rr * 2.0 {
+                f /= 2.0;
+                cc /= 2.0;
+                rr *= 2.0;
+            }
+            if (cc + rr) < 0.95 * (c + r) {
+                done = false;
+                for j in 0..n {
+                    a[(i, j)] /= f;
+                    a[(j, i)] *= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    a
+}
+
 /// Relative size below which a computed table entry is rounding noise and is flushed to exact
 /// zero before it is emitted: `1e-9` of the largest magnitude in its group (the entries it is
 /// combined with, e.g. one wrench component across the rotors). Far above the f64 rounding of a

@@ -272,3 +272,64 @@ fn only_convex_talks_to_clarabel_and_the_runtime_has_no_serde() {
     // And the checks can fail: they see what they police where it is allowed.
     assert!(!offenders(&["synth/src"], &["clarabel::"], &[]).is_empty());
 }
+
+#[test]
+fn the_generator_is_a_library_without_the_cli() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let manifest = std::fs::read_to_string(root.join("generator/Cargo.toml")).expect("manifest");
+    let deps = manifest.split("[dependencies]").nth(1).unwrap_or("");
+    let deps = deps.split("\n[").next().unwrap_or("");
+    for cli_crate in [
+        "clap",
+        "miette",
+        "indicatif",
+        "plotters",
+        "codegen",
+        "serde_json",
+        "rayon",
+    ] {
+        assert!(
+            !deps.lines().any(|l| l.trim_start().starts_with(cli_crate)),
+            "generator/Cargo.toml depends on {cli_crate}: the generator is a library the CLI calls"
+        );
+    }
+    let mut found = offenders(
+        &["generator/src"],
+        &[
+            "codegen::",
+            "clap::",
+            "miette::",
+            "indicatif::",
+            "plotters::",
+        ],
+        &[],
+    );
+    // Printing is the front end's, except in the generated tests' own code.
+    found.extend(offenders(
+        &["generator/src"],
+        &["println!", "eprintln!"],
+        &["generator/src/tests_rs.rs"],
+    ));
+    assert!(
+        found.is_empty(),
+        "CLI concerns in the generator:\n{}",
+        found.join("\n")
+    );
+    // The same search finds them where they belong.
+    assert!(!offenders(&["codegen/src"], &["clap::", "eprintln!"], &[]).is_empty());
+}
+
+#[test]
+fn rotor_counts_are_dispatched_in_one_place() {
+    let found = offenders(
+        &["synth/src", "codegen/src", "generator/src"],
+        &["29 30 31 32"],
+        &["synth/src/lib.rs"],
+    );
+    assert!(
+        found.is_empty(),
+        "use synth::with_rotor_count!:\n{}",
+        found.join("\n")
+    );
+    assert!(!offenders(&["synth/src"], &["29 30 31 32"], &[]).is_empty());
+}

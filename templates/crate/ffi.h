@@ -48,16 +48,14 @@ typedef int32_t {{ name }}_status_t;
 {%- endfor %}
 
 /** Allocation status codes ({{ name }}_output_t.allocation_status, {{ name }}_allocation_t.status). */
-#define {{ upper }}_ALLOCATION_UNCONSTRAINED 0u
-#define {{ upper }}_ALLOCATION_OPTIMAL 1u
-#define {{ upper }}_ALLOCATION_ITERATION_LIMIT 2u
-#define {{ upper }}_ALLOCATION_INVALID_DEMAND 3u
+{%- for s in allocation_statuses %}
+#define {{ upper }}_ALLOCATION_{{ s.0 }} {{ s.1 }}u
+{%- endfor %}
 
 /** Bound states of {{ name }}_active_set_t.state. */
-#define {{ upper }}_BOUND_FREE 0u
-#define {{ upper }}_BOUND_LOWER 1u
-#define {{ upper }}_BOUND_UPPER 2u
-#define {{ upper }}_BOUND_FIXED 3u
+{%- for b in bound_states %}
+#define {{ upper }}_BOUND_{{ b.0 }} {{ b.1 }}u
+{%- endfor %}
 
 #if defined(__cplusplus)
 #define {{ upper }}_ALIGNED(n) alignas(n)

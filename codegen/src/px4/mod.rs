@@ -317,15 +317,21 @@ pub fn import(
         );
         t.insert("inertia".into(), toml::Value::Float(template.inertia));
         // Carried over only where the base set them: their defaults follow omega_max.
-        let default_acc = (template.omega_max - template.omega_min) / template.time_constant;
+        let default_acc = synth::spec::default_max_acceleration(
+            template.omega_min,
+            template.omega_max,
+            template.time_constant,
+        );
         if (template.max_acceleration - default_acc).abs() > 1e-9 * default_acc.abs() {
             t.insert(
                 "max_acceleration".into(),
                 toml::Value::Float(template.max_acceleration),
             );
         }
-        let default_esc = 1.0 / template.omega_max;
-        if (template.esc.a - default_esc).abs() > 1e-12 * default_esc || template.esc.b != 0.0 {
+        let default_esc = synth::spec::Esc::linear_to(template.omega_max);
+        if (template.esc.a - default_esc.a).abs() > 1e-12 * default_esc.a
+            || template.esc.b != default_esc.b
+        {
             let mut esc = toml::Table::new();
             esc.insert("a".into(), toml::Value::Float(template.esc.a));
             esc.insert("b".into(), toml::Value::Float(template.esc.b));

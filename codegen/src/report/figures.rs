@@ -1,7 +1,6 @@
 //! The report's sections, from a loaded spec: the data of each figure is computed here (and
 //! unit-tested); `plot` draws it.
 
-use nalgebra::Complex;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use synth::LoadedSpec;
@@ -81,41 +80,17 @@ pub fn airframe_views(spec: &LoadedSpec) -> (PlaneChart, PlaneChart) {
 }
 
 /// Bode data of the loop opened at the actuator with loops up to `level` closed:
-/// `(frequency Hz, magnitude dB, phase deg)` over `points` log-spaced frequencies up to
-/// Nyquist.
+/// `(frequency Hz, magnitude dB, phase deg)` over the sweep the margins are found on
+/// (`synth::control::lti`), `points` intervals up to Nyquist.
 pub fn bode(
     chain: &synth::control::chain::Chain,
     level: synth::control::chain::Level,
     period: f64,
     points: usize,
 ) -> Vec<(f64, f64, f64)> {
-    let sys = chain.system(level, Some(Break::Actuator));
-    let nyquist = std::f64::consts::PI / period;
-    let low: f64 = 0.05;
-    let mut out = Vec::new();
-    let mut unwrap = 0.0;
-    let mut last: Option<f64> = None;
-    for k in 0..points {
-        let w = low * (nyquist * 0.999 / low).powf(k as f64 / (points - 1).max(1) as f64);
-        let Some(g) = sys.response(Complex::from_polar(1.0, w * period)) else {
-            continue;
-        };
-        let l = -g;
-        let mut phase = l.arg().to_degrees() + unwrap;
-        if let Some(prev) = last {
-            while phase - prev > 180.0 {
-                phase -= 360.0;
-                unwrap -= 360.0;
-            }
-            while phase - prev < -180.0 {
-                phase += 360.0;
-                unwrap += 360.0;
-            }
-        }
-        last = Some(phase);
-        out.push((w / std::f64::consts::TAU, 20.0 * l.norm().log10(), phase));
-    }
-    out
+    chain
+        .system(level, Some(Break::Actuator))
+        .bode(period, points)
 }
 
 /// Intervals of `run` during which some working rotor's command sat at a speed limit.
@@ -210,13 +185,29 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
     let a = &spec.airframe;
     let analysis = synth::analyse(a).map_err(|e| format!("analysis failed: {e}"))?;
     let b = synth::effectiveness(&a.rotors);
-    let n = a.rotor_count();
-    let mut sections = Vec::new();
+    let mut sections = vec![
+        airframe_section(spec, &analysis, &b)?,
+        authority_section(a, &analysis, &b)?,
+        controller_section(&spec.design)?,
+        simulations_section(a, &analysis, &spec.design)?,
+    ];
+    if runs > 0 {
+        sections.push(monte_carlo_section(a, &spec.design, runs)?);
+    }
+    Ok(sections)
+}
 
-    // The airframe.
+/// The airframe: its geometry, effectiveness matrix and hover trim.
+fn airframe_section(
+    spec: &synth::DesignedSpec,
+    analysis: &synth::Analysis,
+    b: &nalgebra::DMatrix<f64>,
+) -> Result<Section, String> {
+    let a = &spec.airframe;
+    let n = a.rotor_count();
     let (top, side) = airframe_views(spec);
     let axes = ["Fx", "Fy", "Fz", "Mx", "My", "Mz"];
-    sections.push(Section {
+    Ok(Section {
         title: "Airframe".into(),
         text: format!(
             "{n} rotors, {} kg, thrust-to-weight {:.2}. The effectiveness matrix gives the wrench \
@@ -252,7 +243,7 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
                         vec![
                             (i + 1).to_string(),
                             fmt(w, 1),
-                            fmt((r.esc.a * w + r.esc.b).clamp(0.0, 1.0), 3),
+                            fmt(r.esc.clamped_throttle(w), 3),
                             fmt(
                                 analysis
                                     .hover
@@ -279,18 +270,24 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
                 plot::plane_chart(&side, SQUARE),
             )?,
         ],
-    });
+    })
+}
 
-    // Authority and failures.
+/// Authority and failures: the attainable roll and pitch torques and the failure table.
+fn authority_section(
+    a: &synth::Airframe,
+    analysis: &synth::Analysis,
+    b: &nalgebra::DMatrix<f64>,
+) -> Result<Section, String> {
     let mut outlines = Vec::new();
-    let nominal = synth::analysis::attainable_roll_pitch(a, &b, &[], 72)
+    let nominal = synth::analysis::attainable_roll_pitch(a, b, &[], 72)
         .map_err(|e| format!("attainable set: {e}"))?;
     outlines.push(Outline {
         label: "all rotors".into(),
         points: nominal.iter().map(|p| (p[0], p[1])).collect(),
     });
     for f in &analysis.failures {
-        let pts = synth::analysis::attainable_roll_pitch(a, &b, &[f.rotor - 1], 72)
+        let pts = synth::analysis::attainable_roll_pitch(a, b, &[f.rotor - 1], 72)
             .map_err(|e| format!("attainable set: {e}"))?;
         if !pts.is_empty() {
             outlines.push(Outline {
@@ -326,7 +323,7 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
         shaded: Vec::new(),
         log_x: false,
     };
-    sections.push(Section {
+    Ok(Section {
         title: "Torque authority and rotor failures".into(),
         text: "Attainable moments holding hover thrust with zero yaw moment (roll/pitch plane), \
                and the yaw range with zero roll and pitch moment, with all rotors and with each \
@@ -389,10 +386,11 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
                 plot::line_chart(&yaw_chart, WIDE.0, WIDE.1),
             )?,
         ],
-    });
+    })
+}
 
-    // The controller.
-    let d = &spec.design;
+/// The controller: loops, margins, Bode plots, gains and closed-loop poles.
+fn controller_section(d: &synth::control::Design) -> Result<Section, String> {
     let mut loop_rows = Vec::new();
     let mut bode_figures = Vec::new();
     for c in &d.chains {
@@ -510,7 +508,7 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
             ]
         })
         .collect();
-    sections.push(Section {
+    Ok(Section {
         title: "Controller: gains, margins, poles".into(),
         text: format!(
             "Base rate {:.0} Hz; attitude loop every {} calls, position loop every {}. Margins \
@@ -555,9 +553,16 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
             },
         ],
         figures: bode_figures,
-    });
+    })
+}
 
-    // Closed-loop simulations.
+/// The standard closed-loop simulations.
+fn simulations_section(
+    a: &synth::Airframe,
+    analysis: &synth::Analysis,
+    d: &synth::control::Design,
+) -> Result<Section, String> {
+    let n = a.rotor_count();
     let model = Model::from_airframe(a);
     let omega_min: Vec<f64> = a.rotors.iter().map(|r| r.omega_min).collect();
     let omega_max: Vec<f64> = a.rotors.iter().map(|r| r.omega_max).collect();
@@ -665,7 +670,7 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
             ),
         )?);
     }
-    sections.push(Section {
+    Ok(Section {
         title: "Closed-loop simulation".into(),
         text: "The standard scenarios and every controllable rotor failure, flown on the \
                nonlinear model by the runtime cascade with the generated crate's constants."
@@ -683,54 +688,54 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
             rows: sim_rows,
         }],
         figures: sim_figures,
-    });
+    })
+}
 
-    // Monte Carlo.
-    if runs > 0 {
-        let results: Vec<(u64, f64, bool)> = (0..runs)
-            .into_par_iter()
-            .filter_map(|seed| {
-                let mut c = FlightController::new(a, d)?;
-                let r = synth::verify::fly_api(&model, &Scenario::monte_carlo(seed), &mut c);
-                Some((seed, r.metrics.max_position_error_m, r.metrics.envelope_ok))
-            })
-            .collect();
-        let errors: Vec<f64> = results.iter().map(|r| r.1).collect();
-        let bins = plot::histogram(&errors, 20);
-        let mut worst = results.clone();
-        worst.sort_by(|x, y| y.1.total_cmp(&x.1));
-        worst.truncate(10);
-        let failed = results.iter().filter(|r| !r.2).count();
-        sections.push(Section {
-            title: "Monte Carlo".into(),
-            text: format!(
-                "{runs} runs of the step with mass, inertia, ct and cm each off by up to 20 %, \
-                 wind and a gust up to 3 m/s and sensor errors; {} stayed in the envelope. \
-                 Replay one with `rotorgen verify SPEC --seed S --runs 1`.",
-                runs as usize - failed
-            ),
-            tables: vec![Table {
-                caption: "Worst runs".into(),
-                header: vec!["seed".into(), "max error, m".into(), "in envelope".into()],
-                rows: worst
-                    .iter()
-                    .map(|(s, e, ok)| {
-                        vec![
-                            s.to_string(),
-                            fmt(*e, 4),
-                            if *ok { "yes".into() } else { "NO".into() },
-                        ]
-                    })
-                    .collect(),
-            }],
-            figures: vec![figure(
-                "monte-carlo-errors",
-                format!("Distribution of the largest position error over {runs} runs."),
-                plot::histogram_chart("Max position error per run", "m", &bins, WIDE.0, WIDE.1),
-            )?],
-        });
-    }
-    Ok(sections)
+/// The Monte Carlo campaign: the distribution of the largest position error and the worst runs.
+fn monte_carlo_section(
+    a: &synth::Airframe,
+    d: &synth::control::Design,
+    runs: u64,
+) -> Result<Section, String> {
+    let results: Vec<(u64, f64, bool)> = synth::campaign::run(a, d, 0..=runs - 1, &|| {})
+        .ok_or_else(|| format!("no controller for {} rotors", a.rotor_count()))?
+        .iter()
+        .map(|r| (r.seed, r.max_position_error_m, r.envelope_ok))
+        .collect();
+    let errors: Vec<f64> = results.iter().map(|r| r.1).collect();
+    let bins = plot::histogram(&errors, 20);
+    let mut worst = results.clone();
+    worst.sort_by(|x, y| y.1.total_cmp(&x.1));
+    worst.truncate(10);
+    let failed = results.iter().filter(|r| !r.2).count();
+    Ok(Section {
+        title: "Monte Carlo".into(),
+        text: format!(
+            "{runs} runs of the step with mass, inertia, ct and cm each off by up to 20 %, \
+             wind and a gust up to 3 m/s and sensor errors; {} stayed in the envelope. \
+             Replay one with `rotorgen verify SPEC --seed S --runs 1`.",
+            runs as usize - failed
+        ),
+        tables: vec![Table {
+            caption: "Worst runs".into(),
+            header: vec!["seed".into(), "max error, m".into(), "in envelope".into()],
+            rows: worst
+                .iter()
+                .map(|(s, e, ok)| {
+                    vec![
+                        s.to_string(),
+                        fmt(*e, 4),
+                        if *ok { "yes".into() } else { "NO".into() },
+                    ]
+                })
+                .collect(),
+        }],
+        figures: vec![figure(
+            "monte-carlo-errors",
+            format!("Distribution of the largest position error over {runs} runs."),
+            plot::histogram_chart("Max position error per run", "m", &bins, WIDE.0, WIDE.1),
+        )?],
+    })
 }
 
 /// The gains table: one row per axis, `-` for a loop the axis does not have.

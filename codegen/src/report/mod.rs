@@ -92,7 +92,7 @@ pub enum WriteError {
     #[error("{}: exists and is not a rotorgen report; refusing to replace it, choose another --out", .0.display())]
     NotAReport(PathBuf),
     /// The file system refused.
-    #[error("{}: {}", path.display(), crate::cli::io_message(source))]
+    #[error("{}: {}", path.display(), crate::generate::fsio::io_message(source))]
     Io {
         /// Where.
         path: PathBuf,
@@ -164,7 +164,7 @@ pub fn check_destination(dir: &Path) -> Result<(), String> {
             format!(
                 "cannot write {}: {}",
                 dir.display(),
-                crate::cli::io_message(&e)
+                crate::generate::fsio::io_message(&e)
             )
         })
 }
@@ -179,49 +179,9 @@ fn write_staged(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), Writ
             return Err(WriteError::NotAReport(dir.to_path_buf()));
         }
     }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(io(&parent))?;
-    let staging = tempfile::Builder::new()
-        .prefix(".rotorgen-report-")
-        .tempdir_in(&parent)
-        .map_err(io(&parent))?;
-    for (rel, content) in files {
-        let path = staging.path().join(rel);
-        if let Some(p) = path.parent() {
-            std::fs::create_dir_all(p).map_err(io(p))?;
-        }
-        std::fs::write(&path, content).map_err(io(&path))?;
-    }
-    crate::cli::readable_dir(staging.path()).map_err(io(staging.path()))?;
-    let old = if dir.exists() {
-        let old = tempfile::Builder::new()
-            .prefix(".rotorgen-report-old-")
-            .tempdir_in(&parent)
-            .map_err(io(&parent))?
-            .keep();
-        std::fs::remove_dir(&old).map_err(io(&old))?;
-        std::fs::rename(dir, &old).map_err(io(dir))?;
-        Some(old)
-    } else {
-        None
-    };
-    let staged = staging.keep();
-    if let Err(e) = std::fs::rename(&staged, dir) {
-        if let Some(old) = &old {
-            let _ = std::fs::rename(old, dir);
-        }
-        let _ = std::fs::remove_dir_all(&staged);
-        return Err(WriteError::Io {
-            path: dir.to_path_buf(),
-            source: e,
-        });
-    }
-    if let Some(old) = old {
-        let _ = std::fs::remove_dir_all(old);
-    }
+    let as_write = |(path, source)| WriteError::Io { path, source };
+    let staged = crate::generate::fsio::stage_dir(dir, files).map_err(as_write)?;
+    crate::generate::fsio::replace_dir(staged, dir).map_err(as_write)?;
     Ok(())
 }
 

@@ -107,17 +107,17 @@ fn the_public_contract_is_there() {
 }
 #[test]
 #[rustfmt::skip]
-fn one_metre_step_settles_within_3_s_and_overshoots_under_10_percent() {
+fn the_one_metre_step_settles_and_overshoots_within_the_acceptance_limits() {
     run(Check::Step);
 }
 #[test]
 #[rustfmt::skip]
-fn seed_004_helix_with_its_disturbance_tracks_within_5_cm() {
+fn seed_004_helix_with_its_disturbance_tracks_within_the_acceptance_limit() {
     run(Check::Helix);
 }
 #[test]
 #[rustfmt::skip]
-fn seed_003_octagonal_helix_in_wind_tracks_within_10_cm() {
+fn seed_003_octagonal_helix_in_wind_tracks_within_the_acceptance_limit() {
     run(Check::OctagonalHelix);
 }
 #[test]

@@ -116,6 +116,41 @@ pub enum BoundState {
     Fixed,
 }
 
+impl BoundState {
+    /// Every state, in code order.
+    pub const ALL: [Self; 4] = [Self::Free, Self::Lower, Self::Upper, Self::Fixed];
+
+    /// The state's number in the C ABI and reports (0 free, 1 lower, 2 upper, 3 fixed).
+    pub const fn code(self) -> u8 {
+        match self {
+            Self::Free => 0,
+            Self::Lower => 1,
+            Self::Upper => 2,
+            Self::Fixed => 3,
+        }
+    }
+
+    /// The state with `code`; any other value is [`BoundState::Free`] (a cold start).
+    pub const fn from_code(code: u8) -> Self {
+        match code {
+            1 => Self::Lower,
+            2 => Self::Upper,
+            3 => Self::Fixed,
+            _ => Self::Free,
+        }
+    }
+
+    /// Lower-case name, as reports print it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Free => "free",
+            Self::Lower => "lower",
+            Self::Upper => "upper",
+            Self::Fixed => "fixed",
+        }
+    }
+}
+
 /// The active set, kept between calls to warm-start the next one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ActiveSet<const N: usize> {
@@ -150,6 +185,36 @@ pub enum AllocationStatus {
     IterationLimit,
     /// The demand was not finite: `u` is the preferred command clamped to the bounds.
     InvalidDemand,
+}
+
+impl AllocationStatus {
+    /// Every status, in code order.
+    pub const ALL: [Self; 4] = [
+        Self::Unconstrained,
+        Self::Optimal,
+        Self::IterationLimit,
+        Self::InvalidDemand,
+    ];
+
+    /// The status's number in the C ABI (`<NAME>_ALLOCATION_*`).
+    pub const fn code(self) -> u32 {
+        match self {
+            Self::Unconstrained => 0,
+            Self::Optimal => 1,
+            Self::IterationLimit => 2,
+            Self::InvalidDemand => 3,
+        }
+    }
+
+    /// Upper-case name, as the C header's macros spell it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Unconstrained => "UNCONSTRAINED",
+            Self::Optimal => "OPTIMAL",
+            Self::IterationLimit => "ITERATION_LIMIT",
+            Self::InvalidDemand => "INVALID_DEMAND",
+        }
+    }
 }
 
 /// Result of one allocation.

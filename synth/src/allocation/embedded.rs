@@ -283,15 +283,6 @@ pub struct EmbeddedAllocator {
     n: usize,
 }
 
-macro_rules! instantiate {
-    ($tables:expr, $t:ty, $($n:literal)*) => {
-        match $tables.rotor_count() {
-            $($n => $tables.to_runtime::<$n, $t>().map(|d| Box::new(Sized::<$n, $t>(d)) as Box<dyn Solve>),)*
-            _ => None,
-        }
-    };
-}
-
 impl EmbeddedAllocator {
     /// Builds the solver, in f32 as on the vehicle, for the tables' rotor count (1 to
     /// [`MAX_ROTORS`]).
@@ -310,9 +301,13 @@ impl EmbeddedAllocator {
             return None;
         }
         let solver = if double {
-            instantiate!(tables, f64, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?
+            crate::with_rotor_count!(tables.rotor_count(), N => tables
+                .to_runtime::<N, f64>()
+                .map(|d| Box::new(Sized::<N, f64>(d)) as Box<dyn Solve>))??
         } else {
-            instantiate!(tables, f32, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?
+            crate::with_rotor_count!(tables.rotor_count(), N => tables
+                .to_runtime::<N, f32>()
+                .map(|d| Box::new(Sized::<N, f32>(d)) as Box<dyn Solve>))??
         };
         Some(Self { solver, n })
     }

@@ -8,7 +8,7 @@
 //! `W_v = priority_k / scale_k` per wrench axis `k`, where `scale_k = sum_i |B_ki| u_max_i` is the
 //! most that axis can see with every rotor at full speed, so priorities compare like with like;
 //! `W_u = 1 / u_max_i`. This module builds the problem from a spec ([`AllocationProblem`]),
-//! evaluates its objective, and hands it to the clarabel reference ([`reference`]), the embedded
+//! evaluates its objective, and hands it to the clarabel reference ([`mod@reference`]), the embedded
 //! solver's tables ([`embedded`]) and the baselines ([`baselines`]).
 
 pub mod baselines;

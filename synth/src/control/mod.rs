@@ -1,10 +1,11 @@
-//! Gains for the runtime cascade, and the analysis that justifies them: [`design`] synthesises
+//! Gains for the runtime cascade, and the analysis that justifies them: [`design()`] synthesises
 //! them (successive loop closure, or LQR), [`chain`] checks each axis on the discrete linear
 //! model with motor lag and computation delay.
 
 pub mod chain;
 pub mod design;
 pub mod lqr;
+pub mod lti;
 pub mod runtime;
 
 pub use design::{Design, DesignError, design};

@@ -156,17 +156,6 @@ impl<const N: usize> Fly for Sized<N> {
     }
 }
 
-macro_rules! instantiate {
-    ($airframe:expr, $design:expr, $($n:literal)*) => {
-        match $airframe.rotor_count() {
-            $($n => cascade_config::<$n>($airframe, $design).map(|config| {
-                Box::new(Sized::<$n> { config, cascade: Cascade::new() }) as Box<dyn Fly>
-            }),)*
-            _ => None,
-        }
-    };
-}
-
 /// The runtime cascade for an airframe, flyable by the simulator through
 /// `synth::verify::fly_api` (verify depends on control, never the reverse).
 pub struct FlightController {
@@ -180,8 +169,11 @@ pub const FAILURE_DETECTION_S: f64 = 0.05;
 impl FlightController {
     /// The cascade for `airframe` with `design`'s gains (`None` for more than 32 rotors).
     pub fn new(airframe: &Airframe, design: &Design) -> Option<Self> {
-        let inner = instantiate!(airframe, design,
-            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)?;
+        let inner = crate::with_rotor_count!(airframe.rotor_count(), N => {
+            cascade_config::<N>(airframe, design).map(|config| {
+                Box::new(Sized::<N> { config, cascade: Cascade::new() }) as Box<dyn Fly>
+            })
+        })??;
         Some(Self {
             inner,
             period: design.period(),

@@ -52,7 +52,7 @@ pub struct Model {
     pub drag: Vector3<f64>,
     /// Rotors in spec order.
     pub rotors: Vec<RotorModel>,
-    /// The effectiveness matrix (6 x n) of [`crate::effectiveness`]: the model's rotor forces
+    /// The effectiveness matrix (6 x n) of [`crate::effectiveness()`]: the model's rotor forces
     /// and torques come from it, so the two can never disagree.
     pub effectiveness: nalgebra::DMatrix<f64>,
 }

@@ -132,6 +132,12 @@ pub struct Esc {
 }
 
 impl Esc {
+    /// The throttle command (0 to 1) for `omega` rad/s: [`Esc::throttle`] clamped, as the
+    /// runtime's `MotorMap::throttle` computes it in f32 from the same coefficients.
+    pub fn clamped_throttle(&self, omega: f64) -> f64 {
+        self.throttle(omega).clamp(0.0, 1.0)
+    }
+
     /// The default when a spec gives no `esc`: throttle proportional to speed, full throttle at
     /// `omega_max` (`a = 1 / omega_max`, `b = 0`).
     pub fn linear_to(omega_max: f64) -> Self {
@@ -284,6 +290,12 @@ pub struct LoadedSpec {
     pub airframe: Airframe,
     /// Warnings found while parsing and checking.
     pub warnings: Vec<Diagnostic>,
+}
+
+/// The `max_acceleration` a rotor gets when its spec gives none, rad/s^2: the initial slope
+/// of a first-order motor's full-range step, `(omega_max - omega_min) / time_constant`.
+pub fn default_max_acceleration(omega_min: f64, omega_max: f64, time_constant: f64) -> f64 {
+    (omega_max - omega_min) / time_constant
 }
 
 /// Why a spec could not be used.

@@ -181,35 +181,6 @@ static ROTORGEN_VERSION: [u8; seed004_hexa::ROTORGEN_VERSION.len() + 1] = c_text
 static RUNTIME_VERSION: [u8; seed004_hexa::RUNTIME_VERSION.len() + 1] = c_text(
     seed004_hexa::RUNTIME_VERSION,
 );
-/// The header's code for an allocation status.
-#[rustfmt::skip]
-pub fn status_code(s: AllocationStatus) -> u32 {
-    match s {
-        AllocationStatus::Unconstrained => 0,
-        AllocationStatus::Optimal => 1,
-        AllocationStatus::IterationLimit => 2,
-        AllocationStatus::InvalidDemand => 3,
-    }
-}
-/// The header's code for a rotor's bound state.
-#[rustfmt::skip]
-pub fn bound_code(s: BoundState) -> u8 {
-    match s {
-        BoundState::Free => 0,
-        BoundState::Lower => 1,
-        BoundState::Upper => 2,
-        BoundState::Fixed => 3,
-    }
-}
-#[rustfmt::skip]
-fn bound_state(code: u8) -> BoundState {
-    match code {
-        1 => BoundState::Lower,
-        2 => BoundState::Upper,
-        3 => BoundState::Fixed,
-        _ => BoundState::Free,
-    }
-}
 /// A state no step can use: what a null `state` pointer is flown as (the fallback).
 #[rustfmt::skip]
 const NO_STATE: State = State {
@@ -237,7 +208,7 @@ const STOPPED: COutput = COutput {
     u: [0.0; ROTOR_COUNT],
     wrench: [0.0; 6],
     unallocated: [0.0; 6],
-    allocation_status: 3,
+    allocation_status: AllocationStatus::InvalidDemand.code(),
     iterations: 0,
     saturated: 0,
     limited: 0,
@@ -272,7 +243,7 @@ fn c_output(o: &Output) -> COutput {
         u: o.u,
         wrench: o.wrench,
         unallocated: o.status.unallocated,
-        allocation_status: status_code(o.status.allocation),
+        allocation_status: o.status.allocation.code(),
         iterations: o.status.iterations,
         saturated: u8::from(o.status.saturated),
         limited: u8::from(o.status.limited),
@@ -287,7 +258,7 @@ fn c_allocation(a: &Allocation) -> CAllocation {
         rotor_speed: a.rotor_speed,
         achieved: a.achieved,
         unallocated: a.unallocated,
-        status: status_code(a.status),
+        status: a.status.code(),
         iterations: a.iterations,
     }
 }
@@ -314,7 +285,8 @@ fn setpoint_of(sp: &CSetpoint) -> Setpoint {
 /// fallback inputs for missing ones) and writes the output.
 ///
 /// # Safety
-/// As for [`controller`]; `state` and `setpoint` null or valid for reads, `output` null
+/// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+/// elsewhere during the call; `state` and `setpoint` null or valid for reads, `output` null
 /// or valid for writes.
 #[rustfmt::skip]
 unsafe fn step_through(
@@ -374,7 +346,8 @@ pub unsafe extern "C" fn seed004_hexa_init(storage: *mut CController) -> i32 {
 /// Empties the integrators, keeps the failure mask (`_reset`).
 ///
 /// # Safety
-/// As for [`controller`].
+/// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+/// elsewhere during the call.
 #[unsafe(no_mangle)]
 #[rustfmt::skip]
 pub unsafe extern "C" fn seed004_hexa_reset(storage: *mut CController) -> i32 {
@@ -389,7 +362,8 @@ pub unsafe extern "C" fn seed004_hexa_reset(storage: *mut CController) -> i32 {
 /// Rotors to treat as stopped: bit `i` = rotor `i + 1` (`_set_failed_rotors`).
 ///
 /// # Safety
-/// As for [`controller`].
+/// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+/// elsewhere during the call.
 #[unsafe(no_mangle)]
 #[rustfmt::skip]
 pub unsafe extern "C" fn seed004_hexa_set_failed_rotors(
@@ -407,7 +381,8 @@ pub unsafe extern "C" fn seed004_hexa_set_failed_rotors(
 /// The failure mask in force, into `mask` (`_failed_rotors`).
 ///
 /// # Safety
-/// As for [`controller`]; `mask` null or valid for writes.
+/// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+/// elsewhere during the call; `mask` null or valid for writes.
 #[unsafe(no_mangle)]
 #[rustfmt::skip]
 pub unsafe extern "C" fn seed004_hexa_failed_rotors(
@@ -430,7 +405,8 @@ pub unsafe extern "C" fn seed004_hexa_failed_rotors(
 /// `ERROR_NULL_POINTER`; unusable storage writes every rotor stopped.
 ///
 /// # Safety
-/// As for [`controller`]; `state` and `setpoint` null or valid for reads, `output` null
+/// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+/// elsewhere during the call; `state` and `setpoint` null or valid for reads, `output` null
 /// or valid for writes.
 #[unsafe(no_mangle)]
 #[rustfmt::skip]
@@ -566,7 +542,7 @@ pub unsafe extern "C" fn seed004_hexa_allocate_warm(
     let mut active = ActiveSet::new();
     if let Some(c) = &warm {
         for (s, code) in active.state.iter_mut().zip(c.state) {
-            *s = bound_state(code);
+            *s = BoundState::from_code(code);
         }
     }
     let demand = w.copied().unwrap_or([f32::NAN; 6]);
@@ -574,7 +550,7 @@ pub unsafe extern "C" fn seed004_hexa_allocate_warm(
     let missing = w.is_none() || warm.is_none();
     if let Some(c) = warm {
         for (code, s) in c.state.iter_mut().zip(active.state) {
-            *code = bound_code(s);
+            *code = s.code();
         }
     }
     *out = c_allocation(&a);

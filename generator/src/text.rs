@@ -40,6 +40,8 @@ struct FfiHeader<'a> {
     size: usize,
     align: usize,
     codes: Vec<(&'static str, i32, &'static str)>,
+    allocation_statuses: Vec<(&'static str, u32)>,
+    bound_states: Vec<(String, u8)>,
     spec_sha256: &'a str,
     rotorgen_version: &'static str,
     runtime_version: &'static str,
@@ -82,6 +84,14 @@ pub fn ffi_header(f: &Facts) -> Result<String, GenerateError> {
             size: f.controller_size,
             align: super::ffi::storage_align(f),
             codes: super::ffi::STATUS_CODES.to_vec(),
+            allocation_statuses: rotorgen_runtime::allocation::AllocationStatus::ALL
+                .iter()
+                .map(|s| (s.name(), s.code()))
+                .collect(),
+            bound_states: rotorgen_runtime::allocation::BoundState::ALL
+                .iter()
+                .map(|s| (s.name().to_ascii_uppercase(), s.code()))
+                .collect(),
             spec_sha256: &f.hash,
             rotorgen_version: super::ROTORGEN_VERSION,
             runtime_version: rotorgen_runtime::VERSION,
@@ -263,10 +273,10 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
             },
         })
         .collect();
-    let triple = |v: &nalgebra::Vector3<f64>| {
+    let triple = |v: [f64; 3]| {
         // `+ 0.0` turns -0.0 into 0.0, so a zero prints without a sign.
         let c = |x: f64| format!("{:.3}", x + 0.0);
-        format!("{}, {}, {}", c(v.x), c(v.y), c(v.z))
+        format!("{}, {}, {}", c(v[0]), c(v[1]), c(v[2]))
     };
     let motor_outputs = f
         .rotors
@@ -275,12 +285,12 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
         .map(|(i, r)| MotorOutputRow {
             index: i,
             rotor: i + 1,
-            position: triple(&r.position),
+            position: triple(r.position.into()),
             spin: match r.spin {
                 synth::spec::Spin::Ccw => "ccw",
                 synth::spec::Spin::Cw => "cw",
             },
-            axis: triple(&r.axis),
+            axis: triple(r.axis.into()),
         })
         .collect();
     let d = &f.design;

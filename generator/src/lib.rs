@@ -1,4 +1,8 @@
-//! Code generation: from a checked spec to a tailored `no_std` controller crate.
+//! rotorgen's code generator: from a designed spec to a tailored `no_std` controller crate.
+//!
+//! A library (the `rotorgen` CLI is one caller, a `build.rs` another; see
+//! `examples/build-rs/` in the repository) that depends on synth, the runtime and the code
+//! tools only: no terminal, no argument parsing, no reports.
 //!
 //! [`generate`] computes every file of the crate in memory ([`GeneratedCrate`]); [`output`]
 //! writes it atomically, only where content changed, or compares it with what is on disk
@@ -7,6 +11,7 @@
 //! the spec file and its SHA-256; nothing depends on the time, the machine or absolute paths.
 
 pub mod ffi;
+pub mod fsio;
 pub mod library;
 pub mod literal;
 pub mod output;
@@ -342,30 +347,6 @@ pub fn part_doc(name: &str) -> &'static str {
     }
 }
 
-macro_rules! config_for {
-    ($airframe:expr, $design:expr, $($n:literal)*) => {
-        match $airframe.rotor_count() {
-            $($n => synth::control::cascade_config::<$n>($airframe, $design).map(|c| {
-                // The C ABI's storage holds the controller and the word `_init` writes after
-                // it (the ffi crate's `Slot`, which asserts this size on every target). The
-                // marker type does not change the layout.
-                #[repr(C)]
-                struct Slot {
-                    _controller: rotorgen_runtime::control::api::Controller<(), $n>,
-                    _magic: u32,
-                }
-                (
-                    literal::config_parts(&c),
-                    std::mem::size_of::<Slot>().div_ceil(8) * 8,
-                    std::mem::align_of::<Slot>(),
-                    std::mem::size_of::<rotorgen_runtime::control::api::Controller<(), $n>>(),
-                )
-            }),)*
-            _ => None,
-        }
-    };
-}
-
 fn sha256_hex(text: &str) -> String {
     Sha256::digest(text.as_bytes())
         .iter()
@@ -400,16 +381,34 @@ pub fn facts(
     let a = &spec.airframe;
     let d = &spec.design;
     let name = file_name(spec);
-    let (config, controller_size, controller_align, controller_state_bytes) = config_for!(a, d,
-        1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
-    .ok_or_else(|| GenerateError::Constants {
-        spec: name.clone(),
-        reason: format!(
-            "{} rotors: the runtime supports 1 to {}",
-            a.rotor_count(),
-            synth::spec::MAX_ROTORS
-        ),
-    })?;
+    // The C ABI's storage holds the controller and the word `_init` writes after it (the ffi
+    // crate's `Slot`, which asserts this size on every target); the marker type does not change
+    // the layout.
+    let (config, controller_size, controller_align, controller_state_bytes) =
+        synth::with_rotor_count!(a.rotor_count(), N => {
+            #[repr(C)]
+            struct Slot {
+                _controller: rotorgen_runtime::control::api::Controller<(), N>,
+                _magic: u32,
+            }
+            synth::control::cascade_config::<N>(a, d).map(|c| {
+                (
+                    literal::config_parts(&c),
+                    std::mem::size_of::<Slot>().div_ceil(8) * 8,
+                    std::mem::align_of::<Slot>(),
+                    std::mem::size_of::<rotorgen_runtime::control::api::Controller<(), N>>(),
+                )
+            })
+        })
+        .flatten()
+        .ok_or_else(|| GenerateError::Constants {
+            spec: name.clone(),
+            reason: format!(
+                "{} rotors: the runtime supports 1 to {}",
+                a.rotor_count(),
+                synth::spec::MAX_ROTORS
+            ),
+        })?;
     let analysis = synth::analyse(a).map_err(|e| GenerateError::Analysis {
         spec: name.clone(),
         reason: e.to_string(),
@@ -444,7 +443,7 @@ pub fn facts(
         .rotors
         .iter()
         .zip(&hover_speed)
-        .map(|(r, w)| (r.esc.a * w + r.esc.b).clamp(0.0, 1.0))
+        .map(|(r, w)| r.esc.clamped_throttle(*w))
         .collect();
     let controllable_failures = analysis
         .failures
@@ -554,4 +553,33 @@ pub fn generate(
         name: f.name.clone(),
         files,
     })
+}
+
+/// The controller of `spec` as the body of a module: the items of the crate's `src/lib.rs`
+/// without its crate-level attributes (`#![no_std]`, lints, crate docs), for a `build.rs` to
+/// write into `OUT_DIR` and a crate to `include!` (prost-build's shape). The including crate
+/// depends on `rotorgen-runtime` of [`rotorgen_runtime::VERSION`] (the module asserts it).
+///
+/// ```no_run
+/// // build.rs
+/// let spec = synth::load_designed(std::path::Path::new("quad_x.toml")).expect("spec");
+/// let source = rotorgen_generate::module_source(&spec).expect("generates");
+/// let out = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
+/// std::fs::write(out.join("quad_x.rs"), source).expect("written");
+/// // src/lib.rs: pub mod quad_x { include!(concat!(env!("OUT_DIR"), "/quad_x.rs")); }
+/// ```
+pub fn module_source(spec: &synth::DesignedSpec) -> Result<String, GenerateError> {
+    let f = facts(spec, &GenerateSettings::default())?;
+    let mut parsed: syn::File =
+        syn::parse2(library::lib_rs(&f)).map_err(|e| GenerateError::Syntax {
+            file: "module".into(),
+            reason: e.to_string(),
+        })?;
+    parsed.attrs.clear();
+    Ok(format!(
+        "// {}
+{}",
+        f.header(),
+        prettyplease::unparse(&parsed)
+    ))
 }

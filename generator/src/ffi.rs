@@ -245,35 +245,6 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         static RUNTIME_VERSION: [u8; #krate::RUNTIME_VERSION.len() + 1] =
             c_text(#krate::RUNTIME_VERSION);
 
-        /// The header's code for an allocation status.
-        pub fn status_code(s: AllocationStatus) -> u32 {
-            match s {
-                AllocationStatus::Unconstrained => 0,
-                AllocationStatus::Optimal => 1,
-                AllocationStatus::IterationLimit => 2,
-                AllocationStatus::InvalidDemand => 3,
-            }
-        }
-
-        /// The header's code for a rotor's bound state.
-        pub fn bound_code(s: BoundState) -> u8 {
-            match s {
-                BoundState::Free => 0,
-                BoundState::Lower => 1,
-                BoundState::Upper => 2,
-                BoundState::Fixed => 3,
-            }
-        }
-
-        fn bound_state(code: u8) -> BoundState {
-            match code {
-                1 => BoundState::Lower,
-                2 => BoundState::Upper,
-                3 => BoundState::Fixed,
-                _ => BoundState::Free,
-            }
-        }
-
         /// A state no step can use: what a null `state` pointer is flown as (the fallback).
         const NO_STATE: State = State {
             position: [f32::NAN; 3],
@@ -300,7 +271,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             u: [0.0; ROTOR_COUNT],
             wrench: [0.0; 6],
             unallocated: [0.0; 6],
-            allocation_status: 3,
+            allocation_status: AllocationStatus::InvalidDemand.code(),
             iterations: 0,
             saturated: 0,
             limited: 0,
@@ -339,7 +310,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
                 u: o.u,
                 wrench: o.wrench,
                 unallocated: o.status.unallocated,
-                allocation_status: status_code(o.status.allocation),
+                allocation_status: o.status.allocation.code(),
                 iterations: o.status.iterations,
                 saturated: u8::from(o.status.saturated),
                 limited: u8::from(o.status.limited),
@@ -354,7 +325,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
                 rotor_speed: a.rotor_speed,
                 achieved: a.achieved,
                 unallocated: a.unallocated,
-                status: status_code(a.status),
+                status: a.status.code(),
                 iterations: a.iterations,
             }
         }
@@ -382,7 +353,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         /// fallback inputs for missing ones) and writes the output.
         ///
         /// # Safety
-        /// As for [`controller`]; `state` and `setpoint` null or valid for reads, `output` null
+        /// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+        /// elsewhere during the call; `state` and `setpoint` null or valid for reads, `output` null
         /// or valid for writes.
         unsafe fn step_through(
             storage: *mut CController,
@@ -444,7 +416,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         /// Empties the integrators, keeps the failure mask (`_reset`).
         ///
         /// # Safety
-        /// As for [`controller`].
+        /// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+        /// elsewhere during the call.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #reset(storage: *mut CController) -> i32 {
             // SAFETY: forwarded from the caller.
@@ -460,7 +433,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         /// Rotors to treat as stopped: bit `i` = rotor `i + 1` (`_set_failed_rotors`).
         ///
         /// # Safety
-        /// As for [`controller`].
+        /// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+        /// elsewhere during the call.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #set_failed(storage: *mut CController, mask: u32) -> i32 {
             // SAFETY: forwarded from the caller.
@@ -476,7 +450,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         /// The failure mask in force, into `mask` (`_failed_rotors`).
         ///
         /// # Safety
-        /// As for [`controller`]; `mask` null or valid for writes.
+        /// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+        /// elsewhere during the call; `mask` null or valid for writes.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #failed(storage: *mut CController, mask: *mut u32) -> i32 {
             // SAFETY: forwarded from the caller.
@@ -498,7 +473,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         /// `ERROR_NULL_POINTER`; unusable storage writes every rotor stopped.
         ///
         /// # Safety
-        /// As for [`controller`]; `state` and `setpoint` null or valid for reads, `output` null
+        /// `storage` null or valid for reads and writes of `CONTROLLER_SIZE` bytes and not accessed
+        /// elsewhere during the call; `state` and `setpoint` null or valid for reads, `output` null
         /// or valid for writes.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn #step(
@@ -627,7 +603,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             let mut active = ActiveSet::new();
             if let Some(c) = &warm {
                 for (s, code) in active.state.iter_mut().zip(c.state) {
-                    *s = bound_state(code);
+                    *s = BoundState::from_code(code);
                 }
             }
             let demand = w.copied().unwrap_or([f32::NAN; 6]);
@@ -635,7 +611,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             let missing = w.is_none() || warm.is_none();
             if let Some(c) = warm {
                 for (code, s) in c.state.iter_mut().zip(active.state) {
-                    *code = bound_code(s);
+                    *code = s.code();
                 }
             }
             *out = c_allocation(&a);

@@ -7,7 +7,6 @@
 //! A directory that holds something rotorgen did not generate is never overwritten.
 
 use std::collections::BTreeSet;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::GeneratedCrate;
@@ -40,7 +39,7 @@ pub enum OutputError {
         ours: String,
     },
     /// The file system refused.
-    #[error("{}: {}", path.display(), crate::cli::io_message(source))]
+    #[error("{}: {}", path.display(), crate::fsio::io_message(source))]
     Io {
         /// File or directory involved.
         path: PathBuf,
@@ -178,57 +177,15 @@ pub fn differences(krate: &GeneratedCrate, dir: &Path) -> Vec<(String, Differenc
     out
 }
 
-fn write_tree(krate: &GeneratedCrate, root: &Path) -> Result<(), OutputError> {
-    for (rel, content) in &krate.files {
-        let path = root.join(rel);
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(io(parent))?;
-        }
-        std::fs::write(&path, content).map_err(io(&path))?;
-    }
-    Ok(())
-}
-
 /// Writes `krate` to `dir`, returning what happened to each file.
 pub fn write(krate: &GeneratedCrate, dir: &Path) -> Result<Vec<(String, Change)>, OutputError> {
     guard(krate, dir)?;
     let empty = !dir.exists() || std::fs::read_dir(dir).map_err(io(dir))?.next().is_none();
     if empty {
         // A new crate: assemble it beside its final place and rename it in whole.
-        let parent = match dir.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        std::fs::create_dir_all(&parent).map_err(io(&parent))?;
-        let staging = tempfile::Builder::new()
-            .prefix(".rotorgen-")
-            .tempdir_in(&parent)
-            .map_err(io(dir))?;
-        // Errors name the crate's directory, never the hidden staging one beside it.
-        let named = |e: OutputError| match e {
-            OutputError::Io { path, source } => OutputError::Io {
-                path: path
-                    .strip_prefix(staging.path())
-                    .map_or_else(|_| dir.to_path_buf(), |rel| dir.join(rel)),
-                source,
-            },
-            other => other,
-        };
-        write_tree(krate, staging.path()).map_err(named)?;
-        crate::cli::readable_dir(staging.path())
-            .map_err(io(staging.path()))
-            .map_err(named)?;
-        if dir.exists() {
-            std::fs::remove_dir(dir).map_err(io(dir))?;
-        }
-        let staged = staging.keep();
-        std::fs::rename(&staged, dir).map_err(|e| {
-            let _ = std::fs::remove_dir_all(&staged);
-            OutputError::Io {
-                path: dir.to_path_buf(),
-                source: e,
-            }
-        })?;
+        let as_output = |(path, source)| OutputError::Io { path, source };
+        let staged = crate::fsio::stage_dir(dir, &krate.files).map_err(as_output)?;
+        crate::fsio::replace_dir(staged, dir).map_err(as_output)?;
         return Ok(krate
             .files
             .keys()
@@ -252,14 +209,7 @@ pub fn write(krate: &GeneratedCrate, dir: &Path) -> Result<Vec<(String, Change)>
         }
         let parent = path.parent().unwrap_or(dir).to_path_buf();
         std::fs::create_dir_all(&parent).map_err(io(&parent))?;
-        let mut tmp = tempfile::Builder::new()
-            .prefix(".rotorgen-")
-            .tempfile_in(&parent)
-            .map_err(io(&parent))?;
-        tmp.write_all(content.as_bytes())
-            .and_then(|()| tmp.flush())
-            .and_then(|()| crate::cli::readable(tmp.as_file()))
-            .map_err(io(&path))?;
+        let tmp = crate::fsio::stage(&parent, content).map_err(io(&path))?;
         staged.push((tmp, path));
     }
     for (tmp, path) in staged {

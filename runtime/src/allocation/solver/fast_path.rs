@@ -1,0 +1,88 @@
+//! The allocator's fast path: the precomputed unconstrained optimum `u_offset + K v`, used
+//! when it lies inside the box, and the fallback for a demand that is not finite.
+
+use super::super::{ActiveSet, Allocation, AllocationStatus, AllocatorData, Bounds, WRENCH};
+use super::finish;
+use super::kernels::sanitise;
+use crate::real::Real;
+
+/// The unconstrained optimum and the sanitised box, or the finished allocation when no
+/// iteration is needed (the optimum is inside the box, or the demand is not finite).
+pub(super) enum FastPath<const N: usize, T> {
+    /// Done: the result and the (reset) active set it leaves.
+    Done(Allocation<N, T>),
+    /// The active set must run: the unconstrained `u` and the sanitised bounds `lo`, `hi`.
+    Iterate {
+        /// Unconstrained optimum, rad^2/s^2.
+        u: [T; N],
+        /// Sanitised lower bounds.
+        lo: [T; N],
+        /// Sanitised upper bounds.
+        hi: [T; N],
+    },
+}
+
+#[inline(always)]
+pub(super) fn fast_path<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    demand: &[T; WRENCH],
+    bounds: &Bounds<N, T>,
+    warm: &mut ActiveSet<N>,
+) -> FastPath<N, T> {
+    // Fast path: the precomputed unconstrained optimum, checked against the (sanitised) box.
+    let mut u = data.u_offset;
+    let mut lo = [T::ZERO; N];
+    let mut hi = [T::ZERO; N];
+    let mut inside = true;
+    for ((((ui, gain), (l, h)), &bl), &bh) in u
+        .iter_mut()
+        .zip(data.wrench_gain.iter())
+        .zip(lo.iter_mut().zip(hi.iter_mut()))
+        .zip(bounds.lo.iter())
+        .zip(bounds.hi.iter())
+    {
+        for (g, v) in gain.iter().zip(demand.iter()) {
+            *ui += *g * *v;
+        }
+        (*l, *h) = sanitise(bl, bh);
+        inside &= *ui >= *l && *ui <= *h;
+    }
+    if inside {
+        *warm = ActiveSet::new();
+        return FastPath::Done(finish(
+            data,
+            demand,
+            u,
+            *warm,
+            AllocationStatus::Unconstrained,
+            0,
+        ));
+    }
+    // A non-finite demand never passes the box check above: each u picks up gain * v for
+    // every component, and a non-finite v makes that NaN (0 * inf) or infinite.
+    if !demand.iter().all(|v| v.is_finite()) {
+        let mut u = [T::ZERO; N];
+        for (((ui, (&xp, &s)), &bl), &bh) in u
+            .iter_mut()
+            .zip(data.x_pref.iter().zip(data.u_scale.iter()))
+            .zip(bounds.lo.iter())
+            .zip(bounds.hi.iter())
+        {
+            let (l, h) = sanitise(bl, bh);
+            *ui = (xp * s).clamp_to(l, h);
+        }
+        *warm = ActiveSet::new();
+        let mut out = finish(
+            data,
+            &[T::ZERO; WRENCH],
+            u,
+            *warm,
+            AllocationStatus::InvalidDemand,
+            0,
+        );
+        out.unallocated = [T::ZERO; WRENCH];
+        return FastPath::Done(out);
+    }
+
+    FastPath::Iterate { u, lo, hi }
+}

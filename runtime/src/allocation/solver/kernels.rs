@@ -1,0 +1,143 @@
+//! The small kernels the solver phases share: residuals, the objective, the multiplier test and
+//! bounds-safe array access.
+
+use super::super::{AllocatorData, BoundState, WRENCH};
+use crate::real::{Real, two_product, two_sum};
+
+/// Slack (in normalised units, where the box is about `[0, 1]`) within which a subproblem
+/// solution counts as inside its box; it is then clamped, so the result never leaves the box.
+pub(super) const FEASIBILITY_TOLERANCE: f32 = 1.0e-6;
+
+pub(super) fn feasibility_tolerance<T: Real>() -> T {
+    T::from_f32(FEASIBILITY_TOLERANCE)
+}
+
+/// Weighted residual `C x - t` on the controlled axes.
+pub(super) fn residual<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    t: &[T; WRENCH],
+    x: &[T; N],
+    m: usize,
+) -> [T; WRENCH] {
+    let mut r = [T::ZERO; WRENCH];
+    for (k, rk) in r.iter_mut().enumerate().take(m) {
+        *rk = -t.get(k).copied().unwrap_or(T::ZERO);
+    }
+    for (column, &xi) in data.columns.iter().zip(x.iter()) {
+        for (rk, c) in r.iter_mut().zip(column.iter()) {
+            *rk += *c * xi;
+        }
+    }
+    r
+}
+
+/// The objective in normalised units, `|C x - t|^2 + gamma |x - x_pref|^2`.
+pub(super) fn objective<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    t: &[T; WRENCH],
+    x: &[T; N],
+    m: usize,
+) -> T {
+    let mut j = T::ZERO;
+    for r in residual(data, t, x, m) {
+        j += r * r;
+    }
+    let mut p = T::ZERO;
+    for (&xi, &xp) in x.iter().zip(data.x_pref.iter()) {
+        p += (xi - xp) * (xi - xp);
+    }
+    j + data.gamma * p
+}
+
+/// `C x - W_v v` with every product and sum carried as an unevaluated pair, so the result is
+/// accurate to a few ulp of itself rather than of its largest term.
+pub(super) fn accurate_residual<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    demand: &[T; WRENCH],
+    x: &[T; N],
+    m: usize,
+) -> [T; WRENCH] {
+    let mut r = [T::ZERO; WRENCH];
+    for (k, rk) in r.iter_mut().enumerate().take(m) {
+        let row = data.row_index.get(k).copied().unwrap_or(0);
+        let w = data.row_weight.get(k).copied().unwrap_or(T::ZERO);
+        let (t, t_err) = two_product(w, demand.get(row).copied().unwrap_or(T::ZERO));
+        let mut sum = -t;
+        let mut carry = -t_err;
+        for (column, &xi) in data.columns.iter().zip(x.iter()) {
+            let (p, p_err) = two_product(column.get(k).copied().unwrap_or(T::ZERO), xi);
+            let (s, s_err) = two_sum(sum, p);
+            sum = s;
+            carry += p_err + s_err;
+        }
+        *rk = sum + carry;
+    }
+    r
+}
+
+/// The bound in the working set whose multiplier most exceeds the tolerance, if any.
+/// Also returns the largest violation seen (the tolerance when none exceeds it), so the caller
+/// can tell a clear verdict from one near the rounding level.
+pub(super) fn most_violated<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    residual: &[T; WRENCH],
+    x: &[T; N],
+    state: &[BoundState; N],
+    pinned: &[bool; N],
+) -> (Option<usize>, T) {
+    let mut worst: Option<usize> = None;
+    let mut worst_violation = data.multiplier_tolerance;
+    let mut largest = -T::INFINITY;
+    for (i, column) in data.columns.iter().enumerate() {
+        let s = state.get(i).copied().unwrap_or_default();
+        if !matches!(s, BoundState::Lower | BoundState::Upper) || pinned.get(i) == Some(&true) {
+            continue;
+        }
+        let mut g = data.gamma * (get(x, i) - get(&data.x_pref, i));
+        for (c, r) in column.iter().zip(residual.iter()) {
+            g += *c * *r;
+        }
+        // At a lower bound the objective must not decrease upwards (g >= 0), at an upper
+        // bound not downwards (g <= 0).
+        let violation = if s == BoundState::Lower { -g } else { g };
+        largest = largest.max(violation);
+        if violation > worst_violation {
+            worst_violation = violation;
+            worst = Some(i);
+        }
+    }
+    (worst, largest)
+}
+
+/// Lower bounds below 0 or non-finite become 0; upper bounds below the lower bound or
+/// non-finite become the lower bound.
+/// `a.swap(i, j)` with the bounds tested first: `slice::swap` panics out of bounds, and the
+/// optimiser cannot always prove the pivot indices are in range, which would leave a
+/// panicking path in the firmware (the M4 link check finds those).
+#[inline]
+pub(super) fn swap<E, const L: usize>(a: &mut [E; L], i: usize, j: usize) {
+    if i < L && j < L {
+        a.swap(i, j);
+    }
+}
+
+#[inline]
+pub(super) fn sanitise<T: Real>(lo: T, hi: T) -> (T, T) {
+    let l = if lo.is_finite() {
+        lo.max(T::ZERO)
+    } else {
+        T::ZERO
+    };
+    let h = if hi.is_finite() { hi.max(l) } else { l };
+    (l, h)
+}
+
+pub(super) fn get<const N: usize, T: Real>(a: &[T; N], i: usize) -> T {
+    a.get(i).copied().unwrap_or(T::ZERO)
+}
+
+pub(super) fn set<const N: usize, T: Real>(a: &mut [T; N], i: usize, value: T) {
+    if let Some(slot) = a.get_mut(i) {
+        *slot = value;
+    }
+}

@@ -1,0 +1,77 @@
+//! The starting point of the active-set iteration: the cold start or the warm one, whichever
+//! has the lower objective.
+
+use super::super::{ActiveSet, AllocatorData, BoundState, WRENCH};
+use super::kernels::{objective, set};
+use crate::real::Real;
+
+/// A feasible starting point in normalised variables `x = u / u_scale`.
+pub(super) struct Start<const N: usize, T> {
+    /// Lower bounds, normalised.
+    pub xl: [T; N],
+    /// Upper bounds, normalised.
+    pub xh: [T; N],
+    /// The iterate.
+    pub x: [T; N],
+    /// Each rotor's place in the working set.
+    pub state: [BoundState; N],
+}
+
+#[inline(always)]
+pub(super) fn start<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    t: &[T; WRENCH],
+    u: &[T; N],
+    lo: &[T; N],
+    hi: &[T; N],
+    warm: &ActiveSet<N>,
+    m: usize,
+) -> Start<N, T> {
+    // Two feasible starting points: the cold one (rotors whose unconstrained command leaves
+    // the box at the bound it crosses, the others free at that command) and the warm one (the
+    // bounds remembered from the previous call kept, the rest as cold). The solve starts from
+    // whichever has the lower objective: after a small change of demand the remembered set is
+    // nearly right, after a large one the unconstrained solution is the better guess, and
+    // either way a wrong guess costs one iteration per rotor to undo.
+    let mut xl = [T::ZERO; N];
+    let mut xh = [T::ZERO; N];
+    let mut x = [T::ZERO; N];
+    let mut state = [BoundState::Free; N];
+    let mut x_warm = [T::ZERO; N];
+    let mut state_warm = [BoundState::Free; N];
+    let mut warm_differs = false;
+    for i in 0..N {
+        let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
+        let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
+        let h = hi.get(i).copied().unwrap_or(T::ZERO) * inv;
+        let x_unc = u.get(i).copied().unwrap_or(T::ZERO) * inv;
+        let (cold, cold_x) = if l >= h {
+            (BoundState::Fixed, l)
+        } else if x_unc < l {
+            (BoundState::Lower, l)
+        } else if x_unc > h {
+            (BoundState::Upper, h)
+        } else {
+            (BoundState::Free, x_unc)
+        };
+        let (remembered, remembered_x) = match warm.state.get(i).copied().unwrap_or_default() {
+            BoundState::Lower if cold != BoundState::Fixed => (BoundState::Lower, l),
+            BoundState::Upper if cold != BoundState::Fixed => (BoundState::Upper, h),
+            _ => (cold, cold_x),
+        };
+        warm_differs |= remembered != cold;
+        set(&mut xl, i, l);
+        set(&mut xh, i, h);
+        set(&mut x, i, cold_x);
+        set(&mut x_warm, i, remembered_x);
+        if let (Some(c), Some(w)) = (state.get_mut(i), state_warm.get_mut(i)) {
+            (*c, *w) = (cold, remembered);
+        }
+    }
+    if warm_differs && objective(data, t, &x_warm, m) < objective(data, t, &x, m) {
+        x = x_warm;
+        state = state_warm;
+    }
+
+    Start { xl, xh, x, state }
+}

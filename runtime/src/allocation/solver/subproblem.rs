@@ -1,0 +1,379 @@
+//! The subproblem of one active-set iteration: minimise the objective over the free rotors
+//! with the others held, in the cheaper of two forms (wrench space when at least as many rotors
+//! are free as axes are controlled, rotor space otherwise), with an orthogonalisation fallback
+//! for free sets f32 cannot factor.
+
+use super::super::ldl::{MAX_SYSTEM, factor_in_place, solve_factored};
+use super::super::{AllocatorData, BoundState, WRENCH};
+use super::kernels::swap;
+use crate::real::Real;
+
+/// Smallest pivot-to-diagonal ratio for which the wrench-space factorisation is trusted: pivots
+/// carry an absolute error of a few ulp of their diagonal (about 3e-7 relative in f32), so above
+/// this ratio every pivot is known to about 0.03 %.
+const PIVOT_RESOLUTION: f32 = 1.0e-3;
+
+/// Smallest pivot-to-diagonal ratio above which the wrench-space solution skips its correction
+/// step. The cancellation the correction repairs grows like the inverse of that ratio: above
+/// 0.1 it costs at most about one decimal digit of `x`, which is below what the multiplier
+/// tests and the objective tolerance resolve (the certification is unchanged, demand for
+/// demand, with or without the step there).
+const CORRECTION_RESOLUTION: f32 = 0.1;
+
+/// Rank threshold of the orthogonalisation, relative to the largest wrench-row norm: about 17
+/// f32 ulps, just above the rounding of a reorthogonalised Gram-Schmidt residual, so only rows
+/// dependent to rounding level are treated as dependent. Dropping a row that is merely weak is
+/// not harmless: with `gamma` = 1e-4 a direction of relative norm 8e-6 still moved a random
+/// hexacopter's optimum by 7.5e-5 of its objective (at 1e-5 it was dropped, in f64 as well).
+const RANK_TOLERANCE: f32 = 2.0e-6;
+
+/// Minimiser of the objective over the free rotors with the others held where they are.
+/// Entries of rotors not free are returned unchanged.
+pub(super) fn subproblem<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    t: &[T; WRENCH],
+    x: &[T; N],
+    state: &[BoundState; N],
+) -> [T; N] {
+    let m = data.rows.min(WRENCH);
+    let mut out = *x;
+    // What the free rotors must make: the weighted demand minus the held rotors' share.
+    let mut r = *t;
+    let mut free = 0usize;
+    for ((column, &xi), s) in data.columns.iter().zip(x.iter()).zip(state.iter()) {
+        if *s == BoundState::Free {
+            free += 1;
+        } else {
+            for (rk, c) in r.iter_mut().zip(column.iter()) {
+                *rk -= *c * xi;
+            }
+        }
+    }
+    if free == 0 {
+        return out;
+    }
+    if free >= m && wrench_space(data, &r, state, &mut out) {
+        return out;
+    }
+    if free < m && rotor_space(data, &r, state, &mut out) {
+        return out;
+    }
+    orthogonal(data, &r, state, &mut out);
+    out
+}
+
+/// Rotor-space form, fewer free rotors than controlled axes:
+/// `(C_F^T C_F + gamma I) x_F = C_F^T r + gamma x_pref`. Returns `false` (leaving `out` alone)
+/// when a pivot is too small for f32 to resolve (free rotors whose wrenches are nearly
+/// parallel).
+fn rotor_space<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    r: &[T; WRENCH],
+    state: &[BoundState; N],
+    out: &mut [T; N],
+) -> bool {
+    let gamma = data.gamma;
+    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
+    let mut b = [T::ZERO; MAX_SYSTEM];
+    // Row p of the system belongs to the p-th free rotor; its entries are gathered from the
+    // precomputed Gram matrix, lower triangle only.
+    let mut k = 0usize;
+    for (i, (((st, column), gram_row), &xp)) in state
+        .iter()
+        .zip(data.columns.iter())
+        .zip(data.gram.iter())
+        .zip(data.x_pref.iter())
+        .enumerate()
+    {
+        if *st != BoundState::Free {
+            continue;
+        }
+        let (Some(row), Some(bk)) = (a.get_mut(k), b.get_mut(k)) else {
+            return false;
+        };
+        let mut rhs = gamma * xp;
+        for (c, rr) in column.iter().zip(r.iter()) {
+            rhs += *c * *rr;
+        }
+        *bk = rhs;
+        let mut q = 0usize;
+        for (j, (sj, &g)) in state.iter().zip(gram_row.iter()).enumerate().take(i + 1) {
+            if *sj != BoundState::Free {
+                continue;
+            }
+            if let Some(slot) = row.get_mut(q) {
+                *slot = if j == i { g + gamma } else { g };
+            }
+            q += 1;
+        }
+        k += 1;
+    }
+    if factor_in_place(&mut a, k, T::HALF * gamma) < T::from_f32(PIVOT_RESOLUTION) {
+        return false;
+    }
+    solve_factored(&a, &mut b, k);
+    let mut p = 0usize;
+    for (o, st) in out.iter_mut().zip(state.iter()) {
+        if *st == BoundState::Free {
+            *o = b.get(p).copied().unwrap_or(*o);
+            p += 1;
+        }
+    }
+    true
+}
+
+/// Wrench-space form, `m` unknowns: `(C_F C_F^T + gamma I) y = r - C_F x_pref`,
+/// `x_F = x_pref + C_F^T y`, then one correction step. Returns `false` (leaving `out` alone)
+/// when a pivot is too small for f32 to resolve, i.e. the free rotors can (almost) not make
+/// some combination of the wrench axes.
+fn wrench_space<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    r: &[T; WRENCH],
+    state: &[BoundState; N],
+    out: &mut [T; N],
+) -> bool {
+    let m = data.rows.min(WRENCH);
+    let gamma = data.gamma;
+    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
+    let mut b = *r;
+    for (i, d) in a.iter_mut().enumerate().take(m) {
+        if let Some(slot) = d.get_mut(i) {
+            *slot = gamma;
+        }
+    }
+    for ((column, s), &xp) in data
+        .columns
+        .iter()
+        .zip(state.iter())
+        .zip(data.x_pref.iter())
+    {
+        if *s != BoundState::Free {
+            continue;
+        }
+        for (p, (row, bp)) in a.iter_mut().zip(b.iter_mut()).enumerate().take(m) {
+            let cp = column.get(p).copied().unwrap_or(T::ZERO);
+            *bp -= cp * xp;
+            for (q, slot) in row.iter_mut().enumerate().take(p + 1) {
+                *slot += cp * column.get(q).copied().unwrap_or(T::ZERO);
+            }
+        }
+    }
+    let resolution = factor_in_place(&mut a, m, T::HALF * gamma);
+    if resolution < T::from_f32(PIVOT_RESOLUTION) {
+        return false;
+    }
+    solve_factored(&a, &mut b, m);
+    let y = b;
+    for (((o, column), st), &xp) in out
+        .iter_mut()
+        .zip(data.columns.iter())
+        .zip(state.iter())
+        .zip(data.x_pref.iter())
+    {
+        if *st == BoundState::Free {
+            let mut v = xp;
+            for (c, y) in column.iter().zip(y.iter()) {
+                v += *c * *y;
+            }
+            *o = v;
+        }
+    }
+    if resolution >= T::from_f32(CORRECTION_RESOLUTION) {
+        return true;
+    }
+    // Correction. Where a pivot is small, `y` is large and forming `x_pref + C_F^T y` cancels.
+    // The exact solution has weighted residual `C_F x - r = -gamma y`, so
+    // `delta = C_F x - r + gamma y`, computed from the O(1) `x`, measures that error
+    // accurately; removing `C_F^T M^-1 delta` leaves only error the free rotors cannot turn
+    // into wrench.
+    let mut delta = [T::ZERO; MAX_SYSTEM];
+    for (k, d) in delta.iter_mut().enumerate().take(m) {
+        *d = gamma * y.get(k).copied().unwrap_or(T::ZERO) - r.get(k).copied().unwrap_or(T::ZERO);
+    }
+    for ((column, &xi), st) in data.columns.iter().zip(out.iter()).zip(state.iter()) {
+        if *st == BoundState::Free {
+            for (d, c) in delta.iter_mut().zip(column.iter()) {
+                *d += *c * xi;
+            }
+        }
+    }
+    solve_factored(&a, &mut delta, m);
+    for ((o, column), st) in out.iter_mut().zip(data.columns.iter()).zip(state.iter()) {
+        if *st == BoundState::Free {
+            let mut v = *o;
+            for (c, d) in column.iter().zip(delta.iter()) {
+                v -= *c * *d;
+            }
+            *o = v;
+        }
+    }
+    true
+}
+
+/// Rotor-space form through an orthonormal basis of what the free rotors can make: pivoted
+/// Gram-Schmidt on the wrench rows of `C_F` (restricted to the free rotors) finds the rank and a
+/// basis `Q` with `C_F = P R^T Q^T`; then `x_F = x_pref + Q w` with
+/// `(R R^T + gamma I) w = R P^T (r - C_F x_pref)`, a small system whose conditioning is that of
+/// the independent rows only. Rows dependent to rounding level contribute through `R` (their
+/// demand still counts) but add no direction.
+fn orthogonal<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    r: &[T; WRENCH],
+    state: &[BoundState; N],
+    out: &mut [T; N],
+) {
+    let m = data.rows.min(WRENCH);
+    let gamma = data.gamma;
+    // Wrench rows over the free rotors, and the demand left after the preference.
+    let mut rows = [[T::ZERO; N]; WRENCH];
+    let mut s = *r;
+    let mut k = 0usize;
+    for ((column, st), &xp) in data
+        .columns
+        .iter()
+        .zip(state.iter())
+        .zip(data.x_pref.iter())
+    {
+        if *st != BoundState::Free {
+            continue;
+        }
+        for (p, (row, sp)) in rows.iter_mut().zip(s.iter_mut()).enumerate().take(m) {
+            let c = column.get(p).copied().unwrap_or(T::ZERO);
+            if let Some(slot) = row.get_mut(k) {
+                *slot = c;
+            }
+            *sp -= c * xp;
+        }
+        k += 1;
+    }
+    let mut order = [0usize, 1, 2, 3, 4, 5];
+    let mut q = [[T::ZERO; N]; WRENCH];
+    let mut rr = [[T::ZERO; WRENCH]; WRENCH];
+    let mut rank = 0usize;
+    let mut largest = T::ZERO;
+    for j in 0..m.min(k) {
+        // Pivot: the remaining row with the largest residual norm.
+        let mut best = j;
+        let mut best_norm2 = -T::ONE;
+        for (c, &p) in order.iter().enumerate().take(m).skip(j) {
+            let n2 = rows.get(p).map_or(T::ZERO, |row| dot_prefix(row, row, k));
+            if n2 > best_norm2 {
+                best_norm2 = n2;
+                best = c;
+            }
+        }
+        swap(&mut order, j, best);
+        // R's columns follow the pivot order, including the entries of earlier rows.
+        for row in rr.iter_mut().take(j) {
+            swap(row, j, best);
+        }
+        // Orthogonalise the pivot row once more against the basis so far ("twice is enough"):
+        // what is left of a nearly dependent row is small, and the rounding of the large
+        // components removed from it would otherwise tilt q_j towards the strong directions
+        // by eps * largest / norm, which the weights amplify (a perturbed hexacopter missed
+        // the optimum by 5e-4 relative without this).
+        let pj = order.get(j).copied().unwrap_or(0);
+        if j > 0
+            && let Some(row) = rows.get_mut(pj)
+        {
+            for (l, ql) in q.iter().enumerate().take(j) {
+                let d = remove_component(row, ql, k);
+                if let Some(slot) = rr.get_mut(l).and_then(|r| r.get_mut(j)) {
+                    *slot += d;
+                }
+            }
+            best_norm2 = dot_prefix(row, row, k);
+        }
+        let norm = best_norm2.max(T::ZERO).sqrt();
+        if j == 0 {
+            largest = norm;
+        }
+        if norm.is_nan() || norm <= T::from_f32(RANK_TOLERANCE) * largest || norm <= T::ZERO {
+            break;
+        }
+        let mut qj = [T::ZERO; N];
+        let inv = T::ONE / norm;
+        if let Some(row) = rows.get(pj) {
+            for (qv, v) in qj.iter_mut().zip(row.iter()).take(k) {
+                *qv = *v * inv;
+            }
+        }
+        if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(j)) {
+            *slot = norm;
+        }
+        for c in (j + 1)..m {
+            let pc = order.get(c).copied().unwrap_or(0);
+            if let Some(row) = rows.get_mut(pc) {
+                let dot = remove_component(row, &qj, k);
+                if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(c)) {
+                    *slot = dot;
+                }
+            }
+        }
+        if let Some(slot) = q.get_mut(j) {
+            *slot = qj;
+        }
+        rank = j + 1;
+    }
+    // (R R^T + gamma I) w = R s~, with s~ the demand in pivot order.
+    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
+    let mut w = [T::ZERO; MAX_SYSTEM];
+    let zero_row = [T::ZERO; WRENCH];
+    for j in 0..rank {
+        let rj = rr.get(j).unwrap_or(&zero_row);
+        let mut rhs = T::ZERO;
+        for (c, &p) in order.iter().enumerate().take(m).skip(j) {
+            rhs += rj.get(c).copied().unwrap_or(T::ZERO) * s.get(p).copied().unwrap_or(T::ZERO);
+        }
+        if let Some(slot) = w.get_mut(j) {
+            *slot = rhs;
+        }
+        for l in 0..=j {
+            let rl = rr.get(l).unwrap_or(&zero_row);
+            let mut dot = if l == j { gamma } else { T::ZERO };
+            for (c, (x1, x2)) in rj.iter().zip(rl.iter()).enumerate().take(m) {
+                if c >= j {
+                    dot += *x1 * *x2;
+                }
+            }
+            if let Some(slot) = a.get_mut(j).and_then(|row| row.get_mut(l)) {
+                *slot = dot;
+            }
+        }
+    }
+    let _ = factor_in_place(&mut a, rank, T::HALF * gamma);
+    solve_factored(&a, &mut w, rank);
+    let mut f = 0usize;
+    for ((o, st), &xp) in out.iter_mut().zip(state.iter()).zip(data.x_pref.iter()) {
+        if *st != BoundState::Free {
+            continue;
+        }
+        let mut v = xp;
+        for (qj, wj) in q.iter().zip(w.iter()).take(rank) {
+            v += qj.get(f).copied().unwrap_or(T::ZERO) * *wj;
+        }
+        *o = v;
+        f += 1;
+    }
+}
+
+/// Dot product of the first `k` entries of `a` and `b`.
+#[inline(always)]
+fn dot_prefix<const L: usize, T: Real>(a: &[T; L], b: &[T; L], k: usize) -> T {
+    let mut sum = T::ZERO;
+    for (x, y) in a.iter().zip(b.iter()).take(k) {
+        sum += *x * *y;
+    }
+    sum
+}
+
+/// Removes from the first `k` entries of `row` its component along the unit vector `q`, and
+/// returns that component.
+#[inline(always)]
+fn remove_component<const L: usize, T: Real>(row: &mut [T; L], q: &[T; L], k: usize) -> T {
+    let d = dot_prefix(q, row, k);
+    for (a, b) in row.iter_mut().zip(q.iter()).take(k) {
+        *a -= d * *b;
+    }
+    d
+}
