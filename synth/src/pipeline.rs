@@ -124,12 +124,7 @@ pub fn load_str_designed(path: &Path, text: String) -> Result<DesignedSpec, Spec
 }
 
 fn located_design(airframe: &Airframe) -> Result<Design, Diagnostic> {
-    let rotor_span = airframe
-        .spans
-        .layout
-        .clone()
-        .or_else(|| airframe.rotors.first().map(|r| r.span.clone()))
-        .unwrap_or(0..0);
+    let rotor_span = airframe.rotors_span();
     match crate::control::design(airframe) {
         Ok(design) => match design.first_non_finite() {
             None => Ok(design),

@@ -20,12 +20,7 @@ const AXIS_MEANING: [&str; 6] = [
 pub fn check_physics(airframe: &Airframe) -> Vec<Diagnostic> {
     let mut out = Vec::new();
     let b = effectiveness(&airframe.rotors);
-    let rotor_span = airframe
-        .spans
-        .layout
-        .clone()
-        .or_else(|| airframe.rotors.first().map(|r| r.span.clone()))
-        .unwrap_or(0..0);
+    let rotor_span = airframe.rotors_span();
 
     if !crate::effectiveness::is_computable(&b, &airframe.rotors)
         || !airframe.body.weight().is_finite()

@@ -271,6 +271,7 @@ fn only_convex_talks_to_clarabel_and_the_runtime_has_no_serde() {
     );
     // And the checks can fail: they see what they police where it is allowed.
     assert!(!offenders(&["synth/src"], &["clarabel::"], &[]).is_empty());
+    assert!(!offenders(&["synth/src"], &["serde"], &[]).is_empty());
 }
 
 #[test]

@@ -273,6 +273,16 @@ pub struct ControlSpec {
 }
 
 impl Airframe {
+    /// The bytes that declare the rotors (the `[layout]` table, else the first rotor), where a
+    /// problem of the rotors as a whole is reported.
+    pub fn rotors_span(&self) -> Range<usize> {
+        self.spans
+            .layout
+            .clone()
+            .or_else(|| self.rotors.first().map(|r| r.span.clone()))
+            .unwrap_or(0..0)
+    }
+
     /// Number of rotors.
     pub fn rotor_count(&self) -> usize {
         self.rotors.len()
