@@ -22,6 +22,7 @@
 
 pub mod allocation;
 pub mod control;
+pub mod estimation;
 pub mod math;
 pub mod real;
 pub mod tables;

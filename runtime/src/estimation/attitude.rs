@@ -1,0 +1,450 @@
+//! Attitude from a gyro, an accelerometer and (optionally) a magnetometer: the explicit
+//! complementary filter on SO(3) of Mahony, Hamel and Pflimlin (IEEE TAC 53(5), 2008), as seed
+//! 002 presents it, with gyro-bias estimation.
+//!
+//! With the measured directions `v_y` (body) of reference directions `v` (world) and their
+//! estimates `v_hat = R_hat^T v`:
+//!
+//! ```text
+//! omega_mes = sum_i k_i (v_y,i x v_hat,i)
+//! R_hat'    = R_hat [gyro - b_hat + k_P omega_mes]x
+//! b_hat'    = -k_I omega_mes
+//! ```
+//!
+//! The accelerometer gives the "up" direction (at rest it reads `(0, 0, -g)` in FRD, the
+//! specific force; reference `-e3` in NED), weighted down to zero while the specific force's
+//! magnitude is far from `g` (then it is not gravity). The magnetometer corrects yaw only: its
+//! error is taken between the horizontal parts, in the world frame, of the measured and the
+//! reference field, so a disturbed field never tilts the estimate. The attitude is integrated on
+//! the unit quaternion with the exact exponential of the step's rotation and renormalised.
+
+use crate::control::rotation::{
+    Vec3, all_finite, cross, from_quaternion, mul_transpose_vec, mul_vec, norm,
+};
+use crate::math::{sin_cos, sqrt};
+
+/// How long a magnetometer sample keeps correcting yaw, s: several periods of a typical 50 to
+/// 100 Hz magnetometer, short enough that an outage stops the correction within a fifth of a
+/// second (and the rotation since the sample is small at the rates that matter).
+pub const MAG_HOLD_S: f32 = 0.2;
+
+/// The filter's tuning and the references it compares with, computed offline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeGains {
+    /// `k_P`, rad/s: the crossover between integrating the gyro and trusting the vector
+    /// measurements.
+    pub kp: f32,
+    /// `k_I`, 1/s^2 per rad: the gyro-bias estimation rate (well below `k_P^2`).
+    pub ki: f32,
+    /// Weight of the magnetometer's yaw correction relative to the accelerometer's.
+    pub mag_weight: f32,
+    /// Local gravity, m/s^2.
+    pub gravity: f32,
+    /// Relative deviation of `|specific force|` from `gravity` at which the accelerometer's
+    /// weight has fallen linearly to zero (0.1 = 10 %).
+    pub accel_tolerance: f32,
+    /// Horizontal direction of the Earth's field in world NED (unit, z ignored): `(cos d,
+    /// sin d, 0)` for declination `d`.
+    pub mag_reference: Vec3,
+    /// Largest gyro bias the filter will estimate, rad/s per axis (a bound on what a wrong
+    /// correction can accumulate).
+    pub max_bias: f32,
+}
+
+/// What the estimate rests on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct AttitudeStatus {
+    /// A gravity sample set the initial roll and pitch.
+    pub aligned: bool,
+    /// A magnetometer sample has corrected yaw since the start (else yaw is relative to the
+    /// heading at alignment).
+    pub heading_aided: bool,
+    /// Samples rejected because a value was not finite (or the field had no horizontal part).
+    pub rejected: u32,
+}
+
+/// The attitude filter's state. Fixed size, no heap; every update is straight-line work.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeFilter {
+    q: [f32; 4],
+    bias: Vec3,
+    /// The latest magnetometer sample (body frame) and how long ago it came, s: every IMU update
+    /// within [`MAG_HOLD_S`] of it corrects yaw with it.
+    field: Vec3,
+    field_age: f32,
+    status: AttitudeStatus,
+}
+
+impl Default for AttitudeFilter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl AttitudeFilter {
+    /// Level, facing north, no bias, not aligned.
+    pub const fn new() -> Self {
+        Self {
+            q: [1.0, 0.0, 0.0, 0.0],
+            bias: [0.0; 3],
+            field: [0.0; 3],
+            field_age: f32::INFINITY,
+            status: AttitudeStatus {
+                aligned: false,
+                heading_aided: false,
+                rejected: 0,
+            },
+        }
+    }
+
+    /// The attitude estimate, quaternion `[w, x, y, z]` rotating body FRD into world NED.
+    pub fn attitude(&self) -> [f32; 4] {
+        self.q
+    }
+
+    /// The gyro-bias estimate, rad/s, body FRD.
+    pub fn bias(&self) -> Vec3 {
+        self.bias
+    }
+
+    /// The body rate with the bias estimate removed, rad/s: what the rate loop should use.
+    pub fn angular_velocity(&self, gyro: &Vec3) -> Vec3 {
+        [
+            gyro[0] - self.bias[0],
+            gyro[1] - self.bias[1],
+            gyro[2] - self.bias[2],
+        ]
+    }
+
+    /// What the estimate rests on.
+    pub fn status(&self) -> AttitudeStatus {
+        self.status
+    }
+
+    /// One IMU sample: `gyro` (rad/s, body), `accel` (specific force, m/s^2, body) over `dt`
+    /// seconds. Returns `false` (and counts it) for a sample with a non-finite value or a
+    /// non-positive `dt`: the estimate is left as it was.
+    pub fn update_imu(
+        &mut self,
+        gains: &AttitudeGains,
+        gyro: &Vec3,
+        accel: &Vec3,
+        dt: f32,
+    ) -> bool {
+        if !(all_finite(gyro) && all_finite(accel) && dt.is_finite() && dt > 0.0) {
+            self.status.rejected = self.status.rejected.saturating_add(1);
+            return false;
+        }
+        let a_norm = norm(accel);
+        if !self.status.aligned {
+            if a_norm > 0.5 * gains.gravity {
+                self.q = level_from_gravity(accel, a_norm);
+                self.status.aligned = true;
+            }
+            return true;
+        }
+        let Some(r) = from_quaternion(&self.q) else {
+            // Unreachable while q stays normalised; a reset is the safe answer if it does not.
+            *self = Self::new();
+            return false;
+        };
+        // Accelerometer: measured up direction against the estimated one.
+        let deviation = (a_norm / gains.gravity - 1.0).abs();
+        let weight = if gains.accel_tolerance > 0.0 {
+            (1.0 - deviation / gains.accel_tolerance).max(0.0)
+        } else {
+            0.0
+        };
+        let mut omega_mes = [0.0; 3];
+        if weight > 0.0 && a_norm > 0.0 {
+            let measured = [accel[0] / a_norm, accel[1] / a_norm, accel[2] / a_norm];
+            let estimated = mul_transpose_vec(&r, &[0.0, 0.0, -1.0]);
+            let e = cross(&measured, &estimated);
+            omega_mes = [weight * e[0], weight * e[1], weight * e[2]];
+        }
+        if self.field_age <= MAG_HOLD_S
+            && let Some(m) = yaw_error(&r, &self.field, &gains.mag_reference)
+        {
+            for (o, e) in omega_mes.iter_mut().zip(&m) {
+                *o += gains.mag_weight * e;
+            }
+        }
+        self.field_age += dt;
+        // Bias: integrate, bounded.
+        for (b, o) in self.bias.iter_mut().zip(&omega_mes) {
+            *b = (*b - gains.ki * o * dt).clamp(-gains.max_bias, gains.max_bias);
+        }
+        let omega = [
+            gyro[0] - self.bias[0] + gains.kp * omega_mes[0],
+            gyro[1] - self.bias[1] + gains.kp * omega_mes[1],
+            gyro[2] - self.bias[2] + gains.kp * omega_mes[2],
+        ];
+        self.q = rotate(&self.q, &omega, dt);
+        true
+    }
+
+    /// One magnetometer sample (any unit, body frame): the IMU updates of the next
+    /// [`MAG_HOLD_S`] correct yaw with it. Returns `false` (and counts it) for a non-finite
+    /// sample or, once aligned, one with no horizontal part in the estimated attitude (a field
+    /// pointing straight down); before alignment a sample is only kept.
+    pub fn update_mag(&mut self, gains: &AttitudeGains, field: &Vec3) -> bool {
+        let usable = all_finite(field)
+            && from_quaternion(&self.q)
+                .is_some_and(|r| yaw_error(&r, field, &gains.mag_reference).is_some());
+        if !usable {
+            self.status.rejected = self.status.rejected.saturating_add(1);
+            return false;
+        }
+        self.field = *field;
+        self.field_age = 0.0;
+        self.status.heading_aided |= self.status.aligned;
+        true
+    }
+}
+
+/// The yaw-only correction of a field sample, body frame: `v_y x v_hat = R^T (m_world x
+/// m_ref)` between the horizontal parts of the measured field in the world and the reference,
+/// so it only has a vertical (yaw) component in the world. `None` when either has no
+/// horizontal part.
+fn yaw_error(r: &crate::control::rotation::Mat3, field: &Vec3, reference: &Vec3) -> Option<Vec3> {
+    let world = mul_vec(r, field);
+    let h = sqrt(world[0] * world[0] + world[1] * world[1]);
+    let rh = sqrt(reference[0] * reference[0] + reference[1] * reference[1]);
+    if !(h > 1.0e-6 * norm(field) && h > 0.0 && rh > 0.0 && rh.is_finite()) {
+        return None;
+    }
+    let measured = [world[0] / h, world[1] / h, 0.0];
+    let wanted = [reference[0] / rh, reference[1] / rh, 0.0];
+    Some(mul_transpose_vec(r, &cross(&measured, &wanted)))
+}
+
+/// The level attitude (zero yaw) whose "up" is the measured specific force.
+fn level_from_gravity(accel: &Vec3, a_norm: f32) -> [f32; 4] {
+    // Up in the body frame is a / |a|; roll and pitch rotate body z onto world z (down), so the
+    // quaternion takes -a / |a| (body "down") to (0, 0, 1): the shortest arc, zero yaw.
+    let d = [-accel[0] / a_norm, -accel[1] / a_norm, -accel[2] / a_norm];
+    // Rotation body -> world taking d to e3: axis d x e3, angle acos(d . e3).
+    let (ax, ay) = (d[1], -d[0]);
+    let c = d[2];
+    let w = sqrt(((1.0 + c) * 0.5).max(0.0));
+    if w < 1.0e-6 {
+        // Upside down: half a turn about body x.
+        return [0.0, 1.0, 0.0, 0.0];
+    }
+    let k = 0.5 / w;
+    normalised(&[w, ax * k, ay * k, 0.0])
+}
+
+/// `q * exp(omega dt / 2)`, renormalised.
+fn rotate(q: &[f32; 4], omega: &Vec3, dt: f32) -> [f32; 4] {
+    let angle = norm(omega) * dt;
+    let (s, c) = sin_cos(0.5 * angle);
+    let k = if angle > 1.0e-12 {
+        s / (angle / dt)
+    } else {
+        0.5 * dt
+    };
+    let d = [c, omega[0] * k, omega[1] * k, omega[2] * k];
+    let [w1, x1, y1, z1] = *q;
+    let [w2, x2, y2, z2] = d;
+    normalised(&[
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])
+}
+
+fn normalised(q: &[f32; 4]) -> [f32; 4] {
+    let n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    if n.is_finite() && n > 0.0 {
+        [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
+    } else {
+        [1.0, 0.0, 0.0, 0.0]
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+
+    const G: f32 = 9.80665;
+
+    fn gains() -> AttitudeGains {
+        AttitudeGains {
+            kp: 1.0,
+            ki: 0.3,
+            mag_weight: 1.0,
+            gravity: G,
+            accel_tolerance: 0.15,
+            mag_reference: [1.0, 0.0, 0.0],
+            max_bias: 0.2,
+        }
+    }
+
+    /// A deterministic Gaussian-ish noise source (sum of uniforms), unit variance.
+    struct Noise(u32);
+
+    impl Noise {
+        fn uniform(&mut self) -> f32 {
+            self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (self.0 >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+        }
+
+        fn gauss(&mut self) -> f32 {
+            (0..12).map(|_| self.uniform()).sum()
+        }
+    }
+
+    /// The angle between two attitudes, rad.
+    fn angle_between(a: &[f32; 4], b: &[f32; 4]) -> f32 {
+        let d = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3])
+            .abs()
+            .min(1.0);
+        2.0 * d.acos()
+    }
+
+    /// The sensors of a vehicle at rest-or-rotating attitude `q` with gyro bias `bias`.
+    fn sense(
+        q: &[f32; 4],
+        rate: &Vec3,
+        bias: &Vec3,
+        noise: &mut Noise,
+        sigma: f32,
+    ) -> (Vec3, Vec3, Vec3) {
+        let r = from_quaternion(q).expect("unit quaternion");
+        let accel = mul_transpose_vec(&r, &[0.0, 0.0, -G]);
+        // Earth field: north and 60 degrees down.
+        let field = mul_transpose_vec(&r, &[0.5, 0.0, 0.866]);
+        let gyro = [
+            rate[0] + bias[0] + sigma * noise.gauss(),
+            rate[1] + bias[1] + sigma * noise.gauss(),
+            rate[2] + bias[2] + sigma * noise.gauss(),
+        ];
+        let accel = [
+            accel[0] + 0.05 * noise.gauss(),
+            accel[1] + 0.05 * noise.gauss(),
+            accel[2] + 0.05 * noise.gauss(),
+        ];
+        (gyro, accel, field)
+    }
+
+    #[test]
+    fn a_stationary_imu_aligns_and_estimates_a_gyro_bias_within_a_tenth_in_ten_seconds() {
+        let g = gains();
+        let mut f = AttitudeFilter::new();
+        let mut noise = Noise(7);
+        let truth = [0.9961947, 0.0871557, 0.0, 0.0]; // 10 degrees of roll
+        let bias = [0.02, -0.02, 0.02];
+        let dt = 0.001;
+        for k in 0..10_000 {
+            let (gyro, accel, field) = sense(&truth, &[0.0; 3], &bias, &mut noise, 0.005);
+            assert!(f.update_imu(&g, &gyro, &accel, dt));
+            if k % 20 == 0 {
+                assert!(f.update_mag(&g, &field));
+            }
+        }
+        let b = f.bias();
+        for (est, real) in b.iter().zip(&bias) {
+            assert!((est - real).abs() < 0.002, "bias {b:?} against {bias:?}");
+        }
+        let err = angle_between(&f.attitude(), &truth);
+        assert!(
+            err < 0.5f32.to_radians(),
+            "attitude error {} deg",
+            err.to_degrees()
+        );
+        let s = f.status();
+        assert!(s.aligned && s.heading_aided && s.rejected == 0, "{s:?}");
+    }
+
+    #[test]
+    fn a_rotating_imu_is_tracked_in_attitude() {
+        let g = gains();
+        let mut f = AttitudeFilter::new();
+        let mut noise = Noise(11);
+        let rate = [0.3, -0.2, 0.5];
+        let dt = 0.001;
+        let mut truth = [1.0, 0.0, 0.0, 0.0];
+        let mut worst: f32 = 0.0;
+        for k in 0..20_000 {
+            let (gyro, accel, field) = sense(&truth, &rate, &[0.0; 3], &mut noise, 0.005);
+            f.update_imu(&g, &gyro, &accel, dt);
+            if k % 20 == 0 {
+                f.update_mag(&g, &field);
+            }
+            truth = rotate(&truth, &rate, dt);
+            if k > 5_000 {
+                worst = worst.max(angle_between(&f.attitude(), &truth));
+            }
+        }
+        assert!(
+            worst < 2.0f32.to_radians(),
+            "worst attitude error {} deg",
+            worst.to_degrees()
+        );
+    }
+
+    #[test]
+    fn without_a_magnetometer_yaw_follows_the_gyro_and_tilt_the_accelerometer() {
+        let g = gains();
+        let mut f = AttitudeFilter::new();
+        let mut noise = Noise(3);
+        let truth = [0.9848078, 0.0, 0.1736482, 0.0]; // 20 degrees of pitch
+        for _ in 0..5_000 {
+            let (gyro, accel, _) = sense(&truth, &[0.0; 3], &[0.0; 3], &mut noise, 0.002);
+            f.update_imu(&g, &gyro, &accel, 0.001);
+        }
+        assert!(angle_between(&f.attitude(), &truth) < 0.5f32.to_radians());
+        assert!(!f.status().heading_aided);
+    }
+
+    #[test]
+    fn a_specific_force_far_from_gravity_does_not_tilt_the_estimate() {
+        let g = gains();
+        let mut f = AttitudeFilter::new();
+        f.update_imu(&g, &[0.0; 3], &[0.0, 0.0, -G], 0.001);
+        // Hard sideways acceleration (2 g) while level and still in attitude.
+        for _ in 0..2_000 {
+            f.update_imu(&g, &[0.0; 3], &[2.0 * G, 0.0, -G], 0.001);
+        }
+        let err = angle_between(&f.attitude(), &[1.0, 0.0, 0.0, 0.0]);
+        assert!(err < 1e-4, "tilted by {} deg", err.to_degrees());
+    }
+
+    #[test]
+    fn non_finite_samples_are_rejected_counted_and_never_reach_the_estimate() {
+        let g = gains();
+        let mut f = AttitudeFilter::new();
+        f.update_imu(&g, &[0.0; 3], &[0.0, 0.0, -G], 0.001);
+        let before = f;
+        assert!(!f.update_imu(&g, &[f32::NAN, 0.0, 0.0], &[0.0, 0.0, -G], 0.001));
+        assert!(!f.update_imu(&g, &[0.0; 3], &[0.0, f32::INFINITY, -G], 0.001));
+        assert!(!f.update_imu(&g, &[0.0; 3], &[0.0, 0.0, -G], f32::NAN));
+        assert!(!f.update_imu(&g, &[0.0; 3], &[0.0, 0.0, -G], 0.0));
+        assert!(!f.update_mag(&g, &[f32::NAN, 0.0, 0.0]));
+        assert_eq!(f.attitude(), before.attitude());
+        assert_eq!(f.bias(), before.bias());
+        assert_eq!(f.status().rejected, 5);
+        assert!(f.attitude().iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn alignment_sets_roll_and_pitch_from_the_first_gravity_sample() {
+        let g = gains();
+        for truth in [
+            [0.9961947f32, 0.0871557, 0.0, 0.0],
+            [0.9659258, 0.0, -0.258819, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+        ] {
+            let r = from_quaternion(&truth).expect("unit");
+            let accel = mul_transpose_vec(&r, &[0.0, 0.0, -G]);
+            let mut f = AttitudeFilter::new();
+            f.update_imu(&g, &[0.0; 3], &accel, 0.001);
+            assert!(f.status().aligned);
+            let err = angle_between(&f.attitude(), &truth);
+            assert!(err < 1e-3, "{truth:?}: {} deg", err.to_degrees());
+        }
+    }
+}
