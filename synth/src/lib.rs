@@ -9,6 +9,7 @@ pub mod campaign;
 pub mod control;
 pub mod convex;
 pub mod effectiveness;
+pub mod estimation;
 pub mod linearize;
 pub mod model;
 pub mod numerics;

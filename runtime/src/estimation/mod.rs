@@ -4,3 +4,4 @@
 //! sample that is not finite is rejected and counted, never propagated.
 
 pub mod attitude;
+pub mod position;

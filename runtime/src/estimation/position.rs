@@ -1,0 +1,472 @@
+//! Position and velocity from the accelerometer and a slow, late position source: per world
+//! axis a fixed-gain Kalman filter on (position, velocity), predicted at the IMU rate with the
+//! specific force rotated into NED and gravity added back, corrected by fixes that arrive
+//! `age` seconds after they were taken.
+//!
+//! Latency: the filter keeps a fixed-size history of its own past estimates. A fix is compared
+//! with the estimate at the time it was taken (the innovation a filter running at that time
+//! would have seen); because the filter is linear with fixed gains, applying that correction
+//! then and predicting forward again is the same as adding its propagation to the present
+//! estimate, `dp = k_p e + k_v e age`, `dv = k_v e`, and to the history entries after it, so
+//! the next fix sees a consistent past. The work per call is bounded by the history's size.
+//!
+//! Gating: a fix whose innovation on any axis exceeds `gate_sigma` standard deviations of the
+//! steady-state innovation is rejected and counted; a non-finite sample is rejected and counted;
+//! neither reaches the estimate. The barometer corrects height the same way, without delay.
+
+use crate::control::rotation::{Vec3, all_finite};
+
+/// Past estimates kept for delayed fixes (one every `history_period_s`): with 10 ms between
+/// entries, 0.64 s of latency.
+pub const HISTORY: usize = 64;
+
+/// Steady-state gains of one axis for one measurement: `x += K e` with `K = [kp, kv]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisGains {
+    /// Position gain (dimensionless).
+    pub kp: f32,
+    /// Velocity gain, 1/s.
+    pub kv: f32,
+    /// Standard deviation of the steady-state innovation, m: the gate's unit.
+    pub innovation_sigma: f32,
+}
+
+/// The position filter's gains, computed offline from the sensors' noise and rates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionGains {
+    /// North and east, per position fix.
+    pub horizontal: AxisGains,
+    /// Down, per position fix.
+    pub vertical: AxisGains,
+    /// Down, per barometer sample.
+    pub baro: AxisGains,
+    /// Innovations beyond this many standard deviations are rejected.
+    pub gate_sigma: f32,
+    /// Time between history entries, s.
+    pub history_period_s: f32,
+    /// Local gravity, m/s^2.
+    pub gravity: f32,
+}
+
+/// What happened to a position fix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FixOutcome {
+    /// Applied.
+    Accepted,
+    /// An innovation beyond the gate: not applied.
+    Gated,
+    /// Older than the history reaches: not applied.
+    TooOld,
+    /// A non-finite value or a negative age: not applied.
+    Invalid,
+}
+
+/// What the estimate rests on.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PositionStatus {
+    /// A fix has been accepted since the start (before it, the position is relative).
+    pub aided: bool,
+    /// Time since the last accepted fix, s (dead reckoning for that long).
+    pub since_fix_s: f32,
+    /// Fixes accepted.
+    pub accepted: u32,
+    /// Fixes rejected by the gate or for their age.
+    pub gated: u32,
+    /// Samples rejected for a non-finite value.
+    pub invalid: u32,
+}
+
+/// Whether an innovation is inside the gate (`false` for NaN: a gate that cannot be evaluated
+/// rejects).
+fn within_gate(innovation: f32, gate: f32) -> bool {
+    matches!(
+        innovation.abs().partial_cmp(&gate),
+        Some(core::cmp::Ordering::Less | core::cmp::Ordering::Equal)
+    )
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry {
+    /// When, s since the start.
+    time: f32,
+    position: Vec3,
+    velocity: Vec3,
+}
+
+const EMPTY: Entry = Entry {
+    time: f32::NEG_INFINITY,
+    position: [0.0; 3],
+    velocity: [0.0; 3],
+};
+
+/// The position filter's state. Fixed size, no heap.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionFilter {
+    position: Vec3,
+    velocity: Vec3,
+    time: f32,
+    next_entry: f32,
+    history: [Entry; HISTORY],
+    /// Index the next entry is written to.
+    head: usize,
+    status: PositionStatus,
+}
+
+impl Default for PositionFilter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl PositionFilter {
+    /// At the origin, at rest, unaided.
+    pub const fn new() -> Self {
+        Self {
+            position: [0.0; 3],
+            velocity: [0.0; 3],
+            time: 0.0,
+            next_entry: 0.0,
+            history: [EMPTY; HISTORY],
+            head: 0,
+            status: PositionStatus {
+                aided: false,
+                since_fix_s: 0.0,
+                accepted: 0,
+                gated: 0,
+                invalid: 0,
+            },
+        }
+    }
+
+    /// Position, world NED, m.
+    pub fn position(&self) -> Vec3 {
+        self.position
+    }
+
+    /// Velocity, world NED, m/s.
+    pub fn velocity(&self) -> Vec3 {
+        self.velocity
+    }
+
+    /// What the estimate rests on.
+    pub fn status(&self) -> PositionStatus {
+        self.status
+    }
+
+    /// Predicts over `dt` s with the specific force `force_ned` (m/s^2, the accelerometer
+    /// rotated into NED: `(0, 0, -g)` at rest). Returns `false` (and counts it) for a
+    /// non-finite sample or a non-positive `dt`.
+    pub fn predict(&mut self, gains: &PositionGains, force_ned: &Vec3, dt: f32) -> bool {
+        if !(all_finite(force_ned) && dt.is_finite() && dt > 0.0) {
+            self.status.invalid = self.status.invalid.saturating_add(1);
+            return false;
+        }
+        let accel = [force_ned[0], force_ned[1], force_ned[2] + gains.gravity];
+        for ((p, v), a) in self
+            .position
+            .iter_mut()
+            .zip(self.velocity.iter_mut())
+            .zip(&accel)
+        {
+            *p += *v * dt + 0.5 * a * dt * dt;
+            *v += a * dt;
+        }
+        self.time += dt;
+        self.status.since_fix_s += dt;
+        if self.time >= self.next_entry {
+            if let Some(slot) = self.history.get_mut(self.head) {
+                *slot = Entry {
+                    time: self.time,
+                    position: self.position,
+                    velocity: self.velocity,
+                };
+            }
+            self.head = (self.head + 1) % HISTORY;
+            self.next_entry = self.time + gains.history_period_s;
+        }
+        true
+    }
+
+    /// A position fix (world NED, m) taken `age_s` seconds ago.
+    pub fn update_position(&mut self, gains: &PositionGains, fix: &Vec3, age_s: f32) -> FixOutcome {
+        if !(all_finite(fix) && age_s.is_finite() && age_s >= 0.0) {
+            self.status.invalid = self.status.invalid.saturating_add(1);
+            return FixOutcome::Invalid;
+        }
+        let taken = self.time - age_s;
+        // The estimate when the fix was taken: the newest entry not after it, or the present
+        // when the fix is younger than the newest entry.
+        let (then, since) = match self.entry_at(taken, gains.history_period_s) {
+            Some(e) => (e, self.time - e.time),
+            None if age_s <= gains.history_period_s => (
+                Entry {
+                    time: self.time,
+                    position: self.position,
+                    velocity: self.velocity,
+                },
+                0.0,
+            ),
+            None => {
+                self.status.gated = self.status.gated.saturating_add(1);
+                return FixOutcome::TooOld;
+            }
+        };
+        let axis = |k: usize| {
+            if k < 2 {
+                gains.horizontal
+            } else {
+                gains.vertical
+            }
+        };
+        let mut innovation = [0.0; 3];
+        for (k, (e, (f, p))) in innovation
+            .iter_mut()
+            .zip(fix.iter().zip(&then.position))
+            .enumerate()
+        {
+            *e = f - p;
+            if !within_gate(*e, gains.gate_sigma * axis(k).innovation_sigma) {
+                self.status.gated = self.status.gated.saturating_add(1);
+                return FixOutcome::Gated;
+            }
+        }
+        let mut dp = [0.0; 3];
+        let mut dv = [0.0; 3];
+        for (k, ((e, p), v)) in innovation
+            .iter()
+            .zip(dp.iter_mut())
+            .zip(dv.iter_mut())
+            .enumerate()
+        {
+            *p = axis(k).kp * e;
+            *v = axis(k).kv * e;
+        }
+        self.apply(&dp, &dv, then.time, since);
+        self.status.aided = true;
+        self.status.since_fix_s = 0.0;
+        self.status.accepted = self.status.accepted.saturating_add(1);
+        FixOutcome::Accepted
+    }
+
+    /// A barometric height (m above the start, up positive), taken now. Returns `false` (and
+    /// counts it) for a non-finite sample or one beyond the gate.
+    pub fn update_baro(&mut self, gains: &PositionGains, height_m: f32) -> bool {
+        if !height_m.is_finite() {
+            self.status.invalid = self.status.invalid.saturating_add(1);
+            return false;
+        }
+        let e = -height_m - self.position[2];
+        if !within_gate(e, gains.gate_sigma * gains.baro.innovation_sigma) {
+            self.status.gated = self.status.gated.saturating_add(1);
+            return false;
+        }
+        let dp = [0.0, 0.0, gains.baro.kp * e];
+        let dv = [0.0, 0.0, gains.baro.kv * e];
+        self.apply(&dp, &dv, self.time, 0.0);
+        true
+    }
+
+    /// The newest history entry not after `time` and within one period of it.
+    fn entry_at(&self, time: f32, period: f32) -> Option<Entry> {
+        self.history
+            .iter()
+            .filter(|e| e.time <= time + 0.5 * period && e.time >= time - period)
+            .max_by(|a, b| a.time.total_cmp(&b.time))
+            .copied()
+    }
+
+    /// Adds a correction made at `at` (`since` seconds ago) to the present and to every
+    /// history entry after it: position by `dp + dv (t - at)`, velocity by `dv`.
+    fn apply(&mut self, dp: &Vec3, dv: &Vec3, at: f32, since: f32) {
+        for ((p, v), (a, b)) in self
+            .position
+            .iter_mut()
+            .zip(self.velocity.iter_mut())
+            .zip(dp.iter().zip(dv))
+        {
+            *p += a + b * since;
+            *v += b;
+        }
+        for e in self.history.iter_mut().filter(|e| e.time >= at) {
+            let after = e.time - at;
+            for ((p, v), (a, b)) in e
+                .position
+                .iter_mut()
+                .zip(e.velocity.iter_mut())
+                .zip(dp.iter().zip(dv))
+            {
+                *p += a + b * after;
+                *v += b;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+
+    const G: f32 = 9.80665;
+
+    fn gains() -> PositionGains {
+        // Stable for 10 Hz fixes: (I - K H) F has determinant 1 - kp and spectral radius
+        // about 0.95.
+        let axis = AxisGains {
+            kp: 0.1,
+            kv: 0.2,
+            innovation_sigma: 0.6,
+        };
+        PositionGains {
+            horizontal: axis,
+            vertical: axis,
+            baro: AxisGains {
+                kp: 0.02,
+                kv: 0.02,
+                innovation_sigma: 0.6,
+            },
+            gate_sigma: 5.0,
+            history_period_s: 0.01,
+            gravity: G,
+        }
+    }
+
+    struct Noise(u32);
+
+    impl Noise {
+        fn uniform(&mut self) -> f32 {
+            self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (self.0 >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+        }
+
+        fn gauss(&mut self) -> f32 {
+            (0..12).map(|_| self.uniform()).sum()
+        }
+    }
+
+    /// Flies a vehicle accelerating at `accel` (NED, m/s^2) for `seconds`, with 1 kHz IMU
+    /// samples (noise 0.05 m/s^2) and 10 Hz fixes (noise `fix_sigma`) `latency` s old, handed
+    /// to the filter as `told_age` s old. Returns the RMS position error over the last half.
+    fn fly(
+        accel: Vec3,
+        seconds: f32,
+        latency: f32,
+        told_age: f32,
+        fix_sigma: f32,
+    ) -> (f32, PositionFilter) {
+        let g = gains();
+        let mut f = PositionFilter::new();
+        let mut noise = Noise(5);
+        let dt = 0.001;
+        let steps = (seconds / dt) as usize;
+        let delay = (latency / dt) as usize;
+        let truth = |k: usize| {
+            let t = k as f32 * dt;
+            [
+                0.5 * accel[0] * t * t,
+                0.5 * accel[1] * t * t,
+                0.5 * accel[2] * t * t,
+            ]
+        };
+        let (mut sum, mut count) = (0.0, 0);
+        for k in 1..=steps {
+            let force = [
+                accel[0] + 0.05 * noise.gauss(),
+                accel[1] + 0.05 * noise.gauss(),
+                accel[2] - G + 0.05 * noise.gauss(),
+            ];
+            assert!(f.predict(&g, &force, dt));
+            if k % 100 == 0 && k > delay {
+                let p = truth(k - delay);
+                let fix = [
+                    p[0] + fix_sigma * noise.gauss(),
+                    p[1] + fix_sigma * noise.gauss(),
+                    p[2] + fix_sigma * noise.gauss(),
+                ];
+                f.update_position(&g, &fix, told_age);
+            }
+            if k > steps / 2 {
+                let (p, t) = (f.position(), truth(k));
+                sum += (0..3).map(|i| (p[i] - t[i]) * (p[i] - t[i])).sum::<f32>();
+                count += 1;
+            }
+        }
+        ((sum / count as f32).sqrt(), f)
+    }
+
+    #[test]
+    fn a_hovering_vehicle_is_held_well_within_the_fix_noise() {
+        let (rms, f) = fly([0.0; 3], 30.0, 0.1, 0.1, 0.5);
+        // The fixes themselves scatter 0.5 m per axis, 0.87 m in 3-D.
+        let fix_rms = 0.5 * 3.0f32.sqrt();
+        assert!(
+            rms < 0.5 * fix_rms,
+            "rms {rms} m against {fix_rms} m of the fixes"
+        );
+        let s = f.status();
+        assert!(
+            s.aided && s.accepted > 250 && s.gated == 0 && s.invalid == 0,
+            "{s:?}"
+        );
+    }
+
+    #[test]
+    fn latency_compensation_removes_the_lag_of_a_late_fix() {
+        // 0.2 s late fixes of a vehicle accelerating at 1 m/s^2: compared at the right time
+        // the estimate is tight; treated as fresh it lags by about v * latency.
+        let accel = [1.0, 0.0, 0.0];
+        let (compensated, _) = fly(accel, 10.0, 0.2, 0.2, 0.01);
+        let (naive, _) = fly(accel, 10.0, 0.2, 0.0, 0.01);
+        assert!(compensated < 0.05, "compensated rms {compensated} m");
+        assert!(
+            naive > 5.0 * compensated,
+            "naive {naive} m, compensated {compensated} m"
+        );
+    }
+
+    #[test]
+    fn an_outlier_fix_is_gated_and_counted_and_leaves_the_estimate_alone() {
+        let g = gains();
+        let mut f = PositionFilter::new();
+        for _ in 0..100 {
+            f.predict(&g, &[0.0, 0.0, -G], 0.001);
+        }
+        let before = (f.position(), f.velocity());
+        assert_eq!(
+            f.update_position(&g, &[100.0, 0.0, 0.0], 0.0),
+            FixOutcome::Gated
+        );
+        assert_eq!(
+            f.update_position(&g, &[0.0, f32::NAN, 0.0], 0.0),
+            FixOutcome::Invalid
+        );
+        assert_eq!(f.update_position(&g, &[0.0; 3], -1.0), FixOutcome::Invalid);
+        assert_eq!(f.update_position(&g, &[0.0; 3], 5.0), FixOutcome::TooOld);
+        assert!(!f.predict(&g, &[f32::INFINITY, 0.0, 0.0], 0.001));
+        assert!(!f.update_baro(&g, f32::NAN));
+        assert_eq!((f.position(), f.velocity()), before);
+        let s = f.status();
+        assert_eq!((s.gated, s.invalid, s.accepted, s.aided), (2, 4, 0, false));
+    }
+
+    #[test]
+    fn the_barometer_alone_holds_height_and_the_status_counts_dead_reckoning() {
+        let g = gains();
+        let mut f = PositionFilter::new();
+        let mut noise = Noise(9);
+        for k in 1..=20_000 {
+            // A 0.1 m/s^2 accelerometer bias on the vertical: height would run away unaided.
+            f.predict(&g, &[0.0, 0.0, -G + 0.1 + 0.05 * noise.gauss()], 0.001);
+            if k % 20 == 0 {
+                assert!(f.update_baro(&g, 2.0 + 0.3 * noise.gauss()));
+            }
+        }
+        assert!(
+            (f.position()[2] + 2.0).abs() < 0.5,
+            "down {}",
+            f.position()[2]
+        );
+        let s = f.status();
+        assert!(!s.aided && (s.since_fix_s - 20.0).abs() < 0.01, "{s:?}");
+    }
+}
