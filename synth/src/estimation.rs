@@ -1,17 +1,20 @@
 //! The estimator's gains, computed offline in f64 from the sensors' noise figures and rates (as
 //! the controller's are from the airframe), for the runtime's `estimation` filters.
 //!
-//! Position: per axis the steady-state Kalman filter of the constant-velocity model driven by
-//! the accelerometer's white noise, `x = (p, v)`, sampled at the fix period `T`:
+//! Position: per axis the steady-state Kalman filter on `x = (p, v, b)` (`b` the accelerometer's
+//! bias, which the prediction subtracts), sampled at the fix period `T`:
 //!
 //! ```text
-//! F = [1 T; 0 1],  Q = q^2 [T^3/3 T^2/2; T^2/2 T],  H = [1 0],  R = sigma^2
+//! F = [1 T -T^2/2; 0 1 -T; 0 0 1],  H = [1 0 0],  R = sigma^2
+//! Q = q^2 [T^3/3 T^2/2 0; T^2/2 T 0; 0 0 0]
+//!   + qb^2 [T^5/20 T^4/8 -T^3/6; T^4/8 T^3/3 -T^2/2; -T^3/6 -T^2/2 T]
 //! P = F (P - P H^T (H P H^T + R)^-1 H P) F^T + Q        (iterated to its fixed point)
 //! K = P H^T / (H P H^T + R),  S = H P H^T + R
 //! ```
 //!
-//! with `q` the accelerometer's noise density (m/s^2/sqrt(Hz)) and `sigma` the fix's standard
-//! deviation (m). `K` is the runtime's `(kp, kv)`, `sqrt(S)` its gate unit.
+//! with `q` the accelerometer's noise density (m/s^2/sqrt(Hz)), `qb` its bias random walk
+//! (m/s^3/sqrt(Hz)) and `sigma` the fix's standard deviation (m). `K` is the runtime's
+//! `(kp, kv, kb)`, `sqrt(S)` its gate unit.
 //!
 //! Attitude: the complementary filter's crossover `k_P` is where the gyro's integrated noise
 //! and the accelerometer's direction noise have equal density (`sigma_gyro / sigma_tilt`, with
@@ -45,64 +48,72 @@ pub struct SteadyState {
     pub kp: f64,
     /// Velocity gain, 1/s.
     pub kv: f64,
+    /// Accelerometer-bias gain, 1/s^2.
+    pub kb: f64,
     /// Standard deviation of the innovation, m.
     pub innovation_sigma: f64,
-    /// Covariance of `(p, v)` just after a fix, m^2, m^2/s, m^2/s^2.
-    pub posterior: [[f64; 2]; 2],
+    /// Covariance of `(p, v, b)` just after a fix.
+    pub posterior: [[f64; 3]; 3],
 }
 
-/// The steady-state filter of one axis.
+/// The steady-state filter of one axis on `(p, v, b)`: `accel_noise_density` (m/s^2/sqrt(Hz))
+/// drives the velocity, `bias_walk_density` (m/s^3/sqrt(Hz), > 0) the accelerometer bias,
+/// `fix_sigma_m` is the measurement's standard deviation and `fix_period_s` its period.
 pub fn axis_gains(
     accel_noise_density: f64,
+    bias_walk_density: f64,
     fix_sigma_m: f64,
     fix_period_s: f64,
 ) -> Result<SteadyState, GainError> {
-    let (q, r, t) = (accel_noise_density, fix_sigma_m, fix_period_s);
-    if ![q, r, t].iter().all(|x| x.is_finite() && *x > 0.0) {
+    use nalgebra::{Matrix3, RowVector3, Vector3};
+    let (q, qb, r, t) = (
+        accel_noise_density,
+        bias_walk_density,
+        fix_sigma_m,
+        fix_period_s,
+    );
+    if ![q, qb, r, t].iter().all(|x| x.is_finite() && *x > 0.0) {
         return Err(GainError::NotPositive);
     }
-    let q2 = q * q;
-    let qm = [
-        [q2 * t * t * t / 3.0, q2 * t * t / 2.0],
-        [q2 * t * t / 2.0, q2 * t],
-    ];
+    let f = Matrix3::new(1.0, t, -t * t / 2.0, 0.0, 1.0, -t, 0.0, 0.0, 1.0);
+    let (t2, t3, t4, t5) = (t * t, t * t * t, t.powi(4), t.powi(5));
+    let accel = Matrix3::new(t3 / 3.0, t2 / 2.0, 0.0, t2 / 2.0, t, 0.0, 0.0, 0.0, 0.0) * (q * q);
+    let bias = Matrix3::new(
+        t5 / 20.0,
+        t4 / 8.0,
+        -t3 / 6.0,
+        t4 / 8.0,
+        t3 / 3.0,
+        -t2 / 2.0,
+        -t3 / 6.0,
+        -t2 / 2.0,
+        t,
+    ) * (qb * qb);
+    let qm = accel + bias;
+    let h = RowVector3::new(1.0, 0.0, 0.0);
     let rr = r * r;
     // P is the prior covariance at a fix.
     let mut p = qm;
     for _ in 0..RICCATI_MAX_ITERATIONS {
-        let s = p[0][0] + rr;
-        let k = [p[0][0] / s, p[1][0] / s];
-        // Posterior: (I - K H) P.
-        let post = [
-            [p[0][0] - k[0] * p[0][0], p[0][1] - k[0] * p[0][1]],
-            [p[1][0] - k[1] * p[0][0], p[1][1] - k[1] * p[0][1]],
-        ];
-        // F post F^T + Q.
-        let a = post[0][0] + t * (post[1][0] + post[0][1]) + t * t * post[1][1];
-        let b = post[0][1] + t * post[1][1];
-        let c = post[1][0] + t * post[1][1];
-        let d = post[1][1];
-        let next = [[a + qm[0][0], b + qm[0][1]], [c + qm[1][0], d + qm[1][1]]];
-        let change = (0..2)
-            .flat_map(|i| (0..2).map(move |j| (i, j)))
-            .map(|(i, j)| (next[i][j] - p[i][j]).abs() / next[i][j].abs().max(f64::MIN_POSITIVE))
-            .fold(0.0, f64::max);
+        let s = p[(0, 0)] + rr;
+        let k: Vector3<f64> = p.column(0) / s;
+        let post = p - k * (h * p);
+        let next = f * post * f.transpose() + qm;
+        let change = (next - p).abs().max() / next.abs().max().max(f64::MIN_POSITIVE);
         p = next;
         if !change.is_finite() {
             return Err(GainError::NoConvergence);
         }
         if change < RICCATI_TOLERANCE {
-            let s = p[0][0] + rr;
-            let (kp, kv) = (p[0][0] / s, p[1][0] / s);
-            let posterior = [
-                [p[0][0] - kp * p[0][0], p[0][1] - kp * p[0][1]],
-                [p[1][0] - kv * p[0][0], p[1][1] - kv * p[0][1]],
-            ];
+            let s = p[(0, 0)] + rr;
+            let k: Vector3<f64> = p.column(0) / s;
+            let post = p - k * (h * p);
             return Ok(SteadyState {
-                kp,
-                kv,
+                kp: k[0],
+                kv: k[1],
+                kb: k[2],
                 innovation_sigma: s.sqrt(),
-                posterior,
+                posterior: std::array::from_fn(|i| std::array::from_fn(|j| post[(i, j)])),
             });
         }
     }
@@ -112,13 +123,20 @@ pub fn axis_gains(
 /// [`axis_gains`] rounded for the runtime.
 pub fn runtime_axis_gains(
     accel_noise_density: f64,
+    bias_walk_density: f64,
     fix_sigma_m: f64,
     fix_period_s: f64,
 ) -> Result<AxisGains, GainError> {
-    let s = axis_gains(accel_noise_density, fix_sigma_m, fix_period_s)?;
+    let s = axis_gains(
+        accel_noise_density,
+        bias_walk_density,
+        fix_sigma_m,
+        fix_period_s,
+    )?;
     Ok(AxisGains {
         kp: s.kp as f32,
         kv: s.kv as f32,
+        kb: s.kb as f32,
         innovation_sigma: s.innovation_sigma as f32,
     })
 }
@@ -162,42 +180,36 @@ mod tests {
 
     #[test]
     fn the_gain_is_the_fixed_point_of_the_riccati_equation() {
-        let SteadyState {
-            kp,
-            kv,
-            innovation_sigma: s,
-            ..
-        } = axis_gains(0.05, 0.5, 0.1).expect("converges");
-        assert!(kp > 0.0 && kp < 1.0 && kv > 0.0, "{kp} {kv}");
+        let st = axis_gains(0.05, 0.001, 0.5, 0.1).expect("converges");
+        assert!(st.kp > 0.0 && st.kp < 1.0 && st.kv > 0.0, "{st:?}");
+        // The bias state pulls the opposite way to the velocity (it is subtracted).
+        assert!(st.kb < 0.0, "{st:?}");
         // A more precise fix is trusted more.
-        let precise = axis_gains(0.05, 0.05, 0.1).expect("converges");
-        let (kp2, s2) = (precise.kp, precise.innovation_sigma);
-        assert!(kp2 > kp && s2 < s);
-        // The innovation is at least the fix noise.
-        assert!(s >= 0.5);
+        let precise = axis_gains(0.05, 0.001, 0.05, 0.1).expect("converges");
+        assert!(precise.kp > st.kp && precise.innovation_sigma < st.innovation_sigma);
+        assert!(st.innovation_sigma >= 0.5);
         // The closed loop (I - K H) F is stable.
         let t = 0.1;
-        let (a, b, c, d) = ((1.0 - kp), (1.0 - kp) * t, -kv, 1.0 - kv * t);
-        let (tr, det): (f64, f64) = (a + d, a * d - b * c);
-        let disc = tr * tr / 4.0 - det;
-        let radius = if disc < 0.0 {
-            det.sqrt()
-        } else {
-            tr.abs() / 2.0 + disc.sqrt()
-        };
+        let f = nalgebra::Matrix3::new(1.0, t, -t * t / 2.0, 0.0, 1.0, -t, 0.0, 0.0, 1.0);
+        let k = nalgebra::Vector3::new(st.kp, st.kv, st.kb);
+        let h = nalgebra::RowVector3::new(1.0, 0.0, 0.0);
+        let a = (nalgebra::Matrix3::identity() - k * h) * f;
+        let radius =
+            crate::numerics::eigenvalues(&nalgebra::DMatrix::from_fn(3, 3, |i, j| a[(i, j)]))
+                .expect("eigenvalues")[0]
+                .norm();
         assert!(radius < 1.0, "spectral radius {radius}");
     }
 
     #[test]
     fn bad_noise_figures_are_refused() {
-        assert_eq!(
-            axis_gains(0.0, 0.5, 0.1).err(),
-            Some(GainError::NotPositive)
-        );
-        assert_eq!(
-            axis_gains(0.05, f64::NAN, 0.1).err(),
-            Some(GainError::NotPositive)
-        );
+        for (q, qb, r, t) in [
+            (0.0, 1e-3, 0.5, 0.1),
+            (0.05, 1e-3, f64::NAN, 0.1),
+            (0.05, 0.0, 0.5, 0.1),
+        ] {
+            assert_eq!(axis_gains(q, qb, r, t).err(), Some(GainError::NotPositive));
+        }
         assert!(attitude_gains(-1.0, 0.1, 0.0, 9.8).is_err());
     }
 

@@ -1,8 +1,8 @@
 //! The position filter the vehicle runs (`rotorgen_runtime::estimation::position`, f32) with
 //! the gains `synth::estimation` computes, against the truth: its errors must be consistent
-//! with the covariance the gains were designed for (normalised estimation error squared within
-//! the 95 % chi-square bound on at least 90 % of the samples), and the f32 run must agree with
-//! the f64 steady-state prediction of its error.
+//! with the covariance the gains were designed for (normalised estimation error squared of
+//! position, velocity and accelerometer bias within the 95 % chi-square bound on at least 90 %
+//! of the samples), without an inflated covariance (the RMS error near the predicted one).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -11,17 +11,18 @@ use rotorgen_runtime::estimation::position::{FixOutcome, PositionFilter, Positio
 use synth::estimation::{axis_gains, runtime_axis_gains};
 
 const G: f64 = 9.80665;
-/// 95 % bound of a chi-square with two degrees of freedom.
-const CHI2_2_95: f64 = 5.991;
+/// 95 % bound of a chi-square with three degrees of freedom.
+const CHI2_3_95: f64 = 7.815;
 
 #[test]
 fn the_position_filters_errors_match_its_designed_covariance() {
     let (imu_dt, fix_period, latency): (f64, f64, f64) = (0.001, 0.1, 0.05);
     let accel_sigma: f64 = 0.05; // per IMU sample, m/s^2
     let density = accel_sigma * imu_dt.sqrt();
+    let bias_walk = 0.002; // m/s^3/sqrt(Hz)
     let fix_sigma = 0.5;
-    let steady = axis_gains(density, fix_sigma, fix_period).expect("gains");
-    let axis = runtime_axis_gains(density, fix_sigma, fix_period).expect("gains");
+    let steady = axis_gains(density, bias_walk, fix_sigma, fix_period).expect("gains");
+    let axis = runtime_axis_gains(density, bias_walk, fix_sigma, fix_period).expect("gains");
     let gains = PositionGains {
         horizontal: axis,
         vertical: axis,
@@ -32,59 +33,69 @@ fn the_position_filters_errors_match_its_designed_covariance() {
     };
     // The covariance when the estimate is compared: the posterior at the fix's time, predicted
     // over the latency (the fix corrected the past and the present was predicted from it).
-    let post = steady.posterior;
+    let f = nalgebra::Matrix3::new(
+        1.0,
+        latency,
+        -latency * latency / 2.0,
+        0.0,
+        1.0,
+        -latency,
+        0.0,
+        0.0,
+        1.0,
+    );
+    let post = nalgebra::Matrix3::from_fn(|i, j| steady.posterior[i][j]);
     let (l, q2) = (latency, density * density);
-    let p = [
-        [
-            post[0][0] + l * (post[0][1] + post[1][0]) + l * l * post[1][1] + q2 * l * l * l / 3.0,
-            post[0][1] + l * post[1][1] + q2 * l * l / 2.0,
-        ],
-        [
-            post[1][0] + l * post[1][1] + q2 * l * l / 2.0,
-            post[1][1] + q2 * l,
-        ],
-    ];
-    let det = p[0][0] * p[1][1] - p[0][1] * p[1][0];
-    let inverse = [
-        [p[1][1] / det, -p[0][1] / det],
-        [-p[1][0] / det, p[0][0] / det],
-    ];
+    let process = nalgebra::Matrix3::new(
+        l * l * l / 3.0,
+        l * l / 2.0,
+        0.0,
+        l * l / 2.0,
+        l,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ) * q2;
+    let p = f * post * f.transpose() + process;
+    let inverse = p.try_inverse().expect("positive definite");
     let (mut within, mut samples) = (0usize, 0usize);
     let mut squared_position_error = 0.0;
     for run in 0..20u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(run);
         let accel_noise = Normal::new(0.0, accel_sigma).expect("normal");
         let fix_noise = Normal::new(0.0, fix_sigma).expect("normal");
-        let mut f = PositionFilter::new();
-        // Truth: a random walk in acceleration the filter does not know, kept small.
-        let (mut pos, mut vel) = ([0.0f64; 3], [0.0f64; 3]);
-        let mut history: Vec<[f64; 6]> = Vec::new();
+        let walk = Normal::new(0.0, bias_walk * imu_dt.sqrt()).expect("normal");
+        let mut filter = PositionFilter::new();
+        // Truth: at rest at a random place, with an accelerometer bias that wanders.
+        let start: [f64; 3] = std::array::from_fn(|_| 10.0 * fix_noise.sample(&mut rng));
+        let mut bias: [f64; 3] = std::array::from_fn(|_| 0.1 * fix_noise.sample(&mut rng));
         let steps = (60.0 / imu_dt) as usize;
-        let delay = (latency / imu_dt) as usize;
+        let every = (fix_period / imu_dt).round() as usize;
+        let delay = (latency / imu_dt).round() as usize;
         for k in 1..=steps {
-            let true_accel: [f64; 3] = std::array::from_fn(|_| accel_noise.sample(&mut rng));
-            for i in 0..3 {
-                pos[i] += vel[i] * imu_dt + 0.5 * true_accel[i] * imu_dt * imu_dt;
-                vel[i] += true_accel[i] * imu_dt;
+            for b in bias.iter_mut() {
+                *b += walk.sample(&mut rng);
             }
-            history.push([pos[0], pos[1], pos[2], vel[0], vel[1], vel[2]]);
-            // The accelerometer measures the true specific force; its noise is the process
-            // noise the filter was designed for (the truth's acceleration here).
-            let force = [0.0f32, 0.0, -G as f32];
-            assert!(f.predict(&gains, &force, imu_dt as f32));
-            if k % (fix_period / imu_dt) as usize == 0 && k > delay {
-                let then = history[k - 1 - delay];
+            let force: [f32; 3] = std::array::from_fn(|i| {
+                (bias[i] + accel_noise.sample(&mut rng) - if i == 2 { G } else { 0.0 }) as f32
+            });
+            assert!(filter.predict(&gains, &force, imu_dt as f32));
+            if k % every == 0 && k > delay {
                 let fix: [f32; 3] =
-                    std::array::from_fn(|i| (then[i] + fix_noise.sample(&mut rng)) as f32);
-                let outcome = f.update_position(&gains, &fix, latency as f32);
+                    std::array::from_fn(|i| (start[i] + fix_noise.sample(&mut rng)) as f32);
+                let outcome = filter.update_position(&gains, &fix, latency as f32);
                 assert_eq!(outcome, FixOutcome::Accepted, "run {run}, step {k}");
-                if k as f64 * imu_dt > 10.0 {
-                    let (ep, ev) = (f.position(), f.velocity());
+                if k as f64 * imu_dt > 30.0 {
+                    let (ep, ev, eb) = (filter.position(), filter.velocity(), filter.accel_bias());
                     for i in 0..3 {
-                        let e = [ep[i] as f64 - pos[i], ev[i] as f64 - vel[i]];
-                        let nees = e[0] * (inverse[0][0] * e[0] + inverse[0][1] * e[1])
-                            + e[1] * (inverse[1][0] * e[0] + inverse[1][1] * e[1]);
-                        within += usize::from(nees <= CHI2_2_95);
+                        let e = nalgebra::Vector3::new(
+                            ep[i] as f64 - start[i],
+                            ev[i] as f64,
+                            eb[i] as f64 - bias[i],
+                        );
+                        let nees = (e.transpose() * inverse * e)[(0, 0)];
+                        within += usize::from(nees <= CHI2_3_95);
                         samples += 1;
                         squared_position_error += e[0] * e[0];
                     }
@@ -94,12 +105,14 @@ fn the_position_filters_errors_match_its_designed_covariance() {
     }
     let fraction = within as f64 / samples as f64;
     let rms = (squared_position_error / samples as f64).sqrt();
+    let predicted = p[(0, 0)].sqrt();
     eprintln!(
-        "NEES within 95 %: {:.1} % of {samples}; position rms {rms:.4} m, predicted {:.4} m; gains kp {:.4}, kv {:.4} 1/s",
+        "NEES within 95 %: {:.1} % of {samples}; position rms {rms:.4} m, predicted {predicted:.4} m; \
+         gains kp {:.4}, kv {:.4} 1/s, kb {:.5} 1/s^2",
         100.0 * fraction,
-        p[0][0].sqrt(),
         steady.kp,
-        steady.kv
+        steady.kv,
+        steady.kb
     );
     assert!(
         fraction >= 0.9,
@@ -107,7 +120,6 @@ fn the_position_filters_errors_match_its_designed_covariance() {
         100.0 * fraction
     );
     // And not absurdly pessimistic: the covariance is not inflated to pass.
-    let predicted = p[0][0].sqrt();
     assert!(
         rms > 0.5 * predicted && rms < 2.0 * predicted,
         "rms {rms} m, predicted {predicted} m"

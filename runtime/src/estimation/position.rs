@@ -1,7 +1,9 @@
 //! Position and velocity from the accelerometer and a slow, late position source: per world
-//! axis a fixed-gain Kalman filter on (position, velocity), predicted at the IMU rate with the
-//! specific force rotated into NED and gravity added back, corrected by fixes that arrive
-//! `age` seconds after they were taken.
+//! axis a fixed-gain Kalman filter on (position, velocity, accelerometer bias), predicted at the
+//! IMU rate with the specific force rotated into NED, gravity added back and the bias estimate
+//! removed, corrected by fixes that arrive `age` seconds after they were taken. (The bias is
+//! the world-axis bias of the rotated specific force: a body-frame accelerometer bias seen
+//! through a slowly changing attitude.)
 //!
 //! Latency: the filter keeps a fixed-size history of its own past estimates. A fix is compared
 //! with the estimate at the time it was taken (the innovation a filter running at that time
@@ -20,13 +22,15 @@ use crate::control::rotation::{Vec3, all_finite};
 /// entries, 0.64 s of latency.
 pub const HISTORY: usize = 64;
 
-/// Steady-state gains of one axis for one measurement: `x += K e` with `K = [kp, kv]`.
+/// Steady-state gains of one axis for one measurement: `x += K e` with `K = [kp, kv, kb]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisGains {
     /// Position gain (dimensionless).
     pub kp: f32,
     /// Velocity gain, 1/s.
     pub kv: f32,
+    /// Accelerometer-bias gain, 1/s^2 (0 leaves the bias alone).
+    pub kb: f32,
     /// Standard deviation of the steady-state innovation, m: the gate's unit.
     pub innovation_sigma: f32,
 }
@@ -99,11 +103,19 @@ const EMPTY: Entry = Entry {
     velocity: [0.0; 3],
 };
 
+/// A correction of (position, velocity, bias) made at some time.
+struct Correction {
+    dp: Vec3,
+    dv: Vec3,
+    db: Vec3,
+}
+
 /// The position filter's state. Fixed size, no heap.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PositionFilter {
     position: Vec3,
     velocity: Vec3,
+    bias: Vec3,
     time: f32,
     next_entry: f32,
     history: [Entry; HISTORY],
@@ -124,6 +136,7 @@ impl PositionFilter {
         Self {
             position: [0.0; 3],
             velocity: [0.0; 3],
+            bias: [0.0; 3],
             time: 0.0,
             next_entry: 0.0,
             history: [EMPTY; HISTORY],
@@ -148,6 +161,11 @@ impl PositionFilter {
         self.velocity
     }
 
+    /// The accelerometer-bias estimate, world NED, m/s^2.
+    pub fn accel_bias(&self) -> Vec3 {
+        self.bias
+    }
+
     /// What the estimate rests on.
     pub fn status(&self) -> PositionStatus {
         self.status
@@ -161,7 +179,11 @@ impl PositionFilter {
             self.status.invalid = self.status.invalid.saturating_add(1);
             return false;
         }
-        let accel = [force_ned[0], force_ned[1], force_ned[2] + gains.gravity];
+        let accel = [
+            force_ned[0] - self.bias[0],
+            force_ned[1] - self.bias[1],
+            force_ned[2] + gains.gravity - self.bias[2],
+        ];
         for ((p, v), a) in self
             .position
             .iter_mut()
@@ -218,6 +240,25 @@ impl PositionFilter {
                 gains.vertical
             }
         };
+        if !self.status.aided {
+            // The first fix places the filter: its innovation is where the vehicle started,
+            // not an error of the estimate, so it is taken whole (and not gated).
+            let dp = [
+                fix[0] - then.position[0],
+                fix[1] - then.position[1],
+                fix[2] - then.position[2],
+            ];
+            let c = Correction {
+                dp,
+                dv: [0.0; 3],
+                db: [0.0; 3],
+            };
+            self.apply(&c, then.time, since);
+            self.status.aided = true;
+            self.status.since_fix_s = 0.0;
+            self.status.accepted = self.status.accepted.saturating_add(1);
+            return FixOutcome::Accepted;
+        }
         let mut innovation = [0.0; 3];
         for (k, (e, (f, p))) in innovation
             .iter_mut()
@@ -230,18 +271,20 @@ impl PositionFilter {
                 return FixOutcome::Gated;
             }
         }
-        let mut dp = [0.0; 3];
-        let mut dv = [0.0; 3];
-        for (k, ((e, p), v)) in innovation
-            .iter()
-            .zip(dp.iter_mut())
-            .zip(dv.iter_mut())
-            .enumerate()
-        {
-            *p = axis(k).kp * e;
-            *v = axis(k).kv * e;
+        let mut c = Correction {
+            dp: [0.0; 3],
+            dv: [0.0; 3],
+            db: [0.0; 3],
+        };
+        for (k, e) in innovation.iter().enumerate() {
+            if let (Some(p), Some(v), Some(b)) = (c.dp.get_mut(k), c.dv.get_mut(k), c.db.get_mut(k))
+            {
+                *p = axis(k).kp * e;
+                *v = axis(k).kv * e;
+                *b = axis(k).kb * e;
+            }
         }
-        self.apply(&dp, &dv, then.time, since);
+        self.apply(&c, then.time, since);
         self.status.aided = true;
         self.status.since_fix_s = 0.0;
         self.status.accepted = self.status.accepted.saturating_add(1);
@@ -260,9 +303,12 @@ impl PositionFilter {
             self.status.gated = self.status.gated.saturating_add(1);
             return false;
         }
-        let dp = [0.0, 0.0, gains.baro.kp * e];
-        let dv = [0.0, 0.0, gains.baro.kv * e];
-        self.apply(&dp, &dv, self.time, 0.0);
+        let c = Correction {
+            dp: [0.0, 0.0, gains.baro.kp * e],
+            dv: [0.0, 0.0, gains.baro.kv * e],
+            db: [0.0, 0.0, gains.baro.kb * e],
+        };
+        self.apply(&c, self.time, 0.0);
         true
     }
 
@@ -276,28 +322,26 @@ impl PositionFilter {
     }
 
     /// Adds a correction made at `at` (`since` seconds ago) to the present and to every
-    /// history entry after it: position by `dp + dv (t - at)`, velocity by `dv`.
-    fn apply(&mut self, dp: &Vec3, dv: &Vec3, at: f32, since: f32) {
-        for ((p, v), (a, b)) in self
-            .position
-            .iter_mut()
-            .zip(self.velocity.iter_mut())
-            .zip(dp.iter().zip(dv))
-        {
-            *p += a + b * since;
-            *v += b;
+    /// history entry after it, propagated by the model: after `t` seconds position by
+    /// `dp + dv t - db t^2 / 2`, velocity by `dv - db t`; the bias by `db`.
+    fn apply(&mut self, c: &Correction, at: f32, since: f32) {
+        let shift = |p: &mut Vec3, v: &mut Vec3, t: f32| {
+            for (((p, v), a), (b, d)) in p
+                .iter_mut()
+                .zip(v.iter_mut())
+                .zip(&c.dp)
+                .zip(c.dv.iter().zip(&c.db))
+            {
+                *p += a + b * t - 0.5 * d * t * t;
+                *v += b - d * t;
+            }
+        };
+        shift(&mut self.position, &mut self.velocity, since);
+        for (b, d) in self.bias.iter_mut().zip(&c.db) {
+            *b += d;
         }
         for e in self.history.iter_mut().filter(|e| e.time >= at) {
-            let after = e.time - at;
-            for ((p, v), (a, b)) in e
-                .position
-                .iter_mut()
-                .zip(e.velocity.iter_mut())
-                .zip(dp.iter().zip(dv))
-            {
-                *p += a + b * after;
-                *v += b;
-            }
+            shift(&mut e.position, &mut e.velocity, e.time - at);
         }
     }
 }
@@ -315,6 +359,7 @@ mod tests {
         let axis = AxisGains {
             kp: 0.1,
             kv: 0.2,
+            kb: 0.0,
             innovation_sigma: 0.6,
         };
         PositionGains {
@@ -323,6 +368,7 @@ mod tests {
             baro: AxisGains {
                 kp: 0.02,
                 kv: 0.02,
+                kb: 0.0,
                 innovation_sigma: 0.6,
             },
             gate_sigma: 5.0,
@@ -431,6 +477,12 @@ mod tests {
         for _ in 0..100 {
             f.predict(&g, &[0.0, 0.0, -G], 0.001);
         }
+        // The first fix places the filter, whole.
+        assert_eq!(
+            f.update_position(&g, &[3.0, -2.0, -1.0], 0.0),
+            FixOutcome::Accepted
+        );
+        assert_eq!(f.position(), [3.0, -2.0, -1.0]);
         let before = (f.position(), f.velocity());
         assert_eq!(
             f.update_position(&g, &[100.0, 0.0, 0.0], 0.0),
@@ -446,7 +498,7 @@ mod tests {
         assert!(!f.update_baro(&g, f32::NAN));
         assert_eq!((f.position(), f.velocity()), before);
         let s = f.status();
-        assert_eq!((s.gated, s.invalid, s.accepted, s.aided), (2, 4, 0, false));
+        assert_eq!((s.gated, s.invalid, s.accepted, s.aided), (2, 4, 1, true));
     }
 
     #[test]
