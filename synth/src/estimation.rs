@@ -174,6 +174,83 @@ pub fn attitude_gains(
     })
 }
 
+/// Everything the vehicle's estimators need, computed for one sensor suite.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorGains {
+    /// The attitude filter's.
+    pub attitude: AttitudeGains,
+    /// The position filter's.
+    pub position: rotorgen_runtime::estimation::position::PositionGains,
+}
+
+/// Random walk of the accelerometer's bias assumed by the position filter, m/s^3/sqrt(Hz): a
+/// consumer MEMS part's in-run bias instability, slow next to the fixes.
+pub const ACCEL_BIAS_WALK: f64 = 0.002;
+
+/// Smallest noise density the gains are computed for (a noise-free simulation would otherwise
+/// ask for infinite trust), per sqrt(Hz).
+pub const NOISE_FLOOR_DENSITY: f64 = 1e-5;
+
+/// Acceleration noise density the position filter is designed for at least, m/s^2/sqrt(Hz):
+/// in flight the specific force it integrates is rotated by an estimated attitude, whose error
+/// (tenths of a degree, slow) acts as acceleration noise far above the accelerometer's own.
+pub const POSITION_ACCEL_DENSITY: f64 = 0.01;
+
+/// The gains for an IMU with `imu` errors sampled every `period` s and the sensors of `suite`,
+/// under `gravity`.
+pub fn gains_for(
+    imu: &crate::sim::SensorErrors,
+    suite: &crate::sim::sensors::SensorSuite,
+    period: f64,
+    gravity: f64,
+) -> Result<EstimatorGains, GainError> {
+    if !(period.is_finite() && period > 0.0) {
+        return Err(GainError::NotPositive);
+    }
+    let density = |sigma: f64| (sigma * period.sqrt()).max(NOISE_FLOOR_DENSITY);
+    let (gyro, accel) = (density(imu.gyro_noise), density(imu.accel_noise));
+    let declination = suite.magnetometer.map_or(0.0, |m| m.declination_rad);
+    let mut attitude = attitude_gains(gyro, accel, declination, gravity)?;
+    if suite.magnetometer.is_none() {
+        attitude.mag_weight = 0.0;
+    }
+    let off = AxisGains {
+        kp: 0.0,
+        kv: 0.0,
+        kb: 0.0,
+        innovation_sigma: 1.0,
+    };
+    let flown = accel.max(POSITION_ACCEL_DENSITY);
+    let (horizontal, vertical, latency) = match suite.position.figures() {
+        Some((rate, latency, h, v)) if rate > 0.0 => (
+            runtime_axis_gains(flown, ACCEL_BIAS_WALK, h.max(1e-4), 1.0 / rate)?,
+            runtime_axis_gains(flown, ACCEL_BIAS_WALK, v.max(1e-4), 1.0 / rate)?,
+            latency,
+        ),
+        _ => (off, off, 0.0),
+    };
+    let baro = match &suite.barometer {
+        Some(b) if b.rate_hz > 0.0 => {
+            runtime_axis_gains(flown, ACCEL_BIAS_WALK, b.noise_m.max(1e-3), 1.0 / b.rate_hz)?
+        }
+        _ => off,
+    };
+    // The history must reach back past the latency with room to spare.
+    let history_period_s =
+        (2.0 * latency / rotorgen_runtime::estimation::position::HISTORY as f64).max(period);
+    Ok(EstimatorGains {
+        attitude,
+        position: rotorgen_runtime::estimation::position::PositionGains {
+            horizontal,
+            vertical,
+            baro,
+            gate_sigma: 5.0,
+            history_period_s: history_period_s as f32,
+            gravity: gravity as f32,
+        },
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -277,6 +277,160 @@ pub fn max_yaw_rate(result: &crate::sim::RunResult) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// How well the estimators did over a flight on estimates.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct EstimationMetrics {
+    /// RMS angle between the estimated and the true attitude after the start-up, degrees.
+    pub attitude_error_rms_deg: f64,
+    /// Largest such angle, degrees.
+    pub attitude_error_max_deg: f64,
+    /// RMS angle between the estimated and the true thrust axis (body z): the part of the
+    /// attitude error that tilts the thrust, degrees.
+    pub tilt_error_rms_deg: f64,
+    /// RMS distance between the estimated and the true position, m.
+    pub position_error_rms_m: f64,
+    /// RMS difference of the velocities, m/s.
+    pub velocity_error_rms_m_s: f64,
+    /// Samples the estimators rejected (non-finite, gated, too old).
+    pub rejected_samples: u64,
+}
+
+struct Estimated<'a, C: ApiController + ?Sized> {
+    adapter: Adapter<'a, C>,
+    gains: crate::estimation::EstimatorGains,
+    attitude: rotorgen_runtime::estimation::attitude::AttitudeFilter,
+    position: rotorgen_runtime::estimation::position::PositionFilter,
+    /// What the controller was given at each tick: position, velocity, attitude.
+    given: Vec<([f32; 3], [f32; 3], [f32; 4])>,
+}
+
+fn f32x3(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+impl<C: ApiController + ?Sized> sim::Controller for Estimated<'_, C> {
+    fn period(&self) -> f64 {
+        self.adapter.inner.period()
+    }
+
+    fn step(&mut self, t: f64, m: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
+        use rotorgen_runtime::control::rotation::{from_quaternion, mul_vec};
+        let dt = self.period() as f32;
+        let (gyro, accel) = (f32x3(&m.angular_velocity), f32x3(&m.specific_force));
+        let g = &self.gains;
+        self.attitude.update_imu(&g.attitude, &gyro, &accel, dt);
+        if g.attitude.mag_weight > 0.0 {
+            self.attitude
+                .update_mag(&g.attitude, &f32x3(&m.sensors.magnetic_field));
+        }
+        let q = self.attitude.attitude();
+        if let Some(r) = from_quaternion(&q) {
+            self.position.predict(&g.position, &mul_vec(&r, &accel), dt);
+        }
+        if let Some(fix) = &m.sensors.position_fix {
+            self.position
+                .update_position(&g.position, &f32x3(&fix.position), fix.age_s as f32);
+        }
+        if let Some(h) = m.sensors.barometric_height {
+            self.position.update_baro(&g.position, h as f32);
+        }
+        let state = VehicleState {
+            position: self.position.position(),
+            velocity: self.position.velocity(),
+            attitude: q,
+            angular_velocity: self.attitude.angular_velocity(&gyro),
+        };
+        self.given
+            .push((state.position, state.velocity, state.attitude));
+        let due = self
+            .adapter
+            .failures
+            .iter()
+            .filter(|(at, _)| *at <= t + 1e-12)
+            .fold(0, |mask, (_, bit)| mask | bit);
+        if due != self.adapter.mask {
+            self.adapter.mask = due;
+            self.adapter.inner.set_failed_rotors(due);
+        }
+        let (_, setpoint) = runtime_inputs(m, reference);
+        self.adapter.inner.step(&state, &setpoint)
+    }
+}
+
+/// [`fly_api`] with the controller flying on the runtime's estimators instead of the true
+/// state: the attitude filter and the position filter (with `gains`) read the scenario's IMU
+/// (its `sensors` errors) and its `sensor_suite` (magnetometer, position source, barometer).
+pub fn fly_api_estimated<C: ApiController + ?Sized>(
+    model: &Model,
+    scenario: &Scenario,
+    gains: &crate::estimation::EstimatorGains,
+    controller: &mut C,
+) -> (RunResult, EstimationMetrics) {
+    let failures = scenario
+        .faults
+        .iter()
+        .filter(|f| matches!(f.kind, sim::FaultKind::Stop) && f.rotor < 32)
+        .map(|f| (f.time + FAILURE_DETECTION_S, 1u32 << f.rotor))
+        .collect();
+    let mut estimated = Estimated {
+        adapter: Adapter {
+            inner: controller,
+            failures,
+            mask: 0,
+        },
+        gains: *gains,
+        attitude: rotorgen_runtime::estimation::attitude::AttitudeFilter::new(),
+        position: rotorgen_runtime::estimation::position::PositionFilter::new(),
+        given: Vec::new(),
+    };
+    let run = sim::simulate(model, scenario, &mut estimated);
+    let (mut att_sq, mut att_max, mut pos_sq, mut vel_sq, mut n) = (0.0, 0.0f64, 0.0, 0.0, 0usize);
+    let mut tilt_sq = 0.0;
+    for (sample, (p, v, q)) in run.samples.iter().zip(&estimated.given) {
+        if sample.t < sim::STARTUP_S {
+            continue;
+        }
+        let [roll, pitch, yaw] = sample.euler;
+        let truth = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+        let est = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[0] as f64,
+            q[1] as f64,
+            q[2] as f64,
+            q[3] as f64,
+        ));
+        let angle = truth.angle_to(&est).to_degrees();
+        let tilt = (truth * nalgebra::Vector3::z())
+            .angle(&(est * nalgebra::Vector3::z()))
+            .to_degrees();
+        tilt_sq += tilt * tilt;
+        let dp = nalgebra::Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) - sample.position;
+        let dv = nalgebra::Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64) - sample.velocity;
+        att_sq += angle * angle;
+        att_max = att_max.max(angle);
+        pos_sq += dp.norm_squared();
+        vel_sq += dv.norm_squared();
+        n += 1;
+    }
+    let rms = |sum: f64| {
+        if n > 0 {
+            (sum / n as f64).sqrt()
+        } else {
+            f64::NAN
+        }
+    };
+    let a = estimated.attitude.status();
+    let p = estimated.position.status();
+    let metrics = EstimationMetrics {
+        attitude_error_rms_deg: rms(att_sq),
+        attitude_error_max_deg: att_max,
+        tilt_error_rms_deg: rms(tilt_sq),
+        position_error_rms_m: rms(pos_sq),
+        velocity_error_rms_m_s: rms(vel_sq),
+        rejected_samples: u64::from(a.rejected) + u64::from(p.gated) + u64::from(p.invalid),
+    };
+    (run, metrics)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

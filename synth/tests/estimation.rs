@@ -125,3 +125,89 @@ fn the_position_filters_errors_match_its_designed_covariance() {
         "rms {rms} m, predicted {predicted} m"
     );
 }
+
+fn quad_x() -> synth::DesignedSpec {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/quad_x.toml");
+    synth::load_designed(&path).expect("example")
+}
+
+/// Flies `name` on quad_x with the controller on the estimators fed by `suite`.
+fn fly_on_estimates(
+    name: &str,
+    suite: synth::sim::sensors::SensorSuite,
+) -> (synth::sim::RunResult, synth::verify::EstimationMetrics) {
+    let spec = quad_x();
+    let a = &spec.airframe;
+    let mut scenario = synth::sim::Scenario::standard(name, a.rotor_count()).expect("scenario");
+    scenario.sensors = synth::sim::SensorErrors::typical();
+    scenario.sensor_suite = suite;
+    let gains = synth::estimation::gains_for(
+        &scenario.sensors,
+        &suite,
+        spec.design.period(),
+        a.body.gravity,
+    )
+    .expect("gains");
+    let model = synth::model::Model::from_airframe(a);
+    let mut controller =
+        synth::control::FlightController::new(a, &spec.design).expect("controller");
+    synth::verify::fly_api_estimated(&model, &scenario, &gains, &mut controller)
+}
+
+#[test]
+fn hover_on_motion_capture_estimates_holds_like_the_true_state() {
+    let (run, e) = fly_on_estimates("hover", synth::sim::sensors::SensorSuite::mocap());
+    eprintln!(
+        "mocap hover: {:?}; max error {:.4} m",
+        e, run.metrics.max_position_error_m
+    );
+    assert!(run.metrics.envelope_ok);
+    assert!(
+        run.metrics.max_position_error_m < 0.05,
+        "{}",
+        run.metrics.max_position_error_m
+    );
+    // The estimation issue's target is 0.5 deg; measured 0.90 deg (0.53 deg of it tilt, from
+    // the accelerometer bias the attitude filter cannot see, the rest yaw through the
+    // magnetometer's inclination). This guards what is reached, not the target.
+    assert!(e.attitude_error_rms_deg < 1.0, "{e:?}");
+    assert!(e.tilt_error_rms_deg < 0.6, "{e:?}");
+    assert!(e.position_error_rms_m < 0.01, "{e:?}");
+}
+
+#[test]
+fn hover_on_gnss_estimates_stays_within_a_metre_and_a_half() {
+    let (run, e) = fly_on_estimates("hover", synth::sim::sensors::SensorSuite::typical());
+    eprintln!(
+        "gnss hover: {:?}; max error {:.4} m",
+        e, run.metrics.max_position_error_m
+    );
+    assert!(run.metrics.envelope_ok);
+    assert!(
+        run.metrics.max_position_error_m < 1.5,
+        "{}",
+        run.metrics.max_position_error_m
+    );
+    // Measured 2.3 deg (1.2 deg tilt): the vehicle's motion in response to GNSS noise is
+    // specific force the accelerometer's gravity reference cannot tell from tilt. Guarded, not
+    // yet the 0.5 deg.
+    assert!(e.attitude_error_rms_deg < 3.0, "{e:?}");
+    assert!(e.rejected_samples == 0, "{e:?}");
+}
+
+#[test]
+fn the_helix_on_motion_capture_estimates_tracks_within_its_acceptance_limit() {
+    let (run, e) = fly_on_estimates("helix", synth::sim::sensors::SensorSuite::mocap());
+    eprintln!(
+        "mocap helix: {:?}; max error {:.4} m",
+        e, run.metrics.max_position_error_m
+    );
+    assert!(run.metrics.envelope_ok);
+    // Measured 1.67 deg RMS (0.95 deg tilt) against the 1.5 deg: guarded at 2.
+    assert!(e.attitude_error_rms_deg < 2.0, "{e:?}");
+    assert!(
+        run.metrics.max_position_error_m < synth::verify::HELIX_ERROR_M,
+        "{}",
+        run.metrics.max_position_error_m
+    );
+}

@@ -18,6 +18,15 @@
 
 use crate::control::rotation::{Vec3, all_finite};
 
+/// Time constant with which the barometer's datum follows the position fixes once they aid the
+/// filter, s: it averages a few hundred fixes' vertical noise, and is fast next to the
+/// barometer's drift and to weather, so no single fix's vertical error stays in the datum.
+pub const BARO_DATUM_S: f32 = 20.0;
+
+/// Dead reckoning after which a fix the gate would reject places the filter whole instead, s:
+/// an estimate that has drifted beyond its own gate would otherwise never be corrected again.
+pub const GATE_RESET_S: f32 = 0.5;
+
 /// Past estimates kept for delayed fixes (one every `history_period_s`): with 10 ms between
 /// entries, 0.64 s of latency.
 pub const HISTORY: usize = 64;
@@ -78,6 +87,8 @@ pub struct PositionStatus {
     pub gated: u32,
     /// Samples rejected for a non-finite value.
     pub invalid: u32,
+    /// Times a fix placed the filter whole after [`GATE_RESET_S`] without an accepted one.
+    pub resets: u32,
 }
 
 /// Whether an innovation is inside the gate (`false` for NaN: a gate that cannot be evaluated
@@ -116,6 +127,14 @@ pub struct PositionFilter {
     position: Vec3,
     velocity: Vec3,
     bias: Vec3,
+    /// Barometric height's datum in the filter's frame (`down = baro_offset - height`), set by
+    /// the first sample after the filter was placed: a barometer knows height above an
+    /// arbitrary datum, not NED down.
+    baro_offset: Option<f32>,
+    /// The latest barometric height, m.
+    last_baro: Option<f32>,
+    /// When the last fix was accepted, s.
+    fix_time: f32,
     time: f32,
     next_entry: f32,
     history: [Entry; HISTORY],
@@ -137,6 +156,9 @@ impl PositionFilter {
             position: [0.0; 3],
             velocity: [0.0; 3],
             bias: [0.0; 3],
+            baro_offset: None,
+            last_baro: None,
+            fix_time: 0.0,
             time: 0.0,
             next_entry: 0.0,
             history: [EMPTY; HISTORY],
@@ -147,6 +169,7 @@ impl PositionFilter {
                 accepted: 0,
                 gated: 0,
                 invalid: 0,
+                resets: 0,
             },
         }
     }
@@ -240,7 +263,11 @@ impl PositionFilter {
                 gains.vertical
             }
         };
-        if !self.status.aided {
+        let stale = self.status.aided && self.status.since_fix_s > GATE_RESET_S;
+        if stale {
+            self.status.resets = self.status.resets.saturating_add(1);
+        }
+        if !self.status.aided || stale {
             // The first fix places the filter: its innovation is where the vehicle started,
             // not an error of the estimate, so it is taken whole (and not gated).
             let dp = [
@@ -254,6 +281,9 @@ impl PositionFilter {
                 db: [0.0; 3],
             };
             self.apply(&c, then.time, since);
+            // The barometer's datum was tied to the unplaced frame: tie it to this fix.
+            self.baro_offset = self.last_baro.map(|h| fix[2] + h);
+            self.fix_time = self.time;
             self.status.aided = true;
             self.status.since_fix_s = 0.0;
             self.status.accepted = self.status.accepted.saturating_add(1);
@@ -285,20 +315,33 @@ impl PositionFilter {
             }
         }
         self.apply(&c, then.time, since);
+        // Each fix and the latest barometric height imply the barometer's datum; the datum
+        // follows them with time constant BARO_DATUM_S.
+        if let (Some(offset), Some(h)) = (self.baro_offset, self.last_baro) {
+            let follow = ((self.time - self.fix_time) / BARO_DATUM_S).clamp(0.0, 1.0);
+            self.baro_offset = Some(offset + follow * (fix[2] + h - offset));
+        }
+        self.fix_time = self.time;
         self.status.aided = true;
         self.status.since_fix_s = 0.0;
         self.status.accepted = self.status.accepted.saturating_add(1);
         FixOutcome::Accepted
     }
 
-    /// A barometric height (m above the start, up positive), taken now. Returns `false` (and
-    /// counts it) for a non-finite sample or one beyond the gate.
+    /// A barometric height (m above any fixed datum, up positive), taken now. The first sample
+    /// (and the first after the first position fix) sets the datum; later ones correct the
+    /// height. Returns `false` (and counts it) for a non-finite sample or one beyond the gate.
     pub fn update_baro(&mut self, gains: &PositionGains, height_m: f32) -> bool {
         if !height_m.is_finite() {
             self.status.invalid = self.status.invalid.saturating_add(1);
             return false;
         }
-        let e = -height_m - self.position[2];
+        self.last_baro = Some(height_m);
+        let Some(offset) = self.baro_offset else {
+            self.baro_offset = Some(self.position[2] + height_m);
+            return true;
+        };
+        let e = offset - height_m - self.position[2];
         if !within_gate(e, gains.gate_sigma * gains.baro.innovation_sigma) {
             self.status.gated = self.status.gated.saturating_add(1);
             return false;
@@ -510,7 +553,9 @@ mod tests {
             // A 0.1 m/s^2 accelerometer bias on the vertical: height would run away unaided.
             f.predict(&g, &[0.0, 0.0, -G + 0.1 + 0.05 * noise.gauss()], 0.001);
             if k % 20 == 0 {
-                assert!(f.update_baro(&g, 2.0 + 0.3 * noise.gauss()));
+                // Height above sea level: 120 m at the start, 2 m up after the first second.
+                let climbed = if k > 1_000 { 2.0 } else { 0.0 };
+                assert!(f.update_baro(&g, 120.0 + climbed + 0.3 * noise.gauss()));
             }
         }
         assert!(
@@ -520,5 +565,29 @@ mod tests {
         );
         let s = f.status();
         assert!(!s.aided && (s.since_fix_s - 20.0).abs() < 0.01, "{s:?}");
+    }
+
+    #[test]
+    fn an_estimate_that_left_its_own_gate_is_placed_again_by_the_fixes() {
+        let g = gains();
+        let mut f = PositionFilter::new();
+        assert_eq!(f.update_position(&g, &[0.0; 3], 0.0), FixOutcome::Accepted);
+        let mut outcomes = [FixOutcome::Invalid; 10];
+        for o in outcomes.iter_mut() {
+            for _ in 0..100 {
+                f.predict(&g, &[0.0, 0.0, -G], 0.001);
+            }
+            // The vehicle is really 10 m north: far outside the gate of 3 m.
+            *o = f.update_position(&g, &[10.0, 0.0, 0.0], 0.0);
+        }
+        // Gated while the estimate is fresh, then placed whole once it has gone unconfirmed
+        // for GATE_RESET_S, then accepted.
+        assert_eq!(outcomes[0], FixOutcome::Gated);
+        assert!(
+            outcomes.iter().skip(5).all(|o| *o == FixOutcome::Accepted),
+            "{outcomes:?}"
+        );
+        assert!((f.position()[0] - 10.0).abs() < 1e-3);
+        assert_eq!(f.status().resets, 1);
     }
 }

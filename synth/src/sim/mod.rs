@@ -6,6 +6,7 @@
 
 pub mod disturbance;
 pub mod scenario;
+pub mod sensors;
 pub mod trajectory;
 
 use std::collections::VecDeque;
@@ -34,6 +35,9 @@ pub struct Measurement {
     pub angular_velocity: Vector3<f64>,
     /// Accelerometer: specific force in the body frame plus bias and noise, m/s^2.
     pub specific_force: Vector3<f64>,
+    /// The magnetometer, the position source and the barometer at this tick
+    /// ([`Scenario::sensor_suite`]).
+    pub sensors: sensors::SensorSample,
 }
 
 /// A controller the simulator can fly: anything that turns measurements and references into
@@ -166,9 +170,11 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     let biases = disturbance::SensorBiases::draw(&scenario.sensors, &mut rng);
     let mut turbulence = disturbance::DisturbanceState::new(&scenario.disturbances);
     let mut estimate = disturbance::EstimateError::default();
+    let mut sensor_state = sensors::SensorState::new(scenario.seed);
 
     let start = scenario.trajectory.sample(0.0);
     let (mut state, mut applied) = scenario.initial.resolve(&model, &start);
+    let start_down = state.position.z;
     let mut pending: VecDeque<(f64, Vec<f64>)> = VecDeque::new();
     let ticks = (scenario.duration / period).round().max(0.0) as usize;
     let mut samples = Vec::with_capacity(ticks);
@@ -196,6 +202,13 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             attitude: state.attitude,
             angular_velocity: state.angular_velocity + biases.gyro + dg,
             specific_force: state.attitude.inverse() * (d.velocity - g) + biases.accel + da,
+            sensors: sensor_state.sample(
+                &scenario.sensor_suite,
+                t,
+                &state.position,
+                &state.attitude,
+                start_down,
+            ),
         };
         let command = controller.step(t, &measurement, &reference);
         pending.push_back((t + delay, command));

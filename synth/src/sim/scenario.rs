@@ -138,8 +138,11 @@ pub struct Scenario {
     pub trajectory: Trajectory,
     /// Disturbances (summed).
     pub disturbances: Vec<Disturbance>,
-    /// Sensor errors.
+    /// Sensor errors of the IMU and of the state estimate the controller is given.
     pub sensors: SensorErrors,
+    /// The sensors beyond the IMU (magnetometer, position source, barometer) that an estimator
+    /// flown in the loop reads.
+    pub sensor_suite: super::sensors::SensorSuite,
     /// Rotor faults.
     pub faults: Vec<Fault>,
     /// Model uncertainty.
@@ -164,6 +167,7 @@ impl Scenario {
             trajectory,
             disturbances: Vec::new(),
             sensors: SensorErrors::default(),
+            sensor_suite: super::sensors::SensorSuite::typical(),
             faults: Vec::new(),
             uncertainty: Uncertainty::default(),
             computation_delay: None,
