@@ -77,12 +77,20 @@ struct Adapter<'a, C: ApiController + ?Sized> {
     mask: u32,
 }
 
-impl<C: ApiController + ?Sized> sim::Controller for Adapter<'_, C> {
-    fn period(&self) -> f64 {
-        self.inner.period()
-    }
+/// When each stopped rotor reaches the controller's failure mask: the scenario's stops,
+/// [`FAILURE_DETECTION_S`] after they happen.
+fn detected_failures(scenario: &Scenario) -> Vec<(f64, u32)> {
+    scenario
+        .faults
+        .iter()
+        .filter(|f| matches!(f.kind, sim::FaultKind::Stop) && f.rotor < 32)
+        .map(|f| (f.time + FAILURE_DETECTION_S, 1u32 << f.rotor))
+        .collect()
+}
 
-    fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
+impl<C: ApiController + ?Sized> Adapter<'_, C> {
+    /// Tells the controller of every failure detected by time `t`, once.
+    fn report_failures(&mut self, t: f64) {
         let due = self
             .failures
             .iter()
@@ -92,6 +100,16 @@ impl<C: ApiController + ?Sized> sim::Controller for Adapter<'_, C> {
             self.mask = due;
             self.inner.set_failed_rotors(due);
         }
+    }
+}
+
+impl<C: ApiController + ?Sized> sim::Controller for Adapter<'_, C> {
+    fn period(&self) -> f64 {
+        self.inner.period()
+    }
+
+    fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
+        self.report_failures(t);
         let (state, setpoint) = runtime_inputs(measurement, reference);
         self.inner.step(&state, &setpoint)
     }
@@ -105,12 +123,7 @@ pub fn fly_api<C: ApiController + ?Sized>(
     scenario: &Scenario,
     controller: &mut C,
 ) -> RunResult {
-    let failures = scenario
-        .faults
-        .iter()
-        .filter(|f| matches!(f.kind, sim::FaultKind::Stop) && f.rotor < 32)
-        .map(|f| (f.time + FAILURE_DETECTION_S, 1u32 << f.rotor))
-        .collect();
+    let failures = detected_failures(scenario);
     let mut adapter = Adapter {
         inner: controller,
         failures,
@@ -342,16 +355,7 @@ impl<C: ApiController + ?Sized> sim::Controller for Estimated<'_, C> {
         };
         self.given
             .push((state.position, state.velocity, state.attitude));
-        let due = self
-            .adapter
-            .failures
-            .iter()
-            .filter(|(at, _)| *at <= t + 1e-12)
-            .fold(0, |mask, (_, bit)| mask | bit);
-        if due != self.adapter.mask {
-            self.adapter.mask = due;
-            self.adapter.inner.set_failed_rotors(due);
-        }
+        self.adapter.report_failures(t);
         let (_, setpoint) = runtime_inputs(m, reference);
         self.adapter.inner.step(&state, &setpoint)
     }
@@ -366,12 +370,7 @@ pub fn fly_api_estimated<C: ApiController + ?Sized>(
     gains: &crate::estimation::EstimatorGains,
     controller: &mut C,
 ) -> (RunResult, EstimationMetrics) {
-    let failures = scenario
-        .faults
-        .iter()
-        .filter(|f| matches!(f.kind, sim::FaultKind::Stop) && f.rotor < 32)
-        .map(|f| (f.time + FAILURE_DETECTION_S, 1u32 << f.rotor))
-        .collect();
+    let failures = detected_failures(scenario);
     let mut estimated = Estimated {
         adapter: Adapter {
             inner: controller,
