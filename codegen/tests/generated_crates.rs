@@ -277,3 +277,42 @@ fn generated_test_names_do_not_restate_the_thresholds() {
         }
     }
 }
+
+#[test]
+fn every_generated_readme_carries_the_motor_outputs_the_m4_figures_and_the_build_information() {
+    for (name, source) in example_sources() {
+        let readme =
+            std::fs::read_to_string(root().join("generated").join(&name).join("README.md"))
+                .expect("README");
+        let hash = source
+            .lines()
+            .find(|l| l.starts_with("pub const SPEC_SHA256"))
+            .and_then(|l| l.split('"').nth(1))
+            .expect("SPEC_SHA256");
+        let rotors = source
+            .lines()
+            .find(|l| l.starts_with("pub const ROTOR_COUNT"))
+            .and_then(|l| l.trim_end_matches(';').rsplit(' ').next())
+            .and_then(|n| n.parse::<usize>().ok())
+            .expect("ROTOR_COUNT");
+        assert!(readme.contains("## Motor outputs"), "{name}");
+        let table_rows = readme
+            .lines()
+            .skip_while(|l| !l.starts_with("| Output index"))
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .count();
+        assert_eq!(table_rows, rotors, "{name}: one motor-output row per rotor");
+        let m4 = readme.split("## On the Cortex-M4F").nth(1).unwrap_or("");
+        assert!(
+            m4.contains("instructions") && m4.contains("Flash"),
+            "{name}: no M4 figures"
+        );
+        assert!(
+            readme.contains(&format!("SHA-256 `{hash}`")),
+            "{name}: no spec hash"
+        );
+        assert!(readme.contains("(`ROTORGEN_VERSION`)") && readme.contains("(`RUNTIME_VERSION`"));
+        assert!(!readme.contains("every 1 calls"), "{name}: grammar");
+    }
+}
