@@ -483,10 +483,7 @@ pub fn rust_file(
     header: &str,
     tokens: proc_macro2::TokenStream,
 ) -> Result<String, GenerateError> {
-    let mut parsed: syn::File = syn::parse2(tokens).map_err(|e| GenerateError::Syntax {
-        file: file.into(),
-        reason: e.to_string(),
-    })?;
+    let mut parsed = parse_rust(file, tokens)?;
     // `cargo fmt --all` reaches the generated crates (they are workspace members); skipping
     // every item keeps prettyplease's layout, so `generate --check` stays true after it.
     let skip: syn::Attribute = syn::parse_quote!(#[rustfmt::skip]);
@@ -496,6 +493,14 @@ pub fn rust_file(
         }
     }
     Ok(format!("// {header}\n{}", prettyplease::unparse(&parsed)))
+}
+
+/// Emitted tokens as a Rust file; a generator bug that emits invalid Rust is an error here.
+fn parse_rust(file: &str, tokens: proc_macro2::TokenStream) -> Result<syn::File, GenerateError> {
+    syn::parse2(tokens).map_err(|e| GenerateError::Syntax {
+        file: file.into(),
+        reason: e.to_string(),
+    })
 }
 
 fn item_attrs(item: &mut syn::Item) -> Option<&mut Vec<syn::Attribute>> {
@@ -570,11 +575,7 @@ pub fn generate(
 /// ```
 pub fn module_source(spec: &synth::DesignedSpec) -> Result<String, GenerateError> {
     let f = facts(spec, &GenerateSettings::default())?;
-    let mut parsed: syn::File =
-        syn::parse2(library::lib_rs(&f)).map_err(|e| GenerateError::Syntax {
-            file: "module".into(),
-            reason: e.to_string(),
-        })?;
+    let mut parsed = parse_rust("module", library::lib_rs(&f))?;
     parsed.attrs.clear();
     Ok(format!(
         "// {}

@@ -268,6 +268,7 @@ fn normalised(q: &[f32; 4]) -> [f32; 4] {
 #[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
+    use crate::estimation::test_noise::Noise;
 
     const G: f32 = 9.80665;
 
@@ -283,18 +284,14 @@ mod tests {
         }
     }
 
-    /// A deterministic Gaussian-ish noise source (sum of uniforms), unit variance.
-    struct Noise(u32);
-
-    impl Noise {
-        fn uniform(&mut self) -> f32 {
-            self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (self.0 >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-        }
-
-        fn gauss(&mut self) -> f32 {
-            (0..12).map(|_| self.uniform()).sum()
-        }
+    /// The rotation of a test's unit quaternion (asserted unit, so the identity fallback is
+    /// never what a test compares with).
+    fn unit_rotation(q: &[f32; 4]) -> crate::control::rotation::Mat3 {
+        assert!(
+            (q.iter().map(|x| x * x).sum::<f32>() - 1.0).abs() < 1e-5,
+            "{q:?}"
+        );
+        from_quaternion(q).unwrap_or(crate::control::rotation::IDENTITY)
     }
 
     /// The angle between two attitudes, rad.
@@ -313,7 +310,7 @@ mod tests {
         noise: &mut Noise,
         sigma: f32,
     ) -> (Vec3, Vec3, Vec3) {
-        let r = from_quaternion(q).expect("unit quaternion");
+        let r = unit_rotation(q);
         let accel = mul_transpose_vec(&r, &[0.0, 0.0, -G]);
         // Earth field: north and 60 degrees down.
         let field = mul_transpose_vec(&r, &[0.5, 0.0, 0.866]);
@@ -438,7 +435,7 @@ mod tests {
             [0.9659258, 0.0, -0.258819, 0.0],
             [0.0, 1.0, 0.0, 0.0],
         ] {
-            let r = from_quaternion(&truth).expect("unit");
+            let r = unit_rotation(&truth);
             let accel = mul_transpose_vec(&r, &[0.0, 0.0, -G]);
             let mut f = AttitudeFilter::new();
             f.update_imu(&g, &[0.0; 3], &accel, 0.001);

@@ -5,3 +5,6 @@
 
 pub mod attitude;
 pub mod position;
+
+#[cfg(test)]
+mod test_noise;

@@ -393,6 +393,7 @@ impl PositionFilter {
 #[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
+    use crate::estimation::test_noise::Noise;
 
     const G: f32 = 9.80665;
 
@@ -417,19 +418,6 @@ mod tests {
             gate_sigma: 5.0,
             history_period_s: 0.01,
             gravity: G,
-        }
-    }
-
-    struct Noise(u32);
-
-    impl Noise {
-        fn uniform(&mut self) -> f32 {
-            self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            (self.0 >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-        }
-
-        fn gauss(&mut self) -> f32 {
-            (0..12).map(|_| self.uniform()).sum()
         }
     }
 
