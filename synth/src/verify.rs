@@ -304,6 +304,9 @@ pub struct EstimationMetrics {
     pub position_error_rms_m: f64,
     /// RMS difference of the velocities, m/s.
     pub velocity_error_rms_m_s: f64,
+    /// Distance between the attitude filter's gyro-bias estimate and the run's gyro bias at
+    /// the end, rad/s.
+    pub gyro_bias_error_rad_s: f64,
     /// Samples the estimators rejected (non-finite, gated, too old).
     pub rejected_samples: u64,
 }
@@ -425,6 +428,10 @@ pub fn fly_api_estimated<C: ApiController + ?Sized>(
         tilt_error_rms_deg: rms(tilt_sq),
         position_error_rms_m: rms(pos_sq),
         velocity_error_rms_m_s: rms(vel_sq),
+        gyro_bias_error_rad_s: {
+            let b = estimated.attitude.bias();
+            (nalgebra::Vector3::new(b[0] as f64, b[1] as f64, b[2] as f64) - run.gyro_bias).norm()
+        },
         rejected_samples: u64::from(a.rejected) + u64::from(p.gated) + u64::from(p.invalid),
     };
     (run, metrics)

@@ -172,6 +172,8 @@ fn hover_on_motion_capture_estimates_holds_like_the_true_state() {
     // magnetometer's inclination). This guards what is reached, not the target.
     assert!(e.attitude_error_rms_deg < 1.0, "{e:?}");
     assert!(e.tilt_error_rms_deg < 0.6, "{e:?}");
+    // The gyro bias (typical: 0.002 rad/s per axis) is learnt to the 0.002 rad/s.
+    assert!(e.gyro_bias_error_rad_s < 0.002, "{e:?}");
     assert!(e.position_error_rms_m < 0.01, "{e:?}");
 }
 

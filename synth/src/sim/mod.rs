@@ -136,6 +136,9 @@ pub struct RunResult {
     pub seed: u64,
     /// One sample per controller tick.
     pub samples: Vec<Sample>,
+    /// The gyro bias this run drew, rad/s, body (what an estimator's bias estimate is judged
+    /// against).
+    pub gyro_bias: Vector3<f64>,
     /// Summary.
     pub metrics: Metrics,
     /// State at the end.
@@ -308,6 +311,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     RunResult {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
+        gyro_bias: biases.gyro,
         metrics: Metrics {
             max_position_error_m: max_err,
             rms_position_error_m: rms,
