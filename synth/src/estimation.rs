@@ -18,7 +18,7 @@
 //!
 //! Attitude: the complementary filter's crossover `k_P` is where the gyro's integrated noise
 //! and the accelerometer's direction noise have equal density (`sigma_gyro / sigma_tilt`, with
-//! `sigma_tilt = accel noise density / g`), clamped to a practical 0.05 to 5 rad/s; `k_I =
+//! `sigma_tilt = accel noise density / g`), clamped to 0.05 to [`MAX_CROSSOVER`] rad/s; `k_I =
 //! k_P^2 / 4` makes the bias loop `s^2 + k_P s + k_I` critically damped.
 
 use rotorgen_runtime::estimation::attitude::AttitudeGains;
@@ -56,25 +56,22 @@ pub struct SteadyState {
     pub posterior: [[f64; 3]; 3],
 }
 
-/// The steady-state filter of one axis on `(p, v, b)`: `accel_noise_density` (m/s^2/sqrt(Hz))
-/// drives the velocity, `bias_walk_density` (m/s^3/sqrt(Hz), > 0) the accelerometer bias,
-/// `fix_sigma_m` is the measurement's standard deviation and `fix_period_s` its period.
-pub fn axis_gains(
-    accel_noise_density: f64,
-    bias_walk_density: f64,
-    fix_sigma_m: f64,
-    fix_period_s: f64,
-) -> Result<SteadyState, GainError> {
-    use nalgebra::{Matrix3, RowVector3, Vector3};
-    let (q, qb, r, t) = (
-        accel_noise_density,
-        bias_walk_density,
-        fix_sigma_m,
-        fix_period_s,
-    );
-    if ![q, qb, r, t].iter().all(|x| x.is_finite() && *x > 0.0) {
-        return Err(GainError::NotPositive);
-    }
+/// The steady state of one axis's filter for fixes of position and velocity, f64.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocitySteadyState {
+    /// `(p, v, b)` gains on the position innovation.
+    pub position: [f64; 3],
+    /// `(p, v, b)` gains on the velocity innovation.
+    pub velocity: [f64; 3],
+    /// Standard deviations of the position (m) and velocity (m/s) innovations.
+    pub innovation_sigma: [f64; 2],
+    /// Covariance of `(p, v, b)` just after a fix.
+    pub posterior: [[f64; 3]; 3],
+}
+
+/// The process of one axis over a fix period `t`: transition `F` and covariance `Q`.
+fn axis_process(q: f64, qb: f64, t: f64) -> (nalgebra::Matrix3<f64>, nalgebra::Matrix3<f64>) {
+    use nalgebra::Matrix3;
     let f = Matrix3::new(1.0, t, -t * t / 2.0, 0.0, 1.0, -t, 0.0, 0.0, 1.0);
     let (t2, t3, t4, t5) = (t * t, t * t * t, t.powi(4), t.powi(5));
     let accel = Matrix3::new(t3 / 3.0, t2 / 2.0, 0.0, t2 / 2.0, t, 0.0, 0.0, 0.0, 0.0) * (q * q);
@@ -89,15 +86,37 @@ pub fn axis_gains(
         -t2 / 2.0,
         t,
     ) * (qb * qb);
-    let qm = accel + bias;
-    let h = RowVector3::new(1.0, 0.0, 0.0);
-    let rr = r * r;
-    // P is the prior covariance at a fix.
-    let mut p = qm;
+    (f, accel + bias)
+}
+
+/// A steady state: the prior covariance at a fix, the gain and the innovation covariance.
+type Steady = (
+    nalgebra::Matrix3<f64>,
+    nalgebra::DMatrix<f64>,
+    nalgebra::DMatrix<f64>,
+);
+
+/// The fixed point of the Riccati iteration for measurements `h` (rows of `(p, v, b)`) with
+/// noise variances `r`: the prior covariance at a fix, its gain and innovation covariance.
+fn steady_prior(
+    f: &nalgebra::Matrix3<f64>,
+    qm: &nalgebra::Matrix3<f64>,
+    h: &nalgebra::DMatrix<f64>,
+    r: &nalgebra::DMatrix<f64>,
+) -> Result<Steady, GainError> {
+    use nalgebra::{DMatrix, Matrix3};
+    let to_d = |m: &Matrix3<f64>| DMatrix::from_fn(3, 3, |i, j| m[(i, j)]);
+    let gain = |p: &Matrix3<f64>| -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+        let pd = to_d(p);
+        let s = h * &pd * h.transpose() + r;
+        let inv = s.clone().try_inverse()?;
+        Some((&pd * h.transpose() * inv, s))
+    };
+    let mut p = *qm;
     for _ in 0..RICCATI_MAX_ITERATIONS {
-        let s = p[(0, 0)] + rr;
-        let k: Vector3<f64> = p.column(0) / s;
-        let post = p - k * (h * p);
+        let (k, _) = gain(&p).ok_or(GainError::NoConvergence)?;
+        let post = to_d(&p) - &k * h * to_d(&p);
+        let post = Matrix3::from_fn(|i, j| post[(i, j)]);
         let next = f * post * f.transpose() + qm;
         let change = (next - p).abs().max() / next.abs().max().max(f64::MIN_POSITIVE);
         p = next;
@@ -105,19 +124,87 @@ pub fn axis_gains(
             return Err(GainError::NoConvergence);
         }
         if change < RICCATI_TOLERANCE {
-            let s = p[(0, 0)] + rr;
-            let k: Vector3<f64> = p.column(0) / s;
-            let post = p - k * (h * p);
-            return Ok(SteadyState {
-                kp: k[0],
-                kv: k[1],
-                kb: k[2],
-                innovation_sigma: s.sqrt(),
-                posterior: std::array::from_fn(|i| std::array::from_fn(|j| post[(i, j)])),
-            });
+            let (k, s) = gain(&p).ok_or(GainError::NoConvergence)?;
+            return Ok((p, k, s));
         }
     }
     Err(GainError::NoConvergence)
+}
+
+fn posterior(
+    p: &nalgebra::Matrix3<f64>,
+    k: &nalgebra::DMatrix<f64>,
+    h: &nalgebra::DMatrix<f64>,
+) -> [[f64; 3]; 3] {
+    let pd = nalgebra::DMatrix::from_fn(3, 3, |i, j| p[(i, j)]);
+    let post = &pd - k * h * &pd;
+    std::array::from_fn(|i| std::array::from_fn(|j| post[(i, j)]))
+}
+
+fn all_positive(values: &[f64]) -> bool {
+    values.iter().all(|x| x.is_finite() && *x > 0.0)
+}
+
+/// The steady-state filter of one axis on `(p, v, b)`: `accel_noise_density` (m/s^2/sqrt(Hz))
+/// drives the velocity, `bias_walk_density` (m/s^3/sqrt(Hz), > 0) the accelerometer bias,
+/// `fix_sigma_m` is the measurement's standard deviation and `fix_period_s` its period.
+pub fn axis_gains(
+    accel_noise_density: f64,
+    bias_walk_density: f64,
+    fix_sigma_m: f64,
+    fix_period_s: f64,
+) -> Result<SteadyState, GainError> {
+    let (q, qb, r, t) = (
+        accel_noise_density,
+        bias_walk_density,
+        fix_sigma_m,
+        fix_period_s,
+    );
+    if !all_positive(&[q, qb, r, t]) {
+        return Err(GainError::NotPositive);
+    }
+    let (f, qm) = axis_process(q, qb, t);
+    let h = nalgebra::DMatrix::from_row_slice(1, 3, &[1.0, 0.0, 0.0]);
+    let rm = nalgebra::DMatrix::from_element(1, 1, r * r);
+    let (p, k, s) = steady_prior(&f, &qm, &h, &rm)?;
+    Ok(SteadyState {
+        kp: k[(0, 0)],
+        kv: k[(1, 0)],
+        kb: k[(2, 0)],
+        innovation_sigma: s[(0, 0)].sqrt(),
+        posterior: posterior(&p, &k, &h),
+    })
+}
+
+/// [`axis_gains`] for fixes that also measure velocity with standard deviation
+/// `velocity_sigma_m_s`.
+pub fn axis_gains_with_velocity(
+    accel_noise_density: f64,
+    bias_walk_density: f64,
+    fix_sigma_m: f64,
+    velocity_sigma_m_s: f64,
+    fix_period_s: f64,
+) -> Result<VelocitySteadyState, GainError> {
+    let (q, qb, r, rv, t) = (
+        accel_noise_density,
+        bias_walk_density,
+        fix_sigma_m,
+        velocity_sigma_m_s,
+        fix_period_s,
+    );
+    if !all_positive(&[q, qb, r, rv, t]) {
+        return Err(GainError::NotPositive);
+    }
+    let (f, qm) = axis_process(q, qb, t);
+    let h = nalgebra::DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    let rm = nalgebra::DMatrix::from_row_slice(2, 2, &[r * r, 0.0, 0.0, rv * rv]);
+    let (p, k, s) = steady_prior(&f, &qm, &h, &rm)?;
+    Ok(VelocitySteadyState {
+        position: std::array::from_fn(|i| k[(i, 0)]),
+        velocity: std::array::from_fn(|i| k[(i, 1)]),
+        innovation_sigma: [s[(0, 0)].sqrt(), s[(1, 1)].sqrt()],
+        posterior: posterior(&p, &k, &h),
+    })
 }
 
 /// [`axis_gains`] rounded for the runtime.
@@ -158,7 +245,7 @@ pub fn attitude_gains(
         return Err(GainError::NotPositive);
     }
     let tilt_noise = accel_noise / gravity;
-    let kp = (gyro_noise / tilt_noise).clamp(0.05, 5.0);
+    let kp = crossover(gyro_noise, tilt_noise);
     Ok(AttitudeGains {
         kp: kp as f32,
         ki: (kp * kp / 4.0) as f32,
@@ -171,16 +258,10 @@ pub fn attitude_gains(
             0.0,
         ],
         max_bias: 0.2,
+        attitude_kp: 0.0,
+        attitude_ki: 0.0,
+        history_period_s: 0.001,
     })
-}
-
-/// Everything the vehicle's estimators need, computed for one sensor suite.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EstimatorGains {
-    /// The attitude filter's.
-    pub attitude: AttitudeGains,
-    /// The position filter's.
-    pub position: rotorgen_runtime::estimation::position::PositionGains,
 }
 
 /// Random walk of the accelerometer's bias assumed by the position filter, m/s^3/sqrt(Hz): a
@@ -196,22 +277,37 @@ pub const NOISE_FLOOR_DENSITY: f64 = 1e-5;
 /// (tenths of a degree, slow) acts as acceleration noise far above the accelerometer's own.
 pub const POSITION_ACCEL_DENSITY: f64 = 0.01;
 
-/// The gains for an IMU with `imu` errors sampled every `period` s and the sensors of `suite`,
-/// under `gravity`.
-pub fn gains_for(
-    imu: &crate::sim::SensorErrors,
-    suite: &crate::sim::sensors::SensorSuite,
-    period: f64,
+/// Innovations beyond this many standard deviations are rejected: a 5-sigma gate passes
+/// all but one honest fix in 1.7 million and stops a GNSS jump of metres.
+pub const GATE_SIGMA: f64 = 5.0;
+
+/// Largest crossover of the attitude filter's corrections, rad/s.
+pub const MAX_CROSSOVER: f64 = 20.0;
+
+/// The crossover between integrating a gyro of noise density `gyro` (rad/s/sqrt(Hz)) and a
+/// direction measured with angle noise density `angle` (rad/sqrt(Hz)): where their densities
+/// meet, clamped to 0.05 rad/s and [`MAX_CROSSOVER`].
+fn crossover(gyro: f64, angle: f64) -> f64 {
+    (gyro / angle).clamp(0.05, MAX_CROSSOVER)
+}
+
+/// The estimator's configuration for `sensors` under `gravity` (m/s^2): the gains the
+/// generated crate emits and the simulator's flights on estimates use.
+pub fn config_for(
+    sensors: &crate::spec::sensors::Sensors,
     gravity: f64,
-) -> Result<EstimatorGains, GainError> {
-    if !(period.is_finite() && period > 0.0) {
+) -> Result<rotorgen_runtime::estimation::EstimatorConfig, GainError> {
+    use rotorgen_runtime::estimation::attitude::ATTITUDE_HISTORY;
+    use rotorgen_runtime::estimation::position::{HISTORY, PositionGains, VelocityFixGains};
+    if !all_positive(&[sensors.imu_rate_hz, gravity]) {
         return Err(GainError::NotPositive);
     }
-    let density = |sigma: f64| (sigma * period.sqrt()).max(NOISE_FLOOR_DENSITY);
-    let (gyro, accel) = (density(imu.gyro_noise), density(imu.accel_noise));
-    let declination = suite.magnetometer.map_or(0.0, |m| m.declination_rad);
+    let imu_period = 1.0 / sensors.imu_rate_hz;
+    let gyro = sensors.gyro_noise_density.max(NOISE_FLOOR_DENSITY);
+    let accel = sensors.accel_noise_density.max(NOISE_FLOOR_DENSITY);
+    let declination = sensors.magnetometer.map_or(0.0, |m| m.declination_rad);
     let mut attitude = attitude_gains(gyro, accel, declination, gravity)?;
-    if suite.magnetometer.is_none() {
+    if sensors.magnetometer.is_none() {
         attitude.mag_weight = 0.0;
     }
     let off = AxisGains {
@@ -220,35 +316,90 @@ pub fn gains_for(
         kb: 0.0,
         innovation_sigma: 1.0,
     };
+    let no_velocity = VelocityFixGains {
+        position: [0.0; 3],
+        velocity: [0.0; 3],
+        position_sigma: 1.0,
+        velocity_sigma: 0.0,
+    };
     let flown = accel.max(POSITION_ACCEL_DENSITY);
-    let (horizontal, vertical, latency) = match suite.position.figures() {
-        Some((rate, latency, h, v)) if rate > 0.0 => (
-            runtime_axis_gains(flown, ACCEL_BIAS_WALK, h.max(1e-4), 1.0 / rate)?,
-            runtime_axis_gains(flown, ACCEL_BIAS_WALK, v.max(1e-4), 1.0 / rate)?,
-            latency,
-        ),
-        _ => (off, off, 0.0),
+    let mut position = PositionGains {
+        horizontal: off,
+        vertical: off,
+        horizontal_velocity: no_velocity,
+        vertical_velocity: no_velocity,
+        baro: off,
+        gate_sigma: GATE_SIGMA as f32,
+        history_period_s: imu_period as f32,
+        gravity: gravity as f32,
     };
-    let baro = match &suite.barometer {
-        Some(b) if b.rate_hz > 0.0 => {
-            runtime_axis_gains(flown, ACCEL_BIAS_WALK, b.noise_m.max(1e-3), 1.0 / b.rate_hz)?
+    if let Some(p) = &sensors.position {
+        let period = 1.0 / p.rate_hz;
+        let (h, v) = (p.horizontal_noise_m, p.vertical_noise_m);
+        position.horizontal = runtime_axis_gains(flown, ACCEL_BIAS_WALK, h, period)?;
+        position.vertical = runtime_axis_gains(flown, ACCEL_BIAS_WALK, v, period)?;
+        if let Some(sv) = p.velocity_noise_m_s {
+            let with = |sigma: f64| -> Result<VelocityFixGains, GainError> {
+                let st = axis_gains_with_velocity(flown, ACCEL_BIAS_WALK, sigma, sv, period)?;
+                Ok(VelocityFixGains {
+                    position: st.position.map(|x| x as f32),
+                    velocity: st.velocity.map(|x| x as f32),
+                    position_sigma: st.innovation_sigma[0] as f32,
+                    velocity_sigma: st.innovation_sigma[1] as f32,
+                })
+            };
+            position.horizontal_velocity = with(h)?;
+            position.vertical_velocity = with(v)?;
         }
-        _ => off,
-    };
-    // The history must reach back past the latency with room to spare.
-    let history_period_s =
-        (2.0 * latency / rotorgen_runtime::estimation::position::HISTORY as f64).max(period);
-    Ok(EstimatorGains {
+        if let Some(sa) = p.attitude_noise_rad {
+            let kp = crossover(gyro, sa * period.sqrt());
+            attitude.attitude_kp = kp as f32;
+            attitude.attitude_ki = (kp * kp / 4.0) as f32;
+        }
+        // The histories must reach back past the latency with room to spare.
+        position.history_period_s = (2.0 * p.latency_s / HISTORY as f64).max(imu_period) as f32;
+        attitude.history_period_s =
+            (2.0 * p.latency_s / ATTITUDE_HISTORY as f64).max(imu_period) as f32;
+    }
+    if let Some(b) = &sensors.barometer {
+        position.baro = runtime_axis_gains(flown, ACCEL_BIAS_WALK, b.noise_m, 1.0 / b.rate_hz)?;
+    }
+    // Five time constants of the bias loop s^2 + k_P s + k_P^2 / 4 (a double pole at k_P / 2).
+    let kp = f64::from(attitude.kp);
+    Ok(rotorgen_runtime::estimation::EstimatorConfig {
         attitude,
-        position: rotorgen_runtime::estimation::position::PositionGains {
-            horizontal,
-            vertical,
-            baro,
-            gate_sigma: 5.0,
-            history_period_s: history_period_s as f32,
-            gravity: gravity as f32,
-        },
+        position,
+        imu_period_s: imu_period as f32,
+        bias_settle_s: (10.0 / kp) as f32,
     })
+}
+
+/// The covariance of a horizontal axis's `(position, velocity)` estimate the position filter
+/// is designed for, just after a fix was applied (the posterior at the fix's time brought
+/// forward over its latency): what the normalised estimation error squared is measured
+/// against. `None` without a position source.
+pub fn horizontal_covariance_after_fix(
+    sensors: &crate::spec::sensors::Sensors,
+) -> Result<Option<[[f64; 2]; 2]>, GainError> {
+    let Some(p) = &sensors.position else {
+        return Ok(None);
+    };
+    let flown = sensors
+        .accel_noise_density
+        .max(NOISE_FLOOR_DENSITY)
+        .max(POSITION_ACCEL_DENSITY);
+    let period = 1.0 / p.rate_hz;
+    let post = match p.velocity_noise_m_s {
+        Some(sv) => {
+            axis_gains_with_velocity(flown, ACCEL_BIAS_WALK, p.horizontal_noise_m, sv, period)?
+                .posterior
+        }
+        None => axis_gains(flown, ACCEL_BIAS_WALK, p.horizontal_noise_m, period)?.posterior,
+    };
+    let (f, q) = axis_process(flown, ACCEL_BIAS_WALK, p.latency_s);
+    let post = nalgebra::Matrix3::from_fn(|i, j| post[i][j]);
+    let c = f * post * f.transpose() + q;
+    Ok(Some([[c[(0, 0)], c[(0, 1)]], [c[(1, 0)], c[(1, 1)]]]))
 }
 
 #[cfg(test)]
@@ -292,9 +443,13 @@ mod tests {
 
     #[test]
     fn the_attitude_crossover_balances_gyro_and_accelerometer_noise() {
-        // A typical MEMS IMU: 0.005 rad/s/sqrt(Hz) gyro, 0.004 m/s^2/sqrt(Hz) accelerometer.
-        let g = attitude_gains(0.005, 0.004, 0.1, 9.80665).expect("gains");
-        assert!((g.kp - 5.0).abs() < 1e-6, "clamped to 5 rad/s: {}", g.kp);
+        // A very noisy gyro next to a quiet accelerometer: clamped.
+        let g = attitude_gains(0.05, 0.004, 0.1, 9.80665).expect("gains");
+        assert!(
+            (f64::from(g.kp) - MAX_CROSSOVER).abs() < 1e-6,
+            "clamped to {MAX_CROSSOVER} rad/s: {}",
+            g.kp
+        );
         let g = attitude_gains(0.002, 0.04, 0.0, 9.80665).expect("gains");
         assert!(
             (g.kp as f64 - 0.002 / (0.04 / 9.80665)).abs() < 1e-6,

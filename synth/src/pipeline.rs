@@ -84,6 +84,10 @@ pub struct DesignedSpec {
     pub spec: LoadedSpec,
     /// Its controller: gains, limits and the margins they were checked to.
     pub design: Design,
+    /// Its `[sensors]`, every default filled in (the IMU rate defaults to the control rate).
+    pub sensors: crate::spec::sensors::Sensors,
+    /// The estimator's gains for those sensors.
+    pub estimator: rotorgen_runtime::estimation::EstimatorConfig,
 }
 
 impl Deref for DesignedSpec {
@@ -98,8 +102,24 @@ impl Deref for DesignedSpec {
 /// located error (the field whose value limits the design: the loop rate when the spec sets it,
 /// else `[control]`, else the rotors' time constant).
 pub fn design(spec: LoadedSpec) -> Result<DesignedSpec, SpecError> {
-    match located_design(&spec.airframe) {
-        Ok(design) => Ok(DesignedSpec { spec, design }),
+    let designed = located_design(&spec.airframe).and_then(|design| {
+        let sensors = spec.airframe.sensors.resolve(1.0 / design.period(), None);
+        match crate::estimation::config_for(&sensors, spec.airframe.body.gravity) {
+            Ok(estimator) => Ok((design, sensors, estimator)),
+            Err(e) => Err(Diagnostic::error(
+                "sensors",
+                spec.airframe.spans.sensors.clone().unwrap_or(0..0),
+                format!("`sensors`: no estimator gains for these sensors: {e}"),
+            )),
+        }
+    });
+    match designed {
+        Ok((design, sensors, estimator)) => Ok(DesignedSpec {
+            spec,
+            design,
+            sensors,
+            estimator,
+        }),
         Err(error) => {
             let mut diagnostics = spec.warnings;
             diagnostics.push(error);

@@ -304,74 +304,147 @@ pub struct EstimationMetrics {
     pub position_error_rms_m: f64,
     /// RMS difference of the velocities, m/s.
     pub velocity_error_rms_m_s: f64,
-    /// Distance between the attitude filter's gyro-bias estimate and the run's gyro bias at
-    /// the end, rad/s.
+    /// Distance between the estimator's gyro-bias estimate and the run's gyro bias at the
+    /// end, rad/s.
     pub gyro_bias_error_rad_s: f64,
-    /// Samples the estimators rejected (non-finite, gated, too old).
+    /// Samples the estimator rejected (non-finite or unusable, gated, too old).
     pub rejected_samples: u64,
+    /// Fraction of the accepted fixes after the start-up at which the horizontal `(position,
+    /// velocity)` error's normalised estimation error squared, per axis against the designed
+    /// covariance, lay within its 95 % chi-square bound (5.991 for two degrees of freedom);
+    /// NaN without a position source.
+    pub nees_within_95_fraction: f64,
+    /// Longest time without an accepted fix after the first, s.
+    pub longest_dead_reckoning_s: f64,
+    /// The status word at the end ([`rotorgen_runtime::estimation::EstimatorStatus::flags`]).
+    pub final_status_flags: u32,
 }
 
-struct Estimated<'a, C: ApiController + ?Sized> {
-    adapter: Adapter<'a, C>,
-    gains: crate::estimation::EstimatorGains,
-    attitude: rotorgen_runtime::estimation::attitude::AttitudeFilter,
-    position: rotorgen_runtime::estimation::position::PositionFilter,
-    /// What the controller was given at each tick: position, velocity, attitude.
-    given: Vec<([f32; 3], [f32; 3], [f32; 4])>,
+/// The 95 % bound of a chi-square with two degrees of freedom.
+pub const CHI2_2_95: f64 = 5.991;
+
+/// An estimator the simulator can feed: a generated crate's `Estimator` through its public
+/// API, or [`HostEstimator`].
+pub trait ApiEstimator {
+    /// One IMU sample (rad/s and m/s^2, body FRD) over `dt` s.
+    fn update_imu(&mut self, gyro: &[f32; 3], accel: &[f32; 3], dt: f32);
+    /// One magnetometer sample, body FRD.
+    fn update_mag(&mut self, field: &[f32; 3]);
+    /// One fix from the position source.
+    fn update_position(&mut self, fix: &rotorgen_runtime::estimation::PositionFix);
+    /// One barometric height, m, up positive.
+    fn update_baro(&mut self, height_m: f32);
+    /// The state the controller takes.
+    fn state(&self) -> VehicleState;
+    /// The gyro-bias estimate, rad/s, body FRD.
+    fn gyro_bias(&self) -> [f32; 3];
+    /// What the estimate rests on.
+    fn status(&self) -> rotorgen_runtime::estimation::EstimatorStatus;
+}
+
+/// The runtime's estimator with a configuration computed here, for flights of a spec whose
+/// crate is not built (`rotorgen simulate --estimated`).
+#[derive(Debug, Clone, Copy)]
+pub struct HostEstimator {
+    config: rotorgen_runtime::estimation::EstimatorConfig,
+    core: rotorgen_runtime::estimation::EstimatorCore,
+}
+
+impl HostEstimator {
+    /// A fresh estimator with `config`.
+    pub fn new(config: rotorgen_runtime::estimation::EstimatorConfig) -> Self {
+        Self {
+            config,
+            core: rotorgen_runtime::estimation::EstimatorCore::new(),
+        }
+    }
+}
+
+impl ApiEstimator for HostEstimator {
+    fn update_imu(&mut self, gyro: &[f32; 3], accel: &[f32; 3], dt: f32) {
+        self.core.update_imu(&self.config, gyro, accel, dt);
+    }
+    fn update_mag(&mut self, field: &[f32; 3]) {
+        self.core.update_mag(&self.config, field);
+    }
+    fn update_position(&mut self, fix: &rotorgen_runtime::estimation::PositionFix) {
+        self.core.update_position(&self.config, fix);
+    }
+    fn update_baro(&mut self, height_m: f32) {
+        self.core.update_baro(&self.config, height_m);
+    }
+    fn state(&self) -> VehicleState {
+        self.core.state()
+    }
+    fn gyro_bias(&self) -> [f32; 3] {
+        self.core.gyro_bias()
+    }
+    fn status(&self) -> rotorgen_runtime::estimation::EstimatorStatus {
+        self.core.status(&self.config)
+    }
 }
 
 fn f32x3(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
-impl<C: ApiController + ?Sized> sim::Controller for Estimated<'_, C> {
+/// The runtime's form of a simulated fix.
+fn runtime_fix(fix: &sim::sensors::PositionFix) -> rotorgen_runtime::estimation::PositionFix {
+    rotorgen_runtime::estimation::PositionFix {
+        position: f32x3(&fix.position),
+        velocity: fix.velocity.as_ref().map(f32x3),
+        attitude: fix.attitude.map(|q| {
+            let q = q.into_inner();
+            [q.w as f32, q.i as f32, q.j as f32, q.k as f32]
+        }),
+        age_s: fix.age_s as f32,
+    }
+}
+
+struct Estimated<'a, C: ApiController + ?Sized, E: ApiEstimator + ?Sized> {
+    adapter: Adapter<'a, C>,
+    estimator: &'a mut E,
+    magnetometer: bool,
+    /// What the controller was given at each tick, and the fixes accepted by then.
+    given: Vec<(VehicleState, u32)>,
+}
+
+impl<C: ApiController + ?Sized, E: ApiEstimator + ?Sized> sim::Controller for Estimated<'_, C, E> {
     fn period(&self) -> f64 {
         self.adapter.inner.period()
     }
 
     fn step(&mut self, t: f64, m: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
-        use rotorgen_runtime::control::rotation::{from_quaternion, mul_vec};
         let dt = self.period() as f32;
-        let (gyro, accel) = (f32x3(&m.angular_velocity), f32x3(&m.specific_force));
-        let g = &self.gains;
-        self.attitude.update_imu(&g.attitude, &gyro, &accel, dt);
-        if g.attitude.mag_weight > 0.0 {
-            self.attitude
-                .update_mag(&g.attitude, &f32x3(&m.sensors.magnetic_field));
-        }
-        let q = self.attitude.attitude();
-        if let Some(r) = from_quaternion(&q) {
-            self.position.predict(&g.position, &mul_vec(&r, &accel), dt);
+        let e = &mut *self.estimator;
+        e.update_imu(&f32x3(&m.angular_velocity), &f32x3(&m.specific_force), dt);
+        if self.magnetometer {
+            e.update_mag(&f32x3(&m.sensors.magnetic_field));
         }
         if let Some(fix) = &m.sensors.position_fix {
-            self.position
-                .update_position(&g.position, &f32x3(&fix.position), fix.age_s as f32);
+            e.update_position(&runtime_fix(fix));
         }
         if let Some(h) = m.sensors.barometric_height {
-            self.position.update_baro(&g.position, h as f32);
+            e.update_baro(h as f32);
         }
-        let state = VehicleState {
-            position: self.position.position(),
-            velocity: self.position.velocity(),
-            attitude: q,
-            angular_velocity: self.attitude.angular_velocity(&gyro),
-        };
-        self.given
-            .push((state.position, state.velocity, state.attitude));
+        let state = e.state();
+        self.given.push((state, e.status().accepted_fixes));
         self.adapter.report_failures(t);
         let (_, setpoint) = runtime_inputs(m, reference);
         self.adapter.inner.step(&state, &setpoint)
     }
 }
 
-/// [`fly_api`] with the controller flying on the runtime's estimators instead of the true
-/// state: the attitude filter and the position filter (with `gains`) read the scenario's IMU
-/// (its `sensors` errors) and its `sensor_suite` (magnetometer, position source, barometer).
-pub fn fly_api_estimated<C: ApiController + ?Sized>(
+/// [`fly_api`] with the controller flying on `estimator`, fed by the scenario's IMU (its
+/// `sensors` errors) and its `sensor_suite` (magnetometer, position source, barometer);
+/// `covariance` is the designed horizontal `(position, velocity)` covariance after a fix
+/// ([`crate::estimation::horizontal_covariance_after_fix`]) for the NEES.
+pub fn fly_api_estimated<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
     model: &Model,
     scenario: &Scenario,
-    gains: &crate::estimation::EstimatorGains,
+    covariance: Option<[[f64; 2]; 2]>,
     controller: &mut C,
+    estimator: &mut E,
 ) -> (RunResult, EstimationMetrics) {
     let failures = detected_failures(scenario);
     let mut estimated = Estimated {
@@ -380,38 +453,62 @@ pub fn fly_api_estimated<C: ApiController + ?Sized>(
             failures,
             mask: 0,
         },
-        gains: *gains,
-        attitude: rotorgen_runtime::estimation::attitude::AttitudeFilter::new(),
-        position: rotorgen_runtime::estimation::position::PositionFilter::new(),
+        estimator,
+        magnetometer: scenario.sensor_suite.magnetometer.is_some(),
         given: Vec::new(),
     };
     let run = sim::simulate(model, scenario, &mut estimated);
+    let inverse = covariance
+        .and_then(|c| nalgebra::Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1]).try_inverse());
     let (mut att_sq, mut att_max, mut pos_sq, mut vel_sq, mut n) = (0.0, 0.0f64, 0.0, 0.0, 0usize);
-    let mut tilt_sq = 0.0;
-    for (sample, (p, v, q)) in run.samples.iter().zip(&estimated.given) {
+    let (mut tilt_sq, mut nees_in, mut nees_n) = (0.0, 0usize, 0usize);
+    let (mut last_fixes, mut last_fix_t, mut longest_gap) = (0u32, None::<f64>, 0.0f64);
+    for (sample, (state, fixes)) in run.samples.iter().zip(&estimated.given) {
+        let new_fix = *fixes > last_fixes;
+        last_fixes = *fixes;
+        if new_fix {
+            if let Some(t0) = last_fix_t {
+                longest_gap = longest_gap.max(sample.t - t0);
+            }
+            last_fix_t = Some(sample.t);
+        }
         if sample.t < sim::STARTUP_S {
             continue;
         }
         let [roll, pitch, yaw] = sample.euler;
         let truth = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+        let q = state.attitude;
         let est = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            q[0] as f64,
-            q[1] as f64,
-            q[2] as f64,
-            q[3] as f64,
+            f64::from(q[0]),
+            f64::from(q[1]),
+            f64::from(q[2]),
+            f64::from(q[3]),
         ));
         let angle = truth.angle_to(&est).to_degrees();
         let tilt = (truth * nalgebra::Vector3::z())
             .angle(&(est * nalgebra::Vector3::z()))
             .to_degrees();
+        let v64 = |v: &[f32; 3]| {
+            nalgebra::Vector3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2]))
+        };
+        let dp = v64(&state.position) - sample.position;
+        let dv = v64(&state.velocity) - sample.velocity;
+        if new_fix && let Some(inv) = &inverse {
+            for axis in 0..2 {
+                let e = nalgebra::Vector2::new(dp[axis], dv[axis]);
+                nees_in += usize::from((e.transpose() * inv * e)[(0, 0)] <= CHI2_2_95);
+                nees_n += 1;
+            }
+        }
         tilt_sq += tilt * tilt;
-        let dp = nalgebra::Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) - sample.position;
-        let dv = nalgebra::Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64) - sample.velocity;
         att_sq += angle * angle;
         att_max = att_max.max(angle);
         pos_sq += dp.norm_squared();
         vel_sq += dv.norm_squared();
         n += 1;
+    }
+    if let (Some(t0), Some(last)) = (last_fix_t, run.samples.last()) {
+        longest_gap = longest_gap.max(last.t - t0);
     }
     let rms = |sum: f64| {
         if n > 0 {
@@ -420,19 +517,28 @@ pub fn fly_api_estimated<C: ApiController + ?Sized>(
             f64::NAN
         }
     };
-    let a = estimated.attitude.status();
-    let p = estimated.position.status();
+    let status = estimated.estimator.status();
+    let b = estimated.estimator.gyro_bias();
     let metrics = EstimationMetrics {
         attitude_error_rms_deg: rms(att_sq),
         attitude_error_max_deg: att_max,
         tilt_error_rms_deg: rms(tilt_sq),
         position_error_rms_m: rms(pos_sq),
         velocity_error_rms_m_s: rms(vel_sq),
-        gyro_bias_error_rad_s: {
-            let b = estimated.attitude.bias();
-            (nalgebra::Vector3::new(b[0] as f64, b[1] as f64, b[2] as f64) - run.gyro_bias).norm()
+        gyro_bias_error_rad_s: (nalgebra::Vector3::new(
+            f64::from(b[0]),
+            f64::from(b[1]),
+            f64::from(b[2]),
+        ) - run.gyro_bias)
+            .norm(),
+        rejected_samples: u64::from(status.rejected_samples) + u64::from(status.gated_fixes),
+        nees_within_95_fraction: if nees_n > 0 {
+            nees_in as f64 / nees_n as f64
+        } else {
+            f64::NAN
         },
-        rejected_samples: u64::from(a.rejected) + u64::from(p.gated) + u64::from(p.invalid),
+        longest_dead_reckoning_s: longest_gap,
+        final_status_flags: status.flags(),
     };
     (run, metrics)
 }

@@ -9,8 +9,16 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rotorgen_runtime::estimation::position::{FixOutcome, PositionFilter, PositionGains};
 use synth::estimation::{axis_gains, runtime_axis_gains};
+use synth::spec::sensors::PositionSourceKind;
 
 const G: f64 = 9.80665;
+const NO_VELOCITY: rotorgen_runtime::estimation::position::VelocityFixGains =
+    rotorgen_runtime::estimation::position::VelocityFixGains {
+        position: [0.0; 3],
+        velocity: [0.0; 3],
+        position_sigma: 1.0,
+        velocity_sigma: 0.0,
+    };
 /// 95 % bound of a chi-square with three degrees of freedom.
 const CHI2_3_95: f64 = 7.815;
 
@@ -27,6 +35,8 @@ fn the_position_filters_errors_match_its_designed_covariance() {
         horizontal: axis,
         vertical: axis,
         baro: axis,
+        horizontal_velocity: NO_VELOCITY,
+        vertical_velocity: NO_VELOCITY,
         gate_sigma: 5.0,
         history_period_s: 0.01,
         gravity: G as f32,
@@ -131,32 +141,37 @@ fn quad_x() -> synth::DesignedSpec {
     synth::load_designed(&path).expect("example")
 }
 
-/// Flies `name` on quad_x with the controller on the estimators fed by `suite`.
+/// Flies `name` on quad_x with the controller on the estimator, its sensors the spec's
+/// defaults with the position source `source`.
 fn fly_on_estimates(
     name: &str,
-    suite: synth::sim::sensors::SensorSuite,
+    source: PositionSourceKind,
 ) -> (synth::sim::RunResult, synth::verify::EstimationMetrics) {
     let spec = quad_x();
     let a = &spec.airframe;
-    let mut scenario = synth::sim::Scenario::standard(name, a.rotor_count()).expect("scenario");
-    scenario.sensors = synth::sim::SensorErrors::typical();
-    scenario.sensor_suite = suite;
-    let gains = synth::estimation::gains_for(
-        &scenario.sensors,
-        &suite,
-        spec.design.period(),
-        a.body.gravity,
-    )
-    .expect("gains");
+    let period = spec.design.period();
+    let sensors = a.sensors.resolve(1.0 / period, Some(source));
+    let scenario = synth::sim::Scenario::standard(name, a.rotor_count())
+        .expect("scenario")
+        .on_sensors(&sensors, period);
+    let config = synth::estimation::config_for(&sensors, a.body.gravity).expect("gains");
+    let covariance = synth::estimation::horizontal_covariance_after_fix(&sensors).expect("cov");
     let model = synth::model::Model::from_airframe(a);
     let mut controller =
         synth::control::FlightController::new(a, &spec.design).expect("controller");
-    synth::verify::fly_api_estimated(&model, &scenario, &gains, &mut controller)
+    let mut estimator = synth::verify::HostEstimator::new(config);
+    synth::verify::fly_api_estimated(
+        &model,
+        &scenario,
+        covariance,
+        &mut controller,
+        &mut estimator,
+    )
 }
 
 #[test]
 fn hover_on_motion_capture_estimates_holds_like_the_true_state() {
-    let (run, e) = fly_on_estimates("hover", synth::sim::sensors::SensorSuite::mocap());
+    let (run, e) = fly_on_estimates("hover", PositionSourceKind::Mocap);
     eprintln!(
         "mocap hover: {:?}; max error {:.4} m",
         e, run.metrics.max_position_error_m
@@ -167,11 +182,10 @@ fn hover_on_motion_capture_estimates_holds_like_the_true_state() {
         "{}",
         run.metrics.max_position_error_m
     );
-    // The estimation issue's target is 0.5 deg; measured 0.90 deg (0.53 deg of it tilt, from
-    // the accelerometer bias the attitude filter cannot see, the rest yaw through the
-    // magnetometer's inclination). This guards what is reached, not the target.
-    assert!(e.attitude_error_rms_deg < 1.0, "{e:?}");
-    assert!(e.tilt_error_rms_deg < 0.6, "{e:?}");
+    // Motion capture's attitude replaces the accelerometer's and the magnetometer's
+    // corrections: measured 0.07 deg RMS against the 0.5 deg.
+    assert!(e.attitude_error_rms_deg < 0.5, "{e:?}");
+    assert!(e.nees_within_95_fraction >= 0.9, "{e:?}");
     // The gyro bias (typical: 0.002 rad/s per axis) is learnt to the 0.002 rad/s.
     assert!(e.gyro_bias_error_rad_s < 0.002, "{e:?}");
     assert!(e.position_error_rms_m < 0.01, "{e:?}");
@@ -179,7 +193,7 @@ fn hover_on_motion_capture_estimates_holds_like_the_true_state() {
 
 #[test]
 fn hover_on_gnss_estimates_stays_within_a_metre_and_a_half() {
-    let (run, e) = fly_on_estimates("hover", synth::sim::sensors::SensorSuite::typical());
+    let (run, e) = fly_on_estimates("hover", PositionSourceKind::Gnss);
     eprintln!(
         "gnss hover: {:?}; max error {:.4} m",
         e, run.metrics.max_position_error_m
@@ -190,23 +204,25 @@ fn hover_on_gnss_estimates_stays_within_a_metre_and_a_half() {
         "{}",
         run.metrics.max_position_error_m
     );
-    // Measured 2.3 deg (1.2 deg tilt): the vehicle's motion in response to GNSS noise is
-    // specific force the accelerometer's gravity reference cannot tell from tilt. Guarded, not
-    // yet the 0.5 deg.
-    assert!(e.attitude_error_rms_deg < 3.0, "{e:?}");
+    // Measured 0.82 deg (0.58 deg tilt) with GNSS velocity: the vehicle's motion in response
+    // to GNSS noise is specific force the accelerometer's gravity reference cannot tell from
+    // tilt. Guarded, not yet the 0.5 deg.
+    assert!(e.attitude_error_rms_deg < 1.2, "{e:?}");
     assert!(e.rejected_samples == 0, "{e:?}");
+    // The GNSS velocity is fused: with position alone the RMS velocity error was 0.64 m/s.
+    assert!(e.velocity_error_rms_m_s < 0.2, "{e:?}");
 }
 
 #[test]
 fn the_helix_on_motion_capture_estimates_tracks_within_its_acceptance_limit() {
-    let (run, e) = fly_on_estimates("helix", synth::sim::sensors::SensorSuite::mocap());
+    let (run, e) = fly_on_estimates("helix", PositionSourceKind::Mocap);
     eprintln!(
         "mocap helix: {:?}; max error {:.4} m",
         e, run.metrics.max_position_error_m
     );
     assert!(run.metrics.envelope_ok);
-    // Measured 1.67 deg RMS (0.95 deg tilt) against the 1.5 deg: guarded at 2.
-    assert!(e.attitude_error_rms_deg < 2.0, "{e:?}");
+    // Measured 0.04 deg RMS against the 1.5 deg.
+    assert!(e.attitude_error_rms_deg < 0.5, "{e:?}");
     assert!(
         run.metrics.max_position_error_m < synth::verify::HELIX_ERROR_M,
         "{}",

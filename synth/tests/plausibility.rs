@@ -111,6 +111,20 @@ fn with(bound: &Bound, x: f64) -> (String, &'static str) {
             append(&format!("[control]\nmax_accel = {x:e}")),
             "control.max_accel",
         ),
+        "sensors.mag_hard_iron" => (
+            append(&format!("[sensors]\nmag_hard_iron = [{x:e}, 0, 0]")),
+            "sensors.mag_hard_iron",
+        ),
+        "sensors.attitude_noise_rad" => (
+            append(&format!(
+                "[sensors]\nposition_source = \"mocap\"\nattitude_noise_rad = {x:e}"
+            )),
+            "sensors.attitude_noise_rad",
+        ),
+        field if field.starts_with("sensors.") => {
+            let key = field.trim_start_matches("sensors.");
+            (append(&format!("[sensors]\n{key} = {x:e}")), bound.field)
+        }
         other => panic!("no way to set {other}; add it to this test"),
     }
 }

@@ -28,6 +28,14 @@ use crate::math::{sin_cos, sqrt};
 /// second (and the rotation since the sample is small at the rates that matter).
 pub const MAG_HOLD_S: f32 = 0.2;
 
+/// How long an external attitude (motion capture) keeps the accelerometer's and the
+/// magnetometer's corrections off, s: while a far better reference arrives, the accelerometer's
+/// gravity direction (wrong whenever the vehicle accelerates) only adds error.
+pub const ATTITUDE_HOLD_S: f32 = 0.2;
+
+/// Past attitudes kept for late external attitudes (one every `history_period_s`).
+pub const ATTITUDE_HISTORY: usize = 32;
+
 /// The filter's tuning and the references it compares with, computed offline.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeGains {
@@ -49,6 +57,14 @@ pub struct AttitudeGains {
     /// Largest gyro bias the filter will estimate, rad/s per axis (a bound on what a wrong
     /// correction can accumulate).
     pub max_bias: f32,
+    /// Crossover of an external attitude's correction (motion capture), rad/s: the fraction
+    /// `attitude_kp * dt` of a fix's error is corrected, `dt` the time since the previous one.
+    /// 0 ignores external attitudes.
+    pub attitude_kp: f32,
+    /// Gyro-bias gain of an external attitude's error, 1/s^2 per rad.
+    pub attitude_ki: f32,
+    /// Time between entries of the attitude history, s.
+    pub history_period_s: f32,
 }
 
 /// What the estimate rests on.
@@ -59,9 +75,25 @@ pub struct AttitudeStatus {
     /// A magnetometer sample has corrected yaw since the start (else yaw is relative to the
     /// heading at alignment).
     pub heading_aided: bool,
-    /// Samples rejected because a value was not finite (or the field had no horizontal part).
+    /// External attitudes (motion capture) correct the estimate: within [`ATTITUDE_HOLD_S`]
+    /// of the last one.
+    pub attitude_aided: bool,
+    /// Samples rejected because a value was not finite (or the field had no horizontal part,
+    /// or an external attitude was older than the history).
     pub rejected: u32,
 }
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Past {
+    /// s since the start (`NEG_INFINITY` for an empty entry).
+    time: f32,
+    q: [f32; 4],
+}
+
+const NO_PAST: Past = Past {
+    time: f32::NEG_INFINITY,
+    q: [1.0, 0.0, 0.0, 0.0],
+};
 
 /// The attitude filter's state. Fixed size, no heap; every update is straight-line work.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,6 +104,12 @@ pub struct AttitudeFilter {
     /// within [`MAG_HOLD_S`] of it corrects yaw with it.
     field: Vec3,
     field_age: f32,
+    /// Time since the last external attitude, s.
+    attitude_age: f32,
+    time: f32,
+    next_entry: f32,
+    history: [Past; ATTITUDE_HISTORY],
+    head: usize,
     status: AttitudeStatus,
 }
 
@@ -89,9 +127,15 @@ impl AttitudeFilter {
             bias: [0.0; 3],
             field: [0.0; 3],
             field_age: f32::INFINITY,
+            attitude_age: f32::INFINITY,
+            time: 0.0,
+            next_entry: 0.0,
+            history: [NO_PAST; ATTITUDE_HISTORY],
+            head: 0,
             status: AttitudeStatus {
                 aligned: false,
                 heading_aided: false,
+                attitude_aided: false,
                 rejected: 0,
             },
         }
@@ -118,7 +162,10 @@ impl AttitudeFilter {
 
     /// What the estimate rests on.
     pub fn status(&self) -> AttitudeStatus {
-        self.status
+        AttitudeStatus {
+            attitude_aided: self.attitude_age <= ATTITUDE_HOLD_S,
+            ..self.status
+        }
     }
 
     /// One IMU sample: `gyro` (rad/s, body), `accel` (specific force, m/s^2, body) over `dt`
@@ -148,6 +195,9 @@ impl AttitudeFilter {
             *self = Self::new();
             return false;
         };
+        let external = self.attitude_age <= ATTITUDE_HOLD_S;
+        self.attitude_age += dt;
+        self.time += dt;
         // Accelerometer: measured up direction against the estimated one.
         let deviation = (a_norm / gains.gravity - 1.0).abs();
         let weight = if gains.accel_tolerance > 0.0 {
@@ -156,13 +206,14 @@ impl AttitudeFilter {
             0.0
         };
         let mut omega_mes = [0.0; 3];
-        if weight > 0.0 && a_norm > 0.0 {
+        if !external && weight > 0.0 && a_norm > 0.0 {
             let measured = [accel[0] / a_norm, accel[1] / a_norm, accel[2] / a_norm];
             let estimated = mul_transpose_vec(&r, &[0.0, 0.0, -1.0]);
             let e = cross(&measured, &estimated);
             omega_mes = [weight * e[0], weight * e[1], weight * e[2]];
         }
-        if self.field_age <= MAG_HOLD_S
+        if !external
+            && self.field_age <= MAG_HOLD_S
             && let Some(m) = yaw_error(&r, &self.field, &gains.mag_reference)
         {
             for (o, e) in omega_mes.iter_mut().zip(&m) {
@@ -180,7 +231,89 @@ impl AttitudeFilter {
             gyro[2] - self.bias[2] + gains.kp * omega_mes[2],
         ];
         self.q = rotate(&self.q, &omega, dt);
+        if self.time >= self.next_entry {
+            if let Some(slot) = self.history.get_mut(self.head) {
+                *slot = Past {
+                    time: self.time,
+                    q: self.q,
+                };
+            }
+            self.head = (self.head + 1) % ATTITUDE_HISTORY;
+            self.next_entry = self.time + gains.history_period_s;
+        }
         true
+    }
+
+    /// An external attitude (motion capture; quaternion `[w, x, y, z]` body FRD to world NED,
+    /// any length) taken `age_s` seconds ago. It is compared with the estimate of that time
+    /// (from the history, or the present for an age within one history period); the first
+    /// one replaces the estimate, later ones correct `attitude_kp * dt` of the error and the
+    /// gyro bias by `attitude_ki * dt` of it. While they arrive (within [`ATTITUDE_HOLD_S`]),
+    /// the accelerometer and the magnetometer do not correct. Returns `false` (and counts it)
+    /// for a non-finite or zero quaternion, a negative age, an age beyond the history or
+    /// before alignment; with `attitude_kp = 0` external attitudes are ignored (`false`,
+    /// not counted).
+    pub fn update_attitude(&mut self, gains: &AttitudeGains, q: &[f32; 4], age_s: f32) -> bool {
+        if gains.attitude_kp.is_nan() || gains.attitude_kp <= 0.0 {
+            return false;
+        }
+        let n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        let usable = all_finite(q) && n.is_finite() && n > 0.0 && age_s.is_finite() && age_s >= 0.0;
+        let then = if usable && self.status.aligned {
+            self.past(self.time - age_s, age_s, gains.history_period_s)
+        } else {
+            None
+        };
+        let Some(then) = then else {
+            self.status.rejected = self.status.rejected.saturating_add(1);
+            return false;
+        };
+        let measured = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
+        // The rotation since the fix was taken, body frame: then^-1 * now.
+        let since = multiply(&conjugate(&then), &self.q);
+        let first = self.attitude_age > ATTITUDE_HOLD_S;
+        let dt = self.attitude_age.min(ATTITUDE_HOLD_S);
+        self.attitude_age = 0.0;
+        if first {
+            // The first fix (or the first after an outage) places the attitude whole.
+            self.q = normalised(&multiply(&measured, &since));
+            return true;
+        }
+        // Error of the estimate then, body frame of then: then^-1 * measured, as a rotation
+        // vector; expressed in the present body frame through the rotation since.
+        let e = multiply(&conjugate(&then), &measured);
+        let e = rotation_vector(&e);
+        let e_now = match from_quaternion(&since) {
+            Some(r) => mul_transpose_vec(&r, &e),
+            None => e,
+        };
+        let fraction = (gains.attitude_kp * dt).clamp(0.0, 1.0);
+        let step = [
+            fraction * e_now[0],
+            fraction * e_now[1],
+            fraction * e_now[2],
+        ];
+        self.q = rotate(&self.q, &step, 1.0);
+        for (b, e) in self.bias.iter_mut().zip(&e_now) {
+            *b = (*b - gains.attitude_ki * e * dt).clamp(-gains.max_bias, gains.max_bias);
+        }
+        true
+    }
+
+    /// The estimate at `time` (`age` s ago): the history's newest entry not after it and
+    /// within one period, or the present for an age within one period.
+    fn past(&self, time: f32, age: f32, period: f32) -> Option<[f32; 4]> {
+        let entry = self
+            .history
+            .iter()
+            .filter(|e| e.time <= time + 0.5 * period && e.time >= time - period)
+            .max_by(|a, b| a.time.total_cmp(&b.time))
+            .map(|e| e.q);
+        match entry {
+            Some(q) => Some(q),
+            None if age <= period => Some(self.q),
+            None => None,
+        }
     }
 
     /// One magnetometer sample (any unit, body frame): the IMU updates of the next
@@ -235,6 +368,35 @@ fn level_from_gravity(accel: &Vec3, a_norm: f32) -> [f32; 4] {
     normalised(&[w, ax * k, ay * k, 0.0])
 }
 
+/// The Hamilton product `a * b`.
+fn multiply(a: &[f32; 4], b: &[f32; 4]) -> [f32; 4] {
+    let [w1, x1, y1, z1] = *a;
+    let [w2, x2, y2, z2] = *b;
+    [
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ]
+}
+
+fn conjugate(q: &[f32; 4]) -> [f32; 4] {
+    [q[0], -q[1], -q[2], -q[3]]
+}
+
+/// The rotation vector (axis times angle, rad, the shorter way round) of a unit quaternion.
+fn rotation_vector(q: &[f32; 4]) -> Vec3 {
+    let sign = if q[0] < 0.0 { -1.0 } else { 1.0 };
+    let v = [sign * q[1], sign * q[2], sign * q[3]];
+    let s = norm(&v);
+    let w = sign * q[0];
+    if s < 1.0e-6 {
+        return [2.0 * v[0], 2.0 * v[1], 2.0 * v[2]];
+    }
+    let angle = 2.0 * crate::math::atan2(s, w);
+    [v[0] * angle / s, v[1] * angle / s, v[2] * angle / s]
+}
+
 /// `q * exp(omega dt / 2)`, renormalised.
 fn rotate(q: &[f32; 4], omega: &Vec3, dt: f32) -> [f32; 4] {
     let angle = norm(omega) * dt;
@@ -245,14 +407,7 @@ fn rotate(q: &[f32; 4], omega: &Vec3, dt: f32) -> [f32; 4] {
         0.5 * dt
     };
     let d = [c, omega[0] * k, omega[1] * k, omega[2] * k];
-    let [w1, x1, y1, z1] = *q;
-    let [w2, x2, y2, z2] = d;
-    normalised(&[
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    normalised(&multiply(q, &d))
 }
 
 fn normalised(q: &[f32; 4]) -> [f32; 4] {
@@ -281,6 +436,9 @@ mod tests {
             accel_tolerance: 0.15,
             mag_reference: [1.0, 0.0, 0.0],
             max_bias: 0.2,
+            attitude_kp: 2.0,
+            attitude_ki: 1.0,
+            history_period_s: 0.005,
         }
     }
 

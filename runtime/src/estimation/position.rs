@@ -44,6 +44,21 @@ pub struct AxisGains {
     pub innovation_sigma: f32,
 }
 
+/// Steady-state gains of one axis for a fix with position and velocity: `x += K e` with the
+/// 3 x 2 `K = [position | velocity]` on the innovations `e = (position, velocity)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityFixGains {
+    /// `(p, v, b)` gains on the position innovation (dimensionless, 1/s, 1/s^2).
+    pub position: [f32; 3],
+    /// `(p, v, b)` gains on the velocity innovation (s, dimensionless, 1/s).
+    pub velocity: [f32; 3],
+    /// Standard deviation of the steady-state position innovation, m.
+    pub position_sigma: f32,
+    /// Standard deviation of the steady-state velocity innovation, m/s (0: the source gives
+    /// no velocity and a fix's velocity is ignored).
+    pub velocity_sigma: f32,
+}
+
 /// The position filter's gains, computed offline from the sensors' noise and rates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PositionGains {
@@ -51,6 +66,10 @@ pub struct PositionGains {
     pub horizontal: AxisGains,
     /// Down, per position fix.
     pub vertical: AxisGains,
+    /// North and east, per fix with velocity.
+    pub horizontal_velocity: VelocityFixGains,
+    /// Down, per fix with velocity.
+    pub vertical_velocity: VelocityFixGains,
     /// Down, per barometer sample.
     pub baro: AxisGains,
     /// Innovations beyond this many standard deviations are rejected.
@@ -234,7 +253,23 @@ impl PositionFilter {
 
     /// A position fix (world NED, m) taken `age_s` seconds ago.
     pub fn update_position(&mut self, gains: &PositionGains, fix: &Vec3, age_s: f32) -> FixOutcome {
-        if !(all_finite(fix) && age_s.is_finite() && age_s >= 0.0) {
+        self.update_fix(gains, fix, None, age_s)
+    }
+
+    /// A fix of position (world NED, m) and, if given, velocity (world NED, m/s) taken
+    /// `age_s` seconds ago. The velocity is fused with the [`VelocityFixGains`] when the
+    /// gains were designed for one (`velocity_sigma > 0`), else ignored; a non-finite
+    /// velocity makes the fix invalid either way.
+    pub fn update_fix(
+        &mut self,
+        gains: &PositionGains,
+        fix: &Vec3,
+        velocity: Option<&Vec3>,
+        age_s: f32,
+    ) -> FixOutcome {
+        if !(all_finite(fix) && age_s.is_finite() && age_s >= 0.0)
+            || velocity.is_some_and(|v| !all_finite(v))
+        {
             self.status.invalid = self.status.invalid.saturating_add(1);
             return FixOutcome::Invalid;
         }
@@ -263,6 +298,10 @@ impl PositionFilter {
                 gains.vertical
             }
         };
+        let velocity = velocity.filter(|_| {
+            gains.horizontal_velocity.velocity_sigma > 0.0
+                && gains.vertical_velocity.velocity_sigma > 0.0
+        });
         let stale = self.status.aided && self.status.since_fix_s > GATE_RESET_S;
         if stale {
             self.status.resets = self.status.resets.saturating_add(1);
@@ -275,9 +314,16 @@ impl PositionFilter {
                 fix[1] - then.position[1],
                 fix[2] - then.position[2],
             ];
+            let dv = velocity.map_or([0.0; 3], |v| {
+                [
+                    v[0] - then.velocity[0],
+                    v[1] - then.velocity[1],
+                    v[2] - then.velocity[2],
+                ]
+            });
             let c = Correction {
                 dp,
-                dv: [0.0; 3],
+                dv,
                 db: [0.0; 3],
             };
             self.apply(&c, then.time, since);
@@ -289,29 +335,52 @@ impl PositionFilter {
             self.status.accepted = self.status.accepted.saturating_add(1);
             return FixOutcome::Accepted;
         }
-        let mut innovation = [0.0; 3];
-        for (k, (e, (f, p))) in innovation
-            .iter_mut()
-            .zip(fix.iter().zip(&then.position))
-            .enumerate()
-        {
-            *e = f - p;
-            if !within_gate(*e, gains.gate_sigma * axis(k).innovation_sigma) {
-                self.status.gated = self.status.gated.saturating_add(1);
-                return FixOutcome::Gated;
+        let with_velocity = |k: usize| {
+            if k < 2 {
+                gains.horizontal_velocity
+            } else {
+                gains.vertical_velocity
             }
-        }
+        };
         let mut c = Correction {
             dp: [0.0; 3],
             dv: [0.0; 3],
             db: [0.0; 3],
         };
-        for (k, e) in innovation.iter().enumerate() {
+        for k in 0..3 {
+            let (Some(f), Some(p), Some(v)) =
+                (fix.get(k), then.position.get(k), then.velocity.get(k))
+            else {
+                continue;
+            };
+            let e = f - p;
+            let (gain, sigma) = match velocity.and_then(|m| m.get(k)) {
+                Some(measured) => {
+                    let g = with_velocity(k);
+                    let ev = measured - v;
+                    if !within_gate(ev, gains.gate_sigma * g.velocity_sigma) {
+                        self.status.gated = self.status.gated.saturating_add(1);
+                        return FixOutcome::Gated;
+                    }
+                    let [p0, p1, p2] = g.position;
+                    let [v0, v1, v2] = g.velocity;
+                    (
+                        [p0 * e + v0 * ev, p1 * e + v1 * ev, p2 * e + v2 * ev],
+                        g.position_sigma,
+                    )
+                }
+                None => {
+                    let a = axis(k);
+                    ([a.kp * e, a.kv * e, a.kb * e], a.innovation_sigma)
+                }
+            };
+            if !within_gate(e, gains.gate_sigma * sigma) {
+                self.status.gated = self.status.gated.saturating_add(1);
+                return FixOutcome::Gated;
+            }
             if let (Some(p), Some(v), Some(b)) = (c.dp.get_mut(k), c.dv.get_mut(k), c.db.get_mut(k))
             {
-                *p = axis(k).kp * e;
-                *v = axis(k).kv * e;
-                *b = axis(k).kb * e;
+                [*p, *v, *b] = gain;
             }
         }
         self.apply(&c, then.time, since);
@@ -397,6 +466,13 @@ mod tests {
 
     const G: f32 = 9.80665;
 
+    const NO_VELOCITY: VelocityFixGains = VelocityFixGains {
+        position: [0.0; 3],
+        velocity: [0.0; 3],
+        position_sigma: 1.0,
+        velocity_sigma: 0.0,
+    };
+
     fn gains() -> PositionGains {
         // Stable for 10 Hz fixes: (I - K H) F has determinant 1 - kp and spectral radius
         // about 0.95.
@@ -415,6 +491,8 @@ mod tests {
                 kb: 0.0,
                 innovation_sigma: 0.6,
             },
+            horizontal_velocity: NO_VELOCITY,
+            vertical_velocity: NO_VELOCITY,
             gate_sigma: 5.0,
             history_period_s: 0.01,
             gravity: G,

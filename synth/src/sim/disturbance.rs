@@ -85,6 +85,22 @@ impl SensorErrors {
     }
 }
 
+impl SensorErrors {
+    /// The IMU of `sensors` sampled every `period` s (white noise of a density `D` has
+    /// standard deviation `D / sqrt(period)` per sample), with the state-estimate errors of
+    /// [`SensorErrors::typical`] (used only by flights on the true state).
+    pub fn from_sensors(sensors: &crate::spec::sensors::Sensors, period: f64) -> Self {
+        let per_sample = 1.0 / period.max(1e-9).sqrt();
+        Self {
+            gyro_noise: sensors.gyro_noise_density * per_sample,
+            gyro_bias: sensors.gyro_bias,
+            accel_noise: sensors.accel_noise_density * per_sample,
+            accel_bias: sensors.accel_bias,
+            ..Self::typical()
+        }
+    }
+}
+
 fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
     if sigma <= 0.0 {
         return Vector3::zeros();

@@ -203,14 +203,18 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             position: state.position + dp,
             velocity: state.velocity + dv,
             attitude: state.attitude,
-            angular_velocity: state.angular_velocity + biases.gyro + dg,
+            angular_velocity: state.angular_velocity + biases.gyro + sensor_state.gyro_walk() + dg,
             specific_force: state.attitude.inverse() * (d.velocity - g) + biases.accel + da,
             sensors: sensor_state.sample(
                 &scenario.sensor_suite,
                 t,
-                &state.position,
-                &state.attitude,
-                start_down,
+                period,
+                &sensors::Truth {
+                    position: &state.position,
+                    velocity: &state.velocity,
+                    attitude: &state.attitude,
+                    start_down,
+                },
             ),
         };
         let command = controller.step(t, &measurement, &reference);
@@ -311,7 +315,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     RunResult {
         scenario: scenario.name.clone(),
         seed: scenario.seed,
-        gyro_bias: biases.gyro,
+        gyro_bias: biases.gyro + sensor_state.gyro_walk(),
         metrics: Metrics {
             max_position_error_m: max_err,
             rms_position_error_m: rms,

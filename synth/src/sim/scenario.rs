@@ -158,6 +158,14 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// This scenario flown on `sensors` by a controller of period `period` s: the IMU's
+    /// noise and biases and the suite beyond it (for flights on estimates).
+    pub fn on_sensors(mut self, sensors: &super::sensors::Sensors, period: f64) -> Self {
+        self.sensors = super::SensorErrors::from_sensors(sensors, period);
+        self.sensor_suite = *sensors;
+        self
+    }
+
     /// A scenario with no disturbance, no sensor error and no fault.
     pub fn new(name: &str, duration: f64, trajectory: Trajectory) -> Self {
         Self {
@@ -167,7 +175,7 @@ impl Scenario {
             trajectory,
             disturbances: Vec::new(),
             sensors: SensorErrors::default(),
-            sensor_suite: super::sensors::SensorSuite::typical(),
+            sensor_suite: super::sensors::typical(),
             faults: Vec::new(),
             uncertainty: Uncertainty::default(),
             computation_delay: None,

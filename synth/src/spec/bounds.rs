@@ -205,6 +205,139 @@ pub const MAX_ACCEL: Bound = Bound {
     min: 0.01,
     max: 100.0,
 };
+/// `sensors.imu_rate_hz`.
+pub const IMU_RATE: Bound = Bound {
+    field: "sensors.imu_rate_hz",
+    quantity: "an IMU update rate in Hz",
+    min: 20.0,
+    max: 1e5,
+};
+/// `sensors.gyro_noise_density`.
+pub const GYRO_NOISE_DENSITY: Bound = Bound {
+    field: "sensors.gyro_noise_density",
+    quantity: "a gyro noise density in rad/s/sqrt(Hz)",
+    min: 0.0,
+    max: 1.0,
+};
+/// `sensors.gyro_bias`.
+pub const GYRO_BIAS: Bound = Bound {
+    field: "sensors.gyro_bias",
+    quantity: "a gyro bias in rad/s",
+    min: 0.0,
+    max: 1.0,
+};
+/// `sensors.gyro_bias_walk`.
+pub const GYRO_BIAS_WALK: Bound = Bound {
+    field: "sensors.gyro_bias_walk",
+    quantity: "a gyro bias random walk in rad/s/sqrt(s)",
+    min: 0.0,
+    max: 0.1,
+};
+/// `sensors.accel_noise_density`.
+pub const ACCEL_NOISE_DENSITY: Bound = Bound {
+    field: "sensors.accel_noise_density",
+    quantity: "an accelerometer noise density in m/s^2/sqrt(Hz)",
+    min: 0.0,
+    max: 10.0,
+};
+/// `sensors.accel_bias`.
+pub const ACCEL_BIAS: Bound = Bound {
+    field: "sensors.accel_bias",
+    quantity: "an accelerometer bias in m/s^2",
+    min: 0.0,
+    max: 5.0,
+};
+/// `sensors.mag_noise`.
+pub const MAG_NOISE: Bound = Bound {
+    field: "sensors.mag_noise",
+    quantity: "a magnetometer noise as a fraction of the field",
+    min: 0.0,
+    max: 1.0,
+};
+/// `sensors.mag_declination`.
+pub const MAG_DECLINATION: Bound = Bound {
+    field: "sensors.mag_declination",
+    quantity: "a declination in rad",
+    min: -std::f64::consts::PI,
+    max: std::f64::consts::PI,
+};
+/// `sensors.mag_inclination`.
+pub const MAG_INCLINATION: Bound = Bound {
+    field: "sensors.mag_inclination",
+    quantity: "an inclination in rad (the field must have a horizontal part)",
+    min: -1.5,
+    max: 1.5,
+};
+/// `sensors.mag_hard_iron`.
+pub const MAG_HARD_IRON: Bound = Bound {
+    field: "sensors.mag_hard_iron",
+    quantity: "hard-iron offsets as fractions of the field",
+    min: -10.0,
+    max: 10.0,
+};
+/// `sensors.position_rate_hz`.
+pub const POSITION_RATE: Bound = Bound {
+    field: "sensors.position_rate_hz",
+    quantity: "a fix rate in Hz",
+    min: 0.1,
+    max: 1000.0,
+};
+/// `sensors.position_latency_s`.
+pub const POSITION_LATENCY: Bound = Bound {
+    field: "sensors.position_latency_s",
+    quantity: "a fix latency in s",
+    min: 0.0,
+    max: 2.0,
+};
+/// `sensors.position_noise_m`.
+pub const POSITION_NOISE: Bound = Bound {
+    field: "sensors.position_noise_m",
+    quantity: "a position noise in m",
+    min: 1e-5,
+    max: 100.0,
+};
+/// `sensors.position_vertical_noise_m`.
+pub const POSITION_VERTICAL_NOISE: Bound = Bound {
+    field: "sensors.position_vertical_noise_m",
+    quantity: "a position noise in m",
+    min: 1e-5,
+    max: 100.0,
+};
+/// `sensors.velocity_noise_m_s`.
+pub const VELOCITY_NOISE: Bound = Bound {
+    field: "sensors.velocity_noise_m_s",
+    quantity: "a velocity noise in m/s (0: no velocity)",
+    min: 0.0,
+    max: 10.0,
+};
+/// `sensors.attitude_noise_rad`.
+pub const ATTITUDE_NOISE: Bound = Bound {
+    field: "sensors.attitude_noise_rad",
+    quantity: "an attitude noise in rad (0: no attitude)",
+    min: 0.0,
+    max: 0.5,
+};
+/// `sensors.baro_rate_hz`.
+pub const BARO_RATE: Bound = Bound {
+    field: "sensors.baro_rate_hz",
+    quantity: "a barometer rate in Hz",
+    min: 0.1,
+    max: 1000.0,
+};
+/// `sensors.baro_noise_m`.
+pub const BARO_NOISE: Bound = Bound {
+    field: "sensors.baro_noise_m",
+    quantity: "a barometer noise in m",
+    min: 1e-4,
+    max: 100.0,
+};
+/// `sensors.baro_drift_m_s`.
+pub const BARO_DRIFT: Bound = Bound {
+    field: "sensors.baro_drift_m_s",
+    quantity: "a barometer drift in m/s",
+    min: 0.0,
+    max: 1.0,
+};
 /// Largest upward thrust over weight (racing quadrotors reach about 20).
 pub const THRUST_TO_WEIGHT_MAX: f64 = 1000.0;
 
@@ -232,4 +365,23 @@ pub const BOUNDS: &[Bound] = &[
     MAX_RATE,
     MAX_SPEED,
     MAX_ACCEL,
+    IMU_RATE,
+    GYRO_NOISE_DENSITY,
+    GYRO_BIAS,
+    GYRO_BIAS_WALK,
+    ACCEL_NOISE_DENSITY,
+    ACCEL_BIAS,
+    MAG_NOISE,
+    MAG_DECLINATION,
+    MAG_INCLINATION,
+    MAG_HARD_IRON,
+    POSITION_RATE,
+    POSITION_LATENCY,
+    POSITION_NOISE,
+    POSITION_VERTICAL_NOISE,
+    VELOCITY_NOISE,
+    ATTITUDE_NOISE,
+    BARO_RATE,
+    BARO_NOISE,
+    BARO_DRIFT,
 ];

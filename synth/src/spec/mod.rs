@@ -8,6 +8,7 @@ pub mod bounds;
 mod diagnostic;
 mod parse;
 pub mod read;
+pub mod sensors;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -176,6 +177,8 @@ pub struct SectionSpans {
     pub layout: Option<Range<usize>>,
     /// The `[allocation]` table, when present.
     pub allocation: Option<Range<usize>>,
+    /// The `[sensors]` table, when present.
+    pub sensors: Option<Range<usize>>,
 }
 
 /// A parsed and field-validated airframe, in SI units.
@@ -193,6 +196,8 @@ pub struct Airframe {
     pub allocation: AllocationSpec,
     /// The `[control]` section (all optional).
     pub control: ControlSpec,
+    /// The `[sensors]` section (all optional).
+    pub sensors: sensors::SensorsSpec,
     /// Where the sections are, for diagnostics.
     pub spans: SectionSpans,
 }

@@ -13,6 +13,7 @@ use super::{
     MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY, SectionSpans, Spin, Synthesis,
 };
 
+mod sensors;
 mod walker;
 
 use walker::{
@@ -28,6 +29,7 @@ const TOP_FIELDS: &[&str] = &[
     "rotor",
     "allocation",
     "control",
+    "sensors",
 ];
 const BODY_FIELDS: &[&str] = &["mass", "inertia", "gravity", "drag"];
 const PARAM_FIELDS: &[&str] = &[
@@ -74,6 +76,7 @@ pub(super) fn field_names() -> Vec<&'static str> {
         PRIORITY_FIELDS,
         LAYOUT_FIELDS,
         ROTOR_GEOMETRY_FIELDS,
+        sensors::SENSORS_FIELDS,
     ]
     .concat();
     all.sort_unstable();
@@ -374,6 +377,13 @@ impl Walker {
                 .unwrap_or_default(),
             None => ControlSpec::default(),
         };
+        let sensors = match get(doc, "sensors") {
+            Some(v) => self
+                .table("sensors", v)
+                .map(|t| self.sensors(t))
+                .unwrap_or_default(),
+            None => super::sensors::SensorsSpec::default(),
+        };
 
         let (body, body_span) = body?;
         let name = name?;
@@ -386,11 +396,13 @@ impl Walker {
                 mass: body.1.clone(),
                 layout: layout_span,
                 allocation: get(doc, "allocation").map(|v| v.span()),
+                sensors: get(doc, "sensors").map(|v| v.span()),
             },
             body: body.0,
             rotors,
             allocation,
             control,
+            sensors,
         })
     }
 
