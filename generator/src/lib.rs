@@ -205,6 +205,16 @@ pub struct Facts {
     pub design: synth::control::Design,
     /// Hover throttle per rotor from the motor map.
     pub hover_throttle: Vec<f64>,
+    /// The estimator's configuration, as an expression.
+    pub estimator: proc_macro2::TokenStream,
+    /// The estimator's configuration for GNSS and for motion capture (the spec's figures for
+    /// its own source, the defaults for the other), as expressions.
+    pub estimator_by_source: [(
+        synth::spec::sensors::PositionSourceKind,
+        proc_macro2::TokenStream,
+    ); 2],
+    /// The sensors it was designed for, every default filled in.
+    pub sensors: synth::spec::sensors::Sensors,
     /// Where the workspace crates are.
     pub settings: GenerateSettings,
 }
@@ -347,6 +357,44 @@ pub fn part_doc(name: &str) -> &'static str {
     }
 }
 
+/// What a sensor suite is, in a line: the position source, magnetometer, barometer and IMU.
+pub fn sensors_summary(s: &synth::spec::sensors::Sensors) -> String {
+    let mut parts = Vec::new();
+    match &s.position {
+        Some(p) => {
+            let mut source = format!(
+                "{} at {} Hz, {} s late, {} m horizontal and {} m vertical",
+                p.kind.as_str(),
+                p.rate_hz,
+                p.latency_s,
+                p.horizontal_noise_m,
+                p.vertical_noise_m
+            );
+            if let Some(v) = p.velocity_noise_m_s {
+                source.push_str(&format!(", velocity {v} m/s"));
+            }
+            if let Some(a) = p.attitude_noise_rad {
+                source.push_str(&format!(", attitude {a} rad"));
+            }
+            parts.push(source);
+        }
+        None => parts.push("no position source".to_string()),
+    }
+    parts.push(match &s.magnetometer {
+        Some(m) => format!("magnetometer {} noise", m.noise),
+        None => "no magnetometer".to_string(),
+    });
+    parts.push(match &s.barometer {
+        Some(b) => format!("barometer at {} Hz, {} m", b.rate_hz, b.noise_m),
+        None => "no barometer".to_string(),
+    });
+    parts.push(format!(
+        "IMU at {} Hz, gyro {} rad/s/sqrt(Hz), accelerometer {} m/s^2/sqrt(Hz)",
+        s.imu_rate_hz, s.gyro_noise_density, s.accel_noise_density
+    ));
+    parts.join("; ")
+}
+
 fn sha256_hex(text: &str) -> String {
     Sha256::digest(text.as_bytes())
         .iter()
@@ -439,6 +487,28 @@ pub fn facts(
     {
         return Err(non_finite("ALLOCATION_INPUT_WEIGHTS"));
     }
+    let estimator = literal::Emit::emit(&spec.estimator);
+    if literal::has_non_finite(&estimator) {
+        return Err(non_finite("ESTIMATOR_CONFIG"));
+    }
+    let by_source = |kind: synth::spec::sensors::PositionSourceKind| {
+        let sensors = a.sensors.resolve(1.0 / d.period(), Some(kind));
+        let config = synth::estimation::config_for(&sensors, a.body.gravity).map_err(|e| {
+            GenerateError::Constants {
+                spec: name.clone(),
+                reason: format!("estimator gains for {}: {e}", kind.as_str()),
+            }
+        })?;
+        let tokens = literal::Emit::emit(&config);
+        if literal::has_non_finite(&tokens) {
+            return Err(non_finite(&format!("{}_ESTIMATOR_CONFIG", kind.as_str())));
+        }
+        Ok((kind, tokens))
+    };
+    let estimator_by_source = [
+        by_source(synth::spec::sensors::PositionSourceKind::Gnss)?,
+        by_source(synth::spec::sensors::PositionSourceKind::Mocap)?,
+    ];
     let hover_throttle = a
         .rotors
         .iter()
@@ -472,6 +542,9 @@ pub fn facts(
         analysis,
         design: d.clone(),
         hover_throttle,
+        estimator,
+        estimator_by_source,
+        sensors: spec.sensors,
         settings: settings.clone(),
     })
 }

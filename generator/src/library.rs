@@ -49,6 +49,38 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         quote!(#doc pub const #ident: #ty = #value;)
     });
     let config = &f.config.config;
+    let estimator = &f.estimator;
+    let estimator_doc = docs(&format!(
+        "The estimator's gains, computed by rotorgen in f64 from `[sensors]` ({}): the\n\
+         attitude filter's crossovers from the gyro, accelerometer and motion-capture noise, the\n\
+         position filter's steady-state Kalman gains from the discrete Riccati equation.",
+        super::sensors_summary(&f.sensors)
+    ));
+    let by_source = f.estimator_by_source.iter().map(|(kind, tokens)| {
+        let upper = kind.as_str().to_uppercase();
+        let (config, suite) = (
+            format_ident!("{}_ESTIMATOR_CONFIG", upper),
+            format_ident!("{}Suite", upper[..1].to_string() + &kind.as_str()[1..]),
+        );
+        let doc = docs(&format!(
+            "[`ESTIMATOR_CONFIG`] for a `{}` position source: the spec's figures if it is the\n\
+             spec's source, the defaults otherwise (README, \"State estimation\").",
+            kind.as_str()
+        ));
+        let suite_doc = docs(&format!(
+            "The sensors of [`{config}`], for [`EstimatorFor`]."
+        ));
+        quote! {
+            #doc
+            pub const #config: rotorgen_runtime::estimation::EstimatorConfig = #tokens;
+            #suite_doc
+            #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+            pub struct #suite;
+            impl rotorgen_runtime::estimation::Sensors for #suite {
+                const CONFIG: &'static rotorgen_runtime::estimation::EstimatorConfig = &#config;
+            }
+        }
+    });
     quote! {
         #crate_docs
         #![no_std]
@@ -176,6 +208,38 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         /// setpoints), `step_with_jerk` and `step_with_rotor_speeds`. Position, attitude and rate
         /// loops, constrained allocation and the motor map; fixed size, no heap, bounded work.
         pub type Controller = rotorgen_runtime::control::api::Controller<Frame, ROTOR_COUNT>;
+
+        pub use rotorgen_runtime::estimation::{EstimatorStatus, FixOutcome, PositionFix};
+
+        #estimator_doc
+        pub const ESTIMATOR_CONFIG: rotorgen_runtime::estimation::EstimatorConfig = #estimator;
+
+        /// Nominal period of [`Estimator::update_imu`], s: the IMU rate the gains were designed
+        /// for (`[sensors] imu_rate_hz`, default the control rate).
+        pub const IMU_PERIOD_S: f32 = ESTIMATOR_CONFIG.imu_period_s;
+
+        /// This airframe's sensors, for the runtime's estimator.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub struct SensorSuite;
+
+        impl rotorgen_runtime::estimation::Sensors for SensorSuite {
+            const CONFIG: &'static rotorgen_runtime::estimation::EstimatorConfig = &ESTIMATOR_CONFIG;
+        }
+
+        /// The state estimator for this airframe's sensors: `new()` (const), `reset`,
+        /// `update_imu(gyro, accel, dt)` (every [`IMU_PERIOD_S`]), `update_mag(field)`,
+        /// `update_position(fix)` (position, optional velocity and attitude, age),
+        /// `update_baro(height)`, `state()` (the [`State`] [`Controller::step`] takes) and
+        /// `status()`. Seed 002's complementary filter on SO(3) with gyro-bias estimation and a
+        /// fixed-gain Kalman filter per axis with late fixes replayed; fixed size, no heap,
+        /// bounded work, a state that is always finite.
+        pub type Estimator = rotorgen_runtime::estimation::Estimator<SensorSuite>;
+
+        /// The estimator with the gains of another sensor suite ([`GnssSuite`], [`MocapSuite`]):
+        /// the same methods as [`Estimator`].
+        pub type EstimatorFor<S> = rotorgen_runtime::estimation::Estimator<S>;
+
+        #(#by_source)*
 
         /// Result of [`allocate`]: `u` (rad^2/s^2), `rotor_speed` (rad/s), the achieved and the
         /// unallocated wrench, the active set, the status and the iterations used.

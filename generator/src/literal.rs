@@ -350,6 +350,123 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
     ConfigParts { parts, config }
 }
 
+// The estimator's gains: emitted with full paths, since the control laws' `AttitudeGains` and
+// `PositionGains` hold the short names in a generated crate.
+
+impl Emit for rotorgen_runtime::estimation::attitude::AttitudeGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            kp,
+            ki,
+            mag_weight,
+            gravity,
+            accel_tolerance,
+            mag_reference,
+            max_bias,
+            attitude_kp,
+            attitude_ki,
+            history_period_s,
+        } = self;
+        let (kp, ki, mag_weight, gravity, accel_tolerance) = (
+            kp.emit(),
+            ki.emit(),
+            mag_weight.emit(),
+            gravity.emit(),
+            accel_tolerance.emit(),
+        );
+        let (mag_reference, max_bias, attitude_kp, attitude_ki, history_period_s) = (
+            mag_reference.emit(),
+            max_bias.emit(),
+            attitude_kp.emit(),
+            attitude_ki.emit(),
+            history_period_s.emit(),
+        );
+        quote!(rotorgen_runtime::estimation::attitude::AttitudeGains {
+            kp: #kp, ki: #ki, mag_weight: #mag_weight, gravity: #gravity,
+            accel_tolerance: #accel_tolerance, mag_reference: #mag_reference,
+            max_bias: #max_bias, attitude_kp: #attitude_kp, attitude_ki: #attitude_ki,
+            history_period_s: #history_period_s })
+    }
+}
+
+impl Emit for rotorgen_runtime::estimation::position::AxisGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            kp,
+            kv,
+            kb,
+            innovation_sigma,
+        } = self;
+        let (kp, kv, kb, sigma) = (kp.emit(), kv.emit(), kb.emit(), innovation_sigma.emit());
+        quote!(rotorgen_runtime::estimation::position::AxisGains {
+            kp: #kp, kv: #kv, kb: #kb, innovation_sigma: #sigma })
+    }
+}
+
+impl Emit for rotorgen_runtime::estimation::position::VelocityFixGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            position,
+            velocity,
+            position_sigma,
+            velocity_sigma,
+        } = self;
+        let (p, v, ps, vs) = (
+            position.emit(),
+            velocity.emit(),
+            position_sigma.emit(),
+            velocity_sigma.emit(),
+        );
+        quote!(rotorgen_runtime::estimation::position::VelocityFixGains {
+            position: #p, velocity: #v, position_sigma: #ps, velocity_sigma: #vs })
+    }
+}
+
+impl Emit for rotorgen_runtime::estimation::position::PositionGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            horizontal,
+            vertical,
+            horizontal_velocity,
+            vertical_velocity,
+            baro,
+            gate_sigma,
+            history_period_s,
+            gravity,
+        } = self;
+        let (h, v, hv, vv, b) = (
+            horizontal.emit(),
+            vertical.emit(),
+            horizontal_velocity.emit(),
+            vertical_velocity.emit(),
+            baro.emit(),
+        );
+        let (gate, history, gravity) = (gate_sigma.emit(), history_period_s.emit(), gravity.emit());
+        quote!(rotorgen_runtime::estimation::position::PositionGains {
+            horizontal: #h, vertical: #v, horizontal_velocity: #hv, vertical_velocity: #vv,
+            baro: #b, gate_sigma: #gate, history_period_s: #history, gravity: #gravity })
+    }
+}
+
+impl Emit for rotorgen_runtime::estimation::EstimatorConfig {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            attitude,
+            position,
+            imu_period_s,
+            bias_settle_s,
+        } = self;
+        let (a, p, imu, settle) = (
+            attitude.emit(),
+            position.emit(),
+            imu_period_s.emit(),
+            bias_settle_s.emit(),
+        );
+        quote!(rotorgen_runtime::estimation::EstimatorConfig {
+            attitude: #a, position: #p, imu_period_s: #imu, bias_settle_s: #settle })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

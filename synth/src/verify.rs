@@ -47,6 +47,8 @@ pub const FAILURE_YAW_RATE: f64 = 1.0;
 /// One acceptance check.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Check {
+    /// Hover at the reference: stay within [`HOVER_ERROR_M`].
+    Hover,
     /// 1 m step: settling and overshoot.
     Step,
     /// Seed 004's helix with its force and torque disturbance.
@@ -151,13 +153,45 @@ pub fn check<C: ApiController>(
     check: Check,
     controller: &mut C,
 ) -> Result<Verdict, String> {
+    let model = Model::from_airframe(airframe);
+    judge_check(airframe, check, &mut |s| fly_api(&model, s, controller))
+}
+
+/// The scenario of `check`.
+fn check_scenario(airframe: &Airframe, check: Check) -> Result<Scenario, String> {
     match check {
+        Check::Hover => scenario("hover", airframe),
+        Check::Step => scenario("step", airframe),
+        Check::Helix => scenario("helix", airframe),
+        Check::OctagonalHelix => scenario("octagonal_helix", airframe),
+        Check::Turbulence => scenario("turbulence", airframe),
+        Check::RotorFailure(k) => scenario(&format!("rotor_failure_{k}"), airframe),
+        Check::MonteCarlo(seed) => Ok(Scenario::monte_carlo(seed)),
+    }
+}
+
+/// Flies `check`'s scenario with `fly` and judges it by the acceptance thresholds.
+fn judge_check(
+    airframe: &Airframe,
+    check: Check,
+    fly: &mut dyn FnMut(&Scenario) -> RunResult,
+) -> Result<Verdict, String> {
+    let s = check_scenario(airframe, check)?;
+    match check {
+        Check::Hover => {
+            let run = fly(&s);
+            let e = run.metrics.max_position_error_m;
+            judge(
+                e < HOVER_ERROR_M && run.metrics.envelope_ok,
+                format!("hover: max error {e:.4} m (limit {HOVER_ERROR_M} m)"),
+                run,
+            )
+        }
         Check::Step => {
-            let s = scenario("step", airframe)?;
             let Trajectory::Step { from, to, at } = s.trajectory else {
                 return Err("the standard step is not a step".into());
             };
-            let run = fly_api(&Model::from_airframe(airframe), &s, controller);
+            let run = fly(&s);
             let r = sim::step_response(&run.samples, &from, &to, at);
             judge(
                 r.settling_time_s < STEP_SETTLING_S
@@ -177,11 +211,7 @@ pub fn check<C: ApiController>(
             } else {
                 ("octagonal_helix", OCTAGONAL_HELIX_ERROR_M)
             };
-            let run = fly_api(
-                &Model::from_airframe(airframe),
-                &scenario(name, airframe)?,
-                controller,
-            );
+            let run = fly(&s);
             let e = run.metrics.max_position_error_m;
             judge(
                 e < limit && run.metrics.envelope_ok,
@@ -190,11 +220,7 @@ pub fn check<C: ApiController>(
             )
         }
         Check::Turbulence => {
-            let run = fly_api(
-                &Model::from_airframe(airframe),
-                &scenario("turbulence", airframe)?,
-                controller,
-            );
+            let run = fly(&s);
             let m = &run.metrics;
             let ok = m.rms_position_error_m < TURBULENCE_RMS_M
                 && m.max_position_error_m < TURBULENCE_MAX_M
@@ -208,12 +234,7 @@ pub fn check<C: ApiController>(
             judge(ok, summary, run)
         }
         Check::RotorFailure(k) => {
-            let name = format!("rotor_failure_{k}");
-            let run = fly_api(
-                &Model::from_airframe(airframe),
-                &scenario(&name, airframe)?,
-                controller,
-            );
+            let run = fly(&s);
             let yaw = max_yaw_rate(&run);
             let e = run.metrics.max_position_error_m;
             judge(
@@ -226,11 +247,7 @@ pub fn check<C: ApiController>(
             )
         }
         Check::MonteCarlo(seed) => {
-            let run = fly_api(
-                &Model::from_airframe(airframe),
-                &Scenario::monte_carlo(seed),
-                controller,
-            );
+            let run = fly(&s);
             let ok = run.metrics.envelope_ok;
             let summary = format!(
                 "monte carlo seed {seed}: max error {:.4} m, envelope {}",
@@ -240,6 +257,106 @@ pub fn check<C: ApiController>(
             judge(ok, summary, run)
         }
     }
+}
+
+/// How far a calm hover may stray, m: on the true state it holds to micrometres, on motion
+/// capture (1 mm) to a few millimetres.
+pub const HOVER_ERROR_M: f64 = 0.01;
+
+/// How far hover may stray on GNSS estimates, m (the issue's 95th-percentile bound for 0.5 m
+/// horizontal and 0.8 m vertical GNSS).
+pub const GNSS_HOLD_M: f64 = 1.5;
+
+/// How much larger than on the true state a flight on motion-capture estimates may err: its
+/// RMS position error at most this many times the true state's, plus [`ESTIMATE_FLOOR_M`].
+pub const ESTIMATE_ERROR_RATIO: f64 = 2.0;
+
+/// The absolute allowance beside [`ESTIMATE_ERROR_RATIO`], m: a flight on the true state can
+/// err by a fraction of a millimetre, below motion capture's own noise.
+pub const ESTIMATE_FLOOR_M: f64 = 0.002;
+
+/// What a passing check on estimates measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatedVerdict {
+    /// The run (its metrics are of the true position).
+    pub run: RunResult,
+    /// How well the estimator did.
+    pub estimation: EstimationMetrics,
+    /// One line naming the figures judged.
+    pub summary: String,
+}
+
+/// Runs one check with the controller flying on `estimator`, fed by `sensors`. With a precise
+/// position source (motion capture) the check's own thresholds apply, and when `truth` (the
+/// same check on the true state) is given its RMS position error may grow at most
+/// [`ESTIMATE_ERROR_RATIO`] times (plus [`ESTIMATE_FLOOR_M`]). With GNSS or none, the vehicle
+/// must survive in the scenario's envelope with its position bound widened to
+/// [`GNSS_HOLD_M`] (hover and rotor failures are what GNSS flights are judged on), and a
+/// failure's yaw rate stays within its limit.
+pub fn check_estimated<C: ApiController, E: ApiEstimator>(
+    airframe: &Airframe,
+    sensors: &crate::spec::sensors::Sensors,
+    check: Check,
+    controller: &mut C,
+    estimator: &mut E,
+    truth: Option<&RunResult>,
+) -> Result<EstimatedVerdict, String> {
+    let model = Model::from_airframe(airframe);
+    let period = controller.period();
+    let covariance =
+        crate::estimation::horizontal_covariance_after_fix(sensors).map_err(|e| e.to_string())?;
+    let precise = sensors
+        .position
+        .is_some_and(|p| p.kind == crate::spec::sensors::PositionSourceKind::Mocap);
+    let mut estimation = None;
+    let mut fly = |s: &Scenario| {
+        let mut s = s.clone().on_sensors(sensors, period);
+        if !precise {
+            s.envelope.max_position_error_m = s.envelope.max_position_error_m.max(GNSS_HOLD_M);
+        }
+        let (run, metrics) = fly_api_estimated(&model, &s, covariance, controller, estimator);
+        estimation = Some(metrics);
+        run
+    };
+    let judged = if precise {
+        judge_check(airframe, check, &mut fly)
+    } else {
+        let run = fly(&check_scenario(airframe, check)?);
+        let e = run.metrics.max_position_error_m;
+        let yaw = max_yaw_rate(&run);
+        let yaw_ok = !matches!(check, Check::RotorFailure(_)) || yaw < FAILURE_YAW_RATE;
+        judge(
+            run.metrics.envelope_ok && e < GNSS_HOLD_M && yaw_ok,
+            format!(
+                "on estimates: max error {e:.3} m (limit {GNSS_HOLD_M} m), yaw rate {yaw:.3} rad/s"
+            ),
+            run,
+        )
+    };
+    let estimation = estimation.ok_or("the check flew nothing")?;
+    let verdict = judged.map_err(|e| format!("{e}; estimation {estimation:?}"))?;
+    if let (true, Some(t)) = (precise, truth) {
+        let (on_estimates, on_truth) = (
+            verdict.run.metrics.rms_position_error_m,
+            t.metrics.rms_position_error_m,
+        );
+        let limit = ESTIMATE_ERROR_RATIO * on_truth + ESTIMATE_FLOOR_M;
+        if !(on_estimates <= limit) {
+            return Err(format!(
+                "{}: RMS error {on_estimates:.4} m on estimates against {on_truth:.4} m on the \
+                 true state (limit {limit:.4} m); estimation {estimation:?}",
+                verdict.summary
+            ));
+        }
+    }
+    Ok(EstimatedVerdict {
+        summary: format!(
+            "{}; attitude error {:.3} deg RMS",
+            verdict.summary, estimation.attitude_error_rms_deg
+        ),
+        run: verdict.run,
+        estimation,
+    })
 }
 
 /// Rotors (1-based) whose failure the analysis calls controllable: the failure checks a

@@ -487,6 +487,212 @@ impl rotorgen_runtime::control::api::Airframe<ROTOR_COUNT> for Frame {
 /// loops, constrained allocation and the motor map; fixed size, no heap, bounded work.
 #[rustfmt::skip]
 pub type Controller = rotorgen_runtime::control::api::Controller<Frame, ROTOR_COUNT>;
+#[rustfmt::skip]
+pub use rotorgen_runtime::estimation::{EstimatorStatus, FixOutcome, PositionFix};
+/// The estimator's gains, computed by rotorgen in f64 from `[sensors]` (gnss at 10 Hz, 0.1 s late, 0.5 m horizontal and 0.8 m vertical, velocity 0.1 m/s; magnetometer 0.01 noise; barometer at 50 Hz, 0.3 m; IMU at 1000 Hz, gyro 0.00016 rad/s/sqrt(Hz), accelerometer 0.0016 m/s^2/sqrt(Hz)): the
+/// attitude filter's crossovers from the gyro, accelerometer and motion-capture noise, the
+/// position filter's steady-state Kalman gains from the discrete Riccati equation.
+#[rustfmt::skip]
+pub const ESTIMATOR_CONFIG: rotorgen_runtime::estimation::EstimatorConfig = rotorgen_runtime::estimation::EstimatorConfig {
+    attitude: rotorgen_runtime::estimation::attitude::AttitudeGains {
+        kp: 0.980665,
+        ki: 0.24042596,
+        mag_weight: 1.0,
+        gravity: 9.80665,
+        accel_tolerance: 0.15,
+        mag_reference: [1.0, 0.0, 0.0],
+        max_bias: 0.2,
+        attitude_kp: 0.0,
+        attitude_ki: 0.0,
+        history_period_s: 0.00625,
+    },
+    position: rotorgen_runtime::estimation::position::PositionGains {
+        horizontal: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.049711667,
+            kv: 0.0126730995,
+            kb: -0.0012330699,
+            innovation_sigma: 0.5129113,
+        },
+        vertical: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.041805822,
+            kv: 0.008926149,
+            kb: -0.00077386777,
+            innovation_sigma: 0.8172656,
+        },
+        horizontal_velocity: rotorgen_runtime::estimation::position::VelocityFixGains {
+            position: [0.019265728, 0.0030821885, -0.00024647152],
+            velocity: [0.07705471, 0.043451115, -0.006044577],
+            position_sigma: 0.50495106,
+            velocity_sigma: 0.102258965,
+        },
+        vertical_velocity: rotorgen_runtime::estimation::position::VelocityFixGains {
+            position: [0.012283133, 0.0013450427, -8.508134e-5],
+            velocity: [0.086082734, 0.04508297, -0.0061362116],
+            position_sigma: 0.8050084,
+            velocity_sigma: 0.10233963,
+        },
+        baro: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.017048754,
+            kv: 0.0073290914,
+            kb: -0.0009347376,
+            innovation_sigma: 0.3025905,
+        },
+        gate_sigma: 5.0,
+        history_period_s: 0.003125,
+        gravity: 9.80665,
+    },
+    imu_period_s: 0.001,
+    bias_settle_s: 10.197162,
+};
+/// Nominal period of [`Estimator::update_imu`], s: the IMU rate the gains were designed
+/// for (`[sensors] imu_rate_hz`, default the control rate).
+#[rustfmt::skip]
+pub const IMU_PERIOD_S: f32 = ESTIMATOR_CONFIG.imu_period_s;
+/// This airframe's sensors, for the runtime's estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[rustfmt::skip]
+pub struct SensorSuite;
+#[rustfmt::skip]
+impl rotorgen_runtime::estimation::Sensors for SensorSuite {
+    const CONFIG: &'static rotorgen_runtime::estimation::EstimatorConfig = &ESTIMATOR_CONFIG;
+}
+/// The state estimator for this airframe's sensors: `new()` (const), `reset`,
+/// `update_imu(gyro, accel, dt)` (every [`IMU_PERIOD_S`]), `update_mag(field)`,
+/// `update_position(fix)` (position, optional velocity and attitude, age),
+/// `update_baro(height)`, `state()` (the [`State`] [`Controller::step`] takes) and
+/// `status()`. Seed 002's complementary filter on SO(3) with gyro-bias estimation and a
+/// fixed-gain Kalman filter per axis with late fixes replayed; fixed size, no heap,
+/// bounded work, a state that is always finite.
+#[rustfmt::skip]
+pub type Estimator = rotorgen_runtime::estimation::Estimator<SensorSuite>;
+/// The estimator with the gains of another sensor suite ([`GnssSuite`], [`MocapSuite`]):
+/// the same methods as [`Estimator`].
+#[rustfmt::skip]
+pub type EstimatorFor<S> = rotorgen_runtime::estimation::Estimator<S>;
+/// [`ESTIMATOR_CONFIG`] for a `gnss` position source: the spec's figures if it is the
+/// spec's source, the defaults otherwise (README, "State estimation").
+#[rustfmt::skip]
+pub const GNSS_ESTIMATOR_CONFIG: rotorgen_runtime::estimation::EstimatorConfig = rotorgen_runtime::estimation::EstimatorConfig {
+    attitude: rotorgen_runtime::estimation::attitude::AttitudeGains {
+        kp: 0.980665,
+        ki: 0.24042596,
+        mag_weight: 1.0,
+        gravity: 9.80665,
+        accel_tolerance: 0.15,
+        mag_reference: [1.0, 0.0, 0.0],
+        max_bias: 0.2,
+        attitude_kp: 0.0,
+        attitude_ki: 0.0,
+        history_period_s: 0.00625,
+    },
+    position: rotorgen_runtime::estimation::position::PositionGains {
+        horizontal: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.049711667,
+            kv: 0.0126730995,
+            kb: -0.0012330699,
+            innovation_sigma: 0.5129113,
+        },
+        vertical: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.041805822,
+            kv: 0.008926149,
+            kb: -0.00077386777,
+            innovation_sigma: 0.8172656,
+        },
+        horizontal_velocity: rotorgen_runtime::estimation::position::VelocityFixGains {
+            position: [0.019265728, 0.0030821885, -0.00024647152],
+            velocity: [0.07705471, 0.043451115, -0.006044577],
+            position_sigma: 0.50495106,
+            velocity_sigma: 0.102258965,
+        },
+        vertical_velocity: rotorgen_runtime::estimation::position::VelocityFixGains {
+            position: [0.012283133, 0.0013450427, -8.508134e-5],
+            velocity: [0.086082734, 0.04508297, -0.0061362116],
+            position_sigma: 0.8050084,
+            velocity_sigma: 0.10233963,
+        },
+        baro: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.017048754,
+            kv: 0.0073290914,
+            kb: -0.0009347376,
+            innovation_sigma: 0.3025905,
+        },
+        gate_sigma: 5.0,
+        history_period_s: 0.003125,
+        gravity: 9.80665,
+    },
+    imu_period_s: 0.001,
+    bias_settle_s: 10.197162,
+};
+/// The sensors of [`GNSS_ESTIMATOR_CONFIG`], for [`EstimatorFor`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[rustfmt::skip]
+pub struct GnssSuite;
+#[rustfmt::skip]
+impl rotorgen_runtime::estimation::Sensors for GnssSuite {
+    const CONFIG: &'static rotorgen_runtime::estimation::EstimatorConfig = &GNSS_ESTIMATOR_CONFIG;
+}
+/// [`ESTIMATOR_CONFIG`] for a `mocap` position source: the spec's figures if it is the
+/// spec's source, the defaults otherwise (README, "State estimation").
+#[rustfmt::skip]
+pub const MOCAP_ESTIMATOR_CONFIG: rotorgen_runtime::estimation::EstimatorConfig = rotorgen_runtime::estimation::EstimatorConfig {
+    attitude: rotorgen_runtime::estimation::attitude::AttitudeGains {
+        kp: 0.980665,
+        ki: 0.24042596,
+        mag_weight: 1.0,
+        gravity: 9.80665,
+        accel_tolerance: 0.15,
+        mag_reference: [1.0, 0.0, 0.0],
+        max_bias: 0.2,
+        attitude_kp: 0.8,
+        attitude_ki: 0.16,
+        history_period_s: 0.001,
+    },
+    position: rotorgen_runtime::estimation::position::PositionGains {
+        horizontal: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.13359882,
+            kv: 0.9571536,
+            kb: -0.18616135,
+            innovation_sigma: 0.0010743368,
+        },
+        vertical: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.13359882,
+            kv: 0.9571536,
+            kb: -0.18616135,
+            innovation_sigma: 0.0010743368,
+        },
+        horizontal_velocity: rotorgen_runtime::estimation::position::VelocityFixGains {
+            position: [0.0, 0.0, 0.0],
+            velocity: [0.0, 0.0, 0.0],
+            position_sigma: 1.0,
+            velocity_sigma: 0.0,
+        },
+        vertical_velocity: rotorgen_runtime::estimation::position::VelocityFixGains {
+            position: [0.0, 0.0, 0.0],
+            velocity: [0.0, 0.0, 0.0],
+            position_sigma: 1.0,
+            velocity_sigma: 0.0,
+        },
+        baro: rotorgen_runtime::estimation::position::AxisGains {
+            kp: 0.0,
+            kv: 0.0,
+            kb: 0.0,
+            innovation_sigma: 1.0,
+        },
+        gate_sigma: 5.0,
+        history_period_s: 0.001,
+        gravity: 9.80665,
+    },
+    imu_period_s: 0.001,
+    bias_settle_s: 10.197162,
+};
+/// The sensors of [`MOCAP_ESTIMATOR_CONFIG`], for [`EstimatorFor`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[rustfmt::skip]
+pub struct MocapSuite;
+#[rustfmt::skip]
+impl rotorgen_runtime::estimation::Sensors for MocapSuite {
+    const CONFIG: &'static rotorgen_runtime::estimation::EstimatorConfig = &MOCAP_ESTIMATOR_CONFIG;
+}
 /// Result of [`allocate`]: `u` (rad^2/s^2), `rotor_speed` (rad/s), the achieved and the
 /// unallocated wrench, the active set, the status and the iterations used.
 #[rustfmt::skip]

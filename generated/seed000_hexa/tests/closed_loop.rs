@@ -6,9 +6,15 @@ use rotorgen_runtime::control::cascade::VehicleState;
 #[rustfmt::skip]
 use rotorgen_runtime::control::position::PositionSetpoint;
 #[rustfmt::skip]
-use synth::verify::{ApiController, Check, check};
+use synth::spec::sensors::PositionSourceKind;
 #[rustfmt::skip]
-use seed000_hexa::{CONFIG, CONTROL_PERIOD_S, Controller, ROTOR_COUNT, Setpoint, State};
+use synth::verify::{ApiController, ApiEstimator, Check, check, check_estimated};
+#[rustfmt::skip]
+use seed000_hexa::{
+    CONFIG, CONTROL_PERIOD_S, Controller, ESTIMATOR_CONFIG, Estimator, EstimatorFor,
+    EstimatorStatus, GNSS_ESTIMATOR_CONFIG, GnssSuite, MOCAP_ESTIMATOR_CONFIG,
+    MocapSuite, PositionFix, ROTOR_COUNT, Setpoint, State,
+};
 /// The crate's controller behind the simulator's step interface.
 #[rustfmt::skip]
 struct Api(Controller);
@@ -33,6 +39,33 @@ impl ApiController for Api {
         out.rotor_speed.iter().map(|w| f64::from(*w)).collect()
     }
 }
+/// The crate's estimator (for suite `S`) behind the simulator's sample interface.
+#[rustfmt::skip]
+struct Est<S>(EstimatorFor<S>);
+#[rustfmt::skip]
+impl<S: rotorgen_runtime::estimation::Sensors> ApiEstimator for Est<S> {
+    fn update_imu(&mut self, gyro: &[f32; 3], accel: &[f32; 3], dt: f32) {
+        self.0.update_imu(gyro, accel, dt);
+    }
+    fn update_mag(&mut self, field: &[f32; 3]) {
+        self.0.update_mag(field);
+    }
+    fn update_position(&mut self, fix: &PositionFix) {
+        self.0.update_position(fix);
+    }
+    fn update_baro(&mut self, height_m: f32) {
+        self.0.update_baro(height_m);
+    }
+    fn state(&self) -> VehicleState {
+        self.0.state()
+    }
+    fn gyro_bias(&self) -> [f32; 3] {
+        self.0.gyro_bias()
+    }
+    fn status(&self) -> EstimatorStatus {
+        self.0.status()
+    }
+}
 #[rustfmt::skip]
 fn spec() -> synth::DesignedSpec {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
@@ -45,6 +78,107 @@ fn run(c: Check) {
         Ok(v) => println!("{}", v.summary),
         Err(e) => panic!("{e}"),
     }
+}
+/// Flies `c` on the estimator of `source`'s suite; with motion capture, against the same
+/// check on the true state.
+#[rustfmt::skip]
+fn run_estimated(source: PositionSourceKind, c: Check) {
+    let spec = spec();
+    let a = &spec.airframe;
+    let sensors = a.sensors.resolve(1.0 / f64::from(CONTROL_PERIOD_S), Some(source));
+    let verdict = match source {
+        PositionSourceKind::Mocap => {
+            let truth = check(a, c, &mut Api(Controller::new()))
+                .unwrap_or_else(|e| panic!("on the true state: {e}"));
+            let mut estimator = Est(EstimatorFor::<MocapSuite>::new());
+            check_estimated(
+                a,
+                &sensors,
+                c,
+                &mut Api(Controller::new()),
+                &mut estimator,
+                Some(&truth.run),
+            )
+        }
+        _ => {
+            let mut estimator = Est(EstimatorFor::<GnssSuite>::new());
+            check_estimated(
+                a,
+                &sensors,
+                c,
+                &mut Api(Controller::new()),
+                &mut estimator,
+                None,
+            )
+        }
+    };
+    match verdict {
+        Ok(v) => println!("{} ({})", v.summary, source.as_str()),
+        Err(e) => panic!("{}: {e}", source.as_str()),
+    }
+}
+#[test]
+#[rustfmt::skip]
+fn estimator_constants_are_exactly_the_host_design_of_the_spec() {
+    let spec = spec();
+    assert_eq!(ESTIMATOR_CONFIG, spec.estimator);
+    let period = f64::from(CONTROL_PERIOD_S);
+    for (source, config) in [
+        (PositionSourceKind::Gnss, GNSS_ESTIMATOR_CONFIG),
+        (PositionSourceKind::Mocap, MOCAP_ESTIMATOR_CONFIG),
+    ] {
+        let sensors = spec.airframe.sensors.resolve(1.0 / period, Some(source));
+        let host = synth::estimation::config_for(&sensors, spec.airframe.body.gravity)
+            .expect("host estimator gains");
+        assert_eq!(config, host, "{}", source.as_str());
+    }
+}
+#[test]
+#[rustfmt::skip]
+fn the_estimator_contract_is_there() {
+    const ESTIMATOR: Estimator = Estimator::new();
+    let mut e = ESTIMATOR;
+    e.reset();
+    let _: bool = e.update_imu(&[0.0; 3], &[0.0, 0.0, -9.8], seed000_hexa::IMU_PERIOD_S);
+    let _: bool = e.update_mag(&[1.0, 0.0, 0.5]);
+    let fix = PositionFix {
+        position: [0.0; 3],
+        velocity: Some([0.0; 3]),
+        attitude: None,
+        age_s: 0.1,
+    };
+    let _: seed000_hexa::FixOutcome = e.update_position(&fix);
+    let _: bool = e.update_baro(0.0);
+    let _: State = e.state();
+    let s: EstimatorStatus = e.status();
+    let _: (bool, bool, bool, bool, f32, u32) = (
+        s.aligned,
+        s.bias_converged,
+        s.heading_aided,
+        s.position_aided,
+        s.dead_reckoning_s,
+        s.flags(),
+    );
+}
+#[test]
+#[rustfmt::skip]
+fn hover_on_gnss_estimates_holds_within_a_metre_and_a_half() {
+    run_estimated(PositionSourceKind::Gnss, Check::Hover);
+}
+#[test]
+#[rustfmt::skip]
+fn hover_on_motion_capture_estimates_flies_like_the_true_state() {
+    run_estimated(PositionSourceKind::Mocap, Check::Hover);
+}
+#[test]
+#[rustfmt::skip]
+fn the_step_on_motion_capture_estimates_flies_like_the_true_state() {
+    run_estimated(PositionSourceKind::Mocap, Check::Step);
+}
+#[test]
+#[rustfmt::skip]
+fn seed_004_helix_on_motion_capture_estimates_flies_like_the_true_state() {
+    run_estimated(PositionSourceKind::Mocap, Check::Helix);
 }
 #[test]
 #[rustfmt::skip]
