@@ -341,7 +341,7 @@ pub fn check_estimated<C: ApiController, E: ApiEstimator>(
             t.metrics.rms_position_error_m,
         );
         let limit = ESTIMATE_ERROR_RATIO * on_truth + ESTIMATE_FLOOR_M;
-        if !(on_estimates <= limit) {
+        if on_estimates.is_nan() || on_estimates > limit {
             return Err(format!(
                 "{}: RMS error {on_estimates:.4} m on estimates against {on_truth:.4} m on the \
                  true state (limit {limit:.4} m); estimation {estimation:?}",
