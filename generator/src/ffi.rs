@@ -18,7 +18,7 @@ pub fn storage_align(f: &Facts) -> usize {
 }
 
 /// Return codes of every C entry point, in the header's order: `(suffix, value, meaning)`.
-pub const STATUS_CODES: [(&str, i32, &str); 5] = [
+pub const STATUS_CODES: [(&str, i32, &str); 6] = [
     ("OK", 0, "the call did what it says"),
     (
         "ERROR_NULL_POINTER",
@@ -38,7 +38,12 @@ pub const STATUS_CODES: [(&str, i32, &str); 5] = [
     (
         "INPUT_FAULT",
         4,
-        "an input was not finite: the output is the controller's safe fallback",
+        "an input was not finite: the output is the controller's safe fallback (an estimator leaves its estimate as it was)",
+    ),
+    (
+        "REJECTED",
+        5,
+        "an estimator sample was finite but not used: beyond the innovation gate, older than the history, or for a sensor the spec does not have",
     ),
 ];
 
@@ -71,6 +76,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         fname("active_set_init"),
         fname("build_info"),
     );
+    let estimator_abi = estimator_abi(f);
     let codes = STATUS_CODES.iter().map(|(name, value, meaning)| {
         let ident = format_ident!("{}", name);
         let doc = format!(" `_{name}`: {meaning}.");
@@ -638,6 +644,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             OK
         }
 
+        #estimator_abi
+
         /// On a bare-metal target the library brings its own handler; no path reaches it (the
         /// controller has no panicking paths: `scripts/m4-check.sh` links it with a handler
         /// that does not exist).
@@ -645,6 +653,312 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         #[panic_handler]
         fn panic(_: &core::panic::PanicInfo) -> ! {
             loop {}
+        }
+    }
+}
+
+/// The estimator's half of `ffi/src/lib.rs`: storage, the fix and status structs, and the
+/// `_estimator_*` entry points.
+fn estimator_abi(f: &Facts) -> TokenStream {
+    let krate = format_ident!("{}", f.name);
+    let size = f.estimator_size.emit();
+    let align = f.estimator_align.max(8).emit();
+    let align_lit = proc_macro2::Literal::usize_unsuffixed(f.estimator_align.max(8));
+    let magic = proc_macro2::Literal::u32_suffixed(storage_magic(f) ^ 0x4553_5400);
+    let fname = |s: &str| format_ident!("{}_estimator_{}", f.name, s);
+    let (init, reset, imu, mag, position, baro, state, status) = (
+        fname("init"),
+        fname("reset"),
+        fname("update_imu"),
+        fname("update_mag"),
+        fname("update_position"),
+        fname("update_baro"),
+        fname("state"),
+        fname("status"),
+    );
+    quote! {
+        /// Bytes of caller-owned storage an estimator needs (`_ESTIMATOR_SIZE`).
+        pub const ESTIMATOR_SIZE: usize = #size;
+        /// Alignment of that storage (`_ESTIMATOR_ALIGN`).
+        pub const ESTIMATOR_ALIGN: usize = #align;
+
+        /// What `_estimator_init` writes after the estimator.
+        const ESTIMATOR_MAGIC: u32 = #magic;
+
+        /// The layout of estimator storage: the estimator, then its initialisation word.
+        #[repr(C)]
+        struct EstimatorSlot {
+            estimator: #krate::Estimator,
+            magic: u32,
+        }
+
+        const _: () = assert!(core::mem::size_of::<EstimatorSlot>() <= ESTIMATOR_SIZE);
+        const _: () = assert!(core::mem::align_of::<EstimatorSlot>() <= ESTIMATOR_ALIGN);
+
+        /// Caller-owned estimator storage (`_estimator_t`).
+        #[repr(C, align(#align_lit))]
+        pub struct CEstimator {
+            opaque: [u8; ESTIMATOR_SIZE],
+        }
+
+        /// `_position_fix_t`: a fix from the position source.
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy)]
+        pub struct CPositionFix {
+            /// World NED, m.
+            pub position: [f32; 3],
+            /// World NED, m/s (read when `has_velocity` is not 0).
+            pub velocity: [f32; 3],
+            /// Quaternion `[w, x, y, z]`, body FRD to world NED (read when `has_attitude` is
+            /// not 0).
+            pub attitude: [f32; 4],
+            /// How long ago the fix was taken, s.
+            pub age_s: f32,
+            /// The fix carries a velocity.
+            pub has_velocity: u8,
+            /// The fix carries an attitude.
+            pub has_attitude: u8,
+            /// Padding.
+            pub reserved: [u8; 2],
+        }
+
+        /// `_estimator_status_t` (see `EstimatorStatus`).
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy)]
+        pub struct CEstimatorStatus {
+            /// `EstimatorStatus::flags`: bit 0 aligned, 1 bias converged, 2 heading aided, 3
+            /// attitude aided, 4 position aided, 5 dead reckoning.
+            pub flags: u32,
+            /// Time since the last accepted fix, s.
+            pub dead_reckoning_s: f32,
+            /// Fixes accepted.
+            pub accepted_fixes: u32,
+            /// Fixes rejected by the gate or for their age.
+            pub gated_fixes: u32,
+            /// Samples rejected as not finite or unusable.
+            pub rejected_samples: u32,
+            /// Filters started again.
+            pub resets: u32,
+        }
+
+        /// The estimator in `storage`, or the status code that says why there is none.
+        ///
+        /// # Safety
+        /// `storage` is null or valid for reads and writes of `ESTIMATOR_SIZE` bytes, not
+        /// accessed elsewhere during the call.
+        unsafe fn estimator<'a>(storage: *mut CEstimator) -> Result<&'a mut #krate::Estimator, i32> {
+            if storage.is_null() {
+                return Err(ERROR_NULL_POINTER);
+            }
+            if !storage.is_aligned() {
+                return Err(ERROR_MISALIGNED);
+            }
+            let slot = storage.cast::<EstimatorSlot>();
+            // SAFETY: non-null, aligned and valid for reads of the slot (the caller's
+            // guarantee, sizes checked at compile time); any bytes are a valid u32.
+            let magic = unsafe { core::ptr::addr_of!((*slot).magic).read() };
+            if magic != ESTIMATOR_MAGIC {
+                return Err(ERROR_NOT_INITIALISED);
+            }
+            // SAFETY: the magic word says `_estimator_init` wrote an estimator here.
+            Ok(unsafe { &mut (*slot).estimator })
+        }
+
+        /// Three floats from a pointer that may be null.
+        ///
+        /// # Safety
+        /// `v` null or valid for reads of three floats.
+        unsafe fn vec3(v: *const f32) -> Option<[f32; 3]> {
+            if v.is_null() {
+                return None;
+            }
+            // SAFETY: non-null and valid for three floats (the caller's guarantee).
+            Some(unsafe { [v.read(), v.add(1).read(), v.add(2).read()] })
+        }
+
+        /// `OK` for a used sample, else `INPUT_FAULT` when `finite` is false and `REJECTED`
+        /// when it is true.
+        fn sample_code(used: bool, finite: bool) -> i32 {
+            match (used, finite) {
+                (true, _) => OK,
+                (false, false) => INPUT_FAULT,
+                (false, true) => REJECTED,
+            }
+        }
+
+        /// Initialises (or re-initialises) the estimator in `storage` (`_estimator_init`).
+        ///
+        /// # Safety
+        /// `storage` is null or valid for writes of `ESTIMATOR_SIZE` bytes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #init(storage: *mut CEstimator) -> i32 {
+            if storage.is_null() {
+                return ERROR_NULL_POINTER;
+            }
+            if !storage.is_aligned() {
+                return ERROR_MISALIGNED;
+            }
+            let slot = EstimatorSlot { estimator: #krate::Estimator::new(), magic: ESTIMATOR_MAGIC };
+            // SAFETY: non-null and aligned; the caller guarantees the size (checked against
+            // the slot at compile time).
+            unsafe { storage.cast::<EstimatorSlot>().write(slot) }
+            OK
+        }
+
+        /// Starts the estimator again: not aligned, at the origin (`_estimator_reset`).
+        ///
+        /// # Safety
+        /// As `_estimator_init`, and storage not accessed elsewhere during the call.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #reset(storage: *mut CEstimator) -> i32 {
+            // SAFETY: forwarded from the caller.
+            match unsafe { estimator(storage) } {
+                Ok(e) => {
+                    e.reset();
+                    OK
+                }
+                Err(code) => code,
+            }
+        }
+
+        /// One IMU sample: gyro (rad/s) and specific force (m/s^2), body FRD, over `dt` s
+        /// (`_estimator_update_imu`).
+        ///
+        /// # Safety
+        /// `storage` as for `_estimator_reset`; `gyro` and `accel` null or valid for reads of
+        /// three floats.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #imu(storage: *mut CEstimator, gyro: *const f32, accel: *const f32, dt: f32) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let e = match unsafe { estimator(storage) } {
+                Ok(e) => e,
+                Err(code) => return code,
+            };
+            // SAFETY: forwarded from the caller.
+            let (Some(gyro), Some(accel)) = (unsafe { vec3(gyro) }, unsafe { vec3(accel) }) else {
+                return ERROR_NULL_POINTER;
+            };
+            sample_code(e.update_imu(&gyro, &accel, dt), false)
+        }
+
+        /// One magnetometer sample, body FRD, any unit (`_estimator_update_mag`).
+        ///
+        /// # Safety
+        /// `storage` as for `_estimator_reset`; `field` null or valid for reads of three floats.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #mag(storage: *mut CEstimator, field: *const f32) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let e = match unsafe { estimator(storage) } {
+                Ok(e) => e,
+                Err(code) => return code,
+            };
+            // SAFETY: forwarded from the caller.
+            let Some(field) = (unsafe { vec3(field) }) else {
+                return ERROR_NULL_POINTER;
+            };
+            sample_code(e.update_mag(&field), field.iter().all(|x| x.is_finite()))
+        }
+
+        /// A fix from the position source (`_estimator_update_position`).
+        ///
+        /// # Safety
+        /// `storage` as for `_estimator_reset`; `fix` null or valid for reads.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #position(storage: *mut CEstimator, fix: *const CPositionFix) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let e = match unsafe { estimator(storage) } {
+                Ok(e) => e,
+                Err(code) => return code,
+            };
+            // SAFETY: forwarded from the caller.
+            let Some(fix) = (unsafe { fix.as_ref() }) else {
+                return ERROR_NULL_POINTER;
+            };
+            let fix = #krate::PositionFix {
+                position: fix.position,
+                velocity: (fix.has_velocity != 0).then_some(fix.velocity),
+                attitude: (fix.has_attitude != 0).then_some(fix.attitude),
+                age_s: fix.age_s,
+            };
+            match e.update_position(&fix) {
+                #krate::FixOutcome::Accepted => OK,
+                #krate::FixOutcome::Invalid => INPUT_FAULT,
+                #krate::FixOutcome::Gated | #krate::FixOutcome::TooOld => REJECTED,
+            }
+        }
+
+        /// A barometric height, m above any fixed datum, up positive (`_estimator_update_baro`).
+        ///
+        /// # Safety
+        /// `storage` as for `_estimator_reset`.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #baro(storage: *mut CEstimator, height_m: f32) -> i32 {
+            // SAFETY: forwarded from the caller.
+            match unsafe { estimator(storage) } {
+                Ok(e) => sample_code(e.update_baro(height_m), height_m.is_finite()),
+                Err(code) => code,
+            }
+        }
+
+        /// The estimate, as the `_state_t` `_step` takes (`_estimator_state`). With no usable
+        /// estimator the state written is all NaN, which `_step` flies as an input fault.
+        ///
+        /// # Safety
+        /// `storage` as for `_estimator_reset`; `state` null or valid for writes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #state(storage: *mut CEstimator, state: *mut CState) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let Some(out) = (unsafe { state.as_mut() }) else {
+                return ERROR_NULL_POINTER;
+            };
+            // SAFETY: forwarded from the caller.
+            match unsafe { estimator(storage) } {
+                Ok(e) => {
+                    let s = e.state();
+                    *out = CState {
+                        position: s.position,
+                        velocity: s.velocity,
+                        attitude: s.attitude,
+                        angular_velocity: s.angular_velocity,
+                    };
+                    OK
+                }
+                Err(code) => {
+                    *out = CState {
+                        position: NO_STATE.position,
+                        velocity: NO_STATE.velocity,
+                        attitude: NO_STATE.attitude,
+                        angular_velocity: NO_STATE.angular_velocity,
+                    };
+                    code
+                }
+            }
+        }
+
+        /// What the estimate rests on (`_estimator_status`); all zero with no usable estimator.
+        ///
+        /// # Safety
+        /// `storage` as for `_estimator_reset`; `status` null or valid for writes.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #status(storage: *mut CEstimator, status: *mut CEstimatorStatus) -> i32 {
+            // SAFETY: forwarded from the caller.
+            let Some(out) = (unsafe { status.as_mut() }) else {
+                return ERROR_NULL_POINTER;
+            };
+            // SAFETY: forwarded from the caller.
+            let (code, s) = match unsafe { estimator(storage) } {
+                Ok(e) => (OK, e.status()),
+                Err(code) => (code, #krate::EstimatorStatus::default()),
+            };
+            *out = CEstimatorStatus {
+                flags: s.flags(),
+                dead_reckoning_s: s.dead_reckoning_s,
+                accepted_fixes: s.accepted_fixes,
+                gated_fixes: s.gated_fixes,
+                rejected_samples: s.rejected_samples,
+                resets: s.resets,
+            };
+            code
         }
     }
 }
@@ -704,6 +1018,11 @@ pub fn c_abi_test(f: &Facts) -> TokenStream {
         const NULL_POINTER: u32 = 1;
         const NOT_INITIALISED: u32 = 3;
         const INPUT_FAULT: u32 = 4;
+        const REJECTED: u32 = 5;
+
+        fn estimator_status_flags(out: &mut Lines, s: &#krate::EstimatorStatus) {
+            out.word(s.flags());
+        }
 
         const NO_SETPOINT: Setpoint = Setpoint {
             position: [f32::NAN; 3],
@@ -885,6 +1204,76 @@ pub fn c_abi_test(f: &Facts) -> TokenStream {
             out.allocation(&#krate::allocate(&wrench, 0));
             out.word(NULL_POINTER);
             out.word(NULL_POINTER);
+
+            // The estimator's sequence.
+            let mut e = #krate::Estimator::new();
+            let sample = |used: bool, finite: bool| match (used, finite) {
+                (true, _) => OK,
+                (false, false) => INPUT_FAULT,
+                (false, true) => REJECTED,
+            };
+            let estimator_status = |out: &mut Lines, s: &#krate::EstimatorStatus| {
+                out.word(s.flags());
+                out.word(s.dead_reckoning_s.to_bits());
+                out.word(s.accepted_fixes);
+                out.word(s.gated_fixes);
+                out.word(s.rejected_samples);
+                out.word(s.resets);
+            };
+            out.word(OK);
+            let mut accel = [0.0f32; 3];
+            for k in 0..#steps {
+                let gyro = [noise.next() * 0.1, noise.next() * 0.1, noise.next() * 0.1];
+                accel = [noise.next() * 0.2, noise.next() * 0.2, noise.next() * 0.2];
+                accel[2] -= 9.8;
+                out.word(sample(e.update_imu(&gyro, &accel, 0.001), false));
+                if k % 10 == 0 {
+                    let field = [0.5 + noise.next() * 0.01, noise.next() * 0.01, 0.8];
+                    out.word(sample(e.update_mag(&field), true));
+                }
+                if k % 20 == 0 {
+                    out.word(sample(e.update_baro(noise.next() * 0.3), true));
+                }
+                if k % 50 == 0 {
+                    let position = [noise.next() * 0.5, noise.next() * 0.5, noise.next() * 0.5];
+                    let velocity = [noise.next() * 0.1, noise.next() * 0.1, noise.next() * 0.1];
+                    let attitude = [1.0, noise.next() * 0.01, noise.next() * 0.01, noise.next() * 0.01];
+                    let fix = #krate::PositionFix {
+                        position,
+                        velocity: (k % 100 == 0).then_some(velocity),
+                        attitude: (k % 150 == 0).then_some(attitude),
+                        age_s: 0.01,
+                    };
+                    out.word(match e.update_position(&fix) {
+                        #krate::FixOutcome::Accepted => OK,
+                        #krate::FixOutcome::Invalid => INPUT_FAULT,
+                        _ => REJECTED,
+                    });
+                    let s = e.state();
+                    out.word(OK);
+                    out.floats(&s.position);
+                    out.floats(&s.velocity);
+                    out.floats(&s.attitude);
+                    out.floats(&s.angular_velocity);
+                    out.word(OK);
+                    estimator_status(&mut out, &e.status());
+                }
+            }
+            let nan_gyro = [f32::from_bits(u32::MAX), 0.0, 0.0];
+            assert!(!e.update_imu(&nan_gyro, &accel, 0.001), "a NaN gyro is rejected");
+            out.word(INPUT_FAULT);
+            out.word(NULL_POINTER); // update_imu without a gyro
+            out.word(NULL_POINTER); // update_position without a fix
+            out.word(NULL_POINTER); // state without an output
+            out.word(NULL_POINTER); // status without storage: all zero
+            out.word(0);
+            out.word(NOT_INITIALISED);
+            out.floats(&[f32::NAN; 3]);
+            out.word(NULL_POINTER); // init without storage
+            e.reset();
+            out.word(OK);
+            out.word(OK);
+            estimator_status_flags(&mut out, &e.status());
 
             out.word(OK);
             out.word(ROTOR_COUNT as u32);

@@ -207,6 +207,11 @@ pub struct Facts {
     pub hover_throttle: Vec<f64>,
     /// The estimator's configuration, as an expression.
     pub estimator: proc_macro2::TokenStream,
+    /// Storage for the generated `Estimator` in the C ABI, bytes (a multiple of 8, at least
+    /// the estimator and its initialisation word, which the ffi crate asserts).
+    pub estimator_size: usize,
+    /// `align_of` the C ABI's estimator slot on the host.
+    pub estimator_align: usize,
     /// The estimator's configuration for GNSS and for motion capture (the spec's figures for
     /// its own source, the defaults for the other), as expressions.
     pub estimator_by_source: [(
@@ -421,6 +426,14 @@ fn file_name(spec: &LoadedSpec) -> String {
         .collect()
 }
 
+/// The C ABI's estimator storage: the estimator and the word `_estimator_init` writes after it
+/// (the ffi crate's own slot, which asserts this size on every target).
+#[repr(C)]
+struct EstimatorSlot {
+    _estimator: rotorgen_runtime::estimation::Estimator<()>,
+    _magic: u32,
+}
+
 /// Computes the facts for `spec`.
 pub fn facts(
     spec: &synth::DesignedSpec,
@@ -543,6 +556,8 @@ pub fn facts(
         design: d.clone(),
         hover_throttle,
         estimator,
+        estimator_size: std::mem::size_of::<EstimatorSlot>().div_ceil(8) * 8,
+        estimator_align: std::mem::align_of::<EstimatorSlot>(),
         estimator_by_source,
         sensors: spec.sensors,
         settings: settings.clone(),

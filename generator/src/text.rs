@@ -39,6 +39,9 @@ struct FfiHeader<'a> {
     period: String,
     size: usize,
     align: usize,
+    estimator_size: usize,
+    estimator_align: usize,
+    imu_period: String,
     codes: Vec<(&'static str, i32, &'static str)>,
     allocation_statuses: Vec<(&'static str, u32)>,
     bound_states: Vec<(String, u8)>,
@@ -83,6 +86,9 @@ pub fn ffi_header(f: &Facts) -> Result<String, GenerateError> {
             period: super::literal::float_text(f.period_s as f32),
             size: f.controller_size,
             align: super::ffi::storage_align(f),
+            estimator_size: f.estimator_size,
+            estimator_align: f.estimator_align.max(8),
+            imu_period: super::literal::float_text(1.0 / f.sensors.imu_rate_hz as f32),
             codes: super::ffi::STATUS_CODES.to_vec(),
             allocation_statuses: rotorgen_runtime::allocation::AllocationStatus::ALL
                 .iter()

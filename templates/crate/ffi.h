@@ -29,6 +29,12 @@ extern "C" {
 #define {{ upper }}_ROTOR_COUNT {{ rotor_count }}
 /** Call {{ name }}_step at this period, s. */
 #define {{ upper }}_CONTROL_PERIOD_S {{ period }}f
+/** Call {{ name }}_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
+#define {{ upper }}_IMU_PERIOD_S {{ imu_period }}f
+/** Size of {{ name }}_estimator_t, bytes. */
+#define {{ upper }}_ESTIMATOR_SIZE {{ estimator_size }}
+/** Alignment of {{ name }}_estimator_t, bytes. */
+#define {{ upper }}_ESTIMATOR_ALIGN {{ estimator_align }}
 /** Size of {{ name }}_controller_t, bytes. */
 #define {{ upper }}_CONTROLLER_SIZE {{ size }}
 /** Alignment of {{ name }}_controller_t, bytes. */
@@ -127,6 +133,32 @@ typedef struct {
     uint32_t rotor_count;
 } {{ name }}_build_info_t;
 
+/** Caller-owned estimator storage; initialise with {{ name }}_estimator_init. */
+typedef struct {
+    {{ upper }}_ALIGNED({{ estimator_align }}) unsigned char opaque[{{ estimator_size }}];
+} {{ name }}_estimator_t;
+
+/** A fix from the position source. */
+typedef struct {
+    float position[3];    /* world NED, m */
+    float velocity[3];    /* world NED, m/s; read when has_velocity is not 0 (GNSS) */
+    float attitude[4];    /* quaternion w, x, y, z, body FRD -> world NED; read when has_attitude is not 0 (motion capture) */
+    float age_s;          /* how long ago the fix was taken, s */
+    uint8_t has_velocity;
+    uint8_t has_attitude;
+    uint8_t reserved[2];
+} {{ name }}_position_fix_t;
+
+/** What the estimate rests on. */
+typedef struct {
+    uint32_t flags;            /* bit 0 aligned, 1 gyro bias converged, 2 heading aided, 3 attitude aided (motion capture), 4 position aided, 5 dead reckoning */
+    float dead_reckoning_s;    /* time since the last accepted fix, s */
+    uint32_t accepted_fixes;
+    uint32_t gated_fixes;      /* rejected by the innovation gate or for their age */
+    uint32_t rejected_samples; /* not finite or unusable, any sensor */
+    uint32_t resets;           /* filters started again */
+} {{ name }}_estimator_status_t;
+
 /** Initialises (or re-initialises) the controller in caller storage. */
 {{ name }}_status_t {{ name }}_init({{ name }}_controller_t *controller);
 /** Empties the integrators, keeps the failure mask. */
@@ -154,6 +186,32 @@ typedef struct {
 /** The allocator warm-started from (and updating) *warm; a null warm is a cold start. */
 {{ name }}_status_t {{ name }}_allocate_warm(const float wrench[6], uint32_t failed_mask,
                         {{ name }}_active_set_t *warm, {{ name }}_allocation_t *allocation);
+/*
+ * The estimator: call {{ name }}_estimator_update_imu every {{ upper }}_IMU_PERIOD_S with the gyro
+ * (rad/s) and accelerometer (specific force, m/s^2: 0, 0, -g level at rest), body FRD; the other
+ * updates whenever their sensor has a sample; then {{ name }}_estimator_state gives the state
+ * {{ name }}_step takes. A sample that is not finite returns {{ upper }}_INPUT_FAULT and leaves
+ * the estimate as it was; one that is finite but not used returns {{ upper }}_REJECTED.
+ */
+/** Initialises (or re-initialises) the estimator in caller storage. */
+{{ name }}_status_t {{ name }}_estimator_init({{ name }}_estimator_t *estimator);
+/** Starts the estimator again: not aligned, at the origin. */
+{{ name }}_status_t {{ name }}_estimator_reset({{ name }}_estimator_t *estimator);
+/** One IMU sample over dt seconds. */
+{{ name }}_status_t {{ name }}_estimator_update_imu({{ name }}_estimator_t *estimator, const float gyro[3],
+                    const float accel[3], float dt);
+/** One magnetometer sample, body FRD, any unit. */
+{{ name }}_status_t {{ name }}_estimator_update_mag({{ name }}_estimator_t *estimator, const float field[3]);
+/** One fix from the position source (its latency in age_s). */
+{{ name }}_status_t {{ name }}_estimator_update_position({{ name }}_estimator_t *estimator,
+                    const {{ name }}_position_fix_t *fix);
+/** One barometric height, m above any fixed datum, up positive. */
+{{ name }}_status_t {{ name }}_estimator_update_baro({{ name }}_estimator_t *estimator, float height_m);
+/** The estimate as the state {{ name }}_step takes (all NaN with no usable estimator). */
+{{ name }}_status_t {{ name }}_estimator_state({{ name }}_estimator_t *estimator, {{ name }}_state_t *state);
+/** What the estimate rests on (all zero with no usable estimator). */
+{{ name }}_status_t {{ name }}_estimator_status({{ name }}_estimator_t *estimator,
+                    {{ name }}_estimator_status_t *status);
 /** The spec hash and versions the linked library was generated from. */
 {{ name }}_status_t {{ name }}_build_info({{ name }}_build_info_t *info);
 

@@ -29,6 +29,12 @@ extern "C" {
 #define COAX_X8_ROTOR_COUNT 8
 /** Call coax_x8_step at this period, s. */
 #define COAX_X8_CONTROL_PERIOD_S 0.001f
+/** Call coax_x8_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
+#define COAX_X8_IMU_PERIOD_S 0.001f
+/** Size of coax_x8_estimator_t, bytes. */
+#define COAX_X8_ESTIMATOR_SIZE 2632
+/** Alignment of coax_x8_estimator_t, bytes. */
+#define COAX_X8_ESTIMATOR_ALIGN 8
 /** Size of coax_x8_controller_t, bytes. */
 #define COAX_X8_CONTROLLER_SIZE 288
 /** Alignment of coax_x8_controller_t, bytes. */
@@ -50,8 +56,10 @@ typedef int32_t coax_x8_status_t;
 #define COAX_X8_ERROR_MISALIGNED 2
 /** controller storage never initialised by _init (or overwritten): nothing was run. */
 #define COAX_X8_ERROR_NOT_INITIALISED 3
-/** an input was not finite: the output is the controller's safe fallback. */
+/** an input was not finite: the output is the controller's safe fallback (an estimator leaves its estimate as it was). */
 #define COAX_X8_INPUT_FAULT 4
+/** an estimator sample was finite but not used: beyond the innovation gate, older than the history, or for a sensor the spec does not have. */
+#define COAX_X8_REJECTED 5
 
 /** Allocation status codes (coax_x8_output_t.allocation_status, coax_x8_allocation_t.status). */
 #define COAX_X8_ALLOCATION_UNCONSTRAINED 0u
@@ -135,6 +143,32 @@ typedef struct {
     uint32_t rotor_count;
 } coax_x8_build_info_t;
 
+/** Caller-owned estimator storage; initialise with coax_x8_estimator_init. */
+typedef struct {
+    COAX_X8_ALIGNED(8) unsigned char opaque[2632];
+} coax_x8_estimator_t;
+
+/** A fix from the position source. */
+typedef struct {
+    float position[3];    /* world NED, m */
+    float velocity[3];    /* world NED, m/s; read when has_velocity is not 0 (GNSS) */
+    float attitude[4];    /* quaternion w, x, y, z, body FRD -> world NED; read when has_attitude is not 0 (motion capture) */
+    float age_s;          /* how long ago the fix was taken, s */
+    uint8_t has_velocity;
+    uint8_t has_attitude;
+    uint8_t reserved[2];
+} coax_x8_position_fix_t;
+
+/** What the estimate rests on. */
+typedef struct {
+    uint32_t flags;            /* bit 0 aligned, 1 gyro bias converged, 2 heading aided, 3 attitude aided (motion capture), 4 position aided, 5 dead reckoning */
+    float dead_reckoning_s;    /* time since the last accepted fix, s */
+    uint32_t accepted_fixes;
+    uint32_t gated_fixes;      /* rejected by the innovation gate or for their age */
+    uint32_t rejected_samples; /* not finite or unusable, any sensor */
+    uint32_t resets;           /* filters started again */
+} coax_x8_estimator_status_t;
+
 /** Initialises (or re-initialises) the controller in caller storage. */
 coax_x8_status_t coax_x8_init(coax_x8_controller_t *controller);
 /** Empties the integrators, keeps the failure mask. */
@@ -162,6 +196,32 @@ coax_x8_status_t coax_x8_allocate(const float wrench[6], uint32_t failed_mask,
 /** The allocator warm-started from (and updating) *warm; a null warm is a cold start. */
 coax_x8_status_t coax_x8_allocate_warm(const float wrench[6], uint32_t failed_mask,
                         coax_x8_active_set_t *warm, coax_x8_allocation_t *allocation);
+/*
+ * The estimator: call coax_x8_estimator_update_imu every COAX_X8_IMU_PERIOD_S with the gyro
+ * (rad/s) and accelerometer (specific force, m/s^2: 0, 0, -g level at rest), body FRD; the other
+ * updates whenever their sensor has a sample; then coax_x8_estimator_state gives the state
+ * coax_x8_step takes. A sample that is not finite returns COAX_X8_INPUT_FAULT and leaves
+ * the estimate as it was; one that is finite but not used returns COAX_X8_REJECTED.
+ */
+/** Initialises (or re-initialises) the estimator in caller storage. */
+coax_x8_status_t coax_x8_estimator_init(coax_x8_estimator_t *estimator);
+/** Starts the estimator again: not aligned, at the origin. */
+coax_x8_status_t coax_x8_estimator_reset(coax_x8_estimator_t *estimator);
+/** One IMU sample over dt seconds. */
+coax_x8_status_t coax_x8_estimator_update_imu(coax_x8_estimator_t *estimator, const float gyro[3],
+                    const float accel[3], float dt);
+/** One magnetometer sample, body FRD, any unit. */
+coax_x8_status_t coax_x8_estimator_update_mag(coax_x8_estimator_t *estimator, const float field[3]);
+/** One fix from the position source (its latency in age_s). */
+coax_x8_status_t coax_x8_estimator_update_position(coax_x8_estimator_t *estimator,
+                    const coax_x8_position_fix_t *fix);
+/** One barometric height, m above any fixed datum, up positive. */
+coax_x8_status_t coax_x8_estimator_update_baro(coax_x8_estimator_t *estimator, float height_m);
+/** The estimate as the state coax_x8_step takes (all NaN with no usable estimator). */
+coax_x8_status_t coax_x8_estimator_state(coax_x8_estimator_t *estimator, coax_x8_state_t *state);
+/** What the estimate rests on (all zero with no usable estimator). */
+coax_x8_status_t coax_x8_estimator_status(coax_x8_estimator_t *estimator,
+                    coax_x8_estimator_status_t *status);
 /** The spec hash and versions the linked library was generated from. */
 coax_x8_status_t coax_x8_build_info(coax_x8_build_info_t *info);
 

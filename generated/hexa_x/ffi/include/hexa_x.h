@@ -29,6 +29,12 @@ extern "C" {
 #define HEXA_X_ROTOR_COUNT 6
 /** Call hexa_x_step at this period, s. */
 #define HEXA_X_CONTROL_PERIOD_S 0.001f
+/** Call hexa_x_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
+#define HEXA_X_IMU_PERIOD_S 0.001f
+/** Size of hexa_x_estimator_t, bytes. */
+#define HEXA_X_ESTIMATOR_SIZE 2632
+/** Alignment of hexa_x_estimator_t, bytes. */
+#define HEXA_X_ESTIMATOR_ALIGN 8
 /** Size of hexa_x_controller_t, bytes. */
 #define HEXA_X_CONTROLLER_SIZE 264
 /** Alignment of hexa_x_controller_t, bytes. */
@@ -50,8 +56,10 @@ typedef int32_t hexa_x_status_t;
 #define HEXA_X_ERROR_MISALIGNED 2
 /** controller storage never initialised by _init (or overwritten): nothing was run. */
 #define HEXA_X_ERROR_NOT_INITIALISED 3
-/** an input was not finite: the output is the controller's safe fallback. */
+/** an input was not finite: the output is the controller's safe fallback (an estimator leaves its estimate as it was). */
 #define HEXA_X_INPUT_FAULT 4
+/** an estimator sample was finite but not used: beyond the innovation gate, older than the history, or for a sensor the spec does not have. */
+#define HEXA_X_REJECTED 5
 
 /** Allocation status codes (hexa_x_output_t.allocation_status, hexa_x_allocation_t.status). */
 #define HEXA_X_ALLOCATION_UNCONSTRAINED 0u
@@ -135,6 +143,32 @@ typedef struct {
     uint32_t rotor_count;
 } hexa_x_build_info_t;
 
+/** Caller-owned estimator storage; initialise with hexa_x_estimator_init. */
+typedef struct {
+    HEXA_X_ALIGNED(8) unsigned char opaque[2632];
+} hexa_x_estimator_t;
+
+/** A fix from the position source. */
+typedef struct {
+    float position[3];    /* world NED, m */
+    float velocity[3];    /* world NED, m/s; read when has_velocity is not 0 (GNSS) */
+    float attitude[4];    /* quaternion w, x, y, z, body FRD -> world NED; read when has_attitude is not 0 (motion capture) */
+    float age_s;          /* how long ago the fix was taken, s */
+    uint8_t has_velocity;
+    uint8_t has_attitude;
+    uint8_t reserved[2];
+} hexa_x_position_fix_t;
+
+/** What the estimate rests on. */
+typedef struct {
+    uint32_t flags;            /* bit 0 aligned, 1 gyro bias converged, 2 heading aided, 3 attitude aided (motion capture), 4 position aided, 5 dead reckoning */
+    float dead_reckoning_s;    /* time since the last accepted fix, s */
+    uint32_t accepted_fixes;
+    uint32_t gated_fixes;      /* rejected by the innovation gate or for their age */
+    uint32_t rejected_samples; /* not finite or unusable, any sensor */
+    uint32_t resets;           /* filters started again */
+} hexa_x_estimator_status_t;
+
 /** Initialises (or re-initialises) the controller in caller storage. */
 hexa_x_status_t hexa_x_init(hexa_x_controller_t *controller);
 /** Empties the integrators, keeps the failure mask. */
@@ -162,6 +196,32 @@ hexa_x_status_t hexa_x_allocate(const float wrench[6], uint32_t failed_mask,
 /** The allocator warm-started from (and updating) *warm; a null warm is a cold start. */
 hexa_x_status_t hexa_x_allocate_warm(const float wrench[6], uint32_t failed_mask,
                         hexa_x_active_set_t *warm, hexa_x_allocation_t *allocation);
+/*
+ * The estimator: call hexa_x_estimator_update_imu every HEXA_X_IMU_PERIOD_S with the gyro
+ * (rad/s) and accelerometer (specific force, m/s^2: 0, 0, -g level at rest), body FRD; the other
+ * updates whenever their sensor has a sample; then hexa_x_estimator_state gives the state
+ * hexa_x_step takes. A sample that is not finite returns HEXA_X_INPUT_FAULT and leaves
+ * the estimate as it was; one that is finite but not used returns HEXA_X_REJECTED.
+ */
+/** Initialises (or re-initialises) the estimator in caller storage. */
+hexa_x_status_t hexa_x_estimator_init(hexa_x_estimator_t *estimator);
+/** Starts the estimator again: not aligned, at the origin. */
+hexa_x_status_t hexa_x_estimator_reset(hexa_x_estimator_t *estimator);
+/** One IMU sample over dt seconds. */
+hexa_x_status_t hexa_x_estimator_update_imu(hexa_x_estimator_t *estimator, const float gyro[3],
+                    const float accel[3], float dt);
+/** One magnetometer sample, body FRD, any unit. */
+hexa_x_status_t hexa_x_estimator_update_mag(hexa_x_estimator_t *estimator, const float field[3]);
+/** One fix from the position source (its latency in age_s). */
+hexa_x_status_t hexa_x_estimator_update_position(hexa_x_estimator_t *estimator,
+                    const hexa_x_position_fix_t *fix);
+/** One barometric height, m above any fixed datum, up positive. */
+hexa_x_status_t hexa_x_estimator_update_baro(hexa_x_estimator_t *estimator, float height_m);
+/** The estimate as the state hexa_x_step takes (all NaN with no usable estimator). */
+hexa_x_status_t hexa_x_estimator_state(hexa_x_estimator_t *estimator, hexa_x_state_t *state);
+/** What the estimate rests on (all zero with no usable estimator). */
+hexa_x_status_t hexa_x_estimator_status(hexa_x_estimator_t *estimator,
+                    hexa_x_estimator_status_t *status);
 /** The spec hash and versions the linked library was generated from. */
 hexa_x_status_t hexa_x_build_info(hexa_x_build_info_t *info);
 

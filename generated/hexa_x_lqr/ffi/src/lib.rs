@@ -33,9 +33,12 @@ pub const ERROR_MISALIGNED: i32 = 2i32;
 /// `_ERROR_NOT_INITIALISED`: controller storage never initialised by _init (or overwritten): nothing was run.
 #[rustfmt::skip]
 pub const ERROR_NOT_INITIALISED: i32 = 3i32;
-/// `_INPUT_FAULT`: an input was not finite: the output is the controller's safe fallback.
+/// `_INPUT_FAULT`: an input was not finite: the output is the controller's safe fallback (an estimator leaves its estimate as it was).
 #[rustfmt::skip]
 pub const INPUT_FAULT: i32 = 4i32;
+/// `_REJECTED`: an estimator sample was finite but not used: beyond the innovation gate, older than the history, or for a sensor the spec does not have.
+#[rustfmt::skip]
+pub const REJECTED: i32 = 5i32;
 /// What `_init` writes after the controller (the first bits of the spec's hash).
 #[rustfmt::skip]
 const MAGIC: u32 = 677292425u32;
@@ -574,6 +577,299 @@ pub unsafe extern "C" fn hexa_x_lqr_build_info(info: *mut CBuildInfo) -> i32 {
         rotor_count: ROTOR_COUNT as u32,
     };
     OK
+}
+/// Bytes of caller-owned storage an estimator needs (`_ESTIMATOR_SIZE`).
+#[rustfmt::skip]
+pub const ESTIMATOR_SIZE: usize = 2632;
+/// Alignment of that storage (`_ESTIMATOR_ALIGN`).
+#[rustfmt::skip]
+pub const ESTIMATOR_ALIGN: usize = 8;
+/// What `_estimator_init` writes after the estimator.
+#[rustfmt::skip]
+const ESTIMATOR_MAGIC: u32 = 1829633417u32;
+/// The layout of estimator storage: the estimator, then its initialisation word.
+#[repr(C)]
+#[rustfmt::skip]
+struct EstimatorSlot {
+    estimator: hexa_x_lqr::Estimator,
+    magic: u32,
+}
+#[rustfmt::skip]
+const _: () = assert!(core::mem::size_of:: < EstimatorSlot > () <= ESTIMATOR_SIZE);
+#[rustfmt::skip]
+const _: () = assert!(core::mem::align_of:: < EstimatorSlot > () <= ESTIMATOR_ALIGN);
+/// Caller-owned estimator storage (`_estimator_t`).
+#[repr(C, align(8))]
+#[rustfmt::skip]
+pub struct CEstimator {
+    opaque: [u8; ESTIMATOR_SIZE],
+}
+/// `_position_fix_t`: a fix from the position source.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+#[rustfmt::skip]
+pub struct CPositionFix {
+    /// World NED, m.
+    pub position: [f32; 3],
+    /// World NED, m/s (read when `has_velocity` is not 0).
+    pub velocity: [f32; 3],
+    /// Quaternion `[w, x, y, z]`, body FRD to world NED (read when `has_attitude` is
+    /// not 0).
+    pub attitude: [f32; 4],
+    /// How long ago the fix was taken, s.
+    pub age_s: f32,
+    /// The fix carries a velocity.
+    pub has_velocity: u8,
+    /// The fix carries an attitude.
+    pub has_attitude: u8,
+    /// Padding.
+    pub reserved: [u8; 2],
+}
+/// `_estimator_status_t` (see `EstimatorStatus`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+#[rustfmt::skip]
+pub struct CEstimatorStatus {
+    /// `EstimatorStatus::flags`: bit 0 aligned, 1 bias converged, 2 heading aided, 3
+    /// attitude aided, 4 position aided, 5 dead reckoning.
+    pub flags: u32,
+    /// Time since the last accepted fix, s.
+    pub dead_reckoning_s: f32,
+    /// Fixes accepted.
+    pub accepted_fixes: u32,
+    /// Fixes rejected by the gate or for their age.
+    pub gated_fixes: u32,
+    /// Samples rejected as not finite or unusable.
+    pub rejected_samples: u32,
+    /// Filters started again.
+    pub resets: u32,
+}
+/// The estimator in `storage`, or the status code that says why there is none.
+///
+/// # Safety
+/// `storage` is null or valid for reads and writes of `ESTIMATOR_SIZE` bytes, not
+/// accessed elsewhere during the call.
+#[rustfmt::skip]
+unsafe fn estimator<'a>(
+    storage: *mut CEstimator,
+) -> Result<&'a mut hexa_x_lqr::Estimator, i32> {
+    if storage.is_null() {
+        return Err(ERROR_NULL_POINTER);
+    }
+    if !storage.is_aligned() {
+        return Err(ERROR_MISALIGNED);
+    }
+    let slot = storage.cast::<EstimatorSlot>();
+    let magic = unsafe { core::ptr::addr_of!((* slot).magic).read() };
+    if magic != ESTIMATOR_MAGIC {
+        return Err(ERROR_NOT_INITIALISED);
+    }
+    Ok(unsafe { &mut (*slot).estimator })
+}
+/// Three floats from a pointer that may be null.
+///
+/// # Safety
+/// `v` null or valid for reads of three floats.
+#[rustfmt::skip]
+unsafe fn vec3(v: *const f32) -> Option<[f32; 3]> {
+    if v.is_null() {
+        return None;
+    }
+    Some(unsafe { [v.read(), v.add(1).read(), v.add(2).read()] })
+}
+/// `OK` for a used sample, else `INPUT_FAULT` when `finite` is false and `REJECTED`
+/// when it is true.
+#[rustfmt::skip]
+fn sample_code(used: bool, finite: bool) -> i32 {
+    match (used, finite) {
+        (true, _) => OK,
+        (false, false) => INPUT_FAULT,
+        (false, true) => REJECTED,
+    }
+}
+/// Initialises (or re-initialises) the estimator in `storage` (`_estimator_init`).
+///
+/// # Safety
+/// `storage` is null or valid for writes of `ESTIMATOR_SIZE` bytes.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_init(storage: *mut CEstimator) -> i32 {
+    if storage.is_null() {
+        return ERROR_NULL_POINTER;
+    }
+    if !storage.is_aligned() {
+        return ERROR_MISALIGNED;
+    }
+    let slot = EstimatorSlot {
+        estimator: hexa_x_lqr::Estimator::new(),
+        magic: ESTIMATOR_MAGIC,
+    };
+    unsafe { storage.cast::<EstimatorSlot>().write(slot) }
+    OK
+}
+/// Starts the estimator again: not aligned, at the origin (`_estimator_reset`).
+///
+/// # Safety
+/// As `_estimator_init`, and storage not accessed elsewhere during the call.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_reset(storage: *mut CEstimator) -> i32 {
+    match unsafe { estimator(storage) } {
+        Ok(e) => {
+            e.reset();
+            OK
+        }
+        Err(code) => code,
+    }
+}
+/// One IMU sample: gyro (rad/s) and specific force (m/s^2), body FRD, over `dt` s
+/// (`_estimator_update_imu`).
+///
+/// # Safety
+/// `storage` as for `_estimator_reset`; `gyro` and `accel` null or valid for reads of
+/// three floats.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_update_imu(
+    storage: *mut CEstimator,
+    gyro: *const f32,
+    accel: *const f32,
+    dt: f32,
+) -> i32 {
+    let e = match unsafe { estimator(storage) } {
+        Ok(e) => e,
+        Err(code) => return code,
+    };
+    let (Some(gyro), Some(accel)) = (unsafe { vec3(gyro) }, unsafe { vec3(accel) }) else {
+        return ERROR_NULL_POINTER;
+    };
+    sample_code(e.update_imu(&gyro, &accel, dt), false)
+}
+/// One magnetometer sample, body FRD, any unit (`_estimator_update_mag`).
+///
+/// # Safety
+/// `storage` as for `_estimator_reset`; `field` null or valid for reads of three floats.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_update_mag(
+    storage: *mut CEstimator,
+    field: *const f32,
+) -> i32 {
+    let e = match unsafe { estimator(storage) } {
+        Ok(e) => e,
+        Err(code) => return code,
+    };
+    let Some(field) = (unsafe { vec3(field) }) else {
+        return ERROR_NULL_POINTER;
+    };
+    sample_code(e.update_mag(&field), field.iter().all(|x| x.is_finite()))
+}
+/// A fix from the position source (`_estimator_update_position`).
+///
+/// # Safety
+/// `storage` as for `_estimator_reset`; `fix` null or valid for reads.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_update_position(
+    storage: *mut CEstimator,
+    fix: *const CPositionFix,
+) -> i32 {
+    let e = match unsafe { estimator(storage) } {
+        Ok(e) => e,
+        Err(code) => return code,
+    };
+    let Some(fix) = (unsafe { fix.as_ref() }) else {
+        return ERROR_NULL_POINTER;
+    };
+    let fix = hexa_x_lqr::PositionFix {
+        position: fix.position,
+        velocity: (fix.has_velocity != 0).then_some(fix.velocity),
+        attitude: (fix.has_attitude != 0).then_some(fix.attitude),
+        age_s: fix.age_s,
+    };
+    match e.update_position(&fix) {
+        hexa_x_lqr::FixOutcome::Accepted => OK,
+        hexa_x_lqr::FixOutcome::Invalid => INPUT_FAULT,
+        hexa_x_lqr::FixOutcome::Gated | hexa_x_lqr::FixOutcome::TooOld => REJECTED,
+    }
+}
+/// A barometric height, m above any fixed datum, up positive (`_estimator_update_baro`).
+///
+/// # Safety
+/// `storage` as for `_estimator_reset`.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_update_baro(
+    storage: *mut CEstimator,
+    height_m: f32,
+) -> i32 {
+    match unsafe { estimator(storage) } {
+        Ok(e) => sample_code(e.update_baro(height_m), height_m.is_finite()),
+        Err(code) => code,
+    }
+}
+/// The estimate, as the `_state_t` `_step` takes (`_estimator_state`). With no usable
+/// estimator the state written is all NaN, which `_step` flies as an input fault.
+///
+/// # Safety
+/// `storage` as for `_estimator_reset`; `state` null or valid for writes.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_state(
+    storage: *mut CEstimator,
+    state: *mut CState,
+) -> i32 {
+    let Some(out) = (unsafe { state.as_mut() }) else {
+        return ERROR_NULL_POINTER;
+    };
+    match unsafe { estimator(storage) } {
+        Ok(e) => {
+            let s = e.state();
+            *out = CState {
+                position: s.position,
+                velocity: s.velocity,
+                attitude: s.attitude,
+                angular_velocity: s.angular_velocity,
+            };
+            OK
+        }
+        Err(code) => {
+            *out = CState {
+                position: NO_STATE.position,
+                velocity: NO_STATE.velocity,
+                attitude: NO_STATE.attitude,
+                angular_velocity: NO_STATE.angular_velocity,
+            };
+            code
+        }
+    }
+}
+/// What the estimate rests on (`_estimator_status`); all zero with no usable estimator.
+///
+/// # Safety
+/// `storage` as for `_estimator_reset`; `status` null or valid for writes.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn hexa_x_lqr_estimator_status(
+    storage: *mut CEstimator,
+    status: *mut CEstimatorStatus,
+) -> i32 {
+    let Some(out) = (unsafe { status.as_mut() }) else {
+        return ERROR_NULL_POINTER;
+    };
+    let (code, s) = match unsafe { estimator(storage) } {
+        Ok(e) => (OK, e.status()),
+        Err(code) => (code, hexa_x_lqr::EstimatorStatus::default()),
+    };
+    *out = CEstimatorStatus {
+        flags: s.flags(),
+        dead_reckoning_s: s.dead_reckoning_s,
+        accepted_fixes: s.accepted_fixes,
+        gated_fixes: s.gated_fixes,
+        rejected_samples: s.rejected_samples,
+        resets: s.resets,
+    };
+    code
 }
 /// On a bare-metal target the library brings its own handler; no path reaches it (the
 /// controller has no panicking paths: `scripts/m4-check.sh` links it with a handler

@@ -149,6 +149,65 @@ int main(void) {
         status(hexa_x_lqr_build_info(NULL));
     }
 
+    /* The estimator: a scripted sequence of samples, then what it does with what it cannot use. */
+    {
+        static hexa_x_lqr_estimator_t estimator, never_estimated;
+        hexa_x_lqr_state_t s;
+        hexa_x_lqr_estimator_status_t st;
+        hexa_x_lqr_position_fix_t fix;
+        float gyro[3], accel[3], field[3];
+        memset(&fix, 0, sizeof fix);
+        status(hexa_x_lqr_estimator_init(&estimator));
+        for (k = 0; k < 400; k++) {
+            for (i = 0; i < 3; i++) gyro[i] = noise() * 0.1f;
+            for (i = 0; i < 3; i++) accel[i] = noise() * 0.2f;
+            accel[2] -= 9.8f;
+            status(hexa_x_lqr_estimator_update_imu(&estimator, gyro, accel, 0.001f));
+            if (k % 10 == 0) {
+                field[0] = 0.5f + noise() * 0.01f;
+                field[1] = noise() * 0.01f;
+                field[2] = 0.8f;
+                status(hexa_x_lqr_estimator_update_mag(&estimator, field));
+            }
+            if (k % 20 == 0) status(hexa_x_lqr_estimator_update_baro(&estimator, noise() * 0.3f));
+            if (k % 50 == 0) {
+                for (i = 0; i < 3; i++) fix.position[i] = noise() * 0.5f;
+                for (i = 0; i < 3; i++) fix.velocity[i] = noise() * 0.1f;
+                fix.attitude[0] = 1.0f;
+                for (i = 1; i < 4; i++) fix.attitude[i] = noise() * 0.01f;
+                fix.age_s = 0.01f;
+                fix.has_velocity = (uint8_t)(k % 100 == 0);
+                fix.has_attitude = (uint8_t)(k % 150 == 0);
+                status(hexa_x_lqr_estimator_update_position(&estimator, &fix));
+                status(hexa_x_lqr_estimator_state(&estimator, &s));
+                for (i = 0; i < 3; i++) bits(s.position[i]);
+                for (i = 0; i < 3; i++) bits(s.velocity[i]);
+                for (i = 0; i < 4; i++) bits(s.attitude[i]);
+                for (i = 0; i < 3; i++) bits(s.angular_velocity[i]);
+                status(hexa_x_lqr_estimator_status(&estimator, &st));
+                word(st.flags);
+                bits(st.dead_reckoning_s);
+                word(st.accepted_fixes);
+                word(st.gated_fixes);
+                word(st.rejected_samples);
+                word(st.resets);
+            }
+        }
+        memset(&gyro[0], 0xff, sizeof gyro[0]); /* a NaN bit pattern */
+        status(hexa_x_lqr_estimator_update_imu(&estimator, gyro, accel, 0.001f));
+        status(hexa_x_lqr_estimator_update_imu(&estimator, NULL, accel, 0.001f));
+        status(hexa_x_lqr_estimator_update_position(&estimator, NULL));
+        status(hexa_x_lqr_estimator_state(&estimator, NULL));
+        status(hexa_x_lqr_estimator_status(NULL, &st));
+        word(st.flags);
+        status(hexa_x_lqr_estimator_state(&never_estimated, &s));
+        for (i = 0; i < 3; i++) bits(s.position[i]);
+        status(hexa_x_lqr_estimator_init(NULL));
+        status(hexa_x_lqr_estimator_reset(&estimator));
+        status(hexa_x_lqr_estimator_status(&estimator, &st));
+        word(st.flags);
+    }
+
     status(hexa_x_lqr_build_info(&info));
     word(info.rotor_count);
     printf("text %s\n", info.spec_sha256);

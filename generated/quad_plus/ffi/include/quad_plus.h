@@ -29,6 +29,12 @@ extern "C" {
 #define QUAD_PLUS_ROTOR_COUNT 4
 /** Call quad_plus_step at this period, s. */
 #define QUAD_PLUS_CONTROL_PERIOD_S 0.001f
+/** Call quad_plus_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
+#define QUAD_PLUS_IMU_PERIOD_S 0.001f
+/** Size of quad_plus_estimator_t, bytes. */
+#define QUAD_PLUS_ESTIMATOR_SIZE 2632
+/** Alignment of quad_plus_estimator_t, bytes. */
+#define QUAD_PLUS_ESTIMATOR_ALIGN 8
 /** Size of quad_plus_controller_t, bytes. */
 #define QUAD_PLUS_CONTROLLER_SIZE 248
 /** Alignment of quad_plus_controller_t, bytes. */
@@ -50,8 +56,10 @@ typedef int32_t quad_plus_status_t;
 #define QUAD_PLUS_ERROR_MISALIGNED 2
 /** controller storage never initialised by _init (or overwritten): nothing was run. */
 #define QUAD_PLUS_ERROR_NOT_INITIALISED 3
-/** an input was not finite: the output is the controller's safe fallback. */
+/** an input was not finite: the output is the controller's safe fallback (an estimator leaves its estimate as it was). */
 #define QUAD_PLUS_INPUT_FAULT 4
+/** an estimator sample was finite but not used: beyond the innovation gate, older than the history, or for a sensor the spec does not have. */
+#define QUAD_PLUS_REJECTED 5
 
 /** Allocation status codes (quad_plus_output_t.allocation_status, quad_plus_allocation_t.status). */
 #define QUAD_PLUS_ALLOCATION_UNCONSTRAINED 0u
@@ -135,6 +143,32 @@ typedef struct {
     uint32_t rotor_count;
 } quad_plus_build_info_t;
 
+/** Caller-owned estimator storage; initialise with quad_plus_estimator_init. */
+typedef struct {
+    QUAD_PLUS_ALIGNED(8) unsigned char opaque[2632];
+} quad_plus_estimator_t;
+
+/** A fix from the position source. */
+typedef struct {
+    float position[3];    /* world NED, m */
+    float velocity[3];    /* world NED, m/s; read when has_velocity is not 0 (GNSS) */
+    float attitude[4];    /* quaternion w, x, y, z, body FRD -> world NED; read when has_attitude is not 0 (motion capture) */
+    float age_s;          /* how long ago the fix was taken, s */
+    uint8_t has_velocity;
+    uint8_t has_attitude;
+    uint8_t reserved[2];
+} quad_plus_position_fix_t;
+
+/** What the estimate rests on. */
+typedef struct {
+    uint32_t flags;            /* bit 0 aligned, 1 gyro bias converged, 2 heading aided, 3 attitude aided (motion capture), 4 position aided, 5 dead reckoning */
+    float dead_reckoning_s;    /* time since the last accepted fix, s */
+    uint32_t accepted_fixes;
+    uint32_t gated_fixes;      /* rejected by the innovation gate or for their age */
+    uint32_t rejected_samples; /* not finite or unusable, any sensor */
+    uint32_t resets;           /* filters started again */
+} quad_plus_estimator_status_t;
+
 /** Initialises (or re-initialises) the controller in caller storage. */
 quad_plus_status_t quad_plus_init(quad_plus_controller_t *controller);
 /** Empties the integrators, keeps the failure mask. */
@@ -162,6 +196,32 @@ quad_plus_status_t quad_plus_allocate(const float wrench[6], uint32_t failed_mas
 /** The allocator warm-started from (and updating) *warm; a null warm is a cold start. */
 quad_plus_status_t quad_plus_allocate_warm(const float wrench[6], uint32_t failed_mask,
                         quad_plus_active_set_t *warm, quad_plus_allocation_t *allocation);
+/*
+ * The estimator: call quad_plus_estimator_update_imu every QUAD_PLUS_IMU_PERIOD_S with the gyro
+ * (rad/s) and accelerometer (specific force, m/s^2: 0, 0, -g level at rest), body FRD; the other
+ * updates whenever their sensor has a sample; then quad_plus_estimator_state gives the state
+ * quad_plus_step takes. A sample that is not finite returns QUAD_PLUS_INPUT_FAULT and leaves
+ * the estimate as it was; one that is finite but not used returns QUAD_PLUS_REJECTED.
+ */
+/** Initialises (or re-initialises) the estimator in caller storage. */
+quad_plus_status_t quad_plus_estimator_init(quad_plus_estimator_t *estimator);
+/** Starts the estimator again: not aligned, at the origin. */
+quad_plus_status_t quad_plus_estimator_reset(quad_plus_estimator_t *estimator);
+/** One IMU sample over dt seconds. */
+quad_plus_status_t quad_plus_estimator_update_imu(quad_plus_estimator_t *estimator, const float gyro[3],
+                    const float accel[3], float dt);
+/** One magnetometer sample, body FRD, any unit. */
+quad_plus_status_t quad_plus_estimator_update_mag(quad_plus_estimator_t *estimator, const float field[3]);
+/** One fix from the position source (its latency in age_s). */
+quad_plus_status_t quad_plus_estimator_update_position(quad_plus_estimator_t *estimator,
+                    const quad_plus_position_fix_t *fix);
+/** One barometric height, m above any fixed datum, up positive. */
+quad_plus_status_t quad_plus_estimator_update_baro(quad_plus_estimator_t *estimator, float height_m);
+/** The estimate as the state quad_plus_step takes (all NaN with no usable estimator). */
+quad_plus_status_t quad_plus_estimator_state(quad_plus_estimator_t *estimator, quad_plus_state_t *state);
+/** What the estimate rests on (all zero with no usable estimator). */
+quad_plus_status_t quad_plus_estimator_status(quad_plus_estimator_t *estimator,
+                    quad_plus_estimator_status_t *status);
 /** The spec hash and versions the linked library was generated from. */
 quad_plus_status_t quad_plus_build_info(quad_plus_build_info_t *info);
 

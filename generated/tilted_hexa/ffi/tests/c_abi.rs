@@ -54,6 +54,12 @@ const NOT_INITIALISED: u32 = 3;
 #[rustfmt::skip]
 const INPUT_FAULT: u32 = 4;
 #[rustfmt::skip]
+const REJECTED: u32 = 5;
+#[rustfmt::skip]
+fn estimator_status_flags(out: &mut Lines, s: &tilted_hexa::EstimatorStatus) {
+    out.word(s.flags());
+}
+#[rustfmt::skip]
 const NO_SETPOINT: Setpoint = Setpoint {
     position: [f32::NAN; 3],
     velocity: [f32::NAN; 3],
@@ -239,6 +245,81 @@ fn rust_lines() -> Vec<String> {
     out.allocation(&tilted_hexa::allocate(&wrench, 0));
     out.word(NULL_POINTER);
     out.word(NULL_POINTER);
+    let mut e = tilted_hexa::Estimator::new();
+    let sample = |used: bool, finite: bool| match (used, finite) {
+        (true, _) => OK,
+        (false, false) => INPUT_FAULT,
+        (false, true) => REJECTED,
+    };
+    let estimator_status = |out: &mut Lines, s: &tilted_hexa::EstimatorStatus| {
+        out.word(s.flags());
+        out.word(s.dead_reckoning_s.to_bits());
+        out.word(s.accepted_fixes);
+        out.word(s.gated_fixes);
+        out.word(s.rejected_samples);
+        out.word(s.resets);
+    };
+    out.word(OK);
+    let mut accel = [0.0f32; 3];
+    for k in 0..400usize {
+        let gyro = [noise.next() * 0.1, noise.next() * 0.1, noise.next() * 0.1];
+        accel = [noise.next() * 0.2, noise.next() * 0.2, noise.next() * 0.2];
+        accel[2] -= 9.8;
+        out.word(sample(e.update_imu(&gyro, &accel, 0.001), false));
+        if k % 10 == 0 {
+            let field = [0.5 + noise.next() * 0.01, noise.next() * 0.01, 0.8];
+            out.word(sample(e.update_mag(&field), true));
+        }
+        if k % 20 == 0 {
+            out.word(sample(e.update_baro(noise.next() * 0.3), true));
+        }
+        if k % 50 == 0 {
+            let position = [noise.next() * 0.5, noise.next() * 0.5, noise.next() * 0.5];
+            let velocity = [noise.next() * 0.1, noise.next() * 0.1, noise.next() * 0.1];
+            let attitude = [
+                1.0,
+                noise.next() * 0.01,
+                noise.next() * 0.01,
+                noise.next() * 0.01,
+            ];
+            let fix = tilted_hexa::PositionFix {
+                position,
+                velocity: (k % 100 == 0).then_some(velocity),
+                attitude: (k % 150 == 0).then_some(attitude),
+                age_s: 0.01,
+            };
+            out.word(
+                match e.update_position(&fix) {
+                    tilted_hexa::FixOutcome::Accepted => OK,
+                    tilted_hexa::FixOutcome::Invalid => INPUT_FAULT,
+                    _ => REJECTED,
+                },
+            );
+            let s = e.state();
+            out.word(OK);
+            out.floats(&s.position);
+            out.floats(&s.velocity);
+            out.floats(&s.attitude);
+            out.floats(&s.angular_velocity);
+            out.word(OK);
+            estimator_status(&mut out, &e.status());
+        }
+    }
+    let nan_gyro = [f32::from_bits(u32::MAX), 0.0, 0.0];
+    assert!(! e.update_imu(& nan_gyro, & accel, 0.001), "a NaN gyro is rejected");
+    out.word(INPUT_FAULT);
+    out.word(NULL_POINTER);
+    out.word(NULL_POINTER);
+    out.word(NULL_POINTER);
+    out.word(NULL_POINTER);
+    out.word(0);
+    out.word(NOT_INITIALISED);
+    out.floats(&[f32::NAN; 3]);
+    out.word(NULL_POINTER);
+    e.reset();
+    out.word(OK);
+    out.word(OK);
+    estimator_status_flags(&mut out, &e.status());
     out.word(OK);
     out.word(ROTOR_COUNT as u32);
     for text in [
