@@ -117,6 +117,13 @@ pub enum Command {
         /// Draw position against reference (rotor limits shaded) to this SVG file.
         #[arg(long, value_name = "FILE.svg")]
         plot: Option<PathBuf>,
+        /// Fly on the generated estimator fed by the sensor models of `[sensors]`, not on
+        /// the true state (the JSON gains "estimation"; tracking stays of the true position).
+        #[arg(long)]
+        estimated: bool,
+        /// With --estimated: the position source (default: `[sensors] position_source`).
+        #[arg(long, value_enum, requires = "estimated")]
+        position_source: Option<PositionSourceArg>,
     },
     /// Generate the airframe's `no_std` controller crate (default `generated/<name>/`), or
     /// every spec's with `--all DIR`; `--check` regenerates in memory and fails, naming each
@@ -156,6 +163,13 @@ pub enum Command {
         /// Print the summary as JSON on stdout.
         #[arg(long)]
         json: bool,
+        /// Fly every run on the generated estimator fed by the sensor models of `[sensors]`
+        /// (the JSON gains "estimation" statistics over the runs).
+        #[arg(long)]
+        estimated: bool,
+        /// With --estimated: the position source (default: `[sensors] position_source`).
+        #[arg(long, value_enum, requires = "estimated")]
+        position_source: Option<PositionSourceArg>,
     },
     /// Write the verification report: a self-contained HTML page with the airframe, its
     /// torque authority per failure, the loops' margins and Bode plots, every standard
@@ -267,7 +281,16 @@ where
             json,
             csv,
             plot,
-        } => simulate(&spec, &scenario, json, csv.as_deref(), plot.as_deref()),
+            estimated,
+            position_source,
+        } => simulate(
+            &spec,
+            &scenario,
+            json,
+            csv.as_deref(),
+            plot.as_deref(),
+            estimated.then(|| position_source.map(PositionSourceArg::kind)),
+        ),
         Command::Generate {
             spec,
             all,
@@ -281,7 +304,16 @@ where
             jobs,
             seed,
             json,
-        } => crate::verify_cmd::run(&spec, runs, jobs, seed, json),
+            estimated,
+            position_source,
+        } => crate::verify_cmd::run(
+            &spec,
+            runs,
+            jobs,
+            seed,
+            json,
+            estimated.then(|| position_source.map(PositionSourceArg::kind)),
+        ),
         Command::Import {
             from:
                 ImportFrom::Px4 {
@@ -306,12 +338,38 @@ where
     }
 }
 
+/// `--position-source`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PositionSourceArg {
+    /// Satellite navigation.
+    Gnss,
+    /// Motion capture.
+    Mocap,
+    /// None: dead reckoning.
+    None,
+}
+
+impl PositionSourceArg {
+    fn kind(self) -> synth::spec::sensors::PositionSourceKind {
+        use synth::spec::sensors::PositionSourceKind as K;
+        match self {
+            Self::Gnss => K::Gnss,
+            Self::Mocap => K::Mocap,
+            Self::None => K::None,
+        }
+    }
+}
+
+/// `Some(source)` flies on estimates (`Some(None)`: the spec's position source).
+pub type Estimated = Option<Option<synth::spec::sensors::PositionSourceKind>>;
+
 fn simulate(
     path: &std::path::Path,
     scenario: &str,
     json: bool,
     csv: Option<&std::path::Path>,
     plot: Option<&std::path::Path>,
+    estimated: Estimated,
 ) -> ExitCode {
     use crate::simulate_report::{SimulateError, run};
     let spec = match synth::load_designed(path) {
@@ -344,7 +402,7 @@ fn simulate(
         );
         return ExitCode::from(EXIT_USER_ERROR);
     }
-    let (doc, result) = match run(&spec, &chosen) {
+    let (doc, result) = match run(&spec, &chosen, estimated) {
         Ok(r) => r,
         Err(SimulateError::Usage(m)) => {
             eprintln!("error: {m}");

@@ -41,6 +41,20 @@ pub struct SimulateJson {
     /// Step scenarios only: overshoot, % of the step.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub overshoot_pct: Option<f64>,
+    /// With `--estimated`: how the estimator did (the tracking figures above stay of the
+    /// true position).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimation: Option<EstimationJson>,
+}
+
+/// The `"estimation"` object.
+#[derive(Debug, Serialize)]
+pub struct EstimationJson {
+    /// The position source flown.
+    pub position_source: &'static str,
+    /// The figures.
+    #[serde(flatten)]
+    pub metrics: synth::verify::EstimationMetrics,
 }
 
 /// JSON has no infinity and `null` would read as a missing number: a step that never settles
@@ -76,6 +90,7 @@ pub fn scenario(name: &str, rotor_count: usize) -> Result<Scenario, SimulateErro
 pub fn run(
     spec: &synth::DesignedSpec,
     scenario: &Scenario,
+    estimated: crate::cli::Estimated,
 ) -> Result<(SimulateJson, RunResult), SimulateError> {
     let (a, design) = (&spec.airframe, &spec.design);
     let model = Model::from_airframe(a);
@@ -99,9 +114,38 @@ pub fn run(
     };
     scenario.envelope.yaw_free = yaw_given_up;
     let scenario = &scenario;
-    let result = fly(&model, a, design, scenario).ok_or_else(|| {
-        SimulateError::Internal("no runtime controller for this rotor count".into())
-    })?;
+    let no_controller =
+        || SimulateError::Internal("no runtime controller for this rotor count".into());
+    let (result, estimation) = match estimated {
+        None => (
+            fly(&model, a, design, scenario).ok_or_else(no_controller)?,
+            None,
+        ),
+        Some(source) => {
+            let sensors = a.sensors.resolve(1.0 / design.period(), source);
+            let config = synth::estimation::config_for(&sensors, a.body.gravity)
+                .map_err(|e| SimulateError::Internal(format!("estimator gains: {e}")))?;
+            let mut controller =
+                synth::control::FlightController::new(a, design).ok_or_else(no_controller)?;
+            let mut estimator = synth::verify::HostEstimator::new(config);
+            let (run, metrics) = synth::verify::fly_on_sensors(
+                &model,
+                scenario,
+                &sensors,
+                &mut controller,
+                &mut estimator,
+            )
+            .map_err(SimulateError::Internal)?;
+            let position_source = sensors.position.map_or("none", |p| p.kind.as_str());
+            (
+                run,
+                Some(EstimationJson {
+                    position_source,
+                    metrics,
+                }),
+            )
+        }
+    };
     let step = match &scenario.trajectory {
         Trajectory::Step { from, to, at } => Some(step_response(&result.samples, from, to, *at)),
         _ => None,
@@ -117,6 +161,7 @@ pub fn run(
         yaw_given_up,
         settling_time_s: step.map(|s| s.settling_time_s),
         overshoot_pct: step.map(|s| s.overshoot_pct),
+        estimation,
     };
     Ok((doc, result))
 }
@@ -135,6 +180,21 @@ pub fn text(doc: &SimulateJson, path: &Path) -> String {
         doc.duration_s,
         doc.seed
     );
+    if let Some(e) = &doc.estimation {
+        let x = &e.metrics;
+        let _ = writeln!(
+            w,
+            "  on estimates ({}): attitude error rms {:.3} deg (max {:.3}), position rms {:.4} m, \
+             velocity rms {:.4} m/s, gyro bias error {:.5} rad/s, {} samples rejected",
+            e.position_source,
+            x.attitude_error_rms_deg,
+            x.attitude_error_max_deg,
+            x.position_error_rms_m,
+            x.velocity_error_rms_m_s,
+            x.gyro_bias_error_rad_s,
+            x.rejected_samples
+        );
+    }
     let _ = writeln!(
         w,
         "  position error after {} s: max {:.4} m, rms {:.4} m",

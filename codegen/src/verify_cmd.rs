@@ -42,6 +42,58 @@ pub struct Summary {
     pub worst: Vec<RunSummary>,
     /// Wall-clock time, s.
     pub elapsed_s: f64,
+    /// With `--estimated`: the estimator's figures over the runs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimation: Option<EstimationSummary>,
+}
+
+/// The `"estimation"` statistics of a campaign flown on estimates.
+#[derive(Debug, Clone, Serialize)]
+pub struct EstimationSummary {
+    /// The position source flown.
+    pub position_source: &'static str,
+    /// RMS attitude error per run, degrees.
+    pub attitude_error_rms_deg: Distribution,
+    /// Largest attitude error per run, degrees.
+    pub attitude_error_max_deg: Distribution,
+    /// RMS position error per run, m.
+    pub position_error_rms_m: Distribution,
+    /// RMS velocity error per run, m/s.
+    pub velocity_error_rms_m_s: Distribution,
+    /// Gyro-bias error at the end of each run, rad/s.
+    pub gyro_bias_error_rad_s: Distribution,
+    /// Samples rejected over all runs.
+    pub rejected_samples: u64,
+    /// Fraction of all accepted fixes (over every run) at which the horizontal NEES lay within
+    /// its 95 % bound; NaN without a position source.
+    pub nees_within_95_fraction: f64,
+}
+
+fn estimation_summary(source: &'static str, runs: &[RunSummary]) -> EstimationSummary {
+    let metrics: Vec<synth::verify::EstimationMetrics> =
+        runs.iter().filter_map(|r| r.estimation).collect();
+    let of = |f: fn(&synth::verify::EstimationMetrics) -> f64| {
+        Distribution::of(metrics.iter().map(f).collect())
+    };
+    let nees: Vec<f64> = metrics
+        .iter()
+        .map(|m| m.nees_within_95_fraction)
+        .filter(|x| x.is_finite())
+        .collect();
+    EstimationSummary {
+        position_source: source,
+        attitude_error_rms_deg: of(|m| m.attitude_error_rms_deg),
+        attitude_error_max_deg: of(|m| m.attitude_error_max_deg),
+        position_error_rms_m: of(|m| m.position_error_rms_m),
+        velocity_error_rms_m_s: of(|m| m.velocity_error_rms_m_s),
+        gyro_bias_error_rad_s: of(|m| m.gyro_bias_error_rad_s),
+        rejected_samples: metrics.iter().map(|m| m.rejected_samples).sum(),
+        nees_within_95_fraction: if nees.is_empty() {
+            f64::NAN
+        } else {
+            nees.iter().sum::<f64>() / nees.len() as f64
+        },
+    }
 }
 
 /// Order statistics of one figure.
@@ -93,7 +145,14 @@ impl Progress {
 }
 
 /// Runs `rotorgen verify`.
-pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bool) -> ExitCode {
+pub fn run(
+    spec_path: &Path,
+    runs: u64,
+    jobs: Option<usize>,
+    seed: u64,
+    json: bool,
+    estimated: crate::cli::Estimated,
+) -> ExitCode {
     if runs == 0 || runs > MAX_RUNS {
         eprintln!("error: --runs: found {runs}, expected 1 to {MAX_RUNS}");
         return ExitCode::from(EXIT_USER_ERROR);
@@ -129,8 +188,28 @@ pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bo
     let progress = Progress::new(runs);
     let start = Instant::now();
     let tick = || progress.tick();
-    let results =
-        pool.install(|| synth::campaign::run(airframe, design, seed..=seed + (runs - 1), &tick));
+    let on_sensors = match estimated {
+        Some(source) => {
+            let sensors = airframe.sensors.resolve(1.0 / design.period(), source);
+            match synth::estimation::config_for(&sensors, airframe.body.gravity) {
+                Ok(config) => Some((sensors, config)),
+                Err(e) => {
+                    eprintln!("error: {}: estimator gains: {e}", spec_path.display());
+                    return ExitCode::from(EXIT_INTERNAL);
+                }
+            }
+        }
+        None => None,
+    };
+    let results = pool.install(|| {
+        synth::campaign::run_on(
+            airframe,
+            design,
+            on_sensors.as_ref().map(|(s, c)| (s, c)),
+            seed..=seed + (runs - 1),
+            &tick,
+        )
+    });
     progress.finish();
     let Some(results) = results else {
         eprintln!(
@@ -160,6 +239,9 @@ pub fn run(spec_path: &Path, runs: u64, jobs: Option<usize>, seed: u64, json: bo
         ),
         worst,
         elapsed_s: start.elapsed().as_secs_f64(),
+        estimation: on_sensors.as_ref().map(|(s, _)| {
+            estimation_summary(s.position.map_or("none", |p| p.kind.as_str()), &results)
+        }),
     };
     let text = if json {
         serde_json::to_string_pretty(&summary)
@@ -204,6 +286,21 @@ fn text(s: &Summary, path: &Path) -> String {
         d.p95,
         d.max
     );
+    if let Some(e) = &s.estimation {
+        out.push_str(&format!(
+            "on estimates ({}): attitude error rms, deg: median {:.3}, 95 % {:.3}; position rms, m: \
+             median {:.4}, 95 % {:.4}; gyro bias error 95 % {:.5} rad/s; NEES within 95 %: {:.1} %; \
+             {} samples rejected\n",
+            e.position_source,
+            e.attitude_error_rms_deg.median,
+            e.attitude_error_rms_deg.p95,
+            e.position_error_rms_m.median,
+            e.position_error_rms_m.p95,
+            e.gyro_bias_error_rad_s.p95,
+            100.0 * e.nees_within_95_fraction,
+            e.rejected_samples
+        ));
+    }
     for w in &s.worst {
         out.push_str(&format!(
             "  seed {}: {:.4} m, tilt {:.1} deg{}\n",

@@ -188,3 +188,85 @@ fn check_reports_the_controller_in_text_and_json() {
         "{text}"
     );
 }
+
+#[test]
+fn flying_on_estimates_reports_the_estimation_contract_fields() {
+    let out = rotorgen(&[
+        "simulate",
+        "specs/hexa_x.toml",
+        "--scenario",
+        "helix",
+        "--estimated",
+        "--position-source",
+        "mocap",
+        "--json",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let e = &doc["estimation"];
+    assert_eq!(e["position_source"], "mocap");
+    for key in [
+        "attitude_error_rms_deg",
+        "attitude_error_max_deg",
+        "position_error_rms_m",
+        "velocity_error_rms_m_s",
+        "gyro_bias_error_rad_s",
+        "rejected_samples",
+    ] {
+        assert!(e[key].is_number(), "{key}: {e}");
+    }
+    // Motion capture: the helix on estimates within the 1.5 deg and its tracking limit.
+    assert!(
+        e["attitude_error_rms_deg"]
+            .as_f64()
+            .is_some_and(|x| x < 1.5),
+        "{e}"
+    );
+    assert!(
+        doc["max_position_error_m"]
+            .as_f64()
+            .is_some_and(|x| x < synth::verify::HELIX_ERROR_M),
+        "{doc}"
+    );
+    // Without --estimated there is no "estimation" object.
+    let out = rotorgen(&[
+        "simulate",
+        "specs/hexa_x.toml",
+        "--scenario",
+        "hover",
+        "--json",
+    ]);
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert!(doc.get("estimation").is_none(), "{doc}");
+}
+
+#[test]
+fn a_position_source_without_estimated_or_unknown_is_a_usage_error() {
+    for args in [
+        &[
+            "simulate",
+            "specs/quad_x.toml",
+            "--scenario",
+            "hover",
+            "--position-source",
+            "mocap",
+        ][..],
+        &[
+            "simulate",
+            "specs/quad_x.toml",
+            "--scenario",
+            "hover",
+            "--estimated",
+            "--position-source",
+            "rtk",
+        ][..],
+    ] {
+        let out = rotorgen(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+}

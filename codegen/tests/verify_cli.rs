@@ -126,3 +126,35 @@ fn zero_runs_zero_jobs_and_a_bad_spec_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("mass"));
 }
+
+#[test]
+fn a_campaign_on_estimates_reports_the_estimation_statistics() {
+    let spec = root().join("specs/hexa_x.toml");
+    let out = rotorgen(&[
+        "verify",
+        spec.to_str().expect("UTF-8 path"),
+        "--runs",
+        "3",
+        "--estimated",
+        "--position-source",
+        "mocap",
+        "--json",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let e = &doc["estimation"];
+    assert_eq!(e["position_source"], "mocap");
+    let nees = e["nees_within_95_fraction"].as_f64().expect("a fraction");
+    assert!((0.9..=1.0).contains(&nees), "{e}");
+    assert!(
+        e["attitude_error_rms_deg"]["p95"]
+            .as_f64()
+            .is_some_and(|x| x < 0.5),
+        "{e}"
+    );
+}

@@ -23,6 +23,9 @@ pub struct CampaignRun {
     pub max_tilt_deg: f64,
     /// Stayed inside the envelope.
     pub envelope_ok: bool,
+    /// How the estimator did, for a campaign flown on estimates.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimation: Option<crate::verify::EstimationMetrics>,
 }
 
 /// Flies every seed in `seeds` (in parallel, on the current rayon pool), calling `done` after
@@ -34,18 +37,56 @@ pub fn run(
     seeds: RangeInclusive<u64>,
     done: &(dyn Fn() + Sync),
 ) -> Option<Vec<CampaignRun>> {
+    run_on(airframe, design, None, seeds, done)
+}
+
+/// [`run`], with the controller flying on the runtime's estimator fed by `estimated` (the
+/// sensors and the estimator's configuration for them) when given.
+pub fn run_on(
+    airframe: &Airframe,
+    design: &Design,
+    estimated: Option<(
+        &crate::spec::sensors::Sensors,
+        &rotorgen_runtime::estimation::EstimatorConfig,
+    )>,
+    seeds: RangeInclusive<u64>,
+    done: &(dyn Fn() + Sync),
+) -> Option<Vec<CampaignRun>> {
     let model = Model::from_airframe(airframe);
+    let covariance = match estimated {
+        Some((sensors, _)) => crate::estimation::horizontal_covariance_after_fix(sensors).ok()?,
+        None => None,
+    };
     seeds
         .into_par_iter()
         .map(|seed| {
             let mut controller = FlightController::new(airframe, design)?;
-            let r = crate::verify::fly_api(&model, &Scenario::monte_carlo(seed), &mut controller);
+            let scenario = Scenario::monte_carlo(seed);
+            let (r, estimation) = match estimated {
+                Some((sensors, config)) => {
+                    let mut estimator = crate::verify::HostEstimator::new(*config);
+                    let (r, m) = crate::verify::fly_with(
+                        &model,
+                        &scenario,
+                        sensors,
+                        covariance,
+                        &mut controller,
+                        &mut estimator,
+                    );
+                    (r, Some(m))
+                }
+                None => (
+                    crate::verify::fly_api(&model, &scenario, &mut controller),
+                    None,
+                ),
+            };
             done();
             Some(CampaignRun {
                 seed,
                 max_position_error_m: r.metrics.max_position_error_m,
                 max_tilt_deg: r.metrics.max_tilt_deg,
                 envelope_ok: r.metrics.envelope_ok,
+                estimation,
             })
         })
         .collect()

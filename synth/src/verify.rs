@@ -275,6 +275,47 @@ pub const ESTIMATE_ERROR_RATIO: f64 = 2.0;
 /// err by a fraction of a millimetre, below motion capture's own noise.
 pub const ESTIMATE_FLOOR_M: f64 = 0.002;
 
+/// Whether `sensors` fix position precisely enough for the acceptance thresholds (motion
+/// capture).
+pub fn precise_source(sensors: &crate::spec::sensors::Sensors) -> bool {
+    sensors
+        .position
+        .is_some_and(|p| p.kind == crate::spec::sensors::PositionSourceKind::Mocap)
+}
+
+/// Flies `scenario` on `sensors` with the controller on `estimator`: the scenario's IMU and
+/// suite become the sensors', and with an imprecise position source (GNSS or none) its
+/// position bound widens to [`GNSS_HOLD_M`].
+pub fn fly_on_sensors<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
+    model: &Model,
+    scenario: &Scenario,
+    sensors: &crate::spec::sensors::Sensors,
+    controller: &mut C,
+    estimator: &mut E,
+) -> Result<(RunResult, EstimationMetrics), String> {
+    let covariance =
+        crate::estimation::horizontal_covariance_after_fix(sensors).map_err(|e| e.to_string())?;
+    Ok(fly_with(
+        model, scenario, sensors, covariance, controller, estimator,
+    ))
+}
+
+/// [`fly_on_sensors`] with the designed covariance already computed.
+pub fn fly_with<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
+    model: &Model,
+    scenario: &Scenario,
+    sensors: &crate::spec::sensors::Sensors,
+    covariance: Option<[[f64; 2]; 2]>,
+    controller: &mut C,
+    estimator: &mut E,
+) -> (RunResult, EstimationMetrics) {
+    let mut s = scenario.clone().on_sensors(sensors, controller.period());
+    if !precise_source(sensors) {
+        s.envelope.max_position_error_m = s.envelope.max_position_error_m.max(GNSS_HOLD_M);
+    }
+    fly_api_estimated(model, &s, covariance, controller, estimator)
+}
+
 /// What a passing check on estimates measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatedVerdict {
@@ -302,19 +343,12 @@ pub fn check_estimated<C: ApiController, E: ApiEstimator>(
     truth: Option<&RunResult>,
 ) -> Result<EstimatedVerdict, String> {
     let model = Model::from_airframe(airframe);
-    let period = controller.period();
+    let precise = precise_source(sensors);
     let covariance =
         crate::estimation::horizontal_covariance_after_fix(sensors).map_err(|e| e.to_string())?;
-    let precise = sensors
-        .position
-        .is_some_and(|p| p.kind == crate::spec::sensors::PositionSourceKind::Mocap);
     let mut estimation = None;
     let mut fly = |s: &Scenario| {
-        let mut s = s.clone().on_sensors(sensors, period);
-        if !precise {
-            s.envelope.max_position_error_m = s.envelope.max_position_error_m.max(GNSS_HOLD_M);
-        }
-        let (run, metrics) = fly_api_estimated(&model, &s, covariance, controller, estimator);
+        let (run, metrics) = fly_with(&model, s, sensors, covariance, controller, estimator);
         estimation = Some(metrics);
         run
     };

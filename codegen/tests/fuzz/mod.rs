@@ -494,7 +494,7 @@ fn accepted(spec: &synth::DesignedSpec, simulate: bool) -> Result<(), (Outcome, 
         let mut scenario = synth::sim::Scenario::standard("hover", spec.airframe.rotor_count())
             .ok_or((Outcome::Internal, "no hover scenario".to_string()))?;
         scenario.duration = 0.2;
-        let (doc, _) = codegen::simulate_report::run(spec, &scenario)
+        let (doc, _) = codegen::simulate_report::run(spec, &scenario, None)
             .map_err(|_| (Outcome::Internal, "simulate failed".to_string()))?;
         let v = serde_json::to_value(&doc)
             .map_err(|e| (Outcome::BadOutput, format!("simulate JSON: {e}")))?;
