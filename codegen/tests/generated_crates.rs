@@ -123,8 +123,14 @@ fn violations(source: &str) -> Vec<String> {
         }
         let text = tokens.to_string();
         let part = mentions(&config_tokens, name);
-        let derived =
-            text.starts_with("rotorgen_runtime :: tables ::") || text.starts_with("CONFIG .");
+        // The estimator's configurations are roots of their own, like CONFIG: whole
+        // `EstimatorConfig` values the crate's tests assert equal to the host design.
+        let estimator_root = name.ends_with("ESTIMATOR_CONFIG")
+            && text.starts_with("rotorgen_runtime :: estimation :: EstimatorConfig {");
+        let derived = text.starts_with("rotorgen_runtime :: tables ::")
+            || text.starts_with("CONFIG .")
+            || text.starts_with("ESTIMATOR_CONFIG .")
+            || estimator_root;
         // Asserted: the subject of a `tables` check (its first argument, or the version
         // compared with the runtime's), not merely one of the tables it is checked against.
         let asserted = asserts.iter().any(|a| {
