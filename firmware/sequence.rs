@@ -8,10 +8,15 @@
 //! 2. saturated: a far setpoint, large attitude and rate errors, and rotor 1 failing half-way
 //!    (the allocator's active-set path, the limits of every loop);
 //! 3. allocate: the allocator alone on random demands inside and far outside what the rotors
-//!    can give, with random single failures.
+//!    can give, with random single failures;
+//! 4. IMU update: the estimator on noisy gyro and accelerometer samples of a hovering vehicle
+//!    (with magnetometer and barometer samples between the measured calls);
+//! 5. fix update: GNSS fixes (every other one with velocity) after ten IMU updates each, so
+//!    every fix is replayed against a full history.
 
 use airframe::{
-    AllocationStatus, Controller, EFFECTIVENESS, ROTOR_COUNT, Setpoint, State, U_MAX,
+    AllocationStatus, Controller, EFFECTIVENESS, Estimator, PositionFix, ROTOR_COUNT, Setpoint,
+    State, U_MAX,
 };
 
 /// Calls measured in each phase.
@@ -80,6 +85,73 @@ fn measured_saturated_step(c: &mut Controller, state: &State, sp: &Setpoint) -> 
 #[inline(never)]
 fn measured_allocate(wrench: &[f32; 6], mask: u32) -> airframe::Allocation {
     allocation(wrench, mask)
+}
+
+#[inline(never)]
+fn measured_imu_update(e: &mut Estimator, gyro: &[f32; 3], accel: &[f32; 3]) -> bool {
+    imu_update(e, gyro, accel)
+}
+
+#[inline(never)]
+fn measured_fix_update(e: &mut Estimator, fix: &PositionFix) -> u32 {
+    fix_update(e, fix)
+}
+
+#[cfg(not(any(feature = "baseline", feature = "no-estimator")))]
+#[inline(always)]
+fn imu_update(e: &mut Estimator, gyro: &[f32; 3], accel: &[f32; 3]) -> bool {
+    e.update_imu(gyro, accel, airframe::IMU_PERIOD_S)
+}
+
+#[cfg(not(any(feature = "baseline", feature = "no-estimator")))]
+#[inline(always)]
+fn fix_update(e: &mut Estimator, fix: &PositionFix) -> u32 {
+    e.update_position(fix) as u32
+}
+
+#[cfg(not(any(feature = "baseline", feature = "no-estimator")))]
+#[inline(always)]
+fn between_updates(e: &mut Estimator, field: &[f32; 3], height: f32) -> State {
+    e.update_mag(field);
+    e.update_baro(height);
+    e.state()
+}
+
+// Images without the estimator (flash of everything but it) answer without it.
+
+#[cfg(any(feature = "baseline", feature = "no-estimator"))]
+#[inline(always)]
+fn imu_update(_: &mut Estimator, gyro: &[f32; 3], _: &[f32; 3]) -> bool {
+    gyro[0] > 0.0
+}
+
+#[cfg(any(feature = "baseline", feature = "no-estimator"))]
+#[inline(always)]
+fn fix_update(_: &mut Estimator, fix: &PositionFix) -> u32 {
+    fix.position[0].to_bits()
+}
+
+#[cfg(any(feature = "baseline", feature = "no-estimator"))]
+#[inline(always)]
+fn between_updates(_: &mut Estimator, field: &[f32; 3], height: f32) -> State {
+    State {
+        position: [height; 3],
+        velocity: *field,
+        attitude: [1.0, 0.0, 0.0, 0.0],
+        angular_velocity: [0.0; 3],
+    }
+}
+
+fn emit_state<P: Platform>(p: &mut P, s: &State) {
+    for w in s
+        .position
+        .iter()
+        .chain(&s.velocity)
+        .chain(&s.attitude)
+        .chain(&s.angular_velocity)
+    {
+        p.emit(w.to_bits());
+    }
 }
 
 #[cfg(not(feature = "baseline"))]
@@ -209,6 +281,44 @@ pub fn run<P: Platform>(p: &mut P) {
         p.emit(a.iterations);
         p.emit(status_code(a.status));
     }
+    let mut estimator = Estimator::new();
+    let imu = |noise: &mut Noise| {
+        let gyro = noise.vec3(0.01);
+        let mut accel = noise.vec3(0.05);
+        accel[2] -= 9.80665;
+        (gyro, accel)
+    };
+    let field = |noise: &mut Noise| [0.45 + noise.next() * 0.01, noise.next() * 0.01, 0.89];
+    for _ in 0..CALLS_PER_PHASE {
+        let (gyro, accel) = imu(&mut noise);
+        p.begin();
+        let used = measured_imu_update(&mut estimator, &gyro, &accel);
+        p.end();
+        p.emit(u32::from(used));
+        let f = field(&mut noise);
+        let state = between_updates(&mut estimator, &f, noise.next() * 0.3);
+        emit_state(p, &state);
+    }
+    for k in 0..CALLS_PER_PHASE {
+        for _ in 0..10 {
+            let (gyro, accel) = imu(&mut noise);
+            imu_update(&mut estimator, &gyro, &accel);
+        }
+        let fix = PositionFix {
+            position: noise.vec3(0.5),
+            velocity: (k % 2 == 0).then(|| noise.vec3(0.1)),
+            attitude: None,
+            age_s: 0.1,
+        };
+        p.begin();
+        let outcome = measured_fix_update(&mut estimator, &fix);
+        p.end();
+        p.emit(outcome);
+        let f = field(&mut noise);
+        let state = between_updates(&mut estimator, &f, noise.next() * 0.3);
+        emit_state(p, &state);
+    }
+    p.emit(core::mem::size_of::<Estimator>() as u32);
     let used = p.stack_used();
     p.emit(used);
 }

@@ -35,6 +35,7 @@ publish = false
 
 [features]
 baseline = []
+no-estimator = []
 find-panics = []
 
 [dependencies]
@@ -73,9 +74,9 @@ for name in "${crates[@]}"; do
         cp -p "firmware/$kind/main.rs" "$d/$kind/src/main.rs"
     done
     log=$d/build.log
-    for variant in baseline full; do
+    for variant in baseline no-estimator full; do
         features=()
-        [ $variant = baseline ] && features=(--features baseline)
+        [ $variant != full ] && features=(--features $variant)
         if ! scripts/m4-cargo.sh build -q --release --manifest-path "$d/m4/Cargo.toml" "${features[@]}" >"$log" 2>&1; then
             echo "$name: M4 $variant image failed to build or link (a panicking path?):" >&2
             cat "$log" >&2
@@ -110,6 +111,12 @@ for name in "${crates[@]}"; do
     hover_median=$(echo "$calls" | awk '$1 == 0 {print $2}' | sort -n | awk '{v[NR] = $1} END {print v[int((NR + 1) / 2)]}')
     step_worst=$(echo "$calls" | awk '$1 <= 1 && $2 > m {m = $2} END {print m}')
     alloc_worst=$(echo "$calls" | awk '$1 == 2 && $2 > m {m = $2} END {print m}')
+    median_of() { echo "$calls" | awk -v p="$1" '$1 == p {print $2}' | sort -n | awk '{v[NR] = $1} END {print v[int((NR + 1) / 2)]}'; }
+    worst_of() { echo "$calls" | awk -v p="$1" '$1 == p && $2 > m {m = $2} END {print m}'; }
+    imu_median=$(median_of 3)
+    imu_worst=$(worst_of 3)
+    fix_median=$(median_of 4)
+    fix_worst=$(worst_of 4)
     x86=()
     for fn in measured_nominal_step measured_saturated_step; do
         valgrind --tool=callgrind --callgrind-out-file="$d/cg.out" \
@@ -119,15 +126,18 @@ for name in "${crates[@]}"; do
     done
     read -r ftext fdata _ <<<"$(arm-none-eabi-size -A "$d/full.elf" | awk '$1 ~ /^\.(text|rodata|vector_table)$/ {t += $2} $1 == ".data" {dt += $2} END {print t, dt}')"
     read -r btext _ <<<"$(arm-none-eabi-size -A "$d/baseline.elf" | awk '$1 ~ /^\.(text|rodata|vector_table)$/ {t += $2} END {print t}')"
+    read -r ntext _ <<<"$(arm-none-eabi-size -A "$d/no-estimator.elf" | awk '$1 ~ /^\.(text|rodata|vector_table)$/ {t += $2} END {print t}')"
+    estimator_state=$(echo "$compare" | sed -E 's/.*Estimator ([0-9]+) bytes.*/\1/')
     state=$(echo "$compare" | sed -E 's/.*Controller ([0-9]+) bytes.*/\1/')
     stack=$(echo "$compare" | sed -E 's/.*step stack ([0-9]+) bytes.*/\1/')
     rotors=$(head -1 "$d/qemu.out" | tr -d '\r' | xargs -I{} printf '%d' 0x{})
     read -r words same worst <<<"$(echo "$compare" | sed -E 's/compared ([0-9]+) words: ([0-9]+) bit-identical, largest relative difference ([^,]+),.*/\1 \2 \3/')"
     hash=$(sed -nE 's/^pub const SPEC_SHA256: &str = "([0-9a-f]+)";/\1/p' "generated/$name/src/lib.rs")
     version=$(sed -nE 's/^pub const ROTORGEN_VERSION: &str = "([^"]+)";/\1/p' "generated/$name/src/lib.rs")
-    printf '{"crate": "%s", "spec_sha256": "%s", "rotorgen_version": "%s", "rotors": %d, "step_hover_median": %d, "step_worst": %d, "allocate_worst": %d, "x86_step_mean_hover": %d, "x86_step_mean_saturated": %d, "flash_bytes": %d, "ram_state_bytes": %d, "ram_stack_bytes": %d, "compared_words": %d, "bit_identical_words": %d, "worst_relative_difference": "%s"}\n' \
+    printf '{"crate": "%s", "spec_sha256": "%s", "rotorgen_version": "%s", "rotors": %d, "step_hover_median": %d, "step_worst": %d, "allocate_worst": %d, "x86_step_mean_hover": %d, "x86_step_mean_saturated": %d, "flash_bytes": %d, "ram_state_bytes": %d, "ram_stack_bytes": %d, "compared_words": %d, "bit_identical_words": %d, "worst_relative_difference": "%s", "imu_update_median": %d, "imu_update_worst": %d, "fix_update_median": %d, "fix_update_worst": %d, "estimator_flash_bytes": %d, "ram_estimator_bytes": %d}\n' \
         "$name" "$hash" "$version" "$rotors" "$hover_median" "$step_worst" "$alloc_worst" "${x86[0]}" "${x86[1]}" \
-        "$((ftext - btext))" "$state" "$stack" "$words" "$same" "$worst" >>"$rows"
+        "$((ntext - btext))" "$state" "$stack" "$words" "$same" "$worst" \
+        "$imu_median" "$imu_worst" "$fix_median" "$fix_worst" "$((ftext - ntext))" "$estimator_state" >>"$rows"
 done
 figures=$work/figures-${M4_OPT:-3}.json
 python3 scripts/m4-figures.py collect "${M4_OPT:-3}" "$rows" >"$figures"
@@ -147,7 +157,9 @@ if scripts/m4-cargo.sh build -q --release --manifest-path "$root/Cargo.toml" "${
         lib=$work/target-m4/thumbv7em-none-eabihf/release/lib${name}_ffi.a
         symbols=$(arm-none-eabi-nm "$lib" 2>/dev/null || true)
         for fn in init reset set_failed_rotors failed_rotors step step_with_jerk \
-            step_with_rotor_speeds active_set_init allocate allocate_warm build_info; do
+            step_with_rotor_speeds active_set_init allocate allocate_warm build_info \
+            estimator_init estimator_reset estimator_update_imu estimator_update_mag \
+            estimator_update_position estimator_update_baro estimator_state estimator_status; do
             if ! grep -q " T ${name}_$fn$" <<<"$symbols"; then
                 echo "$name: ${name}_$fn missing from the M4 static library" >&2
                 status=1

@@ -11,13 +11,15 @@ firmware/m4-budgets.json.
 Budgets: {"<opt>": {"<crate>": {"<figure>": limit, ...}}}; a figure above its limit fails the
 gate, and so does a crate measured in a profile that has budgets but no entry for it (a new
 example must be given a budget deliberately). Figures: step_hover_median, step_worst,
-allocate_worst, flash_bytes, ram_state_bytes, ram_stack_bytes (instructions and bytes).
+allocate_worst, flash_bytes, ram_state_bytes, ram_stack_bytes, imu_update_worst,
+fix_update_worst, estimator_flash_bytes (instructions and bytes).
 """
 import json
 import sys
 
 GATED = ["step_hover_median", "step_worst", "allocate_worst", "flash_bytes",
-         "ram_state_bytes", "ram_stack_bytes"]
+         "ram_state_bytes", "ram_stack_bytes", "imu_update_worst", "fix_update_worst",
+         "estimator_flash_bytes"]
 
 
 def collect(opt, rows_path):
@@ -44,6 +46,19 @@ def table(figures):
             f"| {c['flash_bytes']} B | {c['ram_state_bytes']} + {c['ram_stack_bytes']} B "
             f"| {c['bit_identical_words']} of {c['compared_words']} bit-identical, "
             f"worst {c['worst_relative_difference']} |")
+    lines += [
+        "",
+        "| Airframe | M4 estimator IMU update, median / worst | M4 fix update, median / worst "
+        "| Flash: estimator + gains | RAM: estimator state |",
+        "|---|---|---|---|---|",
+    ]
+    for name, c in figures["crates"].items():
+        if "imu_update_worst" not in c:
+            continue
+        lines.append(
+            f"| {name} | {c['imu_update_median']} / {c['imu_update_worst']} "
+            f"| {c['fix_update_median']} / {c['fix_update_worst']} "
+            f"| {c['estimator_flash_bytes']} B | {c['ram_estimator_bytes']} B |")
     return "\n".join(lines)
 
 

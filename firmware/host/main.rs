@@ -33,7 +33,14 @@ fn kinds(n: usize, per_phase: usize) -> Vec<bool> {
         k.extend(std::iter::repeat_n(true, n));
         k.extend([false, false]);
     }
-    k.push(false);
+    // The estimator's IMU and fix phases: an integer (used, outcome), then the 13 floats of
+    // the state.
+    for _ in 0..2 * per_phase {
+        k.push(false);
+        k.extend(std::iter::repeat_n(true, 13));
+    }
+    // size_of::<Estimator>(), then the stack use.
+    k.extend([false, false]);
     k
 }
 
@@ -73,9 +80,10 @@ fn main() -> std::process::ExitCode {
         return std::process::ExitCode::FAILURE;
     }
     let (mut worst, mut bad, mut exact) = (0.0f64, 0usize, 0usize);
-    // Word 1 is size_of::<Controller>() and the last the M4 stack use: reported, not compared.
+    // Word 1 is size_of::<Controller>(), the last but one size_of::<Estimator>() and the last
+    // the M4 stack use: reported, not compared (usize fields differ between the targets).
     for (i, ((&a, &b), &is_float)) in m4.iter().zip(&host.0).zip(&kinds).enumerate() {
-        if i == 1 || i + 1 == kinds.len() {
+        if i == 1 || i + 2 >= kinds.len() {
             continue;
         }
         if a == b {
@@ -97,9 +105,10 @@ fn main() -> std::process::ExitCode {
     }
     println!(
         "compared {} words: {exact} bit-identical, largest relative difference {worst:e}, {bad} \
-         beyond tolerance; M4 Controller {} bytes, step stack {} bytes",
-        kinds.len() - 2,
+         beyond tolerance; M4 Controller {} bytes, Estimator {} bytes, step stack {} bytes",
+        kinds.len() - 3,
         m4[1],
+        m4[kinds.len() - 2],
         m4[kinds.len() - 1]
     );
     if bad == 0 {

@@ -271,9 +271,16 @@ pub const GNSS_HOLD_M: f64 = 1.5;
 /// RMS position error at most this many times the true state's, plus [`ESTIMATE_FLOOR_M`].
 pub const ESTIMATE_ERROR_RATIO: f64 = 2.0;
 
-/// The absolute allowance beside [`ESTIMATE_ERROR_RATIO`], m: a flight on the true state can
-/// err by a fraction of a millimetre, below motion capture's own noise.
+/// The absolute allowance beside [`ESTIMATE_ERROR_RATIO`], m, at least: a flight on the true
+/// state can err by a fraction of a millimetre, below motion capture's own noise. The
+/// allowance is the larger of this and [`ESTIMATE_FLOOR_SIGMAS`] times the source's
+/// horizontal noise.
 pub const ESTIMATE_FLOOR_M: f64 = 0.002;
+
+/// The allowance in standard deviations of the position source's horizontal noise: no
+/// controller holds a vehicle closer than its fixes say, and a stiff one (an LQR design)
+/// answers their noise with a few of their standard deviations of motion.
+pub const ESTIMATE_FLOOR_SIGMAS: f64 = 5.0;
 
 /// Whether `sensors` fix position precisely enough for the acceptance thresholds (motion
 /// capture).
@@ -330,7 +337,8 @@ pub struct EstimatedVerdict {
 /// Runs one check with the controller flying on `estimator`, fed by `sensors`. With a precise
 /// position source (motion capture) the check's own thresholds apply, and when `truth` (the
 /// same check on the true state) is given its RMS position error may grow at most
-/// [`ESTIMATE_ERROR_RATIO`] times (plus [`ESTIMATE_FLOOR_M`]). With GNSS or none, the vehicle
+/// [`ESTIMATE_ERROR_RATIO`] times (plus [`ESTIMATE_FLOOR_M`], or [`ESTIMATE_FLOOR_SIGMAS`] of
+/// the source's noise if more). With GNSS or none, the vehicle
 /// must survive in the scenario's envelope with its position bound widened to
 /// [`GNSS_HOLD_M`] (hover and rotor failures are what GNSS flights are judged on), and a
 /// failure's yaw rate stays within its limit.
@@ -374,7 +382,9 @@ pub fn check_estimated<C: ApiController, E: ApiEstimator>(
             verdict.run.metrics.rms_position_error_m,
             t.metrics.rms_position_error_m,
         );
-        let limit = ESTIMATE_ERROR_RATIO * on_truth + ESTIMATE_FLOOR_M;
+        let sigma = sensors.position.map_or(0.0, |p| p.horizontal_noise_m);
+        let limit =
+            ESTIMATE_ERROR_RATIO * on_truth + ESTIMATE_FLOOR_M.max(ESTIMATE_FLOOR_SIGMAS * sigma);
         if on_estimates.is_nan() || on_estimates > limit {
             return Err(format!(
                 "{}: RMS error {on_estimates:.4} m on estimates against {on_truth:.4} m on the \
