@@ -109,8 +109,9 @@ fn fix_update(e: &mut Estimator, fix: &PositionFix) -> u32 {
     e.update_position(fix) as u32
 }
 
+// Not inlined (in every image alike): one copy, as a vehicle's loop has, not one per phase.
 #[cfg(not(any(feature = "baseline", feature = "no-estimator")))]
-#[inline(always)]
+#[inline(never)]
 fn between_updates(e: &mut Estimator, field: &[f32; 3], height: f32) -> State {
     e.update_mag(field);
     e.update_baro(height);
@@ -132,7 +133,7 @@ fn fix_update(_: &mut Estimator, fix: &PositionFix) -> u32 {
 }
 
 #[cfg(any(feature = "baseline", feature = "no-estimator"))]
-#[inline(always)]
+#[inline(never)]
 fn between_updates(_: &mut Estimator, field: &[f32; 3], height: f32) -> State {
     State {
         position: [height; 3],

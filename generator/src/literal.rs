@@ -366,6 +366,8 @@ impl Emit for rotorgen_runtime::estimation::attitude::AttitudeGains {
             attitude_kp,
             attitude_ki,
             history_period_s,
+            aided_accel_weight,
+            aided_bias_rate,
         } = self;
         let (kp, ki, mag_weight, gravity, accel_tolerance) = (
             kp.emit(),
@@ -381,11 +383,14 @@ impl Emit for rotorgen_runtime::estimation::attitude::AttitudeGains {
             attitude_ki.emit(),
             history_period_s.emit(),
         );
+        let (aided_accel_weight, aided_bias_rate) =
+            (aided_accel_weight.emit(), aided_bias_rate.emit());
         quote!(rotorgen_runtime::estimation::attitude::AttitudeGains {
             kp: #kp, ki: #ki, mag_weight: #mag_weight, gravity: #gravity,
             accel_tolerance: #accel_tolerance, mag_reference: #mag_reference,
             max_bias: #max_bias, attitude_kp: #attitude_kp, attitude_ki: #attitude_ki,
-            history_period_s: #history_period_s })
+            history_period_s: #history_period_s, aided_accel_weight: #aided_accel_weight,
+            aided_bias_rate: #aided_bias_rate })
     }
 }
 

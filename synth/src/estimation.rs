@@ -261,12 +261,30 @@ pub fn attitude_gains(
         attitude_kp: 0.0,
         attitude_ki: 0.0,
         history_period_s: 0.001,
+        aided_accel_weight: AIDED_ACCEL_WEIGHT as f32,
+        aided_bias_rate: AIDED_BIAS_RATE as f32,
     })
 }
 
-/// Random walk of the accelerometer's bias assumed by the position filter, m/s^3/sqrt(Hz): a
-/// consumer MEMS part's in-run bias instability, slow next to the fixes.
-pub const ACCEL_BIAS_WALK: f64 = 0.002;
+/// The accelerometer's weight in the attitude filter while position fixes correct the tilt
+/// (GNSS): enough to keep its quiet, high-rate gravity reference in hover, small enough that
+/// a manoeuvre's acceleration (its gravity direction wrong by `a / g`) moves the estimate
+/// little before the fixes' tilt corrections take it back.
+pub const AIDED_ACCEL_WEIGHT: f64 = 0.02;
+
+/// Rate at which the fixes' tilt corrections estimate the gyro bias, 1/s: a bias error decays
+/// with a 5 s time constant, slower than the position filter's bias estimate settles (0.05
+/// and 0.5 both flew worse).
+pub const AIDED_BIAS_RATE: f64 = 0.2;
+
+/// Random walk of the accelerometer bias state of the position filter, m/s^3/sqrt(Hz). The
+/// state carries more than the part's own in-run instability (some 0.002): its horizontal
+/// part is the attitude's tilt error seen through gravity (handed to the attitude filter at
+/// every fix), which drifts with the gyro's bias residual. The figure is chosen by flight
+/// (hexa_x on the default sensors, hover, step and helix, 4 seeds each): 0.01 tracked the
+/// tilt too slowly (0.58 deg RMS of attitude error in hover against 0.43), 0.06 and more let
+/// the fixes' noise into it.
+pub const ACCEL_BIAS_WALK: f64 = 0.03;
 
 /// Smallest noise density the gains are computed for (a noise-free simulation would otherwise
 /// ask for infinite trust), per sqrt(Hz).
@@ -275,7 +293,7 @@ pub const NOISE_FLOOR_DENSITY: f64 = 1e-5;
 /// Acceleration noise density the position filter is designed for at least, m/s^2/sqrt(Hz):
 /// in flight the specific force it integrates is rotated by an estimated attitude, whose error
 /// (tenths of a degree, slow) acts as acceleration noise far above the accelerometer's own.
-pub const POSITION_ACCEL_DENSITY: f64 = 0.01;
+pub const POSITION_ACCEL_DENSITY: f64 = 0.02;
 
 /// Innovations beyond this many standard deviations are rejected: a 5-sigma gate passes
 /// all but one honest fix in 1.7 million and stops a GNSS jump of metres.

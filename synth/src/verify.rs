@@ -282,6 +282,12 @@ pub const ESTIMATE_FLOOR_M: f64 = 0.002;
 /// answers their noise with a few of their standard deviations of motion.
 pub const ESTIMATE_FLOOR_SIGMAS: f64 = 5.0;
 
+/// How long the estimator runs before a flight on estimates starts, s
+/// ([`Scenario::preroll_s`]): a vehicle is powered on and armed once its estimator has
+/// aligned, placed itself on some 30 GNSS fixes and begun on the gyro bias; a flight that
+/// started with a cold estimator in the air would measure a take-off nobody flies.
+pub const ESTIMATOR_PREROLL_S: f64 = 3.0;
+
 /// Whether `sensors` fix position precisely enough for the acceptance thresholds (motion
 /// capture).
 pub fn precise_source(sensors: &crate::spec::sensors::Sensors) -> bool {
@@ -317,6 +323,7 @@ pub fn fly_with<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
     estimator: &mut E,
 ) -> (RunResult, EstimationMetrics) {
     let mut s = scenario.clone().on_sensors(sensors, controller.period());
+    s.preroll_s = s.preroll_s.max(ESTIMATOR_PREROLL_S);
     if !precise_source(sensors) {
         s.envelope.max_position_error_m = s.envelope.max_position_error_m.max(GNSS_HOLD_M);
     }
@@ -570,13 +577,10 @@ struct Estimated<'a, C: ApiController + ?Sized, E: ApiEstimator + ?Sized> {
     given: Vec<(VehicleState, u32)>,
 }
 
-impl<C: ApiController + ?Sized, E: ApiEstimator + ?Sized> sim::Controller for Estimated<'_, C, E> {
-    fn period(&self) -> f64 {
-        self.adapter.inner.period()
-    }
-
-    fn step(&mut self, t: f64, m: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
-        let dt = self.period() as f32;
+impl<C: ApiController + ?Sized, E: ApiEstimator + ?Sized> Estimated<'_, C, E> {
+    /// One tick's samples, in the order a flight controller's loop takes them.
+    fn feed(&mut self, m: &Measurement) {
+        let dt = self.adapter.inner.period() as f32;
         let e = &mut *self.estimator;
         e.update_imu(&f32x3(&m.angular_velocity), &f32x3(&m.specific_force), dt);
         if self.magnetometer {
@@ -588,6 +592,21 @@ impl<C: ApiController + ?Sized, E: ApiEstimator + ?Sized> sim::Controller for Es
         if let Some(h) = m.sensors.barometric_height {
             e.update_baro(h as f32);
         }
+    }
+}
+
+impl<C: ApiController + ?Sized, E: ApiEstimator + ?Sized> sim::Controller for Estimated<'_, C, E> {
+    fn preroll(&mut self, _t: f64, m: &Measurement) {
+        self.feed(m);
+    }
+
+    fn period(&self) -> f64 {
+        self.adapter.inner.period()
+    }
+
+    fn step(&mut self, t: f64, m: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
+        self.feed(m);
+        let e = &*self.estimator;
         let state = e.state();
         self.given.push((state, e.status().accepted_fixes));
         self.adapter.report_failures(t);

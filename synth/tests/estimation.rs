@@ -229,3 +229,77 @@ fn the_helix_on_motion_capture_estimates_tracks_within_its_acceptance_limit() {
         run.metrics.max_position_error_m
     );
 }
+
+/// Accelerates north at 1 m/s^2 for `seconds` with the thrust tilted to do it (pitch
+/// `-atan(1 / g)`, 5.8 deg), the accelerometer reading the true specific force (along body z,
+/// `|f| = sqrt(g^2 + 1)`: its gravity direction is wrong by the whole tilt), with exact GNSS
+/// fixes (10 Hz, 0.1 s late) when `fixes`; returns the tilt error at the end, degrees.
+fn tilt_error_accelerating(fixes: bool, seconds: f64) -> f64 {
+    use rotorgen_runtime::estimation::{EstimatorCore, PositionFix};
+    let config = synth::estimation::config_for(&synth::sim::sensors::typical(), G).expect("gains");
+    let a = 1.0;
+    let pitch = -(a / G).atan();
+    let truth = nalgebra::UnitQuaternion::from_euler_angles(0.0, pitch, 0.0);
+    let mut e = EstimatorCore::new();
+    let dt = 0.001;
+    // Aligned and placed at rest first, as before a take-off.
+    let level = [0.0f32, 0.0, -G as f32];
+    for k in 0..2_000 {
+        e.update_imu(&config, &[0.0; 3], &level, dt as f32);
+        if fixes && k % 100 == 0 {
+            let fix = PositionFix {
+                position: [0.0; 3],
+                velocity: Some([0.0; 3]),
+                attitude: None,
+                age_s: 0.1,
+            };
+            e.update_position(&config, &fix);
+        }
+    }
+    let force = (truth.inverse() * nalgebra::Vector3::new(a, 0.0, -G)).map(|x| x as f32);
+    let steps = (seconds / dt) as usize;
+    for k in 0..steps {
+        // The pitch-over itself is instantaneous: the gyro sees it as one large sample.
+        let gyro = if k == 0 {
+            [0.0, (pitch / dt) as f32, 0.0]
+        } else {
+            [0.0; 3]
+        };
+        e.update_imu(&config, &gyro, &[force.x, force.y, force.z], dt as f32);
+        let t = k as f64 * dt;
+        if fixes && k % 100 == 0 && t >= 0.1 {
+            let then = t - 0.1;
+            let fix = PositionFix {
+                position: [(0.5 * a * then * then) as f32, 0.0, 0.0],
+                velocity: Some([(a * then) as f32, 0.0, 0.0]),
+                attitude: None,
+                age_s: 0.1,
+            };
+            e.update_position(&config, &fix);
+        }
+    }
+    let q = e.state().attitude;
+    let est = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        f64::from(q[0]),
+        f64::from(q[1]),
+        f64::from(q[2]),
+        f64::from(q[3]),
+    ));
+    (truth * nalgebra::Vector3::z())
+        .angle(&(est * nalgebra::Vector3::z()))
+        .to_degrees()
+}
+
+#[test]
+fn gnss_velocity_holds_the_tilt_while_the_vehicle_accelerates() {
+    // Unaided, the accelerometer's gravity direction (body z) drags the estimate towards
+    // level within a few of the filter's time constants; aided, the fixes' velocity keeps
+    // it within a fraction of a degree.
+    let unaided = tilt_error_accelerating(false, 5.0);
+    let aided = tilt_error_accelerating(true, 5.0);
+    assert!(unaided > 4.0, "unaided tilt error {unaided} deg");
+    assert!(
+        aided < 1.0,
+        "aided tilt error {aided} deg, unaided {unaided} deg"
+    );
+}

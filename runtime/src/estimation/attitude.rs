@@ -33,6 +33,12 @@ pub const MAG_HOLD_S: f32 = 0.2;
 /// gravity direction (wrong whenever the vehicle accelerates) only adds error.
 pub const ATTITUDE_HOLD_S: f32 = 0.2;
 
+/// How long a tilt correction from the position filter ([`AttitudeFilter::correct_tilt`])
+/// keeps the accelerometer at [`AttitudeGains::aided_accel_weight`], s: a few periods of a
+/// 5 to 10 Hz GNSS, the same half second after which the position filter counts itself
+/// unaided; after it the accelerometer alone holds the tilt again.
+pub const TILT_HOLD_S: f32 = 0.5;
+
 /// Past attitudes kept for late external attitudes (one every `history_period_s`).
 pub const ATTITUDE_HISTORY: usize = 32;
 
@@ -65,6 +71,15 @@ pub struct AttitudeGains {
     pub attitude_ki: f32,
     /// Time between entries of the attitude history, s.
     pub history_period_s: f32,
+    /// The accelerometer's weight, relative to unaided, while the position filter corrects
+    /// the tilt (within [`TILT_HOLD_S`] of a [`AttitudeFilter::correct_tilt`]): its gravity
+    /// direction is wrong by `a / g` whenever the vehicle accelerates, the velocity fixes are
+    /// not. 1 keeps it whole.
+    pub aided_accel_weight: f32,
+    /// Rate at which tilt corrections from the position filter estimate the gyro bias, 1/s:
+    /// each correction `e` (rad, body) moves the bias by `-aided_bias_rate * e`, so a bias
+    /// error decays at this rate whatever the fix rate.
+    pub aided_bias_rate: f32,
 }
 
 /// What the estimate rests on.
@@ -85,14 +100,14 @@ pub struct AttitudeStatus {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Past {
-    /// s since the start (`NEG_INFINITY` for an empty entry).
+    /// s since the start.
     time: f32,
     q: [f32; 4],
 }
 
 const NO_PAST: Past = Past {
-    time: f32::NEG_INFINITY,
-    q: [1.0, 0.0, 0.0, 0.0],
+    time: 0.0,
+    q: [0.0; 4],
 };
 
 /// The attitude filter's state. Fixed size, no heap; every update is straight-line work.
@@ -106,10 +121,15 @@ pub struct AttitudeFilter {
     field_age: f32,
     /// Time since the last external attitude, s.
     attitude_age: f32,
+    /// Time since the last tilt correction from the position filter, s.
+    tilt_age: f32,
     time: f32,
     next_entry: f32,
     history: [Past; ATTITUDE_HISTORY],
     head: usize,
+    /// History entries written so far (at most the history's length): the first `filled`
+    /// are valid, so an empty history is all zeros, which a reset writes cheaply.
+    filled: usize,
     status: AttitudeStatus,
 }
 
@@ -128,10 +148,12 @@ impl AttitudeFilter {
             field: [0.0; 3],
             field_age: f32::INFINITY,
             attitude_age: f32::INFINITY,
+            tilt_age: f32::INFINITY,
             time: 0.0,
             next_entry: 0.0,
             history: [NO_PAST; ATTITUDE_HISTORY],
             head: 0,
+            filled: 0,
             status: AttitudeStatus {
                 aligned: false,
                 heading_aided: false,
@@ -196,15 +218,20 @@ impl AttitudeFilter {
             return false;
         };
         let external = self.attitude_age <= ATTITUDE_HOLD_S;
+        let tilt_aided = self.tilt_age <= TILT_HOLD_S;
         self.attitude_age += dt;
+        self.tilt_age += dt;
         self.time += dt;
         // Accelerometer: measured up direction against the estimated one.
         let deviation = (a_norm / gains.gravity - 1.0).abs();
-        let weight = if gains.accel_tolerance > 0.0 {
+        let mut weight = if gains.accel_tolerance > 0.0 {
             (1.0 - deviation / gains.accel_tolerance).max(0.0)
         } else {
             0.0
         };
+        if tilt_aided {
+            weight *= gains.aided_accel_weight.clamp(0.0, 1.0);
+        }
         let mut omega_mes = [0.0; 3];
         if !external && weight > 0.0 && a_norm > 0.0 {
             let measured = [accel[0] / a_norm, accel[1] / a_norm, accel[2] / a_norm];
@@ -239,6 +266,7 @@ impl AttitudeFilter {
                 };
             }
             self.head = (self.head + 1) % ATTITUDE_HISTORY;
+            self.filled = (self.filled + 1).min(ATTITUDE_HISTORY);
             self.next_entry = self.time + gains.history_period_s;
         }
         true
@@ -300,12 +328,44 @@ impl AttitudeFilter {
         true
     }
 
+    /// A tilt error of the estimate found by the position filter: `error` (rad, world NED,
+    /// horizontal; z is ignored) is the rotation the estimate is ahead of the truth by, `R_hat
+    /// = exp([error]x) R`, as a horizontal accelerometer bias `b` in the world implies `error
+    /// = (b_e / g, -b_n / g, 0)` (the specific force `(0, 0, -g)` seen through the rotated
+    /// estimate). The estimate is rotated back by it whole and the gyro bias moved by
+    /// [`AttitudeGains::aided_bias_rate`] times it; for [`TILT_HOLD_S`] the accelerometer's
+    /// weight is [`AttitudeGains::aided_accel_weight`]. Returns `false` (and counts it) for a
+    /// non-finite error or before alignment.
+    pub fn correct_tilt(&mut self, gains: &AttitudeGains, error: &Vec3) -> bool {
+        let error = [error[0], error[1], 0.0];
+        let r = from_quaternion(&self.q).filter(|_| self.status.aligned);
+        let Some(r) = r.filter(|_| all_finite(&error)) else {
+            self.status.rejected = self.status.rejected.saturating_add(1);
+            return false;
+        };
+        // exp(-[error]x) R_hat = R_hat exp(-[R_hat^T error]x): the correction in the body.
+        let body = mul_transpose_vec(&r, &error);
+        let correction = [-body[0], -body[1], -body[2]];
+        self.q = rotate(&self.q, &correction, 1.0);
+        let k = if gains.aided_bias_rate.is_finite() {
+            gains.aided_bias_rate.max(0.0)
+        } else {
+            0.0
+        };
+        for (b, e) in self.bias.iter_mut().zip(&correction) {
+            *b = (*b - k * e).clamp(-gains.max_bias, gains.max_bias);
+        }
+        self.tilt_age = 0.0;
+        true
+    }
+
     /// The estimate at `time` (`age` s ago): the history's newest entry not after it and
     /// within one period, or the present for an age within one period.
     fn past(&self, time: f32, age: f32, period: f32) -> Option<[f32; 4]> {
         let entry = self
             .history
             .iter()
+            .take(self.filled)
             .filter(|e| e.time <= time + 0.5 * period && e.time >= time - period)
             .max_by(|a, b| a.time.total_cmp(&b.time))
             .map(|e| e.q);
@@ -439,6 +499,8 @@ mod tests {
             attitude_kp: 2.0,
             attitude_ki: 1.0,
             history_period_s: 0.005,
+            aided_accel_weight: 0.1,
+            aided_bias_rate: 0.2,
         }
     }
 
@@ -483,6 +545,23 @@ mod tests {
             accel[2] + 0.05 * noise.gauss(),
         ];
         (gyro, accel, field)
+    }
+
+    #[test]
+    fn a_tilt_correction_rotates_the_estimate_back_and_moves_the_bias() {
+        let g = gains();
+        let mut f = AttitudeFilter::new();
+        assert!(!f.correct_tilt(&g, &[0.01, 0.0, 0.0]), "before alignment");
+        assert!(f.update_imu(&g, &[0.0; 3], &[0.0, 0.0, -G], 0.001));
+        // The estimate ahead of a level truth by 0.01 rad about north: after the correction
+        // it is level again.
+        f.q = rotate(&[1.0, 0.0, 0.0, 0.0], &[0.01, 0.0, 0.0], 1.0);
+        assert!(f.correct_tilt(&g, &[0.01, 0.0, 0.0]));
+        assert!(angle_between(&f.attitude(), &[1.0, 0.0, 0.0, 0.0]) < 1e-5);
+        // The correction was -0.01 rad about body x: the bias moved by +0.2 * 0.01 rad/s.
+        assert!((f.bias()[0] - 0.002).abs() < 1e-6, "{:?}", f.bias());
+        assert!(!f.correct_tilt(&g, &[f32::NAN, 0.0, 0.0]));
+        assert_eq!(f.status().rejected, 2);
     }
 
     #[test]

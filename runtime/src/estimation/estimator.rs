@@ -177,6 +177,18 @@ impl EstimatorCore {
             fix.velocity.as_ref(),
             fix.age_s,
         );
+        if outcome == FixOutcome::Accepted && !self.attitude.status().attitude_aided {
+            // Velocity-aided tilt: the horizontal accelerometer bias the fixes find is, above
+            // all, the attitude's tilt error seen through gravity (0.1 deg is 0.017 m/s^2),
+            // and unlike the accelerometer's gravity direction it holds while the vehicle
+            // accelerates.
+            let [north, east] = self.position.take_horizontal_bias();
+            let g = config.attitude.gravity;
+            if g > 0.0 {
+                self.attitude
+                    .correct_tilt(&config.attitude, &[east / g, -north / g, 0.0]);
+            }
+        }
         self.keep_finite();
         outcome
     }
@@ -231,17 +243,35 @@ impl EstimatorCore {
     /// Starts a filter whose state overflowed again (its counters kept as restarts), so that
     /// [`state`](Self::state) never returns a non-finite value.
     fn keep_finite(&mut self) {
-        let s = self.state();
-        if !(all_finite(&s.attitude) && all_finite(&s.angular_velocity)) {
-            self.attitude = AttitudeFilter::new();
-            self.gyro = [0.0; 3];
-            self.aligned_for_s = 0.0;
-            self.restarts = self.restarts.saturating_add(1);
+        if !(all_finite(&self.attitude.attitude())
+            && all_finite(&self.attitude.angular_velocity(&self.gyro)))
+        {
+            self.restart_attitude();
         }
-        if !(all_finite(&s.position) && all_finite(&s.velocity) && all_finite(&self.accel_bias())) {
-            self.position = PositionFilter::new();
-            self.restarts = self.restarts.saturating_add(1);
+        if !(all_finite(&self.position.position())
+            && all_finite(&self.position.velocity())
+            && all_finite(&self.position.accel_bias()))
+        {
+            self.restart_position();
         }
+    }
+
+    // Apart and cold: a restart is never on the path that matters, and one copy of each
+    // filter's initialisation is all the flash it should take.
+    #[cold]
+    #[inline(never)]
+    fn restart_attitude(&mut self) {
+        self.attitude = AttitudeFilter::new();
+        self.gyro = [0.0; 3];
+        self.aligned_for_s = 0.0;
+        self.restarts = self.restarts.saturating_add(1);
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn restart_position(&mut self) {
+        self.position = PositionFilter::new();
+        self.restarts = self.restarts.saturating_add(1);
     }
 }
 
@@ -369,6 +399,8 @@ mod tests {
             attitude_kp: 2.0,
             attitude_ki: 1.0,
             history_period_s: 0.005,
+            aided_accel_weight: 0.1,
+            aided_bias_rate: 0.2,
         },
         position: PositionGains {
             horizontal: AXIS,

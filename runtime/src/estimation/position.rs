@@ -128,7 +128,7 @@ struct Entry {
 }
 
 const EMPTY: Entry = Entry {
-    time: f32::NEG_INFINITY,
+    time: 0.0,
     position: [0.0; 3],
     velocity: [0.0; 3],
 };
@@ -154,11 +154,16 @@ pub struct PositionFilter {
     last_baro: Option<f32>,
     /// When the last fix was accepted, s.
     fix_time: f32,
+    /// Fixes accepted since the filter was placed (the placing one counts), saturating.
+    since_placed: u32,
     time: f32,
     next_entry: f32,
     history: [Entry; HISTORY],
     /// Index the next entry is written to.
     head: usize,
+    /// History entries written so far (at most the history's length): the first `filled`
+    /// are valid, so an empty history is all zeros, which a reset writes cheaply.
+    filled: usize,
     status: PositionStatus,
 }
 
@@ -178,10 +183,12 @@ impl PositionFilter {
             baro_offset: None,
             last_baro: None,
             fix_time: 0.0,
+            since_placed: 0,
             time: 0.0,
             next_entry: 0.0,
             history: [EMPTY; HISTORY],
             head: 0,
+            filled: 0,
             status: PositionStatus {
                 aided: false,
                 since_fix_s: 0.0,
@@ -211,6 +218,17 @@ impl PositionFilter {
     /// What the estimate rests on.
     pub fn status(&self) -> PositionStatus {
         self.status
+    }
+
+    /// Hands over the horizontal (north, east) accelerometer-bias estimate, m/s^2, and sets
+    /// it to zero: the estimator turns it into a tilt correction of the attitude it predicts
+    /// with ([`super::attitude::AttitudeFilter::correct_tilt`]), which then rotates the
+    /// specific force as the bias did, so the prediction is unchanged (to first order).
+    pub fn take_horizontal_bias(&mut self) -> [f32; 2] {
+        let taken = [self.bias[0], self.bias[1]];
+        self.bias[0] = 0.0;
+        self.bias[1] = 0.0;
+        taken
     }
 
     /// Predicts over `dt` s with the specific force `force_ned` (m/s^2, the accelerometer
@@ -246,6 +264,7 @@ impl PositionFilter {
                 };
             }
             self.head = (self.head + 1) % HISTORY;
+            self.filled = (self.filled + 1).min(HISTORY);
             self.next_entry = self.time + gains.history_period_s;
         }
         true
@@ -329,6 +348,7 @@ impl PositionFilter {
             self.apply(&c, then.time, since);
             // The barometer's datum was tied to the unplaced frame: tie it to this fix.
             self.baro_offset = self.last_baro.map(|h| fix[2] + h);
+            self.since_placed = 1;
             self.fix_time = self.time;
             self.status.aided = true;
             self.status.since_fix_s = 0.0;
@@ -381,15 +401,32 @@ impl PositionFilter {
             if let (Some(p), Some(v), Some(b)) = (c.dp.get_mut(k), c.dv.get_mut(k), c.db.get_mut(k))
             {
                 [*p, *v, *b] = gain;
+                // After the placing fix the position is as uncertain as one fix, not as the
+                // steady state assumes: until the steady gain is larger, the n-th fix since
+                // takes the running mean's share 1 / n of its innovation (the Kalman
+                // filter's transient from that placement, for a well-measured velocity).
+                let position_gain = match velocity {
+                    Some(_) => with_velocity(k).position[0],
+                    None => axis(k).kp,
+                };
+                let mean_gain = 1.0 / (self.since_placed as f32 + 1.0);
+                if mean_gain > position_gain {
+                    *p += (mean_gain - position_gain) * e;
+                }
             }
         }
         self.apply(&c, then.time, since);
         // Each fix and the latest barometric height imply the barometer's datum; the datum
-        // follows them with time constant BARO_DATUM_S.
+        // follows them with time constant BARO_DATUM_S, and after a placement at least as
+        // their running mean (the placing fix's vertical error must not stay in the datum,
+        // where the barometer would hold it against the fixes).
         if let (Some(offset), Some(h)) = (self.baro_offset, self.last_baro) {
-            let follow = ((self.time - self.fix_time) / BARO_DATUM_S).clamp(0.0, 1.0);
+            let follow = ((self.time - self.fix_time) / BARO_DATUM_S)
+                .max(1.0 / (self.since_placed as f32 + 1.0))
+                .clamp(0.0, 1.0);
             self.baro_offset = Some(offset + follow * (fix[2] + h - offset));
         }
+        self.since_placed = self.since_placed.saturating_add(1);
         self.fix_time = self.time;
         self.status.aided = true;
         self.status.since_fix_s = 0.0;
@@ -428,6 +465,7 @@ impl PositionFilter {
     fn entry_at(&self, time: f32, period: f32) -> Option<Entry> {
         self.history
             .iter()
+            .take(self.filled)
             .filter(|e| e.time <= time + 0.5 * period && e.time >= time - period)
             .max_by(|a, b| a.time.total_cmp(&b.time))
             .copied()
@@ -452,7 +490,12 @@ impl PositionFilter {
         for (b, d) in self.bias.iter_mut().zip(&c.db) {
             *b += d;
         }
-        for e in self.history.iter_mut().filter(|e| e.time >= at) {
+        for e in self
+            .history
+            .iter_mut()
+            .take(self.filled)
+            .filter(|e| e.time >= at)
+        {
             shift(&mut e.position, &mut e.velocity, e.time - at);
         }
     }
@@ -631,6 +674,44 @@ mod tests {
         );
         let s = f.status();
         assert!(!s.aided && (s.since_fix_s - 20.0).abs() < 0.01, "{s:?}");
+    }
+
+    #[test]
+    fn after_a_placement_the_fixes_are_averaged_until_the_steady_gain_takes_over() {
+        // A steady gain of 0.001 would keep the placing fix's 1 m error for a thousand fixes;
+        // as the running mean of ten fixes (nine exact) it is a tenth.
+        let mut g = gains();
+        g.horizontal = AxisGains {
+            kp: 0.001,
+            kv: 0.0,
+            kb: 0.0,
+            innovation_sigma: 1.0,
+        };
+        let mut f = PositionFilter::new();
+        assert_eq!(
+            f.update_position(&g, &[1.0, 0.0, 0.0], 0.0),
+            FixOutcome::Accepted
+        );
+        for _ in 0..9 {
+            for _ in 0..100 {
+                f.predict(&g, &[0.0, 0.0, -G], 0.001);
+            }
+            assert_eq!(f.update_position(&g, &[0.0; 3], 0.0), FixOutcome::Accepted);
+        }
+        assert!((f.position()[0] - 0.1).abs() < 1e-4, "{:?}", f.position());
+    }
+
+    #[test]
+    fn the_horizontal_bias_is_handed_over_once() {
+        let g = gains();
+        let mut f = PositionFilter::new();
+        f.bias = [0.1, -0.2, 0.3];
+        assert_eq!(f.take_horizontal_bias(), [0.1, -0.2]);
+        assert_eq!(f.accel_bias(), [0.0, 0.0, 0.3]);
+        assert_eq!(f.take_horizontal_bias(), [0.0, 0.0]);
+        // The prediction now integrates the vertical bias only.
+        f.predict(&g, &[0.0, 0.0, -G], 1.0);
+        assert_eq!(f.velocity()[..2], [0.0, 0.0]);
     }
 
     #[test]

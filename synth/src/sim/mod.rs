@@ -47,6 +47,9 @@ pub trait Controller {
     fn period(&self) -> f64;
     /// Rotor speed commands (rad/s) for the measurement and reference at time `t`.
     fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64>;
+    /// A measurement of the pre-roll (`t < 0`, [`Scenario::preroll_s`]): the sensors run,
+    /// the vehicle does not fly yet. Nothing by default.
+    fn preroll(&mut self, _t: f64, _measurement: &Measurement) {}
 }
 
 /// An open-loop controller replaying rotor commands: `script` lists `(time, commands)`, each
@@ -161,6 +164,56 @@ fn health_at(faults: &[Fault], n: usize, t: f64) -> Vec<RotorHealth> {
     health
 }
 
+/// Feeds [`Controller::preroll`] the measurements of the [`Scenario::preroll_s`] before
+/// `t = 0`: the vehicle moving unaccelerated with its initial velocity and attitude, so that
+/// it arrives at its initial state at `t = 0`. Its IMU noise comes from a stream of its own,
+/// so a pre-roll changes no draw of the flight itself.
+fn preroll(
+    scenario: &Scenario,
+    model: &Model,
+    initial: &State,
+    biases: &disturbance::SensorBiases,
+    sensor_state: &mut sensors::SensorState,
+    controller: &mut dyn Controller,
+) {
+    let period = controller.period().max(1e-6);
+    let ticks = (scenario.preroll_s.max(0.0) / period).round();
+    if !(1.0..1e9).contains(&ticks) {
+        return;
+    }
+    let ticks = ticks as usize;
+    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed ^ 0x0070_7265_726f_6c6c);
+    let mut estimate = disturbance::EstimateError::default();
+    let g = Vector3::new(0.0, 0.0, model.gravity);
+    let start = -(ticks as f64) * period;
+    sensor_state.start_at(start);
+    for k in 0..ticks {
+        let t = start + k as f64 * period;
+        let position = initial.position + initial.velocity * t;
+        let [dp, dv, dg, da] =
+            disturbance::measurement_noise(&scenario.sensors, &mut rng, &mut estimate, period);
+        let measurement = Measurement {
+            position: position + dp,
+            velocity: initial.velocity + dv,
+            attitude: initial.attitude,
+            angular_velocity: biases.gyro + sensor_state.gyro_walk() + dg,
+            specific_force: initial.attitude.inverse() * (-g) + biases.accel + da,
+            sensors: sensor_state.sample(
+                &scenario.sensor_suite,
+                t,
+                period,
+                &sensors::Truth {
+                    position: &position,
+                    velocity: &initial.velocity,
+                    attitude: &initial.attitude,
+                    start_down: initial.position.z,
+                },
+            ),
+        };
+        controller.preroll(t, &measurement);
+    }
+}
+
 /// Flies `controller` through `scenario` on `model` (perturbed by the scenario's uncertainty).
 pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Controller) -> RunResult {
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
@@ -178,6 +231,14 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     let start = scenario.trajectory.sample(0.0);
     let (mut state, mut applied) = scenario.initial.resolve(&model, &start);
     let start_down = state.position.z;
+    preroll(
+        scenario,
+        &model,
+        &state,
+        &biases,
+        &mut sensor_state,
+        controller,
+    );
     let mut pending: VecDeque<(f64, Vec<f64>)> = VecDeque::new();
     let ticks = (scenario.duration / period).round().max(0.0) as usize;
     let mut samples = Vec::with_capacity(ticks);

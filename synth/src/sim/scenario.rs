@@ -151,6 +151,11 @@ pub struct Scenario {
     pub computation_delay: Option<f64>,
     /// Integration steps per controller period.
     pub substeps: usize,
+    /// Seconds before `t = 0` during which the vehicle's sensors already run and
+    /// [`Controller::preroll`](super::Controller::preroll) is fed, the vehicle moving with its
+    /// initial state (at rest, for most scenarios): the estimator's power-on before take-off.
+    /// 0 for none.
+    pub preroll_s: f64,
     /// Limits.
     pub envelope: Envelope,
     /// Seed of every random draw in the run.
@@ -180,6 +185,7 @@ impl Scenario {
             uncertainty: Uncertainty::default(),
             computation_delay: None,
             substeps: 1,
+            preroll_s: 0.0,
             envelope: Envelope::default(),
             seed: 0,
         }

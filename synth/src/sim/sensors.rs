@@ -109,6 +109,13 @@ impl SensorState {
         }
     }
 
+    /// Starts the sensors' clocks at `t` (s, negative for a pre-roll): the first fix and
+    /// barometer sample are taken then.
+    pub fn start_at(&mut self, t: f64) {
+        self.next_fix = t;
+        self.next_baro = t;
+    }
+
     /// How far the gyro bias has walked from its start-up value, rad/s.
     pub fn gyro_walk(&self) -> Vector3<f64> {
         self.gyro_walk
