@@ -127,6 +127,14 @@ fn m4_figures(root: &Path, name: &str) -> Option<crate::generate::M4Figures> {
         flash_bytes: number("flash_bytes")?,
         ram_state_bytes: number("ram_state_bytes")?,
         ram_stack_bytes: number("ram_stack_bytes")?,
+        estimator: (|| {
+            Some(crate::generate::M4EstimatorFigures {
+                imu_update_worst: number("imu_update_worst")?,
+                fix_update_worst: number("fix_update_worst")?,
+                flash_bytes: number("estimator_flash_bytes")?,
+                ram_bytes: number("ram_estimator_bytes")?,
+            })
+        })(),
     })
 }
 

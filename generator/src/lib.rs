@@ -62,6 +62,21 @@ pub struct M4Figures {
     pub ram_state_bytes: u64,
     /// Deepest stack of a step, bytes.
     pub ram_stack_bytes: u64,
+    /// The estimator's figures, where the record has them.
+    pub estimator: Option<M4EstimatorFigures>,
+}
+
+/// The generated `Estimator`'s figures from `scripts/m4-check.sh`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct M4EstimatorFigures {
+    /// Worst `update_imu`, executed instructions.
+    pub imu_update_worst: u64,
+    /// Worst `update_position` (a GNSS-like fix), executed instructions.
+    pub fix_update_worst: u64,
+    /// The estimator's code and gains, bytes.
+    pub flash_bytes: u64,
+    /// `size_of::<Estimator>()` on the M4, bytes.
+    pub ram_bytes: u64,
 }
 
 impl Default for GenerateSettings {

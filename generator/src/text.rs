@@ -230,8 +230,16 @@ fn m4_text(f: &Facts) -> String {
              | `Controller::step`, worst of hover and saturated | {worst} instructions |\n\
              | `allocate`, worst | {alloc} instructions |\n\
              | Flash: controller code and constants | {flash} B |\n\
-             | RAM: controller state + deepest step stack | {state} + {stack} B |\n\n\
+             | RAM: controller state + deepest step stack | {state} + {stack} B |\n\
+             {estimator}\n\
              CI fails when a figure exceeds this airframe's budget in `firmware/m4-budgets.json`.",
+            estimator = m.estimator.as_ref().map_or(String::new(), |e| format!(
+                "| `Estimator::update_imu`, worst | {} instructions |\n\
+                 | `Estimator::update_position` (GNSS fix), worst | {} instructions |\n\
+                 | Flash: estimator code and gains | {} B |\n\
+                 | RAM: estimator state | {} B |\n",
+                e.imu_update_worst, e.fix_update_worst, e.flash_bytes, e.ram_bytes
+            )),
             opt = m.opt,
             version = m.rotorgen_version,
             hover = m.step_hover_median,

@@ -142,31 +142,89 @@ fn quad_x() -> synth::DesignedSpec {
 }
 
 /// Flies `name` on quad_x with the controller on the estimator, its sensors the spec's
-/// defaults with the position source `source`.
+/// defaults with the position source `source`, as `rotorgen simulate --estimated` does (the
+/// estimator's pre-roll, GNSS's position bound).
 fn fly_on_estimates(
     name: &str,
     source: PositionSourceKind,
 ) -> (synth::sim::RunResult, synth::verify::EstimationMetrics) {
+    let scenario = synth::sim::Scenario::standard(name, 4).expect("scenario");
+    fly_scenario_on_estimates(&scenario, source, |_| {}, &mut |_, _| true)
+}
+
+/// [`fly_on_estimates`] of any scenario, with the sensors changed by `adjust`, and the fixes
+/// and the status seen by `watch` at every IMU update (`t`, s of flight, negative in the
+/// pre-roll; return `false` to drop the tick's fix).
+fn fly_scenario_on_estimates(
+    scenario: &synth::sim::Scenario,
+    source: PositionSourceKind,
+    adjust: impl FnOnce(&mut synth::spec::sensors::Sensors),
+    watch: &mut dyn FnMut(f64, &rotorgen_runtime::estimation::EstimatorStatus) -> bool,
+) -> (synth::sim::RunResult, synth::verify::EstimationMetrics) {
     let spec = quad_x();
     let a = &spec.airframe;
     let period = spec.design.period();
-    let sensors = a.sensors.resolve(1.0 / period, Some(source));
-    let scenario = synth::sim::Scenario::standard(name, a.rotor_count())
-        .expect("scenario")
-        .on_sensors(&sensors, period);
+    let mut sensors = a.sensors.resolve(1.0 / period, Some(source));
+    adjust(&mut sensors);
     let config = synth::estimation::config_for(&sensors, a.body.gravity).expect("gains");
     let covariance = synth::estimation::horizontal_covariance_after_fix(&sensors).expect("cov");
     let model = synth::model::Model::from_airframe(a);
     let mut controller =
         synth::control::FlightController::new(a, &spec.design).expect("controller");
-    let mut estimator = synth::verify::HostEstimator::new(config);
-    synth::verify::fly_api_estimated(
+    let mut estimator = Watched {
+        inner: synth::verify::HostEstimator::new(config),
+        t: -(synth::verify::ESTIMATOR_PREROLL_S.max(scenario.preroll_s)),
+        period,
+        watch,
+        drop_fix: false,
+    };
+    synth::verify::fly_with(
         &model,
-        &scenario,
+        scenario,
+        &sensors,
         covariance,
         &mut controller,
         &mut estimator,
     )
+}
+
+/// The host estimator, with a test looking on (and dropping fixes, for outages).
+struct Watched<'a> {
+    inner: synth::verify::HostEstimator,
+    /// Flight time of the next IMU sample, s.
+    t: f64,
+    period: f64,
+    watch: &'a mut dyn FnMut(f64, &rotorgen_runtime::estimation::EstimatorStatus) -> bool,
+    drop_fix: bool,
+}
+
+impl synth::verify::ApiEstimator for Watched<'_> {
+    fn update_imu(&mut self, gyro: &[f32; 3], accel: &[f32; 3], dt: f32) {
+        self.inner.update_imu(gyro, accel, dt);
+        let status = self.inner.status();
+        self.drop_fix = !(self.watch)(self.t, &status);
+        self.t += self.period;
+    }
+    fn update_mag(&mut self, field: &[f32; 3]) {
+        self.inner.update_mag(field);
+    }
+    fn update_position(&mut self, fix: &rotorgen_runtime::estimation::PositionFix) {
+        if !self.drop_fix {
+            self.inner.update_position(fix);
+        }
+    }
+    fn update_baro(&mut self, height_m: f32) {
+        self.inner.update_baro(height_m);
+    }
+    fn state(&self) -> rotorgen_runtime::control::cascade::VehicleState {
+        self.inner.state()
+    }
+    fn gyro_bias(&self) -> [f32; 3] {
+        self.inner.gyro_bias()
+    }
+    fn status(&self) -> rotorgen_runtime::estimation::EstimatorStatus {
+        self.inner.status()
+    }
 }
 
 #[test]
@@ -204,10 +262,10 @@ fn hover_on_gnss_estimates_stays_within_a_metre_and_a_half() {
         "{}",
         run.metrics.max_position_error_m
     );
-    // Measured 0.82 deg (0.58 deg tilt) with GNSS velocity: the vehicle's motion in response
-    // to GNSS noise is specific force the accelerometer's gravity reference cannot tell from
-    // tilt. Guarded, not yet the 0.5 deg.
-    assert!(e.attitude_error_rms_deg < 1.2, "{e:?}");
+    // The 0.5 deg; measured 0.41 deg on hexa_x (0.25 deg of tilt, the rest yaw: the
+    // field's 63 deg inclination turns a tilt error into twice the heading error).
+    assert!(e.attitude_error_rms_deg <= 0.5, "{e:?}");
+    assert!(e.nees_within_95_fraction >= 0.9, "{e:?}");
     assert!(e.rejected_samples == 0, "{e:?}");
     // The GNSS velocity is fused: with position alone the RMS velocity error was 0.64 m/s.
     assert!(e.velocity_error_rms_m_s < 0.2, "{e:?}");
@@ -301,5 +359,124 @@ fn gnss_velocity_holds_the_tilt_while_the_vehicle_accelerates() {
     assert!(
         aided < 1.0,
         "aided tilt error {aided} deg, unaided {unaided} deg"
+    );
+}
+
+#[test]
+fn the_helix_on_gnss_estimates_keeps_the_attitude_within_a_degree_and_a_half() {
+    let (run, e) = fly_on_estimates("helix", PositionSourceKind::Gnss);
+    eprintln!(
+        "gnss helix: {e:?}; max error {:.4} m",
+        run.metrics.max_position_error_m
+    );
+    assert!(run.metrics.envelope_ok);
+    assert!(e.attitude_error_rms_deg <= 1.5, "{e:?}");
+    assert!(e.nees_within_95_fraction >= 0.9, "{e:?}");
+}
+
+#[test]
+fn a_ten_second_gnss_outage_in_hover_is_dead_reckoning_in_the_status_and_stays_upright() {
+    let mut scenario = synth::sim::Scenario::standard("hover", 4).expect("scenario");
+    scenario.duration = 20.0;
+    // Dead reckoning drifts metres: the envelope's position bound is not what is tested.
+    scenario.envelope.max_position_error_m = 50.0;
+    let outage = 4.0..14.0;
+    let (mut longest, mut flagged, mut aided_after) = (0.0f32, true, false);
+    let (run, e) = fly_scenario_on_estimates(
+        &scenario,
+        PositionSourceKind::Gnss,
+        |_| {},
+        &mut |t, status| {
+            let out = outage.contains(&t);
+            // Half a second after the last fix the status says so, bit 5 with it.
+            if t > outage.start + 0.6 && out {
+                flagged &= !status.position_aided && status.flags() & (1 << 5) != 0;
+                longest = longest.max(status.dead_reckoning_s);
+            }
+            if t > outage.end + 1.0 {
+                aided_after = status.position_aided;
+            }
+            !out
+        },
+    );
+    eprintln!(
+        "gnss outage: {e:?}; max error {:.3} m",
+        run.metrics.max_position_error_m
+    );
+    assert!(
+        flagged,
+        "the status did not report dead reckoning throughout"
+    );
+    assert!((longest - 10.0).abs() < 0.2, "dead reckoning {longest} s");
+    assert!(aided_after, "no longer aided after the outage");
+    assert!(e.longest_dead_reckoning_s > 9.9, "{e:?}");
+    // Upright: through the outage the tilt stays what hovering in place asks for (the attitude
+    // does not need the fixes); when they return the filter is placed again and the vehicle
+    // flies back the metres it drifted, within its limits.
+    let tilt = |s: &&synth::sim::Sample| s.euler[0].hypot(s.euler[1]).to_degrees();
+    let in_outage = run
+        .samples
+        .iter()
+        .filter(|s| outage.contains(&s.t))
+        .map(|s| tilt(&s))
+        .fold(0.0, f64::max);
+    let overall = run.samples.iter().map(|s| tilt(&s)).fold(0.0, f64::max);
+    eprintln!("tilt: {in_outage:.1} deg in the outage, {overall:.1} deg overall");
+    assert!(in_outage < 10.0, "tilt {in_outage} deg in the outage");
+    assert!(overall < 60.0, "tilt {overall} deg");
+    assert!(
+        run.metrics.flown_s >= scenario.duration - 0.01,
+        "{:?}",
+        run.metrics
+    );
+}
+
+#[test]
+fn a_large_gyro_bias_is_learnt_within_ten_seconds_of_hover() {
+    // The 0.02 rad/s initial bias (here the standard deviation of each axis's draw),
+    // started cold in the air: no pre-roll, 10 s of hover on GNSS.
+    let spec = quad_x();
+    let a = &spec.airframe;
+    let period = spec.design.period();
+    let mut sensors = a
+        .sensors
+        .resolve(1.0 / period, Some(PositionSourceKind::Gnss));
+    sensors.gyro_bias = 0.02;
+    let mut scenario = synth::sim::Scenario::standard("hover", 4)
+        .expect("scenario")
+        .on_sensors(&sensors, period);
+    scenario.duration = 10.0;
+    scenario.envelope.max_position_error_m = synth::verify::GNSS_HOLD_M;
+    let config = synth::estimation::config_for(&sensors, a.body.gravity).expect("gains");
+    let model = synth::model::Model::from_airframe(a);
+    let mut controller =
+        synth::control::FlightController::new(a, &spec.design).expect("controller");
+    let mut estimator = synth::verify::HostEstimator::new(config);
+    let (run, e) =
+        synth::verify::fly_api_estimated(&model, &scenario, None, &mut controller, &mut estimator);
+    let estimated = synth::verify::ApiEstimator::gyro_bias(&estimator);
+    eprintln!(
+        "gyro bias 0.02: {e:?}; drawn {:?}, estimated {estimated:?}",
+        run.gyro_bias
+    );
+    assert!(
+        run.gyro_bias.norm() > 0.015,
+        "a draw this small tests little: {:?}",
+        run.gyro_bias
+    );
+    let error = |axis: usize| (f64::from(estimated[axis]) - run.gyro_bias[axis]).abs();
+    // Roll and pitch to the 0.002 rad/s (measured 0.0006 and 0.0001).
+    assert!(
+        error(0) < 0.002 && error(1) < 0.002,
+        "{estimated:?} against {:?}",
+        run.gyro_bias
+    );
+    // Yaw is short of it (measured 0.004 rad/s): the field's 63 deg inclination turns the tilt
+    // error, while roll and pitch are learnt, into twice its heading error, and the yaw bias
+    // follows that error's drift. With a horizontal field all three are within 0.0007 rad/s.
+    assert!(
+        error(2) < 0.006,
+        "{estimated:?} against {:?}",
+        run.gyro_bias
     );
 }

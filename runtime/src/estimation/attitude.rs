@@ -21,7 +21,7 @@
 use crate::control::rotation::{
     Vec3, all_finite, cross, from_quaternion, mul_transpose_vec, mul_vec, norm,
 };
-use crate::math::{sin_cos, sqrt};
+use crate::math::sqrt;
 
 /// How long a magnetometer sample keeps correcting yaw, s: several periods of a typical 50 to
 /// 100 Hz magnetometer, short enough that an outage stops the correction within a fifth of a
@@ -163,6 +163,37 @@ impl AttitudeFilter {
         }
     }
 
+    /// Back to [`new`](Self::new), in place (see
+    /// [`PositionFilter::reset`](super::position::PositionFilter::reset) for why).
+    pub fn reset(&mut self) {
+        let Self {
+            q,
+            bias,
+            field,
+            field_age,
+            attitude_age,
+            tilt_age,
+            time,
+            next_entry,
+            history,
+            head,
+            filled,
+            status,
+        } = self;
+        *q = [1.0, 0.0, 0.0, 0.0];
+        *bias = [0.0; 3];
+        *field = [0.0; 3];
+        *field_age = f32::INFINITY;
+        *attitude_age = f32::INFINITY;
+        *tilt_age = f32::INFINITY;
+        *time = 0.0;
+        *next_entry = 0.0;
+        history.fill(NO_PAST);
+        *head = 0;
+        *filled = 0;
+        *status = AttitudeStatus::default();
+    }
+
     /// The attitude estimate, quaternion `[w, x, y, z]` rotating body FRD into world NED.
     pub fn attitude(&self) -> [f32; 4] {
         self.q
@@ -214,7 +245,7 @@ impl AttitudeFilter {
         }
         let Some(r) = from_quaternion(&self.q) else {
             // Unreachable while q stays normalised; a reset is the safe answer if it does not.
-            *self = Self::new();
+            self.reset();
             return false;
         };
         let external = self.attitude_age <= ATTITUDE_HOLD_S;
@@ -346,7 +377,20 @@ impl AttitudeFilter {
         // exp(-[error]x) R_hat = R_hat exp(-[R_hat^T error]x): the correction in the body.
         let body = mul_transpose_vec(&r, &error);
         let correction = [-body[0], -body[1], -body[2]];
-        self.q = rotate(&self.q, &correction, 1.0);
+        // A tilt error is milliradians: q * (1, e / 2) renormalised is that rotation to
+        // within |e|^2 / 12 of its angle, without rotate's sine and cosine.
+        let [w, x, y, z] = self.q;
+        let [ex, ey, ez] = [
+            0.5 * correction[0],
+            0.5 * correction[1],
+            0.5 * correction[2],
+        ];
+        self.q = normalised(&[
+            w - x * ex - y * ey - z * ez,
+            x + w * ex + y * ez - z * ey,
+            y + w * ey - x * ez + z * ex,
+            z + w * ez + x * ey - y * ex,
+        ]);
         let k = if gains.aided_bias_rate.is_finite() {
             gains.aided_bias_rate.max(0.0)
         } else {
@@ -457,16 +501,22 @@ fn rotation_vector(q: &[f32; 4]) -> Vec3 {
     [v[0] * angle / s, v[1] * angle / s, v[2] * angle / s]
 }
 
-/// `q * exp(omega dt / 2)`, renormalised.
+/// `q * exp(omega dt / 2)`, renormalised, with the exponential's series in the step's angle
+/// `a = |omega| dt`: `(1 - a^2 / 8 + a^4 / 384, omega dt / 2 (1 - a^2 / 24))`. Its axis is
+/// exact and its angle short by about `a^5 / 1920` (5e-14 rad a step for a 1 kHz IMU at
+/// 10 rad/s, 5e-9 rad at 100 Hz). No sine or cosine: they cost the M4 more than the rest of
+/// the update.
 fn rotate(q: &[f32; 4], omega: &Vec3, dt: f32) -> [f32; 4] {
-    let angle = norm(omega) * dt;
-    let (s, c) = sin_cos(0.5 * angle);
-    let k = if angle > 1.0e-12 {
-        s / (angle / dt)
-    } else {
-        0.5 * dt
-    };
-    let d = [c, omega[0] * k, omega[1] * k, omega[2] * k];
+    let h = [
+        0.5 * omega[0] * dt,
+        0.5 * omega[1] * dt,
+        0.5 * omega[2] * dt,
+    ];
+    // (a / 2)^2
+    let h2 = h[0] * h[0] + h[1] * h[1] + h[2] * h[2];
+    let c = 1.0 - 0.5 * h2 + h2 * h2 / 24.0;
+    let k = 1.0 - h2 / 6.0;
+    let d = [c, h[0] * k, h[1] * k, h[2] * k];
     normalised(&multiply(q, &d))
 }
 

@@ -126,6 +126,25 @@ impl EstimatorCore {
         }
     }
 
+    /// Back to [`new`](Self::new), in place (a copy of a new estimator would cost a kilobyte
+    /// of flash in stores).
+    pub fn reset(&mut self) {
+        let Self {
+            attitude,
+            position,
+            gyro,
+            aligned_for_s,
+            attitude_fixes,
+            restarts,
+        } = self;
+        attitude.reset();
+        position.reset();
+        *gyro = [0.0; 3];
+        *aligned_for_s = 0.0;
+        *attitude_fixes = 0;
+        *restarts = 0;
+    }
+
     /// One IMU sample: `gyro` (rad/s, body FRD), `accel` (specific force, m/s^2, body FRD:
     /// `(0, 0, -g)` level at rest) over `dt` seconds. Returns `false` for a rejected sample.
     pub fn update_imu(
@@ -261,7 +280,7 @@ impl EstimatorCore {
     #[cold]
     #[inline(never)]
     fn restart_attitude(&mut self) {
-        self.attitude = AttitudeFilter::new();
+        self.attitude.reset();
         self.gyro = [0.0; 3];
         self.aligned_for_s = 0.0;
         self.restarts = self.restarts.saturating_add(1);
@@ -270,7 +289,7 @@ impl EstimatorCore {
     #[cold]
     #[inline(never)]
     fn restart_position(&mut self) {
-        self.position = PositionFilter::new();
+        self.position.reset();
         self.restarts = self.restarts.saturating_add(1);
     }
 }
@@ -316,7 +335,7 @@ impl<S: Sensors> Estimator<S> {
 
     /// Back to [`new`](Self::new).
     pub fn reset(&mut self) {
-        *self = Self::new();
+        self.core.reset();
     }
 
     /// One IMU sample: `gyro` (rad/s, body FRD), `accel` (specific force, m/s^2, body FRD;
@@ -478,6 +497,14 @@ mod tests {
         );
         assert_eq!(st.flags() & 0b11_1111, 0b01_1111);
         assert_eq!(st.rejected_samples, 0);
+    }
+
+    #[test]
+    fn a_reset_is_a_new_estimator() {
+        let (mut e, _) = hover_on_motion_capture(1.0);
+        assert_ne!(e.core, EstimatorCore::new());
+        e.reset();
+        assert_eq!(e.core, EstimatorCore::new());
     }
 
     #[test]

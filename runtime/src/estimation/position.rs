@@ -28,8 +28,10 @@ pub const BARO_DATUM_S: f32 = 20.0;
 pub const GATE_RESET_S: f32 = 0.5;
 
 /// Past estimates kept for delayed fixes (one every `history_period_s`): with 10 ms between
-/// entries, 0.64 s of latency.
-pub const HISTORY: usize = 64;
+/// entries, 0.32 s of latency. The gains space them `2 latency / HISTORY` apart (at least an
+/// IMU period), so a fix's time is matched to a sixteenth of its latency (6 ms for a GNSS
+/// 0.1 s late: 6 mm at 1 m/s) and a fix corrects the 16 entries since it.
+pub const HISTORY: usize = 32;
 
 /// Steady-state gains of one axis for one measurement: `x += K e` with `K = [kp, kv, kb]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -198,6 +200,39 @@ impl PositionFilter {
                 resets: 0,
             },
         }
+    }
+
+    /// Back to [`new`](Self::new), in place: the history is cleared by a loop rather than
+    /// by copying a whole new filter (which the compiler unrolls into a kilobyte of stores).
+    pub fn reset(&mut self) {
+        let Self {
+            position,
+            velocity,
+            bias,
+            baro_offset,
+            last_baro,
+            fix_time,
+            since_placed,
+            time,
+            next_entry,
+            history,
+            head,
+            filled,
+            status,
+        } = self;
+        *position = [0.0; 3];
+        *velocity = [0.0; 3];
+        *bias = [0.0; 3];
+        *baro_offset = None;
+        *last_baro = None;
+        *fix_time = 0.0;
+        *since_placed = 0;
+        *time = 0.0;
+        *next_entry = 0.0;
+        history.fill(EMPTY);
+        *head = 0;
+        *filled = 0;
+        *status = PositionStatus::default();
     }
 
     /// Position, world NED, m.
@@ -463,11 +498,17 @@ impl PositionFilter {
 
     /// The newest history entry not after `time` and within one period of it.
     fn entry_at(&self, time: f32, period: f32) -> Option<Entry> {
-        self.history
+        let (newer, older) = self.history.split_at(self.head.min(HISTORY));
+        let wrapped = self.filled.saturating_sub(newer.len());
+        // Newest first; the first entry not after the fix's time is the one, and the walk
+        // stops there (or once the entries are older than a period before it).
+        newer
             .iter()
-            .take(self.filled)
-            .filter(|e| e.time <= time + 0.5 * period && e.time >= time - period)
-            .max_by(|a, b| a.time.total_cmp(&b.time))
+            .rev()
+            .chain(older.iter().rev().take(wrapped))
+            .skip_while(|e| e.time > time + 0.5 * period)
+            .take_while(|e| e.time >= time - period)
+            .next()
             .copied()
     }
 
@@ -490,11 +531,15 @@ impl PositionFilter {
         for (b, d) in self.bias.iter_mut().zip(&c.db) {
             *b += d;
         }
-        for e in self
-            .history
+        // Newest first, stopping at the first entry before the correction: the work is the
+        // entries since it, not the whole history.
+        let (newer, older) = self.history.split_at_mut(self.head.min(HISTORY));
+        let wrapped = self.filled.saturating_sub(newer.len());
+        for e in newer
             .iter_mut()
-            .take(self.filled)
-            .filter(|e| e.time >= at)
+            .rev()
+            .chain(older.iter_mut().rev().take(wrapped))
+            .take_while(|e| e.time >= at)
         {
             shift(&mut e.position, &mut e.velocity, e.time - at);
         }

@@ -32,7 +32,7 @@ extern "C" {
 /** Call coax_x8_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
 #define COAX_X8_IMU_PERIOD_S 0.001f
 /** Size of coax_x8_estimator_t, bytes. */
-#define COAX_X8_ESTIMATOR_SIZE 2664
+#define COAX_X8_ESTIMATOR_SIZE 1768
 /** Alignment of coax_x8_estimator_t, bytes. */
 #define COAX_X8_ESTIMATOR_ALIGN 8
 /** Size of coax_x8_controller_t, bytes. */
@@ -145,7 +145,7 @@ typedef struct {
 
 /** Caller-owned estimator storage; initialise with coax_x8_estimator_init. */
 typedef struct {
-    COAX_X8_ALIGNED(8) unsigned char opaque[2664];
+    COAX_X8_ALIGNED(8) unsigned char opaque[1768];
 } coax_x8_estimator_t;
 
 /** A fix from the position source. */
