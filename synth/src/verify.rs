@@ -322,12 +322,26 @@ pub fn fly_with<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
     controller: &mut C,
     estimator: &mut E,
 ) -> (RunResult, EstimationMetrics) {
+    let (run, metrics, _) =
+        fly_with_traced(model, scenario, sensors, covariance, controller, estimator);
+    (run, metrics)
+}
+
+/// [`fly_with`] with the estimation errors at every tick ([`fly_api_estimated_traced`]).
+pub fn fly_with_traced<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
+    model: &Model,
+    scenario: &Scenario,
+    sensors: &crate::spec::sensors::Sensors,
+    covariance: Option<[[f64; 2]; 2]>,
+    controller: &mut C,
+    estimator: &mut E,
+) -> (RunResult, EstimationMetrics, Vec<EstimationSample>) {
     let mut s = scenario.clone().on_sensors(sensors, controller.period());
     s.preroll_s = s.preroll_s.max(ESTIMATOR_PREROLL_S);
     if !precise_source(sensors) {
         s.envelope.max_position_error_m = s.envelope.max_position_error_m.max(GNSS_HOLD_M);
     }
-    fly_api_estimated(model, &s, covariance, controller, estimator)
+    fly_api_estimated_traced(model, &s, covariance, controller, estimator)
 }
 
 /// What a passing check on estimates measured.
@@ -626,6 +640,34 @@ pub fn fly_api_estimated<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
     controller: &mut C,
     estimator: &mut E,
 ) -> (RunResult, EstimationMetrics) {
+    let (run, metrics, _) =
+        fly_api_estimated_traced(model, scenario, covariance, controller, estimator);
+    (run, metrics)
+}
+
+/// The estimation errors at one controller tick of a flight on estimates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimationSample {
+    /// Time, s.
+    pub t: f64,
+    /// Angle between the estimated and the true attitude, degrees.
+    pub attitude_error_deg: f64,
+    /// Angle between the estimated and the true thrust axis, degrees.
+    pub tilt_error_deg: f64,
+    /// Distance between the estimated and the true position, m.
+    pub position_error_m: f64,
+    /// Difference of the velocities, m/s.
+    pub velocity_error_m_s: f64,
+}
+
+/// [`fly_api_estimated`] with the estimation errors at every tick (start-up included).
+pub fn fly_api_estimated_traced<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
+    model: &Model,
+    scenario: &Scenario,
+    covariance: Option<[[f64; 2]; 2]>,
+    controller: &mut C,
+    estimator: &mut E,
+) -> (RunResult, EstimationMetrics, Vec<EstimationSample>) {
     let failures = detected_failures(scenario);
     let mut estimated = Estimated {
         adapter: Adapter {
@@ -643,6 +685,7 @@ pub fn fly_api_estimated<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
     let (mut att_sq, mut att_max, mut pos_sq, mut vel_sq, mut n) = (0.0, 0.0f64, 0.0, 0.0, 0usize);
     let (mut tilt_sq, mut nees_in, mut nees_n) = (0.0, 0usize, 0usize);
     let (mut last_fixes, mut last_fix_t, mut longest_gap) = (0u32, None::<f64>, 0.0f64);
+    let mut trace = Vec::with_capacity(run.samples.len());
     for (sample, (state, fixes)) in run.samples.iter().zip(&estimated.given) {
         let new_fix = *fixes > last_fixes;
         last_fixes = *fixes;
@@ -651,9 +694,6 @@ pub fn fly_api_estimated<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
                 longest_gap = longest_gap.max(sample.t - t0);
             }
             last_fix_t = Some(sample.t);
-        }
-        if sample.t < sim::STARTUP_S {
-            continue;
         }
         let [roll, pitch, yaw] = sample.euler;
         let truth = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
@@ -673,6 +713,16 @@ pub fn fly_api_estimated<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
         };
         let dp = v64(&state.position) - sample.position;
         let dv = v64(&state.velocity) - sample.velocity;
+        trace.push(EstimationSample {
+            t: sample.t,
+            attitude_error_deg: angle,
+            tilt_error_deg: tilt,
+            position_error_m: dp.norm(),
+            velocity_error_m_s: dv.norm(),
+        });
+        if sample.t < sim::STARTUP_S {
+            continue;
+        }
         if new_fix && let Some(inv) = &inverse {
             for axis in 0..2 {
                 let e = nalgebra::Vector2::new(dp[axis], dv[axis]);
@@ -720,7 +770,7 @@ pub fn fly_api_estimated<C: ApiController + ?Sized, E: ApiEstimator + ?Sized>(
         longest_dead_reckoning_s: longest_gap,
         final_status_flags: status.flags(),
     };
-    (run, metrics)
+    (run, metrics, trace)
 }
 
 #[cfg(test)]

@@ -12,10 +12,14 @@ use synth::sim::{RunResult, Scenario};
 use super::plot::{self, LineChart, Marker, Outline, PlaneChart, Series};
 use super::{Figure, Section, Table};
 
-const WIDE: (u32, u32) = (640, 360);
+pub(super) const WIDE: (u32, u32) = (640, 360);
 const SQUARE: u32 = 420;
 
-fn figure(id: &str, caption: String, svg: Result<String, String>) -> Result<Figure, String> {
+pub(super) fn figure(
+    id: &str,
+    caption: String,
+    svg: Result<String, String>,
+) -> Result<Figure, String> {
     Ok(Figure {
         id: id.to_string(),
         caption,
@@ -122,7 +126,7 @@ pub fn saturated_spans(run: &RunResult, omega_min: &[f64], omega_max: &[f64]) ->
 /// small and the page light, at a resolution far below what the eye can tell apart.
 pub const MAX_POINTS: usize = 1000;
 
-fn stride(samples: usize) -> usize {
+pub(super) fn stride(samples: usize) -> usize {
     samples.div_ceil(MAX_POINTS).max(1)
 }
 
@@ -172,7 +176,7 @@ pub fn position_chart(
     }
 }
 
-fn fmt(x: f64, digits: usize) -> String {
+pub(super) fn fmt(x: f64, digits: usize) -> String {
     if x.is_finite() {
         format!("{x:.digits$}")
     } else {
@@ -190,6 +194,7 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
         authority_section(a, &analysis, &b)?,
         controller_section(&spec.design)?,
         simulations_section(a, &analysis, &spec.design)?,
+        super::estimation::section(spec)?,
     ];
     if runs > 0 {
         sections.push(monte_carlo_section(a, &spec.design, runs)?);

@@ -3,6 +3,7 @@
 //! embeds. Every number comes from `synth`; the simulations fly the runtime cascade with the
 //! constants the generated crate holds (its tests assert they are equal).
 
+pub mod estimation;
 pub mod figures;
 pub mod plot;
 
