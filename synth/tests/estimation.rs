@@ -480,3 +480,104 @@ fn a_large_gyro_bias_is_learnt_within_ten_seconds_of_hover() {
         run.gyro_bias
     );
 }
+
+/// The host estimator with its position reported `offset_m` north of the estimate: a
+/// mis-mounted antenna or a wrong datum, which the checks must catch.
+struct Offset {
+    inner: synth::verify::HostEstimator,
+    offset_m: f32,
+}
+
+impl synth::verify::ApiEstimator for Offset {
+    fn update_imu(&mut self, gyro: &[f32; 3], accel: &[f32; 3], dt: f32) {
+        self.inner.update_imu(gyro, accel, dt);
+    }
+    fn update_mag(&mut self, field: &[f32; 3]) {
+        self.inner.update_mag(field);
+    }
+    fn update_position(&mut self, fix: &rotorgen_runtime::estimation::PositionFix) {
+        self.inner.update_position(fix);
+    }
+    fn update_baro(&mut self, height_m: f32) {
+        self.inner.update_baro(height_m);
+    }
+    fn state(&self) -> rotorgen_runtime::control::cascade::VehicleState {
+        let mut s = self.inner.state();
+        s.position[0] += self.offset_m;
+        s
+    }
+    fn gyro_bias(&self) -> [f32; 3] {
+        self.inner.gyro_bias()
+    }
+    fn status(&self) -> rotorgen_runtime::estimation::EstimatorStatus {
+        self.inner.status()
+    }
+}
+
+#[test]
+fn the_checks_on_estimates_fail_an_estimator_that_is_five_centimetres_off() {
+    let spec = quad_x();
+    let a = &spec.airframe;
+    let period = spec.design.period();
+    let sensors = a
+        .sensors
+        .resolve(1.0 / period, Some(PositionSourceKind::Mocap));
+    let config = synth::estimation::config_for(&sensors, a.body.gravity).expect("gains");
+    let check = |offset_m: f32| {
+        let mut controller =
+            synth::control::FlightController::new(a, &spec.design).expect("controller");
+        let mut estimator = Offset {
+            inner: synth::verify::HostEstimator::new(config),
+            offset_m,
+        };
+        synth::verify::check_estimated(
+            a,
+            &sensors,
+            synth::verify::Check::Hover,
+            &mut controller,
+            &mut estimator,
+            None,
+        )
+    };
+    assert!(check(0.0).is_ok(), "{:?}", check(0.0));
+    let off = check(0.05);
+    assert!(off.is_err(), "a 5 cm offset passed: {off:?}");
+}
+
+#[test]
+fn a_two_hundred_run_gnss_campaign_holds_within_a_metre_and_a_half_with_a_consistent_filter() {
+    // The Monte Carlo on the default sensors (GNSS 0.5 m / 0.8 m, 10 Hz, 0.1 s late):
+    // the campaign's 1 m step with wind, gusts and model spreads, every run on estimates.
+    let spec = quad_x();
+    let runs = synth::campaign::run_on(
+        &spec.airframe,
+        &spec.design,
+        Some((&spec.sensors, &spec.estimator)),
+        0..=199,
+        &|| {},
+    )
+    .expect("a runtime controller");
+    let passed = runs.iter().filter(|r| r.envelope_ok).count();
+    let hold =
+        synth::campaign::Distribution::of(runs.iter().map(|r| r.max_position_error_m).collect());
+    let estimation: Vec<_> = runs.iter().filter_map(|r| r.estimation).collect();
+    let nees = estimation
+        .iter()
+        .map(|e| e.nees_within_95_fraction)
+        .sum::<f64>()
+        / estimation.len() as f64;
+    let attitude = synth::campaign::Distribution::of(
+        estimation
+            .iter()
+            .map(|e| e.attitude_error_rms_deg)
+            .collect(),
+    );
+    eprintln!(
+        "gnss campaign: {passed}/200 in the envelope, hold {hold:?}, NEES {nees:.3}, attitude RMS {attitude:?}"
+    );
+    assert_eq!(passed, 200);
+    assert!(hold.p95 < 1.5, "{hold:?}");
+    // Measured 0.962 pooled over the runs' fixes after the start-up.
+    assert!(nees >= 0.9, "NEES within 95 % on {nees:.3} of the fixes");
+    assert!(attitude.median < 0.5, "{attitude:?}");
+}
