@@ -3,6 +3,7 @@
 //!
 //! Everything here runs on the development machine in f64. Nothing here is compiled for the vehicle.
 
+pub mod acceptance;
 pub mod allocation;
 pub mod analysis;
 pub mod campaign;

@@ -1,5 +1,7 @@
 //! The front end's steps, in order: load a spec (read it within its size limit, parse it,
-//! check its fields and physics: [`load`]), then design its controller ([`design`]). Each step
+//! check its fields and physics: [`load`]), then design its controller ([`design`] at a fixed
+//! tuning, flying nothing; or [`design_accepted`], which flies the acceptance scenarios and
+//! searches the tuning until they pass, for the commands that emit or fly a controller). Each step
 //! reports located [`Diagnostic`]s in a [`SpecError`]; loading never designs, so a caller that
 //! only needs the airframe (PX4 export, the effectiveness matrix) never pays for a design, and
 //! `spec` depends on neither `validate` nor `control`.
@@ -7,7 +9,7 @@
 use std::ops::Deref;
 use std::path::Path;
 
-use crate::control::Design;
+use crate::control::{Design, DesignError};
 use crate::spec::read;
 use crate::spec::{Airframe, Diagnostic, LoadedSpec, MAX_SPEC_BYTES, SpecError, line_column};
 
@@ -88,6 +90,10 @@ pub struct DesignedSpec {
     pub sensors: crate::spec::sensors::Sensors,
     /// The estimator's gains for those sensors.
     pub estimator: rotorgen_runtime::estimation::EstimatorConfig,
+    /// With [`design_accepted`]: what the acceptance search flew and found (the design above is
+    /// the one it chose). `None` for the analytic design at a given tuning ([`design`],
+    /// [`design_tuned`]), which flies nothing.
+    pub acceptance: Option<crate::acceptance::Acceptance>,
 }
 
 impl Deref for DesignedSpec {
@@ -102,10 +108,53 @@ impl Deref for DesignedSpec {
 /// located error (the field whose value limits the design: the loop rate when the spec sets it,
 /// else `[control]`, else the rotors' time constant).
 pub fn design(spec: LoadedSpec) -> Result<DesignedSpec, SpecError> {
-    let designed = located_design(&spec.airframe).and_then(|design| {
+    design_tuned(spec, &crate::control::Tuning::DEFAULT)
+}
+
+/// [`design`] with the free choices of `tuning` (the one a generated crate records, so its
+/// tests rebuild exactly its design without searching again).
+pub fn design_tuned(
+    spec: LoadedSpec,
+    tuning: &crate::control::Tuning,
+) -> Result<DesignedSpec, SpecError> {
+    designed_by(spec, |a| {
+        crate::control::design_tuned(a, tuning).map(|d| (d, None))
+    })
+}
+
+/// Designs the controller of a loaded spec to its acceptance criteria at `thresholds`
+/// ([`crate::acceptance::design_accepted`]): the design is the one the search chose, and
+/// [`DesignedSpec::acceptance`] says whether it passes, every figure, and why not. A refusal is
+/// not an error here (`check` shows it, `generate` refuses on it); no design with the margins
+/// at all is, located as [`design`]'s.
+pub fn design_accepted(
+    spec: LoadedSpec,
+    thresholds: &crate::verify::Thresholds,
+) -> Result<DesignedSpec, SpecError> {
+    designed_by(spec, |a| {
+        crate::acceptance::design_accepted(a, thresholds).map(|(d, acc)| (d, Some(acc)))
+    })
+}
+
+/// [`load`] then [`design_accepted`].
+pub fn load_accepted(
+    path: &Path,
+    thresholds: &crate::verify::Thresholds,
+) -> Result<DesignedSpec, SpecError> {
+    design_accepted(load(path)?, thresholds)
+}
+
+type DesignOutcome = Result<(Design, Option<crate::acceptance::Acceptance>), DesignError>;
+
+fn designed_by(
+    spec: LoadedSpec,
+    design: impl FnOnce(&Airframe) -> DesignOutcome,
+) -> Result<DesignedSpec, SpecError> {
+    let outcome = design(&spec.airframe);
+    let designed = located_design(&spec.airframe, outcome).and_then(|(design, acceptance)| {
         let sensors = spec.airframe.sensors.resolve(1.0 / design.period(), None);
         match crate::estimation::config_for(&sensors, spec.airframe.body.gravity) {
-            Ok(estimator) => Ok((design, sensors, estimator)),
+            Ok(estimator) => Ok((design, acceptance, sensors, estimator)),
             Err(e) => Err(Diagnostic::error(
                 "sensors",
                 spec.airframe.spans.sensors.clone().unwrap_or(0..0),
@@ -114,11 +163,12 @@ pub fn design(spec: LoadedSpec) -> Result<DesignedSpec, SpecError> {
         }
     });
     match designed {
-        Ok((design, sensors, estimator)) => Ok(DesignedSpec {
+        Ok((design, acceptance, sensors, estimator)) => Ok(DesignedSpec {
             spec,
             design,
             sensors,
             estimator,
+            acceptance,
         }),
         Err(error) => {
             let mut diagnostics = spec.warnings;
@@ -143,11 +193,14 @@ pub fn load_str_designed(path: &Path, text: String) -> Result<DesignedSpec, Spec
     design(load_str(path, text)?)
 }
 
-fn located_design(airframe: &Airframe) -> Result<Design, Diagnostic> {
+fn located_design(
+    airframe: &Airframe,
+    outcome: DesignOutcome,
+) -> Result<(Design, Option<crate::acceptance::Acceptance>), Diagnostic> {
     let rotor_span = airframe.rotors_span();
-    match crate::control::design(airframe) {
-        Ok(design) => match design.first_non_finite() {
-            None => Ok(design),
+    match outcome {
+        Ok((design, acceptance)) => match design.first_non_finite() {
+            None => Ok((design, acceptance)),
             Some(figure) => {
                 let (field, span) = design_location(airframe, &rotor_span);
                 Err(Diagnostic::error(

@@ -147,14 +147,270 @@ fn judge(ok: bool, summary: String, run: RunResult) -> Result<Verdict, String> {
     }
 }
 
+/// The acceptance thresholds: [`Thresholds::DEFAULT`] holds the control-law issue's, one field
+/// per criterion a user may relax by name (`rotorgen generate --accept NAME=VALUE`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Thresholds {
+    /// Calm hover: largest position error, m.
+    pub hover_error_m: f64,
+    /// 1 m step: largest settling time to 2 % on the worst axis, s.
+    pub step_settling_s: f64,
+    /// 1 m step: largest overshoot on the worst axis, %.
+    pub step_overshoot_pct: f64,
+    /// Seed 004's helix: largest position error, m.
+    pub helix_error_m: f64,
+    /// Seed 003's octagonal helix: largest position error, m.
+    pub octagonal_helix_error_m: f64,
+    /// Turbulence: largest RMS position error, m.
+    pub turbulence_rms_m: f64,
+    /// Turbulence: largest position error, m.
+    pub turbulence_max_m: f64,
+    /// Turbulence: largest tilt, degrees.
+    pub turbulence_tilt_deg: f64,
+    /// Controllable rotor failure: largest position error, m.
+    pub failure_error_m: f64,
+    /// Controllable rotor failure: largest yaw rate, rad/s.
+    pub failure_yaw_rate_rad_s: f64,
+}
+
+impl Thresholds {
+    /// The control-law issue's thresholds.
+    pub const DEFAULT: Thresholds = Thresholds {
+        hover_error_m: HOVER_ERROR_M,
+        step_settling_s: STEP_SETTLING_S,
+        step_overshoot_pct: STEP_OVERSHOOT_PCT,
+        helix_error_m: HELIX_ERROR_M,
+        octagonal_helix_error_m: OCTAGONAL_HELIX_ERROR_M,
+        turbulence_rms_m: TURBULENCE_RMS_M,
+        turbulence_max_m: TURBULENCE_MAX_M,
+        turbulence_tilt_deg: TURBULENCE_TILT_DEG,
+        failure_error_m: FAILURE_ERROR_M,
+        failure_yaw_rate_rad_s: FAILURE_YAW_RATE,
+    };
+
+    /// The names a criterion may be relaxed by, with their values.
+    pub fn named(&self) -> [(&'static str, f64); 10] {
+        [
+            ("hover_error_m", self.hover_error_m),
+            ("step_settling_s", self.step_settling_s),
+            ("step_overshoot_pct", self.step_overshoot_pct),
+            ("helix_error_m", self.helix_error_m),
+            ("octagonal_helix_error_m", self.octagonal_helix_error_m),
+            ("turbulence_rms_m", self.turbulence_rms_m),
+            ("turbulence_max_m", self.turbulence_max_m),
+            ("turbulence_tilt_deg", self.turbulence_tilt_deg),
+            ("failure_error_m", self.failure_error_m),
+            ("failure_yaw_rate_rad_s", self.failure_yaw_rate_rad_s),
+        ]
+    }
+
+    /// The threshold called `name`, for relaxing it.
+    pub fn slot(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "hover_error_m" => &mut self.hover_error_m,
+            "step_settling_s" => &mut self.step_settling_s,
+            "step_overshoot_pct" => &mut self.step_overshoot_pct,
+            "helix_error_m" => &mut self.helix_error_m,
+            "octagonal_helix_error_m" => &mut self.octagonal_helix_error_m,
+            "turbulence_rms_m" => &mut self.turbulence_rms_m,
+            "turbulence_max_m" => &mut self.turbulence_max_m,
+            "turbulence_tilt_deg" => &mut self.turbulence_tilt_deg,
+            "failure_error_m" => &mut self.failure_error_m,
+            "failure_yaw_rate_rad_s" => &mut self.failure_yaw_rate_rad_s,
+            _ => return None,
+        })
+    }
+}
+
+impl Default for Thresholds {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// One figure an acceptance check judged against its limit.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Criterion {
+    /// What was judged, e.g. `step_overshoot_pct` or `rotor_failure_2_error_m`.
+    pub name: String,
+    /// The [`Thresholds`] field that sets the limit (`envelope` for the flight envelope, which
+    /// cannot be relaxed).
+    pub threshold: &'static str,
+    /// What the flight reached, in the criterion's unit (the name's suffix; an envelope's figure
+    /// is 1 when the flight left it, else 0).
+    pub figure: f64,
+    /// The largest figure that passes (strictly below, for everything but the envelope).
+    pub limit: f64,
+    /// The figure is within the limit.
+    pub passed: bool,
+}
+
+impl Criterion {
+    fn below(name: impl Into<String>, threshold: &'static str, figure: f64, limit: f64) -> Self {
+        Criterion {
+            name: name.into(),
+            threshold,
+            figure,
+            limit,
+            passed: figure < limit,
+        }
+    }
+
+    fn envelope(scenario: &str, run: &RunResult) -> Self {
+        let left = if run.metrics.envelope_ok { 0.0 } else { 1.0 };
+        Criterion {
+            name: format!("{scenario}_envelope"),
+            threshold: "envelope",
+            figure: left,
+            limit: 0.0,
+            passed: left == 0.0,
+        }
+    }
+
+    /// How far past its limit the figure is, as a fraction of the limit (0 when it passes).
+    pub fn shortfall(&self) -> f64 {
+        if self.passed {
+            0.0
+        } else if self.limit > 0.0 {
+            (self.figure / self.limit - 1.0).max(0.0)
+        } else {
+            1.0
+        }
+    }
+}
+
+/// The criteria of `check` judged on `run`, which flew `scenario`.
+pub fn criteria(
+    check: Check,
+    scenario: &Scenario,
+    run: &RunResult,
+    t: &Thresholds,
+) -> Vec<Criterion> {
+    let m = &run.metrics;
+    let e = m.max_position_error_m;
+    let mut out = match check {
+        Check::Hover => vec![Criterion::below(
+            "hover_error_m",
+            "hover_error_m",
+            e,
+            t.hover_error_m,
+        )],
+        Check::Step => {
+            let r = match scenario.trajectory {
+                Trajectory::Step { from, to, at } => sim::step_response(&run.samples, &from, &to, at),
+                _ => sim::StepResponse {
+                    settling_time_s: f64::INFINITY,
+                    overshoot_pct: f64::INFINITY,
+                    axes: Vec::new(),
+                },
+            };
+            vec![
+                Criterion::below(
+                    "step_settling_s",
+                    "step_settling_s",
+                    r.settling_time_s,
+                    t.step_settling_s,
+                ),
+                Criterion::below(
+                    "step_overshoot_pct",
+                    "step_overshoot_pct",
+                    r.overshoot_pct,
+                    t.step_overshoot_pct,
+                ),
+            ]
+        }
+        Check::Helix => vec![Criterion::below(
+            "helix_error_m",
+            "helix_error_m",
+            e,
+            t.helix_error_m,
+        )],
+        Check::OctagonalHelix => vec![Criterion::below(
+            "octagonal_helix_error_m",
+            "octagonal_helix_error_m",
+            e,
+            t.octagonal_helix_error_m,
+        )],
+        Check::Turbulence => vec![
+            Criterion::below(
+                "turbulence_rms_m",
+                "turbulence_rms_m",
+                m.rms_position_error_m,
+                t.turbulence_rms_m,
+            ),
+            Criterion::below("turbulence_max_m", "turbulence_max_m", e, t.turbulence_max_m),
+            Criterion::below(
+                "turbulence_tilt_deg",
+                "turbulence_tilt_deg",
+                m.max_tilt_deg,
+                t.turbulence_tilt_deg,
+            ),
+        ],
+        Check::RotorFailure(k) => vec![
+            Criterion::below(
+                format!("rotor_failure_{k}_error_m"),
+                "failure_error_m",
+                e,
+                t.failure_error_m,
+            ),
+            Criterion::below(
+                format!("rotor_failure_{k}_yaw_rate_rad_s"),
+                "failure_yaw_rate_rad_s",
+                max_yaw_rate(run),
+                t.failure_yaw_rate_rad_s,
+            ),
+        ],
+        Check::MonteCarlo(_) => Vec::new(),
+    };
+    out.push(Criterion::envelope(&scenario.name, run));
+    out
+}
+
+/// One line naming every criterion, its figure and its limit.
+pub fn criteria_summary(criteria: &[Criterion]) -> String {
+    criteria
+        .iter()
+        .map(|c| {
+            if c.threshold == "envelope" {
+                format!(
+                    "{} {}",
+                    c.name,
+                    if c.passed { "kept" } else { "left" }
+                )
+            } else {
+                format!(
+                    "{} {:.4} (limit {}){}",
+                    c.name,
+                    c.figure,
+                    c.limit,
+                    if c.passed { "" } else { " FAILED" }
+                )
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Runs one check.
 pub fn check<C: ApiController>(
     airframe: &Airframe,
     check: Check,
     controller: &mut C,
 ) -> Result<Verdict, String> {
+    check_with(airframe, check, controller, &Thresholds::DEFAULT)
+}
+
+/// Runs one check against `thresholds` (the defaults, or those a user relaxed by name).
+pub fn check_with<C: ApiController>(
+    airframe: &Airframe,
+    check: Check,
+    controller: &mut C,
+    thresholds: &Thresholds,
+) -> Result<Verdict, String> {
     let model = Model::from_airframe(airframe);
-    judge_check(airframe, check, &mut |s| fly_api(&model, s, controller))
+    judge_check(airframe, check, thresholds, &mut |s| {
+        fly_api(&model, s, controller)
+    })
 }
 
 /// The scenario of `check`.
@@ -170,93 +426,34 @@ fn check_scenario(airframe: &Airframe, check: Check) -> Result<Scenario, String>
     }
 }
 
-/// Flies `check`'s scenario with `fly` and judges it by the acceptance thresholds.
+/// Flies `check`'s scenario with `fly` and judges it by `thresholds`.
 fn judge_check(
     airframe: &Airframe,
     check: Check,
+    thresholds: &Thresholds,
     fly: &mut dyn FnMut(&Scenario) -> RunResult,
 ) -> Result<Verdict, String> {
     let s = check_scenario(airframe, check)?;
-    match check {
-        Check::Hover => {
-            let run = fly(&s);
-            let e = run.metrics.max_position_error_m;
-            judge(
-                e < HOVER_ERROR_M && run.metrics.envelope_ok,
-                format!("hover: max error {e:.4} m (limit {HOVER_ERROR_M} m)"),
-                run,
-            )
-        }
-        Check::Step => {
-            let Trajectory::Step { from, to, at } = s.trajectory else {
-                return Err("the standard step is not a step".into());
-            };
-            let run = fly(&s);
-            let r = sim::step_response(&run.samples, &from, &to, at);
-            judge(
-                r.settling_time_s < STEP_SETTLING_S
-                    && r.overshoot_pct < STEP_OVERSHOOT_PCT
-                    && run.metrics.envelope_ok,
+    let run = fly(&s);
+    let judged = criteria(check, &s, &run, thresholds);
+    let mut summary = format!("{}: {}", s.name, criteria_summary(&judged));
+    if let Check::Step = check
+        && let Trajectory::Step { from, to, at } = s.trajectory
+    {
+        let r = sim::step_response(&run.samples, &from, &to, at);
+        let axes: Vec<String> = r
+            .axes
+            .iter()
+            .map(|a| {
                 format!(
-                    "step: settling {:.3} s (limit {STEP_SETTLING_S}), overshoot {:.2} % \
-                     (limit {STEP_OVERSHOOT_PCT})",
-                    r.settling_time_s, r.overshoot_pct
-                ),
-                run,
-            )
-        }
-        Check::Helix | Check::OctagonalHelix => {
-            let (name, limit) = if check == Check::Helix {
-                ("helix", HELIX_ERROR_M)
-            } else {
-                ("octagonal_helix", OCTAGONAL_HELIX_ERROR_M)
-            };
-            let run = fly(&s);
-            let e = run.metrics.max_position_error_m;
-            judge(
-                e < limit && run.metrics.envelope_ok,
-                format!("{name}: max error {e:.4} m (limit {limit} m)"),
-                run,
-            )
-        }
-        Check::Turbulence => {
-            let run = fly(&s);
-            let m = &run.metrics;
-            let ok = m.rms_position_error_m < TURBULENCE_RMS_M
-                && m.max_position_error_m < TURBULENCE_MAX_M
-                && m.max_tilt_deg < TURBULENCE_TILT_DEG
-                && m.envelope_ok;
-            let summary = format!(
-                "turbulence: rms {:.4} m (limit {TURBULENCE_RMS_M}), max {:.4} m (limit \
-                 {TURBULENCE_MAX_M}), tilt {:.2} deg (limit {TURBULENCE_TILT_DEG})",
-                m.rms_position_error_m, m.max_position_error_m, m.max_tilt_deg
-            );
-            judge(ok, summary, run)
-        }
-        Check::RotorFailure(k) => {
-            let run = fly(&s);
-            let yaw = max_yaw_rate(&run);
-            let e = run.metrics.max_position_error_m;
-            judge(
-                e < FAILURE_ERROR_M && yaw < FAILURE_YAW_RATE && run.metrics.envelope_ok,
-                format!(
-                    "rotor {k} stopped: max error {e:.4} m (limit {FAILURE_ERROR_M} m), yaw \
-                     rate {yaw:.3} rad/s (limit {FAILURE_YAW_RATE})"
-                ),
-                run,
-            )
-        }
-        Check::MonteCarlo(seed) => {
-            let run = fly(&s);
-            let ok = run.metrics.envelope_ok;
-            let summary = format!(
-                "monte carlo seed {seed}: max error {:.4} m, envelope {}",
-                run.metrics.max_position_error_m,
-                if ok { "kept" } else { "left" }
-            );
-            judge(ok, summary, run)
-        }
+                    "{} {:.3} s {:.2} %",
+                    a.axis, a.settling_time_s, a.overshoot_pct
+                )
+            })
+            .collect();
+        summary.push_str(&format!("; per axis: {}", axes.join(", ")));
     }
+    judge(judged.iter().all(|c| c.passed), summary, run)
 }
 
 /// How far a calm hover may stray, m: on the true state it holds to micrometres, on motion
@@ -382,7 +579,7 @@ pub fn check_estimated<C: ApiController, E: ApiEstimator>(
         run
     };
     let judged = if precise {
-        judge_check(airframe, check, &mut fly)
+        judge_check(airframe, check, &Thresholds::DEFAULT, &mut fly)
     } else {
         let run = fly(&check_scenario(airframe, check)?);
         let e = run.metrics.max_position_error_m;

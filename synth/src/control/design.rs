@@ -34,6 +34,43 @@ pub const MIN_SEPARATION: f64 = 2.0;
 /// Default rate-loop frequency, Hz.
 pub const DEFAULT_RATE_HZ: f64 = 1000.0;
 
+/// The free choices of the analytic design that the spec leaves open: how far below what the
+/// motors allow the rate loop sits, how far apart the loops around it are, and where the
+/// velocity integral's corner is. [`Tuning::DEFAULT`] is the first design tried; the acceptance
+/// search (`synth::acceptance`) tries others in a fixed order when a scenario fails. A target
+/// the spec sets (`control.*_bandwidth_hz`) always wins over the tuning's ratio for that loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Tuning {
+    /// Rate crossover over the largest that keeps the margins (rate loop alone), in (0, 1].
+    pub rate_fraction: f64,
+    /// Rate crossover over attitude crossover.
+    pub attitude_separation: f64,
+    /// Attitude crossover over horizontal velocity crossover.
+    pub velocity_separation: f64,
+    /// Velocity crossover over position crossover.
+    pub position_separation: f64,
+    /// Horizontal velocity crossover over its integral's corner (`ki = kv^2 / ratio`); the
+    /// vertical corner sits 2.5 times lower still.
+    pub integral_ratio: f64,
+}
+
+impl Tuning {
+    /// The first design tried: the ratios of the textbook successive loop closure.
+    pub const DEFAULT: Tuning = Tuning {
+        rate_fraction: 0.6,
+        attitude_separation: SEPARATION,
+        velocity_separation: 3.0,
+        position_separation: 2.0,
+        integral_ratio: 4.0,
+    };
+}
+
+impl Default for Tuning {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
 /// Limits the cascade enforces.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Limits {
@@ -150,6 +187,8 @@ pub struct Design {
     pub achievable_rate_bandwidth_hz: f64,
     /// Per-chain analysis: roll, pitch, yaw, vertical.
     pub chains: Vec<ChainReport>,
+    /// The free choices this design was made with.
+    pub tuning: Tuning,
     /// With `synthesis = "lqr"`: the wrench LQR that replaces the loops (the cascade gains above
     /// then serve only the non-finite-input fallback).
     pub lqr: Option<super::lqr::WrenchLqr>,
@@ -384,6 +423,8 @@ struct Targets {
     attitude: f64,
     velocity: f64,
     position: f64,
+    /// Horizontal velocity crossover over its integral corner.
+    integral_ratio: f64,
 }
 
 /// Rate PD for crossover `w` on `(1 + k s) / ((1 + tau s) J s)`: the derivative supplies the
@@ -411,6 +452,7 @@ fn inertia_and_reaction(kind: ChainKind) -> (f64, f64) {
 }
 
 fn chain_gains(kind: ChainKind, tau: f64, period: f64, t: &Targets) -> ChainGains {
+    let integral_ratio = t.integral_ratio;
     let (inertia, reaction) = inertia_and_reaction(kind);
     let (rate, attitude) = match kind {
         ChainKind::Yaw { .. } => (0.5 * t.rate, 0.5 * t.attitude),
@@ -423,10 +465,11 @@ fn chain_gains(kind: ChainKind, tau: f64, period: f64, t: &Targets) -> ChainGain
         ChainKind::Vertical { .. } => 2.0 * t.velocity,
         _ => t.velocity,
     };
-    // The vertical integral corner stays a decade below that faster crossover.
+    // The vertical integral corner stays well below that faster crossover (a decade at the
+    // default tuning).
     let integral_ratio = match kind {
-        ChainKind::Vertical { .. } => 10.0,
-        _ => 4.0,
+        ChainKind::Vertical { .. } => 2.5 * integral_ratio,
+        _ => integral_ratio,
     };
     let (kp, kd) = rate_pd(inertia, reaction, tau, rate);
     ChainGains {
@@ -465,6 +508,7 @@ fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
             attitude: 0.0,
             velocity: 0.0,
             position: 0.0,
+            integral_ratio: Tuning::DEFAULT.integral_ratio,
         };
         let c = chain(kind, tau, period, &t);
         c.poles(Level::Rate).iter().all(|p| p.norm() < 1.0)
@@ -543,8 +587,13 @@ fn located(x: &Option<Located<f64>>) -> Option<(f64, std::ops::Range<usize>)> {
     x.as_ref().map(|l| (l.value, l.span.clone()))
 }
 
-/// Designs the controller for `airframe`.
+/// Designs the controller for `airframe` at the default [`Tuning`].
 pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
+    design_tuned(airframe, &Tuning::DEFAULT)
+}
+
+/// Designs the controller for `airframe` with the free choices of `tuning`.
+pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, DesignError> {
     let spec = &airframe.control;
     let rate_hz = spec.rate_hz.as_ref().map_or(DEFAULT_RATE_HZ, |r| r.value);
     let period = 1.0 / rate_hz;
@@ -603,7 +652,7 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
     let rate = match located(&spec.rate_bandwidth_hz) {
         Some((f, span)) => {
             let w = f * std::f64::consts::TAU;
-            let fits = |w: f64| targets_for(spec, w).is_ok_and(|t| meets(&t));
+            let fits = |w: f64| targets_for(spec, w, tuning).is_ok_and(|t| meets(&t));
             if w > achievable || !fits(w) {
                 // The most the whole cascade allows with this rate target's outer loops as the
                 // spec sets them (or at their default ratios), in 1 % steps down.
@@ -625,9 +674,9 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
             }
             w
         }
-        None => 0.6 * achievable,
+        None => tuning.rate_fraction.clamp(0.05, 1.0) * achievable,
     };
-    let targets = targets_for(spec, rate)?;
+    let targets = targets_for(spec, rate, tuning)?;
 
     let chains: Vec<ChainReport> = kinds
         .iter()
@@ -753,12 +802,17 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
         motor_time_constant_s: tau,
         achievable_rate_bandwidth_hz: hz(achievable),
         chains,
+        tuning: *tuning,
     })
 }
 
 /// Crossover targets for a rate-loop target `rate` (rad/s): each outer loop's from the spec,
-/// checked to be at most half the loop inside it, or the default ratio.
-fn targets_for(spec: &crate::spec::ControlSpec, rate: f64) -> Result<Targets, DesignError> {
+/// checked to be at most half the loop inside it, or the tuning's ratio.
+fn targets_for(
+    spec: &crate::spec::ControlSpec,
+    rate: f64,
+    tuning: &Tuning,
+) -> Result<Targets, DesignError> {
     let hz = |w: f64| w / std::f64::consts::TAU;
     let outer = |field: &'static str,
                  given: &Option<Located<f64>>,
@@ -789,27 +843,28 @@ fn targets_for(spec: &crate::spec::ControlSpec, rate: f64) -> Result<Targets, De
         &spec.attitude_bandwidth_hz,
         rate,
         "rate",
-        SEPARATION,
+        tuning.attitude_separation,
     )?;
     let velocity = outer(
         "velocity_bandwidth_hz",
         &spec.velocity_bandwidth_hz,
         attitude,
         "attitude",
-        3.0,
+        tuning.velocity_separation,
     )?;
     let position = outer(
         "position_bandwidth_hz",
         &spec.position_bandwidth_hz,
         velocity,
         "velocity",
-        2.0,
+        tuning.position_separation,
     )?;
     Ok(Targets {
         rate,
         attitude,
         velocity,
         position,
+        integral_ratio: tuning.integral_ratio,
     })
 }
 

@@ -8,5 +8,5 @@ pub mod lqr;
 pub mod lti;
 pub mod runtime;
 
-pub use design::{Design, DesignError, design};
+pub use design::{Design, DesignError, Tuning, design, design_tuned};
 pub use runtime::{FlightController, cascade_config};

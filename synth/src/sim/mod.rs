@@ -397,17 +397,40 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     }
 }
 
-/// How a step response went.
+/// How a step response went along one world axis that the step moves.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct StepResponse {
-    /// Time from the step until the position stays within 2 % of the step size of the target,
-    /// s (`inf` if it never does).
+pub struct AxisStep {
+    /// `north`, `east` or `down`.
+    pub axis: &'static str,
+    /// The step along this axis, m (signed, NED).
+    pub step_m: f64,
+    /// Time from the step until this coordinate stays within 2 % of its own step of the
+    /// target, s (`inf` if it never does).
     pub settling_time_s: f64,
-    /// Largest travel past the target along the step direction, % of the step size.
+    /// Largest travel past the target along this axis, % of this axis's step.
     pub overshoot_pct: f64,
 }
 
-/// Settling time and overshoot of `samples` responding to a step from `from` to `to` at `at`.
+/// How a step response went: per world axis that the step moves, and the worst of them (the
+/// figures the acceptance judges, so a 10 % north overshoot is never averaged away by a
+/// well-damped vertical response).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepResponse {
+    /// Worst axis: the longest settling time, s (`inf` if an axis never settles).
+    pub settling_time_s: f64,
+    /// Worst axis: the largest overshoot, % of that axis's step.
+    pub overshoot_pct: f64,
+    /// Every axis the step moves by more than 1 % of its length, north, east, down order.
+    pub axes: Vec<AxisStep>,
+}
+
+/// World axes' names, NED.
+const AXIS_NAMES: [&str; 3] = ["north", "east", "down"];
+
+/// Settling time and overshoot of `samples` responding to a step from `from` to `to` at `at`,
+/// per world axis the step moves (by more than 1 % of its length), and the worst of them.
+/// An axis settles when its own coordinate stays within 2 % of its own step of the target;
+/// an axis the step does not move is not judged (cross-coupling shows in the position error).
 pub fn step_response(
     samples: &[Sample],
     from: &Vector3<f64>,
@@ -416,28 +439,39 @@ pub fn step_response(
 ) -> StepResponse {
     let step = to - from;
     let size = step.norm();
-    if size == 0.0 {
-        return StepResponse {
-            settling_time_s: 0.0,
-            overshoot_pct: 0.0,
-        };
-    }
     let after: Vec<&Sample> = samples.iter().filter(|s| s.t >= at - 1e-12).collect();
+    let axes: Vec<AxisStep> = (0..3)
+        .filter(|&k| size > 0.0 && step[k].abs() > 0.01 * size)
+        .map(|k| axis_step(&after, k, from[k], to[k], at))
+        .collect();
+    StepResponse {
+        settling_time_s: axes.iter().map(|a| a.settling_time_s).fold(0.0, f64::max),
+        overshoot_pct: axes.iter().map(|a| a.overshoot_pct).fold(0.0, f64::max),
+        axes,
+    }
+}
+
+/// One axis's settling and overshoot; `after` holds the samples from the step on.
+fn axis_step(after: &[&Sample], k: usize, from: f64, to: f64, at: f64) -> AxisStep {
+    let step = to - from;
     let last_outside = after
         .iter()
         .rev()
-        .find(|s| (s.position - to).norm() > 0.02 * size)
+        .find(|s| (s.position[k] - to).abs() > 0.02 * step.abs())
         .map(|s| s.t);
     let settling_time_s = match (last_outside, after.last()) {
         (None, _) => 0.0,
         (Some(t), Some(end)) if t < end.t => t - at,
         _ => f64::INFINITY,
     };
+    // Travel as a fraction of the step, signed so that past the target is above 1.
     let travel = after
         .iter()
-        .map(|s| (s.position - from).dot(&step) / (size * size))
+        .map(|s| (s.position[k] - from) / step)
         .fold(f64::NEG_INFINITY, f64::max);
-    StepResponse {
+    AxisStep {
+        axis: AXIS_NAMES[k],
+        step_m: step,
         settling_time_s,
         overshoot_pct: ((travel - 1.0) * 100.0).max(0.0),
     }

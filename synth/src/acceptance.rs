@@ -1,0 +1,365 @@
+//! Design to the acceptance criteria: after the analytic design, fly the acceptance scenarios
+//! (the same [`crate::verify`] checks a generated crate's tests assert, on the nonlinear model)
+//! and, when one fails, search the free choices of the design ([`Tuning`]) for one that passes
+//! every check with the margins held; or say which criterion no tuning meets, by how much, and
+//! which spec fields limit it.
+//!
+//! The search is deterministic and bounded: for each loop structure of [`STRUCTURES`] in order,
+//! the designs along a damping path ([`DAMPING`]) are made analytically (one whose loops miss
+//! the margins is skipped without flying), fly the step side by side (the cheapest check, and
+//! the one the damping trades against disturbance rejection), and the least damped that passes
+//! flies the whole acceptance. At most `STRUCTURES.len() * DAMPING.len()` designs and steps and
+//! [`MAX_FULL_EVALUATIONS`] whole acceptances, whatever the airframe.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::control::{Design, DesignError, Tuning, design_tuned};
+use crate::model::Model;
+use crate::sim::Scenario;
+use crate::spec::Airframe;
+use crate::verify::{Check, Criterion, Thresholds, controllable_failures, criteria};
+
+/// Most whole acceptances one search flies (at most one per loop structure).
+pub const MAX_FULL_EVALUATIONS: usize = STRUCTURES.len();
+
+/// Loop structures the search tries, in order: `(rate_fraction, attitude_separation,
+/// velocity_separation)`. The default first; then a slower rate loop with the outer loops
+/// closer (for airframes whose outer loops are too slow), a faster rate loop with the attitude
+/// loop further out (for slow motors whose velocity loop misses its margins), and the
+/// combinations between, from the grid study in docs/control.md.
+pub const STRUCTURES: [(f64, f64, f64); 7] = [
+    (0.6, 4.0, 3.0),
+    (0.45, 4.0, 2.5),
+    (0.75, 5.0, 2.5),
+    (0.6, 5.0, 3.0),
+    (0.45, 4.0, 4.0),
+    (0.75, 4.0, 3.0),
+    (0.45, 3.0, 3.0),
+];
+
+/// Damping steps along each structure's path, in (0..=1): the position loop moves from 2 to 3
+/// times below the velocity loop and the velocity integral's corner from 4 to 16 times below
+/// its crossover. The least damping that passes the step is kept: more damping slows the
+/// rejection of disturbances that the helices and turbulence judge.
+pub const DAMPING: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
+
+/// The tuning of `structure` at damping `d`.
+pub fn tuning_at(structure: (f64, f64, f64), d: f64) -> Tuning {
+    Tuning {
+        rate_fraction: structure.0,
+        attitude_separation: structure.1,
+        velocity_separation: structure.2,
+        position_separation: 2.0 + d,
+        integral_ratio: 4.0 * 4f64.powf(d),
+    }
+}
+
+/// The acceptance verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Every criterion passes (at its relaxed value where the user relaxed it).
+    Pass,
+    /// No tuning passes every criterion: `generate` refuses.
+    Refused,
+}
+
+/// What the acceptance search found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Acceptance {
+    /// Pass or refused.
+    pub verdict: Verdict,
+    /// Every criterion of the chosen design, its figure and its limit (nominal model).
+    pub criteria: Vec<Criterion>,
+    /// With a refusal: the criterion, the figure reached and the spec fields that limit it.
+    pub cause: Option<String>,
+    /// The tuning of the chosen design.
+    pub tuning: Tuning,
+    /// Tunings whose design was computed.
+    pub designs_tried: usize,
+    /// Steps flown.
+    pub steps_flown: usize,
+    /// Whole acceptances flown.
+    pub full_evaluations: usize,
+    /// Criteria the user relaxed, with the value they are judged at.
+    pub relaxed: Vec<(String, f64)>,
+}
+
+/// The acceptance checks of `airframe`: the step, the two helices, turbulence and every
+/// controllable rotor failure.
+pub fn checks(airframe: &Airframe) -> Vec<Check> {
+    let mut out = vec![
+        Check::Hover,
+        Check::Step,
+        Check::Helix,
+        Check::OctagonalHelix,
+        Check::Turbulence,
+    ];
+    out.extend(
+        controllable_failures(airframe)
+            .into_iter()
+            .map(Check::RotorFailure),
+    );
+    out
+}
+
+/// Flies `checks` with `design` (in parallel) and judges them by `thresholds`.
+pub fn evaluate(
+    airframe: &Airframe,
+    design: &Design,
+    checks: &[Check],
+    thresholds: &Thresholds,
+) -> Vec<Criterion> {
+    let model = Model::from_airframe(airframe);
+    let judged: Vec<Vec<Criterion>> = checks
+        .par_iter()
+        .map(|&c| {
+            let Some(scenario) = scenario_of(airframe, c) else {
+                return vec![unflyable(c)];
+            };
+            match crate::verify::fly(&model, airframe, design, &scenario) {
+                Some(run) => criteria(c, &scenario, &run, thresholds),
+                None => vec![unflyable(c)],
+            }
+        })
+        .collect();
+    judged.into_iter().flatten().collect()
+}
+
+fn scenario_of(airframe: &Airframe, check: Check) -> Option<Scenario> {
+    let n = airframe.rotor_count();
+    match check {
+        Check::Hover => Scenario::standard("hover", n),
+        Check::Step => Scenario::standard("step", n),
+        Check::Helix => Scenario::standard("helix", n),
+        Check::OctagonalHelix => Scenario::standard("octagonal_helix", n),
+        Check::Turbulence => Scenario::standard("turbulence", n),
+        Check::RotorFailure(k) => Scenario::standard(&format!("rotor_failure_{k}"), n),
+        Check::MonteCarlo(seed) => Some(Scenario::monte_carlo(seed)),
+    }
+}
+
+/// A check that could not be flown (no runtime controller for this rotor count): failed.
+fn unflyable(check: Check) -> Criterion {
+    Criterion {
+        name: format!("{check:?}_flown").to_lowercase(),
+        threshold: "envelope",
+        figure: 1.0,
+        limit: 0.0,
+        passed: false,
+    }
+}
+
+/// Total shortfall of `criteria` (0 when all pass): how a refused search picks the design it
+/// reports.
+fn score(criteria: &[Criterion]) -> (usize, f64) {
+    let failed = criteria.iter().filter(|c| !c.passed).count();
+    (failed, criteria.iter().map(Criterion::shortfall).sum())
+}
+
+/// Designs the controller of `airframe` to its acceptance criteria at `thresholds`. For each
+/// loop structure of [`STRUCTURES`] in order, the designs along its [`DAMPING`] path that keep
+/// the margins fly the step (side by side); the least damped that passes flies the whole
+/// acceptance, and the first to pass everything is the design. When none does, the design that
+/// came closest is returned with a refusal naming why. An error only when no tuning gives a
+/// design with the margins at all (the default tuning's own error is returned then).
+pub fn design_accepted(
+    airframe: &Airframe,
+    thresholds: &Thresholds,
+) -> Result<(Design, Acceptance), DesignError> {
+    let checks = checks(airframe);
+    let mut first_error = None;
+    let mut designs_tried = 0;
+    let mut steps_flown = 0;
+    let mut full_evaluations = 0;
+    // The closest design so far, with whether its whole acceptance was flown.
+    let mut best: Option<(Design, Vec<Criterion>, bool)> = None;
+    // The tuning shapes the cascade; an LQR design's loops do not depend on it (its cascade
+    // gains serve only the fallback), so only the default is tried.
+    let lqr = airframe.control.synthesis == crate::spec::Synthesis::Lqr;
+    let structures = if lqr { &STRUCTURES[..1] } else { &STRUCTURES[..] };
+    let damping = if lqr { &DAMPING[..1] } else { &DAMPING[..] };
+    let finish = |design: Design, criteria, verdict, cause, counts: (usize, usize, usize)| {
+        let acceptance = Acceptance {
+            verdict,
+            criteria,
+            cause,
+            tuning: design.tuning,
+            designs_tried: counts.0,
+            steps_flown: counts.1,
+            full_evaluations: counts.2,
+            relaxed: relaxed(thresholds),
+        };
+        (design, acceptance)
+    };
+    for &structure in structures {
+        // The least damped alone first: most airframes pass there, and the rest of the path
+        // is designed and flown (side by side) only when it does not.
+        let fly_path = |ds: &[f64]| -> Vec<(Result<Design, DesignError>, Option<Vec<Criterion>>)> {
+            ds.par_iter()
+                .map(|&d| {
+                    let design = design_tuned(airframe, &tuning_at(structure, d));
+                    let step = match &design {
+                        Ok(x) if x.first_non_finite().is_none() => {
+                            Some(evaluate(airframe, x, &[Check::Step], thresholds))
+                        }
+                        _ => None,
+                    };
+                    (design, step)
+                })
+                .collect()
+        };
+        let mut flown = fly_path(&damping[..1]);
+        let first_passes = flown
+            .first()
+            .and_then(|(_, s)| s.as_ref())
+            .is_some_and(|s| s.iter().all(|c| c.passed));
+        if !first_passes {
+            flown.extend(fly_path(&damping[1..]));
+        }
+        let mut path = Vec::new();
+        let mut steps = Vec::new();
+        for (design, step) in flown {
+            designs_tried += 1;
+            match (design, step) {
+                (Ok(d), Some(s)) => {
+                    steps_flown += 1;
+                    path.push(d);
+                    steps.push(s);
+                }
+                (Ok(_), None) => {}
+                (Err(e), _) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        let mut passing = None;
+        for (design, step) in path.into_iter().zip(steps) {
+            if passing.is_none() && step.iter().all(|c| c.passed) {
+                passing = Some(design);
+            } else {
+                keep_best(&mut best, design, step, false);
+            }
+        }
+        let Some(design) = passing else { continue };
+        full_evaluations += 1;
+        let judged = evaluate(airframe, &design, &checks, thresholds);
+        if judged.iter().all(|c| c.passed) {
+            let counts = (designs_tried, steps_flown, full_evaluations);
+            return Ok(finish(design, judged, Verdict::Pass, None, counts));
+        }
+        keep_best(&mut best, design, judged, true);
+    }
+    let Some((design, mut judged, whole)) = best else {
+        return Err(first_error.unwrap_or(DesignError::NoMargin {
+            loop_name: "every".into(),
+            phase_margin_deg: f64::NAN,
+            gain_margin_db: f64::NAN,
+            rate_hz: airframe
+                .control
+                .rate_hz
+                .as_ref()
+                .map_or(crate::control::design::DEFAULT_RATE_HZ, |r| r.value),
+        }));
+    };
+    // The closest design's whole acceptance, so the refusal names every criterion.
+    if !whole {
+        full_evaluations += 1;
+        judged = evaluate(airframe, &design, &checks, thresholds);
+    }
+    let counts = (designs_tried, steps_flown, full_evaluations);
+    if judged.iter().all(|c| c.passed) {
+        return Ok(finish(design, judged, Verdict::Pass, None, counts));
+    }
+    let cause = Some(refusal_cause(airframe, &design, &judged));
+    Ok(finish(design, judged, Verdict::Refused, cause, counts))
+}
+
+/// Keeps the closer of `best` and `d`: a design whose whole acceptance was flown beats one
+/// judged on its step alone (whose other checks are unknown); then fewer failures, then the
+/// smaller total shortfall.
+fn keep_best(
+    best: &mut Option<(Design, Vec<Criterion>, bool)>,
+    d: Design,
+    judged: Vec<Criterion>,
+    whole: bool,
+) {
+    let better = match best {
+        None => true,
+        Some((_, b, b_whole)) => {
+            let (nf, ns) = score(&judged);
+            let (bf, bs) = score(b);
+            (whole, std::cmp::Reverse(nf)) > (*b_whole, std::cmp::Reverse(bf))
+                || (whole == *b_whole && nf == bf && ns < bs)
+        }
+    };
+    if better {
+        *best = Some((d, judged, whole));
+    }
+}
+
+/// The thresholds that differ from the defaults, by name.
+fn relaxed(thresholds: &Thresholds) -> Vec<(String, f64)> {
+    thresholds
+        .named()
+        .into_iter()
+        .zip(Thresholds::DEFAULT.named())
+        .filter(|((_, v), (_, d))| v != d)
+        .map(|((n, v), _)| (n.to_string(), v))
+        .collect()
+}
+
+/// Names the worst failing criterion, its figure and limit, and what limits it on this airframe
+/// with the spec fields that would change it.
+fn refusal_cause(airframe: &Airframe, design: &Design, judged: &[Criterion]) -> String {
+    let Some(worst) = judged
+        .iter()
+        .filter(|c| !c.passed)
+        .max_by(|a, b| a.shortfall().total_cmp(&b.shortfall()))
+    else {
+        return "every criterion passes".into();
+    };
+    let limiting = limiting_fields(airframe, design, worst);
+    let failed: Vec<&str> = judged
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| c.name.as_str())
+        .collect();
+    let reached = if worst.threshold == "envelope" {
+        "the flight left its envelope".to_string()
+    } else {
+        format!("reached {:.4} against a limit of {}", worst.figure, worst.limit)
+    };
+    format!(
+        "no tuning of the design meets `{}`: the best {reached} (failing: {}); {limiting}",
+        worst.name,
+        failed.join(", ")
+    )
+}
+
+/// What physically limits `worst` on this airframe, with the spec fields that change it.
+fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> String {
+    let weight = airframe.body.weight();
+    let t_w = design.limits.max_thrust_n / 0.9 / weight.max(f64::MIN_POSITIVE);
+    let tau_ms = design.motor_time_constant_s * 1e3;
+    let name = worst.name.as_str();
+    if name.starts_with("rotor_failure") {
+        return format!(
+            "with a rotor stopped the rest must hold the weight and the yaw torque: thrust-to-weight {t_w:.2}, yaw authority {:.3} N m (fields: rotor_defaults.omega_max, rotor_defaults.ct, rotor_defaults.cm, layout.count)",
+            design.limits.max_torque_nm[2]
+        );
+    }
+    if name.starts_with("turbulence") || name.contains("helix") {
+        return format!(
+            "disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2}) (fields: rotor_defaults.time_constant, control.rate_hz, rotor_defaults.omega_max, body.mass)",
+            design.rate_hz, design.achievable_rate_bandwidth_hz
+        );
+    }
+    format!(
+        "the step is shaped by the largest rate crossover the motors' {tau_ms:.0} ms time constant and the {} Hz loop allow ({:.2} Hz), the tilt limit {:.1} deg and the thrust-to-weight {t_w:.2} (fields: rotor_defaults.time_constant, control.rate_hz, control.max_tilt, rotor_defaults.omega_max, body.mass)",
+        design.rate_hz,
+        design.achievable_rate_bandwidth_hz,
+        design.limits.max_tilt_rad.to_degrees()
+    )
+}
