@@ -18,15 +18,126 @@ pub struct CheckJson<'a> {
     pub analysis: &'a Analysis,
     /// The synthesised controller: gains, limits, per-loop bandwidths and margins, poles.
     pub control: &'a synth::control::Design,
+    /// The acceptance search: verdict, every criterion with its figure and limit, the cause
+    /// of a refusal.
+    pub acceptance: Option<AcceptanceJson<'a>>,
     /// Warnings about the spec (the check passed despite them).
     pub warnings: Vec<DiagnosticJson>,
+    /// Errors found after the design (a refused acceptance, located at the field that limits
+    /// it); empty when the check passed.
+    pub errors: Vec<DiagnosticJson>,
+}
+
+/// The `"acceptance"` object.
+#[derive(Debug, Serialize)]
+pub struct AcceptanceJson<'a> {
+    /// `pass` or `refused`.
+    pub verdict: synth::acceptance::Verdict,
+    /// Every criterion of the chosen design, nominal model.
+    pub criteria: Vec<CriterionJson<'a>>,
+    /// With a refusal: the criterion, the figure reached and the spec fields that limit it.
+    pub cause: Option<&'a str>,
+    /// The design's free choices the search chose.
+    pub tuning: &'a synth::control::Tuning,
+    /// Criteria relaxed with `--accept`, with the value they were judged at.
+    pub relaxed: &'a [(String, f64)],
+    /// Designs made, steps and whole acceptances flown.
+    pub designs_tried: usize,
+    /// Steps flown by the search.
+    pub steps_flown: usize,
+    /// Whole acceptances flown by the search.
+    pub full_evaluations: usize,
+    /// The criteria under the Monte Carlo campaign's model spreads (mass, inertia, `ct`, `cm`
+    /// each off by up to 20 %): per criterion the worst figure over the draws.
+    pub under_spreads: SpreadsJson<'a>,
+}
+
+/// The `"under_spreads"` object.
+#[derive(Debug, Serialize)]
+pub struct SpreadsJson<'a> {
+    /// Draws flown per check.
+    pub draws: u64,
+    /// Spread of mass, inertia, `ct` and `cm`, each (fraction).
+    pub spread: f64,
+    /// Hover, step, helices and turbulence: the worst figure over the draws.
+    pub criteria: Vec<CriterionJson<'a>>,
+}
+
+/// One criterion.
+#[derive(Debug, Serialize)]
+pub struct CriterionJson<'a> {
+    /// What was judged, e.g. `step_overshoot_pct`.
+    pub name: &'a str,
+    /// The threshold that sets the limit (`envelope` for the flight envelope).
+    pub threshold: &'a str,
+    /// What the flight reached (the text `"inf"` for a step that never settles).
+    #[serde(serialize_with = "finite_or_text")]
+    pub figure: f64,
+    /// The limit.
+    pub limit: f64,
+    /// Within the limit.
+    pub passed: bool,
+}
+
+fn finite_or_text<S: serde::Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+    if x.is_finite() {
+        s.serialize_f64(*x)
+    } else if x.is_nan() {
+        s.serialize_str("nan")
+    } else if *x > 0.0 {
+        s.serialize_str("inf")
+    } else {
+        s.serialize_str("-inf")
+    }
+}
+
+fn criteria_json(criteria: &[synth::verify::Criterion]) -> Vec<CriterionJson<'_>> {
+    criteria
+        .iter()
+        .map(|c| CriterionJson {
+            name: &c.name,
+            threshold: c.threshold,
+            figure: c.figure,
+            limit: c.limit,
+            passed: c.passed,
+        })
+        .collect()
+}
+
+fn acceptance_json(a: &synth::acceptance::Acceptance) -> AcceptanceJson<'_> {
+    AcceptanceJson {
+        verdict: a.verdict,
+        criteria: criteria_json(&a.criteria),
+        under_spreads: SpreadsJson {
+            draws: synth::acceptance::SPREAD_DRAWS,
+            spread: synth::acceptance::SPREADS.mass,
+            criteria: criteria_json(&a.under_spreads),
+        },
+        cause: a.cause.as_deref(),
+        tuning: &a.tuning,
+        relaxed: &a.relaxed,
+        designs_tried: a.designs_tried,
+        steps_flown: a.steps_flown,
+        full_evaluations: a.full_evaluations,
+    }
 }
 
 /// Builds the `--json` document.
-pub fn json(spec: &LoadedSpec, analysis: &Analysis, control: &synth::control::Design) -> String {
+pub fn json(
+    spec: &LoadedSpec,
+    analysis: &Analysis,
+    control: &synth::control::Design,
+    acceptance: Option<&synth::acceptance::Acceptance>,
+    errors: &[synth::spec::Diagnostic],
+) -> String {
     let doc = CheckJson {
         analysis,
         control,
+        acceptance: acceptance.map(acceptance_json),
+        errors: errors
+            .iter()
+            .map(|d| to_json(&spec.path, &spec.text, d))
+            .collect(),
         warnings: spec
             .warnings
             .iter()
@@ -80,7 +191,12 @@ fn range(r: [f64; 2]) -> String {
 }
 
 /// The readable report.
-pub fn text(spec: &LoadedSpec, analysis: &Analysis, control: &synth::control::Design) -> String {
+pub fn text(
+    spec: &LoadedSpec,
+    analysis: &Analysis,
+    control: &synth::control::Design,
+    acceptance: Option<&synth::acceptance::Acceptance>,
+) -> String {
     let a = &spec.airframe;
     let h = &analysis.hover;
     let mut out = String::new();
@@ -233,9 +349,93 @@ pub fn text(spec: &LoadedSpec, analysis: &Analysis, control: &synth::control::De
         );
     }
     out.push_str(&crate::control_report::text(control));
+    if let Some(a) = acceptance {
+        out.push_str(&acceptance_text(a));
+    }
     out
 }
 
 fn display(path: &Path) -> String {
     path.display().to_string()
+}
+
+/// The acceptance section of the readable report.
+fn acceptance_text(a: &synth::acceptance::Acceptance) -> String {
+    let mut out = String::new();
+    let w = &mut out;
+    let verdict = match a.verdict {
+        synth::acceptance::Verdict::Pass => "pass",
+        synth::acceptance::Verdict::Refused => "REFUSED",
+    };
+    let t = &a.tuning;
+    let _ = writeln!(
+        w,
+        "\nAcceptance (the scenarios a generated crate's tests fly, nominal model): {verdict}"
+    );
+    let _ = writeln!(
+        w,
+        "  tuning: rate crossover {:.2} of the largest, separations {:.2} / {:.2} / {:.2}, velocity integral corner {:.2} below; {} designs, {} steps, {} whole acceptances flown",
+        t.rate_fraction,
+        t.attitude_separation,
+        t.velocity_separation,
+        t.position_separation,
+        t.integral_ratio,
+        a.designs_tried,
+        a.steps_flown,
+        a.full_evaluations
+    );
+    for (name, value) in &a.relaxed {
+        let _ = writeln!(w, "  relaxed with --accept: {name} judged at {value}");
+    }
+    let _ = writeln!(
+        w,
+        "  {:<36} {:>12} {:>10}  {:<7} {:>16}",
+        "criterion",
+        "figure",
+        "limit",
+        "verdict",
+        format!("+-{:.0} % model", 100.0 * synth::acceptance::SPREADS.mass)
+    );
+    let shown = |c: &synth::verify::Criterion| {
+        if c.threshold == "envelope" {
+            if c.passed { "kept" } else { "left" }.to_string()
+        } else {
+            format!("{:.4}", c.figure)
+        }
+    };
+    for c in &a.criteria {
+        let limit = if c.threshold == "envelope" {
+            "-".to_string()
+        } else {
+            format!("{}", c.limit)
+        };
+        let spread = a
+            .under_spreads
+            .iter()
+            .find(|s| s.name == c.name)
+            .map_or("-".to_string(), |s| {
+                format!("{}{}", shown(s), if s.passed { "" } else { " FAIL" })
+            });
+        let _ = writeln!(
+            w,
+            "  {:<36} {:>12} {:>10}  {:<7} {:>16}",
+            c.name,
+            shown(c),
+            limit,
+            if c.passed { "pass" } else { "FAIL" },
+            spread
+        );
+    }
+    if !a.under_spreads.is_empty() {
+        let _ = writeln!(
+            w,
+            "  (last column: the worst of {} draws of the model with mass, inertia, ct and cm each off by up to {:.0} %, as the Monte Carlo campaign draws them; not judged)",
+            synth::acceptance::SPREAD_DRAWS,
+            100.0 * synth::acceptance::SPREADS.mass
+        );
+    }
+    if let Some(cause) = &a.cause {
+        let _ = writeln!(w, "  refused: {cause}");
+    }
+    out
 }

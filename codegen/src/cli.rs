@@ -58,6 +58,10 @@ pub enum Command {
         /// Print the analysis as JSON on stdout instead of the readable report.
         #[arg(long)]
         json: bool,
+        /// Relax a named acceptance criterion (e.g. `step_settling_s=4`; without a value, to
+        /// what the closest design reaches plus a quarter). Repeatable.
+        #[arg(long, value_name = "CRITERION[=VALUE]")]
+        accept: Vec<String>,
     },
     /// Linearise the flight dynamics about hover (or trimmed flight at `--velocity`) and print
     /// the continuous and zero-order-hold discrete error-state models.
@@ -144,13 +148,19 @@ pub enum Command {
         /// Write nothing; exit 1 when a generated file differs from what the spec gives.
         #[arg(long)]
         check: bool,
+        /// Relax a named acceptance criterion the design cannot meet (e.g.
+        /// `step_settling_s=4`; without a value, to what the closest design reaches plus a
+        /// quarter); the crate's README states it and its tests assert it. Repeatable.
+        #[arg(long, value_name = "CRITERION[=VALUE]")]
+        accept: Vec<String>,
     },
     /// Fly the Monte Carlo campaign (model error up to 20 %, wind, gust, sensor errors) with
     /// the airframe's controller; exit 1 naming the seeds of any run that leaves the envelope.
     #[command(after_help = EXIT_CODES)]
     Verify {
-        /// The airframe spec (TOML).
-        spec: PathBuf,
+        /// The airframe spec (TOML); not with --merge.
+        #[arg(required_unless_present = "merge")]
+        spec: Option<PathBuf>,
         /// Number of runs.
         #[arg(long, default_value_t = 1000)]
         runs: u64,
@@ -170,6 +180,13 @@ pub enum Command {
         /// With --estimated: the position source (default: `[sensors] position_source`).
         #[arg(long, value_enum, requires = "estimated")]
         position_source: Option<PositionSourceArg>,
+        /// Fly only the K-th of N disjoint, contiguous parts of the campaign's seeds (`K/N`);
+        /// with --json, print a shard file for --merge.
+        #[arg(long, value_name = "K/N", conflicts_with = "merge")]
+        shard: Option<String>,
+        /// Combine the shard files of one campaign into the summary one run gives.
+        #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with_all = ["spec", "estimated"])]
+        merge: Vec<PathBuf>,
     },
     /// Write the verification report: a self-contained HTML page with the airframe, its
     /// torque authority per failure, the loops' margins and Bode plots, every standard
@@ -260,7 +277,7 @@ where
         }
     };
     match cli.command {
-        Command::Check { spec, json } => check(&spec, json),
+        Command::Check { spec, json, accept } => check(&spec, json, &accept),
         Command::Linearize {
             spec,
             dt,
@@ -296,7 +313,14 @@ where
             all,
             out,
             check,
-        } => crate::generate_cmd::run(spec.as_deref(), all.as_deref(), out.as_deref(), check),
+            accept,
+        } => crate::generate_cmd::run(
+            spec.as_deref(),
+            all.as_deref(),
+            out.as_deref(),
+            check,
+            &accept,
+        ),
         Command::Report { spec, out, runs } => crate::report::run(&spec, out.as_deref(), runs),
         Command::Verify {
             spec,
@@ -306,14 +330,24 @@ where
             json,
             estimated,
             position_source,
-        } => crate::verify_cmd::run(
-            &spec,
-            runs,
-            jobs,
-            seed,
-            json,
-            estimated.then(|| position_source.map(PositionSourceArg::kind)),
-        ),
+            shard,
+            merge,
+        } => match spec {
+            _ if !merge.is_empty() => crate::verify_cmd::merge(&merge, json),
+            Some(spec) => crate::verify_cmd::run(
+                &spec,
+                runs,
+                jobs,
+                seed,
+                json,
+                estimated.then(|| position_source.map(PositionSourceArg::kind)),
+                shard.as_deref(),
+            ),
+            None => {
+                eprintln!("error: expected a SPEC or --merge FILE...");
+                ExitCode::from(EXIT_USER_ERROR)
+            }
+        },
         Command::Import {
             from:
                 ImportFrom::Px4 {
@@ -372,7 +406,7 @@ fn simulate(
     estimated: Estimated,
 ) -> ExitCode {
     use crate::simulate_report::{SimulateError, run};
-    let spec = match synth::load_designed(path) {
+    let spec = match crate::accept_arg::load_for_flight(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };
@@ -497,10 +531,21 @@ fn spec_error(err: &SpecError, json: bool) -> ExitCode {
     ExitCode::from(EXIT_USER_ERROR)
 }
 
-fn check(path: &std::path::Path, json: bool) -> ExitCode {
-    let spec = match synth::load_designed(path) {
+fn check(path: &std::path::Path, json: bool, accept: &[String]) -> ExitCode {
+    let relaxations = match crate::accept_arg::parse(accept) {
+        Ok(r) => r,
+        Err(m) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    let spec = match crate::accept_arg::load(path, &relaxations) {
         Ok(spec) => spec,
-        Err(err) => return spec_error(&err, json),
+        Err(crate::accept_arg::AcceptError::Spec(err)) => return spec_error(&err, json),
+        Err(crate::accept_arg::AcceptError::Usage(m)) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
     };
     if !spec.warnings.is_empty() {
         eprint!(
@@ -515,16 +560,35 @@ fn check(path: &std::path::Path, json: bool) -> ExitCode {
             return ExitCode::from(EXIT_INTERNAL);
         }
     };
+    // The prediction under the Monte Carlo campaign's model spreads, for the design chosen.
+    let mut spec = spec;
+    if let Some(mut a) = spec.acceptance.take() {
+        a.under_spreads =
+            synth::acceptance::under_spreads(&spec.airframe, &spec.design, &a.thresholds);
+        spec.acceptance = Some(a);
+    }
     let control = &spec.design;
+    let acceptance = spec.acceptance.as_ref();
+    let refusal = synth::pipeline::refusal(&spec);
     let report = if json {
-        check_report::json(&spec, &analysis, control)
+        check_report::json(&spec, &analysis, control, acceptance, refusal.as_slice())
     } else {
-        check_report::text(&spec, &analysis, control)
+        check_report::text(&spec, &analysis, control, acceptance)
     };
-    if print_stdout(&report) {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(EXIT_INTERNAL)
+    if !print_stdout(&report) {
+        return ExitCode::from(EXIT_INTERNAL);
+    }
+    // A design that cannot meet its acceptance is the airframe's problem, said with its cause:
+    // exit 2, as `generate` would refuse it.
+    match refusal {
+        Some(d) => {
+            eprint!(
+                "{}",
+                diagnostics::render(&spec.path, &spec.text, std::slice::from_ref(&d))
+            );
+            ExitCode::from(EXIT_USER_ERROR)
+        }
+        None => ExitCode::SUCCESS,
     }
 }
 

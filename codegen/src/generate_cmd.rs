@@ -144,15 +144,30 @@ struct Planned {
     krate: GeneratedCrate,
 }
 
-fn plan(spec: &Path, out: Option<&Path>) -> Result<Planned, (u8, String)> {
-    let loaded = synth::load_designed(spec).map_err(|e| {
-        (
+fn plan(
+    spec: &Path,
+    out: Option<&Path>,
+    relaxations: &[crate::accept_arg::Relaxation],
+) -> Result<Planned, (u8, String)> {
+    let loaded = crate::accept_arg::load(spec, relaxations).map_err(|e| match e {
+        crate::accept_arg::AcceptError::Spec(e) => (
             EXIT_USER_ERROR,
             crate::diagnostics::render_spec_error(&e)
                 .trim_end()
                 .to_string(),
-        )
+        ),
+        crate::accept_arg::AcceptError::Usage(m) => (EXIT_USER_ERROR, format!("error: {m}")),
     })?;
+    if let Some(d) = synth::pipeline::refusal(&loaded) {
+        return Err((
+            EXIT_USER_ERROR,
+            format!(
+                "{}error: {}: no crate for an airframe whose acceptance is refused; nothing was written (relax a criterion with --accept NAME[=VALUE], which the crate's README and tests then state)",
+                crate::diagnostics::render(&loaded.path, &loaded.text, std::slice::from_ref(&d)),
+                spec.display()
+            ),
+        ));
+    }
     let out = out
         .map(Path::to_path_buf)
         .unwrap_or_else(|| Path::new("generated").join(&loaded.airframe.name));
@@ -206,7 +221,20 @@ fn plan(spec: &Path, out: Option<&Path>) -> Result<Planned, (u8, String)> {
 }
 
 /// Runs `rotorgen generate`.
-pub fn run(spec: Option<&Path>, all: Option<&Path>, out: Option<&Path>, check: bool) -> ExitCode {
+pub fn run(
+    spec: Option<&Path>,
+    all: Option<&Path>,
+    out: Option<&Path>,
+    check: bool,
+    accept: &[String],
+) -> ExitCode {
+    let relaxations = match crate::accept_arg::parse(accept) {
+        Ok(r) => r,
+        Err(m) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
     let list = match specs(spec, all) {
         Ok(l) => l,
         Err(m) => {
@@ -222,8 +250,14 @@ pub fn run(spec: Option<&Path>, all: Option<&Path>, out: Option<&Path>, check: b
     // leaves every crate as it was.
     let mut planned = Vec::new();
     let mut worst = 0u8;
-    for s in &list {
-        match plan(s, out) {
+    // Each spec's acceptance search flies its scenarios; specs are planned side by side.
+    use rayon::prelude::*;
+    let plans: Vec<Result<Planned, (u8, String)>> = list
+        .par_iter()
+        .map(|s| plan(s, out, &relaxations))
+        .collect();
+    for p in plans {
+        match p {
             Ok(p) => planned.push(p),
             Err((code, m)) => {
                 eprintln!("{m}");

@@ -2,6 +2,7 @@
 //!
 //! The maths lives in `synth`; this crate turns its results into text, JSON and (later) code.
 
+pub mod accept_arg;
 pub mod allocate_report;
 pub mod check_report;
 pub mod cli;
@@ -16,3 +17,4 @@ pub mod px4_cmd;
 pub mod report;
 pub mod simulate_report;
 pub mod verify_cmd;
+pub mod verify_shard;

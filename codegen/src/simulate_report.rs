@@ -32,15 +32,19 @@ pub struct SimulateJson {
     /// (check's verdict `hover_without_yaw`): yaw error and yaw rate are left out of the
     /// envelope, and the vehicle is expected to spin.
     pub yaw_given_up: bool,
-    /// Step scenarios only: settling time to 2 %, s (the text `"inf"` when it never settles).
+    /// Step scenarios only: settling time to 2 % of its own step, worst axis, s (the text
+    /// `"inf"` when it never settles).
     #[serde(
         skip_serializing_if = "Option::is_none",
         serialize_with = "infinity_as_text"
     )]
     pub settling_time_s: Option<f64>,
-    /// Step scenarios only: overshoot, % of the step.
+    /// Step scenarios only: overshoot, % of the step, worst axis.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub overshoot_pct: Option<f64>,
+    /// Step scenarios only: settling and overshoot of every world axis the step moves.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_axes: Option<Vec<StepAxisJson>>,
     /// With `--estimated`: how the estimator did (the tracking figures above stay of the
     /// true position).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -59,6 +63,20 @@ pub struct EstimationJson {
 
 /// JSON has no infinity and `null` would read as a missing number: a step that never settles
 /// says `"inf"`.
+/// One world axis of a step response.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepAxisJson {
+    /// `north`, `east` or `down`.
+    pub axis: &'static str,
+    /// The step along this axis, m (NED).
+    pub step_m: f64,
+    /// Settling to 2 % of this axis's step, s (`"inf"` when it never settles).
+    #[serde(serialize_with = "infinity_as_text")]
+    pub settling_time_s: Option<f64>,
+    /// Largest travel past the target along this axis, % of this axis's step.
+    pub overshoot_pct: f64,
+}
+
 fn infinity_as_text<S: serde::Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
     match x {
         Some(v) if v.is_infinite() => s.serialize_str("inf"),
@@ -159,8 +177,19 @@ pub fn run(
         metrics: result.metrics.clone(),
         max_yaw_rate_rad_s: max_yaw_rate(&result),
         yaw_given_up,
-        settling_time_s: step.map(|s| s.settling_time_s),
-        overshoot_pct: step.map(|s| s.overshoot_pct),
+        settling_time_s: step.as_ref().map(|s| s.settling_time_s),
+        overshoot_pct: step.as_ref().map(|s| s.overshoot_pct),
+        step_axes: step.as_ref().map(|s| {
+            s.axes
+                .iter()
+                .map(|a| StepAxisJson {
+                    axis: a.axis,
+                    step_m: a.step_m,
+                    settling_time_s: Some(a.settling_time_s),
+                    overshoot_pct: a.overshoot_pct,
+                })
+                .collect()
+        }),
         estimation,
     };
     Ok((doc, result))
@@ -218,7 +247,20 @@ pub fn text(doc: &SimulateJson, path: &Path) -> String {
         );
     }
     if let (Some(t), Some(o)) = (doc.settling_time_s, doc.overshoot_pct) {
-        let _ = writeln!(w, "  step: settles to 2 % in {t:.3} s, overshoot {o:.2} %");
+        let _ = writeln!(
+            w,
+            "  step (worst axis): settles to 2 % in {t:.3} s, overshoot {o:.2} %"
+        );
+        for a in doc.step_axes.iter().flatten() {
+            let _ = writeln!(
+                w,
+                "    {:<5} {:+.2} m: settles in {:.3} s, overshoot {:.2} %",
+                a.axis,
+                a.step_m,
+                a.settling_time_s.unwrap_or(f64::NAN),
+                a.overshoot_pct
+            );
+        }
     }
     if doc.yaw_given_up {
         let _ = writeln!(

@@ -45,6 +45,9 @@ pub struct Summary {
     /// With `--estimated`: the estimator's figures over the runs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimation: Option<EstimationSummary>,
+    /// Every run, in seed order (kept for shard files; not printed).
+    #[serde(skip)]
+    pub all_runs: Vec<RunSummary>,
 }
 
 /// The `"estimation"` statistics of a campaign flown on estimates.
@@ -144,7 +147,8 @@ impl Progress {
     }
 }
 
-/// Runs `rotorgen verify`.
+/// Runs `rotorgen verify`: the whole campaign, or with `shard` its K-th of N parts (with
+/// `--json`, a shard file for `--merge`).
 pub fn run(
     spec_path: &Path,
     runs: u64,
@@ -152,6 +156,7 @@ pub fn run(
     seed: u64,
     json: bool,
     estimated: crate::cli::Estimated,
+    shard: Option<&str>,
 ) -> ExitCode {
     if runs == 0 || runs > MAX_RUNS {
         eprintln!("error: --runs: found {runs}, expected 1 to {MAX_RUNS}");
@@ -159,6 +164,22 @@ pub fn run(
     }
     if seed.checked_add(runs - 1).is_none() {
         eprintln!("error: --seed: {seed} + {runs} runs overflows the seed range");
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
+    let shard = match shard.map(crate::verify_shard::Shard::parse).transpose() {
+        Ok(s) => s,
+        Err(m) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    if let Some(s) = shard
+        && s.count > runs
+    {
+        eprintln!(
+            "error: --shard: {} parts of {runs} runs would leave parts empty; expected at most {runs} parts",
+            s.count
+        );
         return ExitCode::from(EXIT_USER_ERROR);
     }
     let jobs = match jobs {
@@ -169,7 +190,7 @@ pub fn run(
         Some(j) => j,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let spec = match synth::load_designed(spec_path) {
+    let spec = match crate::accept_arg::load_for_flight(spec_path) {
         Ok(s) => s,
         Err(e) => {
             eprint!("{}", crate::diagnostics::render_spec_error(&e));
@@ -185,7 +206,14 @@ pub fn run(
     };
     let airframe = &spec.airframe;
     let design = &spec.design;
-    let progress = Progress::new(runs);
+    let (first, last) = match shard {
+        Some(s) => {
+            let (start, end) = s.range(runs);
+            (seed + start, seed + end - 1)
+        }
+        None => (seed, seed + (runs - 1)),
+    };
+    let progress = Progress::new(last - first + 1);
     let start = Instant::now();
     let tick = || progress.tick();
     let on_sensors = match estimated {
@@ -206,7 +234,7 @@ pub fn run(
             airframe,
             design,
             on_sensors.as_ref().map(|(s, c)| (s, c)),
-            seed..=seed + (runs - 1),
+            first..=last,
             &tick,
         )
     });
@@ -219,6 +247,85 @@ pub fn run(
         );
         return ExitCode::from(EXIT_INTERNAL);
     };
+    let source = on_sensors
+        .as_ref()
+        .map(|(s, _)| s.position.map_or("none", |p| p.kind.as_str()));
+    let summary = summarise(
+        &airframe.name,
+        first,
+        jobs,
+        results,
+        start.elapsed().as_secs_f64(),
+        source,
+    );
+    let text = match (json, shard) {
+        (true, Some(part)) => {
+            let file = crate::verify_shard::ShardFile {
+                airframe: summary.airframe.clone(),
+                shard: crate::verify_shard::ShardInfo {
+                    shard: part,
+                    campaign_runs: runs,
+                    campaign_seed: seed,
+                    spec_sha256: crate::generate::sha256_hex(&spec.text),
+                    position_source: source.map(str::to_string),
+                },
+                jobs,
+                elapsed_s: summary.elapsed_s,
+                results: summary.all_runs.iter().map(Into::into).collect(),
+            };
+            serde_json::to_string(&file)
+                .unwrap_or_else(|e| format!("{{\"error\": \"serialisation failed: {e}\"}}"))
+        }
+        (true, None) => serde_json::to_string_pretty(&summary)
+            .unwrap_or_else(|e| format!("{{\"error\": \"serialisation failed: {e}\"}}")),
+        (false, _) => text(&summary, &spec_path.display().to_string()),
+    };
+    finish(&summary, &text, &spec_path.display().to_string())
+}
+
+/// Runs `rotorgen verify --merge FILES`: the summary of the whole campaign the shards form.
+pub fn merge(files: &[std::path::PathBuf], json: bool) -> ExitCode {
+    let merged = match crate::verify_shard::merge(files) {
+        Ok(m) => m,
+        Err(m) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    };
+    let source: Option<&'static str> = match merged.position_source.as_deref() {
+        None => None,
+        Some("gnss") => Some("gnss"),
+        Some("mocap") => Some("mocap"),
+        Some(_) => Some("none"),
+    };
+    let summary = summarise(
+        &merged.airframe,
+        merged.seed,
+        merged.jobs,
+        merged.results,
+        merged.elapsed_s,
+        source,
+    );
+    let name = format!("{} (merged from {} shards)", merged.airframe, files.len());
+    let text = if json {
+        serde_json::to_string_pretty(&summary)
+            .unwrap_or_else(|e| format!("{{\"error\": \"serialisation failed: {e}\"}}"))
+    } else {
+        text(&summary, &name)
+    };
+    finish(&summary, &text, "SPEC")
+}
+
+/// The campaign's summary from its runs, in seed order (one function for a whole run and for
+/// merged shards, so both give the same statistics).
+fn summarise(
+    airframe: &str,
+    seed: u64,
+    jobs: usize,
+    results: Vec<RunSummary>,
+    elapsed_s: f64,
+    position_source: Option<&'static str>,
+) -> Summary {
     let failing_seeds: Vec<u64> = results
         .iter()
         .filter(|r| !r.envelope_ok)
@@ -227,8 +334,9 @@ pub fn run(
     let mut worst = results.clone();
     worst.sort_by(|a, b| b.max_position_error_m.total_cmp(&a.max_position_error_m));
     worst.truncate(5);
-    let summary = Summary {
-        airframe: airframe.name.clone(),
+    let runs = results.len() as u64;
+    Summary {
+        airframe: airframe.to_string(),
         runs,
         seed,
         jobs,
@@ -238,23 +346,19 @@ pub fn run(
             results.iter().map(|r| r.max_position_error_m).collect(),
         ),
         worst,
-        elapsed_s: start.elapsed().as_secs_f64(),
-        estimation: on_sensors.as_ref().map(|(s, _)| {
-            estimation_summary(s.position.map_or("none", |p| p.kind.as_str()), &results)
-        }),
-    };
-    let text = if json {
-        serde_json::to_string_pretty(&summary)
-            .unwrap_or_else(|e| format!("{{\"error\": \"serialisation failed: {e}\"}}"))
-    } else {
-        text(&summary, spec_path)
-    };
-    let printed = crate::cli::print_stdout(&text);
+        elapsed_s,
+        estimation: position_source.map(|s| estimation_summary(s, &results)),
+        all_runs: results,
+    }
+}
+
+/// Prints `text`, names every failing seed, and gives the exit status.
+fn finish(summary: &Summary, text: &str, spec: &str) -> ExitCode {
+    let printed = crate::cli::print_stdout(text);
     if !summary.failing_seeds.is_empty() {
         for s in &summary.failing_seeds {
             eprintln!(
-                "left the envelope: seed {s} (replay: rotorgen verify {} --seed {s} --runs 1)",
-                spec_path.display()
+                "left the envelope: seed {s} (replay: rotorgen verify {spec} --seed {s} --runs 1)"
             );
         }
         return ExitCode::from(crate::cli::EXIT_CHECK_FAILED);
@@ -266,14 +370,14 @@ pub fn run(
     }
 }
 
-fn text(s: &Summary, path: &Path) -> String {
+fn text(s: &Summary, path: &str) -> String {
     let d = &s.max_position_error_m;
     let mut out = format!(
         "{}: {} Monte Carlo runs (seeds {} to {}, {} workers, {:.1} s)\n\
          stayed in the envelope: {} of {}\n\
          max position error, m: min {:.4}, median {:.4}, 95 % {:.4}, max {:.4}\n\
          worst runs:\n",
-        path.display(),
+        path,
         s.runs,
         s.seed,
         s.seed + (s.runs - 1),

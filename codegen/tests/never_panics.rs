@@ -13,8 +13,19 @@ fn pipeline(text: &str) {
             let _ = codegen::diagnostics::render(&spec.path, &spec.text, &spec.warnings);
             let control = &spec.design;
             if let Ok(analysis) = synth::analyse(&spec.airframe) {
-                let _ = codegen::check_report::text(&spec, &analysis, control);
-                let json = codegen::check_report::json(&spec, &analysis, control);
+                let _ = codegen::check_report::text(
+                    &spec,
+                    &analysis,
+                    control,
+                    spec.acceptance.as_ref(),
+                );
+                let json = codegen::check_report::json(
+                    &spec,
+                    &analysis,
+                    control,
+                    spec.acceptance.as_ref(),
+                    &[],
+                );
                 assert!(
                     serde_json::from_str::<serde_json::Value>(&json).is_ok(),
                     "{json}"

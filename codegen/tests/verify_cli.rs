@@ -158,3 +158,108 @@ fn a_campaign_on_estimates_reports_the_estimation_statistics() {
         "{e}"
     );
 }
+
+/// Flies `--shard k/n` for every k and merges the shard files.
+fn sharded(spec: &str, extra: &[&str], parts: u64, dir: &Path) -> Output {
+    let mut files = Vec::new();
+    for k in 1..=parts {
+        let shard = format!("{k}/{parts}");
+        let mut args = vec!["verify", spec, "--shard", &shard, "--json"];
+        args.extend_from_slice(extra);
+        let o = rotorgen(&args);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let file = dir.join(format!("part{k}.json"));
+        std::fs::write(&file, &o.stdout).expect("shard written");
+        files.push(file.display().to_string());
+    }
+    let mut args = vec!["verify".to_string(), "--json".into(), "--merge".into()];
+    args.extend(files);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    rotorgen(&args)
+}
+
+#[test]
+fn shards_merged_give_the_statistics_of_one_run_bit_for_bit() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let spec = root().join("specs/quad_x.toml");
+    let spec = spec.to_str().expect("path");
+    for extra in [
+        &["--runs", "13", "--seed", "5"][..],
+        &[
+            "--runs",
+            "6",
+            "--seed",
+            "2",
+            "--estimated",
+            "--position-source",
+            "gnss",
+        ][..],
+    ] {
+        let mut args = vec!["verify", spec, "--json"];
+        args.extend_from_slice(extra);
+        let whole = json(&rotorgen(&args));
+        let merged = sharded(spec, extra, 3, dir.path());
+        assert_eq!(
+            merged.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&merged.stderr)
+        );
+        let merged = json(&merged);
+        for key in [
+            "airframe",
+            "runs",
+            "seed",
+            "passed",
+            "failing_seeds",
+            "max_position_error_m",
+            "worst",
+            "estimation",
+        ] {
+            assert_eq!(whole[key], merged[key], "{key} after merging {extra:?}");
+        }
+    }
+}
+
+#[test]
+fn merging_anything_but_one_whole_campaign_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let spec = root().join("specs/quad_x.toml");
+    let spec = spec.to_str().expect("path");
+    let part = |k: u64, runs: &str| {
+        let shard = format!("{k}/2");
+        let o = rotorgen(&["verify", spec, "--runs", runs, "--shard", &shard, "--json"]);
+        let file = dir.path().join(format!("p{k}_{runs}.json"));
+        std::fs::write(&file, &o.stdout).expect("written");
+        file.display().to_string()
+    };
+    let (one, two, other) = (part(1, "4"), part(2, "4"), part(2, "6"));
+    for (files, expected) in [
+        (vec![one.clone()], "expected all 2 parts"),
+        (vec![one.clone(), one.clone()], "both part 1 of 2"),
+        (vec![one.clone(), other.clone()], "from another campaign"),
+    ] {
+        let mut args = vec!["verify", "--merge"];
+        args.extend(files.iter().map(String::as_str));
+        let o = rotorgen(&args);
+        assert_eq!(o.status.code(), Some(2));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(stderr.contains(expected), "{stderr}");
+    }
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, "{\"airframe\": 3}").expect("written");
+    let o = rotorgen(&["verify", "--merge", bad.to_str().expect("path"), &two]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("bad.json:1:"),
+        "{:?}",
+        o
+    );
+    let o = rotorgen(&["verify", spec, "--runs", "2", "--shard", "3/3"]);
+    assert_eq!(o.status.code(), Some(2));
+}

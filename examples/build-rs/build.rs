@@ -7,7 +7,8 @@ fn main() {
     let spec_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../specs/quad_x.toml");
     println!("cargo::rerun-if-changed={}", spec_path.display());
     // A spec error is the user's: print it located and stop the build.
-    let spec = match synth::load_designed(&spec_path) {
+    // The design `rotorgen generate` emits: searched to its acceptance criteria.
+    let spec = match synth::load_accepted(&spec_path, &synth::verify::Thresholds::DEFAULT) {
         Ok(spec) => spec,
         Err(e) => panic!("{e}"),
     };

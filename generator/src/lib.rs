@@ -218,6 +218,12 @@ pub struct Facts {
     pub analysis: synth::Analysis,
     /// The design, for the README.
     pub design: synth::control::Design,
+    /// The acceptance thresholds the crate's tests assert: the defaults, or those the user
+    /// relaxed by name (`generate --accept`), which the README states.
+    pub thresholds: synth::verify::Thresholds,
+    /// What the acceptance search flew, for the README (`None` when the spec was designed at
+    /// a fixed tuning without flying).
+    pub acceptance: Option<synth::acceptance::Acceptance>,
     /// Hover throttle per rotor from the motor map.
     pub hover_throttle: Vec<f64>,
     /// The estimator's configuration, as an expression.
@@ -415,7 +421,8 @@ pub fn sensors_summary(s: &synth::spec::sensors::Sensors) -> String {
     parts.join("; ")
 }
 
-fn sha256_hex(text: &str) -> String {
+/// SHA-256 of `text`, lower-case hex (the `@generated` header's spec hash).
+pub fn sha256_hex(text: &str) -> String {
     Sha256::digest(text.as_bytes())
         .iter()
         .map(|b| format!("{b:02x}"))
@@ -569,6 +576,11 @@ pub fn facts(
         controllable_failures,
         analysis,
         design: d.clone(),
+        thresholds: spec
+            .acceptance
+            .as_ref()
+            .map_or(synth::verify::Thresholds::DEFAULT, |acc| acc.thresholds),
+        acceptance: spec.acceptance.clone(),
         hover_throttle,
         estimator,
         estimator_size: std::mem::size_of::<EstimatorSlot>().div_ceil(8) * 8,
@@ -670,7 +682,9 @@ pub fn generate(
 ///
 /// ```no_run
 /// // build.rs
-/// let spec = synth::load_designed(std::path::Path::new("quad_x.toml")).expect("spec");
+/// let path = std::path::Path::new("quad_x.toml");
+/// // The design `rotorgen generate` emits (searched to its acceptance criteria).
+/// let spec = synth::load_accepted(path, &synth::verify::Thresholds::DEFAULT).expect("spec");
 /// let source = rotorgen_generate::module_source(&spec).expect("generates");
 /// let out = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
 /// std::fs::write(out.join("quad_x.rs"), source).expect("written");

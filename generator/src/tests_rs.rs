@@ -11,6 +11,46 @@ use super::Facts;
 /// run the large campaigns.
 pub const MONTE_CARLO_RUNS: u64 = 100;
 
+/// `Tuning { .. }` with the exact values of `t`.
+fn tuning_tokens(t: &synth::control::Tuning) -> TokenStream {
+    let (r, a, v, p, i) = (
+        t.rate_fraction,
+        t.attitude_separation,
+        t.velocity_separation,
+        t.position_separation,
+        t.integral_ratio,
+    );
+    quote! {
+        synth::control::Tuning {
+            rate_fraction: #r,
+            attitude_separation: #a,
+            velocity_separation: #v,
+            position_separation: #p,
+            integral_ratio: #i,
+        }
+    }
+}
+
+/// `Thresholds::DEFAULT`, or it with the relaxed fields of `t` set.
+fn thresholds_tokens(t: &synth::verify::Thresholds) -> TokenStream {
+    let defaults = synth::verify::Thresholds::DEFAULT.named();
+    let relaxed: Vec<TokenStream> = t
+        .named()
+        .into_iter()
+        .zip(defaults)
+        .filter(|((_, v), (_, d))| v != d)
+        .map(|((name, v), _)| {
+            let field = format_ident!("{}", name);
+            quote! { #field: #v, }
+        })
+        .collect();
+    if relaxed.is_empty() {
+        quote! { Thresholds::DEFAULT }
+    } else {
+        quote! { Thresholds { #(#relaxed)* ..Thresholds::DEFAULT } }
+    }
+}
+
 /// The tokens of `tests/closed_loop.rs`.
 pub fn closed_loop(f: &Facts) -> TokenStream {
     let krate = format_ident!("{}", f.name);
@@ -41,6 +81,8 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
         }
     });
     let runs = MONTE_CARLO_RUNS;
+    let tuning = tuning_tokens(&f.design.tuning);
+    let thresholds = thresholds_tokens(&f.thresholds);
     let failure_count = f.controllable_failures.len();
     quote! {
         //! Closed-loop acceptance of this crate's `Controller`, through its public API, on the
@@ -49,7 +91,9 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
         use rotorgen_runtime::control::cascade::VehicleState;
         use rotorgen_runtime::control::position::PositionSetpoint;
         use synth::spec::sensors::PositionSourceKind;
-        use synth::verify::{ApiController, ApiEstimator, Check, check, check_estimated};
+        use synth::verify::{
+            ApiController, ApiEstimator, Check, Thresholds, check_estimated_with, check_with,
+        };
         use #krate::{
             CONFIG, CONTROL_PERIOD_S, Controller, ESTIMATOR_CONFIG, Estimator, EstimatorFor,
             EstimatorStatus, GNSS_ESTIMATOR_CONFIG, GnssSuite, MOCAP_ESTIMATOR_CONFIG,
@@ -107,9 +151,41 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
             }
         }
 
+        /// The free choices the acceptance search chose for this crate's design.
+        const TUNING: synth::control::Tuning = #tuning;
+
+        /// The acceptance thresholds this crate was generated to meet.
+        const THRESHOLDS: Thresholds = #thresholds;
+
+        const SPEC_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
+
+        /// The spec designed at the crate's tuning, as `generate` designed it (without searching
+        /// again: one test below checks that the search still chooses it).
         fn spec() -> synth::DesignedSpec {
-            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
-            synth::load_designed(std::path::Path::new(path)).expect("spec.toml loads")
+            let loaded = synth::load(std::path::Path::new(SPEC_PATH)).expect("spec.toml loads");
+            synth::design_tuned(loaded, &TUNING).expect("spec.toml designs at the crate's tuning")
+        }
+
+        fn check<C: ApiController>(
+            a: &synth::spec::Airframe,
+            c: Check,
+            controller: &mut C,
+        ) -> Result<synth::verify::Verdict, String> {
+            check_with(a, c, controller, &THRESHOLDS)
+        }
+
+        #[test]
+        fn the_acceptance_search_chooses_this_design_and_it_passes() {
+            let spec = synth::load_accepted(std::path::Path::new(SPEC_PATH), &THRESHOLDS)
+                .expect("spec.toml loads");
+            let acceptance = spec.acceptance.as_ref().expect("the search ran");
+            assert_eq!(
+                acceptance.verdict,
+                synth::acceptance::Verdict::Pass,
+                "{:?}",
+                acceptance.cause
+            );
+            assert_eq!(spec.design.tuning, TUNING);
         }
 
         fn run(c: Check) {
@@ -131,11 +207,11 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
                     let truth = check(a, c, &mut Api(Controller::new()))
                         .unwrap_or_else(|e| panic!("on the true state: {e}"));
                     let mut estimator = Est(EstimatorFor::<MocapSuite>::new());
-                    check_estimated(a, &sensors, c, &mut Api(Controller::new()), &mut estimator, Some(&truth.run))
+                    check_estimated_with(a, &sensors, c, &mut Api(Controller::new()), &mut estimator, Some(&truth.run), &THRESHOLDS)
                 }
                 _ => {
                     let mut estimator = Est(EstimatorFor::<GnssSuite>::new());
-                    check_estimated(a, &sensors, c, &mut Api(Controller::new()), &mut estimator, None)
+                    check_estimated_with(a, &sensors, c, &mut Api(Controller::new()), &mut estimator, None, &THRESHOLDS)
                 }
             };
             match verdict {

@@ -168,6 +168,14 @@ struct Readme<'a> {
     loops: Vec<LoopRow>,
     failure_tests: String,
     monte_carlo_runs: u64,
+    acceptance: String,
+    criteria: Vec<CriterionRow>,
+}
+
+struct CriterionRow {
+    name: String,
+    figure: String,
+    limit: String,
 }
 
 fn toml_string(s: &str) -> String {
@@ -332,6 +340,63 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
                 .join(", ")
         ),
     };
+    let t = &d.tuning;
+    let tuning = format!(
+        "rate crossover at {} of the largest the motors allow, loops {} / {} / {} apart \
+         (rate to attitude, attitude to velocity, velocity to position), velocity integral \
+         corner {} below its crossover",
+        figure(t.rate_fraction, 2),
+        figure(t.attitude_separation, 2),
+        figure(t.velocity_separation, 2),
+        figure(t.position_separation, 2),
+        figure(t.integral_ratio, 2)
+    );
+    let relaxed: Vec<String> = f
+        .thresholds
+        .named()
+        .into_iter()
+        .zip(synth::verify::Thresholds::DEFAULT.named())
+        .filter(|((_, v), (_, d))| v != d)
+        .map(|((n, v), (_, d))| {
+            format!(
+                "`{n}` is judged at {} (default {})",
+                figure(v, 3),
+                figure(d, 3)
+            )
+        })
+        .collect();
+    let mut acceptance = match &f.acceptance {
+        Some(acc) => format!(
+            "`rotorgen generate` flew these scenarios on the nonlinear model and chose the \
+             design's free choices so that every one passes (docs/control.md): {tuning}. \
+             {} designs made, {} steps and {} whole acceptances flown.",
+            acc.designs_tried, acc.steps_flown, acc.full_evaluations
+        ),
+        None => format!("Designed at a fixed tuning, without flying: {tuning}."),
+    };
+    if relaxed.is_empty() {
+        acceptance.push_str(" Every threshold is the default.");
+    } else {
+        acceptance.push_str(&format!(
+            " **Relaxed at generation (`--accept`)**: {}; the tests assert these values.",
+            relaxed.join(", ")
+        ));
+    }
+    let criteria = f
+        .acceptance
+        .iter()
+        .flat_map(|acc| acc.criteria.iter())
+        .filter(|c| c.threshold != "envelope")
+        .map(|c| CriterionRow {
+            name: c.name.clone(),
+            figure: if c.figure.is_finite() {
+                figure(c.figure, 4)
+            } else {
+                "never".into()
+            },
+            limit: figure(c.limit, 3),
+        })
+        .collect();
     render(
         "README.md",
         &Readme {
@@ -362,6 +427,8 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
             loops,
             failure_tests,
             monte_carlo_runs: super::tests_rs::MONTE_CARLO_RUNS,
+            acceptance,
+            criteria,
         },
     )
 }

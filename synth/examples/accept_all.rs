@@ -11,7 +11,8 @@ fn main() {
                 continue;
             }
         };
-        let r = synth::acceptance::design_accepted(&spec.airframe, &synth::verify::Thresholds::DEFAULT);
+        let r =
+            synth::acceptance::design_accepted(&spec.airframe, &synth::verify::Thresholds::DEFAULT);
         let ms = started.elapsed().as_secs_f64() * 1e3;
         match r {
             Ok((_, a)) if std::env::var("VERBOSE").is_ok() => println!(

@@ -7,7 +7,6 @@
 use std::path::PathBuf;
 
 use rayon::prelude::*;
-use synth::control::design;
 use synth::model::Model;
 use synth::sim::{Scenario, Trajectory, step_response};
 use synth::verify::{fly, max_yaw_rate};
@@ -29,15 +28,12 @@ fn main() {
     let rows: Vec<String> = paths
         .par_iter()
         .map(|path| {
-            let spec = match synth::load_designed(path) {
+            let spec = match synth::load_accepted(path, &synth::verify::Thresholds::DEFAULT) {
                 Ok(s) => s,
                 Err(e) => return format!("| {} | {e} |", path.display()),
             };
             let a = &spec.airframe;
-            let d = match design(a) {
-                Ok(d) => d,
-                Err(e) => return format!("| {} | {e} |", a.name),
-            };
+            let d = spec.design.clone();
             let model = Model::from_airframe(a);
             let run = |name: &str| {
                 Scenario::standard(name, a.rotor_count()).and_then(|s| fly(&model, a, &d, &s))
@@ -81,8 +77,10 @@ fn main() {
                 "| {} | {} | {pm:.1} | {gm:.1} | {} | {} | {} | {} | {} | {failure_cell} |",
                 a.name,
                 crossovers.join(" / "),
-                step.map_or("-".into(), |s| format!("{:.2}", s.settling_time_s)),
-                step.map_or("-".into(), |s| format!("{:.1}", s.overshoot_pct)),
+                step.as_ref()
+                    .map_or("-".into(), |s| format!("{:.2}", s.settling_time_s)),
+                step.as_ref()
+                    .map_or("-".into(), |s| format!("{:.1}", s.overshoot_pct)),
                 max("helix"),
                 max("octagonal_helix"),
                 run("turbulence").map_or("-".into(), |r| format!(

@@ -1,30 +1,54 @@
-//! Scratch: step response over a grid of tunings.
+//! The grid study behind `synth::acceptance::STRUCTURES`: the step (and, where it passes, the
+//! whole acceptance) of one spec over a grid of tunings, or with `PATHS=1` along the search's
+//! own damping paths.
+//!
+//! `cargo run --release -p synth --example tuning_grid -- specs/quad_x.toml`
+use rayon::prelude::*;
 use synth::control::{Tuning, design_tuned};
 use synth::model::Model;
 use synth::sim::{Scenario, Trajectory, step_response};
 use synth::verify::fly;
-use rayon::prelude::*;
 
 fn main() {
-    let path = std::env::args().nth(1).unwrap();
-    let spec = synth::load(std::path::Path::new(&path)).unwrap();
+    let path = std::env::args().nth(1).expect("usage: tuning_grid SPEC");
+    let spec = synth::load(std::path::Path::new(&path)).expect("the spec loads");
     let a = &spec.airframe;
     let model = Model::from_airframe(a);
-    let s = Scenario::standard("step", a.rotor_count()).unwrap();
-    let Trajectory::Step { from, to, at } = s.trajectory else { panic!() };
+    let s = Scenario::standard("step", a.rotor_count()).expect("a step");
+    let Trajectory::Step { from, to, at } = s.trajectory else {
+        panic!()
+    };
     let mut grid = Vec::new();
     if std::env::var("PATHS").is_ok() {
-        for st in synth::acceptance::STRUCTURES { for d in [0.0, 0.1, 0.2, 0.25, 0.3, 0.4, 0.5, 0.75, 1.0] { grid.push(synth::acceptance::tuning_at(st, d)); } }
+        for st in synth::acceptance::STRUCTURES {
+            for d in [0.0, 0.1, 0.2, 0.25, 0.3, 0.4, 0.5, 0.75, 1.0] {
+                grid.push(synth::acceptance::tuning_at(st, d));
+            }
+        }
     } else {
-    for rf in [0.45, 0.6, 0.75] { for asep in [3.0, 4.0, 5.0] { for vsep in [2.5, 3.0, 4.0] { for psep in [2.0, 2.5, 3.0] { for ir in [4.0, 8.0, 16.0] {
-        grid.push(Tuning { rate_fraction: rf, attitude_separation: asep, velocity_separation: vsep, position_separation: psep, integral_ratio: ir });
-    }}}}}
+        for rf in [0.45, 0.6, 0.75] {
+            for asep in [3.0, 4.0, 5.0] {
+                for vsep in [2.5, 3.0, 4.0] {
+                    for psep in [2.0, 2.5, 3.0] {
+                        for ir in [4.0, 8.0, 16.0] {
+                            grid.push(Tuning {
+                                rate_fraction: rf,
+                                attitude_separation: asep,
+                                velocity_separation: vsep,
+                                position_separation: psep,
+                                integral_ratio: ir,
+                            });
+                        }
+                    }
+                }
+            }
+        }
     }
     let rows: Vec<String> = grid.par_iter().map(|t| {
         match design_tuned(a, t) {
             Err(_) => format!("{:.2} {:.1} {:.1} {:.1} {:4.0} design-error", t.rate_fraction, t.attitude_separation, t.velocity_separation, t.position_separation, t.integral_ratio),
             Ok(d) => {
-                let r = fly(&model, a, &d, &s).unwrap();
+                let r = fly(&model, a, &d, &s).expect("a controller for this rotor count");
                 let st = step_response(&r.samples, &from, &to, at);
                 let (pm, gm) = d.worst_margins();
                 format!("{:.2} {:.1} {:.1} {:.1} {:4.0} settle {:.3} over {:6.2} pm {:.1} gm {:.1} env {} {}", t.rate_fraction, t.attitude_separation, t.velocity_separation, t.position_separation, t.integral_ratio, st.settling_time_s, st.overshoot_pct, pm, gm, r.metrics.envelope_ok,
@@ -37,5 +61,7 @@ fn main() {
             }
         }
     }).collect();
-    for r in rows { println!("{r}"); }
+    for r in rows {
+        println!("{r}");
+    }
 }

@@ -84,6 +84,11 @@ pub struct Acceptance {
     pub full_evaluations: usize,
     /// Criteria the user relaxed, with the value they are judged at.
     pub relaxed: Vec<(String, f64)>,
+    /// Every threshold the criteria were judged at.
+    pub thresholds: Thresholds,
+    /// The criteria under the Monte Carlo model spreads ([`under_spreads`]), when asked for
+    /// (`rotorgen check` does; the search does not fly them).
+    pub under_spreads: Vec<Criterion>,
 }
 
 /// The acceptance checks of `airframe`: the step, the two helices, turbulence and every
@@ -102,6 +107,69 @@ pub fn checks(airframe: &Airframe) -> Vec<Check> {
             .map(Check::RotorFailure),
     );
     out
+}
+
+/// Draws of the model spreads [`under_spreads`] flies each check with.
+pub const SPREAD_DRAWS: u64 = 3;
+
+/// The spreads of the Monte Carlo campaign (`Scenario::monte_carlo`): mass, inertia, `ct` and
+/// `cm` each off by up to 20 %.
+pub const SPREADS: crate::sim::Uncertainty = crate::sim::Uncertainty {
+    mass: 0.2,
+    inertia: 0.2,
+    ct: 0.2,
+    cm: 0.2,
+};
+
+/// The acceptance criteria under the Monte Carlo campaign's model spreads: hover, step,
+/// helices and turbulence (not the rotor failures, which the campaign does not draw), each
+/// flown [`SPREAD_DRAWS`] times with the model drawn off by [`SPREADS`] (seeds 1 to
+/// `SPREAD_DRAWS`); per criterion the worst figure over the draws, passed when every draw
+/// passed. A prediction of how the design does on a vehicle unlike its model, which the
+/// search does not optimise for.
+pub fn under_spreads(
+    airframe: &Airframe,
+    design: &Design,
+    thresholds: &Thresholds,
+) -> Vec<Criterion> {
+    let model = Model::from_airframe(airframe);
+    let flights: Vec<(Check, u64)> = [
+        Check::Hover,
+        Check::Step,
+        Check::Helix,
+        Check::OctagonalHelix,
+        Check::Turbulence,
+    ]
+    .into_iter()
+    .flat_map(|c| (1..=SPREAD_DRAWS).map(move |seed| (c, seed)))
+    .collect();
+    let judged: Vec<Vec<Criterion>> = flights
+        .par_iter()
+        .map(|&(c, seed)| {
+            let Some(mut scenario) = scenario_of(airframe, c) else {
+                return vec![unflyable(c)];
+            };
+            scenario.uncertainty = SPREADS;
+            scenario.seed = seed;
+            match crate::verify::fly(&model, airframe, design, &scenario) {
+                Some(run) => criteria(c, &scenario, &run, thresholds),
+                None => vec![unflyable(c)],
+            }
+        })
+        .collect();
+    let mut worst: Vec<Criterion> = Vec::new();
+    for c in judged.into_iter().flatten() {
+        match worst.iter_mut().find(|w| w.name == c.name) {
+            Some(w) => {
+                if c.figure.total_cmp(&w.figure).is_gt() || c.figure.is_nan() {
+                    w.figure = c.figure;
+                }
+                w.passed &= c.passed;
+            }
+            None => worst.push(c),
+        }
+    }
+    worst
 }
 
 /// Flies `checks` with `design` (in parallel) and judges them by `thresholds`.
@@ -178,7 +246,11 @@ pub fn design_accepted(
     // The tuning shapes the cascade; an LQR design's loops do not depend on it (its cascade
     // gains serve only the fallback), so only the default is tried.
     let lqr = airframe.control.synthesis == crate::spec::Synthesis::Lqr;
-    let structures = if lqr { &STRUCTURES[..1] } else { &STRUCTURES[..] };
+    let structures = if lqr {
+        &STRUCTURES[..1]
+    } else {
+        &STRUCTURES[..]
+    };
     let damping = if lqr { &DAMPING[..1] } else { &DAMPING[..] };
     let finish = |design: Design, criteria, verdict, cause, counts: (usize, usize, usize)| {
         let acceptance = Acceptance {
@@ -190,13 +262,15 @@ pub fn design_accepted(
             steps_flown: counts.1,
             full_evaluations: counts.2,
             relaxed: relaxed(thresholds),
+            thresholds: *thresholds,
+            under_spreads: Vec::new(),
         };
         (design, acceptance)
     };
     for &structure in structures {
         // The least damped alone first: most airframes pass there, and the rest of the path
         // is designed and flown (side by side) only when it does not.
-        let fly_path = |ds: &[f64]| -> Vec<(Result<Design, DesignError>, Option<Vec<Criterion>>)> {
+        let fly_path = |ds: &[f64]| -> Vec<PathPoint> {
             ds.par_iter()
                 .map(|&d| {
                     let design = design_tuned(airframe, &tuning_at(structure, d));
@@ -276,6 +350,10 @@ pub fn design_accepted(
     Ok(finish(design, judged, Verdict::Refused, cause, counts))
 }
 
+/// One point of a damping path: its design (or why there is none) and its step's criteria
+/// (`None` when the design has a non-finite figure and is not flown).
+type PathPoint = (Result<Design, DesignError>, Option<Vec<Criterion>>);
+
 /// Keeps the closer of `best` and `d`: a design whose whole acceptance was flown beats one
 /// judged on its step alone (whose other checks are unknown); then fewer failures, then the
 /// smaller total shortfall.
@@ -329,7 +407,10 @@ fn refusal_cause(airframe: &Airframe, design: &Design, judged: &[Criterion]) -> 
     let reached = if worst.threshold == "envelope" {
         "the flight left its envelope".to_string()
     } else {
-        format!("reached {:.4} against a limit of {}", worst.figure, worst.limit)
+        format!(
+            "reached {:.4} against a limit of {}",
+            worst.figure, worst.limit
+        )
     };
     format!(
         "no tuning of the design meets `{}`: the best {reached} (failing: {}); {limiting}",
@@ -338,8 +419,34 @@ fn refusal_cause(airframe: &Airframe, design: &Design, judged: &[Criterion]) -> 
     )
 }
 
+/// The wrench axes a hovering controller needs (thrust, roll, pitch, yaw) that the spec's
+/// allocation priorities set to zero.
+pub fn ignored_axes(airframe: &Airframe) -> Vec<&'static str> {
+    const NEEDED: [(usize, &str); 4] = [(2, "fz"), (3, "mx"), (4, "my"), (5, "mz")];
+    NEEDED
+        .iter()
+        .filter(|(k, _)| {
+            airframe
+                .allocation
+                .priority
+                .get(*k)
+                .copied()
+                .flatten()
+                .is_some_and(|p| p == 0.0)
+        })
+        .map(|(_, name)| *name)
+        .collect()
+}
+
 /// What physically limits `worst` on this airframe, with the spec fields that change it.
 fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> String {
+    let ignored = ignored_axes(airframe);
+    if !ignored.is_empty() {
+        return format!(
+            "the allocation gives no priority to {} (`allocation.priority`), so the controller's demands on them are dropped (fields: allocation.priority)",
+            ignored.join(", ")
+        );
+    }
     let weight = airframe.body.weight();
     let t_w = design.limits.max_thrust_n / 0.9 / weight.max(f64::MIN_POSITIVE);
     let tau_ms = design.motor_time_constant_s * 1e3;

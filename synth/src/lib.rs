@@ -22,7 +22,10 @@ pub mod verify;
 
 pub use analysis::{Analysis, analyse};
 pub use effectiveness::effectiveness;
-pub use pipeline::{DesignedSpec, design, load, load_designed, load_str, load_str_designed};
+pub use pipeline::{
+    DesignedSpec, design, design_accepted, design_tuned, load, load_accepted, load_designed,
+    load_str, load_str_designed,
+};
 pub use spec::{Airframe, LoadedSpec, SpecError};
 
 /// The one rotor-count dispatch: runs `$body` with `$N` a `const usize` equal to `$n` when

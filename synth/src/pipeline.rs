@@ -144,6 +144,32 @@ pub fn load_accepted(
     design_accepted(load(path)?, thresholds)
 }
 
+/// A refused acceptance as a located error, at the field that limits the design (the loop rate
+/// when the spec sets it, else `[control]`, else the rotors whose time constant and the loop
+/// rate bound every loop), with the cause: for `check` and `generate` to report like any other
+/// spec error. `None` when the design passes or was not searched.
+pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
+    let a = spec.acceptance.as_ref()?;
+    if a.verdict != crate::acceptance::Verdict::Refused {
+        return None;
+    }
+    let airframe = &spec.airframe;
+    let (field, span) = match &airframe.spans.allocation {
+        Some(span) if !crate::acceptance::ignored_axes(airframe).is_empty() => {
+            ("allocation.priority".to_string(), span.clone())
+        }
+        _ => design_location(airframe, &airframe.rotors_span()),
+    };
+    Some(Diagnostic::error(
+        field.clone(),
+        span,
+        format!(
+            "`{field}`: acceptance refused: {}",
+            a.cause.as_deref().unwrap_or("a criterion fails")
+        ),
+    ))
+}
+
 type DesignOutcome = Result<(Design, Option<crate::acceptance::Acceptance>), DesignError>;
 
 fn designed_by(

@@ -297,7 +297,9 @@ pub fn criteria(
         )],
         Check::Step => {
             let r = match scenario.trajectory {
-                Trajectory::Step { from, to, at } => sim::step_response(&run.samples, &from, &to, at),
+                Trajectory::Step { from, to, at } => {
+                    sim::step_response(&run.samples, &from, &to, at)
+                }
                 _ => sim::StepResponse {
                     settling_time_s: f64::INFINITY,
                     overshoot_pct: f64::INFINITY,
@@ -338,7 +340,12 @@ pub fn criteria(
                 m.rms_position_error_m,
                 t.turbulence_rms_m,
             ),
-            Criterion::below("turbulence_max_m", "turbulence_max_m", e, t.turbulence_max_m),
+            Criterion::below(
+                "turbulence_max_m",
+                "turbulence_max_m",
+                e,
+                t.turbulence_max_m,
+            ),
             Criterion::below(
                 "turbulence_tilt_deg",
                 "turbulence_tilt_deg",
@@ -372,11 +379,7 @@ pub fn criteria_summary(criteria: &[Criterion]) -> String {
         .iter()
         .map(|c| {
             if c.threshold == "envelope" {
-                format!(
-                    "{} {}",
-                    c.name,
-                    if c.passed { "kept" } else { "left" }
-                )
+                format!("{} {}", c.name, if c.passed { "kept" } else { "left" })
             } else {
                 format!(
                     "{} {:.4} (limit {}){}",
@@ -568,6 +571,27 @@ pub fn check_estimated<C: ApiController, E: ApiEstimator>(
     estimator: &mut E,
     truth: Option<&RunResult>,
 ) -> Result<EstimatedVerdict, String> {
+    check_estimated_with(
+        airframe,
+        sensors,
+        check,
+        controller,
+        estimator,
+        truth,
+        &Thresholds::DEFAULT,
+    )
+}
+
+/// [`check_estimated`] against `thresholds` (the defaults, or those a user relaxed by name).
+pub fn check_estimated_with<C: ApiController, E: ApiEstimator>(
+    airframe: &Airframe,
+    sensors: &crate::spec::sensors::Sensors,
+    check: Check,
+    controller: &mut C,
+    estimator: &mut E,
+    truth: Option<&RunResult>,
+    thresholds: &Thresholds,
+) -> Result<EstimatedVerdict, String> {
     let model = Model::from_airframe(airframe);
     let precise = precise_source(sensors);
     let covariance =
@@ -579,12 +603,13 @@ pub fn check_estimated<C: ApiController, E: ApiEstimator>(
         run
     };
     let judged = if precise {
-        judge_check(airframe, check, &Thresholds::DEFAULT, &mut fly)
+        judge_check(airframe, check, thresholds, &mut fly)
     } else {
         let run = fly(&check_scenario(airframe, check)?);
         let e = run.metrics.max_position_error_m;
         let yaw = max_yaw_rate(&run);
-        let yaw_ok = !matches!(check, Check::RotorFailure(_)) || yaw < FAILURE_YAW_RATE;
+        let yaw_ok =
+            !matches!(check, Check::RotorFailure(_)) || yaw < thresholds.failure_yaw_rate_rad_s;
         judge(
             run.metrics.envelope_ok && e < GNSS_HOLD_M && yaw_ok,
             format!(
@@ -1002,10 +1027,10 @@ mod tests {
 
     #[test]
     fn the_synthesised_cascade_passes_the_step_through_the_api_adapter() {
-        let spec = crate::load_designed(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../specs/quad_x.toml"
-        )))
+        let spec = crate::load_accepted(
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/quad_x.toml")),
+            &Thresholds::DEFAULT,
+        )
         .expect("example spec loads");
         let mut c = crate::control::FlightController::new(&spec.airframe, &spec.design)
             .expect("controller");

@@ -203,8 +203,12 @@ fn synth_modules_depend_on_each_other_without_cycles() {
         panic!("synth's modules form a cycle: {}", cycle.join(" -> "));
     }
     // The layering ARCHITECTURE.md states: loading a spec neither validates physics by itself
-    // nor designs; control never flies the acceptance checks; numerics is the bottom.
+    // nor designs; control never flies the acceptance checks, and neither it nor verify
+    // searches a design to them (acceptance sits above both); numerics is the bottom.
     let forbidden = [
+        ("control", "acceptance"),
+        ("verify", "acceptance"),
+        ("sim", "acceptance"),
         ("spec", "validate"),
         ("spec", "control"),
         ("spec", "pipeline"),

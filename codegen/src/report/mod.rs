@@ -194,7 +194,7 @@ pub fn run(spec_path: &Path, out: Option<&Path>, runs: u64) -> std::process::Exi
         eprintln!("error: --runs: found {runs}, expected 0 to 100000");
         return ExitCode::from(EXIT_USER_ERROR);
     }
-    let spec = match synth::load_designed(spec_path) {
+    let spec = match crate::accept_arg::load_for_flight(spec_path) {
         Ok(s) => s,
         Err(e) => {
             eprint!("{}", crate::diagnostics::render_spec_error(&e));

@@ -456,6 +456,8 @@ const MAY_BE_NULL: &[&str] = &[
     "bandwidth_hz",
     "description",
     "cause",
+    // Absent when the spec was designed at a fixed tuning without flying (as here).
+    "acceptance",
 ];
 
 /// The first `null` where a number belongs in a JSON document, as a path.
@@ -481,8 +483,9 @@ pub fn null_number(v: &serde_json::Value, path: &str) -> Option<String> {
 fn accepted(spec: &synth::DesignedSpec, simulate: bool) -> Result<(), (Outcome, String)> {
     let analysis = synth::analyse(&spec.airframe)
         .map_err(|e| (Outcome::Internal, format!("analysis: {e}")))?;
-    let _ = codegen::check_report::text(spec, &analysis, &spec.design);
-    let json = codegen::check_report::json(spec, &analysis, &spec.design);
+    let _ = codegen::check_report::text(spec, &analysis, &spec.design, spec.acceptance.as_ref());
+    let json =
+        codegen::check_report::json(spec, &analysis, &spec.design, spec.acceptance.as_ref(), &[]);
     let doc: serde_json::Value = serde_json::from_str(&json)
         .map_err(|e| (Outcome::BadOutput, format!("check --json is not JSON: {e}")))?;
     if let Some(path) = null_number(&doc, "") {

@@ -8,7 +8,9 @@ use rotorgen_runtime::control::position::PositionSetpoint;
 #[rustfmt::skip]
 use synth::spec::sensors::PositionSourceKind;
 #[rustfmt::skip]
-use synth::verify::{ApiController, ApiEstimator, Check, check, check_estimated};
+use synth::verify::{
+    ApiController, ApiEstimator, Check, Thresholds, check_estimated_with, check_with,
+};
 #[rustfmt::skip]
 use hexa_x_ppnnpn::{
     CONFIG, CONTROL_PERIOD_S, Controller, ESTIMATOR_CONFIG, Estimator, EstimatorFor,
@@ -66,10 +68,46 @@ impl<S: rotorgen_runtime::estimation::Sensors> ApiEstimator for Est<S> {
         self.0.status()
     }
 }
+/// The free choices the acceptance search chose for this crate's design.
+#[rustfmt::skip]
+const TUNING: synth::control::Tuning = synth::control::Tuning {
+    rate_fraction: 0.6f64,
+    attitude_separation: 4f64,
+    velocity_separation: 3f64,
+    position_separation: 2f64,
+    integral_ratio: 4f64,
+};
+/// The acceptance thresholds this crate was generated to meet.
+#[rustfmt::skip]
+const THRESHOLDS: Thresholds = Thresholds::DEFAULT;
+#[rustfmt::skip]
+const SPEC_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
+/// The spec designed at the crate's tuning, as `generate` designed it (without searching
+/// again: one test below checks that the search still chooses it).
 #[rustfmt::skip]
 fn spec() -> synth::DesignedSpec {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec.toml");
-    synth::load_designed(std::path::Path::new(path)).expect("spec.toml loads")
+    let loaded = synth::load(std::path::Path::new(SPEC_PATH)).expect("spec.toml loads");
+    synth::design_tuned(loaded, &TUNING)
+        .expect("spec.toml designs at the crate's tuning")
+}
+#[rustfmt::skip]
+fn check<C: ApiController>(
+    a: &synth::spec::Airframe,
+    c: Check,
+    controller: &mut C,
+) -> Result<synth::verify::Verdict, String> {
+    check_with(a, c, controller, &THRESHOLDS)
+}
+#[test]
+#[rustfmt::skip]
+fn the_acceptance_search_chooses_this_design_and_it_passes() {
+    let spec = synth::load_accepted(std::path::Path::new(SPEC_PATH), &THRESHOLDS)
+        .expect("spec.toml loads");
+    let acceptance = spec.acceptance.as_ref().expect("the search ran");
+    assert_eq!(
+        acceptance.verdict, synth::acceptance::Verdict::Pass, "{:?}", acceptance.cause
+    );
+    assert_eq!(spec.design.tuning, TUNING);
 }
 #[rustfmt::skip]
 fn run(c: Check) {
@@ -91,24 +129,26 @@ fn run_estimated(source: PositionSourceKind, c: Check) {
             let truth = check(a, c, &mut Api(Controller::new()))
                 .unwrap_or_else(|e| panic!("on the true state: {e}"));
             let mut estimator = Est(EstimatorFor::<MocapSuite>::new());
-            check_estimated(
+            check_estimated_with(
                 a,
                 &sensors,
                 c,
                 &mut Api(Controller::new()),
                 &mut estimator,
                 Some(&truth.run),
+                &THRESHOLDS,
             )
         }
         _ => {
             let mut estimator = Est(EstimatorFor::<GnssSuite>::new());
-            check_estimated(
+            check_estimated_with(
                 a,
                 &sensors,
                 c,
                 &mut Api(Controller::new()),
                 &mut estimator,
                 None,
+                &THRESHOLDS,
             )
         }
     };

@@ -100,9 +100,9 @@ pub const INERTIA: [[f32; 3]; 3] = [
 /// position bandwidths (defaults from the airframe), see `rotorgen check`.
 #[rustfmt::skip]
 pub const POSITION_GAINS: PositionGains = PositionGains {
-    kp: [2.887834, 2.887834, 2.887834],
+    kp: [2.5669637, 2.5669637, 2.5669637],
     kv: [5.775668, 5.775668, 11.551336],
-    ki: [8.339586, 8.339586, 13.343337],
+    ki: [5.896978, 5.896978, 9.435164],
     max_speed: 5.0,
     max_accel: 6.86669,
     max_integral: 2.941995,

@@ -100,9 +100,9 @@ pub const INERTIA: [[f32; 3]; 3] = [
 /// position bandwidths (defaults from the airframe), see `rotorgen check`.
 #[rustfmt::skip]
 pub const POSITION_GAINS: PositionGains = PositionGains {
-    kp: [1.8189214, 1.8189214, 1.8189214],
+    kp: [1.6168191, 1.6168191, 1.6168191],
     kv: [3.637843, 3.637843, 7.275686],
-    ki: [3.3084755, 3.3084755, 5.2935605],
+    ki: [2.3394454, 2.3394454, 3.7431126],
     max_speed: 5.0,
     max_accel: 6.86669,
     max_integral: 2.941995,

@@ -234,3 +234,74 @@ fn the_envelope_bounds_attitude_error_and_body_rates_unless_yaw_is_given_up() {
     let free = spin(true);
     assert!(free.metrics.envelope_ok, "{:?}", free.metrics);
 }
+
+/// Samples every 10 ms whose position follows `path(t)`, from a real run's first sample.
+fn samples_along(path: impl Fn(f64) -> Vector3<f64>, duration: f64) -> Vec<Sample> {
+    let model = hexa();
+    let scenario = Scenario::standard("hover", 6).expect("hover");
+    let run = simulate(&model, &scenario, &mut hold(&model));
+    let first = run.samples.first().expect("a sample").clone();
+    (0..=(duration / 0.01).round() as usize)
+        .map(|k| {
+            let t = k as f64 * 0.01;
+            Sample {
+                t,
+                position: path(t),
+                ..first.clone()
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_step_overshoot_is_the_worst_axis_not_the_step_direction() {
+    // North rings (about 20 % past the target), down arrives monotonically: along the combined
+    // north+up direction the travel peaks at about half that, which the old figure reported.
+    let from = Vector3::zeros();
+    let to = Vector3::new(1.0, 0.0, -1.0);
+    let samples = samples_along(
+        |t| {
+            let north = 1.0 - (-1.5 * t).exp() * (3.0 * t).cos();
+            Vector3::new(north, 0.0, -(1.0 - (-3.0 * t).exp()))
+        },
+        8.0,
+    );
+    let r = step_response(&samples, &from, &to, 0.0);
+    let north = r
+        .axes
+        .iter()
+        .find(|a| a.axis == "north")
+        .expect("north judged");
+    let down = r
+        .axes
+        .iter()
+        .find(|a| a.axis == "down")
+        .expect("down judged");
+    assert!(
+        r.axes.iter().all(|a| a.axis != "east"),
+        "east does not step: {r:?}"
+    );
+    assert!(north.overshoot_pct > 15.0, "{north:?}");
+    assert_eq!(down.overshoot_pct, 0.0, "{down:?}");
+    assert_eq!(r.overshoot_pct, north.overshoot_pct);
+    assert_eq!(
+        r.settling_time_s,
+        north.settling_time_s.max(down.settling_time_s)
+    );
+    // Along the combined direction the same flight overshoots far less.
+    let combined = samples
+        .iter()
+        .map(|s| s.position.dot(&to) / to.norm_squared())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!((combined - 1.0) * 100.0 < north.overshoot_pct, "{combined}");
+}
+
+#[test]
+fn an_axis_that_never_settles_makes_the_step_never_settle() {
+    let to = Vector3::new(1.0, 0.0, 0.0);
+    // Oscillates by 10 % about the target forever.
+    let samples = samples_along(|t| Vector3::new(1.0 + 0.1 * (3.0 * t).sin(), 0.0, 0.0), 8.0);
+    let r = step_response(&samples, &Vector3::zeros(), &to, 0.0);
+    assert_eq!(r.axes.len(), 1);
+    assert!(r.settling_time_s.is_infinite(), "{r:?}");
+}

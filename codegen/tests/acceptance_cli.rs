@@ -1,0 +1,142 @@
+//! `check` and `generate` tell the truth about acceptance before anything is generated: the
+//! `"acceptance"` object, a refusal with its cause (exit 2, nothing written), and `--accept`
+//! relaxing a named criterion, which the crate's README and tests then state.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rotorgen(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rotorgen"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run rotorgen")
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("workspace root")
+        .to_path_buf()
+}
+
+fn refused_fixture() -> String {
+    repo()
+        .join("tests/acceptance/heavy_inertia_hexa.toml")
+        .display()
+        .to_string()
+}
+
+#[test]
+fn check_json_carries_the_acceptance_with_every_criterion() {
+    let spec = repo().join("specs/quad_x.toml");
+    let out = rotorgen(&["check", &spec.display().to_string(), "--json"], &repo());
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let a = &doc["acceptance"];
+    assert_eq!(a["verdict"], "pass");
+    assert!(a["cause"].is_null());
+    let criteria = a["criteria"].as_array().expect("criteria");
+    for name in [
+        "step_settling_s",
+        "step_overshoot_pct",
+        "helix_error_m",
+        "octagonal_helix_error_m",
+        "turbulence_rms_m",
+    ] {
+        let c = criteria
+            .iter()
+            .find(|c| c["name"] == name)
+            .unwrap_or_else(|| panic!("{name} missing: {criteria:?}"));
+        let (figure, limit) = (c["figure"].as_f64(), c["limit"].as_f64());
+        assert!(figure.is_some() && limit.is_some(), "{c}");
+        assert_eq!(c["passed"], true, "{c}");
+        assert!(figure < limit, "{c}");
+    }
+    // The same criteria under the Monte Carlo campaign's model spreads.
+    let spreads = &a["under_spreads"];
+    assert_eq!(spreads["draws"], 3);
+    assert_eq!(spreads["spread"], 0.2);
+    let step = spreads["criteria"]
+        .as_array()
+        .and_then(|c| c.iter().find(|c| c["name"] == "step_settling_s"))
+        .expect("step under spreads");
+    assert!(step["figure"].as_f64().is_some_and(|x| x > 0.0), "{step}");
+}
+
+#[test]
+fn a_refused_airframe_is_said_by_check_and_gets_no_crate() {
+    let dir = std::env::temp_dir().join(format!("rotorgen-refused-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let spec = refused_fixture();
+    let out = rotorgen(&["check", &spec, "--json"], &repo());
+    assert_eq!(out.status.code(), Some(2));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(doc["acceptance"]["verdict"], "refused");
+    let cause = doc["acceptance"]["cause"].as_str().expect("a cause");
+    assert!(cause.contains("octagonal_helix_error_m"), "{cause}");
+    assert!(cause.contains("fields:"), "{cause}");
+    let out = rotorgen(
+        &["generate", &spec, "--out", &dir.display().to_string()],
+        &repo(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("acceptance refused") && stderr.contains("nothing was written"),
+        "{stderr}"
+    );
+    assert!(!dir.exists(), "a refused airframe must not get a crate");
+}
+
+#[test]
+fn accept_relaxes_a_named_criterion_and_the_crate_states_it() {
+    let dir = std::env::temp_dir().join(format!("rotorgen-relaxed-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let spec = refused_fixture();
+    let out = rotorgen(
+        &[
+            "generate",
+            &spec,
+            "--out",
+            &dir.display().to_string(),
+            "--accept",
+            "octagonal_helix_error_m",
+        ],
+        &repo(),
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let readme = std::fs::read_to_string(dir.join("README.md")).expect("README");
+    assert!(readme.contains("Relaxed at generation"), "{readme}");
+    assert!(
+        readme.contains("`octagonal_helix_error_m` is judged at 0.270 (default 0.100)"),
+        "{readme}"
+    );
+    let tests = std::fs::read_to_string(dir.join("tests/closed_loop.rs")).expect("tests");
+    assert!(tests.contains("octagonal_helix_error_m: 0.27"), "{tests}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_unknown_criterion_is_a_usage_error_that_lists_the_names() {
+    let spec = repo().join("specs/quad_x.toml").display().to_string();
+    let out = rotorgen(&["check", &spec, "--accept", "settling=4"], &repo());
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("step_settling_s"), "{stderr}");
+    let out = rotorgen(
+        &["check", &spec, "--accept", "step_settling_s=nan"],
+        &repo(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+}

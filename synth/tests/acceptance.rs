@@ -1,0 +1,122 @@
+//! The acceptance search on airframes beyond the examples (`tests/acceptance/`): each gets a
+//! design that passes every acceptance check with the margins held, or a refusal that names the
+//! criterion, the figure reached and the spec fields that limit it.
+
+use std::path::PathBuf;
+
+use rayon::prelude::*;
+use synth::acceptance::{Verdict, design_accepted};
+use synth::verify::Thresholds;
+
+fn fixture(name: &str) -> synth::spec::Airframe {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/acceptance")
+        .join(name);
+    synth::load(&p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .airframe
+}
+
+#[test]
+fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
+    // Each of these failed its own acceptance (or was refused) with the fixed-ratio design.
+    let names = [
+        "heavy_lifter_12.toml",
+        "heavy_x8_25kg.toml",
+        "racer_5in.toml",
+        "racer_5in_4khz.toml",
+        "tilted30_hexa.toml",
+    ];
+    let failures: Vec<String> = names
+        .par_iter()
+        .filter_map(|name| {
+            let a = fixture(name);
+            let (design, acceptance) = match design_accepted(&a, &Thresholds::DEFAULT) {
+                Ok(r) => r,
+                Err(e) => return Some(format!("{name}: no design: {e}")),
+            };
+            let (pm, gm) = design.worst_margins();
+            let failed: Vec<&str> = acceptance
+                .criteria
+                .iter()
+                .filter(|c| !c.passed)
+                .map(|c| c.name.as_str())
+                .collect();
+            let ok = acceptance.verdict == Verdict::Pass
+                && failed.is_empty()
+                && pm >= 45.0
+                && gm >= 6.0
+                && acceptance
+                    .criteria
+                    .iter()
+                    .any(|c| c.name == "step_overshoot_pct")
+                && acceptance
+                    .criteria
+                    .iter()
+                    .any(|c| c.name == "octagonal_helix_error_m");
+            (!ok).then(|| {
+                format!(
+                    "{name}: {:?}, failing {failed:?}, margins {pm:.1} deg {gm:.1} dB, cause {:?}",
+                    acceptance.verdict, acceptance.cause
+                )
+            })
+        })
+        .collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
+    let a = fixture("heavy_inertia_hexa.toml");
+    let (_, acceptance) = design_accepted(&a, &Thresholds::DEFAULT).expect("a closest design");
+    assert_eq!(acceptance.verdict, Verdict::Refused);
+    let cause = acceptance.cause.as_deref().expect("a cause");
+    let worst = acceptance
+        .criteria
+        .iter()
+        .filter(|c| !c.passed)
+        .max_by(|x, y| x.shortfall().total_cmp(&y.shortfall()))
+        .expect("a failing criterion");
+    assert!(cause.contains(&format!("`{}`", worst.name)), "{cause}");
+    assert!(cause.contains(&format!("{:.4}", worst.figure)), "{cause}");
+    assert!(
+        cause.contains(&format!("limit of {}", worst.limit)),
+        "{cause}"
+    );
+    assert!(cause.contains("fields: rotor_defaults."), "{cause}");
+    // Within the caps, whatever the airframe.
+    assert!(
+        acceptance.designs_tried
+            <= synth::acceptance::STRUCTURES.len() * synth::acceptance::DAMPING.len()
+    );
+    assert!(acceptance.full_evaluations <= synth::acceptance::MAX_FULL_EVALUATIONS + 1);
+}
+
+#[test]
+fn a_relaxed_threshold_is_what_the_criteria_are_judged_at() {
+    let a = fixture("heavy_inertia_hexa.toml");
+    let mut relaxed = Thresholds::DEFAULT;
+    relaxed.octagonal_helix_error_m = 0.3;
+    let (_, acceptance) = design_accepted(&a, &relaxed).expect("a design");
+    assert_eq!(acceptance.verdict, Verdict::Pass, "{:?}", acceptance.cause);
+    assert_eq!(
+        acceptance.relaxed,
+        vec![("octagonal_helix_error_m".to_string(), 0.3)]
+    );
+    let c = acceptance
+        .criteria
+        .iter()
+        .find(|c| c.name == "octagonal_helix_error_m")
+        .expect("judged");
+    assert_eq!(c.limit, 0.3);
+    assert!(c.figure > synth::verify::OCTAGONAL_HELIX_ERROR_M, "{c:?}");
+}
+
+#[test]
+fn the_search_is_deterministic() {
+    let a = fixture("tilted30_hexa.toml");
+    let one = design_accepted(&a, &Thresholds::DEFAULT).expect("design");
+    let two = design_accepted(&a, &Thresholds::DEFAULT).expect("design");
+    assert_eq!(one.0, two.0);
+    assert_eq!(one.1, two.1);
+}
