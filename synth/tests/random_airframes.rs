@@ -291,7 +291,11 @@ fn every_random_airframe_passes_or_is_refused_with_a_cause_that_holds() {
 #[test]
 #[ignore = "2,000 airframes: about half an hour in release on two cores"]
 fn two_thousand_random_airframes() {
-    let count = 2000;
+    // ROTORGEN_RANDOM_COUNT overrides the size (a quicker look).
+    let count = std::env::var("ROTORGEN_RANDOM_COUNT")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(2000);
     let t = campaign(1_000_000, count);
     report(&t, count);
     assert!(t.defects.is_empty(), "{:#?}", t.defects);
