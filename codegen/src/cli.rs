@@ -145,7 +145,7 @@ pub enum Command {
         /// checkout with absolute paths to the runtime (it still builds when moved).
         #[arg(long, value_name = "DIR", conflicts_with = "all")]
         out: Option<PathBuf>,
-        /// Write nothing; exit 1 when a generated file differs from what the spec gives.
+        /// Write nothing; exit 3 when a generated file differs from what the spec gives.
         #[arg(long)]
         check: bool,
         /// Relax a named acceptance criterion the design cannot meet (e.g.
