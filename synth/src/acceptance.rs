@@ -195,17 +195,9 @@ pub fn evaluate(
     judged.into_iter().flatten().collect()
 }
 
+/// The check's standard scenario (the one `verify` judges it on).
 fn scenario_of(airframe: &Airframe, check: Check) -> Option<Scenario> {
-    let n = airframe.rotor_count();
-    match check {
-        Check::Hover => Scenario::standard("hover", n),
-        Check::Step => Scenario::standard("step", n),
-        Check::Helix => Scenario::standard("helix", n),
-        Check::OctagonalHelix => Scenario::standard("octagonal_helix", n),
-        Check::Turbulence => Scenario::standard("turbulence", n),
-        Check::RotorFailure(k) => Scenario::standard(&format!("rotor_failure_{k}"), n),
-        Check::MonteCarlo(seed) => Some(Scenario::monte_carlo(seed)),
-    }
+    crate::verify::check_scenario(airframe, check).ok()
 }
 
 /// A check that could not be flown (no runtime controller for this rotor count): failed.

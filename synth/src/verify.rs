@@ -417,7 +417,7 @@ pub fn check_with<C: ApiController>(
 }
 
 /// The scenario of `check`.
-fn check_scenario(airframe: &Airframe, check: Check) -> Result<Scenario, String> {
+pub fn check_scenario(airframe: &Airframe, check: Check) -> Result<Scenario, String> {
     match check {
         Check::Hover => scenario("hover", airframe),
         Check::Step => scenario("step", airframe),
