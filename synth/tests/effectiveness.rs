@@ -92,6 +92,7 @@ fn rotor(position: [f64; 3], axis: [f64; 3], spin: Spin, ct: f64, cm: f64) -> Ro
         inertia: 0.0,
         max_acceleration: 3.0e4,
         esc: synth::spec::Esc::linear_to(1000.0),
+        rotor_drag: None,
         origin: RotorOrigin::Explicit { index: 0 },
         span: 0..0,
     }

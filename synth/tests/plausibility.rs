@@ -121,6 +121,14 @@ fn with(bound: &Bound, x: f64) -> (String, &'static str) {
             )),
             "sensors.attitude_noise_rad",
         ),
+        "aero.parasitic_drag" => (
+            append(&format!("[aero]\nparasitic_drag = [{:e}, 0, 0]", x * 1.5)),
+            "aero.parasitic_drag",
+        ),
+        field if field.starts_with("aero.") => {
+            let key = field.trim_start_matches("aero.");
+            (append(&format!("[aero]\n{key} = {x:e}")), bound.field)
+        }
         field if field.starts_with("sensors.") => {
             let key = field.trim_start_matches("sensors.");
             (append(&format!("[sensors]\n{key} = {x:e}")), bound.field)

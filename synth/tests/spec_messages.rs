@@ -82,3 +82,31 @@ fn an_array_left_open_is_pointed_at_where_it_opens() {
         "{e:#?}"
     );
 }
+
+#[test]
+fn aero_resolves_per_rotor_with_the_rotor_tables_override() {
+    let first = "position = [0.22627, 0.22627, -0.05]\n";
+    assert!(COAX.contains(first));
+    let text = COAX.replacen(first, &format!("{first}rotor_drag = 2.5e-4\n"), 1)
+        + "\n[aero]\nrotor_drag = 1.0e-4\ninduced_inflow = 3e-4\nparasitic_drag = [0.01, 0.02, 0.03]\n";
+    let (airframe, _) = synth::spec::parse(&text).expect("valid");
+    assert_eq!(airframe.rotor_drag(0), 2.5e-4);
+    for i in 1..airframe.rotor_count() {
+        assert_eq!(airframe.rotor_drag(i), 1.0e-4, "rotor {}", i + 1);
+    }
+    assert_eq!(airframe.aero.induced_inflow, 3e-4);
+    assert_eq!(airframe.aero.parasitic_drag.z, 0.03);
+    // Without [aero] nothing changes.
+    let (plain, _) = synth::spec::parse(COAX).expect("valid");
+    assert!(plain.aero.is_none() && plain.rotor_drag(0) == 0.0);
+}
+
+#[test]
+fn a_bad_rotor_drag_in_a_rotor_table_is_reported_at_that_table() {
+    let first = "position = [0.22627, 0.22627, -0.05]\n";
+    let text = COAX.replacen(first, &format!("{first}rotor_drag = -1\n"), 1);
+    let e = errors(&text);
+    assert_eq!(e.len(), 1, "{e:#?}");
+    assert_eq!(e[0].field, "rotor[1].rotor_drag");
+    assert!(e[0].message.contains("rotor drag"), "{}", e[0].message);
+}

@@ -6,10 +6,12 @@
 //! body vectors into the world, rotor `i` makes `F_i = ct_i w_i^2 a_i` and
 //! `M_i = r_i x F_i - s_i cm_i w_i^2 a_i`.
 
+mod aero;
 mod integrate;
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
+pub use aero::{RotorAero, TruthAero};
 pub use integrate::{rk4_step, rk4_step_in};
 
 use crate::spec::Airframe;
@@ -35,6 +37,8 @@ pub struct RotorModel {
     pub omega_min: f64,
     /// See [`RotorModel::omega_min`].
     pub omega_max: f64,
+    /// The rotor's aerodynamics beyond `ct w^2` (all 0 without `[aero]`).
+    pub aero: RotorAero,
 }
 
 /// The airframe's rigid body and rotors.
@@ -50,6 +54,8 @@ pub struct Model {
     pub gravity: f64,
     /// Linear drag along body x, y, z, N/(m/s), acting on the velocity relative to the air.
     pub drag: Vector3<f64>,
+    /// Quadratic parasitic drag along body x, y, z, N/(m/s)^2, on the air-relative velocity.
+    pub parasitic_drag: Vector3<f64>,
     /// Rotors in spec order.
     pub rotors: Vec<RotorModel>,
     /// The effectiveness matrix (6 x n) of [`crate::effectiveness()`]: the model's rotor forces
@@ -109,6 +115,15 @@ pub enum RotorHealth {
     Stopped,
 }
 
+/// The fraction of its nominal thrust a rotor of `health` makes (a missing entry is nominal).
+fn health_scale(health: Option<&RotorHealth>) -> f64 {
+    match health.copied().unwrap_or(RotorHealth::Nominal) {
+        RotorHealth::Nominal => 1.0,
+        RotorHealth::Degraded(f) => f.clamp(0.0, 1.0),
+        RotorHealth::Stopped => 0.0,
+    }
+}
+
 impl Model {
     /// Builds the model of a validated airframe.
     pub fn from_airframe(airframe: &Airframe) -> Self {
@@ -122,10 +137,12 @@ impl Model {
             inertia_inv,
             gravity: airframe.body.gravity,
             drag: airframe.body.drag,
+            parasitic_drag: airframe.aero.parasitic_drag,
             rotors: airframe
                 .rotors
                 .iter()
-                .map(|r| RotorModel {
+                .enumerate()
+                .map(|(i, r)| RotorModel {
                     position: r.position,
                     ct: r.ct,
                     cm: r.cm,
@@ -135,6 +152,12 @@ impl Model {
                     time_constant: r.time_constant,
                     omega_min: r.omega_min,
                     omega_max: r.omega_max,
+                    aero: RotorAero {
+                        drag: airframe.rotor_drag(i),
+                        induced_inflow: airframe.aero.induced_inflow,
+                        translational_lift: airframe.aero.translational_lift,
+                        blade_flapping: airframe.aero.blade_flapping,
+                    },
                 })
                 .collect(),
         }
@@ -173,12 +196,7 @@ impl Model {
         let mut wrench = nalgebra::Vector6::zeros();
         for (i, column) in self.effectiveness.column_iter().enumerate() {
             let w = speeds.get(i).copied().unwrap_or(0.0);
-            let scale = match health.get(i).copied().unwrap_or(RotorHealth::Nominal) {
-                RotorHealth::Nominal => 1.0,
-                RotorHealth::Degraded(f) => f.clamp(0.0, 1.0),
-                RotorHealth::Stopped => 0.0,
-            };
-            wrench += column * (scale * w * w);
+            wrench += column * (health_scale(health.get(i)) * w * w);
         }
         (
             wrench.fixed_rows::<3>(0).into_owned(),
@@ -193,6 +211,8 @@ impl Model {
     /// gravity, linear drag on the air-relative velocity, the external force, the gyroscopic
     /// torque `-w x h_r` of the rotors' angular momentum `h_r = sum J_r s_i w_i a_i`, and the
     /// reaction `-sum J_r s_i dw_i/dt a_i` of the motor torque that changes their speed.
+    /// With aerodynamics ([`RotorAero`], [`Model::parasitic_drag`]) each rotor also feels the
+    /// air velocity at its hub (see [`RotorAero::wrench`]) and the body a quadratic drag.
     pub fn derivative(
         &self,
         state: &State,
@@ -220,13 +240,26 @@ impl Model {
             rotor_momentum += r.axis * (r.inertia * r.spin_sign * w);
             reaction -= r.axis * (r.inertia * r.spin_sign * rotor_rate[i]);
         }
-        let (force_body, torque_body) = self.rotor_wrench(&state.rotor_speed, health);
+        let (mut force_body, mut torque_body) = self.rotor_wrench(&state.rotor_speed, health);
         let rotation = state.attitude.to_rotation_matrix();
         let air_body = rotation.transpose() * (state.velocity - environment.wind);
-        let drag_body = -self.drag.component_mul(&air_body);
+        let omega = state.angular_velocity;
+        for (i, r) in self.rotors.iter().enumerate() {
+            if r.aero.is_none() {
+                continue;
+            }
+            let w = state.rotor_speed.get(i).copied().unwrap_or(0.0);
+            let hub_air = air_body + omega.cross(&r.position);
+            let (f, m) = r.aero.wrench(r, w, health_scale(health.get(i)), &hub_air);
+            force_body += f;
+            torque_body += r.position.cross(&f) + m;
+        }
+        let quadratic = self
+            .parasitic_drag
+            .component_mul(&air_body.map(|v| v * v.abs()));
+        let drag_body = -self.drag.component_mul(&air_body) - quadratic;
         let acceleration = (rotation * (force_body + drag_body) + environment.force) / self.mass
             + Vector3::new(0.0, 0.0, self.gravity);
-        let omega = state.angular_velocity;
         let momentum = self.inertia * omega + rotor_momentum;
         let angular_acceleration = self.inertia_inv
             * (torque_body - omega.cross(&momentum) + reaction)

@@ -43,6 +43,7 @@ fn bare_body(inertia: Matrix3<f64>, rotor: Option<(Vector3<f64>, f64, f64)>) -> 
             time_constant: 0.03,
             omega_min: 0.0,
             omega_max: 2000.0,
+            aero: RotorAero::default(),
         })
         .collect();
     Model {
@@ -51,6 +52,7 @@ fn bare_body(inertia: Matrix3<f64>, rotor: Option<(Vector3<f64>, f64, f64)>) -> 
         inertia_inv: inertia.try_inverse().expect("invertible"),
         gravity: 9.81,
         drag: Vector3::zeros(),
+        parasitic_drag: Vector3::zeros(),
         effectiveness: DMatrix::zeros(6, rotors.len()),
         rotors,
     }
@@ -288,4 +290,134 @@ fn a_stopped_rotor_spins_down_and_stops_pushing() {
         s = rk4_step(&model, &s, &command, &health, &Environment::default(), 1e-3);
     }
     assert!(s.rotor_speed[0] < 1e-6 * command[0]);
+}
+
+/// The hover trim of `model` moving at `velocity` (world NED, m/s) through still air.
+fn moving(model: &Model, velocity: Vector3<f64>) -> State {
+    State {
+        velocity,
+        ..model.hover_trim().expect("trim")
+    }
+}
+
+/// d velocity / dt of `model` at `state` with its trim speeds commanded.
+fn acceleration(model: &Model, state: &State) -> Vector3<f64> {
+    let n = model.rotor_count();
+    model
+        .derivative(
+            state,
+            &state.rotor_speed,
+            &nominal(n),
+            &Environment::default(),
+        )
+        .velocity
+}
+
+#[test]
+fn typical_aerodynamics_make_the_stated_fractions_of_hover_thrust() {
+    // Each ratio of `TruthAero::Typical` read back from the model's acceleration: without
+    // `[aero]` only body.drag acts; with `typical` forward flight at 1 m/s adds 10 % (rotor
+    // drag) + 0.2 % (parasitic) of the weight against the motion and 0.3 % of it upward
+    // (translational lift), and a 1 m/s climb loses 20 % of the thrust (induced inflow).
+    // Only where every axis is vertical do the rotors' hover thrusts sum to the weight and
+    // their in-plane airspeed equal the vehicle's (tilted_hexa's sum is W / cos 20 deg).
+    let upright = |m: &Model| m.rotors.iter().all(|r| (r.axis.z + 1.0).abs() < 1e-12);
+    for plain in examples().into_iter().filter(upright) {
+        let g = plain.gravity;
+        let typical = TruthAero::Typical.apply(&plain);
+        let tol = 1e-9 * g;
+        let forward = Vector3::new(1.0, 0.0, 0.0);
+        let without = acceleration(&plain, &moving(&plain, forward));
+        assert!(
+            (without.x + plain.drag.x / plain.mass).abs() < tol,
+            "{without}"
+        );
+        let with = acceleration(&typical, &moving(&typical, forward));
+        let expected_x = -(aero::TYPICAL_ROTOR_DRAG + aero::TYPICAL_PARASITIC_DRAG) * g
+            - plain.drag.x / plain.mass;
+        assert!(
+            (with.x - expected_x).abs() < 1e-6 * g,
+            "{with} vs {expected_x} ({} rotors)",
+            plain.rotor_count()
+        );
+        let lift = aero::TYPICAL_TRANSLATIONAL_LIFT * g;
+        assert!(
+            (with.z - (without.z - lift)).abs() < 1e-6 * g,
+            "{with} {without}"
+        );
+
+        let climb = Vector3::new(0.0, 0.0, -1.0);
+        let without = acceleration(&plain, &moving(&plain, climb));
+        let with = acceleration(&typical, &moving(&typical, climb));
+        // Thrust loss pushes down (+z); parasitic drag opposes the climb (+z) too.
+        let expected =
+            without.z + (aero::TYPICAL_INDUCED_INFLOW + aero::TYPICAL_PARASITIC_DRAG) * g;
+        assert!((with.z - expected).abs() < 1e-6 * g, "{with} vs {expected}");
+    }
+}
+
+#[test]
+fn without_aero_or_with_none_the_model_is_unchanged() {
+    for plain in examples() {
+        let none = TruthAero::None.apply(&TruthAero::Typical.apply(&plain));
+        let state = moving(&plain, Vector3::new(2.0, -1.0, 0.5));
+        assert_eq!(acceleration(&plain, &state), acceleration(&none, &state));
+        assert_eq!(TruthAero::Spec.apply(&plain), plain);
+    }
+}
+
+#[test]
+fn rotor_drag_damps_yaw_rate_through_the_hub_velocities() {
+    // Yawing at r moves each hub at r x position through still air; the H-forces oppose those
+    // motions, so their moment opposes the yaw rate.
+    let model = TruthAero::Typical.apply(&example("hexa_x"));
+    let mut state = model.hover_trim().expect("trim");
+    state.angular_velocity = Vector3::new(0.0, 0.0, 1.0);
+    let n = model.rotor_count();
+    let spinning = model.derivative(
+        &state,
+        &state.rotor_speed,
+        &nominal(n),
+        &Environment::default(),
+    );
+    let plain = example("hexa_x");
+    let reference = plain.derivative(
+        &state,
+        &state.rotor_speed,
+        &nominal(n),
+        &Environment::default(),
+    );
+    let damping = spinning.angular_velocity.z - reference.angular_velocity.z;
+    assert!(damping < 0.0, "yaw acceleration change {damping}");
+}
+
+#[test]
+fn blade_flapping_pitches_the_nose_up_in_forward_flight() {
+    // FRD: moving forward (+x) with the thrust up (-z), the discs flap back and the moment
+    // k w (v x a) = k w (x cross -z) = +y is nose-up.
+    let mut model = example("quad_x");
+    for r in &mut model.rotors {
+        r.aero.blade_flapping = 1e-5;
+    }
+    let mut state = moving(&model, Vector3::new(3.0, 0.0, 0.0));
+    state.angular_velocity = Vector3::zeros();
+    let n = model.rotor_count();
+    let d = model.derivative(
+        &state,
+        &state.rotor_speed,
+        &nominal(n),
+        &Environment::default(),
+    );
+    assert!(d.angular_velocity.y > 0.0, "{}", d.angular_velocity);
+    assert!(d.angular_velocity.x.abs() < 1e-9 * d.angular_velocity.y.abs().max(1.0));
+}
+
+#[test]
+fn induced_inflow_never_reverses_a_rotors_thrust() {
+    let model = TruthAero::Typical.apply(&example("quad_x"));
+    // Climbing at 100 m/s would lose 20 times the hover thrust; the rotor loses only all of it.
+    let state = moving(&model, Vector3::new(0.0, 0.0, -100.0));
+    let a = acceleration(&model, &state);
+    let drag_only = (model.drag.z * 100.0 + model.parasitic_drag.z * 1e4) / model.mass;
+    assert!((a.z - (model.gravity + drag_only)).abs() < 1e-6, "{a}");
 }

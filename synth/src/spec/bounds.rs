@@ -384,4 +384,47 @@ pub const BOUNDS: &[Bound] = &[
     BARO_RATE,
     BARO_NOISE,
     BARO_DRIFT,
+    ROTOR_DRAG,
+    INDUCED_INFLOW,
+    TRANSLATIONAL_LIFT,
+    PARASITIC_DRAG_PER_MASS,
+    BLADE_FLAPPING,
 ];
+
+/// `aero.rotor_drag` and `[[rotor]] rotor_drag`, N/(rad/s)/(m/s): a small quadrotor has about
+/// 5e-4, seed 000's normalised units about 0.1, a 10 t lifter about 10.
+pub const ROTOR_DRAG: Bound = Bound {
+    field: "aero.rotor_drag",
+    quantity: "a rotor drag in N per rad/s per m/s",
+    min: 0.0,
+    max: 1e3,
+};
+/// `aero.induced_inflow`, N/(rad/s)/(m/s).
+pub const INDUCED_INFLOW: Bound = Bound {
+    field: "aero.induced_inflow",
+    quantity: "an induced-inflow thrust loss in N per rad/s per m/s",
+    min: 0.0,
+    max: 1e3,
+};
+/// `aero.translational_lift`, N/(m/s)^2 per rotor.
+pub const TRANSLATIONAL_LIFT: Bound = Bound {
+    field: "aero.translational_lift",
+    quantity: "a translational lift in N/(m/s)^2",
+    min: 0.0,
+    max: 1e3,
+};
+/// `aero.parasitic_drag` per unit mass, 1/m: a small quadrotor has about 0.02; 10 would halve
+/// 10 m/s of airspeed in 10 ms.
+pub const PARASITIC_DRAG_PER_MASS: Bound = Bound {
+    field: "aero.parasitic_drag",
+    quantity: "quadratic drag coefficients in N/(m/s)^2 per kg of mass (1/m)",
+    min: 0.0,
+    max: 10.0,
+};
+/// `aero.blade_flapping`, N m/(rad/s)/(m/s).
+pub const BLADE_FLAPPING: Bound = Bound {
+    field: "aero.blade_flapping",
+    quantity: "a blade-flapping moment in N m per rad/s per m/s",
+    min: 0.0,
+    max: 1e3,
+};

@@ -4,6 +4,7 @@
 //! every problem in a file is reported at once, each with its own position, instead of stopping at
 //! the first. Everything downstream sees only the resolved, validated [`Airframe`] in SI units.
 
+pub mod aero;
 pub mod bounds;
 mod diagnostic;
 mod parse;
@@ -116,6 +117,9 @@ pub struct Rotor {
     pub max_acceleration: f64,
     /// ESC throttle map (seed 000's open-loop motor model).
     pub esc: Esc,
+    /// This rotor's own `rotor_drag` from its `[[rotor]]` table, N/(rad/s)/(m/s), overriding
+    /// `aero.rotor_drag` (`None`: the `[aero]` value; see [`Airframe::rotor_drag`]).
+    pub rotor_drag: Option<f64>,
     /// Where the rotor came from in the file.
     pub origin: RotorOrigin,
     /// Bytes of the spec that declared this rotor, for diagnostics.
@@ -179,6 +183,8 @@ pub struct SectionSpans {
     pub allocation: Option<Range<usize>>,
     /// The `[sensors]` table, when present.
     pub sensors: Option<Range<usize>>,
+    /// The `[aero]` table, when present.
+    pub aero: Option<Range<usize>>,
 }
 
 /// A parsed and field-validated airframe, in SI units.
@@ -198,6 +204,8 @@ pub struct Airframe {
     pub control: ControlSpec,
     /// The `[sensors]` section (all optional).
     pub sensors: sensors::SensorsSpec,
+    /// The `[aero]` section (all optional, all 0 when absent).
+    pub aero: aero::AeroSpec,
     /// Where the sections are, for diagnostics.
     pub spans: SectionSpans,
 }
@@ -291,6 +299,14 @@ impl Airframe {
     /// Number of rotors.
     pub fn rotor_count(&self) -> usize {
         self.rotors.len()
+    }
+
+    /// Rotor `i`'s drag coefficient, N/(rad/s)/(m/s): its own `rotor_drag`, else `[aero]`'s.
+    pub fn rotor_drag(&self, i: usize) -> f64 {
+        self.rotors
+            .get(i)
+            .and_then(|r| r.rotor_drag)
+            .unwrap_or(self.aero.rotor_drag)
     }
 }
 

@@ -13,6 +13,7 @@ use super::{
     MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY, SectionSpans, Spin, Synthesis,
 };
 
+mod aero;
 mod sensors;
 mod walker;
 
@@ -30,6 +31,7 @@ const TOP_FIELDS: &[&str] = &[
     "allocation",
     "control",
     "sensors",
+    "aero",
 ];
 const BODY_FIELDS: &[&str] = &["mass", "inertia", "gravity", "drag"];
 const PARAM_FIELDS: &[&str] = &[
@@ -77,6 +79,7 @@ pub(super) fn field_names() -> Vec<&'static str> {
         LAYOUT_FIELDS,
         ROTOR_GEOMETRY_FIELDS,
         sensors::SENSORS_FIELDS,
+        aero::AERO_FIELDS,
     ]
     .concat();
     all.sort_unstable();
@@ -255,6 +258,8 @@ struct Placed {
     position: Vector3<f64>,
     axis: Vector3<f64>,
     spin: Spin,
+    /// The `[[rotor]]` table's own `rotor_drag`, N/(rad/s)/(m/s).
+    rotor_drag: Option<f64>,
     origin: RotorOrigin,
     span: Range<usize>,
     own: Params,
@@ -384,6 +389,14 @@ impl Walker {
                 .unwrap_or_default(),
             None => super::sensors::SensorsSpec::default(),
         };
+        let mass = body.as_ref().map(|((b, _), _)| b.mass);
+        let aero = match get(doc, "aero") {
+            Some(v) => self
+                .table("aero", v)
+                .map(|t| self.aero(t, mass))
+                .unwrap_or_default(),
+            None => super::aero::AeroSpec::NONE,
+        };
 
         let (body, body_span) = body?;
         let name = name?;
@@ -397,12 +410,14 @@ impl Walker {
                 layout: layout_span,
                 allocation: get(doc, "allocation").map(|v| v.span()),
                 sensors: get(doc, "sensors").map(|v| v.span()),
+                aero: get(doc, "aero").map(|v| v.span()),
             },
             body: body.0,
             rotors,
             allocation,
             control,
             sensors,
+            aero,
         })
     }
 
@@ -1055,6 +1070,7 @@ impl Walker {
                     ),
                     axis: Vector3::new(0.0, 0.0, -1.0),
                     spin: spins.get(i).copied().unwrap_or(Spin::Ccw),
+                    rotor_drag: None,
                     origin: RotorOrigin::Layout { index: i },
                     span: span.clone(),
                     own: Params::default(),
@@ -1125,6 +1141,7 @@ impl Walker {
         };
         let mut allowed: Vec<&str> = ROTOR_GEOMETRY_FIELDS.to_vec();
         allowed.extend_from_slice(PARAM_FIELDS);
+        allowed.push("rotor_drag");
         for (index, item) in items.iter().enumerate() {
             let path = format!("rotor[{}]", index + 1);
             let Some(t) = self.table(&path, item) else {
@@ -1199,11 +1216,13 @@ impl Walker {
                 }
             };
             let own = self.params(t, &path);
+            let rotor_drag = self.own_rotor_drag(t, &path);
             if let (Some(position), Some(axis), Some(spin)) = (position, axis, spin) {
                 placed.push(Placed {
                     position,
                     axis,
                     spin,
+                    rotor_drag,
                     origin: RotorOrigin::Explicit { index },
                     span,
                     own,
@@ -1277,6 +1296,7 @@ impl Walker {
                 position: p.position,
                 axis: p.axis,
                 spin: p.spin,
+                rotor_drag: p.rotor_drag,
                 ct: get(merged.ct),
                 cm: get(merged.cm),
                 omega_min: get(merged.omega_min),
