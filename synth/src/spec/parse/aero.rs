@@ -40,7 +40,7 @@ impl Walker {
     fn parasitic_drag(&mut self, v: &Value<'_>, mass: Option<f64>) -> Option<Vector3<f64>> {
         let field = "aero.parasitic_drag";
         let d = self.vector3(field, v, "quadratic drag in N/(m/s)^2 along body x, y, z")?;
-        if d.iter().any(|x| !(*x >= 0.0)) {
+        if d.iter().any(|x| x.is_nan() || *x < 0.0) {
             self.error(
                 field,
                 v.span(),
