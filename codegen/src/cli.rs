@@ -108,10 +108,15 @@ pub enum Command {
     Simulate {
         /// The airframe spec (TOML).
         spec: PathBuf,
-        /// Scenario: hover, step, helix, rectangle, octagonal_helix, turbulence or
+        /// Scenario: hover, step, helix, rectangle, octagonal_helix, turbulence, circle or
         /// rotor_failure_N (rotor N stopped).
         #[arg(long)]
         scenario: String,
+        /// The truth model's aerodynamics (default `spec`: what `[aero]` says; `typical`: a
+        /// small quadrotor's scaled to this airframe). The controller is designed from the
+        /// spec as written.
+        #[arg(long, value_enum)]
+        truth_aero: Option<TruthAeroArg>,
         /// Print the metrics as JSON on stdout.
         #[arg(long)]
         json: bool,
@@ -184,6 +189,10 @@ pub enum Command {
         /// with --json, print a shard file for --merge.
         #[arg(long, value_name = "K/N", conflicts_with = "merge")]
         shard: Option<String>,
+        /// The truth model's aerodynamics (default: what `[aero]` says, spread by the
+        /// campaign, around `typical` when the spec has none; `none` flies without).
+        #[arg(long, value_enum)]
+        truth_aero: Option<TruthAeroArg>,
         /// Combine the shard files of one campaign into the summary one run gives.
         #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with_all = ["spec", "estimated"])]
         merge: Vec<PathBuf>,
@@ -201,6 +210,10 @@ pub enum Command {
         /// Monte Carlo runs in the summary (0 for none).
         #[arg(long, default_value_t = 200)]
         runs: u64,
+        /// The truth model's aerodynamics in every simulation and the Monte Carlo (default
+        /// `spec`).
+        #[arg(long, value_enum)]
+        truth_aero: Option<TruthAeroArg>,
     },
     /// Write a rotorgen spec from another tool's airframe description.
     #[command(after_help = EXIT_CODES)]
@@ -300,9 +313,11 @@ where
             plot,
             estimated,
             position_source,
+            truth_aero,
         } => simulate(
             &spec,
             &scenario,
+            truth_aero.map(TruthAeroArg::truth),
             json,
             csv.as_deref(),
             plot.as_deref(),
@@ -321,7 +336,17 @@ where
             check,
             &accept,
         ),
-        Command::Report { spec, out, runs } => crate::report::run(&spec, out.as_deref(), runs),
+        Command::Report {
+            spec,
+            out,
+            runs,
+            truth_aero,
+        } => crate::report::run(
+            &spec,
+            out.as_deref(),
+            runs,
+            truth_aero.map(TruthAeroArg::truth),
+        ),
         Command::Verify {
             spec,
             runs,
@@ -331,6 +356,7 @@ where
             estimated,
             position_source,
             shard,
+            truth_aero,
             merge,
         } => match spec {
             _ if !merge.is_empty() => crate::verify_cmd::merge(&merge, json),
@@ -342,6 +368,7 @@ where
                 json,
                 estimated.then(|| position_source.map(PositionSourceArg::kind)),
                 shard.as_deref(),
+                truth_aero.map(TruthAeroArg::truth),
             ),
             None => {
                 eprintln!("error: expected a SPEC or --merge FILE...");
@@ -394,12 +421,36 @@ impl PositionSourceArg {
     }
 }
 
+/// `--truth-aero`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TruthAeroArg {
+    /// No aerodynamics beyond `body.drag`.
+    None,
+    /// What the spec's `[aero]` says.
+    Spec,
+    /// A small research quadrotor's coefficients scaled to the airframe.
+    Typical,
+}
+
+impl TruthAeroArg {
+    /// The simulator's choice.
+    pub fn truth(self) -> synth::model::TruthAero {
+        use synth::model::TruthAero as T;
+        match self {
+            Self::None => T::None,
+            Self::Spec => T::Spec,
+            Self::Typical => T::Typical,
+        }
+    }
+}
+
 /// `Some(source)` flies on estimates (`Some(None)`: the spec's position source).
 pub type Estimated = Option<Option<synth::spec::sensors::PositionSourceKind>>;
 
 fn simulate(
     path: &std::path::Path,
     scenario: &str,
+    truth: Option<synth::model::TruthAero>,
     json: bool,
     csv: Option<&std::path::Path>,
     plot: Option<&std::path::Path>,
@@ -411,7 +462,7 @@ fn simulate(
         Err(err) => return spec_error(&err, json),
     };
     let chosen = match crate::simulate_report::scenario(scenario, spec.airframe.rotor_count()) {
-        Ok(s) => s,
+        Ok(s) => s.with_truth_aero(truth),
         Err(SimulateError::Usage(m) | SimulateError::Internal(m)) => {
             eprintln!("error: {m}");
             return ExitCode::from(EXIT_USER_ERROR);

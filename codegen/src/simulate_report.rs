@@ -19,6 +19,8 @@ pub struct SimulateJson {
     pub scenario: String,
     /// Seed of the run's random draws.
     pub seed: u64,
+    /// The truth model's aerodynamics: `spec`, `none` or `typical` (`--truth-aero`).
+    pub truth_aero: &'static str,
     /// Simulated time, s.
     pub duration_s: f64,
     /// Metrics are taken after this start-up, s.
@@ -172,6 +174,7 @@ pub fn run(
         airframe: a.name.clone(),
         scenario: scenario.name.clone(),
         seed: scenario.seed,
+        truth_aero: scenario.truth_aero.name(),
         duration_s: scenario.duration,
         startup_s: STARTUP_S,
         metrics: result.metrics.clone(),

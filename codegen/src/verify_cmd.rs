@@ -157,6 +157,7 @@ pub fn run(
     json: bool,
     estimated: crate::cli::Estimated,
     shard: Option<&str>,
+    truth: Option<synth::model::TruthAero>,
 ) -> ExitCode {
     if runs == 0 || runs > MAX_RUNS {
         eprintln!("error: --runs: found {runs}, expected 1 to {MAX_RUNS}");
@@ -234,6 +235,7 @@ pub fn run(
             airframe,
             design,
             on_sensors.as_ref().map(|(s, c)| (s, c)),
+            truth,
             first..=last,
             &tick,
         )

@@ -119,6 +119,7 @@ pub const SPREADS: crate::sim::Uncertainty = crate::sim::Uncertainty {
     inertia: 0.2,
     ct: 0.2,
     cm: 0.2,
+    aero: 0.0,
 };
 
 /// The acceptance criteria under the Monte Carlo campaign's model spreads: hover, step,

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::control::{Design, FlightController};
-use crate::model::Model;
+use crate::model::{Model, TruthAero};
 use crate::sim::Scenario;
 use crate::spec::Airframe;
 
@@ -31,13 +31,16 @@ pub struct CampaignRun {
 /// Flies every seed in `seeds` (in parallel, on the current rayon pool), calling `done` after
 /// each run (for progress). Results are in seed order; `None` when the airframe has more
 /// rotors than the runtime supports.
+/// `truth` replaces the runs' truth-model aerodynamics (`None`: what the spec says, with the
+/// campaign's spreads).
 pub fn run(
     airframe: &Airframe,
     design: &Design,
+    truth: Option<TruthAero>,
     seeds: RangeInclusive<u64>,
     done: &(dyn Fn() + Sync),
 ) -> Option<Vec<CampaignRun>> {
-    run_on(airframe, design, None, seeds, done)
+    run_on(airframe, design, None, truth, seeds, done)
 }
 
 /// [`run`], with the controller flying on the runtime's estimator fed by `estimated` (the
@@ -49,6 +52,7 @@ pub fn run_on(
         &crate::spec::sensors::Sensors,
         &rotorgen_runtime::estimation::EstimatorConfig,
     )>,
+    truth: Option<TruthAero>,
     seeds: RangeInclusive<u64>,
     done: &(dyn Fn() + Sync),
 ) -> Option<Vec<CampaignRun>> {
@@ -61,7 +65,7 @@ pub fn run_on(
         .into_par_iter()
         .map(|seed| {
             let mut controller = FlightController::new(airframe, design)?;
-            let scenario = Scenario::monte_carlo(seed);
+            let scenario = Scenario::monte_carlo(seed).with_truth_aero(truth);
             let (r, estimation) = match estimated {
                 Some((sensors, config)) => {
                     let mut estimator = crate::verify::HostEstimator::new(*config);

@@ -553,6 +553,7 @@ fn a_two_hundred_run_gnss_campaign_holds_within_a_metre_and_a_half_with_a_consis
         &spec.airframe,
         &spec.design,
         Some((&spec.sensors, &spec.estimator)),
+        None,
         0..=199,
         &|| {},
     )

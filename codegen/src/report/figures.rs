@@ -185,7 +185,12 @@ pub(super) fn fmt(x: f64, digits: usize) -> String {
 }
 
 /// Every section of the report. `runs` Monte Carlo runs (0 for none).
-pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, String> {
+/// `truth` sets the truth model's aerodynamics of every flight (`None`: the spec's).
+pub fn sections(
+    spec: &synth::DesignedSpec,
+    runs: u64,
+    truth: Option<synth::model::TruthAero>,
+) -> Result<Vec<Section>, String> {
     let a = &spec.airframe;
     let analysis = synth::analyse(a).map_err(|e| format!("analysis failed: {e}"))?;
     let b = synth::effectiveness(&a.rotors);
@@ -193,11 +198,11 @@ pub fn sections(spec: &synth::DesignedSpec, runs: u64) -> Result<Vec<Section>, S
         airframe_section(spec, &analysis, &b)?,
         authority_section(a, &analysis, &b)?,
         controller_section(&spec.design)?,
-        simulations_section(a, &analysis, &spec.design)?,
+        simulations_section(a, &analysis, &spec.design, truth)?,
         super::estimation::section(spec)?,
     ];
     if runs > 0 {
-        sections.push(monte_carlo_section(a, &spec.design, runs)?);
+        sections.push(monte_carlo_section(a, &spec.design, runs, truth)?);
     }
     Ok(sections)
 }
@@ -566,6 +571,7 @@ fn simulations_section(
     a: &synth::Airframe,
     analysis: &synth::Analysis,
     d: &synth::control::Design,
+    truth: Option<synth::model::TruthAero>,
 ) -> Result<Section, String> {
     let n = a.rotor_count();
     let model = Model::from_airframe(a);
@@ -578,6 +584,7 @@ fn simulations_section(
         "rectangle",
         "octagonal_helix",
         "turbulence",
+        "circle",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -593,6 +600,7 @@ fn simulations_section(
         .par_iter()
         .map(|name| {
             let run = Scenario::standard(name, n).and_then(|s| {
+                let s = s.with_truth_aero(truth);
                 let mut c = FlightController::new(a, d)?;
                 Some(synth::verify::fly_api(&model, &s, &mut c))
             });
@@ -701,8 +709,9 @@ fn monte_carlo_section(
     a: &synth::Airframe,
     d: &synth::control::Design,
     runs: u64,
+    truth: Option<synth::model::TruthAero>,
 ) -> Result<Section, String> {
-    let results: Vec<(u64, f64, bool)> = synth::campaign::run(a, d, 0..=runs - 1, &|| {})
+    let results: Vec<(u64, f64, bool)> = synth::campaign::run(a, d, truth, 0..=runs - 1, &|| {})
         .ok_or_else(|| format!("no controller for {} rotors", a.rotor_count()))?
         .iter()
         .map(|r| (r.seed, r.max_position_error_m, r.envelope_ok))

@@ -187,7 +187,12 @@ fn write_staged(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), Writ
 }
 
 /// Runs `rotorgen report`.
-pub fn run(spec_path: &Path, out: Option<&Path>, runs: u64) -> std::process::ExitCode {
+pub fn run(
+    spec_path: &Path,
+    out: Option<&Path>,
+    runs: u64,
+    truth: Option<synth::model::TruthAero>,
+) -> std::process::ExitCode {
     use crate::cli::{EXIT_INTERNAL, EXIT_USER_ERROR};
     use std::process::ExitCode;
     if runs > 100_000 {
@@ -209,7 +214,7 @@ pub fn run(spec_path: &Path, out: Option<&Path>, runs: u64) -> std::process::Exi
         eprintln!("error: --out: {e}");
         return ExitCode::from(EXIT_USER_ERROR);
     }
-    let sections = match figures::sections(&spec, runs) {
+    let sections = match figures::sections(&spec, runs, truth) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {}: {e}", spec_path.display());

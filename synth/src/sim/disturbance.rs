@@ -21,6 +21,13 @@ pub enum Disturbance {
         /// Angular frequency, rad/s.
         omega: f64,
     },
+    /// Wind (air velocity) `amplitude_k sin(2 pi t / period_k)` on each world axis k, m/s.
+    SinusoidalWind {
+        /// Per-axis amplitude, m/s.
+        amplitude: Vector3<f64>,
+        /// Per-axis period, s.
+        period: Vector3<f64>,
+    },
     /// Seed 004's rate-loop disturbance, an angular acceleration (rad/s^2) on the body rates:
     /// `[0.5 cos(r), 0.5 sin(0.4 t), 0.5 cos(p) + 0.3]` with `p`, `r` the body roll and yaw rates.
     Seed004RateDisturbance,
@@ -153,6 +160,14 @@ impl DisturbanceState {
                 Disturbance::ConstantWind(w) => env.wind += w,
                 Disturbance::SinusoidalForce { amplitude, omega } => {
                     env.force += amplitude * (omega * t).sin()
+                }
+                Disturbance::SinusoidalWind { amplitude, period } => {
+                    for k in 0..3 {
+                        if period[k] > 0.0 {
+                            env.wind[k] +=
+                                amplitude[k] * (std::f64::consts::TAU * t / period[k]).sin();
+                        }
+                    }
                 }
                 Disturbance::Seed004RateDisturbance => {
                     let (p, r) = (state.angular_velocity.x, state.angular_velocity.z);

@@ -217,7 +217,10 @@ fn preroll(
 /// Flies `controller` through `scenario` on `model` (perturbed by the scenario's uncertainty).
 pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Controller) -> RunResult {
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
-    let model = scenario.uncertainty.apply(model, &mut rng);
+    let truth = scenario.truth_aero.apply(model);
+    let model = scenario
+        .uncertainty
+        .apply(&truth, scenario.truth_aero, &mut rng);
     let n = model.rotor_count();
     let period = controller.period().max(1e-6);
     let substeps = scenario.substeps.max(1);

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::disturbance::{Disturbance, SensorErrors, spread_factor};
 use super::trajectory::{ReferencePoint, Trajectory};
-use crate::model::{Model, State};
+use crate::model::{Model, State, TruthAero};
 
 /// How a rotor fails.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,11 +103,18 @@ pub struct Uncertainty {
     pub ct: f64,
     /// Reaction-torque coefficient spread (per rotor).
     pub cm: f64,
+    /// Aerodynamics spread: each of rotor drag, induced inflow, translational lift and
+    /// parasitic drag scaled by its own factor (one per run, the same for every rotor). When
+    /// the truth model carries no aerodynamics the factors scale [`TruthAero::Typical`]'s
+    /// coefficients instead, so a spread of 0.5 draws rotor drag making 5 to 15 % of hover
+    /// thrust per m/s; a truth of [`TruthAero::None`] is never given any.
+    pub aero: f64,
 }
 
 impl Uncertainty {
     /// The model with this run's factors applied (the model itself when all spreads are 0).
-    pub fn apply(&self, model: &Model, rng: &mut ChaCha8Rng) -> Model {
+    /// `truth` is the aerodynamics `model` was given (see [`Uncertainty::aero`]).
+    pub fn apply(&self, model: &Model, truth: TruthAero, rng: &mut ChaCha8Rng) -> Model {
         let mut m = model.clone();
         if *self == Uncertainty::default() {
             return m;
@@ -121,9 +128,33 @@ impl Uncertainty {
             r.cm *= spread_factor(rng, self.cm);
         }
         m.rebuild_effectiveness();
+        if self.aero > 0.0 && truth != TruthAero::None {
+            let has_aero =
+                m.parasitic_drag != Vector3::zeros() || m.rotors.iter().any(|r| !r.aero.is_none());
+            if !has_aero {
+                m = TruthAero::Typical.apply(&m);
+            }
+            let factors: [f64; 4] = std::array::from_fn(|_| spread_factor(rng, self.aero));
+            m.parasitic_drag *= factors[3];
+            for r in &mut m.rotors {
+                r.aero.drag *= factors[0];
+                r.aero.induced_inflow *= factors[1];
+                r.aero.translational_lift *= factors[2];
+            }
+        }
         m
     }
 }
+
+/// The Monte Carlo campaign's aerodynamics spread (see [`Uncertainty::aero`]): rotor drag
+/// making 5 to 15 % of hover thrust per m/s when the spec gives none.
+pub const MONTE_CARLO_AERO_SPREAD: f64 = 0.5;
+
+/// The `circle` scenario's wind.
+pub const CIRCLE_WIND: Disturbance = Disturbance::SinusoidalWind {
+    amplitude: Vector3::new(1.0, 1.0, 0.3),
+    period: Vector3::new(3.3, 5.9, 2.0),
+};
 
 /// One simulation case.
 #[derive(Debug, Clone, PartialEq)]
@@ -147,6 +178,9 @@ pub struct Scenario {
     pub faults: Vec<Fault>,
     /// Model uncertainty.
     pub uncertainty: Uncertainty,
+    /// The truth model's aerodynamics (`--truth-aero`; the controller is designed from the spec
+    /// as written).
+    pub truth_aero: TruthAero,
     /// Computation delay between measurement and command, s (`None`: one controller period).
     pub computation_delay: Option<f64>,
     /// Integration steps per controller period.
@@ -171,6 +205,14 @@ impl Scenario {
         self
     }
 
+    /// This scenario with its truth model's aerodynamics set to `truth` (`None`: its own).
+    pub fn with_truth_aero(mut self, truth: Option<TruthAero>) -> Self {
+        if let Some(t) = truth {
+            self.truth_aero = t;
+        }
+        self
+    }
+
     /// A scenario with no disturbance, no sensor error and no fault.
     pub fn new(name: &str, duration: f64, trajectory: Trajectory) -> Self {
         Self {
@@ -183,6 +225,7 @@ impl Scenario {
             sensor_suite: super::sensors::typical(),
             faults: Vec::new(),
             uncertainty: Uncertainty::default(),
+            truth_aero: TruthAero::Spec,
             computation_delay: None,
             substeps: 1,
             preroll_s: 0.0,
@@ -200,6 +243,7 @@ impl Scenario {
             "rectangle",
             "octagonal_helix",
             "turbulence",
+            "circle",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -216,6 +260,9 @@ impl Scenario {
     /// - `octagonal_helix`: seed 003's, 50 s, with its `0.5 sin(t)` N wind;
     /// - `turbulence`: 20 s hover in Dryden turbulence (1 m/s RMS, 50 m scale, 5 m/s) with typical
     ///   sensor errors;
+    /// - `circle`: 20 s on a 2 m radius circle at 2 m/s, 1 m up, heading 0 (up to speed in 3 s)
+    ///   in a sinusoidal wind of 1 m/s on north and east and 0.3 m/s on down (periods 3.3 s,
+    ///   5.9 s and 2 s);
     /// - `rotor_failure_<i>`: rotor i stops at t = 5 s during a 15 s hover.
     pub fn standard(name: &str, rotor_count: usize) -> Option<Self> {
         let hover_at = Vector3::new(0.0, 0.0, -1.0);
@@ -249,6 +296,10 @@ impl Scenario {
                 }],
                 ..Scenario::new(name, 50.0, Trajectory::octagonal_helix())
             },
+            "circle" => Scenario {
+                disturbances: vec![CIRCLE_WIND],
+                ..Scenario::new(name, 20.0, Trajectory::standard_circle())
+            },
             "turbulence" => Scenario {
                 disturbances: vec![Disturbance::Dryden {
                     sigma: 1.0,
@@ -278,8 +329,9 @@ impl Scenario {
 
     /// Monte Carlo run `seed`: from hover, the 1 m north and 1 m up step of `step` at t = 1 s,
     /// 8 s, with mass, inertia, ct and cm each off by up to 20 %, a constant horizontal wind of
-    /// up to 3 m/s from a random direction plus a random `(1 - cos)` gust of up to 3 m/s, and
-    /// typical sensor errors, all drawn from `seed`.
+    /// up to 3 m/s from a random direction plus a random `(1 - cos)` gust of up to 3 m/s,
+    /// aerodynamics spread by [`MONTE_CARLO_AERO_SPREAD`] (around `typical` when the spec gives
+    /// none), and typical sensor errors, all drawn from `seed`.
     pub fn monte_carlo(seed: u64) -> Self {
         use rand::{Rng, SeedableRng};
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d6f_6e74_6563_6172);
@@ -307,6 +359,7 @@ impl Scenario {
                 inertia: 0.2,
                 ct: 0.2,
                 cm: 0.2,
+                aero: MONTE_CARLO_AERO_SPREAD,
             },
             seed,
             ..Scenario::new(

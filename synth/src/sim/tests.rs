@@ -112,6 +112,7 @@ fn monte_carlo_is_identical_on_one_and_two_threads() {
                 inertia: 0.2,
                 ct: 0.2,
                 cm: 0.2,
+                aero: 0.5,
             },
             ..Scenario::standard("turbulence", 6).expect("scenario")
         })

@@ -50,6 +50,20 @@ pub enum Trajectory {
         /// NED z to hold, m (negative is up).
         altitude: f64,
     },
+    /// A horizontal circle about the world origin at height `altitude`, starting at
+    /// `(radius, 0)` from rest and reaching `speed` along it after `ramp` s (the angular rate
+    /// follows the minimum-jerk blend, so acceleration and jerk stay continuous), counter-clockwise
+    /// seen from above (north, then east), heading 0.
+    Circle {
+        /// Radius, m.
+        radius: f64,
+        /// Speed along the circle once up to speed, m/s.
+        speed: f64,
+        /// NED z to hold, m (negative is up).
+        altitude: f64,
+        /// Time to reach `speed` from rest, s.
+        ramp: f64,
+    },
     /// Rest-to-rest minimum-jerk (quintic) legs through waypoints, each leg `leg_duration` s:
     /// position, velocity and acceleration are continuous (zero at every waypoint), jerk is
     /// bounded.
@@ -84,9 +98,25 @@ impl Trajectory {
         }
     }
 
+    /// The standard `circle` scenario's: 2 m radius at 2 m/s, 1 m up, reaching speed in 3 s.
+    pub fn standard_circle() -> Self {
+        Trajectory::Circle {
+            radius: 2.0,
+            speed: 2.0,
+            altitude: -1.0,
+            ramp: 3.0,
+        }
+    }
+
     /// The reference at time `t` (s).
     pub fn sample(&self, t: f64) -> ReferencePoint {
         match self {
+            Trajectory::Circle {
+                radius,
+                speed,
+                altitude,
+                ramp,
+            } => circle(*radius, *speed, *altitude, *ramp, t),
             Trajectory::Hover { position, yaw } => ReferencePoint {
                 position: *position,
                 yaw: *yaw,
@@ -182,6 +212,46 @@ impl Trajectory {
     }
 }
 
+/// [`Trajectory::Circle`] at `t`: the phase `theta` has rate `omega = (speed / radius) b(t /
+/// ramp)` with `b` the minimum-jerk blend, so `theta = (speed / radius) ramp B(t / ramp)` with
+/// `B = 2.5 s^4 - 3 s^5 + s^6` its integral, and linear in `t` after the ramp.
+fn circle(radius: f64, speed: f64, altitude: f64, ramp: f64, t: f64) -> ReferencePoint {
+    let rate = if radius > 0.0 { speed / radius } else { 0.0 };
+    let t = t.max(0.0);
+    let (theta, omega, alpha, alpha_dot) = if ramp > 0.0 && t < ramp {
+        let s = t / ramp;
+        let blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        let integral = s.powi(4) * (2.5 - 3.0 * s + s * s);
+        let d_blend = 30.0 * s * s * (1.0 - s) * (1.0 - s);
+        let dd_blend = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s);
+        (
+            rate * ramp * integral,
+            rate * blend,
+            rate * d_blend / ramp,
+            rate * dd_blend / (ramp * ramp),
+        )
+    } else {
+        // The ramp's integral B(1) = 0.5: half the ramp's time at full rate.
+        (
+            rate * (0.5 * ramp.max(0.0) + (t - ramp.max(0.0))),
+            rate,
+            0.0,
+            0.0,
+        )
+    };
+    let (sin, cos) = theta.sin_cos();
+    let radial = Vector3::new(cos, sin, 0.0);
+    let tangent = Vector3::new(-sin, cos, 0.0);
+    ReferencePoint {
+        position: radial * radius + Vector3::new(0.0, 0.0, altitude),
+        velocity: tangent * (radius * omega),
+        acceleration: (tangent * alpha - radial * (omega * omega)) * radius,
+        jerk: (tangent * (alpha_dot - omega.powi(3)) - radial * (3.0 * omega * alpha)) * radius,
+        yaw: 0.0,
+        yaw_rate: 0.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,6 +290,23 @@ mod tests {
         }
         let end = traj.sample(1000.0);
         assert!((end.position - Vector3::new(2.0, 0.0, -5.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn circle_starts_at_rest_and_runs_at_its_speed_on_its_radius() {
+        let c = Trajectory::standard_circle();
+        check_derivatives(&c, &[0.4, 1.5, 2.9, 3.1, 7.0, 15.5]);
+        let start = c.sample(0.0);
+        assert_eq!(start.position, Vector3::new(2.0, 0.0, -1.0));
+        assert!(start.velocity.norm() < 1e-12 && start.acceleration.norm() < 1e-12);
+        for t in [3.0, 6.0, 12.0] {
+            let r = c.sample(t);
+            let horizontal = Vector3::new(r.position.x, r.position.y, 0.0);
+            assert!((horizontal.norm() - 2.0).abs() < 1e-12, "{t}");
+            assert!((r.velocity.norm() - 2.0).abs() < 1e-12, "{t}");
+            // Centripetal v^2 / r = 2 m/s^2 toward the centre.
+            assert!((r.acceleration + horizontal).norm() < 1e-9, "{t}");
+        }
     }
 
     #[test]
