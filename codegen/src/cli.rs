@@ -362,13 +362,15 @@ where
             _ if !merge.is_empty() => crate::verify_cmd::merge(&merge, json),
             Some(spec) => crate::verify_cmd::run(
                 &spec,
-                runs,
-                jobs,
-                seed,
+                crate::verify_cmd::Campaign {
+                    runs,
+                    jobs,
+                    seed,
+                    estimated: estimated.then(|| position_source.map(PositionSourceArg::kind)),
+                    shard: shard.as_deref(),
+                    truth: truth_aero.map(TruthAeroArg::truth),
+                },
                 json,
-                estimated.then(|| position_source.map(PositionSourceArg::kind)),
-                shard.as_deref(),
-                truth_aero.map(TruthAeroArg::truth),
             ),
             None => {
                 eprintln!("error: expected a SPEC or --merge FILE...");

@@ -147,18 +147,34 @@ impl Progress {
     }
 }
 
+/// What `rotorgen verify` flies, as its flags say.
+#[derive(Debug, Clone, Copy)]
+pub struct Campaign<'a> {
+    /// `--runs`.
+    pub runs: u64,
+    /// `--jobs`.
+    pub jobs: Option<usize>,
+    /// `--seed`.
+    pub seed: u64,
+    /// `--estimated` with `--position-source`.
+    pub estimated: crate::cli::Estimated,
+    /// `--shard K/N`.
+    pub shard: Option<&'a str>,
+    /// `--truth-aero`.
+    pub truth: Option<synth::model::TruthAero>,
+}
+
 /// Runs `rotorgen verify`: the whole campaign, or with `shard` its K-th of N parts (with
 /// `--json`, a shard file for `--merge`).
-pub fn run(
-    spec_path: &Path,
-    runs: u64,
-    jobs: Option<usize>,
-    seed: u64,
-    json: bool,
-    estimated: crate::cli::Estimated,
-    shard: Option<&str>,
-    truth: Option<synth::model::TruthAero>,
-) -> ExitCode {
+pub fn run(spec_path: &Path, campaign: Campaign<'_>, json: bool) -> ExitCode {
+    let Campaign {
+        runs,
+        jobs,
+        seed,
+        estimated,
+        shard,
+        truth,
+    } = campaign;
     if runs == 0 || runs > MAX_RUNS {
         eprintln!("error: --runs: found {runs}, expected 1 to {MAX_RUNS}");
         return ExitCode::from(EXIT_USER_ERROR);
