@@ -379,6 +379,16 @@ pub fn part_doc(name: &str) -> &'static str {
             "Rotor speed PI around the motor map when `[control] rotor_speed_feedback`, else\n\
              `None`."
         }
+        "INERTIA_INVERSE" => "The inverse of `INERTIA`, 1/(kg m^2), for the rate observer's model.",
+        "RATE_OBSERVER" => {
+            "Seed 004's sliding-mode disturbance observer on the body rates (gamma 1/s, chi\n\
+             rad/s^3, boundary layer rad/s, bound rad/s^2), from `[control] disturbance_observer`;\n\
+             `ObserverGains::OFF` when off."
+        }
+        "VELOCITY_OBSERVER" => {
+            "The same observer on the velocity (gamma 1/s, chi m/s^3, boundary layer m/s, bound\n\
+             m/s^2), when `[control] disturbance_observer = \"full\"`; else `ObserverGains::OFF`."
+        }
         _ => "A configuration constant.",
     }
 }

@@ -96,6 +96,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         use rotorgen_runtime::control::cascade::CascadeConfig;
         use rotorgen_runtime::control::lqr::LqrGains;
         use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
+        use rotorgen_runtime::control::observer::ObserverGains;
         use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
         use rotorgen_runtime::control::rate::RateGains;
 

@@ -11,6 +11,7 @@ use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::cascade::CascadeConfig;
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
+use rotorgen_runtime::control::observer::ObserverGains;
 use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 use rotorgen_runtime::control::rate::RateGains;
 
@@ -251,6 +252,28 @@ impl Emit for SpeedGains {
     }
 }
 
+impl Emit for ObserverGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            gamma,
+            chi,
+            layer,
+            max_estimate,
+            model_lag,
+        } = self;
+        let (gamma, chi, layer, max_estimate, model_lag) = (
+            gamma.emit(),
+            chi.emit(),
+            layer.emit(),
+            max_estimate.emit(),
+            model_lag.emit(),
+        );
+        quote!(ObserverGains {
+            gamma: #gamma, chi: #chi, layer: #layer, max_estimate: #max_estimate,
+            model_lag: #model_lag })
+    }
+}
+
 impl Emit for LqrGains {
     fn emit(&self) -> TokenStream {
         let Self { k, lag_decay } = self;
@@ -289,6 +312,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         position_divider,
         vehicle,
         inertia,
+        inertia_inverse,
         position,
         attitude_law,
         attitude,
@@ -300,6 +324,8 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         motor,
         lqr,
         speed_loop,
+        rate_observer,
+        velocity_observer,
     } = config;
     let parts = vec![
         ("VEHICLE_LIMITS", quote!(VehicleLimits), vehicle.emit()),
@@ -323,6 +349,17 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         ("MOTOR_MAP", quote!(MotorMap<ROTOR_COUNT>), motor.emit()),
         ("LQR_GAINS", quote!(Option<LqrGains>), lqr.emit()),
         ("SPEED_LOOP", quote!(Option<SpeedGains>), speed_loop.emit()),
+        (
+            "INERTIA_INVERSE",
+            quote!([[f32; 3]; 3]),
+            inertia_inverse.emit(),
+        ),
+        ("RATE_OBSERVER", quote!(ObserverGains), rate_observer.emit()),
+        (
+            "VELOCITY_OBSERVER",
+            quote!(ObserverGains),
+            velocity_observer.emit(),
+        ),
     ];
     let (period, attitude_divider, position_divider) = (
         period.emit(),
@@ -346,6 +383,9 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         motor: MOTOR_MAP,
         lqr: LQR_GAINS,
         speed_loop: SPEED_LOOP,
+        inertia_inverse: INERTIA_INVERSE,
+        rate_observer: RATE_OBSERVER,
+        velocity_observer: VELOCITY_OBSERVER,
     });
     ConfigParts { parts, config }
 }

@@ -424,3 +424,43 @@ fn the_achievable_bandwidth_in_the_error_is_achievable() {
     let d = design(&spec.airframe).expect("design");
     assert!(d.worst_margins().0 >= 45.0 && d.worst_margins().1 >= 6.0);
 }
+
+/// The largest error of `scenario` flown with `--truth-aero typical` by `design`.
+fn typical_aero_error(a: &Airframe, d: &Design, scenario: &str) -> f64 {
+    let s = Scenario::standard(scenario, a.rotor_count())
+        .expect("standard scenario")
+        .with_truth_aero(Some(synth::model::TruthAero::Typical));
+    fly(&Model::from_airframe(a), a, d, &s)
+        .expect("controller")
+        .metrics
+        .max_position_error_m
+}
+
+#[test]
+fn the_velocity_observer_takes_most_of_the_unmodelled_aerodynamics() {
+    // Designed without aerodynamics and flown with typical ones, the default design (both
+    // observers) against the same airframe with them off: the circle's error at least halves
+    // and the octagonal helix meets the 5 cm (measured: hexa_x 0.19 -> 0.055 m and
+    // 0.061 -> 0.016 m, quad_x 0.19 -> 0.045 m and 0.065 -> 0.014 m; docs/control.md).
+    for name in ["hexa_x", "quad_x"] {
+        let (_, a, d) = examples()
+            .into_iter()
+            .find(|(n, _, _)| n == name)
+            .expect("example");
+        assert!(d.velocity_observer.is_some(), "{name}: observer fitted off");
+        let mut off = a.clone();
+        off.control.disturbance_observer = Some(synth::spec::DisturbanceObserverChoice::Off);
+        let d_off = synth::control::design_tuned(&off, &d.tuning).expect("design without");
+        assert!(d_off.velocity_observer.is_none() && d_off.rate_observer.is_none());
+        let (with, without) = (
+            typical_aero_error(&a, &d, "circle"),
+            typical_aero_error(&off, &d_off, "circle"),
+        );
+        assert!(
+            with < 0.5 * without,
+            "{name}: circle {with} vs {without} off"
+        );
+        let octagon = typical_aero_error(&a, &d, "octagonal_helix");
+        assert!(octagon <= 0.05, "{name}: octagonal helix {octagon}");
+    }
+}

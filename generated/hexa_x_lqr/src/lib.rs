@@ -44,6 +44,8 @@ use rotorgen_runtime::control::lqr::LqrGains;
 #[rustfmt::skip]
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 #[rustfmt::skip]
+use rotorgen_runtime::control::observer::ObserverGains;
+#[rustfmt::skip]
 use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 #[rustfmt::skip]
 use rotorgen_runtime::control::rate::RateGains;
@@ -371,6 +373,34 @@ pub const SPEED_LOOP: Option<SpeedGains> = Some(SpeedGains {
     ki: 0.016666668,
     max_integral: 0.2,
 });
+/// The inverse of `INERTIA`, 1/(kg m^2), for the rate observer's model.
+#[rustfmt::skip]
+pub const INERTIA_INVERSE: [[f32; 3]; 3] = [
+    [33.333332, 0.0, 0.0],
+    [-0.0, 33.333332, 0.0],
+    [0.0, 0.0, 20.0],
+];
+/// Seed 004's sliding-mode disturbance observer on the body rates (gamma 1/s, chi
+/// rad/s^3, boundary layer rad/s, bound rad/s^2), from `[control] disturbance_observer`;
+/// `ObserverGains::OFF` when off.
+#[rustfmt::skip]
+pub const RATE_OBSERVER: ObserverGains = ObserverGains {
+    gamma: 0.0,
+    chi: 0.0,
+    layer: 1.0,
+    max_estimate: 0.0,
+    model_lag: 1.0,
+};
+/// The same observer on the velocity (gamma 1/s, chi m/s^3, boundary layer m/s, bound
+/// m/s^2), when `[control] disturbance_observer = "full"`; else `ObserverGains::OFF`.
+#[rustfmt::skip]
+pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
+    gamma: 0.0,
+    chi: 0.0,
+    layer: 1.0,
+    max_estimate: 0.0,
+    model_lag: 1.0,
+};
 /// Everything the runtime cascade needs for this airframe.
 #[rustfmt::skip]
 pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
@@ -390,6 +420,9 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     motor: MOTOR_MAP,
     lqr: LQR_GAINS,
     speed_loop: SPEED_LOOP,
+    inertia_inverse: INERTIA_INVERSE,
+    rate_observer: RATE_OBSERVER,
+    velocity_observer: VELOCITY_OBSERVER,
 };
 /// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
 /// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's

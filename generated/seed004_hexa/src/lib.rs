@@ -45,6 +45,8 @@ use rotorgen_runtime::control::lqr::LqrGains;
 #[rustfmt::skip]
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 #[rustfmt::skip]
+use rotorgen_runtime::control::observer::ObserverGains;
+#[rustfmt::skip]
 use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 #[rustfmt::skip]
 use rotorgen_runtime::control::rate::RateGains;
@@ -222,6 +224,34 @@ pub const LQR_GAINS: Option<LqrGains> = None;
 /// `None`.
 #[rustfmt::skip]
 pub const SPEED_LOOP: Option<SpeedGains> = None;
+/// The inverse of `INERTIA`, 1/(kg m^2), for the rate observer's model.
+#[rustfmt::skip]
+pub const INERTIA_INVERSE: [[f32; 3]; 3] = [
+    [526.3158, 0.0, 0.0],
+    [-0.0, 526.3158, 0.0],
+    [0.0, 0.0, 32.258064],
+];
+/// Seed 004's sliding-mode disturbance observer on the body rates (gamma 1/s, chi
+/// rad/s^3, boundary layer rad/s, bound rad/s^2), from `[control] disturbance_observer`;
+/// `ObserverGains::OFF` when off.
+#[rustfmt::skip]
+pub const RATE_OBSERVER: ObserverGains = ObserverGains {
+    gamma: 61.43157,
+    chi: 47.17297,
+    layer: 0.05,
+    max_estimate: 2072.2446,
+    model_lag: 0.0327839,
+};
+/// The same observer on the velocity (gamma 1/s, chi m/s^3, boundary layer m/s, bound
+/// m/s^2), when `[control] disturbance_observer = "full"`; else `ObserverGains::OFF`.
+#[rustfmt::skip]
+pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
+    gamma: 40.95438,
+    chi: 20.965763,
+    layer: 0.05,
+    max_estimate: 6.8690357,
+    model_lag: 0.0327839,
+};
 /// Everything the runtime cascade needs for this airframe.
 #[rustfmt::skip]
 pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
@@ -241,6 +271,9 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     motor: MOTOR_MAP,
     lqr: LQR_GAINS,
     speed_loop: SPEED_LOOP,
+    inertia_inverse: INERTIA_INVERSE,
+    rate_observer: RATE_OBSERVER,
+    velocity_observer: VELOCITY_OBSERVER,
 };
 /// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
 /// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's

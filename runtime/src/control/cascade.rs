@@ -11,6 +11,7 @@
 use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_setpoint};
 use super::lqr::{LqrGains, LqrReference, LqrState};
 use super::motor::{MotorMap, SpeedGains, SpeedLoop};
+use super::observer::{DisturbanceObserver, ObserverGains};
 use super::position::{
     PositionController, PositionGains, PositionSetpoint, ThrustSetpoint, VehicleLimits,
 };
@@ -57,6 +58,8 @@ pub struct CascadeConfig<const N: usize> {
     pub vehicle: VehicleLimits,
     /// Inertia about the centre of gravity, body FRD, kg m^2 (for the gyroscopic feedforward).
     pub inertia: Mat3,
+    /// Its inverse, kg^-1 m^-2 (for the rate observer's model).
+    pub inertia_inverse: Mat3,
     /// Position and velocity loop gains and limits.
     pub position: PositionGains,
     /// Which attitude law runs.
@@ -80,6 +83,12 @@ pub struct CascadeConfig<const N: usize> {
     pub lqr: Option<LqrGains>,
     /// When set, [`Cascade::step_with_rotor_speeds`] closes a speed PI around the ESC map.
     pub speed_loop: Option<SpeedGains>,
+    /// Disturbance observer on the body rates (angular acceleration, rad/s^2), its estimate
+    /// fed forward into the torque demand; [`ObserverGains::OFF`] for none.
+    pub rate_observer: ObserverGains,
+    /// Disturbance observer on the velocity (acceleration, m/s^2, world), its estimate fed
+    /// forward into the acceleration demand; [`ObserverGains::OFF`] for none.
+    pub velocity_observer: ObserverGains,
 }
 
 /// How a step went.
@@ -129,6 +138,13 @@ pub struct Cascade<const N: usize> {
     unallocated_torque: Vec3,
     lqr: LqrState,
     speed: SpeedLoop<N>,
+    rate_observer: DisturbanceObserver,
+    velocity_observer: DisturbanceObserver,
+    /// The wrench the allocator produced last period (body FRD, N and N m).
+    produced: [f32; WRENCH],
+    /// [`Cascade::produced`] through each observer's motor lag: what the observers' model
+    /// says the rotors make.
+    lagged: [f32; WRENCH],
 }
 
 impl<const N: usize> Default for Cascade<N> {
@@ -162,6 +178,10 @@ impl<const N: usize> Cascade<N> {
                 commanded: [0.0; WRENCH],
             },
             speed: SpeedLoop::new(),
+            rate_observer: DisturbanceObserver::new(),
+            velocity_observer: DisturbanceObserver::new(),
+            produced: [0.0; WRENCH],
+            lagged: [0.0; WRENCH],
         }
     }
 
@@ -187,6 +207,50 @@ impl<const N: usize> Cascade<N> {
     /// (N m, body), for monitoring.
     pub fn integrals(&self) -> (Vec3, Vec3) {
         (self.position.integral, self.rate.integral)
+    }
+
+    /// The disturbance observers' estimates: angular acceleration (rad/s^2, body) and
+    /// acceleration (m/s^2, world), for monitoring (zero when off).
+    pub fn disturbance_estimates(&self) -> (Vec3, Vec3) {
+        (
+            self.rate_observer.estimate(),
+            self.velocity_observer.estimate(),
+        )
+    }
+
+    /// Both observers one period on: what last period's produced wrench explains of the
+    /// measured rates and velocity, the rest estimated as disturbance.
+    fn observe(&mut self, config: &CascadeConfig<N>, r: &Mat3, state: &VehicleState) {
+        for (k, (l, p)) in self.lagged.iter_mut().zip(&self.produced).enumerate() {
+            let lag = if k < 3 {
+                config.velocity_observer.model_lag
+            } else {
+                config.rate_observer.model_lag
+            };
+            *l += crate::math::clamp(lag, 0.0, 1.0) * (p - *l);
+            if !l.is_finite() {
+                *l = *p;
+            }
+        }
+        let [fx, fy, fz, tx, ty, tz] = self.lagged;
+        let w = state.angular_velocity;
+        let gyroscopic = cross(&w, &mul_vec(&config.inertia, &w));
+        let net = sub(&[tx, ty, tz], &gyroscopic);
+        let angular = mul_vec(&config.inertia_inverse, &net);
+        self.rate_observer
+            .update(&config.rate_observer, &w, &angular, config.period);
+        let m = config.vehicle.mass.max(1.0e-6);
+        let force = mul_vec(r, &[fx, fy, fz]);
+        let linear = add(
+            &super::rotation::scale(&force, 1.0 / m),
+            &[0.0, 0.0, config.vehicle.gravity],
+        );
+        self.velocity_observer.update(
+            &config.velocity_observer,
+            &state.velocity,
+            &linear,
+            config.period,
+        );
     }
 
     /// One base period.
@@ -248,14 +312,16 @@ impl<const N: usize> Cascade<N> {
         let (thrust, torque, limited, fault) = match attitude {
             Some(_) if lqr_wrench.is_some() => (0.0, [0.0; 3], false, false),
             Some(r) if rates_ok && inputs_ok => {
+                self.observe(config, &r, state);
                 let position_divider = config.position_divider.max(1);
                 if tick.is_multiple_of(position_divider) {
-                    self.thrust_setpoint = self.position.step(
+                    self.thrust_setpoint = self.position.step_compensated(
                         &config.position,
                         &config.vehicle,
                         &state.position,
                         &state.velocity,
                         setpoint,
+                        &self.velocity_observer.estimate(),
                         config.period * position_divider as f32,
                     );
                 }
@@ -275,6 +341,8 @@ impl<const N: usize> Cascade<N> {
                 (thrust, torque, self.thrust_setpoint.limited, false)
             }
             Some(r) if rates_ok => {
+                self.rate_observer = DisturbanceObserver::new();
+                self.velocity_observer = DisturbanceObserver::new();
                 // Hold level at the current heading on hover thrust.
                 let [x, y, _] = column(&r, 0);
                 let n = sqrt(x * x + y * y);
@@ -323,6 +391,11 @@ impl<const N: usize> Cascade<N> {
             }
             self.lqr.advance(gains, &achieved);
         }
+        self.produced = if all_finite_wrench(&allocation.achieved) {
+            allocation.achieved
+        } else {
+            [0.0; WRENCH]
+        };
         let [_, _, _, ux, uy, uz] = allocation.unallocated;
         self.unallocated_torque = [ux, uy, uz];
         let saturated = allocation
@@ -388,6 +461,13 @@ impl<const N: usize> Cascade<N> {
         if out.input_fault {
             return [0.0; 3];
         }
-        add(&out.torque, &cross(&w, &mul_vec(&config.inertia, &w)))
+        // The observed angular-acceleration disturbance, cancelled by the torque J d.
+        let cancel = mul_vec(&config.inertia, &self.rate_observer.estimate());
+        let torque = sub(&out.torque, &cancel);
+        add(&torque, &cross(&w, &mul_vec(&config.inertia, &w)))
     }
+}
+
+fn all_finite_wrench(w: &[f32; WRENCH]) -> bool {
+    w.iter().all(|x| x.is_finite())
 }

@@ -6,6 +6,7 @@ pub mod attitude;
 pub mod cascade;
 pub mod lqr;
 pub mod motor;
+pub mod observer;
 pub mod position;
 pub mod rate;
 pub mod rotation;

@@ -168,6 +168,23 @@ impl PositionController {
         setpoint: &PositionSetpoint,
         dt: f32,
     ) -> ThrustSetpoint {
+        self.step_compensated(gains, vehicle, position, velocity, setpoint, &[0.0; 3], dt)
+    }
+
+    /// [`PositionController::step`] with `disturbance` (m/s^2, world NED: the acceleration
+    /// something other than the rotors and gravity gives the vehicle, as a disturbance
+    /// observer estimates it) subtracted from the acceleration demand before the limits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_compensated(
+        &mut self,
+        gains: &PositionGains,
+        vehicle: &VehicleLimits,
+        position: &Vec3,
+        velocity: &Vec3,
+        setpoint: &PositionSetpoint,
+        disturbance: &Vec3,
+        dt: f32,
+    ) -> ThrustSetpoint {
         let mut limited = false;
         // Inputs far beyond anything physical are clipped first, so no product below can
         // overflow to infinity and poison the integral.
@@ -187,8 +204,15 @@ impl PositionController {
         // Acceleration.
         let e_v = sub(&v_sp, velocity);
         let mut accel = bounded(&setpoint.acceleration, 1.0e3);
-        for (((a, k), i), e) in accel.iter_mut().zip(&gains.kv).zip(&self.integral).zip(e_v) {
-            *a += k * e + i;
+        let disturbance = bounded(disturbance, 1.0e3);
+        for ((((a, k), i), e), d) in accel
+            .iter_mut()
+            .zip(&gains.kv)
+            .zip(&self.integral)
+            .zip(e_v)
+            .zip(disturbance)
+        {
+            *a += k * e + i - d;
         }
         let unlimited = accel;
         let horizontal_limited = clamp_norm_xy(&mut accel, gains.max_accel);

@@ -97,6 +97,11 @@ pub struct ChainGains {
     pub velocity_ki: f64,
     /// Position P, 1/s.
     pub position_kp: f64,
+    /// Rate disturbance observer's bandwidth `w_o`, rad/s (its linear gains `gamma = 2 w_o`,
+    /// `chi / layer = w_o^2`); 0 when off.
+    pub rate_observer_rad_s: f64,
+    /// Velocity disturbance observer's bandwidth, rad/s; 0 when off.
+    pub velocity_observer_rad_s: f64,
 }
 
 /// One axis: plant, timing and gains.
@@ -234,9 +239,9 @@ impl Chain {
     }
 
     /// Number of states: plant, delay, and controller (rate integral, derivative filter,
-    /// previous rate, velocity integral).
+    /// previous rate, velocity integral, and the two observers' state and estimate).
     fn state_count(&self, level: Level) -> usize {
-        self.layout(level).n_plant + 5
+        self.layout(level).n_plant + 11
     }
 
     /// One period of the loop with loops beyond `level` switched off, opened at `open` (the
@@ -253,6 +258,9 @@ impl Chain {
         let l = self.layout(level);
         let np = l.n_plant;
         let (delay, ir, df, wp, iv) = (np, np + 1, np + 2, np + 3, np + 4);
+        let (zw, dw, zv, dv) = (np + 5, np + 6, np + 7, np + 8);
+        // The observers' model of the rotor wrench: the command through the motor lag.
+        let (lw, lv) = (np + 9, np + 10);
         let g = &self.gains;
         let t = self.period;
         let read = |i: Option<usize>| i.map_or(0.0, |i| x[i]);
@@ -263,6 +271,13 @@ impl Chain {
             read(l.position),
         );
         let mut next = DVector::zeros(x.len());
+        let lag = motor_lag_per_period(self.motor_time_constant, t);
+        let (lagged_w, lagged_v) = (
+            x[lw] + lag * (x[delay] - x[lw]),
+            x[lv] + lag * (x[delay] - x[lv]),
+        );
+        next[lw] = lagged_w;
+        next[lv] = lagged_v;
         let mut opened = 0.0;
         let mut cut = |at: Break, signal: f64| {
             if open == Some(at) {
@@ -282,7 +297,24 @@ impl Chain {
         let e_v = v_sp - v;
         let (outer, actuator_from_velocity) = if level >= Level::Velocity {
             next[iv] = x[iv] + g.velocity_ki * e_v * t;
-            let a_sp = g.velocity_kp * e_v + x[iv];
+            // The velocity observer (`rotorgen_runtime::control::observer`, linear inside its
+            // boundary layer) on the model rate the runtime gives it: the thrust vector's
+            // acceleration at the attitude the body has, or the thrust commanded last period.
+            let model_rate = match self.kind {
+                ChainKind::Tilt { gravity, .. } => gravity * angle,
+                ChainKind::Vertical { mass } => lagged_v / mass,
+                ChainKind::Yaw { .. } => 0.0,
+            };
+            let d_v = observe(
+                &mut next,
+                x,
+                (zv, dv),
+                v,
+                model_rate,
+                g.velocity_observer_rad_s,
+                t,
+            );
+            let a_sp = g.velocity_kp * e_v + x[iv] - d_v;
             match self.kind {
                 ChainKind::Tilt { gravity, .. } => (a_sp / gravity, None),
                 ChainKind::Vertical { mass } => (0.0, Some(mass * a_sp)),
@@ -309,7 +341,24 @@ impl Chain {
                 next[wp] = w;
                 let e = w_sp - w;
                 next[ir] = x[ir] + g.rate_ki * e * t;
-                g.rate_kp * e + x[ir] - g.rate_kd * d
+                let inertia = match self.kind {
+                    ChainKind::Tilt { inertia, .. } | ChainKind::Yaw { inertia, .. } => inertia,
+                    ChainKind::Vertical { .. } => 0.0,
+                };
+                let d_w = if inertia > 0.0 {
+                    observe(
+                        &mut next,
+                        x,
+                        (zw, dw),
+                        w,
+                        lagged_w / inertia,
+                        g.rate_observer_rad_s,
+                        t,
+                    )
+                } else {
+                    0.0
+                };
+                g.rate_kp * e + x[ir] - g.rate_kd * d - inertia * d_w
             }
         };
         let command = cut(Break::Actuator, command);
@@ -321,7 +370,40 @@ impl Chain {
         next[delay] = command;
         (next, opened)
     }
+}
 
+/// The fraction of the way a first-order motor of time constant `tau` (s) moves to its command
+/// in one period `t` (s): `1 - exp(-t / tau)`.
+pub fn motor_lag_per_period(tau: f64, t: f64) -> f64 {
+    if tau > 0.0 {
+        1.0 - (-t / tau).exp()
+    } else {
+        1.0
+    }
+}
+
+/// One period of a disturbance observer of bandwidth `w_o` (0: off) on `measured` with model
+/// rate `model_rate`, states `(z, d)` of `x` written to `next`; returns the updated estimate,
+/// which the runtime feeds forward in the same period.
+fn observe(
+    next: &mut DVector<f64>,
+    x: &DVector<f64>,
+    (z, d): (usize, usize),
+    measured: f64,
+    model_rate: f64,
+    w_o: f64,
+    t: f64,
+) -> f64 {
+    if w_o <= 0.0 {
+        return 0.0;
+    }
+    let s = measured - x[z];
+    next[z] = x[z] + t * (2.0 * w_o * s + model_rate + x[d]);
+    next[d] = x[d] + t * w_o * w_o * s;
+    next[d]
+}
+
+impl Chain {
     /// The loop as a linear system: closed (`open = None`, input ignored) or opened at `open`.
     pub fn system(&self, level: Level, open: Option<Break>) -> Discrete {
         let plant = self.discrete_plant(level);
@@ -377,6 +459,8 @@ mod tests {
                 velocity_kp: 3.0,
                 velocity_ki: 1.0,
                 position_kp: 1.5,
+                rate_observer_rad_s: 0.0,
+                velocity_observer_rad_s: 0.0,
             },
         }
     }
@@ -411,6 +495,16 @@ mod tests {
             let m = c.margins(level, Break::Actuator);
             assert!(m.meet(40.0, 6.0), "{level:?}: {m:?}");
         }
+        // The observers, at the design's ratios, are states of the same loop.
+        let mut observed = c;
+        observed.gains.rate_observer_rad_s = 0.5 * 40.0;
+        observed.gains.velocity_observer_rad_s = 4.0 * 3.0;
+        assert!(observed.spectral_radius() < 1.0);
+        assert_ne!(
+            observed.margins(Level::Velocity, Break::Actuator),
+            c.margins(Level::Velocity, Break::Actuator),
+            "the velocity observer is in the analysed loop"
+        );
         let mut hot = c;
         hot.gains.rate_kp *= 40.0;
         hot.gains.rate_kd *= 40.0;

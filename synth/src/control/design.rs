@@ -20,7 +20,7 @@
 use serde::Serialize;
 
 use super::chain::{Break, Chain, ChainGains, ChainKind, Level, Margins};
-use crate::spec::{Airframe, AttitudeLawChoice, Located, Synthesis};
+use crate::spec::{Airframe, AttitudeLawChoice, DisturbanceObserverChoice, Located, Synthesis};
 
 /// Required on every loop, opened at the actuator: phase margin, degrees.
 pub const MIN_PHASE_MARGIN_DEG: f64 = 45.0;
@@ -33,6 +33,18 @@ pub const SEPARATION: f64 = 4.0;
 pub const MIN_SEPARATION: f64 = 2.0;
 /// Default rate-loop frequency, Hz.
 pub const DEFAULT_RATE_HZ: f64 = 1000.0;
+
+/// `control.disturbance_observer` when the spec leaves it out (see docs/control.md for the
+/// measurements that chose it).
+pub const DEFAULT_DISTURBANCE_OBSERVER: DisturbanceObserverChoice = DisturbanceObserverChoice::Full;
+/// Rate observer bandwidth over the roll/pitch rate crossover target.
+pub const RATE_OBSERVER_RATIO: f64 = 0.5;
+/// Velocity observer bandwidth over the horizontal velocity crossover target.
+pub const VELOCITY_OBSERVER_RATIO: f64 = 4.0;
+/// Rate observer boundary layer, rad/s: a few gyro noise samples wide.
+pub const RATE_OBSERVER_LAYER: f64 = 0.05;
+/// Velocity observer boundary layer, m/s.
+pub const VELOCITY_OBSERVER_LAYER: f64 = 0.05;
 
 /// The free choices of the analytic design that the spec leaves open: how far below what the
 /// motors allow the rate loop sits, how far apart the loops around it are, and where the
@@ -192,6 +204,52 @@ pub struct Design {
     /// With `synthesis = "lqr"`: the wrench LQR that replaces the loops (the cascade gains above
     /// then serve only the non-finite-input fallback).
     pub lqr: Option<super::lqr::WrenchLqr>,
+    /// Which disturbance observers run.
+    #[serde(serialize_with = "observer_choice_name")]
+    pub disturbance_observer: DisturbanceObserverChoice,
+    /// The rate loop's observer (angular acceleration, rad/s^2), when on.
+    pub rate_observer: Option<ObserverDesign>,
+    /// The velocity loop's observer (acceleration, m/s^2), when on.
+    pub velocity_observer: Option<ObserverDesign>,
+}
+
+/// One disturbance observer's gains (`rotorgen_runtime::control::observer`), the same on
+/// its three axes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ObserverDesign {
+    /// Bandwidth `w_o` of the linear observer inside the boundary layer, rad/s.
+    pub bandwidth_rad_s: f64,
+    /// `gamma = 2 w_o`, 1/s.
+    pub gamma: f64,
+    /// `chi = w_o^2 layer`: the slew rate outside the layer, per second.
+    pub chi: f64,
+    /// Boundary-layer width, in the measurement's units.
+    pub layer: f64,
+    /// Bound on each component of the estimate.
+    pub max_estimate: f64,
+    /// Per period, the fraction of the way the modelled rotor wrench moves to the allocated
+    /// one: `1 - exp(-T / tau)` for the slowest motor.
+    pub model_lag: f64,
+}
+
+impl ObserverDesign {
+    fn new(bandwidth_rad_s: f64, layer: f64, max_estimate: f64, model_lag: f64) -> Self {
+        Self {
+            model_lag,
+            bandwidth_rad_s,
+            gamma: 2.0 * bandwidth_rad_s,
+            chi: bandwidth_rad_s * bandwidth_rad_s * layer,
+            layer,
+            max_estimate,
+        }
+    }
+}
+
+fn observer_choice_name<S: serde::Serializer>(
+    x: &DisturbanceObserverChoice,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    s.serialize_str(x.name())
 }
 
 fn law_name<S: serde::Serializer>(law: &AttitudeLawChoice, s: S) -> Result<S::Ok, S::Error> {
@@ -425,6 +483,10 @@ struct Targets {
     position: f64,
     /// Horizontal velocity crossover over its integral corner.
     integral_ratio: f64,
+    /// Rate observer bandwidth, rad/s (0: off), the same on every axis as the runtime runs it.
+    rate_observer: f64,
+    /// Velocity observer bandwidth, rad/s (0: off), likewise.
+    velocity_observer: f64,
 }
 
 /// Rate PD for crossover `w` on `(1 + k s) / ((1 + tau s) J s)`: the derivative supplies the
@@ -481,6 +543,8 @@ fn chain_gains(kind: ChainKind, tau: f64, period: f64, t: &Targets) -> ChainGain
         velocity_kp: velocity,
         velocity_ki: velocity * velocity / integral_ratio,
         position_kp: t.position,
+        rate_observer_rad_s: t.rate_observer,
+        velocity_observer_rad_s: t.velocity_observer,
     }
 }
 
@@ -509,6 +573,8 @@ fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
             velocity: 0.0,
             position: 0.0,
             integral_ratio: Tuning::DEFAULT.integral_ratio,
+            rate_observer: 0.0,
+            velocity_observer: 0.0,
         };
         let c = chain(kind, tau, period, &t);
         c.poles(Level::Rate).iter().all(|p| p.norm() < 1.0)
@@ -652,7 +718,9 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
     let rate = match located(&spec.rate_bandwidth_hz) {
         Some((f, span)) => {
             let w = f * std::f64::consts::TAU;
-            let fits = |w: f64| targets_for(spec, w, tuning).is_ok_and(|t| meets(&t));
+            let fits = |w: f64| {
+                targets_for(spec, w, tuning).is_ok_and(|t| meets(&fit_observers(t, &meets)))
+            };
             if w > achievable || !fits(w) {
                 // The most the whole cascade allows with this rate target's outer loops as the
                 // spec sets them (or at their default ratios), in 1 % steps down.
@@ -676,7 +744,7 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         }
         None => tuning.rate_fraction.clamp(0.05, 1.0) * achievable,
     };
-    let targets = targets_for(spec, rate, tuning)?;
+    let targets = fit_observers(targets_for(spec, rate, tuning)?, &meets);
 
     let chains: Vec<ChainReport> = kinds
         .iter()
@@ -782,7 +850,40 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
             Some(l)
         }
     };
+    let observers = spec
+        .disturbance_observer
+        .unwrap_or(DEFAULT_DISTURBANCE_OBSERVER);
+    // The LQR law replaces the loops the observers feed.
+    let observers = if lqr.is_some() {
+        DisturbanceObserverChoice::Off
+    } else {
+        observers
+    };
+    let model_lag = super::chain::motor_lag_per_period(tau, period);
+    let rate_observer = (targets.rate_observer > 0.0 && lqr.is_none()).then(|| {
+        let j = airframe.body.inertia;
+        let largest = (0..3)
+            .map(|k| limits.max_torque_nm[k] / j[(k, k)])
+            .fold(0.0, f64::max);
+        ObserverDesign::new(
+            targets.rate_observer,
+            RATE_OBSERVER_LAYER,
+            largest,
+            model_lag,
+        )
+    });
+    let velocity_observer = (targets.velocity_observer > 0.0 && lqr.is_none()).then(|| {
+        ObserverDesign::new(
+            targets.velocity_observer,
+            VELOCITY_OBSERVER_LAYER,
+            limits.max_accel_m_s2,
+            model_lag,
+        )
+    });
     Ok(Design {
+        disturbance_observer: observers,
+        rate_observer,
+        velocity_observer,
         lqr,
         rate_hz,
         attitude_divider: divider(&spec.attitude_hz),
@@ -805,6 +906,36 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         tuning: *tuning,
     })
 }
+
+/// `targets` with the observers weakened until every chain keeps its margins: the first of
+/// [`OBSERVER_FALLBACKS`] (factors on the rate and velocity observers' bandwidths) that does,
+/// the rate observer given up before the velocity one (which does most of the work; see
+/// docs/control.md). An observer never costs a design the loops alone would pass.
+fn fit_observers(targets: Targets, meets: &dyn Fn(&Targets) -> bool) -> Targets {
+    if targets.rate_observer == 0.0 && targets.velocity_observer == 0.0 {
+        return targets;
+    }
+    let scaled = |(r, v): (f64, f64)| Targets {
+        rate_observer: targets.rate_observer * r,
+        velocity_observer: targets.velocity_observer * v,
+        ..targets
+    };
+    OBSERVER_FALLBACKS
+        .iter()
+        .map(|f| scaled(*f))
+        .find(|t| meets(t))
+        .unwrap_or_else(|| scaled((0.0, 0.0)))
+}
+
+/// The observer strengths [`fit_observers`] tries, in order: (rate, velocity) factors.
+pub const OBSERVER_FALLBACKS: [(f64, f64); 6] = [
+    (1.0, 1.0),
+    (0.0, 1.0),
+    (0.0, 0.7),
+    (0.0, 0.5),
+    (0.0, 0.25),
+    (0.0, 0.0),
+];
 
 /// Crossover targets for a rate-loop target `rate` (rad/s): each outer loop's from the spec,
 /// checked to be at most half the loop inside it, or the tuning's ratio.
@@ -859,12 +990,26 @@ fn targets_for(
         "velocity",
         tuning.position_separation,
     )?;
+    let observers = spec
+        .disturbance_observer
+        .unwrap_or(DEFAULT_DISTURBANCE_OBSERVER);
+    let lqr = spec.synthesis == Synthesis::Lqr;
     Ok(Targets {
         rate,
         attitude,
         velocity,
         position,
         integral_ratio: tuning.integral_ratio,
+        rate_observer: if observers.rate() && !lqr {
+            RATE_OBSERVER_RATIO * rate
+        } else {
+            0.0
+        },
+        velocity_observer: if observers.velocity() && !lqr {
+            VELOCITY_OBSERVER_RATIO * velocity
+        } else {
+            0.0
+        },
     })
 }
 

@@ -6,6 +6,7 @@ use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
+use rotorgen_runtime::control::observer::ObserverGains;
 use rotorgen_runtime::control::position::{PositionGains, PositionSetpoint, VehicleLimits};
 use rotorgen_runtime::control::rate::RateGains;
 
@@ -28,6 +29,17 @@ fn per_rotor<const N: usize>(
         *o = f(r) as f32;
     }
     out
+}
+
+/// The runtime's gains for an observer design (`OFF` for none).
+fn observer_gains(design: Option<&super::design::ObserverDesign>) -> ObserverGains {
+    design.map_or(ObserverGains::OFF, |o| ObserverGains {
+        gamma: o.gamma as f32,
+        chi: o.chi as f32,
+        layer: o.layer as f32,
+        max_estimate: o.max_estimate as f32,
+        model_lag: o.model_lag as f32,
+    })
 }
 
 /// The runtime configuration for `airframe` with `N` rotors (`None` when `N` is not its rotor
@@ -56,6 +68,13 @@ pub fn cascade_config<const N: usize>(
             max_thrust: l.max_thrust_n as f32,
         },
         inertia: std::array::from_fn(|a| std::array::from_fn(|b| j[(a, b)] as f32)),
+        // Validation guarantees a positive definite tensor.
+        inertia_inverse: {
+            let inverse = j.try_inverse().unwrap_or_else(nalgebra::Matrix3::identity);
+            std::array::from_fn(|a| std::array::from_fn(|b| inverse[(a, b)] as f32))
+        },
+        rate_observer: observer_gains(design.rate_observer.as_ref()),
+        velocity_observer: observer_gains(design.velocity_observer.as_ref()),
         position: PositionGains {
             kp: f32s(&design.position.kp),
             kv: f32s(&design.position.kv),

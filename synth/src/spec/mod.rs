@@ -248,6 +248,43 @@ pub enum Synthesis {
     Lqr,
 }
 
+/// Which disturbance observers the controller runs (`control.disturbance_observer`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DisturbanceObserverChoice {
+    /// None (`"off"`).
+    Off,
+    /// On the body rates only (`"rate"`).
+    Rate,
+    /// On the body rates and on the velocity (`"full"`).
+    Full,
+}
+
+impl DisturbanceObserverChoice {
+    /// Every choice, in the order of [`DisturbanceObserverChoice::NAMES`].
+    pub const ALL: [DisturbanceObserverChoice; 3] = [Self::Off, Self::Rate, Self::Full];
+    /// The spellings of [`DisturbanceObserverChoice::ALL`].
+    pub const NAMES: [&'static str; 3] = ["off", "rate", "full"];
+
+    /// The spec's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Off => "off",
+            Self::Rate => "rate",
+            Self::Full => "full",
+        }
+    }
+
+    /// Whether the rate-loop observer runs.
+    pub fn rate(self) -> bool {
+        matches!(self, Self::Rate | Self::Full)
+    }
+
+    /// Whether the velocity-loop observer runs.
+    pub fn velocity(self) -> bool {
+        matches!(self, Self::Full)
+    }
+}
+
 /// The optional `[control]` section. Absent fields get defaults derived from the airframe
 /// (see `synth::control`).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -281,6 +318,9 @@ pub struct ControlSpec {
     /// The firmware measures rotor speed: close a speed PI around the ESC map
     /// (`rotor_speed_feedback`).
     pub rotor_speed_feedback: bool,
+    /// Disturbance observers (`disturbance_observer`; `None`: the default,
+    /// `synth::control::DEFAULT_DISTURBANCE_OBSERVER`).
+    pub disturbance_observer: Option<DisturbanceObserverChoice>,
     /// The `[control]` table, when present.
     pub span: Option<Range<usize>>,
 }

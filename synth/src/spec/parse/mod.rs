@@ -9,8 +9,9 @@ use toml::de::{DeTable, DeValue};
 
 use super::bounds::{self, Bound};
 use super::{
-    Airframe, AllocationSpec, AttitudeLawChoice, Body, ControlSpec, Diagnostic, Esc, Located,
-    MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY, SectionSpans, Spin, Synthesis,
+    Airframe, AllocationSpec, AttitudeLawChoice, Body, ControlSpec, Diagnostic,
+    DisturbanceObserverChoice, Esc, Located, MAX_ROTORS, Rotor, RotorOrigin, STANDARD_GRAVITY,
+    SectionSpans, Spin, Synthesis,
 };
 
 mod aero;
@@ -61,6 +62,7 @@ const CONTROL_FIELDS: &[&str] = &[
     "attitude",
     "synthesis",
     "rotor_speed_feedback",
+    "disturbance_observer",
 ];
 const PRIORITY_FIELDS: &[&str] = &["fx", "fy", "fz", "mx", "my", "mz"];
 const LAYOUT_FIELDS: &[&str] = &["count", "radius", "first_angle_deg", "spin", "z"];
@@ -590,6 +592,9 @@ impl Walker {
             } else {
                 Synthesis::Lqr
             };
+        }
+        if let Some(i) = choice("disturbance_observer", &DisturbanceObserverChoice::NAMES) {
+            spec.disturbance_observer = Some(DisturbanceObserverChoice::ALL[i]);
         }
         if let Some(v) = get(t, "rotor_speed_feedback") {
             match v.get_ref() {
