@@ -145,6 +145,7 @@ pub struct Cascade<const N: usize> {
     /// [`Cascade::produced`] through each observer's motor lag: what the observers' model
     /// says the rotors make.
     lagged: [f32; WRENCH],
+    lag_started: bool,
 }
 
 impl<const N: usize> Default for Cascade<N> {
@@ -182,6 +183,7 @@ impl<const N: usize> Cascade<N> {
             velocity_observer: DisturbanceObserver::new(),
             produced: [0.0; WRENCH],
             lagged: [0.0; WRENCH],
+            lag_started: false,
         }
     }
 
@@ -221,6 +223,15 @@ impl<const N: usize> Cascade<N> {
     /// Both observers one period on: what last period's produced wrench explains of the
     /// measured rates and velocity, the rest estimated as disturbance.
     fn observe(&mut self, config: &CascadeConfig<N>, r: &Mat3, state: &VehicleState) {
+        // Before the first allocation nothing was produced; after it the lag starts from what
+        // was (a vehicle switched on at idle must not read its weight as a disturbance).
+        if !self.has_previous {
+            return;
+        }
+        if !self.lag_started {
+            self.lagged = self.produced;
+            self.lag_started = true;
+        }
         for (k, (l, p)) in self.lagged.iter_mut().zip(&self.produced).enumerate() {
             let lag = if k < 3 {
                 config.velocity_observer.model_lag
