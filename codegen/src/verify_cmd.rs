@@ -298,7 +298,18 @@ pub fn run(spec_path: &Path, campaign: Campaign<'_>, json: bool) -> ExitCode {
             .unwrap_or_else(|e| format!("{{\"error\": \"serialisation failed: {e}\"}}")),
         (false, _) => text(&summary, &spec_path.display().to_string()),
     };
-    finish(&summary, &text, &spec_path.display().to_string())
+    // The replay hint repeats the flags that change what a run flies.
+    let mut replay = spec_path.display().to_string();
+    if let Some(source) = estimated {
+        replay.push_str(" --estimated");
+        if let Some(kind) = source {
+            replay.push_str(&format!(" --position-source {}", kind.as_str()));
+        }
+    }
+    if let Some(t) = truth {
+        replay.push_str(&format!(" --truth-aero {}", t.name()));
+    }
+    finish(&summary, &text, &replay)
 }
 
 /// Runs `rotorgen verify --merge FILES`: the summary of the whole campaign the shards form.

@@ -48,9 +48,9 @@ fn the_report_is_self_contained_and_every_figure_renders_in_a_browser() {
         .expect("figures/")
         .map(|e| e.expect("entry").path())
         .collect();
-    // Airframe 2, authority 2, Bode 8 and poles 1, 6 scenarios and 8 controllable failures x 3,
+    // Airframe 2, authority 2, Bode 8 and poles 1, 7 scenarios and 8 controllable failures x 3,
     // 3 scenarios on estimates x 2, Monte Carlo.
-    assert_eq!(figures.len(), 2 + 2 + 8 + 1 + 3 * (6 + 8) + 3 * 2 + 1);
+    assert_eq!(figures.len(), 2 + 2 + 8 + 1 + 3 * (7 + 8) + 3 * 2 + 1);
     for f in &figures {
         let svg = std::fs::read_to_string(f).expect("svg");
         assert!(

@@ -59,13 +59,22 @@ fn a_small_campaign_passes_with_its_summary_and_progress_lines() {
 
 #[test]
 fn runs_that_leave_the_envelope_exit_3_with_their_seeds_and_replay_alone() {
-    // A 4-degree tilt limit cannot hold the campaign's step in its wind.
+    // A 4-degree tilt limit cannot hold the campaign's step in its wind (without the
+    // aerodynamics' spreads, against which it holds none of them).
     let tmp = tempfile::tempdir().expect("tmp");
     let weak = tmp.path().join("weak.toml");
     let base = std::fs::read_to_string(root().join("specs/quad_x.toml")).expect("spec");
     std::fs::write(&weak, format!("{base}\n[control]\nmax_tilt_deg = 4\n")).expect("write");
     let w = weak.to_str().expect("path");
-    let o = rotorgen(&["verify", w, "--runs", "10", "--json"]);
+    let o = rotorgen(&[
+        "verify",
+        w,
+        "--runs",
+        "10",
+        "--json",
+        "--truth-aero",
+        "none",
+    ]);
     assert_eq!(o.status.code(), Some(3));
     let j = json(&o);
     let failing: Vec<u64> = j["failing_seeds"]
@@ -80,19 +89,38 @@ fn runs_that_leave_the_envelope_exit_3_with_their_seeds_and_replay_alone() {
     let first = failing[0];
     assert!(
         err.contains(&format!(
-            "seed {first} (replay: rotorgen verify {w} --seed {first} --runs 1)"
+            "seed {first} (replay: rotorgen verify {w} --truth-aero none --seed {first} --runs 1)"
         )),
         "{err}"
     );
     // The replay is the same run.
     let seed = first.to_string();
-    let o = rotorgen(&["verify", w, "--seed", &seed, "--runs", "1", "--json"]);
+    let o = rotorgen(&[
+        "verify",
+        w,
+        "--truth-aero",
+        "none",
+        "--seed",
+        &seed,
+        "--runs",
+        "1",
+        "--json",
+    ]);
     assert_eq!(o.status.code(), Some(3));
     assert_eq!(json(&o)["failing_seeds"], serde_json::json!([first]));
     // And a passing seed replays as passing.
     if let Some(ok) = (0..10u64).find(|s| !failing.contains(s)) {
         let seed = ok.to_string();
-        let o = rotorgen(&["verify", w, "--seed", &seed, "--runs", "1"]);
+        let o = rotorgen(&[
+            "verify",
+            w,
+            "--truth-aero",
+            "none",
+            "--seed",
+            &seed,
+            "--runs",
+            "1",
+        ]);
         assert_eq!(
             o.status.code(),
             Some(0),

@@ -155,6 +155,7 @@ struct Readme<'a> {
     authority: String,
     rotors: Vec<RotorRow>,
     synthesis: &'static str,
+    observers: String,
     rate_hz: String,
     attitude_every: String,
     position_every: String,
@@ -414,6 +415,7 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
             } else {
                 "Cascade: position P, velocity PI, attitude P, rate PID, then constrained allocation"
             },
+            observers: observers_text(d),
             rate_hz: figure(1.0 / f.period_s, 0),
             attitude_every: every(f.attitude_divider),
             position_every: every(f.position_divider),
@@ -431,4 +433,28 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
             criteria,
         },
     )
+}
+
+/// The generated README's line on the disturbance observers: which run, at what bandwidth.
+fn observers_text(d: &synth::control::Design) -> String {
+    let one = |name: &str, o: &Option<synth::control::design::ObserverDesign>| {
+        o.as_ref()
+            .map(|o| format!("{name} at {} rad/s", figure(o.bandwidth_rad_s, 1)))
+    };
+    let on: Vec<String> = [
+        one("on the body rates", &d.rate_observer),
+        one("on the velocity", &d.velocity_observer),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if on.is_empty() {
+        format!("none (`\"{}\"`)", d.disturbance_observer.name())
+    } else {
+        format!(
+            "`\"{}\"`, {}",
+            d.disturbance_observer.name(),
+            on.join(" and ")
+        )
+    }
 }

@@ -451,8 +451,25 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
         );
     }
     if name.starts_with("turbulence") || name.contains("helix") {
+        // Without the velocity observer the loops alone reject the disturbance: say so first.
+        let (observer, observer_field) = if design.velocity_observer.is_none() {
+            (
+                format!(
+                    "the velocity disturbance observer is off (`control.disturbance_observer = \"{}\"`{}), and ",
+                    design.disturbance_observer.name(),
+                    if design.disturbance_observer.velocity() {
+                        ", fitted off for the margins"
+                    } else {
+                        ""
+                    }
+                ),
+                "control.disturbance_observer, ",
+            )
+        } else {
+            (String::new(), "")
+        };
         return format!(
-            "disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2}) (fields: rotor_defaults.time_constant, control.rate_hz, rotor_defaults.omega_max, body.mass)",
+            "{observer}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2}) (fields: {observer_field}rotor_defaults.time_constant, control.rate_hz, rotor_defaults.omega_max, body.mass)",
             design.rate_hz, design.achievable_rate_bandwidth_hz
         );
     }

@@ -106,9 +106,9 @@ pub const POSITION_GAINS: PositionGains = PositionGains {
     kv: [4.1839013, 4.1839013, 8.367803],
     ki: [4.376258, 4.376258, 7.0020127],
     max_speed: 5.0,
-    max_accel: 6.86669,
+    max_accel: 8.0,
     max_integral: 2.941995,
-    tan_max_tilt: 0.70020753,
+    tan_max_tilt: 1.0,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]
@@ -379,7 +379,7 @@ pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
     gamma: 33.47121,
     chi: 14.004025,
     layer: 0.05,
-    max_estimate: 6.86669,
+    max_estimate: 9.80665,
     model_lag: 0.024690088,
 };
 /// Everything the runtime cascade needs for this airframe.

@@ -106,9 +106,9 @@ pub const POSITION_GAINS: PositionGains = PositionGains {
     kv: [5.1192975, 5.1192975, 10.238595],
     ki: [0.0, 0.0, 0.0],
     max_speed: 5.0,
-    max_accel: 6.86669,
+    max_accel: 8.0,
     max_integral: 2.941995,
-    tan_max_tilt: 0.70020753,
+    tan_max_tilt: 1.0,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]

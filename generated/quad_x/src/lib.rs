@@ -106,9 +106,9 @@ pub const POSITION_GAINS: PositionGains = PositionGains {
     kv: [5.775668, 5.775668, 11.551336],
     ki: [5.896978, 5.896978, 9.435164],
     max_speed: 5.0,
-    max_accel: 6.86669,
+    max_accel: 8.0,
     max_integral: 2.941995,
-    tan_max_tilt: 0.70020753,
+    tan_max_tilt: 1.0,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]
@@ -219,7 +219,7 @@ pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
     gamma: 46.205345,
     chi: 26.686674,
     layer: 0.05,
-    max_estimate: 6.86669,
+    max_estimate: 9.80665,
     model_lag: 0.03921056,
 };
 /// Everything the runtime cascade needs for this airframe.

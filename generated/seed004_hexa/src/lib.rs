@@ -107,9 +107,9 @@ pub const POSITION_GAINS: PositionGains = PositionGains {
     kv: [5.1192975, 5.1192975, 10.238595],
     ki: [6.551801, 6.551801, 10.482882],
     max_speed: 5.0,
-    max_accel: 6.8690357,
+    max_accel: 8.0,
     max_integral: 2.943,
-    tan_max_tilt: 0.70020753,
+    tan_max_tilt: 1.0,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]
@@ -249,7 +249,7 @@ pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
     gamma: 40.95438,
     chi: 20.965763,
     layer: 0.05,
-    max_estimate: 6.8690357,
+    max_estimate: 9.81,
     model_lag: 0.0327839,
 };
 /// Everything the runtime cascade needs for this airframe.

@@ -102,13 +102,13 @@ pub const INERTIA: [[f32; 3]; 3] = [
 /// position bandwidths (defaults from the airframe), see `rotorgen check`.
 #[rustfmt::skip]
 pub const POSITION_GAINS: PositionGains = PositionGains {
-    kp: [1.4551371, 1.4551371, 1.4551371],
+    kp: [1.6168191, 1.6168191, 1.6168191],
     kv: [3.637843, 3.637843, 7.275686],
-    ki: [1.6542377, 1.6542377, 2.6467803],
+    ki: [2.3394454, 2.3394454, 3.7431126],
     max_speed: 5.0,
-    max_accel: 6.86669,
+    max_accel: 8.0,
     max_integral: 2.941995,
-    tan_max_tilt: 0.70020753,
+    tan_max_tilt: 1.0,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]
@@ -262,7 +262,7 @@ pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
     gamma: 29.102743,
     chi: 10.587121,
     layer: 0.05,
-    max_estimate: 6.86669,
+    max_estimate: 9.80665,
     model_lag: 0.0327839,
 };
 /// Everything the runtime cascade needs for this airframe.

@@ -204,20 +204,19 @@ impl PositionController {
         // Acceleration.
         let e_v = sub(&v_sp, velocity);
         let mut accel = bounded(&setpoint.acceleration, 1.0e3);
-        let disturbance = bounded(disturbance, 1.0e3);
-        for ((((a, k), i), e), d) in accel
-            .iter_mut()
-            .zip(&gains.kv)
-            .zip(&self.integral)
-            .zip(e_v)
-            .zip(disturbance)
-        {
-            *a += k * e + i - d;
+        for (((a, k), i), e) in accel.iter_mut().zip(&gains.kv).zip(&self.integral).zip(e_v) {
+            *a += k * e + i;
         }
-        let unlimited = accel;
+        // `max_accel` limits the motion asked for; cancelling the observed disturbance comes on
+        // top, bounded by the tilt and thrust limits below.
+        let motion = accel;
         let horizontal_limited = clamp_norm_xy(&mut accel, gains.max_accel);
         let a_max = gains.max_accel.max(0.0);
         accel[2] = crate::math::clamp(accel[2], -a_max, a_max);
+        let motion_limited = motion != accel;
+        let disturbance = bounded(disturbance, 1.0e3);
+        let unlimited = sub(&motion, &disturbance);
+        let accel = sub(&accel, &disturbance);
 
         // Force the rotors must make: m (a - g e_z), NED. Vertical first.
         let m = vehicle.mass;
@@ -228,7 +227,7 @@ impl PositionController {
         force[2] = -up;
         let xy_max = (up * gains.tan_max_tilt.max(0.0)).min(sqrt(up_max * up_max - up * up));
         let tilt_limited = clamp_norm_xy(&mut force, xy_max);
-        limited |= horizontal_limited || vertical_limited || tilt_limited || unlimited != accel;
+        limited |= horizontal_limited || vertical_limited || tilt_limited || motion_limited;
 
         // Velocity integral, held on axes pushed into a limit.
         let effective = scale(&add(&force, &[0.0, 0.0, m * vehicle.gravity]), 1.0 / m);

@@ -34,6 +34,12 @@ pub const MIN_SEPARATION: f64 = 2.0;
 /// Default rate-loop frequency, Hz.
 pub const DEFAULT_RATE_HZ: f64 = 1000.0;
 
+/// The tilt limit when the spec gives none and the thrust allows it, degrees: PX4's
+/// `MPC_TILTMAX_AIR` and ArduPilot's `ANGLE_MAX` default. At 35 degrees the Monte Carlo's
+/// strongest draws (6 m/s of wind and gust on rotor drag of 15 % of hover thrust per m/s) need
+/// more horizontal force than the tilt gives, and the vehicle is blown off its point.
+pub const DEFAULT_MAX_TILT_DEG: f64 = 45.0;
+
 /// `control.disturbance_observer` when the spec leaves it out (see docs/control.md for the
 /// measurements that chose it).
 pub const DEFAULT_DISTURBANCE_OBSERVER: DisturbanceObserverChoice = DisturbanceObserverChoice::Full;
@@ -207,9 +213,12 @@ pub struct Design {
     /// Which disturbance observers run.
     #[serde(serialize_with = "observer_choice_name")]
     pub disturbance_observer: DisturbanceObserverChoice,
-    /// The rate loop's observer (angular acceleration, rad/s^2), when on.
+    /// The rate loop's observer (angular acceleration, rad/s^2), when on (absent from JSON
+    /// when off).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub rate_observer: Option<ObserverDesign>,
     /// The velocity loop's observer (acceleration, m/s^2), when on.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub velocity_observer: Option<ObserverDesign>,
 }
 
@@ -876,7 +885,8 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         ObserverDesign::new(
             targets.velocity_observer,
             VELOCITY_OBSERVER_LAYER,
-            limits.max_accel_m_s2,
+            // All the horizontal force the tilt limit gives may go to cancelling a disturbance.
+            airframe.body.gravity * limits.max_tilt_rad.tan(),
             model_lag,
         )
     });
@@ -927,7 +937,7 @@ fn fit_observers(targets: Targets, meets: &dyn Fn(&Targets) -> bool) -> Targets 
         .unwrap_or_else(|| scaled((0.0, 0.0)))
 }
 
-/// The observer strengths [`fit_observers`] tries, in order: (rate, velocity) factors.
+/// The observer strengths `fit_observers` tries, in order: (rate, velocity) factors.
 pub const OBSERVER_FALLBACKS: [(f64, f64); 6] = [
     (1.0, 1.0),
     (0.0, 1.0),
@@ -1104,7 +1114,9 @@ fn limits(airframe: &Airframe) -> Limits {
     let max_tilt = spec
         .max_tilt
         .as_ref()
-        .map_or(thrust_tilt.min(35f64.to_radians()), |t| t.value);
+        .map_or(thrust_tilt.min(DEFAULT_MAX_TILT_DEG.to_radians()), |t| {
+            t.value
+        });
     let max_rate = spec
         .max_rate
         .as_ref()
