@@ -109,6 +109,10 @@ pub fn checks(airframe: &Airframe) -> Vec<Check> {
     out
 }
 
+/// The step settling time the search prefers, as a fraction of its limit: a design that settles
+/// within 2 % of the limit on the true state can miss it on estimates.
+pub const STEP_ROOM: f64 = 0.98;
+
 /// Draws of the model spreads [`under_spreads`] flies each check with.
 pub const SPREAD_DRAWS: u64 = 3;
 
@@ -301,9 +305,21 @@ pub fn design_accepted(
                 }
             }
         }
+        // The least damped design whose step settles with a little room to spare (a flight on
+        // estimates settles a few milliseconds later than on the true state), else the least
+        // damped that passes at all.
+        let roomy = |step: &[Criterion]| {
+            step.iter().all(|c| {
+                c.passed && (c.name != "step_settling_s" || c.figure <= STEP_ROOM * c.limit)
+            })
+        };
+        let chosen = steps
+            .iter()
+            .position(|s| roomy(s))
+            .or_else(|| steps.iter().position(|s| s.iter().all(|c| c.passed)));
         let mut passing = None;
-        for (design, step) in path.into_iter().zip(steps) {
-            if passing.is_none() && step.iter().all(|c| c.passed) {
+        for (k, (design, step)) in path.into_iter().zip(steps).enumerate() {
+            if Some(k) == chosen {
                 passing = Some(design);
             } else {
                 keep_best(&mut best, design, step, false);

@@ -83,7 +83,10 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
         cause.contains(&format!("limit of {}", worst.limit)),
         "{cause}"
     );
-    assert!(cause.contains("fields: rotor_defaults."), "{cause}");
+    assert!(
+        cause.contains("fields: control.disturbance_observer, rotor_defaults."),
+        "the fixture flies without the observers, and the cause says so first: {cause}"
+    );
     // Within the caps, whatever the airframe.
     assert!(
         acceptance.designs_tried

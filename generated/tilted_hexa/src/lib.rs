@@ -102,9 +102,9 @@ pub const INERTIA: [[f32; 3]; 3] = [
 /// position bandwidths (defaults from the airframe), see `rotorgen check`.
 #[rustfmt::skip]
 pub const POSITION_GAINS: PositionGains = PositionGains {
-    kp: [1.6168191, 1.6168191, 1.6168191],
+    kp: [1.4551371, 1.4551371, 1.4551371],
     kv: [3.637843, 3.637843, 7.275686],
-    ki: [2.3394454, 2.3394454, 3.7431126],
+    ki: [1.6542377, 1.6542377, 2.6467803],
     max_speed: 5.0,
     max_accel: 8.0,
     max_integral: 2.941995,
