@@ -402,7 +402,7 @@ impl<const N: usize> Cascade<N> {
             }
             self.lqr.advance(gains, &achieved);
         }
-        self.produced = if all_finite_wrench(&allocation.achieved) {
+        self.produced = if all_finite(&allocation.achieved) {
             allocation.achieved
         } else {
             [0.0; WRENCH]
@@ -477,8 +477,4 @@ impl<const N: usize> Cascade<N> {
         let torque = sub(&out.torque, &cancel);
         add(&torque, &cross(&w, &mul_vec(&config.inertia, &w)))
     }
-}
-
-fn all_finite_wrench(w: &[f32; WRENCH]) -> bool {
-    w.iter().all(|x| x.is_finite())
 }
