@@ -389,6 +389,11 @@ pub fn part_doc(name: &str) -> &'static str {
             "The same observer on the velocity (gamma 1/s, chi m/s^3, boundary layer m/s, bound\n\
              m/s^2), when `[control] disturbance_observer = \"full\"`; else `ObserverGains::OFF`."
         }
+        "DRAG" => {
+            "The drag the spec models (`body.drag`, `[aero]`) per unit mass at hover (linear 1/s,\n\
+             quadratic 1/m, body FRD): the position loop cancels its reference velocity's, the\n\
+             velocity observer's model explains the measured velocity's; `DragModel::NONE` without."
+        }
         _ => "A configuration constant.",
     }
 }

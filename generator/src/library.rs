@@ -94,6 +94,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         use rotorgen_runtime::allocation::AllocatorData;
         use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
         use rotorgen_runtime::control::cascade::CascadeConfig;
+        use rotorgen_runtime::control::drag::DragModel;
         use rotorgen_runtime::control::lqr::LqrGains;
         use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
         use rotorgen_runtime::control::observer::ObserverGains;

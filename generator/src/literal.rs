@@ -9,6 +9,7 @@ use quote::quote;
 use rotorgen_runtime::allocation::AllocatorData;
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::cascade::CascadeConfig;
+use rotorgen_runtime::control::drag::DragModel;
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
@@ -260,17 +261,27 @@ impl Emit for ObserverGains {
             layer,
             max_estimate,
             model_lag,
+            lead,
         } = self;
-        let (gamma, chi, layer, max_estimate, model_lag) = (
+        let (gamma, chi, layer, max_estimate, model_lag, lead) = (
             gamma.emit(),
             chi.emit(),
             layer.emit(),
             max_estimate.emit(),
             model_lag.emit(),
+            lead.emit(),
         );
         quote!(ObserverGains {
             gamma: #gamma, chi: #chi, layer: #layer, max_estimate: #max_estimate,
-            model_lag: #model_lag })
+            model_lag: #model_lag, lead: #lead })
+    }
+}
+
+impl Emit for DragModel {
+    fn emit(&self) -> TokenStream {
+        let Self { linear, quadratic } = self;
+        let (linear, quadratic) = (linear.emit(), quadratic.emit());
+        quote!(DragModel { linear: #linear, quadratic: #quadratic })
     }
 }
 
@@ -326,6 +337,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         speed_loop,
         rate_observer,
         velocity_observer,
+        drag,
     } = config;
     let parts = vec![
         ("VEHICLE_LIMITS", quote!(VehicleLimits), vehicle.emit()),
@@ -360,6 +372,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
             quote!(ObserverGains),
             velocity_observer.emit(),
         ),
+        ("DRAG", quote!(DragModel), drag.emit()),
     ];
     let (period, attitude_divider, position_divider) = (
         period.emit(),
@@ -386,6 +399,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         inertia_inverse: INERTIA_INVERSE,
         rate_observer: RATE_OBSERVER,
         velocity_observer: VELOCITY_OBSERVER,
+        drag: DRAG,
     });
     ConfigParts { parts, config }
 }

@@ -157,7 +157,7 @@ pub fn under_spreads(
             scenario.uncertainty = SPREADS;
             scenario.seed = seed;
             match crate::verify::fly(&model, airframe, design, &scenario) {
-                Some(run) => criteria(c, &scenario, &run, thresholds),
+                Some(run) => criteria(c, &scenario, &model, &run, thresholds),
                 None => vec![unflyable(c)],
             }
         })
@@ -192,7 +192,7 @@ pub fn evaluate(
                 return vec![unflyable(c)];
             };
             match crate::verify::fly(&model, airframe, design, &scenario) {
-                Some(run) => criteria(c, &scenario, &run, thresholds),
+                Some(run) => criteria(c, &scenario, &model, &run, thresholds),
                 None => vec![unflyable(c)],
             }
         })

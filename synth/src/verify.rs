@@ -165,7 +165,8 @@ pub struct Thresholds {
     pub turbulence_rms_m: f64,
     /// Turbulence: largest position error, m.
     pub turbulence_max_m: f64,
-    /// Turbulence: largest tilt, degrees.
+    /// Turbulence: largest tilt, degrees, beyond the tilt the modelled drag needs against the
+    /// turbulence's 3-sigma wind ([`hold_tilt_deg`]; 0 for a spec without drag).
     pub turbulence_tilt_deg: f64,
     /// Controllable rotor failure: largest position error, m.
     pub failure_error_m: f64,
@@ -279,10 +280,34 @@ impl Criterion {
     }
 }
 
-/// The criteria of `check` judged on `run`, which flew `scenario`.
+/// The steady tilt, degrees, that holds `model` against its modelled drag (linear at hover
+/// and quadratic, the worse horizontal body axis) in the strongest wind of `scenario`'s Dryden
+/// turbulence, taken as 3 sigma: a drag the spec declares is physics the tilt must answer, not
+/// a fault of the controller's. 0 for a scenario without turbulence or a model without drag.
+pub fn hold_tilt_deg(model: &crate::model::Model, scenario: &Scenario) -> f64 {
+    let sigma = scenario
+        .disturbances
+        .iter()
+        .map(|d| match d {
+            crate::sim::Disturbance::Dryden { sigma, .. } => sigma.abs(),
+            _ => 0.0,
+        })
+        .fold(0.0, f64::max);
+    let wind = 3.0 * sigma;
+    let drag = model.hover_drag();
+    let accel = (0..2)
+        .map(|k| drag.linear[(k, k)].abs() * wind + drag.quadratic[k].abs() * wind * wind)
+        .fold(0.0, f64::max);
+    let g = model.gravity.abs().max(f64::MIN_POSITIVE);
+    let tilt = (accel / g).atan().to_degrees();
+    if tilt.is_finite() { tilt } else { 0.0 }
+}
+
+/// The criteria of `check` judged on `run`, which flew `scenario` on `model`.
 pub fn criteria(
     check: Check,
     scenario: &Scenario,
+    model: &crate::model::Model,
     run: &RunResult,
     t: &Thresholds,
 ) -> Vec<Criterion> {
@@ -350,7 +375,7 @@ pub fn criteria(
                 "turbulence_tilt_deg",
                 "turbulence_tilt_deg",
                 m.max_tilt_deg,
-                t.turbulence_tilt_deg,
+                t.turbulence_tilt_deg + hold_tilt_deg(model, scenario),
             ),
         ],
         Check::RotorFailure(k) => vec![
@@ -438,7 +463,8 @@ fn judge_check(
 ) -> Result<Verdict, String> {
     let s = check_scenario(airframe, check)?;
     let run = fly(&s);
-    let judged = criteria(check, &s, &run, thresholds);
+    let model = crate::model::Model::from_airframe(airframe);
+    let judged = criteria(check, &s, &model, &run, thresholds);
     let mut summary = format!("{}: {}", s.name, criteria_summary(&judged));
     if let Check::Step = check
         && let Trajectory::Step { from, to, at } = s.trajectory

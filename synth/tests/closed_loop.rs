@@ -464,3 +464,57 @@ fn the_velocity_observer_takes_most_of_the_unmodelled_aerodynamics() {
         assert!(octagon <= 0.05, "{name}: octagonal helix {octagon}");
     }
 }
+
+/// The largest error of `scenario` flown by `design` on the model the spec gives (its `[aero]`
+/// included).
+fn spec_error(a: &Airframe, d: &Design, scenario: &str) -> f64 {
+    let s = Scenario::standard(scenario, a.rotor_count()).expect("standard scenario");
+    fly(&Model::from_airframe(a), a, d, &s)
+        .expect("controller")
+        .metrics
+        .max_position_error_m
+}
+
+#[test]
+fn the_drag_feedforward_cancels_the_drag_the_spec_models() {
+    // hexa_x with `[aero]` at a small quadrotor's ratios (about `typical`), observers off so
+    // that only the feedforward acts: the circle's and the helix's error fall by well over a
+    // third (measured 0.186 -> 0.100 m and 0.0075 -> 0.0032 m; docs/control.md). With the
+    // feedforward the model the controller uses is the truth's, so the residual is the lag
+    // of the loops, not drag.
+    let (_, hexa, _) = examples()
+        .into_iter()
+        .find(|(n, _, _)| n == "hexa_x")
+        .expect("example");
+    let mut a = hexa.clone();
+    a.aero = synth::spec::aero::AeroSpec {
+        rotor_drag: 4.95e-4,
+        induced_inflow: 9.9e-4,
+        translational_lift: 7.4e-3,
+        parasitic_drag: nalgebra::Vector3::repeat(0.0294),
+        ..synth::spec::aero::AeroSpec::NONE
+    };
+    a.control.disturbance_observer = Some(synth::spec::DisturbanceObserverChoice::Off);
+    let with = design(&a).expect("design with feedforward");
+    let drag = with.drag_feedforward.expect("the spec models drag");
+    // Rotor drag at hover: n k w_h / m plus body drag, on body x and y alike for an X6.
+    assert!(
+        (drag.linear_per_s[0][0] - drag.linear_per_s[1][1]).abs() < 1e-9
+            && drag.linear_per_s[0][0] > 0.9,
+        "{drag:?}"
+    );
+    let mut plain = a.clone();
+    plain.control.drag_feedforward = false;
+    let without = design(&plain).expect("design without");
+    assert!(without.drag_feedforward.is_none());
+    for (scenario, ratio) in [("circle", 0.65), ("helix", 0.6)] {
+        let (fed, unfed) = (
+            spec_error(&a, &with, scenario),
+            spec_error(&plain, &without, scenario),
+        );
+        assert!(
+            fed < ratio * unfed,
+            "{scenario}: {fed} with the feedforward, {unfed} without"
+        );
+    }
+}

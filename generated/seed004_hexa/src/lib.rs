@@ -41,6 +41,8 @@ use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 #[rustfmt::skip]
 use rotorgen_runtime::control::cascade::CascadeConfig;
 #[rustfmt::skip]
+use rotorgen_runtime::control::drag::DragModel;
+#[rustfmt::skip]
 use rotorgen_runtime::control::lqr::LqrGains;
 #[rustfmt::skip]
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
@@ -241,6 +243,7 @@ pub const RATE_OBSERVER: ObserverGains = ObserverGains {
     layer: 0.05,
     max_estimate: 2072.2446,
     model_lag: 0.0327839,
+    lead: 0.0,
 };
 /// The same observer on the velocity (gamma 1/s, chi m/s^3, boundary layer m/s, bound
 /// m/s^2), when `[control] disturbance_observer = "full"`; else `ObserverGains::OFF`.
@@ -251,6 +254,15 @@ pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
     layer: 0.05,
     max_estimate: 9.81,
     model_lag: 0.0327839,
+    lead: 0.12208707,
+};
+/// The drag the spec models (`body.drag`, `[aero]`) per unit mass at hover (linear 1/s,
+/// quadratic 1/m, body FRD): the position loop cancels its reference velocity's, the
+/// velocity observer's model explains the measured velocity's; `DragModel::NONE` without.
+#[rustfmt::skip]
+pub const DRAG: DragModel = DragModel {
+    linear: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+    quadratic: [0.0, 0.0, 0.0],
 };
 /// Everything the runtime cascade needs for this airframe.
 #[rustfmt::skip]
@@ -274,6 +286,7 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     inertia_inverse: INERTIA_INVERSE,
     rate_observer: RATE_OBSERVER,
     velocity_observer: VELOCITY_OBSERVER,
+    drag: DRAG,
 };
 /// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
 /// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's

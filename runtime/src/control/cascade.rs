@@ -9,6 +9,7 @@
 //! thrust and zero torque. Either way [`ControlStatus::input_fault`] is set.
 
 use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_setpoint};
+use super::drag::DragModel;
 use super::lqr::{LqrGains, LqrReference, LqrState};
 use super::motor::{MotorMap, SpeedGains, SpeedLoop};
 use super::observer::{DisturbanceObserver, ObserverGains};
@@ -89,6 +90,10 @@ pub struct CascadeConfig<const N: usize> {
     /// Disturbance observer on the velocity (acceleration, m/s^2, world), its estimate fed
     /// forward into the acceleration demand; [`ObserverGains::OFF`] for none.
     pub velocity_observer: ObserverGains,
+    /// The drag the spec models: the position loop cancels the reference velocity's, the
+    /// velocity observer's model explains the measured velocity's; [`DragModel::NONE`] for
+    /// none.
+    pub drag: DragModel,
 }
 
 /// How a step went.
@@ -253,8 +258,11 @@ impl<const N: usize> Cascade<N> {
         let m = config.vehicle.mass.max(1.0e-6);
         let force = mul_vec(r, &[fx, fy, fz]);
         let linear = add(
-            &super::rotation::scale(&force, 1.0 / m),
-            &[0.0, 0.0, config.vehicle.gravity],
+            &add(
+                &super::rotation::scale(&force, 1.0 / m),
+                &[0.0, 0.0, config.vehicle.gravity],
+            ),
+            &config.drag.acceleration(r, &state.velocity),
         );
         self.velocity_observer.update(
             &config.velocity_observer,
@@ -326,13 +334,21 @@ impl<const N: usize> Cascade<N> {
                 self.observe(config, &r, state);
                 let position_divider = config.position_divider.max(1);
                 if tick.is_multiple_of(position_divider) {
+                    // What the thrust must make up beyond the motion asked for: the observed
+                    // disturbance, and the modelled drag of the reference velocity.
+                    let known = add(
+                        &self
+                            .velocity_observer
+                            .feedforward(&config.velocity_observer),
+                        &config.drag.acceleration(&r, &setpoint.velocity),
+                    );
                     self.thrust_setpoint = self.position.step_compensated(
                         &config.position,
                         &config.vehicle,
                         &state.position,
                         &state.velocity,
                         setpoint,
-                        &self.velocity_observer.estimate(),
+                        &known,
                         config.period * position_divider as f32,
                     );
                 }
@@ -473,7 +489,10 @@ impl<const N: usize> Cascade<N> {
             return [0.0; 3];
         }
         // The observed angular-acceleration disturbance, cancelled by the torque J d.
-        let cancel = mul_vec(&config.inertia, &self.rate_observer.estimate());
+        let cancel = mul_vec(
+            &config.inertia,
+            &self.rate_observer.feedforward(&config.rate_observer),
+        );
         let torque = sub(&out.torque, &cancel);
         add(&torque, &cross(&w, &mul_vec(&config.inertia, &w)))
     }

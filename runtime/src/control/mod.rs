@@ -4,6 +4,7 @@
 pub mod api;
 pub mod attitude;
 pub mod cascade;
+pub mod drag;
 pub mod lqr;
 pub mod motor;
 pub mod observer;

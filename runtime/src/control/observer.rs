@@ -27,7 +27,7 @@
 //! ```
 //! use rotorgen_runtime::control::observer::{DisturbanceObserver, ObserverGains};
 //! let gains = ObserverGains {
-//!     gamma: 40.0, chi: 40.0, layer: 0.1, max_estimate: 10.0, model_lag: 1.0,
+//!     gamma: 40.0, chi: 40.0, layer: 0.1, max_estimate: 10.0, model_lag: 1.0, lead: 0.0,
 //! };
 //! let mut observer = DisturbanceObserver::new();
 //! // A body pushed at 2 m/s^2 that the model says is unforced.
@@ -58,6 +58,13 @@ pub struct ObserverGains {
     /// The rotors' lag as the model sees it: per period, the produced wrench moves this
     /// fraction (`1 - exp(-T / tau_motor)`) of the way to the allocated one. 1 for no lag.
     pub model_lag: f32,
+    /// Prediction horizon of the feedforward, s: the loop is fed `d + lead d'_f`, the
+    /// estimate where it will be when the correction has acted, which makes up the observer's
+    /// own lag (`2 / w_o`) and the loop's on a disturbance that changes (a drag turning with a
+    /// circle). `d'_f` is the observer's slew (bounded by `chi`) low-passed at `gamma / 2`
+    /// (the observer's bandwidth), so that the prediction does not pass gusts faster than the
+    /// observer itself follows. 0 feeds the estimate as it is.
+    pub lead: f32,
 }
 
 impl ObserverGains {
@@ -68,6 +75,7 @@ impl ObserverGains {
         layer: 1.0,
         max_estimate: 0.0,
         model_lag: 1.0,
+        lead: 0.0,
     };
 
     /// Whether these gains estimate anything.
@@ -81,6 +89,7 @@ impl ObserverGains {
 pub struct DisturbanceObserver {
     state: Vec3,
     estimate: Vec3,
+    slew: Vec3,
     started: bool,
 }
 
@@ -90,6 +99,7 @@ impl DisturbanceObserver {
         Self {
             state: [0.0; 3],
             estimate: [0.0; 3],
+            slew: [0.0; 3],
             started: false,
         }
     }
@@ -99,9 +109,36 @@ impl DisturbanceObserver {
         self.estimate
     }
 
+    /// What the loop subtracts from its demand: the estimate predicted
+    /// [`ObserverGains::lead`] ahead with `gains` (those of the last update), within the same
+    /// bound (the estimate itself with no lead).
+    pub fn feedforward(&self, gains: &ObserverGains) -> Vec3 {
+        let bound = if gains.max_estimate.is_finite() {
+            gains.max_estimate.max(0.0)
+        } else {
+            0.0
+        };
+        let lead = if gains.lead.is_finite() {
+            gains.lead
+        } else {
+            0.0
+        };
+        let mut out = [0.0; 3];
+        for (k, o) in out.iter_mut().enumerate() {
+            let ahead = at(&self.estimate, k) + lead * at(&self.slew, k);
+            // Finite state and gains give a finite sum unless it overflows.
+            *o = if ahead.is_finite() {
+                clamp(ahead, -bound, bound)
+            } else {
+                0.0
+            };
+        }
+        out
+    }
+
     /// One period `dt` (s): `measured` is the signal now, `model_rate` its rate of change over
     /// the period just ended as the model explains it from the wrench produced. Returns the
-    /// estimate (zero with gains that are off, or on non-finite input, which restarts the
+    /// feedforward (zero with gains that are off, or on non-finite input, which restarts the
     /// observer).
     pub fn update(
         &mut self,
@@ -117,6 +154,7 @@ impl DisturbanceObserver {
             && dt > 0.0
             && gains.gamma.is_finite()
             && gains.chi.is_finite()
+            && gains.lead.is_finite()
             && gains.max_estimate.is_finite();
         if !usable {
             *self = Self::new();
@@ -132,7 +170,8 @@ impl DisturbanceObserver {
             let (z, d) = (at(&self.state, k), at(&self.estimate, k));
             let s = x - z;
             let z_next = z + dt * (gains.gamma * s + phi + d);
-            let d_next = d + dt * gains.chi * clamp(s / gains.layer, -1.0, 1.0);
+            let slew = gains.chi * clamp(s / gains.layer, -1.0, 1.0);
+            let d_next = d + dt * slew;
             // A measurement jump far beyond the model (a reset, a glitch) must not leave the
             // state behind: it restarts at the measurement.
             set(
@@ -140,13 +179,19 @@ impl DisturbanceObserver {
                 k,
                 if z_next.is_finite() { z_next } else { x },
             );
-            set(&mut self.estimate, k, clamp(d_next, -bound, bound));
+            let d_next = clamp(d_next, -bound, bound);
+            set(&mut self.estimate, k, d_next);
+            // The slew low-passed at the observer's bandwidth (backward Euler, stable for
+            // any period).
+            let wf = 0.5 * gains.gamma * dt;
+            let sf = at(&self.slew, k) + wf / (1.0 + wf) * (slew - at(&self.slew, k));
+            set(&mut self.slew, k, sf);
         }
-        if !all_finite(&self.estimate) {
+        if !all_finite(&self.estimate) || !all_finite(&self.slew) {
             *self = Self::new();
             return [0.0; 3];
         }
-        self.estimate
+        self.feedforward(gains)
     }
 }
 
@@ -171,10 +216,21 @@ mod tests {
         layer: 0.1,
         max_estimate: 10.0,
         model_lag: 1.0,
+        lead: 0.0,
     };
 
     /// A point mass `x'' = u + D(t)` under `x' = v`, observed on v with `phi = u`.
     fn fly(d: impl Fn(f32) -> Vec3, u: impl Fn(f32) -> Vec3, seconds: f32) -> (Vec3, Vec3) {
+        fly_with(&GAINS, d, u, seconds)
+    }
+
+    /// The same with `gains`, returning the feedforward.
+    fn fly_with(
+        gains: &ObserverGains,
+        d: impl Fn(f32) -> Vec3,
+        u: impl Fn(f32) -> Vec3,
+        seconds: f32,
+    ) -> (Vec3, Vec3) {
         let mut o = DisturbanceObserver::new();
         let dt = 0.001;
         let mut v = [0.0f32; 3];
@@ -182,14 +238,42 @@ mod tests {
         let mut last_u = [0.0f32; 3];
         for k in 0..steps {
             let t = k as f32 * dt;
-            o.update(&GAINS, &v, &last_u, dt);
+            o.update(gains, &v, &last_u, dt);
             let (uk, dk) = (u(t), d(t));
             for i in 0..3 {
                 v[i] += dt * (uk[i] + dk[i]);
             }
             last_u = uk;
         }
-        (o.estimate(), d(seconds))
+        (o.feedforward(gains), d(seconds))
+    }
+
+    #[test]
+    fn the_lead_makes_up_the_observers_lag_on_a_turning_disturbance() {
+        // 1 rad/s against a 20 rad/s double pole: the estimate lags `2 / w_o` = 0.1 s (10 %
+        // error); a prediction of that lag cancels it to first order in `w / w_o` (the filter
+        // on the slew only acts at second order), leaving under 2 %.
+        let led = ObserverGains {
+            lead: 2.0 / 20.0,
+            ..GAINS
+        };
+        let worst = |gains: &ObserverGains| {
+            (0..20)
+                .map(|k| 8.0 + 0.1 * k as f32)
+                .map(|t| {
+                    let (ff, truth) = fly_with(gains, |t| [t.sin(), 0.0, 0.0], |_| [0.0; 3], t);
+                    (ff[0] - truth[0]).abs()
+                })
+                .fold(0.0f32, f32::max)
+        };
+        let (plain, predicted) = (worst(&GAINS), worst(&led));
+        assert!(plain > 0.08, "{plain}");
+        assert!(predicted < 0.02, "{predicted} against {plain}");
+        // A constant disturbance is fed forward as it is: the prediction adds nothing.
+        let (ff, truth) = fly_with(&led, |_| [1.5, -0.7, 3.0], |_| [0.0; 3], 3.0);
+        for k in 0..3 {
+            assert!((ff[k] - truth[k]).abs() < 1e-2, "{ff:?}");
+        }
     }
 
     #[test]

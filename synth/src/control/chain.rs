@@ -27,6 +27,8 @@ pub enum ChainKind {
         /// Rotor spin-up reaction per unit rate of change of commanded torque, s (see
         /// [`ChainKind::Yaw::reaction_lead`]).
         reaction_lead: f64,
+        /// Linear drag per unit mass on the translation, 1/s (`v' = g angle - drag v`).
+        drag: f64,
     },
     /// Yaw.
     Yaw {
@@ -41,6 +43,8 @@ pub enum ChainKind {
     Vertical {
         /// Mass, kg.
         mass: f64,
+        /// Linear drag per unit mass, 1/s, likewise.
+        drag: f64,
     },
 }
 
@@ -102,6 +106,11 @@ pub struct ChainGains {
     pub rate_observer_rad_s: f64,
     /// Velocity disturbance observer's bandwidth, rad/s; 0 when off.
     pub velocity_observer_rad_s: f64,
+    /// Velocity observer's prediction horizon, s (the runtime's `ObserverGains::lead`).
+    pub velocity_observer_lead_s: f64,
+    /// Linear drag per unit mass the velocity observer's model explains, 1/s: the plant's
+    /// with drag feedforward on (the runtime's `DragModel`), else 0.
+    pub velocity_observer_drag: f64,
 }
 
 /// One axis: plant, timing and gains.
@@ -200,17 +209,20 @@ impl Chain {
                 inertia,
                 gravity,
                 reaction_lead,
+                drag,
             } => {
                 rigid(&mut a, &mut b, inertia, reaction_lead);
                 a[(3, 2)] = gravity;
+                a[(3, 3)] = -drag;
                 a[(4, 3)] = 1.0;
             }
             ChainKind::Yaw {
                 inertia,
                 reaction_lead,
             } => rigid(&mut a, &mut b, inertia, reaction_lead),
-            ChainKind::Vertical { mass } => {
+            ChainKind::Vertical { mass, drag } => {
                 a[(1, 0)] = 1.0 / mass;
+                a[(1, 1)] = -drag;
                 a[(2, 1)] = 1.0;
             }
         }
@@ -239,9 +251,10 @@ impl Chain {
     }
 
     /// Number of states: plant, delay, and controller (rate integral, derivative filter,
-    /// previous rate, velocity integral, and the two observers' state and estimate).
+    /// previous rate, velocity integral, the two observers' state, estimate and filtered slew,
+    /// and their lagged wrench).
     fn state_count(&self, level: Level) -> usize {
-        self.layout(level).n_plant + 11
+        self.layout(level).n_plant + 13
     }
 
     /// One period of the loop with loops beyond `level` switched off, opened at `open` (the
@@ -261,6 +274,7 @@ impl Chain {
         let (zw, dw, zv, dv) = (np + 5, np + 6, np + 7, np + 8);
         // The observers' model of the rotor wrench: the command through the motor lag.
         let (lw, lv) = (np + 9, np + 10);
+        let (sw, sv) = (np + 11, np + 12);
         let g = &self.gains;
         let t = self.period;
         let read = |i: Option<usize>| i.map_or(0.0, |i| x[i]);
@@ -302,22 +316,23 @@ impl Chain {
             // acceleration at the attitude the body has, or the thrust commanded last period.
             let model_rate = match self.kind {
                 ChainKind::Tilt { gravity, .. } => gravity * angle,
-                ChainKind::Vertical { mass } => lagged_v / mass,
+                ChainKind::Vertical { mass, .. } => lagged_v / mass,
                 ChainKind::Yaw { .. } => 0.0,
-            };
+            } - g.velocity_observer_drag * v;
             let d_v = observe(
                 &mut next,
                 x,
-                (zv, dv),
+                (zv, dv, sv),
                 v,
                 model_rate,
                 g.velocity_observer_rad_s,
+                g.velocity_observer_lead_s,
                 t,
             );
             let a_sp = g.velocity_kp * e_v + x[iv] - d_v;
             match self.kind {
                 ChainKind::Tilt { gravity, .. } => (a_sp / gravity, None),
-                ChainKind::Vertical { mass } => (0.0, Some(mass * a_sp)),
+                ChainKind::Vertical { mass, .. } => (0.0, Some(mass * a_sp)),
                 ChainKind::Yaw { .. } => (0.0, None),
             }
         } else {
@@ -349,10 +364,11 @@ impl Chain {
                     observe(
                         &mut next,
                         x,
-                        (zw, dw),
+                        (zw, dw, sw),
                         w,
                         lagged_w / inertia,
                         g.rate_observer_rad_s,
+                        0.0,
                         t,
                     )
                 } else {
@@ -383,24 +399,30 @@ pub fn motor_lag_per_period(tau: f64, t: f64) -> f64 {
 }
 
 /// One period of a disturbance observer of bandwidth `w_o` (0: off) on `measured` with model
-/// rate `model_rate`, states `(z, d)` of `x` written to `next`; returns the updated estimate,
-/// which the runtime feeds forward in the same period.
+/// rate `model_rate` and prediction horizon `lead` (s), states `(z, d, filtered slew)` of `x`
+/// written to `next`; returns what the runtime feeds forward in the same period,
+/// `d + lead d'_f` with `d'_f` the slew low-passed at `w_o`.
+#[allow(clippy::too_many_arguments)]
 fn observe(
     next: &mut DVector<f64>,
     x: &DVector<f64>,
-    (z, d): (usize, usize),
+    (z, d, f): (usize, usize, usize),
     measured: f64,
     model_rate: f64,
     w_o: f64,
+    lead: f64,
     t: f64,
 ) -> f64 {
     if w_o <= 0.0 {
         return 0.0;
     }
     let s = measured - x[z];
+    let slew = w_o * w_o * s;
     next[z] = x[z] + t * (2.0 * w_o * s + model_rate + x[d]);
-    next[d] = x[d] + t * w_o * w_o * s;
-    next[d]
+    next[d] = x[d] + t * slew;
+    let wf = w_o * t;
+    next[f] = x[f] + wf / (1.0 + wf) * (slew - x[f]);
+    next[d] + lead * next[f]
 }
 
 impl Chain {
@@ -447,6 +469,7 @@ mod tests {
                 inertia,
                 gravity: 9.81,
                 reaction_lead: 0.0,
+                drag: 0.0,
             },
             motor_time_constant: tau,
             period: 0.001,
@@ -461,6 +484,8 @@ mod tests {
                 position_kp: 1.5,
                 rate_observer_rad_s: 0.0,
                 velocity_observer_rad_s: 0.0,
+                velocity_observer_lead_s: 0.0,
+                velocity_observer_drag: 0.0,
             },
         }
     }
@@ -504,6 +529,15 @@ mod tests {
             observed.margins(Level::Velocity, Break::Actuator),
             c.margins(Level::Velocity, Break::Actuator),
             "the velocity observer is in the analysed loop"
+        );
+        // So is its prediction, and at the design's lead it keeps the loop stable.
+        let mut led = observed;
+        led.gains.velocity_observer_lead_s = 1.25 * 2.0 / (4.0 * 3.0);
+        assert!(led.spectral_radius() < 1.0);
+        assert_ne!(
+            led.margins(Level::Velocity, Break::Actuator),
+            observed.margins(Level::Velocity, Break::Actuator),
+            "the observer's lead is in the analysed loop"
         );
         let mut hot = c;
         hot.gains.rate_kp *= 40.0;

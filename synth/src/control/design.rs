@@ -51,6 +51,19 @@ pub const VELOCITY_OBSERVER_RATIO: f64 = 4.0;
 pub const RATE_OBSERVER_LAYER: f64 = 0.05;
 /// Velocity observer boundary layer, m/s.
 pub const VELOCITY_OBSERVER_LAYER: f64 = 0.05;
+/// Velocity observer's prediction horizon (`ObserverGains::lead`) over the observer's own
+/// low-frequency lag `2 / w_o` (1 cancels that lag to first order; the quarter more makes up
+/// part of the attitude loop's). Chosen by measurement (docs/control.md): 1.25 halves to
+/// thirds the circle's error with typical unmodelled aerodynamics on every cascade example
+/// while turbulence stays within 3 % of no lead; 1.5 and 2 cost turbulence 15 to 65 %
+/// (the feedforward passes more of the gusts than the loop can follow).
+pub const VELOCITY_OBSERVER_LEAD: f64 = 1.25;
+
+/// The feedforward's prediction horizon, s, for an observer of bandwidth `w_o` (rad/s, 0 off)
+/// and lead `ratio` over its lag `2 / w_o`.
+pub fn observer_lead_s(w_o: f64, ratio: f64) -> f64 {
+    if w_o > 0.0 { ratio * 2.0 / w_o } else { 0.0 }
+}
 
 /// The free choices of the analytic design that the spec leaves open: how far below what the
 /// motors allow the rate loop sits, how far apart the loops around it are, and where the
@@ -220,6 +233,21 @@ pub struct Design {
     /// The velocity loop's observer (acceleration, m/s^2), when on.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub velocity_observer: Option<ObserverDesign>,
+    /// The drag the spec models (`body.drag`, `[aero]`), linearised at hover: the position
+    /// loop cancels the drag of its reference velocity and the velocity observer's model
+    /// explains the measured velocity's. Absent with no drag, and under LQR (whose law has no
+    /// position loop to feed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drag_feedforward: Option<DragDesign>,
+}
+
+/// The modelled drag per unit mass, body FRD (`rotorgen_runtime::control::drag::DragModel`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DragDesign {
+    /// Linear drag per unit mass, 1/s: the body acceleration is `-linear v_body`.
+    pub linear_per_s: [[f64; 3]; 3],
+    /// Quadratic drag per unit mass along body x, y, z, 1/m.
+    pub quadratic_per_m: [f64; 3],
 }
 
 /// One disturbance observer's gains (`rotorgen_runtime::control::observer`), the same on
@@ -239,12 +267,21 @@ pub struct ObserverDesign {
     /// Per period, the fraction of the way the modelled rotor wrench moves to the allocated
     /// one: `1 - exp(-T / tau)` for the slowest motor.
     pub model_lag: f64,
+    /// Prediction horizon of the feedforward `d + lead d'`, s (0: the estimate as it is).
+    pub lead_s: f64,
 }
 
 impl ObserverDesign {
-    fn new(bandwidth_rad_s: f64, layer: f64, max_estimate: f64, model_lag: f64) -> Self {
+    fn new(
+        bandwidth_rad_s: f64,
+        layer: f64,
+        max_estimate: f64,
+        model_lag: f64,
+        lead_s: f64,
+    ) -> Self {
         Self {
             model_lag,
+            lead_s,
             bandwidth_rad_s,
             gamma: 2.0 * bandwidth_rad_s,
             chi: bandwidth_rad_s * bandwidth_rad_s * layer,
@@ -496,6 +533,10 @@ struct Targets {
     rate_observer: f64,
     /// Velocity observer bandwidth, rad/s (0: off), likewise.
     velocity_observer: f64,
+    /// Velocity observer's prediction horizon over its own lag `2 / w_o` (0: none).
+    velocity_observer_lead: f64,
+    /// Whether the velocity observer's model explains the modelled drag (drag feedforward).
+    drag_in_observer: bool,
 }
 
 /// Rate PD for crossover `w` on `(1 + k s) / ((1 + tau s) J s)`: the derivative supplies the
@@ -554,6 +595,15 @@ fn chain_gains(kind: ChainKind, tau: f64, period: f64, t: &Targets) -> ChainGain
         position_kp: t.position,
         rate_observer_rad_s: t.rate_observer,
         velocity_observer_rad_s: t.velocity_observer,
+        velocity_observer_lead_s: observer_lead_s(t.velocity_observer, t.velocity_observer_lead),
+        velocity_observer_drag: match kind {
+            ChainKind::Tilt { drag, .. } | ChainKind::Vertical { drag, .. }
+                if t.drag_in_observer && t.velocity_observer > 0.0 =>
+            {
+                drag
+            }
+            _ => 0.0,
+        },
     }
 }
 
@@ -584,6 +634,8 @@ fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
             integral_ratio: Tuning::DEFAULT.integral_ratio,
             rate_observer: 0.0,
             velocity_observer: 0.0,
+            velocity_observer_lead: 0.0,
+            drag_in_observer: false,
         };
         let c = chain(kind, tau, period, &t);
         c.poles(Level::Rate).iter().all(|p| p.norm() < 1.0)
@@ -684,6 +736,9 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
     let j = airframe.body.inertia;
     let (m, g) = (airframe.body.mass, airframe.body.gravity);
     let k = reaction_leads(airframe);
+    // The chains' plant has the drag the model has; their observer model explains it only
+    // when the runtime's does (`drag_feedforward`).
+    let drag = crate::model::Model::from_airframe(airframe).hover_drag();
     let kinds = [
         (
             "roll",
@@ -691,6 +746,8 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
                 inertia: j[(0, 0)],
                 gravity: g,
                 reaction_lead: k[0],
+                // Roll tilts the thrust towards body y, pitch towards body x.
+                drag: drag.linear[(1, 1)],
             },
         ),
         (
@@ -699,6 +756,7 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
                 inertia: j[(1, 1)],
                 gravity: g,
                 reaction_lead: k[1],
+                drag: drag.linear[(0, 0)],
             },
         ),
         (
@@ -708,7 +766,13 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
                 reaction_lead: k[2],
             },
         ),
-        ("vertical", ChainKind::Vertical { mass: m }),
+        (
+            "vertical",
+            ChainKind::Vertical {
+                mass: m,
+                drag: drag.linear[(2, 2)],
+            },
+        ),
     ];
     let achievable = kinds
         .iter()
@@ -879,6 +943,7 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
             RATE_OBSERVER_LAYER,
             largest,
             model_lag,
+            0.0,
         )
     });
     let velocity_observer = (targets.velocity_observer > 0.0 && lqr.is_none()).then(|| {
@@ -888,9 +953,16 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
             // All the horizontal force the tilt limit gives may go to cancelling a disturbance.
             airframe.body.gravity * limits.max_tilt_rad.tan(),
             model_lag,
+            observer_lead_s(targets.velocity_observer, targets.velocity_observer_lead),
         )
     });
+    let drag_feedforward =
+        (spec.drag_feedforward && !drag.is_none() && lqr.is_none()).then(|| DragDesign {
+            linear_per_s: std::array::from_fn(|a| std::array::from_fn(|b| drag.linear[(a, b)])),
+            quadratic_per_m: std::array::from_fn(|a| drag.quadratic[a]),
+        });
     Ok(Design {
+        drag_feedforward,
         disturbance_observer: observers,
         rate_observer,
         velocity_observer,
@@ -925,16 +997,19 @@ fn fit_observers(targets: Targets, meets: &dyn Fn(&Targets) -> bool) -> Targets 
     if targets.rate_observer == 0.0 && targets.velocity_observer == 0.0 {
         return targets;
     }
-    let scaled = |(r, v): (f64, f64)| Targets {
+    let scaled = |(r, v): (f64, f64), lead: f64| Targets {
         rate_observer: targets.rate_observer * r,
         velocity_observer: targets.velocity_observer * v,
+        velocity_observer_lead: targets.velocity_observer_lead * lead,
         ..targets
     };
+    // Each strength with its prediction first, then without: the lead is given up before
+    // the bandwidth it serves.
     OBSERVER_FALLBACKS
         .iter()
-        .map(|f| scaled(*f))
+        .flat_map(|f| [scaled(*f, 1.0), scaled(*f, 0.0)])
         .find(|t| meets(t))
-        .unwrap_or_else(|| scaled((0.0, 0.0)))
+        .unwrap_or_else(|| scaled((0.0, 0.0), 0.0))
 }
 
 /// The observer strengths `fit_observers` tries, in order: (rate, velocity) factors.
@@ -1020,6 +1095,8 @@ fn targets_for(
         } else {
             0.0
         },
+        velocity_observer_lead: VELOCITY_OBSERVER_LEAD,
+        drag_in_observer: spec.drag_feedforward && !lqr,
     })
 }
 

@@ -4,6 +4,7 @@
 
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
+use rotorgen_runtime::control::drag::DragModel;
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
@@ -39,6 +40,7 @@ fn observer_gains(design: Option<&super::design::ObserverDesign>) -> ObserverGai
         layer: o.layer as f32,
         max_estimate: o.max_estimate as f32,
         model_lag: o.model_lag as f32,
+        lead: o.lead_s as f32,
     })
 }
 
@@ -75,6 +77,12 @@ pub fn cascade_config<const N: usize>(
         },
         rate_observer: observer_gains(design.rate_observer.as_ref()),
         velocity_observer: observer_gains(design.velocity_observer.as_ref()),
+        drag: design
+            .drag_feedforward
+            .map_or(DragModel::NONE, |d| DragModel {
+                linear: d.linear_per_s.map(|row| row.map(|x| x as f32)),
+                quadratic: d.quadratic_per_m.map(|x| x as f32),
+            }),
         position: PositionGains {
             kp: f32s(&design.position.kp),
             kv: f32s(&design.position.kv),

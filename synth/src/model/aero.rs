@@ -147,3 +147,41 @@ fn typical_hover_speeds(model: &Model) -> Vec<f64> {
     let share = model.mass * model.gravity / model.rotor_count().max(1) as f64;
     model.rotors.iter().map(|r| (share / r.ct).sqrt()).collect()
 }
+
+/// The drag the model feels near hover, per unit mass, body FRD: what the controller may
+/// cancel (`rotorgen_runtime::control::drag::DragModel`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoverDrag {
+    /// Linear drag per unit mass, 1/s: body drag, and each rotor's drag (in its plane) and
+    /// induced inflow (along its axis) at its hover speed. The body acceleration is
+    /// `-linear v_body` for a body moving at `v_body` through still air.
+    pub linear: nalgebra::Matrix3<f64>,
+    /// Parasitic drag per unit mass along body x, y, z, 1/m.
+    pub quadratic: Vector3<f64>,
+}
+
+impl HoverDrag {
+    /// Whether there is no drag to cancel.
+    pub fn is_none(&self) -> bool {
+        self.linear.iter().all(|x| *x == 0.0) && self.quadratic.iter().all(|x| *x == 0.0)
+    }
+}
+
+impl Model {
+    /// The model's drag linearised at hover ([`HoverDrag`]); translational lift, a thrust
+    /// gain with the square of the airspeed, is left to the loops (it does not oppose the
+    /// motion).
+    pub fn hover_drag(&self) -> HoverDrag {
+        let mass = self.mass.max(f64::MIN_POSITIVE);
+        let mut linear = nalgebra::Matrix3::from_diagonal(&self.drag);
+        for (r, w) in self.rotors.iter().zip(typical_hover_speeds(self)) {
+            let axial = r.axis * r.axis.transpose();
+            let in_plane = nalgebra::Matrix3::identity() - axial;
+            linear += (in_plane * r.aero.drag + axial * r.aero.induced_inflow) * w.abs();
+        }
+        HoverDrag {
+            linear: linear / mass,
+            quadratic: self.parasitic_drag / mass,
+        }
+    }
+}

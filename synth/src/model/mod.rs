@@ -11,7 +11,7 @@ mod integrate;
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
-pub use aero::{RotorAero, TruthAero};
+pub use aero::{HoverDrag, RotorAero, TruthAero};
 pub use integrate::{rk4_step, rk4_step_in};
 
 use crate::spec::Airframe;

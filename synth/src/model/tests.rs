@@ -421,3 +421,42 @@ fn induced_inflow_never_reverses_a_rotors_thrust() {
     let drag_only = (model.drag.z * 100.0 + model.parasitic_drag.z * 1e4) / model.mass;
     assert!((a.z - (model.gravity + drag_only)).abs() < 1e-6, "{a}");
 }
+
+#[test]
+fn hover_drag_is_the_derivative_of_the_models_drag_at_hover() {
+    // Each example with typical aerodynamics, at its hover trim, moving slowly along each body
+    // axis: the velocity derivative is the hover drag's `-(L v + q |v| v)` to first order (the
+    // translational lift, quadratic and along the thrust, is left out of `L`).
+    for model in examples() {
+        let model = super::TruthAero::Typical.apply(&model);
+        let drag = model.hover_drag();
+        let trim = model.hover_trim().expect("examples hover");
+        let n = model.rotor_count();
+        for axis in 0..3 {
+            let mut moving = trim.clone();
+            let v = 0.05;
+            moving.velocity[axis] = v;
+            let d = model.derivative(
+                &moving,
+                &trim.rotor_speed,
+                &nominal(n),
+                &Environment::default(),
+            );
+            let mut body = nalgebra::Vector3::zeros();
+            body[axis] = v;
+            let expected = -(drag.linear * body + drag.quadratic.component_mul(&body) * v);
+            // Translational lift at 0.05 m/s is 0.3 % of hover thrust times 0.0025: 1e-5 g.
+            assert!(
+                (d.velocity - expected).norm() < 2e-4 * model.gravity,
+                "axis {axis}: {} vs {expected}",
+                d.velocity
+            );
+        }
+        assert!(drag.linear[(0, 0)] > 0.0 && !drag.is_none());
+    }
+    // Without aerodynamics or body drag there is nothing to cancel.
+    let bare = super::TruthAero::None.apply(&examples()[0]);
+    let mut bare = bare;
+    bare.drag = nalgebra::Vector3::zeros();
+    assert!(bare.hover_drag().is_none());
+}

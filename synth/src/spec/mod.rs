@@ -287,7 +287,7 @@ impl DisturbanceObserverChoice {
 
 /// The optional `[control]` section. Absent fields get defaults derived from the airframe
 /// (see `synth::control`).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ControlSpec {
     /// Rate-loop (base) frequency, Hz (`rate_hz`).
     pub rate_hz: Option<Located<f64>>,
@@ -321,8 +321,36 @@ pub struct ControlSpec {
     /// Disturbance observers (`disturbance_observer`; `None`: the default,
     /// `synth::control::DEFAULT_DISTURBANCE_OBSERVER`).
     pub disturbance_observer: Option<DisturbanceObserverChoice>,
+    /// Cancel the drag the spec models on the reference velocity and explain it in the
+    /// velocity observer's model (`drag_feedforward`, default true).
+    pub drag_feedforward: bool,
     /// The `[control]` table, when present.
     pub span: Option<Range<usize>>,
+}
+
+impl Default for ControlSpec {
+    /// Every field absent: the defaults `synth::control` derives, drag feedforward on.
+    fn default() -> Self {
+        Self {
+            rate_hz: None,
+            attitude_hz: None,
+            position_hz: None,
+            max_tilt: None,
+            max_rate: None,
+            max_speed: None,
+            max_accel: None,
+            rate_bandwidth_hz: None,
+            attitude_bandwidth_hz: None,
+            velocity_bandwidth_hz: None,
+            position_bandwidth_hz: None,
+            attitude: AttitudeLawChoice::default(),
+            synthesis: Synthesis::default(),
+            rotor_speed_feedback: false,
+            disturbance_observer: None,
+            drag_feedforward: true,
+            span: None,
+        }
+    }
 }
 
 impl Airframe {

@@ -63,6 +63,7 @@ const CONTROL_FIELDS: &[&str] = &[
     "synthesis",
     "rotor_speed_feedback",
     "disturbance_observer",
+    "drag_feedforward",
 ];
 const PRIORITY_FIELDS: &[&str] = &["fx", "fy", "fz", "mx", "my", "mz"];
 const LAYOUT_FIELDS: &[&str] = &["count", "radius", "first_angle_deg", "spin", "z"];
@@ -596,14 +597,19 @@ impl Walker {
         if let Some(i) = choice("disturbance_observer", &DisturbanceObserverChoice::NAMES) {
             spec.disturbance_observer = Some(DisturbanceObserverChoice::ALL[i]);
         }
-        if let Some(v) = get(t, "rotor_speed_feedback") {
-            match v.get_ref() {
-                DeValue::Boolean(b) => spec.rotor_speed_feedback = *b,
-                other => self.error(
-                    "control.rotor_speed_feedback",
-                    v.span(),
-                    format!("found {}, expected true or false", type_name(other)),
-                ),
+        for (key, slot) in [
+            ("rotor_speed_feedback", &mut spec.rotor_speed_feedback),
+            ("drag_feedforward", &mut spec.drag_feedforward),
+        ] {
+            if let Some(v) = get(t, key) {
+                match v.get_ref() {
+                    DeValue::Boolean(b) => *slot = *b,
+                    other => self.error(
+                        &format!("control.{key}"),
+                        v.span(),
+                        format!("found {}, expected true or false", type_name(other)),
+                    ),
+                }
             }
         }
         spec

@@ -1,0 +1,120 @@
+//! The drag the spec models (`body.drag` and `[aero]`), as an acceleration the thrust must
+//! make up: the rotor-drag compensation of Faessler, Franchi and Scaramuzza (2018). The position
+//! loop cancels the drag its reference velocity will produce, and the velocity observer's model
+//! explains the drag of the measured velocity, so the observer estimates only what the model
+//! does not know (wind, coefficient errors) and nothing is counted twice.
+//!
+//! In the body frame the drag acceleration of a body moving at `v` through still air is
+//! `-(L v + q |v| v)` (component-wise for the quadratic part): `L` the linear drag per unit
+//! mass at hover (rotor drag, induced inflow and body drag at the hover rotor speeds), `q` the
+//! parasitic drag per unit mass.
+//!
+//! ```
+//! use rotorgen_runtime::control::drag::DragModel;
+//! let drag = DragModel {
+//!     linear: [[0.3, 0.0, 0.0], [0.0, 0.3, 0.0], [0.0, 0.0, 0.1]],
+//!     quadratic: [0.02; 3],
+//! };
+//! let level = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+//! // 2 m/s north, level: 0.3 * 2 + 0.02 * 4 = 0.68 m/s^2 against the motion.
+//! let a = drag.acceleration(&level, &[2.0, 0.0, 0.0]);
+//! assert!((a[0] + 0.68).abs() < 1e-6 && a[1] == 0.0 && a[2] == 0.0);
+//! ```
+
+use super::rotation::{Mat3, Vec3, all_finite, mul_transpose_vec, mul_vec};
+
+/// The modelled drag, per unit mass, body FRD.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DragModel {
+    /// Linear drag per unit mass at hover, 1/s: the body acceleration is `-linear v_body`.
+    pub linear: Mat3,
+    /// Quadratic (parasitic) drag per unit mass along body x, y, z, 1/m.
+    pub quadratic: Vec3,
+}
+
+impl DragModel {
+    /// No modelled drag (a spec without `body.drag` or `[aero]`).
+    pub const NONE: DragModel = DragModel {
+        linear: [[0.0; 3]; 3],
+        quadratic: [0.0; 3],
+    };
+
+    /// Whether this model has any drag.
+    pub fn is_none(&self) -> bool {
+        *self == Self::NONE
+    }
+
+    /// The drag's acceleration, world NED, m/s^2, of a body at attitude `r` (body to world)
+    /// moving at `velocity` (world, m/s, relative to the air). Zero for non-finite input or
+    /// a result that overflows.
+    pub fn acceleration(&self, r: &Mat3, velocity: &Vec3) -> Vec3 {
+        if self.is_none() {
+            return [0.0; 3];
+        }
+        let v = mul_transpose_vec(r, velocity);
+        let linear = mul_vec(&self.linear, &v);
+        let mut body = [0.0; 3];
+        for (k, b) in body.iter_mut().enumerate() {
+            let (vk, lk, qk) = (
+                v.get(k).copied().unwrap_or(0.0),
+                linear.get(k).copied().unwrap_or(0.0),
+                self.quadratic.get(k).copied().unwrap_or(0.0),
+            );
+            *b = -(lk + qk * vk.abs() * vk);
+        }
+        let a = mul_vec(r, &body);
+        if all_finite(&a) { a } else { [0.0; 3] }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+
+    const LEVEL: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+    #[test]
+    fn drag_opposes_the_motion_in_the_body_frame() {
+        let drag = DragModel {
+            linear: [[0.4, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, 0.0]],
+            quadratic: [0.0; 3],
+        };
+        // Yawed 90 degrees: body x points east, so an eastward motion meets body x's drag.
+        let yawed = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        let a = drag.acceleration(&yawed, &[0.0, 1.0, 0.0]);
+        assert!((a[1] + 0.4).abs() < 1e-6 && a[0].abs() < 1e-6, "{a:?}");
+        let a = drag.acceleration(&LEVEL, &[0.0, 1.0, 0.0]);
+        assert!((a[1] + 0.2).abs() < 1e-6, "{a:?}");
+        // Vertical motion, no vertical drag: none.
+        assert_eq!(drag.acceleration(&LEVEL, &[0.0, 0.0, 3.0])[2], 0.0);
+    }
+
+    #[test]
+    fn quadratic_drag_keeps_the_sign_of_the_motion() {
+        let drag = DragModel {
+            linear: [[0.0; 3]; 3],
+            quadratic: [0.1; 3],
+        };
+        let a = drag.acceleration(&LEVEL, &[-2.0, 0.0, 1.0]);
+        assert!(
+            (a[0] - 0.4).abs() < 1e-6 && (a[2] + 0.1).abs() < 1e-6,
+            "{a:?}"
+        );
+    }
+
+    #[test]
+    fn no_drag_and_hostile_input_give_zero() {
+        assert_eq!(
+            DragModel::NONE.acceleration(&LEVEL, &[5.0, 1.0, 0.0]),
+            [0.0; 3]
+        );
+        let drag = DragModel {
+            linear: [[0.3, 0.0, 0.0], [0.0, 0.3, 0.0], [0.0, 0.0, 0.1]],
+            quadratic: [0.02; 3],
+        };
+        for bad in [f32::NAN, f32::INFINITY, f32::MAX] {
+            assert_eq!(drag.acceleration(&LEVEL, &[bad, 0.0, 0.0]), [0.0; 3]);
+        }
+    }
+}
