@@ -4,7 +4,10 @@
 //!
 //! The measured calls sit between `begin` and `end` so the instruction counter can attribute
 //! them. Phases, in order:
-//! 1. nominal: hover near the setpoint with small, slowly drifting errors;
+//! 1. nominal: hover, closed loop: the controller flies a rigid body (the rotors' wrench
+//!    through `EFFECTIVENESS`, no motor lag, no gyroscopic term) from the hover trim, measured
+//!    with small noise, as a vehicle in calm air is (an open-loop state sequence would feed
+//!    the disturbance observers motion no wrench explains and measure their bounds instead);
 //! 2. saturated: a far setpoint, large attitude and rate errors, and rotor 1 failing half-way
 //!    (the allocator's active-set path, the limits of every loop);
 //! 3. allocate: the allocator alone on random demands inside and far outside what the rotors
@@ -15,8 +18,8 @@
 //!    every fix is replayed against a full history.
 
 use airframe::{
-    AllocationStatus, Controller, EFFECTIVENESS, Estimator, PositionFix, ROTOR_COUNT, Setpoint,
-    State, U_MAX,
+    AllocationStatus, CONTROL_PERIOD_S, Controller, EFFECTIVENESS, Estimator, INERTIA_INVERSE,
+    PositionFix, ROTOR_COUNT, Setpoint, State, U_MAX, VEHICLE_LIMITS,
 };
 
 /// Calls measured in each phase.
@@ -47,6 +50,79 @@ impl Noise {
     fn vec3(&mut self, scale: f32) -> [f32; 3] {
         [self.next() * scale, self.next() * scale, self.next() * scale]
     }
+}
+
+/// The rigid body the nominal phase flies (world NED, body FRD, as `State`).
+struct Body {
+    position: [f32; 3],
+    velocity: [f32; 3],
+    attitude: [f32; 4],
+    angular_velocity: [f32; 3],
+}
+
+impl Body {
+    /// The state with an estimator's small noise: 2 mm, 1 cm/s, 0.5 mrad, 5 mrad/s.
+    fn measured(&self, noise: &mut Noise) -> State {
+        let [w, x, y, z] = self.attitude;
+        let (qx, qy, qz) = (
+            noise.next() * 2.5e-4,
+            noise.next() * 2.5e-4,
+            noise.next() * 2.5e-4,
+        );
+        State {
+            position: add(&self.position, &noise.vec3(0.002)),
+            velocity: add(&self.velocity, &noise.vec3(0.01)),
+            attitude: [w, x + qx, y + qy, z + qz],
+            angular_velocity: add(&self.angular_velocity, &noise.vec3(0.005)),
+        }
+    }
+
+    /// One period `dt` (s) with the rotors at `speed` (rad/s): forward Euler, exact f32.
+    fn advance(&mut self, speed: &[f32; ROTOR_COUNT], dt: f32) {
+        let mut wrench = [0.0f32; 6];
+        for (row, w) in EFFECTIVENESS.iter().zip(wrench.iter_mut()) {
+            for (b, s) in row.iter().zip(speed.iter()) {
+                *w += b * s * s;
+            }
+        }
+        let [fx, fy, fz, mx, my, mz] = wrench;
+        let [qw, qx, qy, qz] = self.attitude;
+        // Body to world: the columns of R(q) applied to the body force.
+        let world = [
+            (1.0 - 2.0 * (qy * qy + qz * qz)) * fx
+                + 2.0 * (qx * qy - qw * qz) * fy
+                + 2.0 * (qx * qz + qw * qy) * fz,
+            2.0 * (qx * qy + qw * qz) * fx
+                + (1.0 - 2.0 * (qx * qx + qz * qz)) * fy
+                + 2.0 * (qy * qz - qw * qx) * fz,
+            2.0 * (qx * qz - qw * qy) * fx
+                + 2.0 * (qy * qz + qw * qx) * fy
+                + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz,
+        ];
+        let m = VEHICLE_LIMITS.mass;
+        for k in 0..3 {
+            self.position[k] += dt * self.velocity[k];
+            self.velocity[k] += dt * world[k] / m;
+        }
+        self.velocity[2] += dt * VEHICLE_LIMITS.gravity;
+        let torque = [mx, my, mz];
+        let [wx, wy, wz] = self.angular_velocity;
+        for (k, row) in INERTIA_INVERSE.iter().enumerate() {
+            self.angular_velocity[k] +=
+                dt * (row[0] * torque[0] + row[1] * torque[1] + row[2] * torque[2]);
+        }
+        // q' = q (0, w) / 2; the controller normalises what it is given.
+        self.attitude = [
+            qw + 0.5 * dt * (-qx * wx - qy * wy - qz * wz),
+            qx + 0.5 * dt * (qw * wx + qy * wz - qz * wy),
+            qy + 0.5 * dt * (qw * wy - qx * wz + qz * wx),
+            qz + 0.5 * dt * (qw * wz + qx * wy - qy * wx),
+        ];
+    }
+}
+
+fn add(a: &[f32; 3], b: &[f32; 3]) -> [f32; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 fn emit_output<P: Platform>(p: &mut P, out: &airframe::Output) {
@@ -218,23 +294,20 @@ pub fn run<P: Platform>(p: &mut P) {
         position: [0.0, 0.0, -1.0],
         ..Setpoint::default()
     };
-    // Hover: errors that drift slowly (low-pass filtered noise), as an estimator delivers them.
-    let mut drift = [0.0f32; 12];
+    // Hover, closed loop, from 5 cm and 2 degrees off the setpoint.
+    let mut body = Body {
+        position: [0.05, -0.05, -1.02],
+        velocity: [0.0; 3],
+        attitude: [0.9998, 0.0087, 0.0087, 0.0],
+        angular_velocity: [0.0; 3],
+    };
     for _ in 0..CALLS_PER_PHASE {
-        for d in drift.iter_mut() {
-            *d = 0.98 * *d + 0.02 * noise.next();
-        }
-        let [px, py, pz, vx, vy, vz, qx, qy, qz, wx, wy, wz] = drift;
-        let state = State {
-            position: [0.2 * px, 0.2 * py, -1.0 + 0.2 * pz],
-            velocity: [0.3 * vx, 0.3 * vy, 0.3 * vz],
-            attitude: [1.0, 0.05 * qx, 0.05 * qy, 0.05 * qz],
-            angular_velocity: [0.3 * wx, 0.3 * wy, 0.3 * wz],
-        };
+        let measured = body.measured(&mut noise);
         p.begin();
-        let out = measured_nominal_step(&mut controller, &state, &hold);
+        let out = measured_nominal_step(&mut controller, &measured, &hold);
         p.end();
         emit_output(p, &out);
+        body.advance(&out.rotor_speed, CONTROL_PERIOD_S);
     }
     let far = Setpoint {
         position: [5.0, -5.0, -6.0],

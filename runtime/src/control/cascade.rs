@@ -227,7 +227,16 @@ impl<const N: usize> Cascade<N> {
 
     /// Both observers one period on: what last period's produced wrench explains of the
     /// measured rates and velocity, the rest estimated as disturbance.
-    fn observe(&mut self, config: &CascadeConfig<N>, r: &Mat3, state: &VehicleState) {
+    /// `gyroscopic` is `w x J w` at the measured rates (N m), `drag` the modelled drag's
+    /// acceleration at the measured velocity (m/s^2, world).
+    fn observe(
+        &mut self,
+        config: &CascadeConfig<N>,
+        r: &Mat3,
+        state: &VehicleState,
+        gyroscopic: &Vec3,
+        drag: &Vec3,
+    ) {
         // Before the first allocation nothing was produced; after it the lag starts from what
         // was (a vehicle switched on at idle must not read its weight as a disturbance).
         if !self.has_previous {
@@ -250,8 +259,7 @@ impl<const N: usize> Cascade<N> {
         }
         let [fx, fy, fz, tx, ty, tz] = self.lagged;
         let w = state.angular_velocity;
-        let gyroscopic = cross(&w, &mul_vec(&config.inertia, &w));
-        let net = sub(&[tx, ty, tz], &gyroscopic);
+        let net = sub(&[tx, ty, tz], gyroscopic);
         let angular = mul_vec(&config.inertia_inverse, &net);
         self.rate_observer
             .update(&config.rate_observer, &w, &angular, config.period);
@@ -262,7 +270,7 @@ impl<const N: usize> Cascade<N> {
                 &super::rotation::scale(&force, 1.0 / m),
                 &[0.0, 0.0, config.vehicle.gravity],
             ),
-            &config.drag.acceleration(r, &state.velocity),
+            drag,
         );
         self.velocity_observer.update(
             &config.velocity_observer,
@@ -331,7 +339,12 @@ impl<const N: usize> Cascade<N> {
         let (thrust, torque, limited, fault) = match attitude {
             Some(_) if lqr_wrench.is_some() => (0.0, [0.0; 3], false, false),
             Some(r) if rates_ok && inputs_ok => {
-                self.observe(config, &r, state);
+                let gyroscopic = gyroscopic(config, state);
+                let (drag, reference_drag) =
+                    config
+                        .drag
+                        .accelerations(&r, &state.velocity, &setpoint.velocity);
+                self.observe(config, &r, state, &gyroscopic, &drag);
                 let position_divider = config.position_divider.max(1);
                 if tick.is_multiple_of(position_divider) {
                     // What the thrust must make up beyond the motion asked for: the observed
@@ -340,7 +353,7 @@ impl<const N: usize> Cascade<N> {
                         &self
                             .velocity_observer
                             .feedforward(&config.velocity_observer),
-                        &config.drag.acceleration(&r, &setpoint.velocity),
+                        &reference_drag,
                     );
                     self.thrust_setpoint = self.position.step_compensated(
                         &config.position,
@@ -364,7 +377,8 @@ impl<const N: usize> Cascade<N> {
                 // Thrust along the axis the body actually has (no more than asked for).
                 let along = dot(&column(&self.thrust_setpoint.attitude, 2), &column(&r, 2));
                 let thrust = (self.thrust_setpoint.thrust * along).max(config.vehicle.min_thrust);
-                let torque = self.rate_torque(config, &self.rate_setpoint.clone(), state);
+                let torque =
+                    self.rate_torque(config, &self.rate_setpoint.clone(), state, &gyroscopic);
                 (thrust, torque, self.thrust_setpoint.limited, false)
             }
             Some(r) if rates_ok => {
@@ -381,7 +395,7 @@ impl<const N: usize> Cascade<N> {
                 let level = attitude_from_thrust(&[0.0, 0.0, -1.0], c, s);
                 let setpoint =
                     rate_setpoint(config.attitude_law, &config.attitude, &r, &level, &[0.0; 3]);
-                let torque = self.rate_torque(config, &setpoint, state);
+                let torque = self.rate_torque(config, &setpoint, state, &gyroscopic(config, state));
                 (hover, torque, false, true)
             }
             _ => (hover, [0.0; 3], false, true),
@@ -470,12 +484,13 @@ impl<const N: usize> Cascade<N> {
         out
     }
 
-    /// Rate loop plus the gyroscopic feedforward `w x J w`.
+    /// Rate loop plus the gyroscopic feedforward `gyroscopic` (`w x J w`, N m).
     fn rate_torque(
         &mut self,
         config: &CascadeConfig<N>,
         setpoint: &Vec3,
         state: &VehicleState,
+        gyroscopic: &Vec3,
     ) -> Vec3 {
         let w = state.angular_velocity;
         let out = self.rate.step(
@@ -494,6 +509,13 @@ impl<const N: usize> Cascade<N> {
             &self.rate_observer.feedforward(&config.rate_observer),
         );
         let torque = sub(&out.torque, &cancel);
-        add(&torque, &cross(&w, &mul_vec(&config.inertia, &w)))
+        add(&torque, gyroscopic)
     }
+}
+
+/// `w x J w` at the measured rates, N m: once per period, for the rate observer's model and the
+/// rate loop's feedforward alike.
+fn gyroscopic<const N: usize>(config: &CascadeConfig<N>, state: &VehicleState) -> Vec3 {
+    let w = state.angular_velocity;
+    cross(&w, &mul_vec(&config.inertia, &w))
 }

@@ -21,7 +21,7 @@
 //! assert!((a[0] + 0.68).abs() < 1e-6 && a[1] == 0.0 && a[2] == 0.0);
 //! ```
 
-use super::rotation::{Mat3, Vec3, all_finite, mul_transpose_vec, mul_vec};
+use super::rotation::{Mat3, Vec3, all_finite, column, dot, mul_transpose_vec, mul_vec};
 
 /// The modelled drag, per unit mass, body FRD.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,9 +48,49 @@ impl DragModel {
     /// moving at `velocity` (world, m/s, relative to the air). Zero for non-finite input or
     /// a result that overflows.
     pub fn acceleration(&self, r: &Mat3, velocity: &Vec3) -> Vec3 {
-        if self.is_none() {
-            return [0.0; 3];
+        self.accelerations(r, velocity, velocity).0
+    }
+
+    /// [`DragModel::acceleration`] at two velocities with the same attitude (the measured and
+    /// the reference, once per period), the model's form read once.
+    pub fn accelerations(&self, r: &Mat3, a: &Vec3, b: &Vec3) -> (Vec3, Vec3) {
+        let [[l00, l01, l02], [l10, l11, l12], [l20, l21, l22]] = self.linear;
+        let symmetric = l01 == 0.0
+            && l02 == 0.0
+            && l10 == 0.0
+            && l12 == 0.0
+            && l20 == 0.0
+            && l21 == 0.0
+            && l00 == l11
+            && self.quadratic == [0.0; 3];
+        let finite = |x: Vec3| if all_finite(&x) { x } else { [0.0; 3] };
+        if !symmetric {
+            return (
+                finite(self.through_body(r, a)),
+                finite(self.through_body(r, b)),
+            );
         }
+        if l00 == 0.0 && l22 == 0.0 {
+            return ([0.0; 3], [0.0; 3]);
+        }
+        // `L = a I + (c - a) e3 e3^T` (a frame symmetric about body z, no quadratic part):
+        // `R L R^T v = a v + (c - a) (r3 . v) r3`, with no change of frame.
+        let r3 = column(r, 2);
+        let about_z = |v: &Vec3| {
+            let k = (l22 - l00) * dot(&r3, v);
+            let [v0, v1, v2] = *v;
+            let [z0, z1, z2] = r3;
+            finite([
+                -(l00 * v0 + k * z0),
+                -(l00 * v1 + k * z1),
+                -(l00 * v2 + k * z2),
+            ])
+        };
+        (about_z(a), about_z(b))
+    }
+
+    /// [`DragModel::acceleration`] the general way: into the body frame and back.
+    fn through_body(&self, r: &Mat3, velocity: &Vec3) -> Vec3 {
         let v = mul_transpose_vec(r, velocity);
         let linear = mul_vec(&self.linear, &v);
         let mut body = [0.0; 3];
@@ -62,8 +102,7 @@ impl DragModel {
             );
             *b = -(lk + qk * vk.abs() * vk);
         }
-        let a = mul_vec(r, &body);
-        if all_finite(&a) { a } else { [0.0; 3] }
+        mul_vec(r, &body)
     }
 }
 
@@ -88,6 +127,28 @@ mod tests {
         assert!((a[1] + 0.2).abs() < 1e-6, "{a:?}");
         // Vertical motion, no vertical drag: none.
         assert_eq!(drag.acceleration(&LEVEL, &[0.0, 0.0, 3.0])[2], 0.0);
+    }
+
+    #[test]
+    fn the_symmetric_shortcut_is_the_body_frame_formula() {
+        // A frame symmetric about body z (the shortcut) against the general path, over
+        // attitudes and velocities spread about the sphere.
+        let drag = DragModel {
+            linear: [[0.7, 0.0, 0.0], [0.0, 0.7, 0.0], [0.0, 0.0, 0.2]],
+            quadratic: [0.0; 3],
+        };
+        for k in 0..50 {
+            let t = k as f32 * 0.37;
+            let (s, c) = crate::math::sin_cos(t);
+            let q = [c, 0.3 * s, -0.5 * s, 0.8 * s];
+            let n = crate::math::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+            let r = super::super::rotation::from_quaternion(&q.map(|x| x / n)).expect("unit");
+            let v = [3.0 * s, -2.0 * c, 1.0 + s];
+            let (fast, general) = (drag.acceleration(&r, &v), drag.through_body(&r, &v));
+            for i in 0..3 {
+                assert!((fast[i] - general[i]).abs() < 1e-5, "{fast:?} {general:?}");
+            }
+        }
     }
 
     #[test]

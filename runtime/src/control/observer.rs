@@ -113,33 +113,25 @@ impl DisturbanceObserver {
     /// [`ObserverGains::lead`] ahead with `gains` (those of the last update), within the same
     /// bound (the estimate itself with no lead).
     pub fn feedforward(&self, gains: &ObserverGains) -> Vec3 {
-        let bound = if gains.max_estimate.is_finite() {
-            gains.max_estimate.max(0.0)
-        } else {
-            0.0
-        };
-        let lead = if gains.lead.is_finite() {
-            gains.lead
-        } else {
-            0.0
-        };
-        let mut out = [0.0; 3];
-        for (k, o) in out.iter_mut().enumerate() {
-            let ahead = at(&self.estimate, k) + lead * at(&self.slew, k);
-            // Finite state and gains give a finite sum unless it overflows.
-            *o = if ahead.is_finite() {
-                clamp(ahead, -bound, bound)
-            } else {
-                0.0
-            };
+        if gains.lead == 0.0 || !gains.lead.is_finite() {
+            return self.estimate;
         }
-        out
+        // `clamp` maps NaN to the lower bound and infinities to the bounds: finite out.
+        let bound = clamp(gains.max_estimate, 0.0, f32::MAX);
+        let lead = gains.lead;
+        let [e0, e1, e2] = self.estimate;
+        let [s0, s1, s2] = self.slew;
+        [
+            clamp(e0 + lead * s0, -bound, bound),
+            clamp(e1 + lead * s1, -bound, bound),
+            clamp(e2 + lead * s2, -bound, bound),
+        ]
     }
 
     /// One period `dt` (s): `measured` is the signal now, `model_rate` its rate of change over
     /// the period just ended as the model explains it from the wrench produced. Returns the
-    /// feedforward (zero with gains that are off, or on non-finite input, which restarts the
-    /// observer).
+    /// estimate (zero with gains that are off, or on non-finite input, which restarts the
+    /// observer); [`DisturbanceObserver::feedforward`] is what the loop subtracts.
     pub fn update(
         &mut self,
         gains: &ObserverGains,
@@ -165,6 +157,9 @@ impl DisturbanceObserver {
             self.started = true;
         }
         let bound = gains.max_estimate;
+        let predicts = gains.lead != 0.0;
+        let wf = 0.5 * gains.gamma * dt;
+        let smoothing = wf / (1.0 + wf);
         for k in 0..3 {
             let (x, phi) = (at(measured, k), at(model_rate, k));
             let (z, d) = (at(&self.state, k), at(&self.estimate, k));
@@ -182,16 +177,17 @@ impl DisturbanceObserver {
             let d_next = clamp(d_next, -bound, bound);
             set(&mut self.estimate, k, d_next);
             // The slew low-passed at the observer's bandwidth (backward Euler, stable for
-            // any period).
-            let wf = 0.5 * gains.gamma * dt;
-            let sf = at(&self.slew, k) + wf / (1.0 + wf) * (slew - at(&self.slew, k));
-            set(&mut self.slew, k, sf);
+            // any period); only a prediction uses it.
+            if predicts {
+                let sf = at(&self.slew, k) + smoothing * (slew - at(&self.slew, k));
+                set(&mut self.slew, k, sf);
+            }
         }
         if !all_finite(&self.estimate) || !all_finite(&self.slew) {
             *self = Self::new();
             return [0.0; 3];
         }
-        self.feedforward(gains)
+        self.estimate
     }
 }
 
