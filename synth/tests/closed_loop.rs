@@ -439,9 +439,8 @@ fn typical_aero_error(a: &Airframe, d: &Design, scenario: &str) -> f64 {
 #[test]
 fn the_velocity_observer_takes_most_of_the_unmodelled_aerodynamics() {
     // Designed without aerodynamics and flown with typical ones, the default design (both
-    // observers) against the same airframe with them off: the circle's error at least halves
-    // and the octagonal helix meets the issue's 5 cm (measured: hexa_x 0.19 -> 0.055 m and
-    // 0.061 -> 0.016 m, quad_x 0.19 -> 0.045 m and 0.065 -> 0.014 m; docs/control.md).
+    // observers) against the same airframe with them off: the circle's error falls to under
+    // a fifth (measured: hexa_x 0.180 -> 0.016 m, quad_x 0.134 -> 0.010 m; docs/control.md).
     for name in ["hexa_x", "quad_x"] {
         let (_, a, d) = examples()
             .into_iter()
@@ -457,11 +456,31 @@ fn the_velocity_observer_takes_most_of_the_unmodelled_aerodynamics() {
             typical_aero_error(&off, &d_off, "circle"),
         );
         assert!(
-            with < 0.5 * without,
+            with < 0.2 * without,
             "{name}: circle {with} vs {without} off"
         );
-        let octagon = typical_aero_error(&a, &d, "octagonal_helix");
-        assert!(octagon <= 0.05, "{name}: octagonal helix {octagon}");
+    }
+}
+
+#[test]
+fn every_cascade_example_tracks_within_the_issues_targets_in_unmodelled_aerodynamics() {
+    // Issue 20's targets with `--truth-aero typical`: seed 004's helix <= 0.02 m, the circle
+    // <= 0.04 m, seed 003's octagonal helix <= 0.05 m. tilted_hexa is the known exception on
+    // the circle (0.064 m measured, slower outer loops; docs/control.md), held to where it is;
+    // the LQR law has no observers and is not judged here.
+    for (name, a, d) in examples() {
+        if d.lqr.is_some() {
+            continue;
+        }
+        let circle_limit = if name == "tilted_hexa" { 0.08 } else { 0.04 };
+        for (scenario, limit) in [
+            ("helix", 0.02),
+            ("circle", circle_limit),
+            ("octagonal_helix", 0.05),
+        ] {
+            let e = typical_aero_error(&a, &d, scenario);
+            assert!(e <= limit, "{name}: {scenario} {e} m against {limit} m");
+        }
     }
 }
 
