@@ -45,6 +45,11 @@ pub struct Summary {
     /// With `--estimated`: the estimator's figures over the runs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimation: Option<EstimationSummary>,
+    /// The truth model's aerodynamics: `--truth-aero`'s choice, or `"spread"` (each run's
+    /// drawn around the spec's `[aero]`, or `typical` without one). Absent from a merge,
+    /// whose shard files do not record it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth_aero: Option<&'static str>,
     /// Every run, in seed order (kept for shard files; not printed).
     #[serde(skip)]
     pub all_runs: Vec<RunSummary>,
@@ -268,14 +273,17 @@ pub fn run(spec_path: &Path, campaign: Campaign<'_>, json: bool) -> ExitCode {
     let source = on_sensors
         .as_ref()
         .map(|(s, _)| s.position.map_or("none", |p| p.kind.as_str()));
-    let summary = summarise(
-        &airframe.name,
-        first,
-        jobs,
-        results,
-        start.elapsed().as_secs_f64(),
-        source,
-    );
+    let summary = Summary {
+        truth_aero: Some(truth.map_or("spread", |t| t.name())),
+        ..summarise(
+            &airframe.name,
+            first,
+            jobs,
+            results,
+            start.elapsed().as_secs_f64(),
+            source,
+        )
+    };
     let text = match (json, shard) {
         (true, Some(part)) => {
             let file = crate::verify_shard::ShardFile {
@@ -377,6 +385,7 @@ fn summarise(
         worst,
         elapsed_s,
         estimation: position_source.map(|s| estimation_summary(s, &results)),
+        truth_aero: None,
         all_runs: results,
     }
 }

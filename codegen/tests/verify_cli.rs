@@ -43,6 +43,7 @@ fn a_small_campaign_passes_with_its_summary_and_progress_lines() {
     assert_eq!(j["passed"], 8);
     assert_eq!(j["jobs"], 2);
     assert_eq!(j["failing_seeds"].as_array().map(Vec::len), Some(0));
+    assert_eq!(j["truth_aero"], "spread");
     let d = &j["max_position_error_m"];
     let (min, med, max) = (
         d["min"].as_f64().expect("min"),
@@ -77,6 +78,7 @@ fn runs_that_leave_the_envelope_exit_3_with_their_seeds_and_replay_alone() {
     ]);
     assert_eq!(o.status.code(), Some(3));
     let j = json(&o);
+    assert_eq!(j["truth_aero"], "none");
     let failing: Vec<u64> = j["failing_seeds"]
         .as_array()
         .expect("seeds")
