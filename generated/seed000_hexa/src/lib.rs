@@ -253,7 +253,7 @@ pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
     layer: 0.05,
     max_estimate: 9.80665,
     model_lag: 0.0327839,
-    lead: 0.12208707,
+    lead: 0.07325224,
 };
 /// The drag the spec models (`body.drag`, `[aero]`) per unit mass at hover (linear 1/s,
 /// quadratic 1/m, body FRD): the position loop cancels its reference velocity's, the

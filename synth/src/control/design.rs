@@ -52,12 +52,12 @@ pub const RATE_OBSERVER_LAYER: f64 = 0.05;
 /// Velocity observer boundary layer, m/s.
 pub const VELOCITY_OBSERVER_LAYER: f64 = 0.05;
 /// Velocity observer's prediction horizon (`ObserverGains::lead`) over the observer's own
-/// low-frequency lag `2 / w_o` (1 cancels that lag to first order; the quarter more makes up
-/// part of the attitude loop's). Chosen by measurement (docs/control.md): 1.25 halves to
-/// thirds the circle's error with typical unmodelled aerodynamics on every cascade example
-/// while turbulence stays within 3 % of no lead; 1.5 and 2 cost turbulence 15 to 65 %
-/// (the feedforward passes more of the gusts than the loop can follow).
-pub const VELOCITY_OBSERVER_LEAD: f64 = 1.25;
+/// low-frequency lag `2 / w_o` (1 cancels that lag to first order). Chosen by measurement
+/// (docs/control.md): the prediction divides the circle's error by two to three with typical
+/// unmodelled aerodynamics, but it also answers the disturbance the thrust's own error makes
+/// in a manoeuvre, and the Monte Carlo's tail grows with it: at 1.0 seed004_hexa leaves the
+/// envelope on 2 of 1,000 runs, at 1.25 on 10; 0.75 keeps every example at 1,000 of 1,000.
+pub const VELOCITY_OBSERVER_LEAD: f64 = 0.75;
 
 /// The feedforward's prediction horizon, s, for an observer of bandwidth `w_o` (rad/s, 0 off)
 /// and lead `ratio` over its lag `2 / w_o`.
