@@ -46,7 +46,8 @@ impl DragModel {
 
     /// The drag's acceleration, world NED, m/s^2, of a body at attitude `r` (body to world)
     /// moving at `velocity` (world, m/s, relative to the air). Zero for non-finite input or
-    /// a result that overflows.
+    /// a result that overflows. (The cascade calls [`DragModel::accelerations`] once per
+    /// period; this evaluates the one velocity twice, which costs nothing on that path.)
     pub fn acceleration(&self, r: &Mat3, velocity: &Vec3) -> Vec3 {
         self.accelerations(r, velocity, velocity).0
     }
@@ -141,8 +142,10 @@ mod tests {
             let t = k as f32 * 0.37;
             let (s, c) = crate::math::sin_cos(t);
             let q = [c, 0.3 * s, -0.5 * s, 0.8 * s];
-            let n = crate::math::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-            let r = super::super::rotation::from_quaternion(&q.map(|x| x / n)).expect("unit");
+            // `from_quaternion` normalises; a quaternion of norm about one always has a matrix.
+            let r = super::super::rotation::from_quaternion(&q);
+            assert!(r.is_some(), "{q:?}");
+            let r = r.unwrap_or(LEVEL);
             let v = [3.0 * s, -2.0 * c, 1.0 + s];
             let (fast, general) = (drag.acceleration(&r, &v), drag.through_body(&r, &v));
             for i in 0..3 {
