@@ -385,7 +385,10 @@ fn acceptance_text(a: &synth::acceptance::Acceptance) -> String {
         a.full_evaluations
     );
     for (name, value) in &a.relaxed {
-        let _ = writeln!(w, "  relaxed with --accept: {name} judged at {value}");
+        let _ = writeln!(
+            w,
+            "  relaxed (`--accept` or `[acceptance]`): {name} judged at {value}"
+        );
     }
     let _ = writeln!(
         w,
@@ -407,7 +410,8 @@ fn acceptance_text(a: &synth::acceptance::Acceptance) -> String {
         let limit = if c.threshold == "envelope" {
             "-".to_string()
         } else {
-            format!("{}", c.limit)
+            // Four decimals at most: a limit that adds the drag's hold tilt is not a round number.
+            format!("{}", (c.limit * 1e4).round() / 1e4)
         };
         let spread = a
             .under_spreads

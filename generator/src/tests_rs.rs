@@ -348,6 +348,21 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
             run(Check::Turbulence);
         }
 
+        #[test]
+        fn seed_004_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+            run(Check::AeroHelix);
+        }
+
+        #[test]
+        fn the_circle_in_wind_and_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+            run(Check::AeroCircle);
+        }
+
+        #[test]
+        fn seed_003_octagonal_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+            run(Check::AeroOctagonalHelix);
+        }
+
         #(#failures)*
 
         #[test]

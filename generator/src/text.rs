@@ -379,7 +379,8 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
         acceptance.push_str(" Every threshold is the default.");
     } else {
         acceptance.push_str(&format!(
-            " **Relaxed at generation (`--accept`)**: {}; the tests assert these values.",
+            " **Relaxed at generation (`--accept`, or the spec's `[acceptance]`, which says \
+             why)**: {}; the tests assert these values.",
             relaxed.join(", ")
         ));
     }

@@ -56,7 +56,8 @@ fn main() {
                     let checks = synth::acceptance::checks(a);
                     let c = synth::acceptance::evaluate(a, &d, &checks, &synth::verify::Thresholds::DEFAULT);
                     let failed: Vec<String> = c.iter().filter(|c| !c.passed).map(|c| format!("{}={:.3}", c.name, c.figure)).collect();
-                    if failed.is_empty() { "PASS ALL".to_string() } else { format!("PASS step; fails {}", failed.join(" ")) }
+                    let circle = c.iter().find(|c| c.name == "aero_circle_error_m").map_or(f64::NAN, |c| c.figure);
+                    if failed.is_empty() { format!("PASS ALL (aero circle {circle:.4})") } else { format!("PASS step; fails {} (aero circle {circle:.4})", failed.join(" ")) }
                  } else {String::new()})
             }
         }

@@ -27,8 +27,10 @@ pub const MAX_FULL_EVALUATIONS: usize = STRUCTURES.len();
 /// velocity_separation)`. The default first; then a slower rate loop with the outer loops
 /// closer (for airframes whose outer loops are too slow), a faster rate loop with the attitude
 /// loop further out (for slow motors whose velocity loop misses its margins), and the
-/// combinations between, from the grid study in docs/control.md.
-pub const STRUCTURES: [(f64, f64, f64); 7] = [
+/// combinations between, from the grid study in docs/control.md; last, the fastest rate loop
+/// with the velocity loop closest (for airframes whose position loop is too slow to follow the
+/// drag of unmodelled aerodynamics around the circle: the tilted hexacopter's).
+pub const STRUCTURES: [(f64, f64, f64); 8] = [
     (0.6, 4.0, 3.0),
     (0.45, 4.0, 2.5),
     (0.75, 5.0, 2.5),
@@ -36,6 +38,7 @@ pub const STRUCTURES: [(f64, f64, f64); 7] = [
     (0.45, 4.0, 4.0),
     (0.75, 4.0, 3.0),
     (0.45, 3.0, 3.0),
+    (0.75, 4.0, 2.5),
 ];
 
 /// Damping steps along each structure's path, in (0..=1): the position loop moves from 2 to 3
@@ -100,6 +103,9 @@ pub fn checks(airframe: &Airframe) -> Vec<Check> {
         Check::Helix,
         Check::OctagonalHelix,
         Check::Turbulence,
+        Check::AeroHelix,
+        Check::AeroCircle,
+        Check::AeroOctagonalHelix,
     ];
     out.extend(
         controllable_failures(airframe)
@@ -156,7 +162,8 @@ pub fn under_spreads(
             };
             scenario.uncertainty = SPREADS;
             scenario.seed = seed;
-            match crate::verify::fly(&model, airframe, design, &scenario) {
+            let truth = crate::verify::truth_for(&model, c);
+            match crate::verify::fly(&truth, airframe, design, &scenario) {
                 Some(run) => criteria(c, &scenario, &model, &run, thresholds),
                 None => vec![unflyable(c)],
             }
@@ -191,7 +198,8 @@ pub fn evaluate(
             let Some(scenario) = scenario_of(airframe, c) else {
                 return vec![unflyable(c)];
             };
-            match crate::verify::fly(&model, airframe, design, &scenario) {
+            let truth = crate::verify::truth_for(&model, c);
+            match crate::verify::fly(&truth, airframe, design, &scenario) {
                 Some(run) => criteria(c, &scenario, &model, &run, thresholds),
                 None => vec![unflyable(c)],
             }
@@ -233,6 +241,7 @@ pub fn design_accepted(
     airframe: &Airframe,
     thresholds: &Thresholds,
 ) -> Result<(Design, Acceptance), DesignError> {
+    let thresholds = &with_spec_values(airframe, thresholds);
     let checks = checks(airframe);
     let mut first_error = None;
     let mut designs_tried = 0;
@@ -387,6 +396,26 @@ fn keep_best(
 }
 
 /// The thresholds that differ from the defaults, by name.
+/// `thresholds` with the spec's `[acceptance]` values in every criterion the caller left at its
+/// default: a value given on the command line (`--accept`) wins over the spec's.
+pub fn with_spec_values(airframe: &Airframe, thresholds: &Thresholds) -> Thresholds {
+    let mut out = *thresholds;
+    let defaults = Thresholds::DEFAULT;
+    for &(name, value) in &airframe.acceptance.criteria {
+        let default = defaults
+            .named()
+            .into_iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, v)| v);
+        if let Some(slot) = out.slot(name)
+            && Some(*slot) == default
+        {
+            *slot = value;
+        }
+    }
+    out
+}
+
 fn relaxed(thresholds: &Thresholds) -> Vec<(String, f64)> {
     thresholds
         .named()
@@ -466,7 +495,7 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
             design.limits.max_torque_nm[2]
         );
     }
-    if name.starts_with("turbulence") || name.contains("helix") {
+    if name.starts_with("turbulence") || name.contains("helix") || name.starts_with("aero_") {
         // Without the velocity observer the loops alone reject the disturbance: say so first.
         let (observer, observer_field) = if design.velocity_observer.is_none() {
             (
@@ -484,8 +513,18 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
         } else {
             (String::new(), "")
         };
+        // A flight in aerodynamics the spec leaves out: declaring them lets the drag
+        // feedforward cancel what the loops now chase.
+        let (aero, aero_field) = if name.starts_with("aero_") {
+            (
+                "the flight's aerodynamics are not in the spec (in `[aero]` the position loop would cancel their drag), ",
+                "aero, ",
+            )
+        } else {
+            ("", "")
+        };
         return format!(
-            "{observer}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2}) (fields: {observer_field}rotor_defaults.time_constant, control.rate_hz, rotor_defaults.omega_max, body.mass)",
+            "{observer}{aero}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2}) (fields: {observer_field}{aero_field}rotor_defaults.time_constant, control.rate_hz, rotor_defaults.omega_max, body.mass)",
             design.rate_hz, design.achievable_rate_bandwidth_hz
         );
     }

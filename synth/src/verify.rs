@@ -10,7 +10,7 @@ use rotorgen_runtime::control::cascade::VehicleState;
 use rotorgen_runtime::control::position::PositionSetpoint;
 
 use crate::control::runtime::{FAILURE_DETECTION_S, runtime_inputs};
-use crate::model::Model;
+use crate::model::{Model, TruthAero};
 use crate::sim::{self, Measurement, ReferencePoint, RunResult, Scenario, Trajectory};
 use crate::spec::Airframe;
 
@@ -39,6 +39,15 @@ pub const TURBULENCE_RMS_M: f64 = 0.05;
 pub const TURBULENCE_MAX_M: f64 = 0.2;
 /// Largest tilt hovering in turbulence, degrees.
 pub const TURBULENCE_TILT_DEG: f64 = 15.0;
+/// Largest position error on seed 004's helix with its disturbance, flown in unmodelled
+/// aerodynamics ([`Check::AeroHelix`]), m.
+pub const AERO_HELIX_ERROR_M: f64 = 0.02;
+/// Largest position error on the `circle` in its sinusoidal wind, flown in unmodelled
+/// aerodynamics ([`Check::AeroCircle`]), m.
+pub const AERO_CIRCLE_ERROR_M: f64 = 0.04;
+/// Largest position error on seed 003's octagonal helix in wind, flown in unmodelled
+/// aerodynamics ([`Check::AeroOctagonalHelix`]), m.
+pub const AERO_OCTAGONAL_HELIX_ERROR_M: f64 = 0.05;
 /// Largest position error after a controllable rotor failure, m.
 pub const FAILURE_ERROR_M: f64 = 0.5;
 /// Largest yaw rate after a controllable rotor failure, rad/s.
@@ -57,6 +66,14 @@ pub enum Check {
     OctagonalHelix,
     /// Hover in turbulence with sensor errors.
     Turbulence,
+    /// Seed 004's helix with its disturbance, the truth model carrying aerodynamics the
+    /// controller was not designed with ([`TruthAero::Typical`]).
+    AeroHelix,
+    /// The `circle` (2 m radius at 2 m/s in a sinusoidal wind) in unmodelled aerodynamics
+    /// ([`TruthAero::Typical`]).
+    AeroCircle,
+    /// Seed 003's octagonal helix in wind, in unmodelled aerodynamics ([`TruthAero::Typical`]).
+    AeroOctagonalHelix,
     /// Hover while rotor `k` (1-based) stops at t = 5 s, reported to the controller
     /// [`FAILURE_DETECTION_S`] later.
     RotorFailure(usize),
@@ -139,6 +156,31 @@ fn scenario(name: &str, airframe: &Airframe) -> Result<Scenario, String> {
         .ok_or_else(|| format!("no standard scenario {name:?}"))
 }
 
+/// The standard scenario `name`, named for the unmodelled aerodynamics it is flown in.
+fn aero_scenario(name: &str, airframe: &Airframe) -> Result<Scenario, String> {
+    let mut s = scenario(name, airframe)?;
+    s.name = format!("{name}_{}_aero", TruthAero::Typical.name());
+    Ok(s)
+}
+
+/// The truth model `check` is flown on: the airframe's own model, or for the checks in
+/// unmodelled aerodynamics ([`Check::AeroHelix`], [`Check::AeroCircle`],
+/// [`Check::AeroOctagonalHelix`]) that model with [`TruthAero::Typical`]'s in place of the
+/// spec's. The controller is always the one designed from the spec as written.
+pub fn check_model(airframe: &Airframe, check: Check) -> Model {
+    truth_for(&Model::from_airframe(airframe), check)
+}
+
+/// `model` as `check`'s truth model (see [`check_model`]).
+pub fn truth_for(model: &Model, check: Check) -> Model {
+    match check {
+        Check::AeroHelix | Check::AeroCircle | Check::AeroOctagonalHelix => {
+            TruthAero::Typical.apply(model)
+        }
+        _ => model.clone(),
+    }
+}
+
 fn judge(ok: bool, summary: String, run: RunResult) -> Result<Verdict, String> {
     if ok {
         Ok(Verdict { run, summary })
@@ -168,6 +210,12 @@ pub struct Thresholds {
     /// Turbulence: largest tilt, degrees, beyond the tilt the modelled drag needs against the
     /// turbulence's 3-sigma wind ([`hold_tilt_deg`]; 0 for a spec without drag).
     pub turbulence_tilt_deg: f64,
+    /// Seed 004's helix in unmodelled aerodynamics: largest position error, m.
+    pub aero_helix_error_m: f64,
+    /// The circle in wind and unmodelled aerodynamics: largest position error, m.
+    pub aero_circle_error_m: f64,
+    /// Seed 003's octagonal helix in unmodelled aerodynamics: largest position error, m.
+    pub aero_octagonal_helix_error_m: f64,
     /// Controllable rotor failure: largest position error, m.
     pub failure_error_m: f64,
     /// Controllable rotor failure: largest yaw rate, rad/s.
@@ -185,12 +233,15 @@ impl Thresholds {
         turbulence_rms_m: TURBULENCE_RMS_M,
         turbulence_max_m: TURBULENCE_MAX_M,
         turbulence_tilt_deg: TURBULENCE_TILT_DEG,
+        aero_helix_error_m: AERO_HELIX_ERROR_M,
+        aero_circle_error_m: AERO_CIRCLE_ERROR_M,
+        aero_octagonal_helix_error_m: AERO_OCTAGONAL_HELIX_ERROR_M,
         failure_error_m: FAILURE_ERROR_M,
         failure_yaw_rate_rad_s: FAILURE_YAW_RATE,
     };
 
     /// The names a criterion may be relaxed by, with their values.
-    pub fn named(&self) -> [(&'static str, f64); 10] {
+    pub fn named(&self) -> [(&'static str, f64); 13] {
         [
             ("hover_error_m", self.hover_error_m),
             ("step_settling_s", self.step_settling_s),
@@ -200,6 +251,12 @@ impl Thresholds {
             ("turbulence_rms_m", self.turbulence_rms_m),
             ("turbulence_max_m", self.turbulence_max_m),
             ("turbulence_tilt_deg", self.turbulence_tilt_deg),
+            ("aero_helix_error_m", self.aero_helix_error_m),
+            ("aero_circle_error_m", self.aero_circle_error_m),
+            (
+                "aero_octagonal_helix_error_m",
+                self.aero_octagonal_helix_error_m,
+            ),
             ("failure_error_m", self.failure_error_m),
             ("failure_yaw_rate_rad_s", self.failure_yaw_rate_rad_s),
         ]
@@ -216,6 +273,9 @@ impl Thresholds {
             "turbulence_rms_m" => &mut self.turbulence_rms_m,
             "turbulence_max_m" => &mut self.turbulence_max_m,
             "turbulence_tilt_deg" => &mut self.turbulence_tilt_deg,
+            "aero_helix_error_m" => &mut self.aero_helix_error_m,
+            "aero_circle_error_m" => &mut self.aero_circle_error_m,
+            "aero_octagonal_helix_error_m" => &mut self.aero_octagonal_helix_error_m,
             "failure_error_m" => &mut self.failure_error_m,
             "failure_yaw_rate_rad_s" => &mut self.failure_yaw_rate_rad_s,
             _ => return None,
@@ -378,6 +438,24 @@ pub fn criteria(
                 t.turbulence_tilt_deg + hold_tilt_deg(model, scenario),
             ),
         ],
+        Check::AeroHelix => vec![Criterion::below(
+            "aero_helix_error_m",
+            "aero_helix_error_m",
+            e,
+            t.aero_helix_error_m,
+        )],
+        Check::AeroCircle => vec![Criterion::below(
+            "aero_circle_error_m",
+            "aero_circle_error_m",
+            e,
+            t.aero_circle_error_m,
+        )],
+        Check::AeroOctagonalHelix => vec![Criterion::below(
+            "aero_octagonal_helix_error_m",
+            "aero_octagonal_helix_error_m",
+            e,
+            t.aero_octagonal_helix_error_m,
+        )],
         Check::RotorFailure(k) => vec![
             Criterion::below(
                 format!("rotor_failure_{k}_error_m"),
@@ -435,7 +513,7 @@ pub fn check_with<C: ApiController>(
     controller: &mut C,
     thresholds: &Thresholds,
 ) -> Result<Verdict, String> {
-    let model = Model::from_airframe(airframe);
+    let model = check_model(airframe, check);
     judge_check(airframe, check, thresholds, &mut |s| {
         fly_api(&model, s, controller)
     })
@@ -449,6 +527,9 @@ pub fn check_scenario(airframe: &Airframe, check: Check) -> Result<Scenario, Str
         Check::Helix => scenario("helix", airframe),
         Check::OctagonalHelix => scenario("octagonal_helix", airframe),
         Check::Turbulence => scenario("turbulence", airframe),
+        Check::AeroHelix => aero_scenario("helix", airframe),
+        Check::AeroCircle => aero_scenario("circle", airframe),
+        Check::AeroOctagonalHelix => aero_scenario("octagonal_helix", airframe),
         Check::RotorFailure(k) => scenario(&format!("rotor_failure_{k}"), airframe),
         Check::MonteCarlo(seed) => Ok(Scenario::monte_carlo(seed)),
     }
@@ -618,7 +699,7 @@ pub fn check_estimated_with<C: ApiController, E: ApiEstimator>(
     truth: Option<&RunResult>,
     thresholds: &Thresholds,
 ) -> Result<EstimatedVerdict, String> {
-    let model = Model::from_airframe(airframe);
+    let model = check_model(airframe, check);
     let precise = precise_source(sensors);
     let covariance =
         crate::estimation::horizontal_covariance_after_fix(sensors).map_err(|e| e.to_string())?;

@@ -20,6 +20,8 @@ fn fixture(name: &str) -> synth::spec::Airframe {
 #[test]
 fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
     // Each of these failed its own acceptance (or was refused) with the fixed-ratio design.
+    // The two heavy lifters and the 30-degree tilted hexacopter judge the flights in
+    // unmodelled aerodynamics at their own `[acceptance]` values (slow motors, tilted rotors).
     let names = [
         "heavy_lifter_12.toml",
         "heavy_x8_25kg.toml",
@@ -84,7 +86,7 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
         "{cause}"
     );
     assert!(
-        cause.contains("fields: control.disturbance_observer, rotor_defaults."),
+        cause.contains("fields: control.disturbance_observer, "),
         "the fixture flies without the observers, and the cause says so first: {cause}"
     );
     // Within the caps, whatever the airframe.
@@ -100,11 +102,21 @@ fn a_relaxed_threshold_is_what_the_criteria_are_judged_at() {
     let a = fixture("heavy_inertia_hexa.toml");
     let mut relaxed = Thresholds::DEFAULT;
     relaxed.octagonal_helix_error_m = 0.3;
+    // Its heavy inertia slows the outer loops: the flights in unmodelled aerodynamics miss by
+    // far more (0.064, 0.74 and 0.31 m measured), and are relaxed too.
+    relaxed.aero_helix_error_m = 0.1;
+    relaxed.aero_circle_error_m = 1.0;
+    relaxed.aero_octagonal_helix_error_m = 0.5;
     let (_, acceptance) = design_accepted(&a, &relaxed).expect("a design");
     assert_eq!(acceptance.verdict, Verdict::Pass, "{:?}", acceptance.cause);
     assert_eq!(
         acceptance.relaxed,
-        vec![("octagonal_helix_error_m".to_string(), 0.3)]
+        vec![
+            ("octagonal_helix_error_m".to_string(), 0.3),
+            ("aero_helix_error_m".to_string(), 0.1),
+            ("aero_circle_error_m".to_string(), 1.0),
+            ("aero_octagonal_helix_error_m".to_string(), 0.5),
+        ]
     );
     let c = acceptance
         .criteria

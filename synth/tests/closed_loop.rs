@@ -464,29 +464,50 @@ fn the_velocity_observer_takes_most_of_the_unmodelled_aerodynamics() {
 
 #[test]
 fn every_cascade_example_tracks_within_the_issues_targets_in_unmodelled_aerodynamics() {
-    // Issue 20's targets with `--truth-aero typical`: seed 004's helix <= 0.02 m, the circle
-    // <= 0.04 m, seed 003's octagonal helix <= 0.05 m. The known exceptions are held to where
-    // they are (docs/control.md): coax_x8's circle (0.057 m measured) and tilted_hexa's helix
-    // and circle (0.0215 and 0.107 m; slower outer loops). The LQR law has no observers and
-    // is not judged here.
+    // Issue 20's targets with `--truth-aero typical`, written here as the issue states them
+    // rather than read from `Thresholds` (the acceptance search designs to those): seed 004's
+    // helix <= 0.02 m, the circle <= 0.04 m, seed 003's octagonal helix <= 0.05 m. coax_x8
+    // and tilted_hexa meet them only with the tunings the search chooses for them (faster rate
+    // loops, velocity loop closer); the LQR law has no observers and its spec relaxes them.
     for (name, a, d) in examples() {
         if d.lqr.is_some() {
+            assert!(
+                !a.acceptance.criteria.is_empty(),
+                "{name}: an LQR example must say in `[acceptance]` why it misses the targets"
+            );
             continue;
         }
-        let (helix, circle) = match name.as_str() {
-            "coax_x8" => (0.02, 0.07),
-            "tilted_hexa" => (0.025, 0.13),
-            _ => (0.02, 0.04),
-        };
-        for (scenario, limit) in [
-            ("helix", helix),
-            ("circle", circle),
-            ("octagonal_helix", 0.05),
-        ] {
+        for (scenario, limit) in [("helix", 0.02), ("circle", 0.04), ("octagonal_helix", 0.05)] {
             let e = typical_aero_error(&a, &d, scenario);
             assert!(e <= limit, "{name}: {scenario} {e} m against {limit} m");
         }
     }
+}
+
+#[test]
+fn the_specs_acceptance_section_sets_the_thresholds_and_the_command_line_wins() {
+    let (_, lqr, _) = examples()
+        .into_iter()
+        .find(|(n, _, _)| n == "hexa_x_lqr")
+        .expect("example");
+    let t = synth::acceptance::with_spec_values(&lqr, &synth::verify::Thresholds::DEFAULT);
+    let spec_value = lqr
+        .acceptance
+        .criteria
+        .iter()
+        .find(|(n, _)| *n == "aero_circle_error_m")
+        .map(|(_, v)| *v)
+        .expect("hexa_x_lqr relaxes the circle");
+    assert_eq!(t.aero_circle_error_m, spec_value);
+    assert_eq!(t.step_settling_s, synth::verify::STEP_SETTLING_S);
+    let cli = synth::verify::Thresholds {
+        aero_circle_error_m: 2.0,
+        ..synth::verify::Thresholds::DEFAULT
+    };
+    assert_eq!(
+        synth::acceptance::with_spec_values(&lqr, &cli).aero_circle_error_m,
+        2.0
+    );
 }
 
 /// The largest error of `scenario` flown by `design` on the model the spec gives (its `[aero]`

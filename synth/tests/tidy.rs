@@ -338,3 +338,15 @@ fn rotor_counts_are_dispatched_in_one_place() {
     );
     assert!(!offenders(&["synth/src"], &["29 30 31 32"], &[]).is_empty());
 }
+
+#[test]
+fn the_spec_names_every_acceptance_criterion_the_thresholds_have() {
+    // `[acceptance]` is parsed in `spec`, which may not depend on `verify`: the two lists are
+    // kept one by this test.
+    let thresholds: Vec<&str> = synth::verify::Thresholds::DEFAULT
+        .named()
+        .iter()
+        .map(|(n, _)| *n)
+        .collect();
+    assert_eq!(thresholds, synth::spec::acceptance::CRITERIA);
+}

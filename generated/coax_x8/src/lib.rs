@@ -104,9 +104,9 @@ pub const INERTIA: [[f32; 3]; 3] = [
 /// position bandwidths (defaults from the airframe), see `rotorgen check`.
 #[rustfmt::skip]
 pub const POSITION_GAINS: PositionGains = PositionGains {
-    kp: [2.0919507, 2.0919507, 2.0919507],
-    kv: [4.1839013, 4.1839013, 8.367803],
-    ki: [4.376258, 4.376258, 7.0020127],
+    kp: [2.510341, 2.510341, 2.510341],
+    kv: [5.020682, 5.020682, 10.041364],
+    ki: [6.301811, 6.301811, 10.082898],
     max_speed: 5.0,
     max_accel: 8.0,
     max_integral: 2.941995,
@@ -126,9 +126,9 @@ pub const ATTITUDE_GAINS: AttitudeGains = AttitudeGains {
 /// limits: designed on the discrete model with motor lag and one period of delay.
 #[rustfmt::skip]
 pub const RATE_GAINS: RateGains<f32> = RateGains {
-    kp: [4.0165453, 4.0165453, 0.79529196],
-    ki: [33.60966, 33.60966, 3.3274233],
-    kd: [0.16066182, 0.16066182, 0.0],
+    kp: [5.020682, 5.020682, 0.9047793],
+    ki: [52.515095, 52.515095, 4.7318845],
+    kd: [0.20082727, 0.20082727, 0.0],
     derivative_cutoff: 100.0,
     error_limit: [6.981317, 6.981317, 3.4906585],
     output_limit: [7.5815825, 7.5815825, 0.5504688],
@@ -368,8 +368,8 @@ pub const INERTIA_INVERSE: [[f32; 3]; 3] = [
 /// `ObserverGains::OFF` when off.
 #[rustfmt::skip]
 pub const RATE_OBSERVER: ObserverGains = ObserverGains {
-    gamma: 50.206818,
-    chi: 31.509056,
+    gamma: 62.758522,
+    chi: 49.2329,
     layer: 0.05,
     max_estimate: 94.76978,
     model_lag: 0.024690088,
@@ -379,12 +379,12 @@ pub const RATE_OBSERVER: ObserverGains = ObserverGains {
 /// m/s^2), when `[control] disturbance_observer = "full"`; else `ObserverGains::OFF`.
 #[rustfmt::skip]
 pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
-    gamma: 33.47121,
-    chi: 14.004025,
+    gamma: 40.165455,
+    chi: 20.165796,
     layer: 0.05,
     max_estimate: 9.80665,
     model_lag: 0.024690088,
-    lead: 0.08962926,
+    lead: 0.07469105,
 };
 /// The drag the spec models (`body.drag`, `[aero]`) per unit mass at hover (linear 1/s,
 /// quadratic 1/m, body FRD): the position loop cancels its reference velocity's, the

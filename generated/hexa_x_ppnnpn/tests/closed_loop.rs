@@ -342,6 +342,21 @@ fn hover_in_turbulence_with_sensor_errors_stays_within_bounds() {
 }
 #[test]
 #[rustfmt::skip]
+fn seed_004_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroHelix);
+}
+#[test]
+#[rustfmt::skip]
+fn the_circle_in_wind_and_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroCircle);
+}
+#[test]
+#[rustfmt::skip]
+fn seed_003_octagonal_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroOctagonalHelix);
+}
+#[test]
+#[rustfmt::skip]
 fn rotor_1_failure_keeps_hovering_with_bounded_yaw_rate() {
     run(Check::RotorFailure(1usize));
 }

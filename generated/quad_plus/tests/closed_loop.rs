@@ -301,6 +301,21 @@ fn hover_in_turbulence_with_sensor_errors_stays_within_bounds() {
 }
 #[test]
 #[rustfmt::skip]
+fn seed_004_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroHelix);
+}
+#[test]
+#[rustfmt::skip]
+fn the_circle_in_wind_and_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroCircle);
+}
+#[test]
+#[rustfmt::skip]
+fn seed_003_octagonal_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroOctagonalHelix);
+}
+#[test]
+#[rustfmt::skip]
 fn monte_carlo_runs_stay_in_the_envelope() {
     let spec = spec();
     let failed: Vec<String> = (0..100u64)

@@ -104,9 +104,9 @@ pub const INERTIA: [[f32; 3]; 3] = [
 /// position bandwidths (defaults from the airframe), see `rotorgen check`.
 #[rustfmt::skip]
 pub const POSITION_GAINS: PositionGains = PositionGains {
-    kp: [1.6168191, 1.6168191, 1.6168191],
-    kv: [3.637843, 3.637843, 7.275686],
-    ki: [2.3394454, 2.3394454, 3.7431126],
+    kp: [2.4252286, 2.4252286, 2.4252286],
+    kv: [5.4567647, 5.4567647, 10.913529],
+    ki: [5.263752, 5.263752, 8.422004],
     max_speed: 5.0,
     max_accel: 8.0,
     max_integral: 2.941995,
@@ -119,16 +119,16 @@ pub const ATTITUDE_LAW: AttitudeLaw = AttitudeLaw::Geometric;
 /// attitude bandwidth; the limits come from `[control] max_rate` or the airframe.
 #[rustfmt::skip]
 pub const ATTITUDE_GAINS: AttitudeGains = AttitudeGains {
-    kp: [10.913529, 10.913529, 5.4567647],
+    kp: [13.6419115, 13.6419115, 6.8209558],
     max_rate: [3.4906585, 3.4906585, 1.7453293],
 };
 /// Rate-loop PID (N m per rad/s, per rad, per rad/s^2), derivative filter (rad/s) and
 /// limits: designed on the discrete model with motor lag and one period of delay.
 #[rustfmt::skip]
 pub const RATE_GAINS: RateGains<f32> = RateGains {
-    kp: [1.8367659, 1.8367671, 1.8775862],
-    ki: [13.363731, 13.363741, 6.8303638],
-    kd: [0.060359497, 0.06035949, 0.02177371],
+    kp: [2.266757, 2.266759, 2.4033024],
+    ki: [20.615265, 20.615282, 10.928546],
+    kd: [0.074489795, 0.074489795, 0.027870256],
     derivative_cutoff: 133.33333,
     error_limit: [6.981317, 6.981317, 3.4906585],
     output_limit: [3.0807579, 3.557393, 2.6309361],
@@ -251,8 +251,8 @@ pub const INERTIA_INVERSE: [[f32; 3]; 3] = [
 /// `ObserverGains::OFF` when off.
 #[rustfmt::skip]
 pub const RATE_OBSERVER: ObserverGains = ObserverGains {
-    gamma: 43.654118,
-    chi: 23.821022,
+    gamma: 54.567646,
+    chi: 37.22035,
     layer: 0.05,
     max_estimate: 79.05318,
     model_lag: 0.0327839,
@@ -262,12 +262,12 @@ pub const RATE_OBSERVER: ObserverGains = ObserverGains {
 /// m/s^2), when `[control] disturbance_observer = "full"`; else `ObserverGains::OFF`.
 #[rustfmt::skip]
 pub const VELOCITY_OBSERVER: ObserverGains = ObserverGains {
-    gamma: 29.102743,
-    chi: 10.587121,
+    gamma: 43.654118,
+    chi: 23.821022,
     layer: 0.05,
     max_estimate: 9.80665,
     model_lag: 0.0327839,
-    lead: 0.10308307,
+    lead: 0.06872204,
 };
 /// The drag the spec models (`body.drag`, `[aero]`) per unit mass at hover (linear 1/s,
 /// quadratic 1/m, body FRD): the position loop cancels its reference velocity's, the

@@ -71,9 +71,9 @@ impl<S: rotorgen_runtime::estimation::Sensors> ApiEstimator for Est<S> {
 /// The free choices the acceptance search chose for this crate's design.
 #[rustfmt::skip]
 const TUNING: synth::control::Tuning = synth::control::Tuning {
-    rate_fraction: 0.6f64,
+    rate_fraction: 0.75f64,
     attitude_separation: 4f64,
-    velocity_separation: 3f64,
+    velocity_separation: 2.5f64,
     position_separation: 2.25f64,
     integral_ratio: 5.656854249492381f64,
 };
@@ -298,6 +298,21 @@ fn seed_003_octagonal_helix_in_wind_tracks_within_the_acceptance_limit() {
 #[rustfmt::skip]
 fn hover_in_turbulence_with_sensor_errors_stays_within_bounds() {
     run(Check::Turbulence);
+}
+#[test]
+#[rustfmt::skip]
+fn seed_004_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroHelix);
+}
+#[test]
+#[rustfmt::skip]
+fn the_circle_in_wind_and_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroCircle);
+}
+#[test]
+#[rustfmt::skip]
+fn seed_003_octagonal_helix_in_unmodelled_aerodynamics_tracks_within_the_acceptance_limit() {
+    run(Check::AeroOctagonalHelix);
 }
 #[test]
 #[rustfmt::skip]

@@ -4,6 +4,7 @@
 //! every problem in a file is reported at once, each with its own position, instead of stopping at
 //! the first. Everything downstream sees only the resolved, validated [`Airframe`] in SI units.
 
+pub mod acceptance;
 pub mod aero;
 pub mod bounds;
 mod diagnostic;
@@ -206,6 +207,8 @@ pub struct Airframe {
     pub sensors: sensors::SensorsSpec,
     /// The `[aero]` section (all optional, all 0 when absent).
     pub aero: aero::AeroSpec,
+    /// The acceptance criteria judged at the spec's own value (`[acceptance]`).
+    pub acceptance: acceptance::AcceptanceSpec,
     /// Where the sections are, for diagnostics.
     pub spans: SectionSpans,
 }

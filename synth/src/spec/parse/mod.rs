@@ -14,6 +14,7 @@ use super::{
     SectionSpans, Spin, Synthesis,
 };
 
+mod acceptance;
 mod aero;
 mod sensors;
 mod walker;
@@ -33,6 +34,7 @@ const TOP_FIELDS: &[&str] = &[
     "control",
     "sensors",
     "aero",
+    "acceptance",
 ];
 const BODY_FIELDS: &[&str] = &["mass", "inertia", "gravity", "drag"];
 const PARAM_FIELDS: &[&str] = &[
@@ -83,6 +85,7 @@ pub(super) fn field_names() -> Vec<&'static str> {
         ROTOR_GEOMETRY_FIELDS,
         sensors::SENSORS_FIELDS,
         aero::AERO_FIELDS,
+        super::acceptance::CRITERIA,
     ]
     .concat();
     all.sort_unstable();
@@ -400,6 +403,13 @@ impl Walker {
                 .unwrap_or_default(),
             None => super::aero::AeroSpec::NONE,
         };
+        let acceptance = match get(doc, "acceptance") {
+            Some(v) => self
+                .table("acceptance", v)
+                .map(|t| self.acceptance(t))
+                .unwrap_or_default(),
+            None => super::acceptance::AcceptanceSpec::default(),
+        };
 
         let (body, body_span) = body?;
         let name = name?;
@@ -421,6 +431,7 @@ impl Walker {
             control,
             sensors,
             aero,
+            acceptance,
         })
     }
 
