@@ -82,6 +82,7 @@ pub fn load(path: &Path, relaxations: &[Relaxation]) -> Result<synth::DesignedSp
         }
     }
     let loaded = synth::load(path).map_err(AcceptError::Spec)?;
+    same_as_default_over_spec(&loaded.airframe, relaxations)?;
     let spec = synth::design_accepted(loaded.clone(), &thresholds).map_err(AcceptError::Spec)?;
     let auto: Vec<&Relaxation> = relaxations.iter().filter(|r| r.value.is_none()).collect();
     let refused = spec
@@ -115,6 +116,35 @@ pub fn load(path: &Path, relaxations: &[Relaxation]) -> Result<synth::DesignedSp
         }
     }
     synth::design_accepted(loaded, &thresholds).map_err(AcceptError::Spec)
+}
+
+/// A criterion given on the command line at exactly its default while the spec's
+/// `[acceptance]` sets it: the search takes a field at its default from the spec (that is how
+/// the spec's values reach every caller), so such an `--accept` would silently lose. Refused,
+/// saying what to do instead.
+fn same_as_default_over_spec(
+    airframe: &synth::spec::Airframe,
+    relaxations: &[Relaxation],
+) -> Result<(), AcceptError> {
+    let defaults = Thresholds::DEFAULT.named();
+    for r in relaxations {
+        let Some(value) = r.value else { continue };
+        let default = defaults.iter().find(|(n, _)| *n == r.name).map(|(_, v)| *v);
+        let in_spec = airframe
+            .acceptance
+            .criteria
+            .iter()
+            .find(|(n, _)| *n == r.name);
+        if let (Some(d), Some((_, spec_value))) = (default, in_spec)
+            && value == d
+        {
+            return Err(AcceptError::Usage(format!(
+                "--accept {}={value}: that is the default, and the spec's `[acceptance]` sets {spec_value}; to judge it at the default, remove `{}` from the spec's `[acceptance]`",
+                r.name, r.name
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Loads `path` designed to its acceptance at the default thresholds, for the commands that

@@ -140,3 +140,26 @@ fn an_unknown_criterion_is_a_usage_error_that_lists_the_names() {
     );
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn an_accept_at_the_default_over_the_specs_own_value_is_refused_not_lost() {
+    // heavy_x8_25kg's `[acceptance]` judges the circle at 0.27 m; `--accept` at the default
+    // (0.04) could not win over it (a field at its default takes the spec's value), so it is
+    // a usage error that says what to do.
+    let spec = repo()
+        .join("tests/acceptance/heavy_x8_25kg.toml")
+        .display()
+        .to_string();
+    let out = rotorgen(
+        &["check", &spec, "--accept", "aero_circle_error_m=0.04"],
+        &repo(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("that is the default")
+            && stderr.contains("sets 0.27")
+            && stderr.contains("remove `aero_circle_error_m`"),
+        "{stderr}"
+    );
+}

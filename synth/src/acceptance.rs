@@ -517,7 +517,7 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
         // feedforward cancel what the loops now chase.
         let (aero, aero_field) = if name.starts_with("aero_") {
             (
-                "the flight's aerodynamics are not in the spec (in `[aero]` the position loop would cancel their drag), ",
+                "the flight's aerodynamics (`--truth-aero typical`) are not the ones the design models (drag declared in `[aero]` is cancelled by the position loop's feedforward, the rest the observers chase), ",
                 "aero, ",
             )
         } else {
