@@ -126,10 +126,9 @@ fn same_as_default_over_spec(
     airframe: &synth::spec::Airframe,
     relaxations: &[Relaxation],
 ) -> Result<(), AcceptError> {
-    let defaults = Thresholds::DEFAULT.named();
     for r in relaxations {
         let Some(value) = r.value else { continue };
-        let default = defaults.iter().find(|(n, _)| *n == r.name).map(|(_, v)| *v);
+        let default = Thresholds::DEFAULT.get(&r.name);
         let in_spec = airframe
             .acceptance
             .criteria

@@ -400,13 +400,8 @@ fn keep_best(
 /// default: a value given on the command line (`--accept`) wins over the spec's.
 pub fn with_spec_values(airframe: &Airframe, thresholds: &Thresholds) -> Thresholds {
     let mut out = *thresholds;
-    let defaults = Thresholds::DEFAULT;
     for &(name, value) in &airframe.acceptance.criteria {
-        let default = defaults
-            .named()
-            .into_iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, v)| v);
+        let default = Thresholds::DEFAULT.get(name);
         if let Some(slot) = out.slot(name)
             && Some(*slot) == default
         {

@@ -262,6 +262,14 @@ impl Thresholds {
         ]
     }
 
+    /// The value of the threshold called `name`, if there is one.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.named()
+            .into_iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, v)| v)
+    }
+
     /// The threshold called `name`, for relaxing it.
     pub fn slot(&mut self, name: &str) -> Option<&mut f64> {
         Some(match name {
