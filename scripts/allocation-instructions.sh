@@ -10,6 +10,9 @@
 #              rate boxes, runs of 50 warm then 50 cold calls), each call counted on its own
 #              (callgrind dumps after every call); prints the median, 99th percentile and
 #              maximum over the calls that needed the active-set solver.
+# comparison:  the allocation-cost issue's set (2,000 demands, fz = -weight * U(0.6, 1.4),
+#              torques within +-1.5 times the smaller side of each axis's authority), in
+#              order with the active set carried; the same statistics plus the mean.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build -q --release -p synth --example allocation_instructions
@@ -19,6 +22,28 @@ specs=("$@")
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 measured='allocation_instructions::measured_allocate'
+# Counts every call of CASE on its own and prints the statistics of the constrained calls (and
+# the mean of the unconstrained ones).
+per_call() {
+    local spec=$1 case=$2
+    mkdir "$out/calls.d"
+    valgrind --tool=callgrind --callgrind-out-file="$out/calls.d/cg" --toggle-collect="$measured" \
+        --dump-after="$measured" "$bin" "$spec" "$case" >"$out/calls" 2>"$out/stderr"
+    # Dump k (cg.k) holds call k-1; the final dump at exit (cg) is empty.
+    find "$out/calls.d" -name 'cg.*' -print0 | xargs -0 awk '/^totals:/ {
+        n = FILENAME; sub(/.*\./, "", n); print n - 1, $2; nextfile }' | sort -n >"$out/counts"
+    join <(sort -k1,1 "$out/calls") <(sort -k1,1 "$out/counts") >"$out/joined"
+    awk '$3 != "Unconstrained" { print $4, $2 }' "$out/joined" | sort -n >"$out/constrained"
+    local n median p99 max iterations mean free
+    n=$(wc -l <"$out/constrained")
+    median=$(sed -n "$(((n + 1) / 2))p" "$out/constrained" | cut -d' ' -f1)
+    p99=$(sed -n "$((n * 99 / 100))p" "$out/constrained" | cut -d' ' -f1)
+    read -r max iterations < <(tail -1 "$out/constrained")
+    mean=$(awk '{ s += $1 } END { printf "%.0f", s / NR }' "$out/constrained")
+    free=$(awk '$3 == "Unconstrained" { s += $4; n++ } END { printf "%.0f", n ? s / n : 0 }' "$out/joined")
+    echo "$spec $case: $n constrained calls of $(wc -l <"$out/calls"), mean $mean, median $median, p99 $p99, max $max ($iterations iterations); unconstrained mean $free"
+    rm -rf "$out/calls.d"
+}
 for spec in "${specs[@]}"; do
     for case in unsaturated worst; do
         valgrind --tool=callgrind --callgrind-out-file="$out/cg" \
@@ -26,18 +51,7 @@ for spec in "${specs[@]}"; do
         count=$(grep -E '^summary:|^totals:' "$out/cg" | head -1 | awk '{print $2}')
         echo "$spec $case: $count instructions ($(cat "$out/stdout"))"
     done
-    mkdir "$out/sweep"
-    valgrind --tool=callgrind --callgrind-out-file="$out/sweep/cg" --toggle-collect="$measured" \
-        --dump-after="$measured" "$bin" "$spec" sweep >"$out/calls" 2>"$out/stderr"
-    # Dump k (cg.k) holds call k-1; the final dump at exit (cg) is empty.
-    find "$out/sweep" -name 'cg.*' -print0 | xargs -0 awk '/^totals:/ {
-        n = FILENAME; sub(/.*\./, "", n); print n - 1, $2; nextfile }' | sort -n >"$out/counts"
-    join <(sort -k1,1 "$out/calls") <(sort -k1,1 "$out/counts") |
-        awk '$3 != "Unconstrained" { print $4, $2 }' | sort -n >"$out/constrained"
-    n=$(wc -l <"$out/constrained")
-    median=$(sed -n "$(((n + 1) / 2))p" "$out/constrained" | cut -d' ' -f1)
-    p99=$(sed -n "$((n * 99 / 100))p" "$out/constrained" | cut -d' ' -f1)
-    read -r max iterations < <(tail -1 "$out/constrained")
-    echo "$spec sweep: $n constrained calls of 10000, median $median, p99 $p99, max $max ($iterations iterations)"
-    rm -rf "$out/sweep"
+    for case in sweep comparison; do
+        per_call "$spec" "$case"
+    done
 done

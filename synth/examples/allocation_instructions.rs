@@ -2,7 +2,8 @@
 //! `scripts/allocation-instructions.sh` runs this under
 //! `valgrind --tool=callgrind --toggle-collect=*measured_allocate*`.
 //!
-//! Usage: `allocation_instructions SPEC CASE` with CASE `unsaturated`, `worst` or `sweep`.
+//! Usage: `allocation_instructions SPEC CASE` with CASE `unsaturated`, `worst`, `sweep` or
+//! `comparison` (the allocation-cost issue's 2,000-demand set, same output as `sweep`).
 //! `sweep` solves the certification test's 10,000 demands in its order (failures, rate boxes,
 //! runs of 50 warm-started then 50 cold-started calls), one `measured_allocate` call each, and
 //! prints one line per call (index, iterations, status); run under callgrind with
@@ -11,7 +12,7 @@
 use std::hint::black_box;
 
 use rotorgen_runtime::allocation::{ActiveSet, Allocation, AllocatorData, Bounds, allocate};
-use synth::allocation::demands::{demand_set, worst_saturated};
+use synth::allocation::demands::{comparison_set, demand_set, worst_saturated};
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings};
 
@@ -46,6 +47,10 @@ fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, 
         sweep(&data, problem, airframe);
         return;
     }
+    if case == "comparison" {
+        comparison(&data, problem, airframe);
+        return;
+    }
     let mut warm = ActiveSet::new();
     let a = measured_allocate(
         black_box(&data),
@@ -71,6 +76,31 @@ fn sweep<const N: usize>(
         if (k / 50) % 2 == 1 {
             warm = ActiveSet::new();
         }
+        let bounds = Bounds::<N> {
+            lo: std::array::from_fn(|i| d.lo[i] as f32),
+            hi: std::array::from_fn(|i| d.hi[i] as f32),
+        };
+        let v = d.wrench.map(|x| x as f32);
+        let a = measured_allocate(
+            black_box(data),
+            black_box(&v),
+            black_box(&bounds),
+            &mut warm,
+        );
+        println!("{k} {} {:?}", a.iterations, a.status);
+    }
+}
+
+/// The allocation-cost issue's comparison set (2,000 demands, seed 17), solved in order with
+/// the active set carried from call to call as a caller of the C ABI's `<name>_allocate` would.
+fn comparison<const N: usize>(
+    data: &AllocatorData<N>,
+    problem: &AllocationProblem,
+    airframe: &synth::Airframe,
+) {
+    let demands = comparison_set(airframe, problem, 2_000, 17);
+    let mut warm = ActiveSet::new();
+    for (k, d) in demands.iter().enumerate() {
         let bounds = Bounds::<N> {
             lo: std::array::from_fn(|i| d.lo[i] as f32),
             hi: std::array::from_fn(|i| d.hi[i] as f32),

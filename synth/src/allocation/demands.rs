@@ -170,3 +170,38 @@ pub fn demand_walk(
         })
         .collect()
 }
+
+/// The allocator comparison set of the allocation-cost issue: `count` demands with
+/// `fz = -weight * U(0.6, 1.4)`, each torque uniform in +-1.5 times the smaller side of that
+/// axis's nominal authority (`min(|min|, |max|)`), no lateral force, every rotor healthy and no
+/// rate box (the speed limits only). Deterministic in `seed`; empty when the airframe cannot
+/// hover (no authority to scale by).
+pub fn comparison_set(
+    airframe: &Airframe,
+    problem: &AllocationProblem,
+    count: usize,
+    seed: u64,
+) -> Vec<Demand> {
+    let Some(nominal) = authority(airframe, &problem.b, &[]).ok().flatten() else {
+        return Vec::new();
+    };
+    let torque_scale = nominal.axes().map(|r| r[0].abs().min(r[1].abs()));
+    let weight = airframe.body.weight();
+    let (lo, hi) = problem.failed_bounds(0);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|_| {
+            let mut wrench = [0.0; 6];
+            wrench[2] = -weight * rng.random_range(0.6..1.4);
+            for (k, s) in torque_scale.iter().enumerate() {
+                wrench[3 + k] = rng.random_range(-1.5..1.5) * s;
+            }
+            Demand {
+                wrench,
+                lo: lo.clone(),
+                hi: hi.clone(),
+                failed_mask: 0,
+            }
+        })
+        .collect()
+}
