@@ -73,50 +73,45 @@ fn rotor_space<const N: usize, T: Real>(
     out: &mut [T; N],
 ) -> bool {
     let gamma = data.gamma;
+    // The free rotors, in order: row p of the system belongs to rotor free[p].
+    let mut free = [0usize; MAX_SYSTEM];
+    let mut k = 0usize;
+    for (i, st) in state.iter().enumerate() {
+        if *st == BoundState::Free {
+            let Some(slot) = free.get_mut(k) else {
+                return false;
+            };
+            *slot = i;
+            k += 1;
+        }
+    }
     let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
     let mut b = [T::ZERO; MAX_SYSTEM];
-    // Row p of the system belongs to the p-th free rotor; its entries are gathered from the
-    // precomputed Gram matrix, lower triangle only.
-    let mut k = 0usize;
-    for (i, (((st, column), gram_row), &xp)) in state
-        .iter()
-        .zip(data.columns.iter())
-        .zip(data.gram.iter())
-        .zip(data.x_pref.iter())
-        .enumerate()
-    {
-        if *st != BoundState::Free {
-            continue;
-        }
-        let (Some(row), Some(bk)) = (a.get_mut(k), b.get_mut(k)) else {
+    // Entries gathered from the precomputed Gram matrix, lower triangle only.
+    for (p, (row, bp)) in a.iter_mut().zip(b.iter_mut()).enumerate().take(k) {
+        let i = free.get(p).copied().unwrap_or(0);
+        let (Some(column), Some(gram_row)) = (data.columns.get(i), data.gram.get(i)) else {
             return false;
         };
-        let mut rhs = gamma * xp;
+        let mut rhs = gamma * data.x_pref.get(i).copied().unwrap_or(T::ZERO);
         for (c, rr) in column.iter().zip(r.iter()) {
             rhs += *c * *rr;
         }
-        *bk = rhs;
-        let mut q = 0usize;
-        for (j, (sj, &g)) in state.iter().zip(gram_row.iter()).enumerate().take(i + 1) {
-            if *sj != BoundState::Free {
-                continue;
-            }
-            if let Some(slot) = row.get_mut(q) {
-                *slot = if j == i { g + gamma } else { g };
-            }
-            q += 1;
+        *bp = rhs;
+        for (slot, &j) in row.iter_mut().zip(free.iter()).take(p + 1) {
+            *slot = gram_row.get(j).copied().unwrap_or(T::ZERO);
         }
-        k += 1;
+        if let Some(d) = row.get_mut(p) {
+            *d += gamma;
+        }
     }
     if factor_in_place(&mut a, k, T::HALF * gamma) < T::from_f32(PIVOT_RESOLUTION) {
         return false;
     }
     solve_factored(&a, &mut b, k);
-    let mut p = 0usize;
-    for (o, st) in out.iter_mut().zip(state.iter()) {
-        if *st == BoundState::Free {
-            *o = b.get(p).copied().unwrap_or(*o);
-            p += 1;
+    for (&i, &bp) in free.iter().zip(b.iter()).take(k) {
+        if let Some(o) = out.get_mut(i) {
+            *o = bp;
         }
     }
     true
