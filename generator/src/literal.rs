@@ -197,6 +197,7 @@ impl<const N: usize> Emit for AllocatorData<N, f32> {
             row_weight,
             columns,
             gram,
+            inverse_hessian,
             u_scale,
             u_scale_inv,
             gamma,
@@ -225,8 +226,10 @@ impl<const N: usize> Emit for AllocatorData<N, f32> {
             u_offset.emit(),
         );
         let (tolerance, max_iterations) = (multiplier_tolerance.emit(), max_iterations.emit());
+        let inverse_hessian = inverse_hessian.emit();
         quote!(AllocatorData { rotor_wrench: #rotor_wrench, rows: #rows, row_index: #row_index,
-            row_weight: #row_weight, columns: #columns, gram: #gram, u_scale: #u_scale,
+            row_weight: #row_weight, columns: #columns, gram: #gram,
+            inverse_hessian: #inverse_hessian, u_scale: #u_scale,
             u_scale_inv: #u_scale_inv, gamma: #gamma, x_pref: #x_pref,
             wrench_gain: #wrench_gain, u_offset: #u_offset, multiplier_tolerance: #tolerance,
             max_iterations: #max_iterations })

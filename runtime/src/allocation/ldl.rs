@@ -24,19 +24,32 @@ pub fn factor_in_place<T: Real>(
 ) -> T {
     let k = k.min(MAX_SYSTEM);
     let mut smallest = T::ONE;
-    // Factor: after this, a[j][j] holds d_j and a[i][j] (i > j) holds l_ij.
-    for j in 0..k {
-        let (upper, lower) = a.split_at_mut(j);
-        let Some(row_j) = lower.first_mut() else {
-            return smallest;
-        };
-        let mut d = row_j.get(j).copied().unwrap_or(T::ZERO);
-        for (p, row_p) in upper.iter().enumerate() {
-            let l_jp = row_j.get(p).copied().unwrap_or(T::ZERO);
-            let d_p = row_p.get(p).copied().unwrap_or(T::ZERO);
-            d -= l_jp * l_jp * d_p;
+    // Row by row (the system is at most 6 x 6): after row i, a[i][p] holds l_ip (p < i) and
+    // a[i][i] holds d_i. w[p] = l_ip d_p is kept for the pivot.
+    for i in 0..k {
+        let mut row = a.get(i).copied().unwrap_or([T::ZERO; MAX_SYSTEM]);
+        let mut w = [T::ZERO; MAX_SYSTEM];
+        for p in 0..i {
+            let (Some(row_p), Some(&d_p)) = (a.get(p), a.get(p).and_then(|r| r.get(p))) else {
+                break;
+            };
+            // s = a_ip - sum_{q < p} w_q l_pq, with w_q = l_iq d_q already final.
+            let mut s = entry(&row, p);
+            for (wq, l) in w.iter().zip(row_p.iter()).take(p) {
+                s -= *wq * *l;
+            }
+            if let Some(slot) = w.get_mut(p) {
+                *slot = s;
+            }
+            if let Some(slot) = row.get_mut(p) {
+                *slot = s / d_p;
+            }
         }
-        let diagonal = row_j.get(j).copied().unwrap_or(T::ZERO);
+        let diagonal = entry(&row, i);
+        let mut d = diagonal;
+        for (wp, l) in w.iter().zip(row.iter()).take(i) {
+            d -= *wp * *l;
+        }
         if diagonal > T::ZERO {
             smallest = smallest.min(d / diagonal);
         }
@@ -44,25 +57,11 @@ pub fn factor_in_place<T: Real>(
             d = min_pivot;
             smallest = T::ZERO;
         }
-        if let Some(slot) = row_j.get_mut(j) {
+        if let Some(slot) = row.get_mut(i) {
             *slot = d;
         }
-        // Column j below the diagonal.
-        let (head, tail) = lower.split_at_mut(1);
-        let Some(row_j) = head.first() else {
-            return smallest;
-        };
-        for row_i in tail.iter_mut().take(k.saturating_sub(j + 1)) {
-            let mut s = row_i.get(j).copied().unwrap_or(T::ZERO);
-            for (p, row_p) in upper.iter().enumerate() {
-                let l_ip = row_i.get(p).copied().unwrap_or(T::ZERO);
-                let l_jp = row_j.get(p).copied().unwrap_or(T::ZERO);
-                let d_p = row_p.get(p).copied().unwrap_or(T::ZERO);
-                s -= l_ip * l_jp * d_p;
-            }
-            if let Some(slot) = row_i.get_mut(j) {
-                *slot = s / d;
-            }
+        if let Some(slot) = a.get_mut(i) {
+            *slot = row;
         }
     }
     smallest
@@ -75,32 +74,34 @@ pub fn solve_factored<T: Real>(
     k: usize,
 ) {
     let k = k.min(MAX_SYSTEM);
-    // Forward: L z = b.
-    for i in 0..k {
-        let row = a.get(i).copied().unwrap_or([T::ZERO; MAX_SYSTEM]);
-        let mut s = b.get(i).copied().unwrap_or(T::ZERO);
-        for (p, l) in row.iter().enumerate().take(i) {
-            s -= *l * b.get(p).copied().unwrap_or(T::ZERO);
+    // Forward, L z = b.
+    for (i, row) in a.iter().enumerate().take(k) {
+        let mut s = entry(b, i);
+        for (l, bp) in row.iter().zip(b.iter()).take(i) {
+            s -= *l * *bp;
         }
         if let Some(slot) = b.get_mut(i) {
             *slot = s;
         }
     }
-    // Diagonal: y = D^-1 z.
-    for (i, bi) in b.iter_mut().enumerate().take(k) {
-        let d = a.get(i).and_then(|r| r.get(i)).copied().unwrap_or(T::ONE);
-        *bi /= d;
+    // y = D^-1 z.
+    for (i, (bi, row)) in b.iter_mut().zip(a.iter()).enumerate().take(k) {
+        *bi /= entry(row, i);
     }
-    // Backward: L^T x = y.
+    // Backward, L^T x = y: once x_i is known it leaves every earlier unknown.
     for i in (0..k).rev() {
-        let mut s = b.get(i).copied().unwrap_or(T::ZERO);
-        for (p, row_p) in a.iter().enumerate().take(k).skip(i + 1) {
-            s -= row_p.get(i).copied().unwrap_or(T::ZERO) * b.get(p).copied().unwrap_or(T::ZERO);
-        }
-        if let Some(slot) = b.get_mut(i) {
-            *slot = s;
+        let row = a.get(i).copied().unwrap_or([T::ZERO; MAX_SYSTEM]);
+        let xi = entry(b, i);
+        for (bp, l) in b.iter_mut().zip(row.iter()).take(i) {
+            *bp -= *l * xi;
         }
     }
+}
+
+/// `row[i]`, 0 out of range (never, for the indices here).
+#[inline(always)]
+fn entry<T: Real>(row: &[T; MAX_SYSTEM], i: usize) -> T {
+    row.get(i).copied().unwrap_or(T::ZERO)
 }
 
 #[cfg(test)]

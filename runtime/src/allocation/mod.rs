@@ -52,6 +52,13 @@ pub struct AllocatorData<const N: usize, T = f32> {
     /// in f64 offline: the rotor-space subproblem gathers its matrix from here instead of
     /// forming dot products on every iteration. Must match [`AllocatorData::columns`].
     pub gram: [[T; N]; N],
+    /// `P = (C^T C + gamma I)^-1`, the inverse of the objective's Hessian in normalised
+    /// variables, computed in f64 offline: with few rotors held, the subproblem is solved
+    /// through it from the unconstrained optimum (`x = x* + P_FA lambda`,
+    /// `P_AA lambda = x_A - x*_A`, `lambda` the held rotors' multipliers), a system with one
+    /// unknown per held rotor. Must match [`AllocatorData::gram`] and
+    /// [`AllocatorData::gamma`]; all zero disables that form.
+    pub inverse_hessian: [[T; N]; N],
     /// `u_scale_i` (rad^2/s^2): `u_i = u_scale_i x_i`.
     pub u_scale: [T; N],
     /// `1 / u_scale_i`.
@@ -81,6 +88,7 @@ impl<const N: usize, T: Real> AllocatorData<N, T> {
             row_weight: [T::ZERO; WRENCH],
             columns: [[T::ZERO; WRENCH]; N],
             gram: [[T::ZERO; N]; N],
+            inverse_hessian: [[T::ZERO; N]; N],
             u_scale: [T::ONE; N],
             u_scale_inv: [T::ONE; N],
             gamma: T::ONE,

@@ -180,6 +180,7 @@ impl EmbeddedTables {
             })
             .collect();
         crate::numerics::flush_noise(gram.iter_mut());
+        let inverse_hessian = inverse_hessian(&gram, N, self.gamma);
         for i in 0..N {
             for k in 0..WRENCH {
                 d.rotor_wrench[i][k] = T::from_f64(self.effectiveness[i][k]);
@@ -190,6 +191,7 @@ impl EmbeddedTables {
             }
             for j in 0..N {
                 d.gram[i][j] = T::from_f64(gram[i * N + j]);
+                d.inverse_hessian[i][j] = T::from_f64(inverse_hessian[i * N + j]);
             }
             d.u_scale[i] = T::from_f64(self.u_scale[i]);
             d.u_scale_inv[i] = T::from_f64(1.0 / self.u_scale[i]);
@@ -205,6 +207,22 @@ impl EmbeddedTables {
         d.multiplier_tolerance = T::from_f64(self.multiplier_tolerance);
         d.max_iterations = self.max_iterations;
         Some(d)
+    }
+}
+
+/// `(G + gamma I)^-1` for the `n x n` Gram matrix `gram` (row-major), row-major; all zero
+/// (which the runtime takes as "not available") if the Cholesky factorisation fails, which
+/// for `gamma > 0` only non-finite input can cause.
+fn inverse_hessian(gram: &[f64], n: usize, gamma: f64) -> Vec<f64> {
+    let hessian = DMatrix::from_fn(n, n, |i, j| {
+        gram[i * n + j] + if i == j { gamma } else { 0.0 }
+    });
+    match hessian.cholesky() {
+        Some(c) => {
+            let p = c.inverse();
+            (0..n * n).map(|ij| p[(ij / n, ij % n)]).collect()
+        }
+        None => vec![0.0; n * n],
     }
 }
 

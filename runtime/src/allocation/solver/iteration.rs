@@ -21,7 +21,13 @@ pub(super) fn iterate<const N: usize, T: Real>(
     start: &mut Start<N, T>,
     m: usize,
 ) -> (AllocationStatus, u32) {
-    let Start { xl, xh, x, state } = start;
+    let Start {
+        xl,
+        xh,
+        x,
+        state,
+        x_unconstrained,
+    } = start;
     let (xl, xh) = (&*xl, &*xh);
     let mut status = AllocationStatus::IterationLimit;
     let mut iterations = 0u32;
@@ -30,7 +36,7 @@ pub(super) fn iterate<const N: usize, T: Real>(
     let mut pinned = [false; N];
     while iterations < data.max_iterations {
         iterations += 1;
-        let target = subproblem(data, t, x, state);
+        let target = subproblem(data, t, x, state, x_unconstrained);
 
         // Longest step towards the subproblem minimiser that stays in the box.
         let mut alpha = T::ONE;

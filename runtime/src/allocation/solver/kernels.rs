@@ -31,22 +31,42 @@ pub(super) fn residual<const N: usize, T: Real>(
     r
 }
 
-/// The objective in normalised units, `|C x - t|^2 + gamma |x - x_pref|^2`.
-pub(super) fn objective<const N: usize, T: Real>(
+/// The objective in normalised units, `|C x - t|^2 + gamma |x - x_pref|^2`, at `to` minus at
+/// `from`: from the residual at `from` and the rotors that differ, so two starting points that
+/// share most of their rotors are compared for little more than one residual.
+pub(super) fn objective_change<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     t: &[T; WRENCH],
-    x: &[T; N],
+    from: &[T; N],
+    to: &[T; N],
     m: usize,
 ) -> T {
-    let mut j = T::ZERO;
-    for r in residual(data, t, x, m) {
-        j += r * r;
+    let r = residual(data, t, from, m);
+    let mut dr = [T::ZERO; WRENCH];
+    let mut penalty = T::ZERO;
+    for (((column, &a), &b), &xp) in data
+        .columns
+        .iter()
+        .zip(from.iter())
+        .zip(to.iter())
+        .zip(data.x_pref.iter())
+    {
+        let d = b - a;
+        if d == T::ZERO {
+            continue;
+        }
+        // (b - xp)^2 - (a - xp)^2 = d (a + b - 2 xp).
+        penalty += d * (a + b - xp - xp);
+        for (dk, c) in dr.iter_mut().zip(column.iter()) {
+            *dk += *c * d;
+        }
     }
-    let mut p = T::ZERO;
-    for (&xi, &xp) in x.iter().zip(data.x_pref.iter()) {
-        p += (xi - xp) * (xi - xp);
+    // |r + dr|^2 - |r|^2 = dr . (2 r + dr).
+    let mut change = data.gamma * penalty;
+    for (rk, dk) in r.iter().zip(dr.iter()) {
+        change += *dk * (*rk + *rk + *dk);
     }
-    j + data.gamma * p
+    change
 }
 
 /// `C x - W_v v` with every product and sum carried as an unevaluated pair, so the result is

@@ -2,7 +2,7 @@
 //! has the lower objective.
 
 use super::super::{ActiveSet, AllocatorData, BoundState, WRENCH};
-use super::kernels::{objective, set};
+use super::kernels::{objective_change, set};
 use crate::real::Real;
 
 /// A feasible starting point in normalised variables `x = u / u_scale`.
@@ -15,6 +15,8 @@ pub(super) struct Start<const N: usize, T> {
     pub x: [T; N],
     /// Each rotor's place in the working set.
     pub state: [BoundState; N],
+    /// The unconstrained optimum, normalised (outside the box).
+    pub x_unconstrained: [T; N],
 }
 
 #[inline(always)]
@@ -39,6 +41,7 @@ pub(super) fn start<const N: usize, T: Real>(
     let mut state = [BoundState::Free; N];
     let mut x_warm = [T::ZERO; N];
     let mut state_warm = [BoundState::Free; N];
+    let mut x_unconstrained = [T::ZERO; N];
     let mut warm_differs = false;
     for i in 0..N {
         let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
@@ -64,14 +67,21 @@ pub(super) fn start<const N: usize, T: Real>(
         set(&mut xh, i, h);
         set(&mut x, i, cold_x);
         set(&mut x_warm, i, remembered_x);
+        set(&mut x_unconstrained, i, x_unc);
         if let (Some(c), Some(w)) = (state.get_mut(i), state_warm.get_mut(i)) {
             (*c, *w) = (cold, remembered);
         }
     }
-    if warm_differs && objective(data, t, &x_warm, m) < objective(data, t, &x, m) {
+    if warm_differs && objective_change(data, t, &x, &x_warm, m) < T::ZERO {
         x = x_warm;
         state = state_warm;
     }
 
-    Start { xl, xh, x, state }
+    Start {
+        xl,
+        xh,
+        x,
+        state,
+        x_unconstrained,
+    }
 }

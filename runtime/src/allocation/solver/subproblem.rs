@@ -13,6 +13,10 @@ use crate::real::Real;
 /// this ratio every pivot is known to about 0.03 %.
 const PIVOT_RESOLUTION: f32 = 1.0e-3;
 
+/// Floor of the held-set form's pivots: anything below it (a zero table included) fails the
+/// pivot check. `P`'s entries are at least `1 / (|C|^2 + gamma)`, far above it.
+const HELD_MIN_PIVOT: f32 = 1.0e-30;
+
 /// Smallest pivot-to-diagonal ratio above which the wrench-space solution skips its correction
 /// step. The cancellation the correction repairs grows like the inverse of that ratio: above
 /// 0.1 it costs at most about one decimal digit of `x`, which is below what the multiplier
@@ -34,9 +38,13 @@ pub(super) fn subproblem<const N: usize, T: Real>(
     t: &[T; WRENCH],
     x: &[T; N],
     state: &[BoundState; N],
+    x_unconstrained: &[T; N],
 ) -> [T; N] {
     let m = data.rows.min(WRENCH);
     let mut out = *x;
+    if held_space(data, x, state, x_unconstrained, m, &mut out) {
+        return out;
+    }
     // What the free rotors must make: the weighted demand minus the held rotors' share.
     let mut r = *t;
     let mut free = 0usize;
@@ -52,20 +60,86 @@ pub(super) fn subproblem<const N: usize, T: Real>(
     if free == 0 {
         return out;
     }
-    if free >= m && wrench_space(data, &r, state, &mut out) {
+    if free > m && wrench_space(data, &r, state, &mut out) {
         return out;
     }
-    if free < m && rotor_space(data, &r, state, &mut out) {
+    if free <= m && rotor_space(data, &r, state, &mut out) {
         return out;
     }
     orthogonal(data, &r, state, &mut out);
     out
 }
 
+/// Held-set form, at most as many rotors held as the free ones have directions to spare
+/// (`N - m`): from the unconstrained optimum `x*`, `x = x* + P_{:A} lambda` with
+/// `P_AA lambda = x_A - x*_A` (`P` the inverse Hessian, `A` the held rotors), one unknown per
+/// held rotor. `P_AA` is a principal block of a positive definite matrix; with more rotors held
+/// than there are spare directions it is singular to within `gamma`, and so it is used only
+/// below that and only when f32 resolves every pivot (else `false`, leaving `out` alone).
+fn held_space<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    x: &[T; N],
+    state: &[BoundState; N],
+    x_unconstrained: &[T; N],
+    m: usize,
+    out: &mut [T; N],
+) -> bool {
+    let mut held = [0usize; MAX_SYSTEM];
+    let mut h = 0usize;
+    for (i, st) in state.iter().enumerate() {
+        if *st != BoundState::Free {
+            let Some(slot) = held.get_mut(h) else {
+                return false;
+            };
+            *slot = i;
+            h += 1;
+        }
+    }
+    if h == 0 || h + m > N {
+        return false;
+    }
+    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
+    let mut lambda = [T::ZERO; MAX_SYSTEM];
+    for (p, (row, lp)) in a.iter_mut().zip(lambda.iter_mut()).enumerate().take(h) {
+        let i = held.get(p).copied().unwrap_or(0);
+        let Some(p_row) = data.inverse_hessian.get(i) else {
+            return false;
+        };
+        *lp = x.get(i).copied().unwrap_or(T::ZERO)
+            - x_unconstrained.get(i).copied().unwrap_or(T::ZERO);
+        for (slot, &j) in row.iter_mut().zip(held.iter()).take(p + 1) {
+            *slot = p_row.get(j).copied().unwrap_or(T::ZERO);
+        }
+    }
+    // A zero (or negative) pivot, as an all-zero table gives, counts as unresolved.
+    if factor_in_place(&mut a, h, T::from_f32(HELD_MIN_PIVOT)) < T::from_f32(PIVOT_RESOLUTION) {
+        return false;
+    }
+    solve_factored(&a, &mut lambda, h);
+    for (((o, st), p_row), &xu) in out
+        .iter_mut()
+        .zip(state.iter())
+        .zip(data.inverse_hessian.iter())
+        .zip(x_unconstrained.iter())
+    {
+        if *st == BoundState::Free {
+            let mut v = xu;
+            for (&j, l) in held.iter().zip(lambda.iter()).take(h) {
+                v += p_row.get(j).copied().unwrap_or(T::ZERO) * *l;
+            }
+            *o = v;
+        }
+    }
+    true
+}
+
 /// Rotor-space form, fewer free rotors than controlled axes:
 /// `(C_F^T C_F + gamma I) x_F = C_F^T r + gamma x_pref`. Returns `false` (leaving `out` alone)
 /// when a pivot is too small for f32 to resolve (free rotors whose wrenches are nearly
 /// parallel).
+// Out of line, like the two forms below: one copy each, called from one place, and the
+// held-set form (the common case) stays small around them.
+#[inline(never)]
 fn rotor_space<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     r: &[T; WRENCH],
@@ -121,6 +195,7 @@ fn rotor_space<const N: usize, T: Real>(
 /// `x_F = x_pref + C_F^T y`, then one correction step. Returns `false` (leaving `out` alone)
 /// when a pivot is too small for f32 to resolve, i.e. the free rotors can (almost) not make
 /// some combination of the wrench axes.
+#[inline(never)]
 fn wrench_space<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     r: &[T; WRENCH],
@@ -211,6 +286,7 @@ fn wrench_space<const N: usize, T: Real>(
 /// `(R R^T + gamma I) w = R P^T (r - C_F x_pref)`, a small system whose conditioning is that of
 /// the independent rows only. Rows dependent to rounding level contribute through `R` (their
 /// demand still counts) but add no direction.
+#[inline(never)]
 fn orthogonal<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     r: &[T; WRENCH],
@@ -219,22 +295,25 @@ fn orthogonal<const N: usize, T: Real>(
 ) {
     let m = data.rows.min(WRENCH);
     let gamma = data.gamma;
-    // Wrench rows over the free rotors, and the demand left after the preference.
+    // Wrench rows over the free rotors (indexed by rotor, zero for the held ones: exact zeros
+    // change no sum, and full-length rows need no count), and the demand left after the
+    // preference.
     let mut rows = [[T::ZERO; N]; WRENCH];
     let mut s = *r;
     let mut k = 0usize;
-    for ((column, st), &xp) in data
+    for (i, ((column, st), &xp)) in data
         .columns
         .iter()
         .zip(state.iter())
         .zip(data.x_pref.iter())
+        .enumerate()
     {
         if *st != BoundState::Free {
             continue;
         }
         for (p, (row, sp)) in rows.iter_mut().zip(s.iter_mut()).enumerate().take(m) {
             let c = column.get(p).copied().unwrap_or(T::ZERO);
-            if let Some(slot) = row.get_mut(k) {
+            if let Some(slot) = row.get_mut(i) {
                 *slot = c;
             }
             *sp -= c * xp;
@@ -251,7 +330,7 @@ fn orthogonal<const N: usize, T: Real>(
         let mut best = j;
         let mut best_norm2 = -T::ONE;
         for (c, &p) in order.iter().enumerate().take(m).skip(j) {
-            let n2 = rows.get(p).map_or(T::ZERO, |row| dot_prefix(row, row, k));
+            let n2 = rows.get(p).map_or(T::ZERO, |row| dot(row, row));
             if n2 > best_norm2 {
                 best_norm2 = n2;
                 best = c;
@@ -272,12 +351,12 @@ fn orthogonal<const N: usize, T: Real>(
             && let Some(row) = rows.get_mut(pj)
         {
             for (l, ql) in q.iter().enumerate().take(j) {
-                let d = remove_component(row, ql, k);
+                let d = remove_component(row, ql);
                 if let Some(slot) = rr.get_mut(l).and_then(|r| r.get_mut(j)) {
                     *slot += d;
                 }
             }
-            best_norm2 = dot_prefix(row, row, k);
+            best_norm2 = dot(row, row);
         }
         let norm = best_norm2.max(T::ZERO).sqrt();
         if j == 0 {
@@ -289,7 +368,7 @@ fn orthogonal<const N: usize, T: Real>(
         let mut qj = [T::ZERO; N];
         let inv = T::ONE / norm;
         if let Some(row) = rows.get(pj) {
-            for (qv, v) in qj.iter_mut().zip(row.iter()).take(k) {
+            for (qv, v) in qj.iter_mut().zip(row.iter()) {
                 *qv = *v * inv;
             }
         }
@@ -299,7 +378,7 @@ fn orthogonal<const N: usize, T: Real>(
         for c in (j + 1)..m {
             let pc = order.get(c).copied().unwrap_or(0);
             if let Some(row) = rows.get_mut(pc) {
-                let dot = remove_component(row, &qj, k);
+                let dot = remove_component(row, &qj);
                 if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(c)) {
                     *slot = dot;
                 }
@@ -338,36 +417,38 @@ fn orthogonal<const N: usize, T: Real>(
     }
     let _ = factor_in_place(&mut a, rank, T::HALF * gamma);
     solve_factored(&a, &mut w, rank);
-    let mut f = 0usize;
-    for ((o, st), &xp) in out.iter_mut().zip(state.iter()).zip(data.x_pref.iter()) {
+    for (i, ((o, st), &xp)) in out
+        .iter_mut()
+        .zip(state.iter())
+        .zip(data.x_pref.iter())
+        .enumerate()
+    {
         if *st != BoundState::Free {
             continue;
         }
         let mut v = xp;
         for (qj, wj) in q.iter().zip(w.iter()).take(rank) {
-            v += qj.get(f).copied().unwrap_or(T::ZERO) * *wj;
+            v += qj.get(i).copied().unwrap_or(T::ZERO) * *wj;
         }
         *o = v;
-        f += 1;
     }
 }
 
-/// Dot product of the first `k` entries of `a` and `b`.
+/// Dot product of `a` and `b`.
 #[inline(always)]
-fn dot_prefix<const L: usize, T: Real>(a: &[T; L], b: &[T; L], k: usize) -> T {
+fn dot<const L: usize, T: Real>(a: &[T; L], b: &[T; L]) -> T {
     let mut sum = T::ZERO;
-    for (x, y) in a.iter().zip(b.iter()).take(k) {
+    for (x, y) in a.iter().zip(b.iter()) {
         sum += *x * *y;
     }
     sum
 }
 
-/// Removes from the first `k` entries of `row` its component along the unit vector `q`, and
-/// returns that component.
+/// Removes from `row` its component along the unit vector `q`, and returns that component.
 #[inline(always)]
-fn remove_component<const L: usize, T: Real>(row: &mut [T; L], q: &[T; L], k: usize) -> T {
-    let d = dot_prefix(q, row, k);
-    for (a, b) in row.iter_mut().zip(q.iter()).take(k) {
+fn remove_component<const L: usize, T: Real>(row: &mut [T; L], q: &[T; L]) -> T {
+    let d = dot(q, row);
+    for (a, b) in row.iter_mut().zip(q.iter()) {
         *a -= d * *b;
     }
     d
