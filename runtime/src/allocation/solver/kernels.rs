@@ -82,17 +82,29 @@ pub(super) fn accurate_residual<const N: usize, T: Real>(
         let row = data.row_index.get(k).copied().unwrap_or(0);
         let w = data.row_weight.get(k).copied().unwrap_or(T::ZERO);
         let (t, t_err) = two_product(w, demand.get(row).copied().unwrap_or(T::ZERO));
-        let mut sum = -t;
-        let mut carry = -t_err;
-        for (column, &xi) in data.columns.iter().zip(x.iter()) {
-            let (p, p_err) = two_product(column.get(k).copied().unwrap_or(T::ZERO), xi);
-            let (s, s_err) = two_sum(sum, p);
-            sum = s;
-            carry += p_err + s_err;
-        }
-        *rk = sum + carry;
+        *rk = compensated_row(&data.columns, k, x, -t, -t_err);
     }
     r
+}
+
+/// `sum + carry + sum_i columns[i][k] x_i`, accumulated as an unevaluated pair. Out of line and
+/// over slices: its body is one loop, not one unrolled copy per wrench row (about 3 KB of M4
+/// flash when it was inlined into the residual's row loop).
+#[inline(never)]
+fn compensated_row<T: Real>(
+    columns: &[[T; WRENCH]],
+    k: usize,
+    x: &[T],
+    mut sum: T,
+    mut carry: T,
+) -> T {
+    for (column, &xi) in columns.iter().zip(x.iter()) {
+        let (p, p_err) = two_product(column.get(k).copied().unwrap_or(T::ZERO), xi);
+        let (s, s_err) = two_sum(sum, p);
+        sum = s;
+        carry += p_err + s_err;
+    }
+    sum + carry
 }
 
 /// The bound in the working set whose multiplier most exceeds the tolerance, if any.

@@ -11,7 +11,7 @@
 //!
 //! The phases, one module each: `fast_path` (the unconstrained optimum, the invalid-demand
 //! fallback), `start` (cold or warm start), `iteration` (the active-set loop and its bound),
-//! `subproblem` (the free-set minimiser in its two forms and the fallback) and `kernels`.
+//! `subproblem` (the free-set minimiser in its three forms) and `kernels`.
 
 mod fast_path;
 mod iteration;

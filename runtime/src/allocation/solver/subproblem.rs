@@ -1,28 +1,32 @@
 //! The subproblem of one active-set iteration: minimise the objective over the free rotors
-//! with the others held, in the cheaper of two forms (wrench space when at least as many rotors
-//! are free as axes are controlled, rotor space otherwise), with an orthogonalisation fallback
-//! for free sets f32 cannot factor.
+//! with the others held, in held-set form while few rotors are held (one unknown per held
+//! rotor, from the precomputed inverse Hessian), in rotor space while no more rotors are free
+//! than axes are controlled, and otherwise (or when f32 cannot factor either) through an
+//! orthonormal basis of what the free rotors can make.
 
 use super::super::ldl::{MAX_SYSTEM, factor_in_place, solve_factored};
 use super::super::{AllocatorData, BoundState, WRENCH};
 use super::kernels::swap;
 use crate::real::Real;
 
-/// Smallest pivot-to-diagonal ratio for which the wrench-space factorisation is trusted: pivots
+/// Smallest pivot-to-diagonal ratio for which the held-set factorisation is trusted: pivots
 /// carry an absolute error of a few ulp of their diagonal (about 3e-7 relative in f32), so above
 /// this ratio every pivot is known to about 0.03 %.
 const PIVOT_RESOLUTION: f32 = 1.0e-3;
 
+/// The same for the rotor-space system `C_F^T C_F + gamma I`, lower: its small pivots belong
+/// to directions the free rotors (nearly) cannot turn into wrench, such as a coaxial pair's
+/// difference, where the objective is only the `gamma` term. The factorisation is backward
+/// stable, so its error lies along those directions and changes the objective by about
+/// `gamma |dx|^2` (some 1e-8 absolute at this ratio): below the certification's tolerance.
+/// Measured: at 1e-5 instead of 1e-3 the certification, its 1.6-million-demand sweep and
+/// 200 random airframes pass with no miss, and the orthogonalisation, about 2,500 x86
+/// instructions a call, is no longer reached on hexa_x's or coax_hexa12's sweeps.
+const ROTOR_SPACE_RESOLUTION: f32 = 1.0e-5;
+
 /// Floor of the held-set form's pivots: anything below it (a zero table included) fails the
 /// pivot check. `P`'s entries are at least `1 / (|C|^2 + gamma)`, far above it.
 const HELD_MIN_PIVOT: f32 = 1.0e-30;
-
-/// Smallest pivot-to-diagonal ratio above which the wrench-space solution skips its correction
-/// step. The cancellation the correction repairs grows like the inverse of that ratio: above
-/// 0.1 it costs at most about one decimal digit of `x`, which is below what the multiplier
-/// tests and the objective tolerance resolve (the certification is unchanged, demand for
-/// demand, with or without the step there).
-const CORRECTION_RESOLUTION: f32 = 0.1;
 
 /// Rank threshold of the orthogonalisation, relative to the largest wrench-row norm: about 17
 /// f32 ulps, just above the rounding of a reorthogonalised Gram-Schmidt residual, so only rows
@@ -58,9 +62,6 @@ pub(super) fn subproblem<const N: usize, T: Real>(
         }
     }
     if free == 0 {
-        return out;
-    }
-    if free > m && wrench_space(data, &r, state, &mut out) {
         return out;
     }
     if free <= m && rotor_space(data, &r, state, &mut out) {
@@ -133,12 +134,12 @@ fn held_space<const N: usize, T: Real>(
     true
 }
 
-/// Rotor-space form, fewer free rotors than controlled axes:
+/// Rotor-space form, at most as many free rotors as controlled axes:
 /// `(C_F^T C_F + gamma I) x_F = C_F^T r + gamma x_pref`. Returns `false` (leaving `out` alone)
 /// when a pivot is too small for f32 to resolve (free rotors whose wrenches are nearly
 /// parallel).
-// Out of line, like the two forms below: one copy each, called from one place, and the
-// held-set form (the common case) stays small around them.
+// Out of line, like the orthogonal form below: one copy each, called from one place, and
+// the held-set form (the common case) stays small around them.
 #[inline(never)]
 fn rotor_space<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
@@ -179,102 +180,13 @@ fn rotor_space<const N: usize, T: Real>(
             *d += gamma;
         }
     }
-    if factor_in_place(&mut a, k, T::HALF * gamma) < T::from_f32(PIVOT_RESOLUTION) {
+    if factor_in_place(&mut a, k, T::HALF * gamma) < T::from_f32(ROTOR_SPACE_RESOLUTION) {
         return false;
     }
     solve_factored(&a, &mut b, k);
     for (&i, &bp) in free.iter().zip(b.iter()).take(k) {
         if let Some(o) = out.get_mut(i) {
             *o = bp;
-        }
-    }
-    true
-}
-
-/// Wrench-space form, `m` unknowns: `(C_F C_F^T + gamma I) y = r - C_F x_pref`,
-/// `x_F = x_pref + C_F^T y`, then one correction step. Returns `false` (leaving `out` alone)
-/// when a pivot is too small for f32 to resolve, i.e. the free rotors can (almost) not make
-/// some combination of the wrench axes.
-#[inline(never)]
-fn wrench_space<const N: usize, T: Real>(
-    data: &AllocatorData<N, T>,
-    r: &[T; WRENCH],
-    state: &[BoundState; N],
-    out: &mut [T; N],
-) -> bool {
-    let m = data.rows.min(WRENCH);
-    let gamma = data.gamma;
-    let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
-    let mut b = *r;
-    for (i, d) in a.iter_mut().enumerate().take(m) {
-        if let Some(slot) = d.get_mut(i) {
-            *slot = gamma;
-        }
-    }
-    for ((column, s), &xp) in data
-        .columns
-        .iter()
-        .zip(state.iter())
-        .zip(data.x_pref.iter())
-    {
-        if *s != BoundState::Free {
-            continue;
-        }
-        for (p, (row, bp)) in a.iter_mut().zip(b.iter_mut()).enumerate().take(m) {
-            let cp = column.get(p).copied().unwrap_or(T::ZERO);
-            *bp -= cp * xp;
-            for (q, slot) in row.iter_mut().enumerate().take(p + 1) {
-                *slot += cp * column.get(q).copied().unwrap_or(T::ZERO);
-            }
-        }
-    }
-    let resolution = factor_in_place(&mut a, m, T::HALF * gamma);
-    if resolution < T::from_f32(PIVOT_RESOLUTION) {
-        return false;
-    }
-    solve_factored(&a, &mut b, m);
-    let y = b;
-    for (((o, column), st), &xp) in out
-        .iter_mut()
-        .zip(data.columns.iter())
-        .zip(state.iter())
-        .zip(data.x_pref.iter())
-    {
-        if *st == BoundState::Free {
-            let mut v = xp;
-            for (c, y) in column.iter().zip(y.iter()) {
-                v += *c * *y;
-            }
-            *o = v;
-        }
-    }
-    if resolution >= T::from_f32(CORRECTION_RESOLUTION) {
-        return true;
-    }
-    // Correction. Where a pivot is small, `y` is large and forming `x_pref + C_F^T y` cancels.
-    // The exact solution has weighted residual `C_F x - r = -gamma y`, so
-    // `delta = C_F x - r + gamma y`, computed from the O(1) `x`, measures that error
-    // accurately; removing `C_F^T M^-1 delta` leaves only error the free rotors cannot turn
-    // into wrench.
-    let mut delta = [T::ZERO; MAX_SYSTEM];
-    for (k, d) in delta.iter_mut().enumerate().take(m) {
-        *d = gamma * y.get(k).copied().unwrap_or(T::ZERO) - r.get(k).copied().unwrap_or(T::ZERO);
-    }
-    for ((column, &xi), st) in data.columns.iter().zip(out.iter()).zip(state.iter()) {
-        if *st == BoundState::Free {
-            for (d, c) in delta.iter_mut().zip(column.iter()) {
-                *d += *c * xi;
-            }
-        }
-    }
-    solve_factored(&a, &mut delta, m);
-    for ((o, column), st) in out.iter_mut().zip(data.columns.iter()).zip(state.iter()) {
-        if *st == BoundState::Free {
-            let mut v = *o;
-            for (c, d) in column.iter().zip(delta.iter()) {
-                v -= *c * *d;
-            }
-            *o = v;
         }
     }
     true
@@ -295,25 +207,22 @@ fn orthogonal<const N: usize, T: Real>(
 ) {
     let m = data.rows.min(WRENCH);
     let gamma = data.gamma;
-    // Wrench rows over the free rotors (indexed by rotor, zero for the held ones: exact zeros
-    // change no sum, and full-length rows need no count), and the demand left after the
-    // preference.
+    // Wrench rows over the free rotors, and the demand left after the preference.
     let mut rows = [[T::ZERO; N]; WRENCH];
     let mut s = *r;
     let mut k = 0usize;
-    for (i, ((column, st), &xp)) in data
+    for ((column, st), &xp) in data
         .columns
         .iter()
         .zip(state.iter())
         .zip(data.x_pref.iter())
-        .enumerate()
     {
         if *st != BoundState::Free {
             continue;
         }
         for (p, (row, sp)) in rows.iter_mut().zip(s.iter_mut()).enumerate().take(m) {
             let c = column.get(p).copied().unwrap_or(T::ZERO);
-            if let Some(slot) = row.get_mut(i) {
+            if let Some(slot) = row.get_mut(k) {
                 *slot = c;
             }
             *sp -= c * xp;
@@ -330,7 +239,7 @@ fn orthogonal<const N: usize, T: Real>(
         let mut best = j;
         let mut best_norm2 = -T::ONE;
         for (c, &p) in order.iter().enumerate().take(m).skip(j) {
-            let n2 = rows.get(p).map_or(T::ZERO, |row| dot(row, row));
+            let n2 = rows.get(p).map_or(T::ZERO, |row| dot_prefix(row, row, k));
             if n2 > best_norm2 {
                 best_norm2 = n2;
                 best = c;
@@ -351,12 +260,12 @@ fn orthogonal<const N: usize, T: Real>(
             && let Some(row) = rows.get_mut(pj)
         {
             for (l, ql) in q.iter().enumerate().take(j) {
-                let d = remove_component(row, ql);
+                let d = remove_component(row, ql, k);
                 if let Some(slot) = rr.get_mut(l).and_then(|r| r.get_mut(j)) {
                     *slot += d;
                 }
             }
-            best_norm2 = dot(row, row);
+            best_norm2 = dot_prefix(row, row, k);
         }
         let norm = best_norm2.max(T::ZERO).sqrt();
         if j == 0 {
@@ -368,7 +277,7 @@ fn orthogonal<const N: usize, T: Real>(
         let mut qj = [T::ZERO; N];
         let inv = T::ONE / norm;
         if let Some(row) = rows.get(pj) {
-            for (qv, v) in qj.iter_mut().zip(row.iter()) {
+            for (qv, v) in qj.iter_mut().zip(row.iter()).take(k) {
                 *qv = *v * inv;
             }
         }
@@ -378,7 +287,7 @@ fn orthogonal<const N: usize, T: Real>(
         for c in (j + 1)..m {
             let pc = order.get(c).copied().unwrap_or(0);
             if let Some(row) = rows.get_mut(pc) {
-                let dot = remove_component(row, &qj);
+                let dot = remove_component(row, &qj, k);
                 if let Some(slot) = rr.get_mut(j).and_then(|row| row.get_mut(c)) {
                     *slot = dot;
                 }
@@ -417,38 +326,36 @@ fn orthogonal<const N: usize, T: Real>(
     }
     let _ = factor_in_place(&mut a, rank, T::HALF * gamma);
     solve_factored(&a, &mut w, rank);
-    for (i, ((o, st), &xp)) in out
-        .iter_mut()
-        .zip(state.iter())
-        .zip(data.x_pref.iter())
-        .enumerate()
-    {
+    let mut f = 0usize;
+    for ((o, st), &xp) in out.iter_mut().zip(state.iter()).zip(data.x_pref.iter()) {
         if *st != BoundState::Free {
             continue;
         }
         let mut v = xp;
         for (qj, wj) in q.iter().zip(w.iter()).take(rank) {
-            v += qj.get(i).copied().unwrap_or(T::ZERO) * *wj;
+            v += qj.get(f).copied().unwrap_or(T::ZERO) * *wj;
         }
         *o = v;
+        f += 1;
     }
 }
 
-/// Dot product of `a` and `b`.
+/// Dot product of the first `k` entries of `a` and `b`.
 #[inline(always)]
-fn dot<const L: usize, T: Real>(a: &[T; L], b: &[T; L]) -> T {
+fn dot_prefix<const L: usize, T: Real>(a: &[T; L], b: &[T; L], k: usize) -> T {
     let mut sum = T::ZERO;
-    for (x, y) in a.iter().zip(b.iter()) {
+    for (x, y) in a.iter().zip(b.iter()).take(k) {
         sum += *x * *y;
     }
     sum
 }
 
-/// Removes from `row` its component along the unit vector `q`, and returns that component.
+/// Removes from the first `k` entries of `row` its component along the unit vector `q`, and
+/// returns that component.
 #[inline(always)]
-fn remove_component<const L: usize, T: Real>(row: &mut [T; L], q: &[T; L]) -> T {
-    let d = dot(q, row);
-    for (a, b) in row.iter_mut().zip(q.iter()) {
+fn remove_component<const L: usize, T: Real>(row: &mut [T; L], q: &[T; L], k: usize) -> T {
+    let d = dot_prefix(q, row, k);
+    for (a, b) in row.iter_mut().zip(q.iter()).take(k) {
         *a -= d * *b;
     }
     d
