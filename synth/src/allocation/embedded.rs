@@ -217,12 +217,44 @@ fn inverse_hessian(gram: &[f64], n: usize, gamma: f64) -> Vec<f64> {
     let hessian = DMatrix::from_fn(n, n, |i, j| {
         gram[i * n + j] + if i == j { gamma } else { 0.0 }
     });
-    match hessian.cholesky() {
-        Some(c) => {
-            let p = c.inverse();
-            (0..n * n).map(|ij| p[(ij / n, ij % n)]).collect()
-        }
+    let inverse = hessian
+        .cholesky()
+        .map(|c| c.inverse())
+        .filter(|p| p.iter().all(|x| x.is_finite()));
+    match inverse {
+        Some(p) => (0..n * n).map(|ij| p[(ij / n, ij % n)]).collect(),
         None => vec![0.0; n * n],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::inverse_hessian;
+
+    #[test]
+    fn the_inverse_hessian_inverts_gram_plus_gamma() {
+        // A rank-one Gram matrix (two rotors making the same wrench) plus gamma: the
+        // held-set form's worst case, with a 1/gamma eigenvalue along their difference.
+        let (gamma, n) = (1e-4, 2);
+        let gram = [4.0, 4.0, 4.0, 4.0];
+        let p = inverse_hessian(&gram, n, gamma);
+        for i in 0..n {
+            for j in 0..n {
+                let hp: f64 = (0..n)
+                    .map(|k| (gram[i * n + k] + if i == k { gamma } else { 0.0 }) * p[k * n + j])
+                    .sum();
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((hp - want).abs() < 1e-9, "(H P)[{i}][{j}] = {hp}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_non_finite_gram_matrix_gives_the_all_zero_table_that_disables_the_form() {
+        assert_eq!(
+            inverse_hessian(&[f64::NAN, 0.0, 0.0, 1.0], 2, 1e-4),
+            vec![0.0; 4]
+        );
     }
 }
 
