@@ -12,7 +12,7 @@
 use std::hint::black_box;
 
 use rotorgen_runtime::allocation::{ActiveSet, Allocation, AllocatorData, Bounds, allocate};
-use synth::allocation::demands::{comparison_set, demand_set, worst_saturated};
+use synth::allocation::demands::{Demand, comparison_set, demand_set, worst_saturated};
 use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
 use synth::allocation::{AllocationProblem, AllocationSettings};
 
@@ -71,24 +71,7 @@ fn sweep<const N: usize>(
     airframe: &synth::Airframe,
 ) {
     let demands = demand_set(airframe, problem, 10_000, 0x5eed_0001);
-    let mut warm = ActiveSet::new();
-    for (k, d) in demands.iter().enumerate() {
-        if (k / 50) % 2 == 1 {
-            warm = ActiveSet::new();
-        }
-        let bounds = Bounds::<N> {
-            lo: std::array::from_fn(|i| d.lo[i] as f32),
-            hi: std::array::from_fn(|i| d.hi[i] as f32),
-        };
-        let v = d.wrench.map(|x| x as f32);
-        let a = measured_allocate(
-            black_box(data),
-            black_box(&v),
-            black_box(&bounds),
-            &mut warm,
-        );
-        println!("{k} {} {:?}", a.iterations, a.status);
-    }
+    solve_each(data, &demands, |k| (k / 50) % 2 == 1);
 }
 
 /// The allocation-cost issue's comparison set (2,000 demands, seed 17), solved in order with
@@ -99,8 +82,21 @@ fn comparison<const N: usize>(
     airframe: &synth::Airframe,
 ) {
     let demands = comparison_set(airframe, problem, 2_000, 17);
+    solve_each(data, &demands, |_| false);
+}
+
+/// One `measured_allocate` call per demand, in order, printing `index iterations status`;
+/// the active set is carried from call to call except before calls for which `cold` holds.
+fn solve_each<const N: usize>(
+    data: &AllocatorData<N>,
+    demands: &[Demand],
+    cold: impl Fn(usize) -> bool,
+) {
     let mut warm = ActiveSet::new();
     for (k, d) in demands.iter().enumerate() {
+        if cold(k) {
+            warm = ActiveSet::new();
+        }
         let bounds = Bounds::<N> {
             lo: std::array::from_fn(|i| d.lo[i] as f32),
             hi: std::array::from_fn(|i| d.hi[i] as f32),
