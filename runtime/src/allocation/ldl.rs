@@ -3,8 +3,10 @@
 
 use crate::real::Real;
 
-/// Largest system the allocator ever factors: the wrench-space form has one unknown per
-/// controlled wrench axis (at most 6), and the rotor-space form is used only below that.
+/// Largest system the allocator ever factors: the rotor-space form has one unknown per free
+/// rotor and is used only while they are no more than the controlled wrench axes (at most 6),
+/// the orthonormal-basis form one per independent axis, and the held-set form one per held
+/// rotor, which it declines beyond this many.
 pub const MAX_SYSTEM: usize = 6;
 
 /// Overwrites the leading `k x k` block of `a` (lower triangle read) with `L` below the diagonal

@@ -76,7 +76,8 @@ pub(super) fn subproblem<const N: usize, T: Real>(
 /// `P_AA lambda = x_A - x*_A` (`P` the inverse Hessian, `A` the held rotors), one unknown per
 /// held rotor. `P_AA` is a principal block of a positive definite matrix; with more rotors held
 /// than there are spare directions it is singular to within `gamma`, and so it is used only
-/// below that and only when f32 resolves every pivot (else `false`, leaving `out` alone).
+/// below that, for at most [`MAX_SYSTEM`] held rotors, and only when f32 resolves every pivot
+/// (else `false`, leaving `out` alone).
 fn held_space<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     x: &[T; N],
