@@ -434,7 +434,7 @@ fn a_ten_second_gnss_outage_in_hover_is_dead_reckoning_in_the_status_and_stays_u
 #[test]
 fn a_large_gyro_bias_is_learnt_within_ten_seconds_of_hover() {
     // The 0.02 rad/s initial bias (here the standard deviation of each axis's draw),
-    // started cold in the air: no pre-roll, 10 s of hover on GNSS.
+    // started cold in the air: no pre-roll, 10 s of hover on GNSS, over several draws.
     let spec = quad_x();
     let a = &spec.airframe;
     let period = spec.design.period();
@@ -442,43 +442,53 @@ fn a_large_gyro_bias_is_learnt_within_ten_seconds_of_hover() {
         .sensors
         .resolve(1.0 / period, Some(PositionSourceKind::Gnss));
     sensors.gyro_bias = 0.02;
-    let mut scenario = synth::sim::Scenario::standard("hover", 4)
-        .expect("scenario")
-        .on_sensors(&sensors, period);
-    scenario.duration = 10.0;
-    scenario.envelope.max_position_error_m = synth::verify::GNSS_HOLD_M;
     let config = synth::estimation::config_for(&sensors, a.body.gravity).expect("gains");
     let model = synth::model::Model::from_airframe(a);
-    let mut controller =
-        synth::control::FlightController::new(a, &spec.design).expect("controller");
-    let mut estimator = synth::verify::HostEstimator::new(config);
-    let (run, e) =
-        synth::verify::fly_api_estimated(&model, &scenario, None, &mut controller, &mut estimator);
-    let estimated = synth::verify::ApiEstimator::gyro_bias(&estimator);
-    eprintln!(
-        "gyro bias 0.02: {e:?}; drawn {:?}, estimated {estimated:?}",
-        run.gyro_bias
-    );
-    assert!(
-        run.gyro_bias.norm() > 0.015,
-        "a draw this small tests little: {:?}",
-        run.gyro_bias
-    );
-    let error = |axis: usize| (f64::from(estimated[axis]) - run.gyro_bias[axis]).abs();
-    // Roll and pitch to the 0.002 rad/s (measured 0.0006 and 0.0001).
-    assert!(
-        error(0) < 0.002 && error(1) < 0.002,
-        "{estimated:?} against {:?}",
-        run.gyro_bias
-    );
-    // Yaw is short of it (measured 0.004 rad/s): the field's 63 deg inclination turns the tilt
-    // error, while roll and pitch are learnt, into twice its heading error, and the yaw bias
-    // follows that error's drift. With a horizontal field all three are within 0.0007 rad/s.
-    assert!(
-        error(2) < 0.006,
-        "{estimated:?} against {:?}",
-        run.gyro_bias
-    );
+    let mut judged = 0;
+    for seed in 1..=8 {
+        let mut scenario = synth::sim::Scenario::standard("hover", 4)
+            .expect("scenario")
+            .on_sensors(&sensors, period);
+        scenario.duration = 10.0;
+        scenario.seed = seed;
+        scenario.envelope.max_position_error_m = synth::verify::GNSS_HOLD_M;
+        let mut controller =
+            synth::control::FlightController::new(a, &spec.design).expect("controller");
+        let mut estimator = synth::verify::HostEstimator::new(config);
+        let (run, e) = synth::verify::fly_api_estimated(
+            &model,
+            &scenario,
+            None,
+            &mut controller,
+            &mut estimator,
+        );
+        let estimated = synth::verify::ApiEstimator::gyro_bias(&estimator);
+        eprintln!(
+            "seed {seed}: gyro bias 0.02: {e:?}; drawn {:?}, estimated {estimated:?}",
+            run.gyro_bias
+        );
+        // A small draw tests little: only those of at least 0.015 rad/s are judged.
+        if run.gyro_bias.norm() < 0.015 {
+            continue;
+        }
+        judged += 1;
+        // Every axis to the 0.002 rad/s for 0.02 rad/s, scaled with the draw's largest
+        // axis above that (the filter's learning is linear in the bias; draw 8's yaw is
+        // 0.034). Yaw holds it because a tilt correction also takes back the heading error
+        // the magnetometer made of that tilt (the field's 63 deg inclination doubles it),
+        // which the yaw bias would otherwise learn (0.004 rad/s on draw 4 before).
+        let largest = run.gyro_bias.amax();
+        let limit = 0.002 * (largest / 0.02).max(1.0);
+        for axis in 0..3 {
+            let error = (f64::from(estimated[axis]) - run.gyro_bias[axis]).abs();
+            assert!(
+                error < limit,
+                "seed {seed} axis {axis}: {estimated:?} against {:?} (limit {limit})",
+                run.gyro_bias
+            );
+        }
+    }
+    assert!(judged >= 3, "only {judged} draws of at least 0.015 rad/s");
 }
 
 /// The host estimator with its position reported `offset_m` north of the estimate: a

@@ -363,17 +363,27 @@ impl AttitudeFilter {
     /// horizontal; z is ignored) is the rotation the estimate is ahead of the truth by, `R_hat
     /// = exp([error]x) R`, as a horizontal accelerometer bias `b` in the world implies `error
     /// = (b_e / g, -b_n / g, 0)` (the specific force `(0, 0, -g)` seen through the rotated
-    /// estimate). The estimate is rotated back by it whole and the gyro bias moved by
+    /// estimate). While the magnetometer corrects heading, the error gains the yaw that keeps
+    /// the field's heading residual unchanged ([`field_axis_yaw`]): the heading error the tilt
+    /// error has caused. The estimate is rotated back by it whole and the gyro bias moved by
     /// [`AttitudeGains::aided_bias_rate`] times it; for [`TILT_HOLD_S`] the accelerometer's
     /// weight is [`AttitudeGains::aided_accel_weight`]. Returns `false` (and counts it) for a
     /// non-finite error or before alignment.
     pub fn correct_tilt(&mut self, gains: &AttitudeGains, error: &Vec3) -> bool {
-        let error = [error[0], error[1], 0.0];
         let r = from_quaternion(&self.q).filter(|_| self.status.aligned);
-        let Some(r) = r.filter(|_| all_finite(&error)) else {
+        let Some(r) = r.filter(|_| all_finite(&[error[0], error[1], 0.0])) else {
             self.status.rejected = self.status.rejected.saturating_add(1);
             return false;
         };
+        let heading_locked = self.field_age <= MAG_HOLD_S
+            && self.attitude_age > ATTITUDE_HOLD_S
+            && gains.mag_weight > 0.0;
+        let yaw = if heading_locked {
+            field_axis_yaw(&mul_vec(&r, &self.field), error)
+        } else {
+            0.0
+        };
+        let error = [error[0], error[1], yaw];
         // exp(-[error]x) R_hat = R_hat exp(-[R_hat^T error]x): the correction in the body.
         let body = mul_transpose_vec(&r, &error);
         let correction = [-body[0], -body[1], -body[2]];
@@ -453,6 +463,31 @@ fn yaw_error(r: &crate::control::rotation::Mat3, field: &Vec3, reference: &Vec3)
     let measured = [world[0] / h, world[1] / h, 0.0];
     let wanted = [reference[0] / rh, reference[1] / rh, 0.0];
     Some(mul_transpose_vec(r, &cross(&measured, &wanted)))
+}
+
+/// The largest `|m_d| / |m_h|` (the tangent of the field's inclination, 76 deg) for which a
+/// tilt correction carries its heading share ([`field_axis_yaw`]): nearer the magnetic poles the
+/// heading the field gives is too weak a reference to be worth following.
+const MAX_INCLINATION_TANGENT: f32 = 4.0;
+
+/// The yaw part (rad, world z) a tilt correction `error` (world, horizontal) must carry so that
+/// the magnetometer's heading residual does not change: the field `world` (the latest sample
+/// seen through the estimate) fixes heading only up to rotations about itself, so the
+/// magnetometer correction has already turned a tilt error about the field's horizontal
+/// direction into a heading error of `tan(inclination)` times it (twice the tilt at 63 deg),
+/// and the yaw-bias estimate has followed it. Rotating the estimate back about the field axis
+/// (this yaw with the horizontal error) takes both back at once, where a level correction alone
+/// would leave the heading error for the magnetometer to undo slowly, the yaw bias learning it
+/// meanwhile. With `c` the horizontal error, `m` the field: `c_d = m_d (c . m_h) / |m_h|^2`,
+/// the rotation for which `(c x m)` keeps the horizontal field's direction.
+fn field_axis_yaw(world: &Vec3, error: &Vec3) -> f32 {
+    let h2 = world[0] * world[0] + world[1] * world[1];
+    if !(h2 > 0.0 && all_finite(world)) {
+        return 0.0;
+    }
+    let h = sqrt(h2);
+    let tangent = (world[2] / h).clamp(-MAX_INCLINATION_TANGENT, MAX_INCLINATION_TANGENT);
+    tangent * (error[0] * world[0] + error[1] * world[1]) / h
 }
 
 /// The level attitude (zero yaw) whose "up" is the measured specific force.
@@ -612,6 +647,40 @@ mod tests {
         assert!((f.bias()[0] - 0.002).abs() < 1e-6, "{:?}", f.bias());
         assert!(!f.correct_tilt(&g, &[f32::NAN, 0.0, 0.0]));
         assert_eq!(f.status().rejected, 2);
+    }
+
+    #[test]
+    fn with_the_magnetometer_a_tilt_correction_also_takes_back_the_heading_it_caused() {
+        let g = gains();
+        let mut f = AttitudeFilter::new();
+        assert!(f.update_imu(&g, &[0.0; 3], &[0.0, 0.0, -G], 0.001));
+        // The truth is level, facing north, in a field 60 deg down ([`sense`]'s). The estimate
+        // is 0.01 rad ahead about north and, as the magnetometer leaves it, the heading error
+        // tan(60 deg) times that: a rotation about the field, which the field cannot see.
+        let field = [0.5, 0.0, 0.866];
+        let tilt = 0.01;
+        let heading = tilt * 0.866 / 0.5;
+        f.q = rotate(&[1.0, 0.0, 0.0, 0.0], &[tilt, 0.0, heading], 1.0);
+        assert!(f.update_mag(&g, &field));
+        let r = unit_rotation(&f.q);
+        let residual = yaw_error(&r, &field, &g.mag_reference).map_or(1.0, |e| norm(&e));
+        assert!(residual < 1e-4, "the field sees {residual} rad");
+        // The position filter finds the tilt only; the correction takes the heading back too.
+        assert!(f.correct_tilt(&g, &[tilt, 0.0, 0.0]));
+        let left = angle_between(&f.attitude(), &[1.0, 0.0, 0.0, 0.0]);
+        assert!(left < 2e-4, "{left} rad left of {heading} rad of heading");
+        // And the yaw bias moved with it, as the roll bias did.
+        let b = f.bias();
+        assert!((b[0] - 0.2 * tilt).abs() < 1e-4, "{b:?}");
+        assert!((b[2] - 0.2 * heading).abs() < 1e-4, "{b:?}");
+        // An east error is along no horizontal field: a level correction alone.
+        let mut level = AttitudeFilter::new();
+        assert!(level.update_imu(&g, &[0.0; 3], &[0.0, 0.0, -G], 0.001));
+        assert!(level.update_mag(&g, &field));
+        level.q = rotate(&[1.0, 0.0, 0.0, 0.0], &[0.0, tilt, 0.0], 1.0);
+        assert!(level.correct_tilt(&g, &[0.0, tilt, 0.0]));
+        assert!(angle_between(&level.attitude(), &[1.0, 0.0, 0.0, 0.0]) < 1e-5);
+        assert!(level.bias()[2].abs() < 1e-6, "{:?}", level.bias());
     }
 
     #[test]
