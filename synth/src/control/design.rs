@@ -660,6 +660,46 @@ fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
     lo
 }
 
+/// The largest `w` in `(floor, start]` for which `fits` holds, to 0.5 %: down from `start` in
+/// steps of a quarter until one fits (the first from above, as a finer scan would find unless
+/// a narrow fitting band hides between two steps), then bisected (geometrically) between it and
+/// the step above. `None` when nothing above `floor` fits. Calls `fits` (each a design of the
+/// whole cascade) once, then once per quarter between `start` and `floor` (at most 46, from an
+/// 8 kHz loop's Nyquist frequency to 0.05 rad/s), then at most 7 times: a 1 % scan took
+/// hundreds and, through the acceptance search's forty designs, a minute to refuse one field.
+fn largest_fitting(start: f64, floor: f64, fits: impl Fn(f64) -> bool) -> Option<f64> {
+    const STEP: f64 = 0.75;
+    const RESOLUTION: f64 = 1.005;
+    if !(start > floor && start.is_finite()) {
+        return None;
+    }
+    if fits(start) {
+        return Some(start);
+    }
+    let mut hi = start;
+    let mut lo = start * STEP;
+    while !fits(lo) {
+        hi = lo;
+        lo *= STEP;
+        if lo <= floor {
+            return None;
+        }
+    }
+    // fits(lo), !fits(hi): halve the ratio between them; 0.75 to 1.005 is 6 halvings.
+    for _ in 0..16 {
+        if hi / lo <= RESOLUTION {
+            break;
+        }
+        let mid = (lo * hi).sqrt();
+        if fits(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(lo)
+}
+
 /// Every loop of the chain keeps the required margins (opened at the actuator, with it and the
 /// loops inside closed) and the whole chain is stable.
 fn acceptable(c: &Chain) -> bool {
@@ -796,12 +836,8 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
             };
             if w > achievable || !fits(w) {
                 // The most the whole cascade allows with this rate target's outer loops as the
-                // spec sets them (or at their default ratios), in 1 % steps down.
-                let mut best = w.min(achievable);
-                while best > 0.05 && !fits(best) {
-                    best *= 0.99;
-                }
-                if best > 0.05 {
+                // spec sets them (or at their default ratios).
+                if let Some(best) = largest_fitting(w.min(achievable), 0.05, fits) {
                     return Err(DesignError::Bandwidth {
                         field: "rate_bandwidth_hz",
                         span,
@@ -1215,5 +1251,34 @@ fn limits(airframe: &Airframe) -> Limits {
         min_thrust_n: (0.1 * weight).max(idle),
         max_thrust_n: max_thrust,
         max_torque_nm: torque,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::largest_fitting;
+
+    #[test]
+    fn the_largest_fitting_target_is_found_to_half_a_percent_in_few_designs() {
+        let calls = &std::cell::Cell::new(0);
+        let below = |limit: f64| {
+            move |w: f64| {
+                calls.set(calls.get() + 1);
+                w <= limit
+            }
+        };
+        // From 8 kHz's Nyquist frequency down to a limit near the floor: the most steps.
+        let start = std::f64::consts::PI * 8000.0;
+        let found = largest_fitting(start, 0.05, below(0.07)).expect("0.07 fits");
+        assert!(found <= 0.07 && found > 0.07 / 1.005, "{found}");
+        assert!(calls.get() <= 54, "{} calls", calls.get());
+        // A limit in the middle, and one at the start.
+        let found = largest_fitting(75.0, 0.05, below(12.18)).expect("12.18 fits");
+        assert!(found <= 12.18 && found > 12.18 / 1.005, "{found}");
+        assert_eq!(largest_fitting(75.0, 0.05, below(80.0)), Some(75.0));
+        // Nothing above the floor fits, or nothing to search.
+        assert_eq!(largest_fitting(75.0, 0.05, below(0.01)), None);
+        assert_eq!(largest_fitting(0.01, 0.05, below(1.0)), None);
+        assert_eq!(largest_fitting(f64::NAN, 0.05, below(1.0)), None);
     }
 }
