@@ -51,21 +51,10 @@ impl Discrete {
         Self { a, b, c, d }
     }
 
-    /// `C (z I - A)^-1 B + D`, or `None` where `z I - A` is singular.
+    /// `C (z I - A)^-1 B + D`, or `None` where `z I - A` is singular. One evaluation costs
+    /// the system's Hessenberg reduction; a sweep should build a [`Resolvent`] once.
     pub fn response(&self, z: Complex<f64>) -> Option<Complex<f64>> {
-        let n = self.a.nrows();
-        let m = DMatrix::from_fn(n, n, |i, j| {
-            let diag = if i == j { z } else { Complex::new(0.0, 0.0) };
-            diag - Complex::new(self.a[(i, j)], 0.0)
-        });
-        let rhs = DVector::from_iterator(n, self.b.iter().map(|b| Complex::new(*b, 0.0)));
-        let x = m.lu().solve(&rhs)?;
-        let y = self
-            .c
-            .iter()
-            .zip(x.iter())
-            .fold(Complex::new(self.d, 0.0), |acc, (c, x)| acc + x * *c);
-        Some(y)
+        Resolvent::new(self).response(z)
     }
 
     /// Margins of the negative-feedback loop `L = -G` this opened map `G` closes, sampled at
@@ -77,8 +66,10 @@ impl Discrete {
     pub fn margins(&self, period: f64) -> Margins {
         use std::f64::consts::PI;
         let points = SWEEP_POINTS;
+        let resolvent = Resolvent::new(self);
         let loop_gain = |w: f64| {
-            self.response(Complex::from_polar(1.0, w * period))
+            resolvent
+                .response(Complex::from_polar(1.0, w * period))
                 .map(|g| -g)
         };
         // Bisection on a sign change of `f` between `a` and `b`.
@@ -138,6 +129,116 @@ impl Discrete {
     }
 }
 
+/// A system's transfer function `C (z I - A)^-1 B + D` prepared for many evaluations: with
+/// `A = Q H Q^T` (Householder reduction to upper Hessenberg `H`, `Q` orthogonal, finite work),
+/// it is `(Q^T C)^T (z I - H)^-1 (Q^T B) + D`, and a Hessenberg system solves in `O(n^2)` by
+/// eliminating one subdiagonal entry per column. A margin search evaluates a chain's loop a
+/// few thousand times; a dense LU per frequency made it most of a design's time.
+struct Resolvent {
+    /// States.
+    n: usize,
+    /// `H`, row-major.
+    h: Vec<f64>,
+    /// `Q^T B`.
+    b: Vec<f64>,
+    /// `Q^T C`.
+    c: Vec<f64>,
+    d: f64,
+}
+
+impl Resolvent {
+    fn new(system: &Discrete) -> Self {
+        let n = system.a.nrows();
+        if n == 0 || n != system.a.ncols() || system.b.len() != n || system.c.len() != n {
+            return Self {
+                n: 0,
+                h: Vec::new(),
+                b: Vec::new(),
+                c: Vec::new(),
+                d: system.d,
+            };
+        }
+        let (q, h) = system.a.clone().hessenberg().unpack();
+        Self {
+            n,
+            h: h.transpose().as_slice().to_vec(),
+            b: q.tr_mul(&system.b).as_slice().to_vec(),
+            c: q.tr_mul(&system.c).as_slice().to_vec(),
+            d: system.d,
+        }
+    }
+
+    /// `G(z)`, or `None` where `z I - H` is singular (an exactly zero pivot, as nalgebra's LU
+    /// reports it) or the result is not finite.
+    ///
+    /// Gaussian elimination with partial pivoting on `z I - H`: column `k` has nonzeros only
+    /// in rows `k` and `k + 1`, so each step chooses between the row carried down from the
+    /// previous step and the next row of `z I - H`, writes the larger-pivot one as row `k` of
+    /// the triangle and carries the other, less its multiple, to step `k + 1`; then back
+    /// substitution.
+    fn response(&self, z: Complex<f64>) -> Option<Complex<f64>> {
+        let n = self.n;
+        let d = Complex::new(self.d, 0.0);
+        if n == 0 {
+            return Some(d);
+        }
+        let zero = Complex::new(0.0, 0.0);
+        // Entry `j` of row `i` of z I - H.
+        let entry = |i: usize, j: usize| {
+            let diag = if i == j { z } else { zero };
+            diag - Complex::new(self.h[i * n + j], 0.0)
+        };
+        let mut upper = vec![zero; n * n];
+        let mut rhs = vec![zero; n];
+        let mut carry: Vec<Complex<f64>> = (0..n).map(|j| entry(0, j)).collect();
+        let mut carry_rhs = Complex::new(self.b[0], 0.0);
+        for k in 0..n - 1 {
+            let below = entry(k + 1, k);
+            let below_rhs = Complex::new(self.b[k + 1], 0.0);
+            let row = &mut upper[k * n..(k + 1) * n];
+            if below.norm_sqr() > carry[k].norm_sqr() {
+                // Row k + 1 is the pivot row; the carried row, less its multiple, goes on.
+                let l = carry[k] / below;
+                for j in k..n {
+                    let e = entry(k + 1, j);
+                    row[j] = e;
+                    carry[j] -= l * e;
+                }
+                rhs[k] = below_rhs;
+                carry_rhs -= l * below_rhs;
+            } else {
+                let pivot = carry[k];
+                if pivot == zero {
+                    return None;
+                }
+                let l = below / pivot;
+                for j in k..n {
+                    let c = carry[j];
+                    row[j] = c;
+                    carry[j] = entry(k + 1, j) - l * c;
+                }
+                rhs[k] = carry_rhs;
+                carry_rhs = below_rhs - l * carry_rhs;
+            }
+        }
+        upper[(n - 1) * n + n - 1] = carry[n - 1];
+        rhs[n - 1] = carry_rhs;
+        for i in (0..n).rev() {
+            let row = &upper[i * n..(i + 1) * n];
+            let mut sum = rhs[i];
+            for j in i + 1..n {
+                sum -= row[j] * rhs[j];
+            }
+            if row[i] == zero {
+                return None;
+            }
+            rhs[i] = sum / row[i];
+        }
+        let y = self.c.iter().zip(&rhs).fold(d, |acc, (c, x)| acc + x * *c);
+        (y.re.is_finite() && y.im.is_finite()).then_some(y)
+    }
+}
+
 /// Stability margins of a loop, from its loop gain `L` on the unit circle.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Margins {
@@ -171,9 +272,10 @@ impl Discrete {
         let mut out = Vec::new();
         let mut unwrap = 0.0;
         let mut last: Option<f64> = None;
+        let resolvent = Resolvent::new(self);
         for k in 0..=points {
             let w = sweep_frequency(k, points, period);
-            let Some(g) = self.response(Complex::from_polar(1.0, w * period)) else {
+            let Some(g) = resolvent.response(Complex::from_polar(1.0, w * period)) else {
                 continue;
             };
             let l = -g;
@@ -199,5 +301,83 @@ impl Margins {
     /// Meets `phase_deg` and `gain_db`.
     pub fn meet(&self, phase_deg: f64, gain_db: f64) -> bool {
         self.phase_margin_deg >= phase_deg && self.gain_margin_db >= gain_db
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dense solve the Hessenberg form replaced: the reference it is checked against.
+    fn dense(system: &Discrete, z: Complex<f64>) -> Option<Complex<f64>> {
+        let n = system.a.nrows();
+        let m = DMatrix::from_fn(n, n, |i, j| {
+            let diag = if i == j { z } else { Complex::new(0.0, 0.0) };
+            diag - Complex::new(system.a[(i, j)], 0.0)
+        });
+        let rhs = DVector::from_iterator(n, system.b.iter().map(|b| Complex::new(*b, 0.0)));
+        let x = m.lu().solve(&rhs)?;
+        Some(
+            system
+                .c
+                .iter()
+                .zip(x.iter())
+                .fold(Complex::new(system.d, 0.0), |acc, (c, x)| acc + x * *c),
+        )
+    }
+
+    #[test]
+    fn the_hessenberg_response_matches_a_dense_solve_to_1e_10() {
+        // Deterministic dense systems of 1 to 24 states, eigenvalues mostly inside the circle.
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in 1..=24 {
+            let a = DMatrix::from_fn(n, n, |_, _| next() * 1.6 / (n as f64).sqrt());
+            let b = DVector::from_fn(n, |_, _| next());
+            let c = DVector::from_fn(n, |_, _| next());
+            let system = Discrete { a, b, c, d: next() };
+            let resolvent = Resolvent::new(&system);
+            for k in 0..=40 {
+                let z = Complex::from_polar(1.0, std::f64::consts::PI * k as f64 / 40.0);
+                let want = dense(&system, z).expect("regular");
+                let got = resolvent.response(z).expect("regular");
+                let scale = want.norm().max(1.0);
+                assert!(
+                    (got - want).norm() <= 1e-10 * scale,
+                    "n {n}, k {k}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_pole_on_the_circle_is_singular_and_no_states_is_the_feedthrough() {
+        // An integrator: z I - A is singular at z = 1.
+        let integrator = Discrete {
+            a: DMatrix::from_element(1, 1, 1.0),
+            b: DVector::from_element(1, 1.0),
+            c: DVector::from_element(1, 1.0),
+            d: 0.0,
+        };
+        assert_eq!(integrator.response(Complex::new(1.0, 0.0)), None);
+        let g = integrator
+            .response(Complex::new(-1.0, 0.0))
+            .expect("regular");
+        assert!((g - Complex::new(-0.5, 0.0)).norm() < 1e-15, "{g}");
+        let gain = Discrete {
+            a: DMatrix::zeros(0, 0),
+            b: DVector::zeros(0),
+            c: DVector::zeros(0),
+            d: 2.0,
+        };
+        assert_eq!(
+            gain.response(Complex::new(0.3, 0.1)),
+            Some(Complex::new(2.0, 0.0))
+        );
     }
 }
