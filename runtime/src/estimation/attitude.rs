@@ -364,7 +364,7 @@ impl AttitudeFilter {
     /// = exp([error]x) R`, as a horizontal accelerometer bias `b` in the world implies `error
     /// = (b_e / g, -b_n / g, 0)` (the specific force `(0, 0, -g)` seen through the rotated
     /// estimate). While the magnetometer corrects heading, the error gains the yaw that keeps
-    /// the field's heading residual unchanged ([`field_axis_yaw`]): the heading error the tilt
+    /// the field's heading residual unchanged (`field_axis_yaw`): the heading error the tilt
     /// error has caused. The estimate is rotated back by it whole and the gyro bias moved by
     /// [`AttitudeGains::aided_bias_rate`] times it; for [`TILT_HOLD_S`] the accelerometer's
     /// weight is [`AttitudeGains::aided_accel_weight`]. Returns `false` (and counts it) for a

@@ -52,7 +52,7 @@ impl Discrete {
     }
 
     /// `C (z I - A)^-1 B + D`, or `None` where `z I - A` is singular. One evaluation costs
-    /// the system's Hessenberg reduction; a sweep should build a [`Resolvent`] once.
+    /// the system's Hessenberg reduction; a sweep builds its `Resolvent` once.
     pub fn response(&self, z: Complex<f64>) -> Option<Complex<f64>> {
         Resolvent::new(self).response(z)
     }
