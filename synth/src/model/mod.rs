@@ -196,7 +196,12 @@ impl Model {
         let mut wrench = nalgebra::Vector6::zeros();
         for (i, column) in self.effectiveness.column_iter().enumerate() {
             let w = speeds.get(i).copied().unwrap_or(0.0);
-            wrench += column * (health_scale(health.get(i)) * w * w);
+            let u = health_scale(health.get(i)) * w * w;
+            // Entry by entry: `column * u` on a dynamic matrix's column would allocate a
+            // vector per rotor and call, most of a flight's allocations.
+            for (total, e) in wrench.iter_mut().zip(column.iter()) {
+                *total += e * u;
+            }
         }
         (
             wrench.fixed_rows::<3>(0).into_owned(),
