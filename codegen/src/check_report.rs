@@ -47,6 +47,9 @@ pub struct AcceptanceJson<'a> {
     pub steps_flown: usize,
     /// Whole acceptances flown by the search.
     pub full_evaluations: usize,
+    /// Acceptances the search stopped after their screen (the circle and helix in unmodelled
+    /// aerodynamics, flown first) failed.
+    pub screened_out: usize,
     /// The criteria under the Monte Carlo campaign's model spreads (mass, inertia, `ct`, `cm`
     /// each off by up to 20 %): per criterion the worst figure over the draws.
     pub under_spreads: SpreadsJson<'a>,
@@ -119,6 +122,7 @@ fn acceptance_json(a: &synth::acceptance::Acceptance) -> AcceptanceJson<'_> {
         designs_tried: a.designs_tried,
         steps_flown: a.steps_flown,
         full_evaluations: a.full_evaluations,
+        screened_out: a.screened_out,
     }
 }
 
@@ -374,7 +378,7 @@ fn acceptance_text(a: &synth::acceptance::Acceptance) -> String {
     );
     let _ = writeln!(
         w,
-        "  tuning: rate crossover {:.2} of the largest, separations {:.2} / {:.2} / {:.2}, velocity integral corner {:.2} below; {} designs, {} steps, {} whole acceptances flown",
+        "  tuning: rate crossover {:.2} of the largest, separations {:.2} / {:.2} / {:.2}, velocity integral corner {:.2} below; {} designs, {} steps, {} acceptances stopped at their screen, {} whole acceptances flown",
         t.rate_fraction,
         t.attitude_separation,
         t.velocity_separation,
@@ -382,6 +386,7 @@ fn acceptance_text(a: &synth::acceptance::Acceptance) -> String {
         t.integral_ratio,
         a.designs_tried,
         a.steps_flown,
+        a.screened_out,
         a.full_evaluations
     );
     for (name, value) in &a.relaxed {

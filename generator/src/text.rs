@@ -367,6 +367,13 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
         })
         .collect();
     let mut acceptance = match &f.acceptance {
+        Some(acc) if acc.screened_out > 0 => format!(
+            "`rotorgen generate` flew these scenarios on the nonlinear model and chose the \
+             design's free choices so that every one passes (docs/control.md): {tuning}. \
+             {} designs made, {} steps flown, {} acceptances stopped when the circle or helix \
+             in unmodelled aerodynamics (flown first) failed, and {} whole acceptances flown.",
+            acc.designs_tried, acc.steps_flown, acc.screened_out, acc.full_evaluations
+        ),
         Some(acc) => format!(
             "`rotorgen generate` flew these scenarios on the nonlinear model and chose the \
              design's free choices so that every one passes (docs/control.md): {tuning}. \

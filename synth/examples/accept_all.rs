@@ -21,10 +21,11 @@ fn main() {
                 synth::verify::criteria_summary(&a.criteria)
             ),
             Ok((_, a)) => println!(
-                "{p}: {:?} in {ms:.0} ms ({} designs, {} steps, {} full) tuning {:?}{}",
+                "{p}: {:?} in {ms:.0} ms ({} designs, {} steps, {} screened out, {} full) tuning {:?}{}",
                 a.verdict,
                 a.designs_tried,
                 a.steps_flown,
+                a.screened_out,
                 a.full_evaluations,
                 a.tuning,
                 a.cause.map(|c| format!("\n  {c}")).unwrap_or_default()

@@ -8,8 +8,9 @@
 //! the designs along a damping path ([`DAMPING`]) are made analytically (one whose loops miss
 //! the margins is skipped without flying), fly the step side by side (the cheapest check, and
 //! the one the damping trades against disturbance rejection), and the least damped that passes
-//! flies the whole acceptance. At most `STRUCTURES.len() * DAMPING.len()` designs and steps and
-//! [`MAX_FULL_EVALUATIONS`] whole acceptances, whatever the airframe.
+//! flies the acceptance: first its [`SCREEN`], the flights that fail most often, and the rest
+//! only when those pass. At most `STRUCTURES.len() * DAMPING.len()` designs and steps and
+//! [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -20,8 +21,15 @@ use crate::sim::Scenario;
 use crate::spec::Airframe;
 use crate::verify::{Check, Criterion, Thresholds, controllable_failures, criteria};
 
-/// Most whole acceptances one search flies (at most one per loop structure).
+/// Most acceptances (screened or whole) one search flies (at most one per loop structure).
 pub const MAX_FULL_EVALUATIONS: usize = STRUCTURES.len();
+
+/// The checks an acceptance flies first, side by side; the rest fly only when these pass. Over
+/// the examples and `tests/acceptance/` every acceptance that failed failed the circle in
+/// unmodelled aerodynamics, often with its helix (measured 2026-12-22), so a design that will
+/// fail is known after two flights instead of all of them: a tenth of the simulated time.
+/// A design that passes flies every check, so what passes is unchanged.
+pub const SCREEN: [Check; 2] = [Check::AeroCircle, Check::AeroHelix];
 
 /// Loop structures the search tries, in order: `(rate_fraction, attitude_separation,
 /// velocity_separation)`. The default first; then a slower rate loop with the outer loops
@@ -83,8 +91,10 @@ pub struct Acceptance {
     pub designs_tried: usize,
     /// Steps flown.
     pub steps_flown: usize,
-    /// Whole acceptances flown.
+    /// Whole acceptances flown (every check).
     pub full_evaluations: usize,
+    /// Acceptances stopped after their [`SCREEN`] failed (the rest not flown).
+    pub screened_out: usize,
     /// Criteria the user relaxed, with the value they are judged at.
     pub relaxed: Vec<(String, f64)>,
     /// Every threshold the criteria were judged at.
@@ -191,8 +201,21 @@ pub fn evaluate(
     checks: &[Check],
     thresholds: &Thresholds,
 ) -> Vec<Criterion> {
+    evaluate_each(airframe, design, checks, thresholds)
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// The criteria of each of `checks`, in their order, flown side by side.
+fn evaluate_each(
+    airframe: &Airframe,
+    design: &Design,
+    checks: &[Check],
+    thresholds: &Thresholds,
+) -> Vec<Vec<Criterion>> {
     let model = Model::from_airframe(airframe);
-    let judged: Vec<Vec<Criterion>> = checks
+    checks
         .par_iter()
         .map(|&c| {
             let Some(scenario) = scenario_of(airframe, c) else {
@@ -204,8 +227,7 @@ pub fn evaluate(
                 None => vec![unflyable(c)],
             }
         })
-        .collect();
-    judged.into_iter().flatten().collect()
+        .collect()
 }
 
 /// The check's standard scenario (the one `verify` judges it on).
@@ -247,8 +269,9 @@ pub fn design_accepted(
     let mut designs_tried = 0;
     let mut steps_flown = 0;
     let mut full_evaluations = 0;
-    // The closest design so far, with whether its whole acceptance was flown.
-    let mut best: Option<(Design, Vec<Criterion>, bool)> = None;
+    let mut screened_out = 0;
+    // The closest design so far, with how much of its acceptance was flown.
+    let mut best: Option<(Design, Vec<Criterion>, Flown)> = None;
     // The tuning shapes the cascade; an LQR design's loops do not depend on it (its cascade
     // gains serve only the fallback), so only the default is tried.
     let lqr = airframe.control.synthesis == crate::spec::Synthesis::Lqr;
@@ -258,21 +281,23 @@ pub fn design_accepted(
         &STRUCTURES[..]
     };
     let damping = if lqr { &DAMPING[..1] } else { &DAMPING[..] };
-    let finish = |design: Design, criteria, verdict, cause, counts: (usize, usize, usize)| {
-        let acceptance = Acceptance {
-            verdict,
-            criteria,
-            cause,
-            tuning: design.tuning,
-            designs_tried: counts.0,
-            steps_flown: counts.1,
-            full_evaluations: counts.2,
-            relaxed: relaxed(thresholds),
-            thresholds: *thresholds,
-            under_spreads: Vec::new(),
+    let finish =
+        |design: Design, criteria, verdict, cause, counts: (usize, usize, usize, usize)| {
+            let acceptance = Acceptance {
+                verdict,
+                criteria,
+                cause,
+                tuning: design.tuning,
+                designs_tried: counts.0,
+                steps_flown: counts.1,
+                full_evaluations: counts.2,
+                screened_out: counts.3,
+                relaxed: relaxed(thresholds),
+                thresholds: *thresholds,
+                under_spreads: Vec::new(),
+            };
+            (design, acceptance)
         };
-        (design, acceptance)
-    };
     for &structure in structures {
         // The least damped alone first: most airframes pass there, and the rest of the path
         // is designed and flown (side by side) only when it does not.
@@ -331,19 +356,22 @@ pub fn design_accepted(
             if Some(k) == chosen {
                 passing = Some(design);
             } else {
-                keep_best(&mut best, design, step, false);
+                keep_best(&mut best, design, step, Flown::Step);
             }
         }
         let Some(design) = passing else { continue };
-        full_evaluations += 1;
-        let judged = evaluate(airframe, &design, &checks, thresholds);
-        if judged.iter().all(|c| c.passed) {
-            let counts = (designs_tried, steps_flown, full_evaluations);
+        let (judged, flown) = evaluate_screened(airframe, &design, &checks, thresholds);
+        match flown {
+            Flown::Whole => full_evaluations += 1,
+            _ => screened_out += 1,
+        }
+        if flown == Flown::Whole && judged.iter().all(|c| c.passed) {
+            let counts = (designs_tried, steps_flown, full_evaluations, screened_out);
             return Ok(finish(design, judged, Verdict::Pass, None, counts));
         }
-        keep_best(&mut best, design, judged, true);
+        keep_best(&mut best, design, judged, flown);
     }
-    let Some((design, mut judged, whole)) = best else {
+    let Some((design, mut judged, flown)) = best else {
         return Err(first_error.unwrap_or(DesignError::NoMargin {
             loop_name: "every".into(),
             phase_margin_deg: f64::NAN,
@@ -356,11 +384,11 @@ pub fn design_accepted(
         }));
     };
     // The closest design's whole acceptance, so the refusal names every criterion.
-    if !whole {
+    if flown != Flown::Whole {
         full_evaluations += 1;
         judged = evaluate(airframe, &design, &checks, thresholds);
     }
-    let counts = (designs_tried, steps_flown, full_evaluations);
+    let counts = (designs_tried, steps_flown, full_evaluations, screened_out);
     if judged.iter().all(|c| c.passed) {
         return Ok(finish(design, judged, Verdict::Pass, None, counts));
     }
@@ -372,26 +400,71 @@ pub fn design_accepted(
 /// (`None` when the design has a non-finite figure and is not flown).
 type PathPoint = (Result<Design, DesignError>, Option<Vec<Criterion>>);
 
-/// Keeps the closer of `best` and `d`: a design whose whole acceptance was flown beats one
-/// judged on its step alone (whose other checks are unknown); then fewer failures, then the
-/// smaller total shortfall.
+/// How much of a design's acceptance was flown, least first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Flown {
+    /// The step alone.
+    Step,
+    /// The step (in the damping path) and the [`SCREEN`], which failed.
+    Screen,
+    /// Every check.
+    Whole,
+}
+
+/// The acceptance of `design`: the [`SCREEN`] checks of `checks` first and, only when they
+/// all pass, the rest; criteria in the order of `checks` either way.
+fn evaluate_screened(
+    airframe: &Airframe,
+    design: &Design,
+    checks: &[Check],
+    thresholds: &Thresholds,
+) -> (Vec<Criterion>, Flown) {
+    let (screen, rest): (Vec<Check>, Vec<Check>) = checks.iter().partition(|c| SCREEN.contains(c));
+    let mut judged = evaluate_each(airframe, design, &screen, thresholds);
+    let failed = judged.iter().flatten().any(|c| !c.passed);
+    if failed && !rest.is_empty() {
+        return (judged.into_iter().flatten().collect(), Flown::Screen);
+    }
+    let rest_judged = evaluate_each(airframe, design, &rest, thresholds);
+    // Back in the order of `checks`: each check's criteria from the flight that judged it.
+    let mut by_check: Vec<(Check, Vec<Criterion>)> = screen
+        .into_iter()
+        .zip(judged.drain(..))
+        .chain(rest.into_iter().zip(rest_judged))
+        .collect();
+    let ordered = checks
+        .iter()
+        .flat_map(|c| {
+            by_check
+                .iter_mut()
+                .find(|(k, _)| k == c)
+                .map(|(_, v)| std::mem::take(v))
+                .unwrap_or_default()
+        })
+        .collect();
+    (ordered, Flown::Whole)
+}
+
+/// Keeps the closer of `best` and `d`: a design with more of its acceptance flown beats one
+/// with less (the whole acceptance beats a failed screen, which beats a step alone, whose other
+/// checks are unknown); then fewer failures, then the smaller total shortfall.
 fn keep_best(
-    best: &mut Option<(Design, Vec<Criterion>, bool)>,
+    best: &mut Option<(Design, Vec<Criterion>, Flown)>,
     d: Design,
     judged: Vec<Criterion>,
-    whole: bool,
+    flown: Flown,
 ) {
     let better = match best {
         None => true,
-        Some((_, b, b_whole)) => {
+        Some((_, b, b_flown)) => {
             let (nf, ns) = score(&judged);
             let (bf, bs) = score(b);
-            (whole, std::cmp::Reverse(nf)) > (*b_whole, std::cmp::Reverse(bf))
-                || (whole == *b_whole && nf == bf && ns < bs)
+            (flown, std::cmp::Reverse(nf)) > (*b_flown, std::cmp::Reverse(bf))
+                || (flown == *b_flown && nf == bf && ns < bs)
         }
     };
     if better {
-        *best = Some((d, judged, whole));
+        *best = Some((d, judged, flown));
     }
 }
 

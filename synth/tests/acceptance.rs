@@ -29,6 +29,7 @@ fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
         "racer_5in_4khz.toml",
         "tilted30_hexa.toml",
     ];
+    let screened = std::sync::atomic::AtomicUsize::new(0);
     let failures: Vec<String> = names
         .par_iter()
         .filter_map(|name| {
@@ -56,15 +57,29 @@ fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
                     .criteria
                     .iter()
                     .any(|c| c.name == "octagonal_helix_error_m");
-            (!ok).then(|| {
+            // A search that stopped some acceptances at their screen still reports the whole
+            // acceptance of the design it chose, in check order: what flying every check gives.
+            let whole = acceptance.screened_out == 0
+                || acceptance.criteria
+                    == synth::acceptance::evaluate(
+                        &a,
+                        &design,
+                        &synth::acceptance::checks(&a),
+                        &synth::acceptance::with_spec_values(&a, &Thresholds::DEFAULT),
+                    );
+            screened.fetch_add(acceptance.screened_out, std::sync::atomic::Ordering::Relaxed);
+            (!ok || !whole).then(|| {
                 format!(
-                    "{name}: {:?}, failing {failed:?}, margins {pm:.1} deg {gm:.1} dB, cause {:?}",
+                    "{name}: {:?}, failing {failed:?}, margins {pm:.1} deg {gm:.1} dB, whole {whole}, cause {:?}",
                     acceptance.verdict, acceptance.cause
                 )
             })
         })
         .collect();
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // The heavy lifter and the tilted hexacopter fail the screen on their first structures
+    // (measured: 2 and 5 acceptances stopped there), so the screened path is exercised.
+    assert!(screened.into_inner() >= 2, "no acceptance was screened out");
 }
 
 #[test]
@@ -94,7 +109,10 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
         acceptance.designs_tried
             <= synth::acceptance::STRUCTURES.len() * synth::acceptance::DAMPING.len()
     );
-    assert!(acceptance.full_evaluations <= synth::acceptance::MAX_FULL_EVALUATIONS + 1);
+    assert!(
+        acceptance.full_evaluations + acceptance.screened_out
+            <= synth::acceptance::MAX_FULL_EVALUATIONS + 1
+    );
 }
 
 #[test]
