@@ -445,7 +445,7 @@ fn a_large_gyro_bias_is_learnt_within_ten_seconds_of_hover() {
     let config = synth::estimation::config_for(&sensors, a.body.gravity).expect("gains");
     let model = synth::model::Model::from_airframe(a);
     let mut judged = 0;
-    for seed in 1..=8 {
+    for seed in 0..=8 {
         let mut scenario = synth::sim::Scenario::standard("hover", 4)
             .expect("scenario")
             .on_sensors(&sensors, period);
@@ -476,7 +476,7 @@ fn a_large_gyro_bias_is_learnt_within_ten_seconds_of_hover() {
         // axis above that (the filter's learning is linear in the bias; draw 8's yaw is
         // 0.034). Yaw holds it because a tilt correction also takes back the heading error
         // the magnetometer made of that tilt (the field's 63 deg inclination doubles it),
-        // which the yaw bias would otherwise learn (0.004 rad/s on draw 4 before).
+        // which the yaw bias would otherwise learn (0.004 rad/s on seed 0's draw before).
         let largest = run.gyro_bias.amax();
         let limit = 0.002 * (largest / 0.02).max(1.0);
         for axis in 0..3 {
