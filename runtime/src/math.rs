@@ -100,6 +100,26 @@ pub fn atan2(y: f32, x: f32) -> f32 {
     if y < 0.0 { -a } else { a }
 }
 
+/// Cube root of `x` (sign kept) for finite `x`; 0 for NaN, `x` for infinities.
+///
+/// A bit-level first guess (within 6 %) and three Newton steps on `y^3 = x` (each roughly
+/// squaring the relative error) reach f32 precision with multiply, add and divide only.
+pub fn cbrt(x: f32) -> f32 {
+    let a = x.abs();
+    if !(f32::MIN_POSITIVE..f32::INFINITY).contains(&a) {
+        return if x.is_nan() || a < f32::MIN_POSITIVE {
+            0.0
+        } else {
+            x
+        };
+    }
+    let mut y = f32::from_bits(a.to_bits() / 3 + 0x2a51_19f2);
+    for _ in 0..3 {
+        y = (2.0 * y + a / (y * y)) / 3.0;
+    }
+    if x < 0.0 { -y } else { y }
+}
+
 /// `x` limited to `[lo, hi]` without `f32::clamp`'s panic (it asserts `lo <= hi` and panics on
 /// NaN bounds, a panicking path the firmware link check rejects). `hi` wins when the bounds
 /// cross; a NaN `x` gives `lo` (or `hi` if `lo` is NaN too).
@@ -112,6 +132,25 @@ pub fn clamp(x: f32, lo: f32, hi: f32) -> f32 {
 #[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cbrt_is_accurate_over_the_range_and_keeps_the_sign() {
+        let mut x = 1.0e-30_f32;
+        while x < 1.0e30 {
+            for v in [x, -x] {
+                let got = cbrt(v) as f64;
+                let want = (v as f64).cbrt();
+                assert!(
+                    (got - want).abs() / want.abs() < 1.0e-6,
+                    "cbrt({v}) = {got}"
+                );
+            }
+            x *= 1.37;
+        }
+        assert_eq!(cbrt(0.0), 0.0);
+        assert_eq!(cbrt(f32::NAN), 0.0);
+        assert_eq!(cbrt(f32::NEG_INFINITY), f32::NEG_INFINITY);
+    }
 
     #[test]
     fn sqrt_is_accurate_to_a_few_ulp_over_the_range() {

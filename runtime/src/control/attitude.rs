@@ -52,7 +52,7 @@ pub struct AttitudeGains {
 
 /// Share of the yaw error corrected at a given tilt error: 1 when the thrust axis is where it
 /// should be, falling to 0 at 90 degrees of tilt error.
-fn yaw_share(b3: &Vec3, b3_desired: &Vec3) -> f32 {
+pub(crate) fn yaw_share(b3: &Vec3, b3_desired: &Vec3) -> f32 {
     let c = dot(b3, b3_desired).max(0.0);
     c * c
 }
@@ -106,7 +106,7 @@ fn so3_error(r: &Mat3, desired: &Mat3) -> Vec3 {
     skew_vee(&mul(&transpose(desired), r))
 }
 
-fn limit(v: &Vec3, max: &Vec3) -> Vec3 {
+pub(crate) fn limit(v: &Vec3, max: &Vec3) -> Vec3 {
     let mut out = *v;
     for (x, m) in out.iter_mut().zip(max) {
         let m = m.abs();
@@ -117,7 +117,7 @@ fn limit(v: &Vec3, max: &Vec3) -> Vec3 {
 
 /// Z-Y-X Euler angles (roll, pitch, yaw) of a body-to-world matrix, and
 /// `(sin roll, cos roll, cos pitch)` read off the matrix for the rate transformation.
-fn euler(r: &Mat3) -> (Vec3, [f32; 3]) {
+pub(crate) fn euler(r: &Mat3) -> (Vec3, [f32; 3]) {
     let [[r11, _, _], [r21, _, _], [r31, r32, r33]] = *r;
     let cos_pitch = sqrt(r32 * r32 + r33 * r33);
     let roll = atan2(r32, r33);
@@ -131,7 +131,7 @@ fn euler(r: &Mat3) -> (Vec3, [f32; 3]) {
     ([roll, pitch, yaw], [sin_roll, cos_roll, cos_pitch])
 }
 
-fn wrap_pi(a: f32) -> f32 {
+pub(crate) fn wrap_pi(a: f32) -> f32 {
     use core::f32::consts::{PI, TAU};
     if a > PI {
         a - TAU

@@ -9,6 +9,7 @@
 //! thrust and zero torque. Either way [`ControlStatus::input_fault`] is set.
 
 use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_setpoint};
+use super::backstepping::{BacksteppingGains, BacksteppingState};
 use super::drag::DragModel;
 use super::lqr::{LqrGains, LqrReference, LqrState};
 use super::motor::{MotorMap, SpeedGains, SpeedLoop};
@@ -79,9 +80,9 @@ pub struct CascadeConfig<const N: usize> {
     pub max_step: [f32; N],
     /// Speed -> throttle.
     pub motor: MotorMap<N>,
-    /// When set, LQR full-state feedback replaces the position, attitude and rate loops (which
-    /// still run the non-finite-input fallback).
-    pub lqr: Option<LqrGains>,
+    /// Which law turns the error into a wrench; every law falls back to the cascade's attitude
+    /// and rate loops on non-finite input.
+    pub law: ControlLaw,
     /// When set, [`Cascade::step_with_rotor_speeds`] closes a speed PI around the ESC map.
     pub speed_loop: Option<SpeedGains>,
     /// Disturbance observer on the body rates (angular acceleration, rad/s^2), its estimate
@@ -94,6 +95,22 @@ pub struct CascadeConfig<const N: usize> {
     /// velocity observer's model explains the measured velocity's; [`DragModel::NONE`] for
     /// none.
     pub drag: DragModel,
+}
+
+/// The control law a configuration runs (`[control] synthesis`).
+///
+/// As large as its largest gains (LQR's), as `Option<LqrGains>` was: it lives once in flash
+/// inside the configuration constant, and there is no heap to box into.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)]
+pub enum ControlLaw {
+    /// Successive loop closure: position, attitude and rate loops.
+    Cascade,
+    /// LQR full-state feedback in place of the position, attitude and rate loops.
+    Lqr(LqrGains),
+    /// Seed 004's sliding-surface PID and backstepping attitude law in place of the position,
+    /// attitude and rate loops (the observers still run).
+    Backstepping(BacksteppingGains),
 }
 
 /// How a step went.
@@ -142,6 +159,7 @@ pub struct Cascade<const N: usize> {
     rate_setpoint: Vec3,
     unallocated_torque: Vec3,
     lqr: LqrState,
+    backstepping: BacksteppingState,
     speed: SpeedLoop<N>,
     rate_observer: DisturbanceObserver,
     velocity_observer: DisturbanceObserver,
@@ -183,6 +201,7 @@ impl<const N: usize> Cascade<N> {
                 produced: [0.0; WRENCH],
                 commanded: [0.0; WRENCH],
             },
+            backstepping: BacksteppingState::new(),
             speed: SpeedLoop::new(),
             rate_observer: DisturbanceObserver::new(),
             velocity_observer: DisturbanceObserver::new(),
@@ -305,8 +324,8 @@ impl<const N: usize> Cascade<N> {
         let tick = self.tick;
         self.tick = self.tick.wrapping_add(1);
 
-        let lqr_wrench = match (attitude, &config.lqr) {
-            (Some(r), Some(gains)) if rates_ok && inputs_ok => {
+        let lqr_wrench = match (attitude, &config.law) {
+            (Some(r), ControlLaw::Lqr(gains)) if rates_ok && inputs_ok => {
                 // The position loop, fed the reference as the measurement, leaves only its
                 // feedforward: the reference attitude, rate and thrust of the thrust vector.
                 let reference = self.position.step(
@@ -355,30 +374,46 @@ impl<const N: usize> Cascade<N> {
                             .feedforward(&config.velocity_observer),
                         &reference_drag,
                     );
-                    self.thrust_setpoint = self.position.step_compensated(
-                        &config.position,
-                        &config.vehicle,
-                        &state.position,
-                        &state.velocity,
-                        setpoint,
-                        &known,
-                        config.period * position_divider as f32,
-                    );
-                }
-                if tick.is_multiple_of(config.attitude_divider.max(1)) {
-                    self.rate_setpoint = rate_setpoint(
-                        config.attitude_law,
-                        &config.attitude,
-                        &r,
-                        &self.thrust_setpoint.attitude,
-                        &self.thrust_setpoint.angular_velocity,
-                    );
+                    let dt = config.period * position_divider as f32;
+                    self.thrust_setpoint = match &config.law {
+                        ControlLaw::Backstepping(gains) => self.backstepping.position(
+                            gains,
+                            &config.position,
+                            &config.vehicle,
+                            &state.position,
+                            &state.velocity,
+                            setpoint,
+                            &known,
+                            dt,
+                        ),
+                        _ => self.position.step_compensated(
+                            &config.position,
+                            &config.vehicle,
+                            &state.position,
+                            &state.velocity,
+                            setpoint,
+                            &known,
+                            dt,
+                        ),
+                    };
                 }
                 // Thrust along the axis the body actually has (no more than asked for).
                 let along = dot(&column(&self.thrust_setpoint.attitude, 2), &column(&r, 2));
                 let thrust = (self.thrust_setpoint.thrust * along).max(config.vehicle.min_thrust);
-                let torque =
-                    self.rate_torque(config, &self.rate_setpoint.clone(), state, &gyroscopic);
+                let torque = if let ControlLaw::Backstepping(gains) = &config.law {
+                    self.backstepping_torque(config, gains, &r, state)
+                } else {
+                    if tick.is_multiple_of(config.attitude_divider.max(1)) {
+                        self.rate_setpoint = rate_setpoint(
+                            config.attitude_law,
+                            &config.attitude,
+                            &r,
+                            &self.thrust_setpoint.attitude,
+                            &self.thrust_setpoint.angular_velocity,
+                        );
+                    }
+                    self.rate_torque(config, &self.rate_setpoint.clone(), state, &gyroscopic)
+                };
                 (thrust, torque, self.thrust_setpoint.limited, false)
             }
             Some(r) if rates_ok => {
@@ -424,7 +459,7 @@ impl<const N: usize> Cascade<N> {
         }
         self.previous_speed = rotor_speed;
         self.has_previous = true;
-        if let (Some(gains), Some((_, feedforward))) = (&config.lqr, lqr_wrench) {
+        if let (ControlLaw::Lqr(gains), Some((_, feedforward))) = (&config.law, lqr_wrench) {
             // The lag model runs on what the allocator actually asked of the rotors.
             let mut achieved = allocation.achieved;
             for (a, f) in achieved.iter_mut().zip(&feedforward) {
@@ -482,6 +517,36 @@ impl<const N: usize> Cascade<N> {
             );
         }
         out
+    }
+
+    /// Seed 004's attitude law at attitude `r`: every base period (the differentiator needs a
+    /// steady step), the observed angular-acceleration disturbance cancelled inside it, the
+    /// torque held within the rate loop's output limits.
+    fn backstepping_torque(
+        &mut self,
+        config: &CascadeConfig<N>,
+        gains: &BacksteppingGains,
+        r: &Mat3,
+        state: &VehicleState,
+    ) -> Vec3 {
+        let disturbance = self.rate_observer.feedforward(&config.rate_observer);
+        let torque = self.backstepping.torque(
+            gains,
+            &config.attitude.max_rate,
+            &config.inertia,
+            r,
+            &state.angular_velocity,
+            &self.thrust_setpoint.attitude,
+            &self.thrust_setpoint.angular_velocity,
+            &disturbance,
+            config.period,
+        );
+        let mut out = torque;
+        for (t, m) in out.iter_mut().zip(&config.rate.output_limit) {
+            let m = m.abs();
+            *t = crate::math::clamp(*t, -m, m);
+        }
+        if all_finite(&out) { out } else { [0.0; 3] }
     }
 
     /// Rate loop plus the gyroscopic feedforward `gyroscopic` (`w x J w`, N m).

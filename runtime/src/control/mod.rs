@@ -3,6 +3,7 @@
 
 pub mod api;
 pub mod attitude;
+pub mod backstepping;
 pub mod cascade;
 pub mod drag;
 pub mod lqr;

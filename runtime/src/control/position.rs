@@ -207,67 +207,131 @@ impl PositionController {
         for (((a, k), i), e) in accel.iter_mut().zip(&gains.kv).zip(&self.integral).zip(e_v) {
             *a += k * e + i;
         }
-        // `max_accel` limits the motion asked for; cancelling the observed disturbance comes on
-        // top, bounded by the tilt and thrust limits below.
-        let motion = accel;
-        let horizontal_limited = clamp_norm_xy(&mut accel, gains.max_accel);
-        let a_max = gains.max_accel.max(0.0);
-        accel[2] = crate::math::clamp(accel[2], -a_max, a_max);
-        let motion_limited = motion != accel;
-        let disturbance = bounded(disturbance, 1.0e3);
-        let unlimited = sub(&motion, &disturbance);
-        let accel = sub(&accel, &disturbance);
+        let shaped = shape_force(gains, vehicle, &accel, disturbance);
+        limited |= shaped.limited;
+        integrate_held(
+            &mut self.integral,
+            &gains.ki,
+            &e_v,
+            &shaped,
+            gains.max_integral,
+            dt,
+        );
+        thrust_setpoint(vehicle, &shaped.force, setpoint, limited)
+    }
+}
 
-        // Force the rotors must make: m (a - g e_z), NED. Vertical first.
-        let m = vehicle.mass;
-        let mut force = scale(&sub(&accel, &[0.0, 0.0, vehicle.gravity]), m);
-        let up_max = vehicle.max_thrust.max(vehicle.min_thrust);
-        let up = crate::math::clamp(-force[2], vehicle.min_thrust, up_max);
-        let vertical_limited = up != -force[2];
-        force[2] = -up;
-        let xy_max = (up * gains.tan_max_tilt.max(0.0)).min(sqrt(up_max * up_max - up * up));
-        let tilt_limited = clamp_norm_xy(&mut force, xy_max);
-        limited |= horizontal_limited || vertical_limited || tilt_limited || motion_limited;
+/// The rotor force an acceleration demand asks for, after the limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ShapedForce {
+    /// Force the rotors must make, N, world NED, within the acceleration, thrust and tilt
+    /// limits.
+    pub force: Vec3,
+    /// Acceleration the demand asked for before any limit, m/s^2.
+    pub unlimited: Vec3,
+    /// Acceleration `force` gives with gravity, m/s^2.
+    pub effective: Vec3,
+    /// Some limit was active.
+    pub limited: bool,
+}
 
-        // Velocity integral, held on axes pushed into a limit.
-        let effective = scale(&add(&force, &[0.0, 0.0, m * vehicle.gravity]), 1.0 / m);
-        for ((((i, k), e), want), got) in self
-            .integral
-            .iter_mut()
-            .zip(&gains.ki)
-            .zip(e_v)
-            .zip(unlimited)
-            .zip(effective)
-        {
-            let increment = k * e * dt;
-            let clipped = (want - got).abs() > 1.0e-4 * (1.0 + want.abs());
-            if !(clipped && (increment > 0.0) == (want > got)) {
-                let bound = gains.max_integral.abs();
-                *i = crate::math::clamp(*i + increment, -bound, bound);
-            }
+/// `accel` (m/s^2, world NED: the motion asked for) limited to `max_accel`, the observed
+/// `disturbance` cancelled on top, then made a rotor force: vertical first, the horizontal
+/// part scaled into the tilt limit and what is left of the maximum thrust.
+pub(crate) fn shape_force(
+    gains: &PositionGains,
+    vehicle: &VehicleLimits,
+    accel: &Vec3,
+    disturbance: &Vec3,
+) -> ShapedForce {
+    let mut accel = *accel;
+    // `max_accel` limits the motion asked for; cancelling the observed disturbance comes on
+    // top, bounded by the tilt and thrust limits below.
+    let motion = accel;
+    let horizontal_limited = clamp_norm_xy(&mut accel, gains.max_accel);
+    let a_max = gains.max_accel.max(0.0);
+    accel[2] = crate::math::clamp(accel[2], -a_max, a_max);
+    let motion_limited = motion != accel;
+    let disturbance = bounded(disturbance, 1.0e3);
+    let unlimited = sub(&motion, &disturbance);
+    let accel = sub(&accel, &disturbance);
+
+    // Force the rotors must make: m (a - g e_z), NED. Vertical first.
+    let m = vehicle.mass;
+    let mut force = scale(&sub(&accel, &[0.0, 0.0, vehicle.gravity]), m);
+    let up_max = vehicle.max_thrust.max(vehicle.min_thrust);
+    let up = crate::math::clamp(-force[2], vehicle.min_thrust, up_max);
+    let vertical_limited = up != -force[2];
+    force[2] = -up;
+    let xy_max = (up * gains.tan_max_tilt.max(0.0)).min(sqrt(up_max * up_max - up * up));
+    let tilt_limited = clamp_norm_xy(&mut force, xy_max);
+
+    let effective = scale(&add(&force, &[0.0, 0.0, m * vehicle.gravity]), 1.0 / m);
+    ShapedForce {
+        force,
+        unlimited,
+        effective,
+        limited: horizontal_limited || vertical_limited || tilt_limited || motion_limited,
+    }
+}
+
+/// Advances an integral term (already multiplied by its gain `ki`, m/s^2) by `ki e dt`, held on
+/// any axis whose acceleration was limited in the direction the increment would grow it, and
+/// bounded to `max_integral`.
+pub(crate) fn integrate_held(
+    integral: &mut Vec3,
+    ki: &Vec3,
+    e: &Vec3,
+    shaped: &ShapedForce,
+    max_integral: f32,
+    dt: f32,
+) {
+    for ((((i, k), e), want), got) in integral
+        .iter_mut()
+        .zip(ki)
+        .zip(e)
+        .zip(&shaped.unlimited)
+        .zip(&shaped.effective)
+    {
+        let increment = k * e * dt;
+        let clipped = (want - got).abs() > 1.0e-4 * (1.0 + want.abs());
+        if !(clipped && (increment > 0.0) == (want > got)) {
+            let bound = max_integral.abs();
+            *i = crate::math::clamp(*i + increment, -bound, bound);
         }
+    }
+}
 
-        let thrust = norm(&force);
-        let direction = scale(&force, 1.0 / thrust.max(1.0e-6));
-        let (sin_yaw, cos_yaw) = sin_cos(setpoint.yaw);
-        let attitude = attitude_from_thrust(&direction, cos_yaw, sin_yaw);
-        // Thrust axis rate from the reference jerk (feedback terms are not differentiated).
-        let b3_rate = if limited {
-            [0.0; 3]
-        } else {
-            let f_rate = scale(&bounded(&setpoint.jerk, 1.0e4), m);
-            let along = dot(&f_rate, &direction);
-            scale(
-                &sub(&f_rate, &scale(&direction, along)),
-                -1.0 / thrust.max(1.0e-6),
-            )
-        };
-        ThrustSetpoint {
-            angular_velocity: desired_angular_velocity(&attitude, &b3_rate, setpoint.yaw_rate),
-            attitude,
-            thrust,
-            limited,
-        }
+/// The attitude, thrust and angular velocity that make `force` (N, world NED) at the
+/// setpoint's heading, the thrust axis turning with the reference jerk unless a limit was
+/// active (feedback terms are not differentiated).
+pub(crate) fn thrust_setpoint(
+    vehicle: &VehicleLimits,
+    force: &Vec3,
+    setpoint: &PositionSetpoint,
+    limited: bool,
+) -> ThrustSetpoint {
+    let m = vehicle.mass;
+    let thrust = norm(force);
+    let direction = scale(force, 1.0 / thrust.max(1.0e-6));
+    let (sin_yaw, cos_yaw) = sin_cos(setpoint.yaw);
+    let attitude = attitude_from_thrust(&direction, cos_yaw, sin_yaw);
+    // Thrust axis rate from the reference jerk (feedback terms are not differentiated).
+    let b3_rate = if limited {
+        [0.0; 3]
+    } else {
+        let f_rate = scale(&bounded(&setpoint.jerk, 1.0e4), m);
+        let along = dot(&f_rate, &direction);
+        scale(
+            &sub(&f_rate, &scale(&direction, along)),
+            -1.0 / thrust.max(1.0e-6),
+        )
+    };
+    ThrustSetpoint {
+        angular_velocity: desired_angular_velocity(&attitude, &b3_rate, setpoint.yaw_rate),
+        attitude,
+        thrust,
+        limited,
     }
 }
 
