@@ -14,6 +14,11 @@ fn figure(x: f64, digits: usize) -> String {
     }
 }
 
+/// `[a, b, c] unit`, each to four significant figures.
+fn vector(v: &[f64; 3], unit: &str) -> String {
+    format!("[{:.4e}, {:.4e}, {:.4e}] {unit}", v[0], v[1], v[2])
+}
+
 /// The readable section.
 pub fn text(d: &Design) -> String {
     let mut out = String::new();
@@ -25,7 +30,13 @@ pub fn text(d: &Design) -> String {
     let _ = writeln!(
         w,
         "\nController ({} synthesis; attitude law {law}; loops at {} Hz, attitude every {}, position every {} periods)",
-        if d.lqr.is_some() { "LQR" } else { "cascade" },
+        if d.lqr.is_some() {
+            "LQR"
+        } else if d.backstepping.is_some() {
+            "backstepping"
+        } else {
+            "cascade"
+        },
         d.rate_hz,
         d.attitude_divider,
         d.position_divider
@@ -115,6 +126,30 @@ pub fn text(d: &Design) -> String {
                     .map_or("-".into(), |c| figure(c / std::f64::consts::TAU, 2))
             );
         }
+    }
+    if let Some(b) = &d.backstepping {
+        let _ = writeln!(
+            w,
+            "\n  Backstepping (synthesis = \"backstepping\", seed 004): replaces the loops above, which\n  serve its derivation and the non-finite-input fallback"
+        );
+        let _ = writeln!(
+            w,
+            "  position PID on the surface r = e' + Lambda e: Lambda {}, k_r {}, k_i {} (x, y, z; horizontal\n  loops at {:.2} of the cascade's)",
+            vector(&b.lambda, "1/s"),
+            vector(&b.kr, "1/s"),
+            vector(&b.ki, "1/s^2"),
+            b.position_scale
+        );
+        let _ = writeln!(
+            w,
+            "  attitude: C_xi {}, C_Omega {} ({:.2} of the authority-scaled seed gains); differentiator\n  kappa {:.3} s; linearised, both differentiator cases: worst {} deg, {} dB",
+            vector(&b.c_attitude, "1/s"),
+            vector(&b.c_rate, "1/s"),
+            b.attitude_scale,
+            b.kappa_s,
+            figure(b.phase_margin_deg, 1),
+            figure(b.gain_margin_db, 1)
+        );
     }
     let (pm, gm) = d.worst_margins();
     let stable = d.chains.iter().all(|c| c.spectral_radius < 1.0);

@@ -355,7 +355,13 @@ impl Chain {
                 next[df] = d;
                 next[wp] = w;
                 let e = w_sp - w;
-                next[ir] = x[ir] + g.rate_ki * e * t;
+                // A loop without rate integral (seed 004's law) has no integrator state: held
+                // at zero, its pole sits at the origin rather than on the unit circle.
+                next[ir] = if g.rate_ki == 0.0 {
+                    0.0
+                } else {
+                    x[ir] + g.rate_ki * e * t
+                };
                 let inertia = match self.kind {
                     ChainKind::Tilt { inertia, .. } | ChainKind::Yaw { inertia, .. } => inertia,
                     ChainKind::Vertical { .. } => 0.0,

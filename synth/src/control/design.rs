@@ -223,6 +223,10 @@ pub struct Design {
     /// With `synthesis = "lqr"`: the wrench LQR that replaces the loops (the cascade gains above
     /// then serve only the non-finite-input fallback).
     pub lqr: Option<super::lqr::WrenchLqr>,
+    /// With `synthesis = "backstepping"`: seed 004's law that replaces the loops (absent from
+    /// JSON otherwise; the cascade gains above then serve the fallback and its derivation).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub backstepping: Option<super::backstepping::BacksteppingDesign>,
     /// Which disturbance observers run.
     #[serde(serialize_with = "observer_choice_name")]
     pub disturbance_observer: DisturbanceObserverChoice,
@@ -306,10 +310,7 @@ fn law_name<S: serde::Serializer>(law: &AttitudeLawChoice, s: S) -> Result<S::Ok
 }
 
 fn synthesis_name<S: serde::Serializer>(x: &Synthesis, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(match x {
-        Synthesis::Cascade => "cascade",
-        Synthesis::Lqr => "lqr",
-    })
+    s.serialize_str(x.name())
 }
 
 impl Design {
@@ -475,6 +476,14 @@ pub enum DesignError {
         /// Rate loop frequency, Hz.
         rate_hz: f64,
     },
+    /// Seed 004's law cannot be derived for the airframe or keeps no margins.
+    #[error("backstepping synthesis at {rate_hz} Hz failed: {reason}")]
+    Backstepping {
+        /// What went wrong.
+        reason: String,
+        /// Rate loop frequency, Hz.
+        rate_hz: f64,
+    },
     /// The spec's bandwidth targets together leave a loop short of its margins, and lowering
     /// any one of them alone does not help.
     #[error(
@@ -515,7 +524,9 @@ impl DesignError {
             DesignError::Bandwidth { field, span, .. }
             | DesignError::Separation { field, span, .. }
             | DesignError::Targets { field, span, .. } => Some((field, span.clone())),
-            DesignError::NoMargin { .. } | DesignError::Lqr { .. } => None,
+            DesignError::NoMargin { .. }
+            | DesignError::Lqr { .. }
+            | DesignError::Backstepping { .. } => None,
         }
     }
 }
@@ -667,7 +678,7 @@ fn achievable_rate(kind: ChainKind, tau: f64, period: f64) -> f64 {
 /// whole cascade) once, then once per quarter between `start` and `floor` (at most 46, from an
 /// 8 kHz loop's Nyquist frequency to 0.05 rad/s), then at most 7 times: a 1 % scan took
 /// hundreds and, through the acceptance search's forty designs, a minute to refuse one field.
-fn largest_fitting(start: f64, floor: f64, fits: impl Fn(f64) -> bool) -> Option<f64> {
+pub(super) fn largest_fitting(start: f64, floor: f64, fits: impl Fn(f64) -> bool) -> Option<f64> {
     const STEP: f64 = 0.75;
     const RESOLUTION: f64 = 1.005;
     if !(start > floor && start.is_finite()) {
@@ -702,7 +713,7 @@ fn largest_fitting(start: f64, floor: f64, fits: impl Fn(f64) -> bool) -> Option
 
 /// Every loop of the chain keeps the required margins (opened at the actuator, with it and the
 /// loops inside closed) and the whole chain is stable.
-fn acceptable(c: &Chain) -> bool {
+pub(super) fn acceptable(c: &Chain) -> bool {
     c.spectral_radius() < 1.0
         && c.levels().all(|l| {
             c.margins(l, Break::Actuator)
@@ -941,7 +952,7 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         }
     });
     let lqr = match spec.synthesis {
-        Synthesis::Cascade => None,
+        Synthesis::Cascade | Synthesis::Backstepping => None,
         Synthesis::Lqr => {
             let l = super::lqr::wrench_lqr(airframe, period).map_err(|e| DesignError::Lqr {
                 reason: e.to_string(),
@@ -997,7 +1008,43 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
             linear_per_s: std::array::from_fn(|a| std::array::from_fn(|b| drag.linear[(a, b)])),
             quadratic_per_m: std::array::from_fn(|a| drag.quadratic[a]),
         });
+    let position = PositionDesign {
+        kp: [roll.position_kp, pitch.position_kp, vertical.position_kp],
+        kv: [roll.velocity_kp, pitch.velocity_kp, vertical.velocity_kp],
+        ki: [roll.velocity_ki, pitch.velocity_ki, vertical.velocity_ki],
+        max_integral: 0.3 * g,
+    };
+    let backstepping = match spec.synthesis {
+        Synthesis::Backstepping => Some(
+            super::backstepping::design(
+                &chains,
+                &position,
+                &limits,
+                [j[(0, 0)], j[(1, 1)], j[(2, 2)]],
+                period,
+            )
+            .map_err(|reason| DesignError::Backstepping { reason, rate_hz })?,
+        ),
+        _ => None,
+    };
+    // The seed's law has no rate integral: the rate observer is its only answer to a steady
+    // torque (a rotor's thrust off by a fifth is a step of tens of rad/s^2), so it runs
+    // linear up to its bound (the layer is as wide as the bound over the bandwidth) rather
+    // than slewing at `chi` outside a thin layer as beside the cascade's integral.
+    let rate_observer = match (&backstepping, rate_observer) {
+        (Some(_), Some(o)) => Some(ObserverDesign::new(
+            o.bandwidth_rad_s,
+            (o.max_estimate / o.bandwidth_rad_s).max(o.layer),
+            o.max_estimate,
+            o.model_lag,
+            o.lead_s,
+        )),
+        (_, o) => o,
+    };
+    // Seed 004 observes the attitude and the rates only: no velocity observer under its law.
+    let velocity_observer = velocity_observer.filter(|_| backstepping.is_none());
     Ok(Design {
+        backstepping,
         drag_feedforward,
         disturbance_observer: observers,
         rate_observer,
@@ -1011,12 +1058,7 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         limits,
         rate: rate_design,
         attitude_kp: [roll.attitude_kp, pitch.attitude_kp, yaw.attitude_kp],
-        position: PositionDesign {
-            kp: [roll.position_kp, pitch.position_kp, vertical.position_kp],
-            kv: [roll.velocity_kp, pitch.velocity_kp, vertical.velocity_kp],
-            ki: [roll.velocity_ki, pitch.velocity_ki, vertical.velocity_ki],
-            max_integral: 0.3 * g,
-        },
+        position,
         speed_loop,
         motor_time_constant_s: tau,
         achievable_rate_bandwidth_hz: hz(achievable),

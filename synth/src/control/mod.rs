@@ -2,6 +2,7 @@
 //! them (successive loop closure, or LQR), [`chain`] checks each axis on the discrete linear
 //! model with motor lag and computation delay.
 
+pub mod backstepping;
 pub mod chain;
 pub mod design;
 pub mod lqr;

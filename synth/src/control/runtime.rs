@@ -3,7 +3,10 @@
 //! crate runs: there is no host-only copy of the control laws).
 
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
-use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
+use rotorgen_runtime::control::backstepping::{BacksteppingGains, DifferentiatorGains};
+use rotorgen_runtime::control::cascade::{
+    Cascade, CascadeConfig, CascadeOutput, ControlLaw, VehicleState,
+};
 use rotorgen_runtime::control::drag::DragModel;
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
@@ -42,6 +45,43 @@ fn observer_gains(design: Option<&super::design::ObserverDesign>) -> ObserverGai
         model_lag: o.model_lag as f32,
         lead: o.lead_s as f32,
     })
+}
+
+/// The law the design's synthesis chose, in the runtime's form.
+fn control_law(design: &Design) -> ControlLaw {
+    if let Some(l) = &design.lqr {
+        return ControlLaw::Lqr(LqrGains {
+            lag_decay: l.lag_decay as f32,
+            k: std::array::from_fn(|i| {
+                // Each row is one wrench axis's sum over the state: its rounding noise (1e-11
+                // beside gains of order one) is flushed against the row's largest gain.
+                let mut row: Vec<f64> = l.k.get(i).cloned().unwrap_or_default();
+                crate::numerics::flush_noise(row.iter_mut());
+                std::array::from_fn(|j| row.get(j).map_or(0.0, |x| *x as f32))
+            }),
+        });
+    }
+    if let Some(b) = &design.backstepping {
+        let [r11, r21, r12, r22] = b.r.map(|x| x as f32);
+        return ControlLaw::Backstepping(BacksteppingGains {
+            lambda: f32s(&b.lambda),
+            kr: f32s(&b.kr),
+            ki: f32s(&b.ki),
+            max_integral: b.max_integral as f32,
+            c_attitude: f32s(&b.c_attitude),
+            c_rate: f32s(&b.c_rate),
+            coupling: b.coupling as f32,
+            differentiator: DifferentiatorGains {
+                kappa: b.kappa_s as f32,
+                r11,
+                r21,
+                r12,
+                r22,
+                max_derivative: b.max_derivative as f32,
+            },
+        });
+    }
+    ControlLaw::Cascade
 }
 
 /// The runtime configuration for `airframe` with `N` rotors (`None` when `N` is not its rotor
@@ -129,16 +169,7 @@ pub fn cascade_config<const N: usize>(
             ki: s.ki as f32,
             max_integral: s.max_integral as f32,
         }),
-        lqr: design.lqr.as_ref().map(|l| LqrGains {
-            lag_decay: l.lag_decay as f32,
-            k: std::array::from_fn(|i| {
-                // Each row is one wrench axis's sum over the state: its rounding noise (1e-11
-                // beside gains of order one) is flushed against the row's largest gain.
-                let mut row: Vec<f64> = l.k.get(i).cloned().unwrap_or_default();
-                crate::numerics::flush_noise(row.iter_mut());
-                std::array::from_fn(|j| row.get(j).map_or(0.0, |x| *x as f32))
-            }),
-        }),
+        law: control_law(design),
     })
 }
 

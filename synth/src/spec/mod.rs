@@ -249,6 +249,24 @@ pub enum Synthesis {
     Cascade,
     /// Discrete LQR on the linearised hover model (`"lqr"`).
     Lqr,
+    /// Seed 004's sliding-surface PID and backstepping attitude law (`"backstepping"`).
+    Backstepping,
+}
+
+impl Synthesis {
+    /// Every method, in the order of [`Synthesis::NAMES`].
+    pub const ALL: [Synthesis; 3] = [Self::Cascade, Self::Lqr, Self::Backstepping];
+    /// The spellings of [`Synthesis::ALL`].
+    pub const NAMES: [&'static str; 3] = ["cascade", "lqr", "backstepping"];
+
+    /// The spec's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cascade => "cascade",
+            Self::Lqr => "lqr",
+            Self::Backstepping => "backstepping",
+        }
+    }
 }
 
 /// Which disturbance observers the controller runs (`control.disturbance_observer`).

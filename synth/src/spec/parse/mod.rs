@@ -598,12 +598,8 @@ impl Walker {
                 AttitudeLawChoice::Euler
             };
         }
-        if let Some(i) = choice("synthesis", &["cascade", "lqr"]) {
-            spec.synthesis = if i == 0 {
-                Synthesis::Cascade
-            } else {
-                Synthesis::Lqr
-            };
+        if let Some(i) = choice("synthesis", &Synthesis::NAMES) {
+            spec.synthesis = Synthesis::ALL[i];
         }
         if let Some(i) = choice("disturbance_observer", &DisturbanceObserverChoice::NAMES) {
             spec.disturbance_observer = Some(DisturbanceObserverChoice::ALL[i]);
