@@ -163,9 +163,9 @@ fn violations(source: &str) -> Vec<String> {
                 );
             }
         }
-        if name == "LQR_GAINS" {
+        if name == "CONTROL_LAW" {
             for (i, row) in matrix(expr, "k").iter().enumerate() {
-                noise_in(row, &format!("LQR_GAINS.k row {i}"), &mut out);
+                noise_in(row, &format!("CONTROL_LAW.k row {i}"), &mut out);
             }
         }
     }
@@ -239,7 +239,7 @@ fn rounding_noise_in_a_gain_is_a_violation() {
 fn the_lqr_gains_are_checked_for_noise_too() {
     // The vertical-force row (row 2) has gains of order one; its first entry becomes noise.
     let source = hexa_x_lqr();
-    let start = source.find("pub const LQR_GAINS").expect("LQR_GAINS");
+    let start = source.find("pub const CONTROL_LAW").expect("CONTROL_LAW");
     let mut at = start;
     for _ in 0..3 {
         at += source[at..].find("        [\n").expect("row") + "        [\n".len();
@@ -249,7 +249,7 @@ fn the_lqr_gains_are_checked_for_noise_too() {
     noisy.replace_range(at..entry_end, "            3.0e-14");
     let v = violations(&noisy);
     assert!(
-        v.iter().any(|m| m.starts_with("LQR_GAINS.k row 2")),
+        v.iter().any(|m| m.starts_with("CONTROL_LAW.k row 2")),
         "{v:?}"
     );
 }

@@ -374,7 +374,10 @@ pub fn part_doc(name: &str) -> &'static str {
         "MOTOR_MAP" => {
             "ESC map per rotor: `throttle = slope * w + offset`, from each rotor's `esc`."
         }
-        "LQR_GAINS" => "Full-state LQR gains when `[control] synthesis = \"lqr\"`, else `None`.",
+        "CONTROL_LAW" => {
+            "The law `[control] synthesis` chose: the cascade, full-state LQR gains (`\"lqr\"`) or\n\
+             seed 004's sliding-surface PID and backstepping attitude law (`\"backstepping\"`)."
+        }
         "SPEED_LOOP" => {
             "Rotor speed PI around the motor map when `[control] rotor_speed_feedback`, else\n\
              `None`."

@@ -49,6 +49,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         quote!(#doc pub const #ident: #ty = #value;)
     });
     let config = &f.config.config;
+    let law_imports = &f.config.law_imports;
     let estimator = &f.estimator;
     let estimator_doc = docs(&format!(
         "The estimator's gains, computed by rotorgen in f64 from `[sensors]` ({}): the\n\
@@ -93,9 +94,9 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
 
         use rotorgen_runtime::allocation::AllocatorData;
         use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
-        use rotorgen_runtime::control::cascade::CascadeConfig;
+        use rotorgen_runtime::control::cascade::{CascadeConfig, ControlLaw};
+        #law_imports
         use rotorgen_runtime::control::drag::DragModel;
-        use rotorgen_runtime::control::lqr::LqrGains;
         use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
         use rotorgen_runtime::control::observer::ObserverGains;
         use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};

@@ -8,7 +8,8 @@ use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 use rotorgen_runtime::allocation::AllocatorData;
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
-use rotorgen_runtime::control::cascade::CascadeConfig;
+use rotorgen_runtime::control::backstepping::{BacksteppingGains, DifferentiatorGains};
+use rotorgen_runtime::control::cascade::{CascadeConfig, ControlLaw};
 use rotorgen_runtime::control::drag::DragModel;
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
@@ -296,6 +297,73 @@ impl Emit for LqrGains {
     }
 }
 
+impl Emit for DifferentiatorGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            kappa,
+            r11,
+            r21,
+            r12,
+            r22,
+            max_derivative,
+        } = self;
+        let (kappa, r11, r21, r12, r22, max_derivative) = (
+            kappa.emit(),
+            r11.emit(),
+            r21.emit(),
+            r12.emit(),
+            r22.emit(),
+            max_derivative.emit(),
+        );
+        quote!(DifferentiatorGains {
+            kappa: #kappa, r11: #r11, r21: #r21, r12: #r12, r22: #r22,
+            max_derivative: #max_derivative })
+    }
+}
+
+impl Emit for BacksteppingGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            lambda,
+            kr,
+            ki,
+            max_integral,
+            c_attitude,
+            c_rate,
+            coupling,
+            differentiator,
+        } = self;
+        let (lambda, kr, ki, max_integral) =
+            (lambda.emit(), kr.emit(), ki.emit(), max_integral.emit());
+        let (c_attitude, c_rate, coupling, differentiator) = (
+            c_attitude.emit(),
+            c_rate.emit(),
+            coupling.emit(),
+            differentiator.emit(),
+        );
+        quote!(BacksteppingGains {
+            lambda: #lambda, kr: #kr, ki: #ki, max_integral: #max_integral,
+            c_attitude: #c_attitude, c_rate: #c_rate, coupling: #coupling,
+            differentiator: #differentiator })
+    }
+}
+
+impl Emit for ControlLaw {
+    fn emit(&self) -> TokenStream {
+        match self {
+            ControlLaw::Cascade => quote!(ControlLaw::Cascade),
+            ControlLaw::Lqr(gains) => {
+                let gains = gains.emit();
+                quote!(ControlLaw::Lqr(#gains))
+            }
+            ControlLaw::Backstepping(gains) => {
+                let gains = gains.emit();
+                quote!(ControlLaw::Backstepping(#gains))
+            }
+        }
+    }
+}
+
 /// Whether an emitted expression holds a non-finite float (`f32::NAN`, `f32::INFINITY` or
 /// `f32::NEG_INFINITY`: the only way [`Emit`] writes one). Generation refuses such a constant:
 /// a NaN gain would fly as a silent input fault, an infinite limit as no limit.
@@ -316,6 +384,9 @@ pub struct ConfigParts {
     pub parts: Vec<(&'static str, TokenStream, TokenStream)>,
     /// The `CascadeConfig` expression referring to the parts.
     pub config: TokenStream,
+    /// `use` items for the gain types of the law the configuration runs (only those: an
+    /// unused import would warn in the generated crate).
+    pub law_imports: TokenStream,
 }
 
 /// Splits `config` into named constants.
@@ -336,7 +407,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         omega_max,
         max_step,
         motor,
-        lqr,
+        law,
         speed_loop,
         rate_observer,
         velocity_observer,
@@ -362,7 +433,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
             max_step.emit(),
         ),
         ("MOTOR_MAP", quote!(MotorMap<ROTOR_COUNT>), motor.emit()),
-        ("LQR_GAINS", quote!(Option<LqrGains>), lqr.emit()),
+        ("CONTROL_LAW", quote!(ControlLaw), law.emit()),
         ("SPEED_LOOP", quote!(Option<SpeedGains>), speed_loop.emit()),
         (
             "INERTIA_INVERSE",
@@ -397,14 +468,27 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         omega_max: OMEGA_MAX,
         max_step: MAX_SPEED_STEP,
         motor: MOTOR_MAP,
-        lqr: LQR_GAINS,
+        law: CONTROL_LAW,
         speed_loop: SPEED_LOOP,
         inertia_inverse: INERTIA_INVERSE,
         rate_observer: RATE_OBSERVER,
         velocity_observer: VELOCITY_OBSERVER,
         drag: DRAG,
     });
-    ConfigParts { parts, config }
+    let law_imports = match law {
+        ControlLaw::Cascade => quote!(),
+        ControlLaw::Lqr(_) => quote!(
+            use rotorgen_runtime::control::lqr::LqrGains;
+        ),
+        ControlLaw::Backstepping(_) => quote!(
+            use rotorgen_runtime::control::backstepping::{BacksteppingGains, DifferentiatorGains};
+        ),
+    };
+    ConfigParts {
+        parts,
+        config,
+        law_imports,
+    }
 }
 
 // The estimator's gains: emitted with full paths, since the control laws' `AttitudeGains` and

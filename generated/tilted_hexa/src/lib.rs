@@ -38,11 +38,9 @@ use rotorgen_runtime::allocation::AllocatorData;
 #[rustfmt::skip]
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 #[rustfmt::skip]
-use rotorgen_runtime::control::cascade::CascadeConfig;
+use rotorgen_runtime::control::cascade::{CascadeConfig, ControlLaw};
 #[rustfmt::skip]
 use rotorgen_runtime::control::drag::DragModel;
-#[rustfmt::skip]
-use rotorgen_runtime::control::lqr::LqrGains;
 #[rustfmt::skip]
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 #[rustfmt::skip]
@@ -240,9 +238,10 @@ pub const MOTOR_MAP: MotorMap<ROTOR_COUNT> = MotorMap {
     slope: [0.001, 0.001, 0.001, 0.001, 0.001, 0.001],
     offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
 };
-/// Full-state LQR gains when `[control] synthesis = "lqr"`, else `None`.
+/// The law `[control] synthesis` chose: the cascade, full-state LQR gains (`"lqr"`) or
+/// seed 004's sliding-surface PID and backstepping attitude law (`"backstepping"`).
 #[rustfmt::skip]
-pub const LQR_GAINS: Option<LqrGains> = None;
+pub const CONTROL_LAW: ControlLaw = ControlLaw::Cascade;
 /// Rotor speed PI around the motor map when `[control] rotor_speed_feedback`, else
 /// `None`.
 #[rustfmt::skip]
@@ -302,7 +301,7 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     omega_max: OMEGA_MAX,
     max_step: MAX_SPEED_STEP,
     motor: MOTOR_MAP,
-    lqr: LQR_GAINS,
+    law: CONTROL_LAW,
     speed_loop: SPEED_LOOP,
     inertia_inverse: INERTIA_INVERSE,
     rate_observer: RATE_OBSERVER,
