@@ -34,6 +34,8 @@ pub fn text(d: &Design) -> String {
             "LQR"
         } else if d.backstepping.is_some() {
             "backstepping"
+        } else if d.euler_pid.is_some() {
+            "euler_pid"
         } else {
             "cascade"
         },
@@ -149,6 +151,31 @@ pub fn text(d: &Design) -> String {
             b.kappa_s,
             figure(b.phase_margin_deg, 1),
             figure(b.gain_margin_db, 1)
+        );
+    }
+    if let Some(p) = &d.euler_pid {
+        let _ = writeln!(
+            w,
+            "\n  Euler PID (synthesis = \"euler_pid\", seed 001): replaces the loops above, which serve\n  its derivation and the non-finite-input fallback"
+        );
+        let _ = writeln!(
+            w,
+            "  position PID kp {}, ki {} on int(e' + w e) with w {}, kd {} (x, y, z; horizontal loops at\n  {:.2} of the cascade's)",
+            vector(&p.position_kp, "1/s^2"),
+            vector(&p.position_ki, "1/s^2"),
+            vector(&p.integral_weight, "1/s"),
+            vector(&p.position_kd, "1/s"),
+            p.position_scale
+        );
+        let _ = writeln!(
+            w,
+            "  attitude PID kp {}, ki {}, kd {} ({:.2} of the cascade's gains, no rate D);\n  worst {} deg, {} dB",
+            vector(&p.attitude_kp, "N m/rad"),
+            vector(&p.attitude_ki, "N m/(rad s)"),
+            vector(&p.attitude_kd, "N m s/rad"),
+            p.attitude_scale,
+            figure(p.phase_margin_deg, 1),
+            figure(p.gain_margin_db, 1)
         );
     }
     let (pm, gm) = d.worst_margins();

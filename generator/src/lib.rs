@@ -376,7 +376,8 @@ pub fn part_doc(name: &str) -> &'static str {
         }
         "CONTROL_LAW" => {
             "The law `[control] synthesis` chose: the cascade, full-state LQR gains (`\"lqr\"`) or\n\
-             seed 004's sliding-surface PID and backstepping attitude law (`\"backstepping\"`)."
+             seed 004's sliding-surface PID and backstepping attitude law (`\"backstepping\"`) or\n\
+             seed 001's per-axis PIDs (`\"euler_pid\"`)."
         }
         "SPEED_LOOP" => {
             "Rotor speed PI around the motor map when `[control] rotor_speed_feedback`, else\n\

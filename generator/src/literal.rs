@@ -11,6 +11,7 @@ use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::backstepping::{BacksteppingGains, DifferentiatorGains};
 use rotorgen_runtime::control::cascade::{CascadeConfig, ControlLaw};
 use rotorgen_runtime::control::drag::DragModel;
+use rotorgen_runtime::control::euler_pid::EulerPidGains;
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
@@ -348,6 +349,41 @@ impl Emit for BacksteppingGains {
     }
 }
 
+impl Emit for EulerPidGains {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            position_kp,
+            position_ki,
+            integral_weight,
+            position_kd,
+            max_position_integral,
+            attitude_kp,
+            attitude_ki,
+            attitude_kd,
+            max_attitude_integral,
+        } = self;
+        let (position_kp, position_ki, position_kd, max_position_integral) = (
+            position_kp.emit(),
+            position_ki.emit(),
+            position_kd.emit(),
+            max_position_integral.emit(),
+        );
+        let integral_weight = integral_weight.emit();
+        let (attitude_kp, attitude_ki, attitude_kd, max_attitude_integral) = (
+            attitude_kp.emit(),
+            attitude_ki.emit(),
+            attitude_kd.emit(),
+            max_attitude_integral.emit(),
+        );
+        quote!(EulerPidGains {
+            position_kp: #position_kp, position_ki: #position_ki,
+            integral_weight: #integral_weight, position_kd: #position_kd,
+            max_position_integral: #max_position_integral,
+            attitude_kp: #attitude_kp, attitude_ki: #attitude_ki, attitude_kd: #attitude_kd,
+            max_attitude_integral: #max_attitude_integral })
+    }
+}
+
 impl Emit for ControlLaw {
     fn emit(&self) -> TokenStream {
         match self {
@@ -359,6 +395,10 @@ impl Emit for ControlLaw {
             ControlLaw::Backstepping(gains) => {
                 let gains = gains.emit();
                 quote!(ControlLaw::Backstepping(#gains))
+            }
+            ControlLaw::EulerPid(gains) => {
+                let gains = gains.emit();
+                quote!(ControlLaw::EulerPid(#gains))
             }
         }
     }
@@ -482,6 +522,9 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         ),
         ControlLaw::Backstepping(_) => quote!(
             use rotorgen_runtime::control::backstepping::{BacksteppingGains, DifferentiatorGains};
+        ),
+        ControlLaw::EulerPid(_) => quote!(
+            use rotorgen_runtime::control::euler_pid::EulerPidGains;
         ),
     };
     ConfigParts {

@@ -420,6 +420,8 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
             rotors,
             synthesis: if d.lqr.is_some() {
                 "LQR full-state feedback on the wrench, then constrained allocation"
+            } else if d.euler_pid.is_some() {
+                "Seed 001's per-axis PIDs: position PID, the seed's thrust inversion, roll, pitch and yaw PIDs on the Euler angles, then constrained allocation"
             } else if d.backstepping.is_some() {
                 "Seed 004's backstepping: position PID on a sliding surface, backstepping attitude law with the sliding-mode disturbance observer and the nonlinear differentiator, then constrained allocation"
             } else {

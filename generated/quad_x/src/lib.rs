@@ -194,7 +194,8 @@ pub const MOTOR_MAP: MotorMap<ROTOR_COUNT> = MotorMap {
     offset: [0.0, 0.0, 0.0, 0.0],
 };
 /// The law `[control] synthesis` chose: the cascade, full-state LQR gains (`"lqr"`) or
-/// seed 004's sliding-surface PID and backstepping attitude law (`"backstepping"`).
+/// seed 004's sliding-surface PID and backstepping attitude law (`"backstepping"`) or
+/// seed 001's per-axis PIDs (`"euler_pid"`).
 #[rustfmt::skip]
 pub const CONTROL_LAW: ControlLaw = ControlLaw::Cascade;
 /// Rotor speed PI around the motor map when `[control] rotor_speed_feedback`, else

@@ -196,7 +196,8 @@ pub const MOTOR_MAP: MotorMap<ROTOR_COUNT> = MotorMap {
     offset: [0.0, 0.0, 0.0, 0.0],
 };
 /// The law `[control] synthesis` chose: the cascade, full-state LQR gains (`"lqr"`) or
-/// seed 004's sliding-surface PID and backstepping attitude law (`"backstepping"`).
+/// seed 004's sliding-surface PID and backstepping attitude law (`"backstepping"`) or
+/// seed 001's per-axis PIDs (`"euler_pid"`).
 #[rustfmt::skip]
 pub const CONTROL_LAW: ControlLaw = ControlLaw::Backstepping(BacksteppingGains {
     lambda: [0.6893948, 0.6893948, 1.0922991],

@@ -11,6 +11,7 @@
 use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_setpoint};
 use super::backstepping::{BacksteppingGains, BacksteppingState};
 use super::drag::DragModel;
+use super::euler_pid::{EulerPidGains, EulerPidState};
 use super::lqr::{LqrGains, LqrReference, LqrState};
 use super::motor::{MotorMap, SpeedGains, SpeedLoop};
 use super::observer::{DisturbanceObserver, ObserverGains};
@@ -111,6 +112,9 @@ pub enum ControlLaw {
     /// Seed 004's sliding-surface PID and backstepping attitude law in place of the position,
     /// attitude and rate loops (the observers still run).
     Backstepping(BacksteppingGains),
+    /// Seed 001's per-axis PIDs on position and Euler angles with its thrust inversion in
+    /// place of the position, attitude and rate loops.
+    EulerPid(EulerPidGains),
 }
 
 /// How a step went.
@@ -160,6 +164,7 @@ pub struct Cascade<const N: usize> {
     unallocated_torque: Vec3,
     lqr: LqrState,
     backstepping: BacksteppingState,
+    euler_pid: EulerPidState,
     speed: SpeedLoop<N>,
     rate_observer: DisturbanceObserver,
     velocity_observer: DisturbanceObserver,
@@ -202,6 +207,7 @@ impl<const N: usize> Cascade<N> {
                 commanded: [0.0; WRENCH],
             },
             backstepping: BacksteppingState::new(),
+            euler_pid: EulerPidState::new(),
             speed: SpeedLoop::new(),
             rate_observer: DisturbanceObserver::new(),
             velocity_observer: DisturbanceObserver::new(),
@@ -375,46 +381,78 @@ impl<const N: usize> Cascade<N> {
                         &reference_drag,
                     );
                     let dt = config.period * position_divider as f32;
-                    self.thrust_setpoint = match &config.law {
-                        ControlLaw::Backstepping(gains) => self.backstepping.position(
+                    match &config.law {
+                        ControlLaw::Backstepping(gains) => {
+                            self.thrust_setpoint = self.backstepping.position(
+                                gains,
+                                &config.position,
+                                &config.vehicle,
+                                &state.position,
+                                &state.velocity,
+                                setpoint,
+                                &known,
+                                dt,
+                            );
+                        }
+                        ControlLaw::EulerPid(gains) => self.euler_pid.position(
                             gains,
                             &config.position,
                             &config.vehicle,
-                            &state.position,
-                            &state.velocity,
-                            setpoint,
-                            &known,
-                            dt,
-                        ),
-                        _ => self.position.step_compensated(
-                            &config.position,
-                            &config.vehicle,
-                            &state.position,
-                            &state.velocity,
-                            setpoint,
-                            &known,
-                            dt,
-                        ),
-                    };
-                }
-                // Thrust along the axis the body actually has (no more than asked for).
-                let along = dot(&column(&self.thrust_setpoint.attitude, 2), &column(&r, 2));
-                let thrust = (self.thrust_setpoint.thrust * along).max(config.vehicle.min_thrust);
-                let torque = if let ControlLaw::Backstepping(gains) = &config.law {
-                    self.backstepping_torque(config, gains, &r, state)
-                } else {
-                    if tick.is_multiple_of(config.attitude_divider.max(1)) {
-                        self.rate_setpoint = rate_setpoint(
-                            config.attitude_law,
-                            &config.attitude,
                             &r,
-                            &self.thrust_setpoint.attitude,
-                            &self.thrust_setpoint.angular_velocity,
-                        );
+                            &state.position,
+                            &state.velocity,
+                            setpoint,
+                            dt,
+                        ),
+                        _ => {
+                            self.thrust_setpoint = self.position.step_compensated(
+                                &config.position,
+                                &config.vehicle,
+                                &state.position,
+                                &state.velocity,
+                                setpoint,
+                                &known,
+                                dt,
+                            );
+                        }
                     }
-                    self.rate_torque(config, &self.rate_setpoint.clone(), state, &gyroscopic)
-                };
-                (thrust, torque, self.thrust_setpoint.limited, false)
+                }
+                if let ControlLaw::EulerPid(gains) = &config.law {
+                    let torque = self.euler_pid.torque(
+                        gains,
+                        &r,
+                        &state.angular_velocity,
+                        &self.unallocated_torque,
+                        config.period,
+                    );
+                    let thrust = self.euler_pid.thrust(&config.vehicle, &r);
+                    (
+                        thrust,
+                        within_output_limits(config, &torque),
+                        self.euler_pid.limited,
+                        false,
+                    )
+                } else {
+                    // Thrust along the axis the body actually has (no more than asked for).
+                    let along = dot(&column(&self.thrust_setpoint.attitude, 2), &column(&r, 2));
+                    let thrust =
+                        (self.thrust_setpoint.thrust * along).max(config.vehicle.min_thrust);
+                    let torque = if let ControlLaw::Backstepping(gains) = &config.law {
+                        self.backstepping_torque(config, gains, &r, state)
+                    } else {
+                        if tick.is_multiple_of(config.attitude_divider.max(1)) {
+                            self.rate_setpoint = rate_setpoint(
+                                config.attitude_law,
+                                &config.attitude,
+                                &r,
+                                &self.thrust_setpoint.attitude,
+                                &self.thrust_setpoint.angular_velocity,
+                            );
+                        }
+                        self.rate_torque(config, &self.rate_setpoint.clone(), state, &gyroscopic)
+                    };
+                    (thrust, torque, self.thrust_setpoint.limited, false)
+                }
             }
             Some(r) if rates_ok => {
                 self.rate_observer = DisturbanceObserver::new();
@@ -541,12 +579,7 @@ impl<const N: usize> Cascade<N> {
             &disturbance,
             config.period,
         );
-        let mut out = torque;
-        for (t, m) in out.iter_mut().zip(&config.rate.output_limit) {
-            let m = m.abs();
-            *t = crate::math::clamp(*t, -m, m);
-        }
-        if all_finite(&out) { out } else { [0.0; 3] }
+        within_output_limits(config, &torque)
     }
 
     /// Rate loop plus the gyroscopic feedforward `gyroscopic` (`w x J w`, N m).
@@ -576,6 +609,16 @@ impl<const N: usize> Cascade<N> {
         let torque = sub(&out.torque, &cancel);
         add(&torque, gyroscopic)
     }
+}
+
+/// `torque` (N m) within the rate loop's output limits per axis; zero if not finite.
+fn within_output_limits<const N: usize>(config: &CascadeConfig<N>, torque: &Vec3) -> Vec3 {
+    let mut out = *torque;
+    for (t, m) in out.iter_mut().zip(&config.rate.output_limit) {
+        let m = m.abs();
+        *t = crate::math::clamp(*t, -m, m);
+    }
+    if all_finite(&out) { out } else { [0.0; 3] }
 }
 
 /// `w x J w` at the measured rates, N m: once per period, for the rate observer's model and the

@@ -6,6 +6,7 @@ pub mod attitude;
 pub mod backstepping;
 pub mod cascade;
 pub mod drag;
+pub mod euler_pid;
 pub mod lqr;
 pub mod motor;
 pub mod observer;

@@ -19,10 +19,9 @@
 
 use serde::Serialize;
 
-use super::chain::{Break, Chain, ChainKind, Level};
-use super::design::{
-    ChainReport, Limits, MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, PositionDesign, largest_fitting,
-};
+use super::chain::{Chain, ChainKind, Level};
+use super::design::{ChainReport, Limits, PositionDesign, largest_fitting};
+use super::seed_fit::{ATTITUDE_RESERVE_DEG, keeps_margins, outer_factor, slowed_outer};
 
 /// Seed 004's `C_xi + tau_xi`, 1/s.
 pub const SEED_C_ATTITUDE: f64 = 2.0 + 15.0;
@@ -100,33 +99,20 @@ pub fn factor_position(kp: f64, kv: f64, ki: f64) -> Option<(f64, f64, f64)> {
 }
 
 /// A chain with the linearised backstepping law in place of the cascade's attitude P and rate
-/// PID, `d` the differentiator case (1 exact, 0 absent), and its outer (velocity and position)
-/// gains slowed by `outer` (velocity P and position P by `outer`, the integral by `outer^2`,
-/// so the loops keep their shape).
+/// PID, `d` the differentiator case (1 exact, 0 absent), its position loops slowed by `outer`
+/// ([`slowed_outer`]).
 fn linearised(chain: &Chain, gains: &AxisGains, outer: f64, d: f64) -> Chain {
     let inertia = match chain.kind {
         ChainKind::Tilt { inertia, .. } | ChainKind::Yaw { inertia, .. } => inertia,
         ChainKind::Vertical { .. } => 0.0,
     };
     let rate = gains.c_rate + d * gains.c_attitude;
-    let mut out = *chain;
+    let mut out = slowed_outer(chain, outer);
     out.gains.rate_kp = inertia * rate;
     out.gains.rate_ki = 0.0;
     out.gains.rate_kd = 0.0;
     out.gains.attitude_kp = (gains.c_rate * gains.c_attitude + gains.coupling) / rate;
-    out.gains.velocity_kp *= outer;
-    out.gains.velocity_ki *= outer * outer;
-    out.gains.position_kp *= outer;
-    without_velocity_observer(&mut out);
     out
-}
-
-/// The velocity observer off: seed 004 observes the attitude and the rates only, and its
-/// position loop's integral answers a steady force.
-fn without_velocity_observer(chain: &mut Chain) {
-    chain.gains.velocity_observer_rad_s = 0.0;
-    chain.gains.velocity_observer_lead_s = 0.0;
-    chain.gains.velocity_observer_drag = 0.0;
 }
 
 /// One body axis's attitude gains.
@@ -137,34 +123,13 @@ struct AxisGains {
     coupling: f64,
 }
 
-/// Whether every loop up to `top` keeps the required margins and the chain, closed to `top`,
-/// is stable, in both differentiator cases; with the worst margins.
-fn check(
-    chain: &Chain,
-    gains: &AxisGains,
-    outer: f64,
-    top: Level,
-    reserve_deg: f64,
-) -> (bool, f64, f64) {
-    let mut ok = true;
-    let (mut pm, mut gm) = (f64::INFINITY, f64::INFINITY);
-    for d in [0.0, 1.0] {
-        let c = linearised(chain, gains, outer, d);
-        let stable = c.poles(top).first().is_none_or(|p| p.norm() < 1.0);
-        ok &= stable;
-        for level in c.levels().filter(|l| *l <= top) {
-            let m = c.margins(level, Break::Actuator);
-            ok &= m.meet(MIN_PHASE_MARGIN_DEG + reserve_deg, MIN_GAIN_MARGIN_DB);
-            pm = pm.min(m.phase_margin_deg);
-            gm = gm.min(m.gain_margin_db);
-        }
-    }
-    (ok, pm, gm)
+/// The linearised law in both differentiator cases.
+fn cases(chain: &Chain, gains: &AxisGains, outer: f64) -> Vec<Chain> {
+    vec![
+        linearised(chain, gains, outer, 0.0),
+        linearised(chain, gains, outer, 1.0),
+    ]
 }
-
-/// Phase margin the attitude loops keep beyond the required 45 deg, for the position loops
-/// around them to spend (with none, a loop at exactly 45 deg has nothing left for them).
-const ATTITUDE_RESERVE_DEG: f64 = 5.0;
 
 /// Rate-to-attitude ratios `C_Omega / C_xi` tried: the seed's first, then wider ones, which
 /// leave the attitude loop more phase where the motor lag (which the seed's law does not
@@ -219,14 +184,14 @@ pub fn design(
         let best = RATIOS
             .iter()
             .filter_map(|&ratio| {
-                let fits = |s: f64| check(
-                        &c.chain,
-                        &at(ratio, s),
-                        1.0,
+                let fits = |s: f64| {
+                    keeps_margins(
+                        &cases(&c.chain, &at(ratio, s), 1.0),
                         Level::Attitude,
                         ATTITUDE_RESERVE_DEG,
                     )
-                    .0;
+                    .0
+                };
                 largest_fitting(1.0, 0.02, fits).map(|s| (at(ratio, s), s))
             })
             .max_by(|a, b| a.0.c_attitude.total_cmp(&b.0.c_attitude))
@@ -242,24 +207,19 @@ pub fn design(
     let vertical = chains
         .get(3)
         .ok_or_else(|| "the design has no vertical chain".to_string())?;
-    let vertical_alone = {
-        let mut c = vertical.chain;
-        without_velocity_observer(&mut c);
-        c
-    };
-    let outer_fits = |q: f64| {
-        [roll, pitch]
-            .iter()
-            .zip(&axes)
-            .all(|(c, g)| check(&c.chain, g, q, Level::Position, 0.0).0)
-            && super::design::acceptable(&vertical_alone)
-    };
-    let outer = largest_fitting(1.0, 0.01, outer_fits).ok_or_else(|| {
-        "no slowing of the horizontal position loops keeps their margins over the seed's attitude loop".to_string()
-    })?;
+    let outer = outer_factor(
+        |q| {
+            [roll, pitch]
+                .iter()
+                .zip(&axes)
+                .flat_map(|(c, g)| cases(&c.chain, g, q))
+                .collect()
+        },
+        &vertical.chain,
+    )?;
     let (mut phase_margin_deg, mut gain_margin_db) = (f64::INFINITY, f64::INFINITY);
     for (c, g) in [roll, pitch, yaw].iter().zip(&axes) {
-        let (_, pm, gm) = check(&c.chain, g, outer, c.chain.outermost(), 0.0);
+        let (_, pm, gm) = keeps_margins(&cases(&c.chain, g, outer), c.chain.outermost(), 0.0);
         phase_margin_deg = phase_margin_deg.min(pm);
         gain_margin_db = gain_margin_db.min(gm);
     }

@@ -227,6 +227,10 @@ pub struct Design {
     /// JSON otherwise; the cascade gains above then serve the fallback and its derivation).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub backstepping: Option<super::backstepping::BacksteppingDesign>,
+    /// With `synthesis = "euler_pid"`: seed 001's per-axis PIDs that replace the loops (absent
+    /// from JSON otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub euler_pid: Option<super::euler_pid::EulerPidDesign>,
     /// Which disturbance observers run.
     #[serde(serialize_with = "observer_choice_name")]
     pub disturbance_observer: DisturbanceObserverChoice,
@@ -484,6 +488,14 @@ pub enum DesignError {
         /// Rate loop frequency, Hz.
         rate_hz: f64,
     },
+    /// Seed 001's law keeps no margins on the airframe.
+    #[error("euler_pid synthesis at {rate_hz} Hz failed: {reason}")]
+    EulerPid {
+        /// What went wrong.
+        reason: String,
+        /// Rate loop frequency, Hz.
+        rate_hz: f64,
+    },
     /// The spec's bandwidth targets together leave a loop short of its margins, and lowering
     /// any one of them alone does not help.
     #[error(
@@ -526,7 +538,8 @@ impl DesignError {
             | DesignError::Targets { field, span, .. } => Some((field, span.clone())),
             DesignError::NoMargin { .. }
             | DesignError::Lqr { .. }
-            | DesignError::Backstepping { .. } => None,
+            | DesignError::Backstepping { .. }
+            | DesignError::EulerPid { .. } => None,
         }
     }
 }
@@ -952,7 +965,7 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         }
     });
     let lqr = match spec.synthesis {
-        Synthesis::Cascade | Synthesis::Backstepping => None,
+        Synthesis::Cascade | Synthesis::Backstepping | Synthesis::EulerPid => None,
         Synthesis::Lqr => {
             let l = super::lqr::wrench_lqr(airframe, period).map_err(|e| DesignError::Lqr {
                 reason: e.to_string(),
@@ -1043,8 +1056,22 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
     };
     // Seed 004 observes the attitude and the rates only: no velocity observer under its law.
     let velocity_observer = velocity_observer.filter(|_| backstepping.is_none());
+    let euler_pid = match spec.synthesis {
+        Synthesis::EulerPid => Some(
+            super::euler_pid::design(&chains, &position, &limits)
+                .map_err(|reason| DesignError::EulerPid { reason, rate_hz })?,
+        ),
+        _ => None,
+    };
+    // Seed 001 has no observers: its integrals answer steady disturbances.
+    let (rate_observer, velocity_observer, observers) = if euler_pid.is_some() {
+        (None, None, DisturbanceObserverChoice::Off)
+    } else {
+        (rate_observer, velocity_observer, observers)
+    };
     Ok(Design {
         backstepping,
+        euler_pid,
         drag_feedforward,
         disturbance_observer: observers,
         rate_observer,

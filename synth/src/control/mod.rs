@@ -5,9 +5,11 @@
 pub mod backstepping;
 pub mod chain;
 pub mod design;
+pub mod euler_pid;
 pub mod lqr;
 pub mod lti;
 pub mod runtime;
+pub mod seed_fit;
 
 pub use design::{Design, DesignError, Tuning, design, design_tuned};
 pub use runtime::{FlightController, cascade_config};

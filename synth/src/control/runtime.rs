@@ -8,6 +8,7 @@ use rotorgen_runtime::control::cascade::{
     Cascade, CascadeConfig, CascadeOutput, ControlLaw, VehicleState,
 };
 use rotorgen_runtime::control::drag::DragModel;
+use rotorgen_runtime::control::euler_pid::EulerPidGains;
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
@@ -79,6 +80,19 @@ fn control_law(design: &Design) -> ControlLaw {
                 r22,
                 max_derivative: b.max_derivative as f32,
             },
+        });
+    }
+    if let Some(p) = &design.euler_pid {
+        return ControlLaw::EulerPid(EulerPidGains {
+            position_kp: f32s(&p.position_kp),
+            position_ki: f32s(&p.position_ki),
+            integral_weight: f32s(&p.integral_weight),
+            position_kd: f32s(&p.position_kd),
+            max_position_integral: p.max_position_integral as f32,
+            attitude_kp: f32s(&p.attitude_kp),
+            attitude_ki: f32s(&p.attitude_ki),
+            attitude_kd: f32s(&p.attitude_kd),
+            max_attitude_integral: f32s(&p.max_attitude_integral),
         });
     }
     ControlLaw::Cascade

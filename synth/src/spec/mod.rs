@@ -251,13 +251,15 @@ pub enum Synthesis {
     Lqr,
     /// Seed 004's sliding-surface PID and backstepping attitude law (`"backstepping"`).
     Backstepping,
+    /// Seed 001's per-axis PIDs on position and Euler angles (`"euler_pid"`).
+    EulerPid,
 }
 
 impl Synthesis {
     /// Every method, in the order of [`Synthesis::NAMES`].
-    pub const ALL: [Synthesis; 3] = [Self::Cascade, Self::Lqr, Self::Backstepping];
+    pub const ALL: [Synthesis; 4] = [Self::Cascade, Self::Lqr, Self::Backstepping, Self::EulerPid];
     /// The spellings of [`Synthesis::ALL`].
-    pub const NAMES: [&'static str; 3] = ["cascade", "lqr", "backstepping"];
+    pub const NAMES: [&'static str; 4] = ["cascade", "lqr", "backstepping", "euler_pid"];
 
     /// The spec's spelling.
     pub fn name(self) -> &'static str {
@@ -265,6 +267,7 @@ impl Synthesis {
             Self::Cascade => "cascade",
             Self::Lqr => "lqr",
             Self::Backstepping => "backstepping",
+            Self::EulerPid => "euler_pid",
         }
     }
 }
