@@ -565,7 +565,19 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
     }
     if name.starts_with("turbulence") || name.contains("helix") || name.starts_with("aero_") {
         // Without the velocity observer the loops alone reject the disturbance: say so first.
-        let (observer, observer_field) = if design.velocity_observer.is_none() {
+        let law_without_observer =
+            design.lqr.is_some() || design.backstepping.is_some() || design.euler_pid.is_some();
+        let (observer, observer_field) = if design.velocity_observer.is_none()
+            && law_without_observer
+        {
+            (
+                format!(
+                    "the `{}` law runs no velocity disturbance observer (`control.synthesis`), and ",
+                    design.synthesis.name()
+                ),
+                "control.synthesis, ",
+            )
+        } else if design.velocity_observer.is_none() {
             (
                 format!(
                     "the velocity disturbance observer is off (`control.disturbance_observer = \"{}\"`{}), and ",

@@ -254,7 +254,8 @@ mod tests {
                 &GAINS, &LIMITS, &VEHICLE, &IDENTITY, &[0.0; 3], &[0.0; 3], &sp, 0.01,
             );
         }
-        assert!((s.angles[0] - 0.5).abs() < 1e-6, "{:?}", s.angles);
+        // The tilt limit is a tangent: 0.5 is atan(0.5) of roll.
+        assert!((s.angles[0] - 0.5f32.atan()).abs() < 1e-5, "{:?}", s.angles);
         assert!(
             s.position_integral[1].abs() < 1e-6,
             "{:?}",

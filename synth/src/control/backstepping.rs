@@ -141,7 +141,7 @@ const RATIOS: [f64; 4] = [SEED_C_RATE / SEED_C_ATTITUDE, 4.0, 6.0, 8.0];
 /// base period (s). `Err` names what cannot be met.
 ///
 /// Per body axis, `C_Omega` starts at the axis's designed rate-loop crossover (the seed's 50
-/// 1/s scaled to the airframe's authority) with `C_xi = C_Omega / ratio`; over [`RATIOS`] the
+/// 1/s scaled to the airframe's authority) with `C_xi = C_Omega / ratio`; over the ratios tried (the seed's, 4, 6, 8) the
 /// largest `C_xi` whose rate and attitude loops keep the margins (with
 /// [`ATTITUDE_RESERVE_DEG`] to spare) wins (both gains shrunk
 /// together until they do). The horizontal position loops are then slowed, by one factor, until
