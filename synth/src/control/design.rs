@@ -1040,22 +1040,6 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         ),
         _ => None,
     };
-    // The seed's law has no rate integral: the rate observer is its only answer to a steady
-    // torque (a rotor's thrust off by a fifth is a step of tens of rad/s^2), so it runs
-    // linear up to its bound (the layer is as wide as the bound over the bandwidth) rather
-    // than slewing at `chi` outside a thin layer as beside the cascade's integral.
-    let rate_observer = match (&backstepping, rate_observer) {
-        (Some(_), Some(o)) => Some(ObserverDesign::new(
-            o.bandwidth_rad_s,
-            (o.max_estimate / o.bandwidth_rad_s).max(o.layer),
-            o.max_estimate,
-            o.model_lag,
-            o.lead_s,
-        )),
-        (_, o) => o,
-    };
-    // Seed 004 observes the attitude and the rates only: no velocity observer under its law.
-    let velocity_observer = velocity_observer.filter(|_| backstepping.is_none());
     let euler_pid = match spec.synthesis {
         Synthesis::EulerPid => Some(
             super::euler_pid::design(&chains, &position, &limits)
@@ -1063,12 +1047,8 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         ),
         _ => None,
     };
-    // Seed 001 has no observers: its integrals answer steady disturbances.
-    let (rate_observer, velocity_observer, observers) = if euler_pid.is_some() {
-        (None, None, DisturbanceObserverChoice::Off)
-    } else {
-        (rate_observer, velocity_observer, observers)
-    };
+    let (rate_observer, velocity_observer, observers) =
+        observers_for_law(spec.synthesis, rate_observer, velocity_observer, observers);
     Ok(Design {
         backstepping,
         euler_pid,
@@ -1092,6 +1072,47 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         chains,
         tuning: *tuning,
     })
+}
+
+/// The observers a law runs, from those the cascade's design made for it, with the choice that
+/// names them; one place for every law's rule (LQR's are off before design, in `targets_for`).
+/// - Seed 004 observes the attitude and the rates only: no velocity observer. Its law has no
+///   rate integral, so the rate observer is its only answer to a steady torque (a rotor's thrust
+///   off by a fifth is a step of tens of rad/s^2): it runs linear up to its bound (the layer as
+///   wide as the bound over the bandwidth) rather than slewing at `chi` outside a thin layer as
+///   beside the cascade's integral.
+/// - Seed 001 has no observers: its integrals answer steady disturbances.
+fn observers_for_law(
+    synthesis: Synthesis,
+    rate: Option<ObserverDesign>,
+    velocity: Option<ObserverDesign>,
+    choice: DisturbanceObserverChoice,
+) -> (
+    Option<ObserverDesign>,
+    Option<ObserverDesign>,
+    DisturbanceObserverChoice,
+) {
+    match synthesis {
+        Synthesis::Backstepping => {
+            let rate = rate.map(|o| {
+                ObserverDesign::new(
+                    o.bandwidth_rad_s,
+                    (o.max_estimate / o.bandwidth_rad_s).max(o.layer),
+                    o.max_estimate,
+                    o.model_lag,
+                    o.lead_s,
+                )
+            });
+            let choice = if rate.is_some() {
+                DisturbanceObserverChoice::Rate
+            } else {
+                DisturbanceObserverChoice::Off
+            };
+            (rate, None, choice)
+        }
+        Synthesis::EulerPid => (None, None, DisturbanceObserverChoice::Off),
+        Synthesis::Cascade | Synthesis::Lqr => (rate, velocity, choice),
+    }
 }
 
 /// `targets` with the observers weakened until every chain keeps its margins: the first of
