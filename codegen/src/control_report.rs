@@ -30,14 +30,9 @@ pub fn text(d: &Design) -> String {
     let _ = writeln!(
         w,
         "\nController ({} synthesis; attitude law {law}; loops at {} Hz, attitude every {}, position every {} periods)",
-        if d.lqr.is_some() {
-            "LQR"
-        } else if d.backstepping.is_some() {
-            "backstepping"
-        } else if d.euler_pid.is_some() {
-            "euler_pid"
-        } else {
-            "cascade"
+        match d.synthesis {
+            synth::spec::Synthesis::Lqr => "LQR",
+            other => other.name(),
         },
         d.rate_hz,
         d.attitude_divider,
@@ -176,6 +171,44 @@ pub fn text(d: &Design) -> String {
             p.attitude_scale,
             figure(p.phase_margin_deg, 1),
             figure(p.gain_margin_db, 1)
+        );
+    }
+    if let Some(f) = &d.fuzzy {
+        let _ = writeln!(
+            w,
+            "\n  Fuzzy (synthesis = \"fuzzy\", seed 003): Takagi-Sugeno-Kang controllers, 5 membership functions\n  per input, consequents O(i+j); replace the loops above, which serve their derivation and the\n  non-finite-input fallback. Each is the PD kp e + kd e' within one scale (s_e, s_d) of zero and\n  saturates at its output limit"
+        );
+        let names = ["x", "y", "altitude", "roll", "pitch", "yaw"];
+        let units = [
+            ("1/s^2", "1/s", "m", "m/s^2"),
+            ("1/s^2", "1/s", "m", "m/s^2"),
+            ("1/s^2", "1/s", "m", "m/s^2"),
+            ("N m/rad", "N m s/rad", "rad", "N m"),
+            ("N m/rad", "N m s/rad", "rad", "N m"),
+            ("N m/rad", "N m s/rad", "rad", "N m"),
+        ];
+        for ((name, t), (kp, kd, e, u)) in names
+            .iter()
+            .zip(f.position.iter().chain(&f.attitude))
+            .zip(units)
+        {
+            let _ = writeln!(
+                w,
+                "  {name:<8} kp {} {kp}, kd {} {kd}, s_e {} {e}, s_d {} {e}/s, output limit {} {u}",
+                figure(t.kp, 4),
+                figure(t.kd, 4),
+                figure(t.error_scale, 4),
+                figure(t.rate_scale, 4),
+                figure(t.limit, 4),
+            );
+        }
+        let _ = writeln!(
+            w,
+            "  (attitude at {:.2} of the cascade's gains, horizontal position at {:.2}; worst {} deg, {} dB)",
+            f.attitude_scale,
+            f.position_scale,
+            figure(f.phase_margin_deg, 1),
+            figure(f.gain_margin_db, 1)
         );
     }
     let (pm, gm) = d.worst_margins();

@@ -70,6 +70,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         fname("step_with_jerk"),
         fname("step_with_rotor_speeds"),
     );
+    let step_attitude = fname("step_attitude");
     let (allocate, allocate_warm, active_init, build_info) = (
         fname("allocate"),
         fname("allocate_warm"),
@@ -101,8 +102,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         #![deny(clippy::indexing_slicing)]
 
         use #krate::{
-            Allocation, AllocationStatus, ActiveSet, BoundState, Controller, Output, ROTOR_COUNT,
-            Setpoint, State,
+            Allocation, AllocationStatus, ActiveSet, AttitudeSetpoint, BoundState, Controller,
+            Output, ROTOR_COUNT, Setpoint, State,
         };
 
         /// Bytes of caller-owned storage a controller needs (`_CONTROLLER_SIZE` in the header).
@@ -161,6 +162,16 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             pub yaw: f32,
             /// rad/s.
             pub yaw_rate: f32,
+        }
+
+        /// `_attitude_setpoint_t` (see `AttitudeSetpoint`).
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy)]
+        pub struct CAttitudeSetpoint {
+            /// Z-Y-X Euler roll, pitch, yaw, rad.
+            pub angles: [f32; 3],
+            /// Collective thrust, N.
+            pub thrust: f32,
         }
 
         /// `_output_t` (see `Output`).
@@ -269,6 +280,9 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             yaw_rate: f32::NAN,
         };
 
+        /// An attitude command no step can use: what a null attitude setpoint is flown as.
+        const NO_ATTITUDE: AttitudeSetpoint = AttitudeSetpoint { angles: [f32::NAN; 3], thrust: f32::NAN };
+
         /// The output written when no controller can run (null, misaligned or uninitialised
         /// storage): every rotor stopped, flagged as a fault.
         const STOPPED: COutput = COutput {
@@ -345,6 +359,10 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             }
         }
 
+        fn attitude_of(sp: &CAttitudeSetpoint) -> AttitudeSetpoint {
+            AttitudeSetpoint { angles: sp.angles, thrust: sp.thrust }
+        }
+
         fn setpoint_of(sp: &CSetpoint) -> Setpoint {
             Setpoint {
                 position: sp.position,
@@ -371,6 +389,28 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             fly: impl FnOnce(&mut Controller, &State, &Setpoint) -> Output,
         ) -> i32 {
             // SAFETY: forwarded from the caller.
+            unsafe {
+                command_through(storage, state, setpoint, setpoint_of, NO_SETPOINT, extra_missing, output, fly)
+            }
+        }
+
+        /// [`step_through`] for any command type `C` (read from `T` by `convert`, `missing`
+        /// for a null pointer).
+        ///
+        /// # Safety
+        /// As for [`step_through`].
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn command_through<T, C>(
+            storage: *mut CController,
+            state: *const CState,
+            setpoint: *const T,
+            convert: fn(&T) -> C,
+            missing: C,
+            extra_missing: bool,
+            output: *mut COutput,
+            fly: impl FnOnce(&mut Controller, &State, &C) -> Output,
+        ) -> i32 {
+            // SAFETY: forwarded from the caller.
             let Some(out) = (unsafe { output.as_mut() }) else {
                 return ERROR_NULL_POINTER;
             };
@@ -386,8 +426,8 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             let (s, sp) = unsafe { (state.as_ref(), setpoint.as_ref()) };
             let state = s.map_or(NO_STATE, state_of);
             let setpoint = match sp {
-                Some(sp) if !extra_missing => setpoint_of(sp),
-                _ => NO_SETPOINT,
+                Some(sp) if !extra_missing => convert(sp),
+                _ => missing,
             };
             let o = fly(c, &state, &setpoint);
             *out = c_output(&o);
@@ -492,6 +532,27 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             // SAFETY: forwarded from the caller.
             unsafe {
                 step_through(storage, state, setpoint, false, output, |c, s, sp| c.step(s, sp))
+            }
+        }
+
+        /// One control period holding an attitude and a collective thrust instead of a position
+        /// (`_step_attitude`; see `Controller::step_attitude`): position and velocity are not
+        /// read.
+        ///
+        /// # Safety
+        /// As for the step, with `setpoint` an attitude setpoint.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn #step_attitude(
+            storage: *mut CController,
+            state: *const CState,
+            setpoint: *const CAttitudeSetpoint,
+            output: *mut COutput,
+        ) -> i32 {
+            // SAFETY: forwarded from the caller.
+            unsafe {
+                command_through(storage, state, setpoint, attitude_of, NO_ATTITUDE, false, output, |c, s, sp| {
+                    c.step_attitude(s, sp)
+                })
             }
         }
 
@@ -1145,6 +1206,14 @@ pub fn c_abi_test(f: &Facts) -> TokenStream {
                 out.output(&o);
                 last_speed = o.rotor_speed;
             }
+            for _ in 0..#steps / 4 {
+                let state = noise.state();
+                let angles = [noise.next() * 0.3, noise.next() * 0.3, noise.next() * 0.3];
+                let thrust = 12.0 + noise.next() * 4.0;
+                let o = controller.step_attitude(&state, &#krate::AttitudeSetpoint { angles, thrust });
+                out.word(fault_code(&o));
+                out.output(&o);
+            }
             out.word(OK);
             let mut warm = #krate::ActiveSet::new();
             let mut wrench = [0.0f32; 6];
@@ -1187,6 +1256,11 @@ pub fn c_abi_test(f: &Facts) -> TokenStream {
             out.output(&controller.step_with_jerk(&state, &NO_SETPOINT, &[f32::NAN; 3]));
             out.word(NULL_POINTER);
             out.output(&controller.step_with_rotor_speeds(&state, &NO_SETPOINT, &[f32::NAN; ROTOR_COUNT]));
+            out.word(NULL_POINTER);
+            out.output(&controller.step_attitude(
+                &state,
+                &#krate::AttitudeSetpoint { angles: [f32::NAN; 3], thrust: f32::NAN },
+            ));
             out.word(NULL_POINTER);
             out.stopped();
             out.word(NOT_INITIALISED);

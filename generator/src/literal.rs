@@ -12,6 +12,7 @@ use rotorgen_runtime::control::backstepping::{BacksteppingGains, DifferentiatorG
 use rotorgen_runtime::control::cascade::{CascadeConfig, ControlLaw};
 use rotorgen_runtime::control::drag::DragModel;
 use rotorgen_runtime::control::euler_pid::EulerPidGains;
+use rotorgen_runtime::control::fuzzy::{FuzzyGains, Tsk};
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
@@ -384,6 +385,27 @@ impl Emit for EulerPidGains {
     }
 }
 
+impl Emit for Tsk {
+    fn emit(&self) -> TokenStream {
+        let Self {
+            error_scale,
+            rate_scale,
+            consequents,
+        } = self;
+        let (error_scale, rate_scale, consequents) =
+            (error_scale.emit(), rate_scale.emit(), consequents.emit());
+        quote!(Tsk { error_scale: #error_scale, rate_scale: #rate_scale, consequents: #consequents })
+    }
+}
+
+impl Emit for FuzzyGains {
+    fn emit(&self) -> TokenStream {
+        let Self { position, attitude } = self;
+        let (position, attitude) = (position.emit(), attitude.emit());
+        quote!(FuzzyGains { position: #position, attitude: #attitude })
+    }
+}
+
 impl Emit for ControlLaw {
     fn emit(&self) -> TokenStream {
         match self {
@@ -399,6 +421,10 @@ impl Emit for ControlLaw {
             ControlLaw::EulerPid(gains) => {
                 let gains = gains.emit();
                 quote!(ControlLaw::EulerPid(#gains))
+            }
+            ControlLaw::Fuzzy(gains) => {
+                let gains = gains.emit();
+                quote!(ControlLaw::Fuzzy(#gains))
             }
         }
     }
@@ -525,6 +551,9 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         ),
         ControlLaw::EulerPid(_) => quote!(
             use rotorgen_runtime::control::euler_pid::EulerPidGains;
+        ),
+        ControlLaw::Fuzzy(_) => quote!(
+            use rotorgen_runtime::control::fuzzy::{FuzzyGains, Tsk};
         ),
     };
     ConfigParts {

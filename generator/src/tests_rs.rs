@@ -88,7 +88,7 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
         //! Closed-loop acceptance of this crate's `Controller`, through its public API, on the
         //! nonlinear model of `spec.toml`. Thresholds: `synth::verify`.
 
-        use rotorgen_runtime::control::cascade::VehicleState;
+        use rotorgen_runtime::control::cascade::{AttitudeSetpoint, VehicleState};
         use rotorgen_runtime::control::position::PositionSetpoint;
         use synth::spec::sensors::PositionSourceKind;
         use synth::verify::{
@@ -121,6 +121,10 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
                 };
                 let out = self.0.step(&state, &setpoint);
                 out.rotor_speed.iter().map(|w| f64::from(*w)).collect()
+            }
+            fn step_attitude(&mut self, state: &VehicleState, setpoint: &AttitudeSetpoint) -> Option<Vec<f64>> {
+                let out = self.0.step_attitude(state, &#krate::AttitudeSetpoint { ..*setpoint });
+                Some(out.rotor_speed.iter().map(|w| f64::from(*w)).collect())
             }
         }
 
@@ -326,6 +330,22 @@ pub fn closed_loop(f: &Facts) -> TokenStream {
             let _: ([f32; ROTOR_COUNT], [f32; ROTOR_COUNT], [f32; 6], u32) =
                 (a.u, a.rotor_speed, a.achieved, a.iterations);
             let _ = a.status;
+        }
+
+        /// Seed 001's experiment through `Controller::step_attitude`: a 10 deg roll step from
+        /// level hover, with sensor errors, is reached and held without steady error while
+        /// pitch and yaw stay level (the paper's rise time, 0.5 s on its quadrotor, is not
+        /// asserted for every airframe; docs/control.md compares the laws on it).
+        #[test]
+        fn an_attitude_command_is_reached_and_held_without_steady_error() {
+            let spec = spec();
+            let s = synth::experiments::attitude_step_api(&spec.airframe, &mut Api(Controller::new()), 0, 10.0, true)
+                .expect("the controller takes attitude commands");
+            println!("{s:?}");
+            assert!(
+                s.rise_time_s < 1.0 && s.steady_state_error_deg < 1.0 && s.cross_coupling_deg < 2.0,
+                "{s:?}"
+            );
         }
 
         #[test]

@@ -5,6 +5,7 @@
 use askama::Template;
 
 use super::{Facts, GenerateError, plain_text};
+use synth::spec::Synthesis;
 
 #[derive(Template)]
 #[template(path = "crate/Cargo.toml", escape = "none")]
@@ -418,14 +419,22 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
             thrust_to_weight: figure(a.hover.thrust_to_weight, 2),
             authority,
             rotors,
-            synthesis: if d.lqr.is_some() {
-                "LQR full-state feedback on the wrench, then constrained allocation"
-            } else if d.euler_pid.is_some() {
-                "Seed 001's per-axis PIDs: position PID, the seed's thrust inversion, roll, pitch and yaw PIDs on the Euler angles, then constrained allocation"
-            } else if d.backstepping.is_some() {
-                "Seed 004's backstepping: position PID on a sliding surface, backstepping attitude law with the sliding-mode disturbance observer and the nonlinear differentiator, then constrained allocation"
-            } else {
-                "Cascade: position P, velocity PI, attitude P, rate PID, then constrained allocation"
+            synthesis: match d.synthesis {
+                Synthesis::Lqr => {
+                    "LQR full-state feedback on the wrench, then constrained allocation"
+                }
+                Synthesis::EulerPid => {
+                    "Seed 001's per-axis PIDs: position PID, the seed's thrust inversion, roll, pitch and yaw PIDs on the Euler angles, then constrained allocation"
+                }
+                Synthesis::Backstepping => {
+                    "Seed 004's backstepping: position PID on a sliding surface, backstepping attitude law with the sliding-mode disturbance observer and the nonlinear differentiator, then constrained allocation"
+                }
+                Synthesis::Fuzzy => {
+                    "Seed 003's Takagi-Sugeno-Kang fuzzy controllers (five membership functions per input, nine consequents, the rule table O(i+j)) on x, y and altitude, seed 001's thrust inversion, fuzzy roll, pitch and yaw controllers on the Euler angles, then constrained allocation"
+                }
+                Synthesis::Cascade => {
+                    "Cascade: position P, velocity PI, attitude P, rate PID, then constrained allocation"
+                }
             },
             observers: observers_text(d),
             rate_hz: figure(1.0 / f.period_s, 0),

@@ -565,8 +565,7 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
     }
     if name.starts_with("turbulence") || name.contains("helix") || name.starts_with("aero_") {
         // Without the velocity observer the loops alone reject the disturbance: say so first.
-        let law_without_observer =
-            design.lqr.is_some() || design.backstepping.is_some() || design.euler_pid.is_some();
+        let law_without_observer = design.synthesis != crate::spec::Synthesis::Cascade;
         let (observer, observer_field) = if design.velocity_observer.is_none()
             && law_without_observer
         {

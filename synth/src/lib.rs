@@ -11,6 +11,7 @@ pub mod control;
 pub mod convex;
 pub mod effectiveness;
 pub mod estimation;
+pub mod experiments;
 pub mod linearize;
 pub mod model;
 pub mod numerics;

@@ -6,7 +6,7 @@
 //! Each check flies one standard scenario on the nonlinear model of the airframe and returns
 //! the figures it judged, or why it failed.
 
-use rotorgen_runtime::control::cascade::VehicleState;
+use rotorgen_runtime::control::cascade::{AttitudeSetpoint, VehicleState};
 use rotorgen_runtime::control::position::PositionSetpoint;
 
 use crate::control::runtime::{FAILURE_DETECTION_S, runtime_inputs};
@@ -23,6 +23,15 @@ pub trait ApiController {
     fn set_failed_rotors(&mut self, mask: u32);
     /// Rotor speed commands, rad/s.
     fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> Vec<f64>;
+    /// Rotor speed commands holding an attitude command instead of a position, rad/s; `None`
+    /// for a controller without that entry (the default).
+    fn step_attitude(
+        &mut self,
+        _state: &VehicleState,
+        _setpoint: &AttitudeSetpoint,
+    ) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// Largest settling time (to 2 %) of the 1 m step, s.
@@ -784,6 +793,13 @@ impl ApiController for crate::control::FlightController {
     }
     fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> Vec<f64> {
         self.step_state(state, setpoint).rotor_speed
+    }
+    fn step_attitude(
+        &mut self,
+        state: &VehicleState,
+        setpoint: &AttitudeSetpoint,
+    ) -> Option<Vec<f64>> {
+        Some(crate::control::FlightController::step_attitude(self, state, setpoint).rotor_speed)
     }
 }
 

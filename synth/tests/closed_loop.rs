@@ -9,7 +9,7 @@ use synth::acceptance::design_accepted;
 use synth::control::{Design, design};
 use synth::model::Model;
 use synth::sim::{RunResult, Scenario, Trajectory, step_response};
-use synth::spec::Airframe;
+use synth::spec::{Airframe, Synthesis};
 use synth::verify::{fly, max_yaw_rate};
 
 /// Every example with the design `generate` emits for it (the acceptance search's), searched
@@ -242,7 +242,7 @@ fn monte_carlo(runs: u64) {
         .filter_map(|(n, a, d, seed)| {
             let s = Scenario::monte_carlo(*seed);
             let r = fly(&Model::from_airframe(a), a, d, &s).expect("controller");
-            let seed_law = d.backstepping.is_some() || d.euler_pid.is_some();
+            let seed_law = !matches!(d.synthesis, Synthesis::Cascade | Synthesis::Lqr);
             (!r.metrics.envelope_ok).then(|| {
                 (
                     n.clone(),
@@ -257,7 +257,9 @@ fn monte_carlo(runs: u64) {
     }
     // The seeds' laws are less robust to the 20 % model error than the cascade (no rate
     // derivative, slowed outer loops): each of their examples left the envelope on 1 of 200
-    // runs on 2026-12-22 (quad_x_backstepping seed 156, quad_x_euler_pid seed 188), and
+    // runs on 2026-12-22 (quad_x_backstepping seed 156, quad_x_euler_pid and quad_x_fuzzy
+    // seed 188: seed 003's law has no integral, so the wind and the aerodynamics of the draw
+    // hold it 0.63 m off at the median, against a 2 m envelope), and
     // may leave it on at most 1 % of the runs; every other example on none.
     let mut per_example: std::collections::HashMap<&str, u64> = Default::default();
     for (n, seed_law, text) in &failures {
@@ -442,6 +444,12 @@ fn euler_pid_synthesis_keeps_its_margins_and_flies_every_example() {
     seed_law_flies_every_example(synth::spec::Synthesis::EulerPid);
 }
 
+/// Seed 003's law forced onto every example, as seed 004's above.
+#[test]
+fn fuzzy_synthesis_keeps_its_margins_and_flies_every_example() {
+    seed_law_flies_every_example(synth::spec::Synthesis::Fuzzy);
+}
+
 fn seed_law_flies_every_example(synthesis: synth::spec::Synthesis) {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs");
     let mut specs: Vec<PathBuf> = std::fs::read_dir(&dir)
@@ -498,6 +506,25 @@ fn seed_law_flies_every_example(synthesis: synth::spec::Synthesis) {
                 d.velocity_observer.is_none(),
                 "{name}: the seed observes no velocity"
             );
+        } else if let Some(f) = &d.fuzzy {
+            assert!(
+                f.phase_margin_deg >= 45.0 && f.gain_margin_db >= 6.0,
+                "{name}: {f:?}"
+            );
+            // Each controller's table is its PD at the first membership peak, on both inputs.
+            for t in f.position.iter().chain(&f.attitude) {
+                let one = t.consequents[5];
+                assert!(
+                    (t.kp * t.error_scale - one).abs() <= 1e-9 * one
+                        && (t.kd * t.rate_scale - one).abs() <= 1e-9 * one
+                        && (t.consequents[8] - t.limit).abs() <= 1e-9 * t.limit,
+                    "{name}: {t:?}"
+                );
+            }
+            assert!(
+                d.rate_observer.is_none() && d.velocity_observer.is_none(),
+                "{name}: the seed has no observers"
+            );
         } else {
             let p = d.euler_pid.as_ref().expect("euler_pid design");
             assert!(
@@ -540,7 +567,12 @@ fn seed_law_flies_every_example(synthesis: synth::spec::Synthesis) {
         } else {
             s.settling_time_s < STEP_S
         };
-        if !(settled && s.overshoot_pct < OVERSHOOT_PCT) {
+        let overshoot_limit = if synthesis == Synthesis::Fuzzy {
+            FUZZY_OVERSHOOT_PCT
+        } else {
+            OVERSHOOT_PCT
+        };
+        if !(settled && s.overshoot_pct < overshoot_limit) {
             failures.push(format!("{name}: step {s:?}, final error {final_error} m"));
         }
         if r_helix.metrics.max_position_error_m >= HELIX_M {
@@ -566,6 +598,11 @@ const STEP_S: f64 = 10.0;
 const HELIX_M: f64 = 0.2;
 const SLOW_FINAL_M: f64 = 0.1;
 const OVERSHOOT_PCT: f64 = 20.0;
+/// Seed 003's PDs at the default tuning keep about 50 deg of phase margin on the horizontal
+/// tilt chains and have no integral to shape the step: north overshoots 28.4 % on quad_x and
+/// 33.5 % on seed004_hexa (measured 2026-12-22); the acceptance search brings quad_x_fuzzy's
+/// to 7.1 %.
+const FUZZY_OVERSHOOT_PCT: f64 = 40.0;
 
 #[test]
 fn the_achievable_bandwidth_in_the_error_is_achievable() {
@@ -655,7 +692,7 @@ fn every_cascade_example_tracks_within_the_issues_targets_in_unmodelled_aerodyna
     // and tilted_hexa meet them only with the tunings the search chooses for them (faster rate
     // loops, velocity loop closer); the LQR law has no observers and its spec relaxes them.
     for (name, a, d) in examples() {
-        if d.lqr.is_some() || d.backstepping.is_some() || d.euler_pid.is_some() {
+        if d.synthesis != Synthesis::Cascade {
             assert!(
                 !a.acceptance.criteria.is_empty(),
                 "{name}: an LQR or seed-law example must say in `[acceptance]` why it misses the targets"

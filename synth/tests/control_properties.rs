@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::LazyLock;
 
 use proptest::prelude::*;
-use rotorgen_runtime::control::cascade::{Cascade, CascadeConfig, VehicleState};
+use rotorgen_runtime::control::cascade::{AttitudeSetpoint, Cascade, CascadeConfig, VehicleState};
 use rotorgen_runtime::control::position::PositionSetpoint;
 use synth::control::{cascade_config, design};
 
@@ -83,15 +83,36 @@ fn setpoint() -> impl Strategy<Value = PositionSetpoint> {
         )
 }
 
+fn attitude_setpoint() -> impl Strategy<Value = AttitudeSetpoint> {
+    (vec3(4.0), value(60.0)).prop_map(|(angles, thrust)| AttitudeSetpoint { angles, thrust })
+}
+
+/// A step's command: a position setpoint, or now and then an attitude command.
+#[derive(Debug, Clone)]
+enum Command {
+    Position(PositionSetpoint),
+    Attitude(AttitudeSetpoint),
+}
+
+fn command() -> impl Strategy<Value = Command> {
+    prop_oneof![
+        4 => setpoint().prop_map(Command::Position),
+        1 => attitude_setpoint().prop_map(Command::Attitude),
+    ]
+}
+
 fn check<const N: usize>(
     c: &CascadeConfig<N>,
-    steps: &[(VehicleState, PositionSetpoint)],
+    steps: &[(VehicleState, Command)],
     mask: u32,
 ) -> Result<(), TestCaseError> {
     let mut cascade = Cascade::<N>::new();
     cascade.set_failed_rotors(mask);
-    for (state, setpoint) in steps {
-        let out = cascade.step(c, state, setpoint);
+    for (state, command) in steps {
+        let out = match command {
+            Command::Position(setpoint) => cascade.step(c, state, setpoint),
+            Command::Attitude(setpoint) => cascade.step_attitude(c, state, setpoint),
+        };
         for i in 0..N {
             let w = out.rotor_speed[i];
             let failed = mask & (1 << i) != 0;
@@ -114,22 +135,36 @@ fn check<const N: usize>(
             prop_assert!(position[k].abs() <= c.position.max_integral * (1.0 + 1e-6));
             prop_assert!(rate[k].abs() <= c.rate.integral_limit[k].abs() * (1.0 + 1e-6));
         }
-        let all_finite = state
-            .position
-            .iter()
-            .chain(&state.velocity)
-            .chain(&state.attitude)
-            .chain(&state.angular_velocity)
-            .all(|x| x.is_finite())
-            && setpoint
-                .position
-                .iter()
-                .chain(&setpoint.velocity)
-                .chain(&setpoint.acceleration)
-                .chain(&setpoint.jerk)
-                .all(|x| x.is_finite())
-            && setpoint.yaw.is_finite()
-            && setpoint.yaw_rate.is_finite();
+        let all_finite = match command {
+            Command::Position(setpoint) => {
+                state
+                    .position
+                    .iter()
+                    .chain(&state.velocity)
+                    .chain(&state.attitude)
+                    .chain(&state.angular_velocity)
+                    .all(|x| x.is_finite())
+                    && setpoint
+                        .position
+                        .iter()
+                        .chain(&setpoint.velocity)
+                        .chain(&setpoint.acceleration)
+                        .chain(&setpoint.jerk)
+                        .all(|x| x.is_finite())
+                    && setpoint.yaw.is_finite()
+                    && setpoint.yaw_rate.is_finite()
+            }
+            // An attitude command reads neither position nor velocity.
+            Command::Attitude(setpoint) => {
+                state
+                    .attitude
+                    .iter()
+                    .chain(&state.angular_velocity)
+                    .chain(&setpoint.angles)
+                    .all(|x| x.is_finite())
+                    && setpoint.thrust.is_finite()
+            }
+        };
         let usable_attitude = state.attitude.iter().map(|x| x * x).sum::<f32>() > 1.0e-6;
         if !all_finite || !usable_attitude {
             prop_assert!(out.status.input_fault, "non-finite input not reported");
@@ -138,8 +173,8 @@ fn check<const N: usize>(
     Ok(())
 }
 
-fn steps() -> impl Strategy<Value = Vec<(VehicleState, PositionSetpoint)>> {
-    prop::collection::vec((state(), setpoint()), 1..40)
+fn steps() -> impl Strategy<Value = Vec<(VehicleState, Command)>> {
+    prop::collection::vec((state(), command()), 1..40)
 }
 
 // Designing the gains (LQR especially) costs far more than a case: do it once per airframe.
@@ -148,6 +183,12 @@ static HEXA: LazyLock<CascadeConfig<6>> = LazyLock::new(|| config::<6>("hexa_x_p
 static HEXA_LQR: LazyLock<CascadeConfig<6>> =
     LazyLock::new(|| config_with::<6>("hexa_x_ppnnpn.toml", "synthesis = \"lqr\"\n"));
 static OCTO: LazyLock<CascadeConfig<8>> = LazyLock::new(|| config::<8>("coax_x8.toml"));
+static BACKSTEPPING: LazyLock<CascadeConfig<4>> =
+    LazyLock::new(|| config_with::<4>("quad_x.toml", "synthesis = \"backstepping\"\n"));
+static EULER_PID: LazyLock<CascadeConfig<4>> =
+    LazyLock::new(|| config_with::<4>("quad_x.toml", "synthesis = \"euler_pid\"\n"));
+static FUZZY: LazyLock<CascadeConfig<4>> =
+    LazyLock::new(|| config_with::<4>("quad_x.toml", "synthesis = \"fuzzy\"\n"));
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
@@ -170,6 +211,13 @@ proptest! {
     #[test]
     fn octo_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..256) {
         check::<8>(&OCTO, &s, mask)?;
+    }
+
+    #[test]
+    fn seed_law_outputs_stay_finite_and_in_limits(s in steps(), mask in 0u32..16) {
+        check::<4>(&BACKSTEPPING, &s, mask)?;
+        check::<4>(&EULER_PID, &s, mask)?;
+        check::<4>(&FUZZY, &s, mask)?;
     }
 }
 

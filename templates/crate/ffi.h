@@ -95,6 +95,12 @@ typedef struct {
     float yaw_rate;        /* rad/s */
 } {{ name }}_setpoint_t;
 
+/** An attitude to hold instead of a position (stabilised flight), for {{ name }}_step_attitude. */
+typedef struct {
+    float angles[3]; /* Z-Y-X Euler roll, pitch, yaw, rad, body FRD to world NED */
+    float thrust;    /* collective, N, held within the thrust limits */
+} {{ name }}_attitude_setpoint_t;
+
 /** One step's commands and status. */
 typedef struct {
     float rotor_speed[{{ rotor_count }}]; /* rad/s, 0 for stopped rotors */
@@ -178,6 +184,10 @@ typedef struct {
 {{ name }}_status_t {{ name }}_step_with_rotor_speeds({{ name }}_controller_t *controller,
                     const {{ name }}_state_t *state, const {{ name }}_setpoint_t *setpoint,
                     const float rotor_speed[{{ rotor_count }}], {{ name }}_output_t *output);
+/** One control period holding an attitude and a thrust; position and velocity are not read. */
+{{ name }}_status_t {{ name }}_step_attitude({{ name }}_controller_t *controller,
+                    const {{ name }}_state_t *state, const {{ name }}_attitude_setpoint_t *setpoint,
+                    {{ name }}_output_t *output);
 /** The cold start for {{ name }}_allocate_warm. */
 {{ name }}_status_t {{ name }}_active_set_init({{ name }}_active_set_t *warm);
 /** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits, cold start. */

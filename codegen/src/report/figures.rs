@@ -200,6 +200,7 @@ pub fn sections(
         controller_section(&spec.design)?,
         simulations_section(a, &analysis, &spec.design, truth)?,
         super::estimation::section(spec)?,
+        super::seeds::section(spec)?,
     ];
     if runs > 0 {
         sections.push(monte_carlo_section(a, &spec.design, runs, truth)?);
@@ -518,52 +519,115 @@ fn controller_section(d: &synth::control::Design) -> Result<Section, String> {
             ]
         })
         .collect();
+    let law = d.synthesis.name();
+    let law_note = if d.synthesis == synth::spec::Synthesis::Cascade {
+        String::new()
+    } else {
+        format!(
+            " It replaces the loops below, which serve its derivation and the non-finite-input \
+             fallback; its own gains are in the table \"The {law} law\"."
+        )
+    };
+    let mut tables = Vec::new();
+    if let Some(rows) = law_rows(d) {
+        tables.push(Table {
+            caption: format!("The {law} law (the design's values, runtime units)"),
+            header: vec!["parameter".into(), "value".into()],
+            rows,
+        });
+    }
     Ok(Section {
         title: "Controller: gains, margins, poles".into(),
         text: format!(
-            "Base rate {:.0} Hz; attitude loop every {} calls, position loop every {}. Margins \
-             are opened at the actuator on the discrete model (motor lag, zero-order hold, one \
-             period of delay).",
+            "Control law: the `{law}` synthesis.{law_note} Base rate {:.0} Hz; attitude loop \
+             every {} calls, position loop every {}. Margins are opened at the actuator on the \
+             discrete model (motor lag, zero-order hold, one period of delay).",
             1.0 / d.period(),
             d.attitude_divider,
             d.position_divider
         ),
-        tables: vec![
-            Table {
-                caption: "Loops".into(),
-                header: vec![
-                    "axis".into(),
-                    "loop".into(),
-                    "crossover, Hz".into(),
-                    "phase margin, deg".into(),
-                    "gain margin, dB".into(),
-                ],
-                rows: loop_rows,
-            },
-            Table {
-                caption: "Gains (runtime units: rate N m per rad/s, per rad, per rad/s^2; \
+        tables: tables
+            .into_iter()
+            .chain([
+                Table {
+                    caption: "Loops".into(),
+                    header: vec![
+                        "axis".into(),
+                        "loop".into(),
+                        "crossover, Hz".into(),
+                        "phase margin, deg".into(),
+                        "gain margin, dB".into(),
+                    ],
+                    rows: loop_rows,
+                },
+                Table {
+                    caption: "Gains (runtime units: rate N m per rad/s, per rad, per rad/s^2; \
                           attitude, velocity and position P 1/s; velocity I 1/s^2)"
-                    .into(),
-                header: vec![
-                    "axis".into(),
-                    "rate P".into(),
-                    "rate I".into(),
-                    "rate D".into(),
-                    "attitude P".into(),
-                    "velocity P".into(),
-                    "velocity I".into(),
-                    "position P".into(),
-                ],
-                rows: gain_rows,
-            },
-            Table {
-                caption: "Closed-loop poles".into(),
-                header: vec!["axis".into(), "largest |z|".into(), "poles".into()],
-                rows: pole_rows,
-            },
-        ],
+                        .into(),
+                    header: vec![
+                        "axis".into(),
+                        "rate P".into(),
+                        "rate I".into(),
+                        "rate D".into(),
+                        "attitude P".into(),
+                        "velocity P".into(),
+                        "velocity I".into(),
+                        "position P".into(),
+                    ],
+                    rows: gain_rows,
+                },
+                Table {
+                    caption: "Closed-loop poles".into(),
+                    header: vec!["axis".into(), "largest |z|".into(), "poles".into()],
+                    rows: pole_rows,
+                },
+            ])
+            .collect(),
         figures: bode_figures,
     })
+}
+
+/// The gains of a law other than the cascade, one row per number of its design (`position[0].kp`,
+/// ...); `None` for the cascade, whose gains are the loops' table.
+fn law_rows(d: &synth::control::Design) -> Option<Vec<Vec<String>>> {
+    use synth::spec::Synthesis;
+    let value = match d.synthesis {
+        Synthesis::Cascade => return None,
+        Synthesis::Lqr => serde_json::to_value(&d.lqr),
+        Synthesis::Backstepping => serde_json::to_value(&d.backstepping),
+        Synthesis::Fuzzy => serde_json::to_value(&d.fuzzy),
+        Synthesis::EulerPid => serde_json::to_value(&d.euler_pid),
+    }
+    .ok()?;
+    let mut rows = Vec::new();
+    flatten(&value, String::new(), &mut rows);
+    Some(rows)
+}
+
+fn flatten(value: &serde_json::Value, path: String, rows: &mut Vec<Vec<String>>) {
+    match value {
+        serde_json::Value::Object(fields) => {
+            for (k, v) in fields {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                flatten(v, p, rows);
+            }
+        }
+        serde_json::Value::Array(items) => {
+            for (i, v) in items.iter().enumerate() {
+                flatten(v, format!("{path}[{i}]"), rows);
+            }
+        }
+        serde_json::Value::Number(n) => rows.push(vec![
+            path,
+            n.as_f64()
+                .map_or_else(|| n.to_string(), |x| format!("{x:.6e}")),
+        ]),
+        other => rows.push(vec![path, other.to_string()]),
+    }
 }
 
 /// The standard closed-loop simulations.

@@ -6,6 +6,7 @@
 pub mod estimation;
 pub mod figures;
 pub mod plot;
+pub mod seeds;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -3,7 +3,7 @@
 
 use core::marker::PhantomData;
 
-use super::cascade::{Cascade, CascadeConfig, CascadeOutput, VehicleState};
+use super::cascade::{AttitudeSetpoint, Cascade, CascadeConfig, CascadeOutput, VehicleState};
 use super::position::{JerkEstimate, PositionSetpoint};
 use crate::allocation::{ActiveSet, Allocation, allocate, bounds};
 
@@ -135,6 +135,19 @@ impl<A: Airframe<N>, const N: usize> Controller<A, N> {
         let _ = self.estimate_jerk(setpoint);
         self.cascade
             .step(A::CONFIG, state, &setpoint.with_jerk(jerk))
+    }
+
+    /// One control period holding an attitude and a collective thrust instead of a position
+    /// (stabilised flight, or an attitude experiment): the law's attitude loops without the
+    /// position loop, reading only the state's attitude and body rates (position and velocity
+    /// may be unknown). Switching back to [`Controller::step`] resumes the position loop from
+    /// the state it had.
+    pub fn step_attitude(
+        &mut self,
+        state: &VehicleState,
+        setpoint: &AttitudeSetpoint,
+    ) -> CascadeOutput<N> {
+        self.cascade.step_attitude(A::CONFIG, state, setpoint)
     }
 
     /// [`Controller::step`] for firmware that measures rotor speeds (rad/s): when the spec

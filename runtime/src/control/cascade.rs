@@ -12,6 +12,7 @@ use super::attitude::{AttitudeGains, AttitudeLaw, attitude_from_thrust, rate_set
 use super::backstepping::{BacksteppingGains, BacksteppingState};
 use super::drag::DragModel;
 use super::euler_pid::{EulerPidGains, EulerPidState};
+use super::fuzzy::{FuzzyGains, FuzzyState};
 use super::lqr::{LqrGains, LqrReference, LqrState};
 use super::motor::{MotorMap, SpeedGains, SpeedLoop};
 use super::observer::{DisturbanceObserver, ObserverGains};
@@ -115,6 +116,75 @@ pub enum ControlLaw {
     /// Seed 001's per-axis PIDs on position and Euler angles with its thrust inversion in
     /// place of the position, attitude and rate loops.
     EulerPid(EulerPidGains),
+    /// Seed 003's Takagi-Sugeno-Kang fuzzy controllers on position and Euler angles, with seed
+    /// 001's thrust inversion, in place of the position, attitude and rate loops.
+    Fuzzy(FuzzyGains),
+}
+
+/// An attitude command, for stabilised (manual) flight and attitude experiments: the attitude
+/// the vehicle should hold and the collective thrust, with no position loop (position and
+/// velocity are not read, so it flies without a position source).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AttitudeSetpoint {
+    /// Z-Y-X Euler angles body FRD to world NED: roll, pitch, yaw, rad.
+    pub angles: [f32; 3],
+    /// Collective thrust along the body's thrust axis, N (held within the thrust limits).
+    pub thrust: f32,
+}
+
+/// What a step follows.
+#[derive(Clone, Copy)]
+enum Command<'a> {
+    Position(&'a PositionSetpoint),
+    Attitude(&'a AttitudeSetpoint),
+}
+
+/// The state of the law a configuration runs, beside the loops' own. A configuration runs one
+/// law, so the laws' states share one place: the controller state is as large as the largest
+/// of them, not their sum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum LawState {
+    /// The cascade keeps nothing beyond the loops' states.
+    Cascade,
+    /// The LQR's actuator lag model.
+    Lqr(LqrState),
+    /// Seed 004's position integral and differentiator.
+    Backstepping(BacksteppingState),
+    /// Seed 001's integrals and position-loop output.
+    EulerPid(EulerPidState),
+    /// Seed 003's position-controller output.
+    Fuzzy(FuzzyState),
+}
+
+/// The LQR's lag model before its first step.
+const NO_LQR_STATE: LqrState = LqrState {
+    produced: [0.0; WRENCH],
+    commanded: [0.0; WRENCH],
+};
+
+impl LawState {
+    /// The empty state of `law`.
+    const fn empty(law: &ControlLaw) -> Self {
+        match law {
+            ControlLaw::Cascade => Self::Cascade,
+            ControlLaw::Lqr(_) => Self::Lqr(NO_LQR_STATE),
+            ControlLaw::Backstepping(_) => Self::Backstepping(BacksteppingState::new()),
+            ControlLaw::EulerPid(_) => Self::EulerPid(EulerPidState::new()),
+            ControlLaw::Fuzzy(_) => Self::Fuzzy(FuzzyState::new()),
+        }
+    }
+
+    /// Whether this is `law`'s state.
+    fn serves(&self, law: &ControlLaw) -> bool {
+        matches!(
+            (self, law),
+            (Self::Cascade, ControlLaw::Cascade)
+                | (Self::Lqr(_), ControlLaw::Lqr(_))
+                | (Self::Backstepping(_), ControlLaw::Backstepping(_))
+                | (Self::EulerPid(_), ControlLaw::EulerPid(_))
+                | (Self::Fuzzy(_), ControlLaw::Fuzzy(_))
+        )
+    }
 }
 
 /// How a step went.
@@ -162,9 +232,7 @@ pub struct Cascade<const N: usize> {
     thrust_setpoint: ThrustSetpoint,
     rate_setpoint: Vec3,
     unallocated_torque: Vec3,
-    lqr: LqrState,
-    backstepping: BacksteppingState,
-    euler_pid: EulerPidState,
+    law: LawState,
     speed: SpeedLoop<N>,
     rate_observer: DisturbanceObserver,
     velocity_observer: DisturbanceObserver,
@@ -202,12 +270,7 @@ impl<const N: usize> Cascade<N> {
             },
             rate_setpoint: [0.0; 3],
             unallocated_torque: [0.0; 3],
-            lqr: LqrState {
-                produced: [0.0; WRENCH],
-                commanded: [0.0; WRENCH],
-            },
-            backstepping: BacksteppingState::new(),
-            euler_pid: EulerPidState::new(),
+            law: LawState::Cascade,
             speed: SpeedLoop::new(),
             rate_observer: DisturbanceObserver::new(),
             velocity_observer: DisturbanceObserver::new(),
@@ -253,14 +316,15 @@ impl<const N: usize> Cascade<N> {
     /// Both observers one period on: what last period's produced wrench explains of the
     /// measured rates and velocity, the rest estimated as disturbance.
     /// `gyroscopic` is `w x J w` at the measured rates (N m), `drag` the modelled drag's
-    /// acceleration at the measured velocity (m/s^2, world).
+    /// acceleration at the measured velocity (m/s^2, world); without it (an attitude command)
+    /// the velocity observer is reset rather than run.
     fn observe(
         &mut self,
         config: &CascadeConfig<N>,
         r: &Mat3,
         state: &VehicleState,
         gyroscopic: &Vec3,
-        drag: &Vec3,
+        drag: Option<&Vec3>,
     ) {
         // Before the first allocation nothing was produced; after it the lag starts from what
         // was (a vehicle switched on at idle must not read its weight as a disturbance).
@@ -288,6 +352,11 @@ impl<const N: usize> Cascade<N> {
         let angular = mul_vec(&config.inertia_inverse, &net);
         self.rate_observer
             .update(&config.rate_observer, &w, &angular, config.period);
+        // Without the position loop (an attitude command) the velocity is not read.
+        let Some(drag) = drag else {
+            self.velocity_observer = DisturbanceObserver::new();
+            return;
+        };
         let m = config.vehicle.mass.max(1.0e-6);
         let force = mul_vec(r, &[fx, fy, fz]);
         let linear = add(
@@ -312,26 +381,62 @@ impl<const N: usize> Cascade<N> {
         state: &VehicleState,
         setpoint: &PositionSetpoint,
     ) -> CascadeOutput<N> {
+        self.run(config, state, Command::Position(setpoint))
+    }
+
+    /// One base period holding an attitude and a collective thrust: the law's attitude loops
+    /// (the cascade's attitude and rate loops for the cascade and for LQR, whose full-state
+    /// feedback has no attitude-only form; seed 004's backstepping attitude law; seed 001's and
+    /// seed 003's Euler-angle controllers) without the position loop, which keeps its state
+    /// for a switch back to [`Cascade::step`]. The velocity observer does not run.
+    pub fn step_attitude(
+        &mut self,
+        config: &CascadeConfig<N>,
+        state: &VehicleState,
+        setpoint: &AttitudeSetpoint,
+    ) -> CascadeOutput<N> {
+        self.run(config, state, Command::Attitude(setpoint))
+    }
+
+    fn run(
+        &mut self,
+        config: &CascadeConfig<N>,
+        state: &VehicleState,
+        command: Command<'_>,
+    ) -> CascadeOutput<N> {
+        if !self.law.serves(&config.law) {
+            // A new controller (or one given another configuration) starts the law's state.
+            self.law = LawState::empty(&config.law);
+        }
         let attitude = super::rotation::from_quaternion(&state.attitude);
         let rates_ok = all_finite(&state.angular_velocity);
-        let inputs_ok = all_finite(&state.position)
-            && all_finite(&state.velocity)
-            && all_finite(&setpoint.position)
-            && all_finite(&setpoint.velocity)
-            && all_finite(&setpoint.acceleration)
-            && all_finite(&setpoint.jerk)
-            && setpoint.yaw.is_finite()
-            && setpoint.yaw_rate.is_finite()
-            // Finite values whose difference overflows (f32::MAX against -f32::MAX) are no
-            // measurement either.
-            && all_finite(&sub(&setpoint.position, &state.position))
-            && all_finite(&sub(&setpoint.velocity, &state.velocity));
+        let inputs_ok = match command {
+            Command::Position(setpoint) => {
+                all_finite(&state.position)
+                    && all_finite(&state.velocity)
+                    && all_finite(&setpoint.position)
+                    && all_finite(&setpoint.velocity)
+                    && all_finite(&setpoint.acceleration)
+                    && all_finite(&setpoint.jerk)
+                    && setpoint.yaw.is_finite()
+                    && setpoint.yaw_rate.is_finite()
+                    // Finite values whose difference overflows (f32::MAX against -f32::MAX)
+                    // are no measurement either.
+                    && all_finite(&sub(&setpoint.position, &state.position))
+                    && all_finite(&sub(&setpoint.velocity, &state.velocity))
+            }
+            Command::Attitude(setpoint) => {
+                all_finite(&setpoint.angles) && setpoint.thrust.is_finite()
+            }
+        };
         let hover = config.vehicle.mass * config.vehicle.gravity;
         let tick = self.tick;
         self.tick = self.tick.wrapping_add(1);
 
-        let lqr_wrench = match (attitude, &config.law) {
-            (Some(r), ControlLaw::Lqr(gains)) if rates_ok && inputs_ok => {
+        let lqr_wrench = match (attitude, &config.law, command) {
+            (Some(r), ControlLaw::Lqr(gains), Command::Position(setpoint))
+                if rates_ok && inputs_ok =>
+            {
                 // The position loop, fed the reference as the measurement, leaves only its
                 // feedforward: the reference attitude, rate and thrust of the thrust vector.
                 let reference = self.position.step(
@@ -349,9 +454,13 @@ impl<const N: usize> Cascade<N> {
                     angular_velocity: reference.angular_velocity,
                     thrust: reference.thrust,
                 };
+                let lag = match &self.law {
+                    LawState::Lqr(s) => s,
+                    _ => &NO_LQR_STATE,
+                };
                 Some(super::lqr::wrench(
                     gains,
-                    &self.lqr,
+                    lag,
                     &reference,
                     &state.position,
                     &state.velocity,
@@ -365,93 +474,86 @@ impl<const N: usize> Cascade<N> {
             Some(_) if lqr_wrench.is_some() => (0.0, [0.0; 3], false, false),
             Some(r) if rates_ok && inputs_ok => {
                 let gyroscopic = gyroscopic(config, state);
-                let (drag, reference_drag) =
-                    config
-                        .drag
-                        .accelerations(&r, &state.velocity, &setpoint.velocity);
-                self.observe(config, &r, state, &gyroscopic, &drag);
-                let position_divider = config.position_divider.max(1);
-                if tick.is_multiple_of(position_divider) {
-                    // What the thrust must make up beyond the motion asked for: the observed
-                    // disturbance, and the modelled drag of the reference velocity.
-                    let known = add(
-                        &self
-                            .velocity_observer
-                            .feedforward(&config.velocity_observer),
-                        &reference_drag,
-                    );
-                    let dt = config.period * position_divider as f32;
-                    match &config.law {
-                        ControlLaw::Backstepping(gains) => {
-                            self.thrust_setpoint = self.backstepping.position(
-                                gains,
-                                &config.position,
-                                &config.vehicle,
-                                &state.position,
-                                &state.velocity,
-                                setpoint,
-                                &known,
-                                dt,
-                            );
+                let commanded_thrust = match command {
+                    Command::Position(setpoint) => {
+                        let (drag, reference_drag) =
+                            config
+                                .drag
+                                .accelerations(&r, &state.velocity, &setpoint.velocity);
+                        self.observe(config, &r, state, &gyroscopic, Some(&drag));
+                        if tick.is_multiple_of(config.position_divider.max(1)) {
+                            self.position_loop(config, &r, state, setpoint, &reference_drag);
                         }
-                        ControlLaw::EulerPid(gains) => self.euler_pid.position(
-                            gains,
-                            &config.position,
-                            &config.vehicle,
-                            &r,
-                            &state.position,
-                            &state.velocity,
-                            setpoint,
-                            dt,
-                        ),
-                        _ => {
-                            self.thrust_setpoint = self.position.step_compensated(
-                                &config.position,
-                                &config.vehicle,
-                                &state.position,
-                                &state.velocity,
-                                setpoint,
-                                &known,
-                                dt,
-                            );
-                        }
+                        None
                     }
-                }
-                if let ControlLaw::EulerPid(gains) = &config.law {
-                    let torque = self.euler_pid.torque(
-                        gains,
-                        &r,
-                        &state.angular_velocity,
-                        &self.unallocated_torque,
-                        config.period,
-                    );
-                    let thrust = self.euler_pid.thrust(&config.vehicle, &r);
-                    (
-                        thrust,
-                        within_output_limits(config, &torque),
-                        self.euler_pid.limited,
-                        false,
-                    )
-                } else {
-                    // Thrust along the axis the body actually has (no more than asked for).
-                    let along = dot(&column(&self.thrust_setpoint.attitude, 2), &column(&r, 2));
-                    let thrust =
-                        (self.thrust_setpoint.thrust * along).max(config.vehicle.min_thrust);
-                    let torque = if let ControlLaw::Backstepping(gains) = &config.law {
-                        self.backstepping_torque(config, gains, &r, state)
-                    } else {
-                        if tick.is_multiple_of(config.attitude_divider.max(1)) {
-                            self.rate_setpoint = rate_setpoint(
-                                config.attitude_law,
-                                &config.attitude,
-                                &r,
-                                &self.thrust_setpoint.attitude,
-                                &self.thrust_setpoint.angular_velocity,
-                            );
-                        }
-                        self.rate_torque(config, &self.rate_setpoint.clone(), state, &gyroscopic)
-                    };
-                    (thrust, torque, self.thrust_setpoint.limited, false)
+                    Command::Attitude(setpoint) => {
+                        self.observe(config, &r, state, &gyroscopic, None);
+                        Some(self.hold_attitude(config, setpoint))
+                    }
+                };
+                // Chosen by the (constant) configuration first, so that a crate's build keeps
+                // only its own law's code; a state that is not the law's (never: `run` starts
+                // it) flies the fallback's hover thrust and no torque.
+                match (&config.law, &mut self.law) {
+                    (ControlLaw::Fuzzy(gains), LawState::Fuzzy(fuzzy)) => {
+                        let torque = fuzzy.torque(gains, &r, &state.angular_velocity);
+                        let thrust =
+                            commanded_thrust.unwrap_or_else(|| fuzzy.thrust(&config.vehicle, &r));
+                        (
+                            thrust,
+                            within_output_limits(config, &torque),
+                            commanded_thrust
+                                .map_or(fuzzy.target.limited, |_| self.thrust_setpoint.limited),
+                            false,
+                        )
+                    }
+                    (ControlLaw::EulerPid(gains), LawState::EulerPid(pid)) => {
+                        let torque = pid.torque(
+                            gains,
+                            &r,
+                            &state.angular_velocity,
+                            &self.unallocated_torque,
+                            config.period,
+                        );
+                        let thrust =
+                            commanded_thrust.unwrap_or_else(|| pid.thrust(&config.vehicle, &r));
+                        (
+                            thrust,
+                            within_output_limits(config, &torque),
+                            commanded_thrust
+                                .map_or(pid.target.limited, |_| self.thrust_setpoint.limited),
+                            false,
+                        )
+                    }
+                    (ControlLaw::Fuzzy(_) | ControlLaw::EulerPid(_), _) => {
+                        (hover, [0.0; 3], false, true)
+                    }
+                    (law, _) => {
+                        // Thrust along the axis the body actually has (no more than asked for).
+                        let along = dot(&column(&self.thrust_setpoint.attitude, 2), &column(&r, 2));
+                        let thrust =
+                            (self.thrust_setpoint.thrust * along).max(config.vehicle.min_thrust);
+                        let torque = if let ControlLaw::Backstepping(gains) = law {
+                            self.backstepping_torque(config, gains, &r, state)
+                        } else {
+                            if tick.is_multiple_of(config.attitude_divider.max(1)) {
+                                self.rate_setpoint = rate_setpoint(
+                                    config.attitude_law,
+                                    &config.attitude,
+                                    &r,
+                                    &self.thrust_setpoint.attitude,
+                                    &self.thrust_setpoint.angular_velocity,
+                                );
+                            }
+                            self.rate_torque(
+                                config,
+                                &self.rate_setpoint.clone(),
+                                state,
+                                &gyroscopic,
+                            )
+                        };
+                        (thrust, torque, self.thrust_setpoint.limited, false)
+                    }
                 }
             }
             Some(r) if rates_ok => {
@@ -497,13 +599,15 @@ impl<const N: usize> Cascade<N> {
         }
         self.previous_speed = rotor_speed;
         self.has_previous = true;
-        if let (ControlLaw::Lqr(gains), Some((_, feedforward))) = (&config.law, lqr_wrench) {
+        if let (ControlLaw::Lqr(gains), Some((_, feedforward)), LawState::Lqr(lag)) =
+            (&config.law, lqr_wrench, &mut self.law)
+        {
             // The lag model runs on what the allocator actually asked of the rotors.
             let mut achieved = allocation.achieved;
             for (a, f) in achieved.iter_mut().zip(&feedforward) {
                 *a -= f;
             }
-            self.lqr.advance(gains, &achieved);
+            lag.advance(gains, &achieved);
         }
         self.produced = if all_finite(&allocation.achieved) {
             allocation.achieved
@@ -531,6 +635,100 @@ impl<const N: usize> Cascade<N> {
                 input_fault: fault,
             },
         }
+    }
+
+    /// The law's position loop on `setpoint`, every `position_divider` base periods, at
+    /// measured attitude `r`; `reference_drag` is the modelled drag of the reference velocity
+    /// (m/s^2, world).
+    fn position_loop(
+        &mut self,
+        config: &CascadeConfig<N>,
+        r: &Mat3,
+        state: &VehicleState,
+        setpoint: &PositionSetpoint,
+        reference_drag: &Vec3,
+    ) {
+        // What the thrust must make up beyond the motion asked for: the observed
+        // disturbance, and the modelled drag of the reference velocity.
+        let known = add(
+            &self
+                .velocity_observer
+                .feedforward(&config.velocity_observer),
+            reference_drag,
+        );
+        let dt = config.period * config.position_divider.max(1) as f32;
+        match (&config.law, &mut self.law) {
+            (ControlLaw::Backstepping(gains), LawState::Backstepping(law)) => {
+                self.thrust_setpoint = law.position(
+                    gains,
+                    &config.position,
+                    &config.vehicle,
+                    &state.position,
+                    &state.velocity,
+                    setpoint,
+                    &known,
+                    dt,
+                );
+            }
+            (ControlLaw::EulerPid(gains), LawState::EulerPid(law)) => law.position(
+                gains,
+                &config.position,
+                &config.vehicle,
+                r,
+                &state.position,
+                &state.velocity,
+                setpoint,
+                dt,
+            ),
+            (ControlLaw::Fuzzy(gains), LawState::Fuzzy(law)) => law.position(
+                gains,
+                &config.position,
+                &config.vehicle,
+                r,
+                &state.position,
+                &state.velocity,
+                setpoint,
+            ),
+            // Not the law's state: never (`run` starts it); the law's loop waits a period.
+            (ControlLaw::Backstepping(_) | ControlLaw::EulerPid(_) | ControlLaw::Fuzzy(_), _) => {}
+            (ControlLaw::Cascade | ControlLaw::Lqr(_), _) => {
+                self.thrust_setpoint = self.position.step_compensated(
+                    &config.position,
+                    &config.vehicle,
+                    &state.position,
+                    &state.velocity,
+                    setpoint,
+                    &known,
+                    dt,
+                );
+            }
+        }
+    }
+
+    /// Takes an attitude command in place of the position loop's output, for every law: the
+    /// desired attitude at rest and the thrust within the limits (N, returned).
+    fn hold_attitude(&mut self, config: &CascadeConfig<N>, setpoint: &AttitudeSetpoint) -> f32 {
+        let v = &config.vehicle;
+        let thrust = crate::math::clamp(
+            setpoint.thrust,
+            v.min_thrust,
+            v.max_thrust.max(v.min_thrust),
+        );
+        self.thrust_setpoint = ThrustSetpoint {
+            attitude: super::rotation::from_euler(&setpoint.angles),
+            angular_velocity: [0.0; 3],
+            thrust,
+            limited: thrust != setpoint.thrust,
+        };
+        match &mut self.law {
+            LawState::EulerPid(law) => law.target.angles = setpoint.angles,
+            LawState::Fuzzy(law) => law.target.angles = setpoint.angles,
+            // The cascade's loops fly the attitude command, not the LQR: its lag model would
+            // be stale on the way back to `step`, so it starts again from trim.
+            LawState::Lqr(lag) => *lag = NO_LQR_STATE,
+            LawState::Cascade | LawState::Backstepping(_) => {}
+        }
+        thrust
     }
 
     /// [`Cascade::step`] for firmware that measures rotor speed (rad/s): when the configuration
@@ -568,7 +766,10 @@ impl<const N: usize> Cascade<N> {
         state: &VehicleState,
     ) -> Vec3 {
         let disturbance = self.rate_observer.feedforward(&config.rate_observer);
-        let torque = self.backstepping.torque(
+        let LawState::Backstepping(law) = &mut self.law else {
+            return [0.0; 3];
+        };
+        let torque = law.torque(
             gains,
             &config.attitude.max_rate,
             &config.inertia,

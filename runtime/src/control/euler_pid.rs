@@ -23,9 +23,9 @@
 //! integrals answer a steady disturbance.
 
 use super::attitude::{euler, wrap_pi};
-use super::position::{PositionGains, PositionSetpoint, VehicleLimits};
+use super::position::{PositionGains, PositionSetpoint, VehicleLimits, bounded, clamp_norm_xy};
 use super::rotation::{Mat3, Vec3, sub};
-use crate::math::{atan2, clamp, sin_cos, sqrt};
+use crate::math::{atan2, clamp, sin_cos};
 
 /// Gains of the per-axis PIDs, computed offline from the airframe.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,12 +57,18 @@ pub struct EulerPidState {
     pub position_integral: Vec3,
     /// Attitude integral terms (already times `K_i`), N m.
     pub attitude_integral: Vec3,
-    /// Desired roll, pitch and yaw from the position loop, rad.
-    pub angles: Vec3,
-    /// Acceleration the position loop asks for, m/s^2, world NED.
-    pub accel: Vec3,
-    /// A speed, acceleration, tilt or thrust limit was active.
-    pub limited: bool,
+    /// The position loop's latest output: desired angles, the acceleration it asks for and
+    /// whether a limit was active.
+    pub target: AngleTarget,
+}
+
+impl AngleTarget {
+    /// Level, no acceleration asked for.
+    pub const LEVEL: Self = Self {
+        angles: [0.0; 3],
+        accel: [0.0; 3],
+        limited: false,
+    };
 }
 
 impl EulerPidState {
@@ -71,9 +77,7 @@ impl EulerPidState {
         Self {
             position_integral: [0.0; 3],
             attitude_integral: [0.0; 3],
-            angles: [0.0; 3],
-            accel: [0.0; 3],
-            limited: false,
+            target: AngleTarget::LEVEL,
         }
     }
 
@@ -92,7 +96,6 @@ impl EulerPidState {
         setpoint: &PositionSetpoint,
         dt: f32,
     ) {
-        let bounded = |v: &Vec3, b: f32| v.map(|x| clamp(x, -b, b));
         let e = bounded(&sub(&setpoint.position, position), 1.0e4);
         let e_dot = bounded(&sub(&setpoint.velocity, velocity), 1.0e3);
         let mut accel = bounded(&setpoint.acceleration, 1.0e3);
@@ -103,32 +106,9 @@ impl EulerPidState {
                 + at(&self.position_integral);
         }
         let wanted = accel;
-        let a_max = limits.max_accel.max(0.0);
-        let horizontal = sqrt(accel[0] * accel[0] + accel[1] * accel[1]);
-        if horizontal > a_max {
-            let k = a_max / horizontal;
-            accel[0] *= k;
-            accel[1] *= k;
-        }
-        accel[2] = clamp(accel[2], -a_max, a_max);
-        let mut limited = accel != wanted;
-        // Desired angles at the measured heading (small-angle, as the seed).
-        let ([_, _, yaw], _) = euler(r);
-        let (s, c) = sin_cos(yaw);
-        let g = vehicle.gravity.max(1.0e-3);
-        let forward = c * accel[0] + s * accel[1];
-        let right = -s * accel[0] + c * accel[1];
-        // The thrust that holds the height tilted by `pitch` accelerates `g tan(pitch)`
-        // forward, so the angles are the arctangents (the seed's small angles, made exact).
-        let tilt = atan2(limits.tan_max_tilt.max(0.0), 1.0);
-        let pitch_wanted = atan2(-forward, g);
-        let pitch = clamp(pitch_wanted, -tilt, tilt);
-        let roll_wanted = atan2(right * crate::math::sin_cos(pitch).1, g);
-        let roll = clamp(roll_wanted, -tilt, tilt);
-        limited |= pitch != pitch_wanted || roll != roll_wanted;
-        self.angles = [roll, pitch, setpoint.yaw];
-        self.accel = accel;
-        self.limited = limited;
+        let target = angle_target(limits, vehicle, r, &wanted, setpoint.yaw);
+        let (accel, limited) = (target.accel, target.limited);
+        self.target = target;
         // Integral, held on an axis whose demand a limit cut in the direction it would grow.
         let bound = gains.max_position_integral.abs();
         for (k, i) in self.position_integral.iter_mut().enumerate() {
@@ -146,14 +126,7 @@ impl EulerPidState {
     /// The seed's `U1` at attitude `r`: the collective thrust (N) that makes the vertical
     /// acceleration asked for, within the thrust limits.
     pub fn thrust(&self, vehicle: &VehicleLimits, r: &Mat3) -> f32 {
-        // cos(roll) cos(pitch) is the world-down component of the body z axis.
-        let tilt_cosine = r[2][2].max(0.5);
-        let up = vehicle.mass * (vehicle.gravity - self.accel[2]) / tilt_cosine;
-        clamp(
-            up,
-            vehicle.min_thrust,
-            vehicle.max_thrust.max(vehicle.min_thrust),
-        )
+        inverted_thrust(vehicle, r, self.target.accel[2])
     }
 
     /// The seed's `U2..U4` (N m, body FRD) at attitude `r` and body rates `w` (rad/s), every
@@ -171,7 +144,7 @@ impl EulerPidState {
         let mut out = [0.0f32; 3];
         for (k, o) in out.iter_mut().enumerate() {
             let at = |v: &Vec3| v.get(k).copied().unwrap_or(0.0);
-            let mut e = at(&self.angles) - at(&angles);
+            let mut e = at(&self.target.angles) - at(&angles);
             if k == 2 {
                 e = wrap_pi(e);
             }
@@ -188,6 +161,70 @@ impl EulerPidState {
         }
         out
     }
+}
+
+/// What the position loops of the Euler-angle laws (`euler_pid`, `fuzzy`) ask of the attitude
+/// loop: the acceleration (m/s^2, world NED) within the limits, the desired Z-Y-X angles (rad)
+/// and whether a limit was active.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AngleTarget {
+    /// Desired roll, pitch and yaw, rad.
+    pub angles: Vec3,
+    /// The acceleration kept, m/s^2, world NED.
+    pub accel: Vec3,
+    /// An acceleration or tilt limit cut the demand.
+    pub limited: bool,
+}
+
+/// `wanted` acceleration (m/s^2, world NED) limited to `max_accel` (horizontal norm, vertical
+/// magnitude), turned into desired angles at the measured attitude `r`'s heading by the
+/// seed's inversion made exact: with `a_f = cos(psi) a_N + sin(psi) a_E` and `a_r = -sin(psi)
+/// a_N + cos(psi) a_E`, `pitch = atan(-a_f / g)` and `roll = atan(a_r cos(pitch) / g)`, each
+/// within the tilt limit; the yaw is `yaw` (rad).
+pub(crate) fn angle_target(
+    limits: &PositionGains,
+    vehicle: &VehicleLimits,
+    r: &Mat3,
+    wanted: &Vec3,
+    yaw: f32,
+) -> AngleTarget {
+    let mut accel = *wanted;
+    let a_max = limits.max_accel.max(0.0);
+    clamp_norm_xy(&mut accel, a_max);
+    accel[2] = clamp(accel[2], -a_max, a_max);
+    let mut limited = accel != *wanted;
+    let ([_, _, heading], _) = euler(r);
+    let (s, c) = sin_cos(heading);
+    let g = vehicle.gravity.max(1.0e-3);
+    let forward = c * accel[0] + s * accel[1];
+    let right = -s * accel[0] + c * accel[1];
+    // The thrust that holds the height tilted by `pitch` accelerates `g tan(pitch)` forward,
+    // so the angles are the arctangents (the seed's small angles, made exact).
+    let tilt = atan2(limits.tan_max_tilt.max(0.0), 1.0);
+    let pitch_wanted = atan2(-forward, g);
+    let pitch = clamp(pitch_wanted, -tilt, tilt);
+    let roll_wanted = atan2(right * sin_cos(pitch).1, g);
+    let roll = clamp(roll_wanted, -tilt, tilt);
+    limited |= pitch != pitch_wanted || roll != roll_wanted;
+    AngleTarget {
+        angles: [roll, pitch, yaw],
+        accel,
+        limited,
+    }
+}
+
+/// Seed 001's `U1` at attitude `r`: the collective thrust (N) that makes the downward
+/// acceleration `accel_down` (m/s^2) at the measured tilt, `m (g - a_z) / (cos(roll)
+/// cos(pitch))`, within the thrust limits.
+pub(crate) fn inverted_thrust(vehicle: &VehicleLimits, r: &Mat3, accel_down: f32) -> f32 {
+    // cos(roll) cos(pitch) is the world-down component of the body z axis.
+    let tilt_cosine = r[2][2].max(0.5);
+    let up = vehicle.mass * (vehicle.gravity - accel_down) / tilt_cosine;
+    clamp(
+        up,
+        vehicle.min_thrust,
+        vehicle.max_thrust.max(vehicle.min_thrust),
+    )
 }
 
 #[cfg(test)]
@@ -235,9 +272,9 @@ mod tests {
         );
         // Accelerate north: nose down (negative pitch in FRD), no roll.
         assert!(
-            s.angles[1] < -0.03 && s.angles[0].abs() < 1e-6,
+            s.target.angles[1] < -0.03 && s.target.angles[0].abs() < 1e-6,
             "{:?}",
-            s.angles
+            s.target.angles
         );
         assert!((s.thrust(&VEHICLE, &IDENTITY) - 1.2 * 9.81).abs() < 1e-3);
     }
@@ -255,13 +292,17 @@ mod tests {
             );
         }
         // The tilt limit is a tangent: 0.5 is atan(0.5) of roll.
-        assert!((s.angles[0] - 0.5f32.atan()).abs() < 1e-5, "{:?}", s.angles);
+        assert!(
+            (s.target.angles[0] - 0.5f32.atan()).abs() < 1e-5,
+            "{:?}",
+            s.target.angles
+        );
         assert!(
             s.position_integral[1].abs() < 1e-6,
             "{:?}",
             s.position_integral
         );
-        assert!(s.limited);
+        assert!(s.target.limited);
     }
 
     #[test]

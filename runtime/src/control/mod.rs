@@ -7,6 +7,7 @@ pub mod backstepping;
 pub mod cascade;
 pub mod drag;
 pub mod euler_pid;
+pub mod fuzzy;
 pub mod lqr;
 pub mod motor;
 pub mod observer;

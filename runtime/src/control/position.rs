@@ -133,11 +133,12 @@ pub struct PositionController {
 }
 
 /// `v` with each component clipped to `[-limit, limit]` (NaN stays NaN: the cascade rejects it).
-fn bounded(v: &Vec3, limit: f32) -> Vec3 {
+pub(crate) fn bounded(v: &Vec3, limit: f32) -> Vec3 {
     v.map(|x| crate::math::clamp(x, -limit, limit))
 }
 
-fn clamp_norm_xy(v: &mut Vec3, max: f32) -> bool {
+/// Scales the horizontal part of `v` down to norm `max` if it is longer; says whether it was.
+pub(crate) fn clamp_norm_xy(v: &mut Vec3, max: f32) -> bool {
     let [x, y, _] = *v;
     let n2 = x * x + y * y;
     let max = max.max(0.0);

@@ -98,6 +98,20 @@ pub fn from_columns(x: &Vec3, y: &Vec3, z: &Vec3) -> Mat3 {
     [[a, b, c], [d, e, f], [g, h, i]]
 }
 
+/// Body-to-world matrix of Z-Y-X Euler angles `[roll, pitch, yaw]` (rad): `R = Rz(yaw)
+/// Ry(pitch) Rx(roll)`, the inverse of the angles `attitude::euler` reads off.
+pub fn from_euler(angles: &Vec3) -> Mat3 {
+    let [roll, pitch, yaw] = *angles;
+    let (sr, cr) = crate::math::sin_cos(roll);
+    let (sp, cp) = crate::math::sin_cos(pitch);
+    let (sy, cy) = crate::math::sin_cos(yaw);
+    [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+}
+
 /// Rotation matrix of a quaternion `[w, x, y, z]`, normalised first; `None` when its norm is
 /// not a usable finite positive number.
 pub fn from_quaternion(q: &[f32; 4]) -> Option<Mat3> {

@@ -310,7 +310,12 @@ impl Chain {
         let v_sp = cut(Break::Output(Level::Position), v_sp);
         let e_v = v_sp - v;
         let (outer, actuator_from_velocity) = if level >= Level::Velocity {
-            next[iv] = x[iv] + g.velocity_ki * e_v * t;
+            // Likewise without a velocity integral (seed 003's fuzzy law).
+            next[iv] = if g.velocity_ki == 0.0 {
+                0.0
+            } else {
+                x[iv] + g.velocity_ki * e_v * t
+            };
             // The velocity observer (`rotorgen_runtime::control::observer`, linear inside its
             // boundary layer) on the model rate the runtime gives it: the thrust vector's
             // acceleration at the attitude the body has, or the thrust commanded last period.

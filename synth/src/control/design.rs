@@ -231,6 +231,10 @@ pub struct Design {
     /// from JSON otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub euler_pid: Option<super::euler_pid::EulerPidDesign>,
+    /// With `synthesis = "fuzzy"`: seed 003's fuzzy controllers that replace the loops (absent
+    /// from JSON otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fuzzy: Option<super::fuzzy::FuzzyDesign>,
     /// Which disturbance observers run.
     #[serde(serialize_with = "observer_choice_name")]
     pub disturbance_observer: DisturbanceObserverChoice,
@@ -496,6 +500,14 @@ pub enum DesignError {
         /// Rate loop frequency, Hz.
         rate_hz: f64,
     },
+    /// Seed 003's law keeps no margins on the airframe.
+    #[error("fuzzy synthesis at {rate_hz} Hz failed: {reason}")]
+    Fuzzy {
+        /// What went wrong.
+        reason: String,
+        /// Rate loop frequency, Hz.
+        rate_hz: f64,
+    },
     /// The spec's bandwidth targets together leave a loop short of its margins, and lowering
     /// any one of them alone does not help.
     #[error(
@@ -539,7 +551,8 @@ impl DesignError {
             DesignError::NoMargin { .. }
             | DesignError::Lqr { .. }
             | DesignError::Backstepping { .. }
-            | DesignError::EulerPid { .. } => None,
+            | DesignError::EulerPid { .. }
+            | DesignError::Fuzzy { .. } => None,
         }
     }
 }
@@ -965,7 +978,9 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         }
     });
     let lqr = match spec.synthesis {
-        Synthesis::Cascade | Synthesis::Backstepping | Synthesis::EulerPid => None,
+        Synthesis::Cascade | Synthesis::Backstepping | Synthesis::EulerPid | Synthesis::Fuzzy => {
+            None
+        }
         Synthesis::Lqr => {
             let l = super::lqr::wrench_lqr(airframe, period).map_err(|e| DesignError::Lqr {
                 reason: e.to_string(),
@@ -1047,11 +1062,19 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
         ),
         _ => None,
     };
+    let fuzzy = match spec.synthesis {
+        Synthesis::Fuzzy => Some(
+            super::fuzzy::design(&chains, &position, &limits)
+                .map_err(|reason| DesignError::Fuzzy { reason, rate_hz })?,
+        ),
+        _ => None,
+    };
     let (rate_observer, velocity_observer, observers) =
         observers_for_law(spec.synthesis, rate_observer, velocity_observer, observers);
     Ok(Design {
         backstepping,
         euler_pid,
+        fuzzy,
         drag_feedforward,
         disturbance_observer: observers,
         rate_observer,
@@ -1082,6 +1105,7 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
 ///   wide as the bound over the bandwidth) rather than slewing at `chi` outside a thin layer as
 ///   beside the cascade's integral.
 /// - Seed 001 has no observers: its integrals answer steady disturbances.
+/// - Seed 003 has none either, nor integrals: a steady disturbance leaves a steady error.
 fn observers_for_law(
     synthesis: Synthesis,
     rate: Option<ObserverDesign>,
@@ -1110,7 +1134,7 @@ fn observers_for_law(
             };
             (rate, None, choice)
         }
-        Synthesis::EulerPid => (None, None, DisturbanceObserverChoice::Off),
+        Synthesis::EulerPid | Synthesis::Fuzzy => (None, None, DisturbanceObserverChoice::Off),
         Synthesis::Cascade | Synthesis::Lqr => (rate, velocity, choice),
     }
 }

@@ -51,10 +51,32 @@ pub struct EulerPidDesign {
     pub gain_margin_db: f64,
 }
 
+/// Whether the fitted law keeps the cascade's integrals (seed 001) or has none (seed 003's
+/// fuzzy controllers, which are PD laws near zero).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrals {
+    /// Rate and velocity integrals kept (scaled with their loops).
+    Kept,
+    /// No integral anywhere: the linearised loops are P around P.
+    None,
+}
+
+/// `chain` without its rate and velocity integrals when `integrals` says so.
+fn without_integrals(chain: &Chain, integrals: Integrals) -> Chain {
+    let mut out = *chain;
+    if integrals == Integrals::None {
+        out.gains.rate_ki = 0.0;
+        out.gains.velocity_ki = 0.0;
+    }
+    out
+}
+
 /// `chain` with its attitude and rate gains scaled by `s` (the rate integral by `s^2`), no rate
-/// derivative and no rate observer, and its position loops slowed by `outer`.
-fn linearised(chain: &Chain, s: f64, outer: f64) -> Chain {
+/// derivative and no rate observer, and its position loops slowed by `outer`; without the
+/// integrals when `integrals` says so.
+fn linearised(chain: &Chain, s: f64, outer: f64, integrals: Integrals) -> Chain {
     let mut out = slowed_outer(chain, outer);
+    out = without_integrals(&out, integrals);
     out.gains.rate_kp *= s;
     out.gains.rate_ki *= s * s;
     out.gains.rate_kd = 0.0;
@@ -70,6 +92,18 @@ pub fn design(
     position: &PositionDesign,
     limits: &Limits,
 ) -> Result<EulerPidDesign, String> {
+    fitted(chains, position, limits, Integrals::Kept, "PID")
+}
+
+/// The per-axis laws fitted to the cascade's chains as [`design`] describes, with or without
+/// the `integrals` (`law` names the loops in errors: "PID", "PD").
+pub fn fitted(
+    chains: &[ChainReport],
+    position: &PositionDesign,
+    limits: &Limits,
+    integrals: Integrals,
+    law: &str,
+) -> Result<EulerPidDesign, String> {
     let [roll, pitch, yaw, vertical] = match chains {
         [r, p, y, v, ..] => [r, p, y, v],
         _ => return Err("the design has no roll, pitch, yaw and vertical chains".into()),
@@ -78,7 +112,7 @@ pub fn design(
     for (k, c) in [roll, pitch, yaw].into_iter().enumerate() {
         let fits = |s: f64| {
             keeps_margins(
-                &[linearised(&c.chain, s, 1.0)],
+                &[linearised(&c.chain, s, 1.0, integrals)],
                 Level::Attitude,
                 ATTITUDE_RESERVE_DEG,
             )
@@ -86,7 +120,7 @@ pub fn design(
         };
         scale[k] = largest_fitting(1.0, 0.02, fits).ok_or_else(|| {
             format!(
-                "no scaling of the {} PID keeps 45 deg of phase margin and 6 dB of gain margin",
+                "no scaling of the {} {law} keeps 45 deg of phase margin and 6 dB of gain margin",
                 c.name
             )
         })?;
@@ -94,18 +128,18 @@ pub fn design(
     let outer = outer_factor(
         |q| {
             vec![
-                linearised(&roll.chain, scale[0], q),
-                linearised(&pitch.chain, scale[1], q),
+                linearised(&roll.chain, scale[0], q, integrals),
+                linearised(&pitch.chain, scale[1], q, integrals),
             ]
         },
-        &vertical.chain,
+        &without_integrals(&vertical.chain, integrals),
     )?;
     let (mut phase_margin_deg, mut gain_margin_db) = (f64::INFINITY, f64::INFINITY);
     let mut attitude_kp = [0.0; 3];
     let mut attitude_ki = [0.0; 3];
     let mut attitude_kd = [0.0; 3];
     for (k, c) in [roll, pitch, yaw].into_iter().enumerate() {
-        let l = linearised(&c.chain, scale[k], outer);
+        let l = linearised(&c.chain, scale[k], outer, integrals);
         let (_, pm, gm) = keeps_margins(std::slice::from_ref(&l), l.outermost(), 0.0);
         phase_margin_deg = phase_margin_deg.min(pm);
         gain_margin_db = gain_margin_db.min(gm);
@@ -123,7 +157,10 @@ pub fn design(
         let (kp, kv, ki) = (
             q * position.kp[axis],
             q * position.kv[axis],
-            q * q * position.ki[axis],
+            match integrals {
+                Integrals::Kept => q * q * position.ki[axis],
+                Integrals::None => 0.0,
+            },
         );
         position_kp[axis] = kv * kp;
         position_kd[axis] = kv;

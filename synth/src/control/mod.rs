@@ -6,6 +6,7 @@ pub mod backstepping;
 pub mod chain;
 pub mod design;
 pub mod euler_pid;
+pub mod fuzzy;
 pub mod lqr;
 pub mod lti;
 pub mod runtime;

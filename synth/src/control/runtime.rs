@@ -5,10 +5,11 @@
 use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw};
 use rotorgen_runtime::control::backstepping::{BacksteppingGains, DifferentiatorGains};
 use rotorgen_runtime::control::cascade::{
-    Cascade, CascadeConfig, CascadeOutput, ControlLaw, VehicleState,
+    AttitudeSetpoint, Cascade, CascadeConfig, CascadeOutput, ControlLaw, VehicleState,
 };
 use rotorgen_runtime::control::drag::DragModel;
 use rotorgen_runtime::control::euler_pid::EulerPidGains;
+use rotorgen_runtime::control::fuzzy::{FuzzyGains, Tsk};
 use rotorgen_runtime::control::lqr::LqrGains;
 use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
@@ -93,6 +94,17 @@ fn control_law(design: &Design) -> ControlLaw {
             attitude_ki: f32s(&p.attitude_ki),
             attitude_kd: f32s(&p.attitude_kd),
             max_attitude_integral: f32s(&p.max_attitude_integral),
+        });
+    }
+    if let Some(f) = &design.fuzzy {
+        let tsk = |t: &super::fuzzy::TskDesign| Tsk {
+            error_scale: t.error_scale as f32,
+            rate_scale: t.rate_scale as f32,
+            consequents: t.consequents.map(|c| c as f32),
+        };
+        return ControlLaw::Fuzzy(FuzzyGains {
+            position: f.position.each_ref().map(tsk),
+            attitude: f.attitude.each_ref().map(tsk),
         });
     }
     ControlLaw::Cascade
@@ -204,6 +216,7 @@ pub struct StepOutput {
 
 trait Fly: Send {
     fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> StepOutput;
+    fn step_attitude(&mut self, state: &VehicleState, setpoint: &AttitudeSetpoint) -> StepOutput;
     fn set_failed_rotors(&mut self, mask: u32);
 }
 
@@ -212,16 +225,22 @@ struct Sized<const N: usize> {
     cascade: Cascade<N>,
 }
 
+fn step_output<const N: usize>(out: &CascadeOutput<N>) -> StepOutput {
+    StepOutput {
+        rotor_speed: out.rotor_speed.iter().map(|w| *w as f64).collect(),
+        throttle: out.throttle.iter().map(|t| *t as f64).collect(),
+        saturated: out.status.saturated,
+        input_fault: out.status.input_fault,
+        iterations: out.status.iterations,
+    }
+}
+
 impl<const N: usize> Fly for Sized<N> {
     fn step(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> StepOutput {
-        let out: CascadeOutput<N> = self.cascade.step(&self.config, state, setpoint);
-        StepOutput {
-            rotor_speed: out.rotor_speed.iter().map(|w| *w as f64).collect(),
-            throttle: out.throttle.iter().map(|t| *t as f64).collect(),
-            saturated: out.status.saturated,
-            input_fault: out.status.input_fault,
-            iterations: out.status.iterations,
-        }
+        step_output(&self.cascade.step(&self.config, state, setpoint))
+    }
+    fn step_attitude(&mut self, state: &VehicleState, setpoint: &AttitudeSetpoint) -> StepOutput {
+        step_output(&self.cascade.step_attitude(&self.config, state, setpoint))
     }
     fn set_failed_rotors(&mut self, mask: u32) {
         self.cascade.set_failed_rotors(mask);
@@ -260,6 +279,15 @@ impl FlightController {
     /// One step on runtime types.
     pub fn step_state(&mut self, state: &VehicleState, setpoint: &PositionSetpoint) -> StepOutput {
         self.inner.step(state, setpoint)
+    }
+
+    /// One step holding an attitude command (`Cascade::step_attitude`).
+    pub fn step_attitude(
+        &mut self,
+        state: &VehicleState,
+        setpoint: &AttitudeSetpoint,
+    ) -> StepOutput {
+        self.inner.step_attitude(state, setpoint)
     }
 
     /// Sets the failed-rotor mask now.

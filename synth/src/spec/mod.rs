@@ -253,13 +253,22 @@ pub enum Synthesis {
     Backstepping,
     /// Seed 001's per-axis PIDs on position and Euler angles (`"euler_pid"`).
     EulerPid,
+    /// Seed 003's Takagi-Sugeno-Kang fuzzy controllers on position and Euler angles
+    /// (`"fuzzy"`).
+    Fuzzy,
 }
 
 impl Synthesis {
     /// Every method, in the order of [`Synthesis::NAMES`].
-    pub const ALL: [Synthesis; 4] = [Self::Cascade, Self::Lqr, Self::Backstepping, Self::EulerPid];
+    pub const ALL: [Synthesis; 5] = [
+        Self::Cascade,
+        Self::Lqr,
+        Self::Backstepping,
+        Self::Fuzzy,
+        Self::EulerPid,
+    ];
     /// The spellings of [`Synthesis::ALL`].
-    pub const NAMES: [&'static str; 4] = ["cascade", "lqr", "backstepping", "euler_pid"];
+    pub const NAMES: [&'static str; 5] = ["cascade", "lqr", "backstepping", "fuzzy", "euler_pid"];
 
     /// The spec's spelling.
     pub fn name(self) -> &'static str {
@@ -268,6 +277,7 @@ impl Synthesis {
             Self::Lqr => "lqr",
             Self::Backstepping => "backstepping",
             Self::EulerPid => "euler_pid",
+            Self::Fuzzy => "fuzzy",
         }
     }
 }
