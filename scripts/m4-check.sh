@@ -20,6 +20,14 @@ work=$root/target/m4
 # Optimisation level of the firmware images: 3 (speed, the default) or "s" / "z" (size).
 opt=${M4_OPT:-3}
 [[ $opt =~ ^[0-3]$ ]] || opt="\"$opt\""
+# M4_COMPACT=1 builds the crates' `compact` feature (the allocator's rotor loops not unrolled);
+# its figures are labelled "<opt>-compact" and not gated (the budgets describe the default).
+label=${M4_OPT:-3}
+features_line=
+if [ "${M4_COMPACT:-0}" = 1 ]; then
+    label=$label-compact
+    features_line=', features = ["compact"]'
+fi
 mkdir -p "$work"
 cc -shared -fPIC -O2 -o "$work/insn-count.so" firmware/insn-count.c
 
@@ -39,7 +47,7 @@ no-estimator = []
 find-panics = []
 
 [dependencies]
-airframe = { package = "$1", path = "$root/generated/$1" }
+airframe = { package = "$1", path = "$root/generated/$1"$features_line }
 
 [[bin]]
 name = "$2"
@@ -61,7 +69,7 @@ if [ ${#crates[@]} -eq 0 ]; then
     for d in generated/*/; do crates+=("$(basename "$d")"); done
 fi
 status=0
-rows=$work/figures-${M4_OPT:-3}.jsonl
+rows=$work/figures-$label.jsonl
 : >"$rows"
 for name in "${crates[@]}"; do
     d=$work/$name
@@ -99,6 +107,18 @@ for name in "${crates[@]}"; do
         tail -5 "$d/qemu.out" >&2
         status=1
         continue
+    fi
+    cp "$d/qemu.out" "$d/qemu-$label.out"
+    # The compact build changes loop structure only: its outputs must be the default build's,
+    # word for word, apart from the stack-use words (small integers) it measures.
+    if [ "$label" != "${M4_OPT:-3}" ] && [ -f "$d/qemu-${M4_OPT:-3}.out" ]; then
+        if ! python3 scripts/m4-figures.py same-outputs "$d/qemu-${M4_OPT:-3}.out" "$d/qemu.out"; then
+            echo "$name: the $label build's outputs differ from the default build's" >&2
+            status=1
+            continue
+        fi
+    elif [ "$label" != "${M4_OPT:-3}" ]; then
+        echo "$name: no default-build output to compare the $label build with (run scripts/m4-check.sh first)"
     fi
     if ! compare=$("$host" "$d/qemu.out" 2>"$d/compare.err"); then
         echo "$name: M4 and host outputs differ: $compare" >&2
@@ -139,13 +159,13 @@ for name in "${crates[@]}"; do
         "$((ntext - btext))" "$state" "$stack" "$words" "$same" "$worst" \
         "$imu_median" "$imu_worst" "$fix_median" "$fix_worst" "$((ftext - ntext))" "$estimator_state" >>"$rows"
 done
-figures=$work/figures-${M4_OPT:-3}.json
-python3 scripts/m4-figures.py collect "${M4_OPT:-3}" "$rows" >"$figures"
+figures=$work/figures-$label.json
+python3 scripts/m4-figures.py collect "$label" "$rows" >"$figures"
 python3 scripts/m4-figures.py table "$figures"
 if ! python3 scripts/m4-figures.py gate "$figures" firmware/m4-budgets.json; then
     status=1
 fi
-if [ "${M4_RECORD:-0}" = 1 ] && [ "${M4_OPT:-3}" = 3 ]; then
+if [ "${M4_RECORD:-0}" = 1 ] && [ "$label" = 3 ]; then
     cp "$figures" firmware/m4-figures.json
 fi
 # The C ABI static libraries for the M4, with their entry points.

@@ -7,6 +7,8 @@ firmware/m4-budgets.json.
   m4-figures.py table FIGURES.json            (markdown, as in docs/benchmarks.md)
   m4-figures.py gate FIGURES.json BUDGETS.json
   m4-figures.py update-doc FIGURES.json DOC   (rewrites the table between its markers)
+  m4-figures.py same-outputs A.out B.out       (two builds' QEMU outputs agree word for word,
+                                                the final stack-use word aside)
 
 Budgets: {"<opt>": {"<crate>": {"<figure>": limit, ...}}}; a figure above its limit fails the
 gate, and so does a crate measured in a profile that has budgets but no entry for it (a new
@@ -94,6 +96,26 @@ def update_doc(figures, doc_path):
         f.write(head + begin + "\n" + table(figures) + "\n" + end + tail)
 
 
+def same_outputs(a_path, b_path):
+    """The words two builds emitted over the same sequence, equal but for the last one (the
+    deepest stack use, which firmware/sequence.rs emits last and which the build may change)."""
+    with open(a_path) as f:
+        a = f.read().split()
+    with open(b_path) as f:
+        b = f.read().split()
+    if len(a) != len(b) or len(a) < 2:
+        print(f"{b_path}: {len(b)} words, {a_path}: {len(a)}", file=sys.stderr)
+        return False
+    differ = [i for i, (x, y) in enumerate(zip(a[:-1], b[:-1])) if x != y]
+    for i in differ[:5]:
+        print(f"word {i}: {a[i]} in {a_path}, {b[i]} in {b_path}", file=sys.stderr)
+    if differ:
+        print(f"{len(differ)} of {len(a) - 1} words differ", file=sys.stderr)
+        return False
+    print(f"{len(a) - 1} words identical to {a_path} (stack use {int(a[-1], 16)} -> {int(b[-1], 16)} B)")
+    return True
+
+
 def load(path):
     with open(path) as f:
         return json.load(f)
@@ -114,6 +136,9 @@ def main(argv):
         print(f"m4 budgets: every figure within its budget ({argv[3]})")
     elif len(argv) == 4 and argv[1] == "update-doc":
         update_doc(load(argv[2]), argv[3])
+    elif len(argv) == 4 and argv[1] == "same-outputs":
+        if not same_outputs(argv[2], argv[3]):
+            return 1
     else:
         print(__doc__, file=sys.stderr)
         return 2

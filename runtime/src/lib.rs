@@ -26,6 +26,7 @@ pub mod estimation;
 pub mod math;
 pub mod real;
 pub mod tables;
+mod unroll;
 
 /// This crate's version: a generated crate asserts at compile time that it is built against
 /// the runtime it was generated for.

@@ -98,11 +98,29 @@ fn user_files_are_read_through_the_bounded_reader() {
 }
 
 #[test]
+fn only_the_loop_bounds_of_the_two_builds_hide_values_from_the_optimiser() {
+    // The compact build differs from the default in loop structure only (ARCHITECTURE.md,
+    // runtime), because the one place that hides a bound is `unroll`; a `black_box` or a
+    // `cfg(feature = "compact")` anywhere else in the runtime could change what it computes.
+    let found = offenders(
+        &["runtime/src"],
+        &["black_box", "feature = \"compact\""],
+        &["runtime/src/unroll.rs"],
+    );
+    assert!(
+        found.is_empty(),
+        "hide loop bounds through runtime/src/unroll.rs only:\n{}",
+        found.join("\n")
+    );
+}
+
+#[test]
 fn the_checks_find_what_they_look_for() {
     // A check that cannot fail is no check: each pattern matches the code it polices.
     assert!(!offenders(&["synth/src"], &["try_svd("], &[]).is_empty());
     assert!(!offenders(&["synth/src"], &["m.exp()"], &[]).is_empty());
     assert!(!offenders(&["synth/src"], &["File::open("], &[]).is_empty());
+    assert!(!offenders(&["runtime/src"], &["black_box"], &[]).is_empty());
 }
 
 /// The `crate::<module>` references of every top-level module of `synth/src` (test code
@@ -204,11 +222,15 @@ fn synth_modules_depend_on_each_other_without_cycles() {
     }
     // The layering ARCHITECTURE.md states: loading a spec neither validates physics by itself
     // nor designs; control never flies the acceptance checks, and neither it nor verify
-    // searches a design to them (acceptance sits above both); numerics is the bottom.
+    // searches a design to them (acceptance sits above both), nor flies the seeds'
+    // experiments (experiments sits above them too); numerics is the bottom.
     let forbidden = [
         ("control", "acceptance"),
         ("verify", "acceptance"),
         ("sim", "acceptance"),
+        ("control", "experiments"),
+        ("verify", "experiments"),
+        ("sim", "experiments"),
         ("spec", "validate"),
         ("spec", "control"),
         ("spec", "pipeline"),

@@ -23,13 +23,10 @@ pub fn bounds<const N: usize>(
         lo: [0.0; N],
         hi: [0.0; N],
     };
-    for (i, ((lo, hi), (&w_min, &w_max))) in out
-        .lo
-        .iter_mut()
-        .zip(out.hi.iter_mut())
-        .zip(omega_min.iter().zip(omega_max.iter()))
-        .enumerate()
-    {
+    for i in 0..crate::unroll::count::<N>() {
+        let (Some(&w_min), Some(&w_max)) = (omega_min.get(i), omega_max.get(i)) else {
+            continue;
+        };
         let failed = i < 32 && failed_mask & (1u32 << i) != 0;
         if failed {
             continue;
@@ -56,8 +53,10 @@ pub fn bounds<const N: usize>(
                 b = w_min;
             }
         }
-        *lo = a * a;
-        *hi = b * b;
+        if let (Some(lo), Some(hi)) = (out.lo.get_mut(i), out.hi.get_mut(i)) {
+            *lo = a * a;
+            *hi = b * b;
+        }
     }
     out
 }

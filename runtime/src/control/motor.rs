@@ -26,13 +26,15 @@ impl<const N: usize> MotorMap<N> {
     /// rotor `i + 1`) and for non-finite speeds.
     pub fn throttle(&self, speed: &[f32; N], failed_mask: u32) -> [f32; N] {
         let mut out = [0.0; N];
-        for (i, (((t, w), a), b)) in out
-            .iter_mut()
-            .zip(speed)
-            .zip(&self.slope)
-            .zip(&self.offset)
-            .enumerate()
-        {
+        for i in 0..crate::unroll::count::<N>() {
+            let (Some(t), Some(w), Some(a), Some(b)) = (
+                out.get_mut(i),
+                speed.get(i),
+                self.slope.get(i),
+                self.offset.get(i),
+            ) else {
+                continue;
+            };
             let failed = i < 32 && failed_mask & (1 << i) != 0;
             let sigma = a * w + b;
             *t = if failed || !sigma.is_finite() {

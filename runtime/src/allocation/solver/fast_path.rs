@@ -3,8 +3,9 @@
 
 use super::super::{ActiveSet, Allocation, AllocationStatus, AllocatorData, Bounds, WRENCH};
 use super::finish;
-use super::kernels::sanitise;
+use super::kernels::{get, sanitise, set};
 use crate::real::Real;
+use crate::unroll::count;
 
 /// The unconstrained optimum and the sanitised box, or the finished allocation when no
 /// iteration is needed (the optimum is inside the box, or the demand is not finite).
@@ -34,18 +35,18 @@ pub(super) fn fast_path<const N: usize, T: Real>(
     let mut lo = [T::ZERO; N];
     let mut hi = [T::ZERO; N];
     let mut inside = true;
-    for ((((ui, gain), (l, h)), &bl), &bh) in u
-        .iter_mut()
-        .zip(data.wrench_gain.iter())
-        .zip(lo.iter_mut().zip(hi.iter_mut()))
-        .zip(bounds.lo.iter())
-        .zip(bounds.hi.iter())
-    {
-        for (g, v) in gain.iter().zip(demand.iter()) {
-            *ui += *g * *v;
+    for i in 0..count::<N>() {
+        let mut ui = get(&u, i);
+        if let Some(gain) = data.wrench_gain.get(i) {
+            for (g, v) in gain.iter().zip(demand.iter()) {
+                ui += *g * *v;
+            }
         }
-        (*l, *h) = sanitise(bl, bh);
-        inside &= *ui >= *l && *ui <= *h;
+        let (l, h) = sanitise(get(&bounds.lo, i), get(&bounds.hi, i));
+        inside &= ui >= l && ui <= h;
+        set(&mut u, i, ui);
+        set(&mut lo, i, l);
+        set(&mut hi, i, h);
     }
     if inside {
         *warm = ActiveSet::new();
@@ -62,14 +63,13 @@ pub(super) fn fast_path<const N: usize, T: Real>(
     // every component, and a non-finite v makes that NaN (0 * inf) or infinite.
     if !demand.iter().all(|v| v.is_finite()) {
         let mut u = [T::ZERO; N];
-        for (((ui, (&xp, &s)), &bl), &bh) in u
-            .iter_mut()
-            .zip(data.x_pref.iter().zip(data.u_scale.iter()))
-            .zip(bounds.lo.iter())
-            .zip(bounds.hi.iter())
-        {
-            let (l, h) = sanitise(bl, bh);
-            *ui = (xp * s).clamp_to(l, h);
+        for i in 0..count::<N>() {
+            let (l, h) = sanitise(get(&bounds.lo, i), get(&bounds.hi, i));
+            set(
+                &mut u,
+                i,
+                (get(&data.x_pref, i) * get(&data.u_scale, i)).clamp_to(l, h),
+            );
         }
         *warm = ActiveSet::new();
         let mut out = finish(

@@ -5,6 +5,7 @@ use super::kernels::{accurate_residual, feasibility_tolerance, get, most_violate
 use super::start::Start;
 use super::subproblem::subproblem;
 use crate::real::Real;
+use crate::unroll::count;
 
 /// Multipliers (normalised units) at least this far on the right side of zero cannot have
 /// their sign decided by rounding: the plain f32 gradient is good to about 1e-4 at the default
@@ -41,7 +42,7 @@ pub(super) fn iterate<const N: usize, T: Real>(
         // Longest step towards the subproblem minimiser that stays in the box.
         let mut alpha = T::ONE;
         let mut blocking: Option<(usize, BoundState)> = None;
-        for i in 0..N {
+        for i in 0..count::<N>() {
             if state.get(i) != Some(&BoundState::Free) {
                 continue;
             }
@@ -76,7 +77,7 @@ pub(super) fn iterate<const N: usize, T: Real>(
                     *p = true;
                 }
             } else {
-                for i in 0..N {
+                for i in 0..count::<N>() {
                     if state.get(i) == Some(&BoundState::Free) {
                         let xi = get(x, i);
                         set(x, i, xi + alpha * (get(&target, i) - xi));
@@ -98,7 +99,7 @@ pub(super) fn iterate<const N: usize, T: Real>(
         }
 
         if !stepped {
-            for i in 0..N {
+            for i in 0..count::<N>() {
                 if state.get(i) == Some(&BoundState::Free) {
                     set(x, i, get(&target, i).clamp_to(get(xl, i), get(xh, i)));
                 }

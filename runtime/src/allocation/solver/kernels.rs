@@ -3,6 +3,7 @@
 
 use super::super::{AllocatorData, BoundState, WRENCH};
 use crate::real::{Real, two_product, two_sum};
+use crate::unroll::count;
 
 /// Slack (in normalised units, where the box is about `[0, 1]`) within which a subproblem
 /// solution counts as inside its box; it is then clamped, so the result never leaves the box.
@@ -23,9 +24,12 @@ pub(super) fn residual<const N: usize, T: Real>(
     for (k, rk) in r.iter_mut().enumerate().take(m) {
         *rk = -t.get(k).copied().unwrap_or(T::ZERO);
     }
-    for (column, &xi) in data.columns.iter().zip(x.iter()) {
-        for (rk, c) in r.iter_mut().zip(column.iter()) {
-            *rk += *c * xi;
+    for i in 0..count::<N>() {
+        let xi = get(x, i);
+        if let Some(column) = data.columns.get(i) {
+            for (rk, c) in r.iter_mut().zip(column.iter()) {
+                *rk += *c * xi;
+            }
         }
     }
     r
@@ -44,21 +48,18 @@ pub(super) fn objective_change<const N: usize, T: Real>(
     let r = residual(data, t, from, m);
     let mut dr = [T::ZERO; WRENCH];
     let mut penalty = T::ZERO;
-    for (((column, &a), &b), &xp) in data
-        .columns
-        .iter()
-        .zip(from.iter())
-        .zip(to.iter())
-        .zip(data.x_pref.iter())
-    {
+    for i in 0..count::<N>() {
+        let (a, b, xp) = (get(from, i), get(to, i), get(&data.x_pref, i));
         let d = b - a;
         if d == T::ZERO {
             continue;
         }
         // (b - xp)^2 - (a - xp)^2 = d (a + b - 2 xp).
         penalty += d * (a + b - xp - xp);
-        for (dk, c) in dr.iter_mut().zip(column.iter()) {
-            *dk += *c * d;
+        if let Some(column) = data.columns.get(i) {
+            for (dk, c) in dr.iter_mut().zip(column.iter()) {
+                *dk += *c * d;
+            }
         }
     }
     // |r + dr|^2 - |r|^2 = dr . (2 r + dr).
@@ -120,11 +121,14 @@ pub(super) fn most_violated<const N: usize, T: Real>(
     let mut worst: Option<usize> = None;
     let mut worst_violation = data.multiplier_tolerance;
     let mut largest = -T::INFINITY;
-    for (i, column) in data.columns.iter().enumerate() {
+    for i in 0..count::<N>() {
         let s = state.get(i).copied().unwrap_or_default();
         if !matches!(s, BoundState::Lower | BoundState::Upper) || pinned.get(i) == Some(&true) {
             continue;
         }
+        let Some(column) = data.columns.get(i) else {
+            continue;
+        };
         let mut g = data.gamma * (get(x, i) - get(&data.x_pref, i));
         for (c, r) in column.iter().zip(residual.iter()) {
             g += *c * *r;

@@ -21,8 +21,9 @@ mod subproblem;
 
 use super::{ActiveSet, Allocation, AllocationStatus, AllocatorData, BoundState, Bounds, WRENCH};
 use crate::real::Real;
+use crate::unroll::count;
 use fast_path::{FastPath, fast_path};
-use kernels::get;
+use kernels::{get, set};
 
 /// Solves the allocation problem for `demand` (Fx, Fy, Fz, Mx, My, Mz) within `bounds`.
 ///
@@ -60,12 +61,14 @@ pub fn allocate<const N: usize, T: Real>(
     let (x, state) = (start.x, start.state);
 
     let mut u = [T::ZERO; N];
-    for (i, ui) in u.iter_mut().enumerate() {
+    for i in 0..count::<N>() {
         let s = get(&data.u_scale, i);
-        *ui = (get(&x, i) * s).clamp_to(get(&lo, i), get(&hi, i));
-        if state.get(i) == Some(&BoundState::Fixed) {
-            *ui = get(&lo, i);
-        }
+        let ui = if state.get(i) == Some(&BoundState::Fixed) {
+            get(&lo, i)
+        } else {
+            (get(&x, i) * s).clamp_to(get(&lo, i), get(&hi, i))
+        };
+        set(&mut u, i, ui);
     }
     *warm = ActiveSet { state };
     finish(data, demand, u, *warm, status, iterations)
@@ -81,13 +84,14 @@ fn finish<const N: usize, T: Real>(
     iterations: u32,
 ) -> Allocation<N, T> {
     let mut rotor_speed = [T::ZERO; N];
-    for (w, &ui) in rotor_speed.iter_mut().zip(u.iter()) {
-        *w = ui.sqrt();
-    }
     let mut achieved = [T::ZERO; WRENCH];
-    for (column, &ui) in data.rotor_wrench.iter().zip(u.iter()) {
-        for (a, b) in achieved.iter_mut().zip(column.iter()) {
-            *a += *b * ui;
+    for i in 0..count::<N>() {
+        let ui = get(&u, i);
+        set(&mut rotor_speed, i, ui.sqrt());
+        if let Some(column) = data.rotor_wrench.get(i) {
+            for (a, b) in achieved.iter_mut().zip(column.iter()) {
+                *a += *b * ui;
+            }
         }
     }
     let mut unallocated = [T::ZERO; WRENCH];

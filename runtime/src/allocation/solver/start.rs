@@ -4,6 +4,7 @@
 use super::super::{ActiveSet, AllocatorData, BoundState, WRENCH};
 use super::kernels::{objective_change, set};
 use crate::real::Real;
+use crate::unroll::count;
 
 /// A feasible starting point in normalised variables `x = u / u_scale`.
 pub(super) struct Start<const N: usize, T> {
@@ -43,7 +44,7 @@ pub(super) fn start<const N: usize, T: Real>(
     let mut state_warm = [BoundState::Free; N];
     let mut x_unconstrained = [T::ZERO; N];
     let mut warm_differs = false;
-    for i in 0..N {
+    for i in 0..count::<N>() {
         let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
         let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
         let h = hi.get(i).copied().unwrap_or(T::ZERO) * inv;

@@ -6,8 +6,9 @@
 
 use super::super::ldl::{MAX_SYSTEM, factor_in_place, solve_factored};
 use super::super::{AllocatorData, BoundState, WRENCH};
-use super::kernels::swap;
+use super::kernels::{get, set, swap};
 use crate::real::Real;
+use crate::unroll::{count, opaque};
 
 /// Smallest pivot-to-diagonal ratio for which the held-set factorisation is trusted: pivots
 /// carry an absolute error of a few ulp of their diagonal (about 3e-7 relative in f32), so above
@@ -52,10 +53,11 @@ pub(super) fn subproblem<const N: usize, T: Real>(
     // What the free rotors must make: the weighted demand minus the held rotors' share.
     let mut r = *t;
     let mut free = 0usize;
-    for ((column, &xi), s) in data.columns.iter().zip(x.iter()).zip(state.iter()) {
-        if *s == BoundState::Free {
+    for i in 0..count::<N>() {
+        if state.get(i) == Some(&BoundState::Free) {
             free += 1;
-        } else {
+        } else if let Some(column) = data.columns.get(i) {
+            let xi = get(x, i);
             for (rk, c) in r.iter_mut().zip(column.iter()) {
                 *rk -= *c * xi;
             }
@@ -88,8 +90,8 @@ fn held_space<const N: usize, T: Real>(
 ) -> bool {
     let mut held = [0usize; MAX_SYSTEM];
     let mut h = 0usize;
-    for (i, st) in state.iter().enumerate() {
-        if *st != BoundState::Free {
+    for i in 0..count::<N>() {
+        if state.get(i) != Some(&BoundState::Free) {
             let Some(slot) = held.get_mut(h) else {
                 return false;
             };
@@ -118,18 +120,16 @@ fn held_space<const N: usize, T: Real>(
         return false;
     }
     solve_factored(&a, &mut lambda, h);
-    for (((o, st), p_row), &xu) in out
-        .iter_mut()
-        .zip(state.iter())
-        .zip(data.inverse_hessian.iter())
-        .zip(x_unconstrained.iter())
-    {
-        if *st == BoundState::Free {
-            let mut v = xu;
+    for i in 0..count::<N>() {
+        if state.get(i) != Some(&BoundState::Free) {
+            continue;
+        }
+        if let Some(p_row) = data.inverse_hessian.get(i) {
+            let mut v = get(x_unconstrained, i);
             for (&j, l) in held.iter().zip(lambda.iter()).take(h) {
                 v += p_row.get(j).copied().unwrap_or(T::ZERO) * *l;
             }
-            *o = v;
+            set(out, i, v);
         }
     }
     true
@@ -152,8 +152,8 @@ fn rotor_space<const N: usize, T: Real>(
     // The free rotors, in order: row p of the system belongs to rotor free[p].
     let mut free = [0usize; MAX_SYSTEM];
     let mut k = 0usize;
-    for (i, st) in state.iter().enumerate() {
-        if *st == BoundState::Free {
+    for i in 0..count::<N>() {
+        if state.get(i) == Some(&BoundState::Free) {
             let Some(slot) = free.get_mut(k) else {
                 return false;
             };
@@ -212,15 +212,14 @@ fn orthogonal<const N: usize, T: Real>(
     let mut rows = [[T::ZERO; N]; WRENCH];
     let mut s = *r;
     let mut k = 0usize;
-    for ((column, st), &xp) in data
-        .columns
-        .iter()
-        .zip(state.iter())
-        .zip(data.x_pref.iter())
-    {
-        if *st != BoundState::Free {
+    for i in 0..count::<N>() {
+        if state.get(i) != Some(&BoundState::Free) {
             continue;
         }
+        let Some(column) = data.columns.get(i) else {
+            continue;
+        };
+        let xp = get(&data.x_pref, i);
         for (p, (row, sp)) in rows.iter_mut().zip(s.iter_mut()).enumerate().take(m) {
             let c = column.get(p).copied().unwrap_or(T::ZERO);
             if let Some(slot) = row.get_mut(k) {
@@ -230,6 +229,7 @@ fn orthogonal<const N: usize, T: Real>(
         }
         k += 1;
     }
+    let (m, k) = (opaque(m), opaque(k));
     let mut order = [0usize, 1, 2, 3, 4, 5];
     let mut q = [[T::ZERO; N]; WRENCH];
     let mut rr = [[T::ZERO; WRENCH]; WRENCH];
@@ -328,15 +328,15 @@ fn orthogonal<const N: usize, T: Real>(
     let _ = factor_in_place(&mut a, rank, T::HALF * gamma);
     solve_factored(&a, &mut w, rank);
     let mut f = 0usize;
-    for ((o, st), &xp) in out.iter_mut().zip(state.iter()).zip(data.x_pref.iter()) {
-        if *st != BoundState::Free {
+    for i in 0..count::<N>() {
+        if state.get(i) != Some(&BoundState::Free) {
             continue;
         }
-        let mut v = xp;
+        let mut v = get(&data.x_pref, i);
         for (qj, wj) in q.iter().zip(w.iter()).take(rank) {
             v += qj.get(f).copied().unwrap_or(T::ZERO) * *wj;
         }
-        *o = v;
+        set(out, i, v);
         f += 1;
     }
 }
@@ -345,8 +345,8 @@ fn orthogonal<const N: usize, T: Real>(
 #[inline(always)]
 fn dot_prefix<const L: usize, T: Real>(a: &[T; L], b: &[T; L], k: usize) -> T {
     let mut sum = T::ZERO;
-    for (x, y) in a.iter().zip(b.iter()).take(k) {
-        sum += *x * *y;
+    for i in 0..k {
+        sum += get(a, i) * get(b, i);
     }
     sum
 }
@@ -356,8 +356,8 @@ fn dot_prefix<const L: usize, T: Real>(a: &[T; L], b: &[T; L], k: usize) -> T {
 #[inline(always)]
 fn remove_component<const L: usize, T: Real>(row: &mut [T; L], q: &[T; L], k: usize) -> T {
     let d = dot_prefix(q, row, k);
-    for (a, b) in row.iter_mut().zip(q.iter()).take(k) {
-        *a -= d * *b;
+    for i in 0..k {
+        set(row, i, get(row, i) - d * get(q, i));
     }
     d
 }

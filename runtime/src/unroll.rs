@@ -1,0 +1,27 @@
+//! Loop bounds of the two builds. By default the loops over the rotors run to the constant `N`
+//! and LLVM unrolls them (the fewest instructions, the most flash); with the `compact` feature
+//! the bound goes through [`core::hint::black_box`], the optimiser cannot see the trip count,
+//! and the loops stay loops, so the code stops growing with the rotor count. Only the loop
+//! structure differs, never the order of a floating-point operation, so both builds compute
+//! the same results bit for bit (the M4 check compares their outputs word for word).
+
+/// The rotor count `N` as a loop over the rotors sees it: `N` itself by default, hidden from
+/// the optimiser in the `compact` build.
+#[inline(always)]
+pub(crate) fn count<const N: usize>() -> usize {
+    opaque(N)
+}
+
+/// A loop bound as the loops of rarely taken paths see it: `n` itself by default, hidden from
+/// the optimiser in the `compact` build.
+#[inline(always)]
+pub(crate) fn opaque(n: usize) -> usize {
+    #[cfg(feature = "compact")]
+    {
+        core::hint::black_box(n)
+    }
+    #[cfg(not(feature = "compact"))]
+    {
+        n
+    }
+}
