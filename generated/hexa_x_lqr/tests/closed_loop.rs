@@ -2,7 +2,7 @@
 //! Closed-loop acceptance of this crate's `Controller`, through its public API, on the
 //! nonlinear model of `spec.toml`. Thresholds: `synth::verify`.
 #[rustfmt::skip]
-use rotorgen_runtime::control::cascade::VehicleState;
+use rotorgen_runtime::control::cascade::{AttitudeSetpoint, VehicleState};
 #[rustfmt::skip]
 use rotorgen_runtime::control::position::PositionSetpoint;
 #[rustfmt::skip]
@@ -39,6 +39,21 @@ impl ApiController for Api {
         };
         let out = self.0.step(&state, &setpoint);
         out.rotor_speed.iter().map(|w| f64::from(*w)).collect()
+    }
+    fn step_attitude(
+        &mut self,
+        state: &VehicleState,
+        setpoint: &AttitudeSetpoint,
+    ) -> Option<Vec<f64>> {
+        let out = self
+            .0
+            .step_attitude(
+                state,
+                &hexa_x_lqr::AttitudeSetpoint {
+                    ..*setpoint
+                },
+            );
+        Some(out.rotor_speed.iter().map(|w| f64::from(*w)).collect())
     }
 }
 /// The crate's estimator (for suite `S`) behind the simulator's sample interface.
@@ -283,6 +298,28 @@ fn the_public_contract_is_there() {
         a.iterations,
     );
     let _ = a.status;
+}
+/// Seed 001's experiment through `Controller::step_attitude`: a 10 deg roll step from
+/// level hover, with sensor errors, is reached and held without steady error while
+/// pitch and yaw stay level (the paper's rise time, 0.5 s on its quadrotor, is not
+/// asserted for every airframe; docs/control.md compares the laws on it).
+#[test]
+#[rustfmt::skip]
+fn an_attitude_command_is_reached_and_held_without_steady_error() {
+    let spec = spec();
+    let s = synth::experiments::attitude_step_api(
+            &spec.airframe,
+            &mut Api(Controller::new()),
+            0,
+            10.0,
+            true,
+        )
+        .expect("the controller takes attitude commands");
+    println!("{s:?}");
+    assert!(
+        s.rise_time_s < 1.0 && s.steady_state_error_deg < 1.0 && s.cross_coupling_deg <
+        2.0, "{s:?}"
+    );
 }
 #[test]
 #[rustfmt::skip]

@@ -347,6 +347,11 @@ pub type State = VehicleState;
 /// from above) and `yaw_rate` (rad/s).
 #[rustfmt::skip]
 pub type Setpoint = rotorgen_runtime::control::api::Setpoint;
+/// An attitude command for `Controller::step_attitude` (stabilised flight): `angles`
+/// (Z-Y-X Euler roll, pitch, yaw, rad, body FRD to world NED) and `thrust` (collective,
+/// N, held within the thrust limits).
+#[rustfmt::skip]
+pub type AttitudeSetpoint = rotorgen_runtime::control::cascade::AttitudeSetpoint;
 /// One step's commands and how the step went: `rotor_speed` (rad/s, 0 for stopped
 /// rotors), `throttle` (0 to 1, from the motor map), `u = w^2` (rad^2/s^2), `wrench` (asked
 /// of the allocator: Fx, Fy, Fz in N, Mx, My, Mz in N m, body FRD) and `status`
@@ -364,7 +369,8 @@ impl rotorgen_runtime::control::api::Airframe<ROTOR_COUNT> for Frame {
 /// The whole flight controller for this airframe: `new()` (const), `reset`,
 /// `set_failed_rotors` (bit `i` = rotor `i + 1`), `failed_rotors`, `step` (every
 /// [`CONTROL_PERIOD_S`]; the jerk feedforward is estimated from successive acceleration
-/// setpoints), `step_with_jerk` and `step_with_rotor_speeds`. Position, attitude and rate
+/// setpoints), `step_with_jerk`, `step_with_rotor_speeds` and `step_attitude` (an
+/// attitude and a thrust instead of a position). Position, attitude and rate
 /// loops, constrained allocation and the motor map; fixed size, no heap, bounded work.
 #[rustfmt::skip]
 pub type Controller = rotorgen_runtime::control::api::Controller<Frame, ROTOR_COUNT>;

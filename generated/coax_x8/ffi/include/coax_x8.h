@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of coax_x8_estimator_t, bytes. */
 #define COAX_X8_ESTIMATOR_ALIGN 8
 /** Size of coax_x8_controller_t, bytes. */
-#define COAX_X8_CONTROLLER_SIZE 504
+#define COAX_X8_CONTROLLER_SIZE 416
 /** Alignment of coax_x8_controller_t, bytes. */
 #define COAX_X8_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; coax_x8_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t coax_x8_status_t;
 
 /** Caller-owned controller storage; initialise with coax_x8_init. */
 typedef struct {
-    COAX_X8_ALIGNED(8) unsigned char opaque[504];
+    COAX_X8_ALIGNED(8) unsigned char opaque[416];
 } coax_x8_controller_t;
 
 /** Measured state. */
@@ -104,6 +104,12 @@ typedef struct {
     float yaw;             /* rad */
     float yaw_rate;        /* rad/s */
 } coax_x8_setpoint_t;
+
+/** An attitude to hold instead of a position (stabilised flight), for coax_x8_step_attitude. */
+typedef struct {
+    float angles[3]; /* Z-Y-X Euler roll, pitch, yaw, rad, body FRD to world NED */
+    float thrust;    /* collective, N, held within the thrust limits */
+} coax_x8_attitude_setpoint_t;
 
 /** One step's commands and status. */
 typedef struct {
@@ -188,6 +194,10 @@ coax_x8_status_t coax_x8_step_with_jerk(coax_x8_controller_t *controller, const 
 coax_x8_status_t coax_x8_step_with_rotor_speeds(coax_x8_controller_t *controller,
                     const coax_x8_state_t *state, const coax_x8_setpoint_t *setpoint,
                     const float rotor_speed[8], coax_x8_output_t *output);
+/** One control period holding an attitude and a thrust; position and velocity are not read. */
+coax_x8_status_t coax_x8_step_attitude(coax_x8_controller_t *controller,
+                    const coax_x8_state_t *state, const coax_x8_attitude_setpoint_t *setpoint,
+                    coax_x8_output_t *output);
 /** The cold start for coax_x8_allocate_warm. */
 coax_x8_status_t coax_x8_active_set_init(coax_x8_active_set_t *warm);
 /** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits, cold start. */

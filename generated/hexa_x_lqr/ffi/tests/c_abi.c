@@ -103,6 +103,14 @@ int main(void) {
         output(&out);
         for (i = 0; i < HEXA_X_LQR_ROTOR_COUNT; i++) last_speed[i] = out.rotor_speed[i];
     }
+    for (k = 0; k < 400 / 4; k++) {
+        hexa_x_lqr_state_t s = noisy_state();
+        hexa_x_lqr_attitude_setpoint_t hold;
+        for (i = 0; i < 3; i++) hold.angles[i] = noise() * 0.3f;
+        hold.thrust = 12.0f + noise() * 4.0f;
+        status(hexa_x_lqr_step_attitude(&controller, &s, &hold, &out));
+        output(&out);
+    }
 
     status(hexa_x_lqr_active_set_init(&warm));
     for (k = 0; k < 400 / 4; k++) {
@@ -132,6 +140,8 @@ int main(void) {
         status(hexa_x_lqr_step_with_jerk(&controller, &s, &setpoint, NULL, &out));
         output(&out);
         status(hexa_x_lqr_step_with_rotor_speeds(&controller, &s, &setpoint, NULL, &out));
+        output(&out);
+        status(hexa_x_lqr_step_attitude(&controller, &s, NULL, &out));
         output(&out);
         status(hexa_x_lqr_step(NULL, &s, &setpoint, &out));
         output(&out);

@@ -179,6 +179,21 @@ fn rust_lines() -> Vec<String> {
         out.output(&o);
         last_speed = o.rotor_speed;
     }
+    for _ in 0..400usize / 4 {
+        let state = noise.state();
+        let angles = [noise.next() * 0.3, noise.next() * 0.3, noise.next() * 0.3];
+        let thrust = 12.0 + noise.next() * 4.0;
+        let o = controller
+            .step_attitude(
+                &state,
+                &hexa_x_lqr::AttitudeSetpoint {
+                    angles,
+                    thrust,
+                },
+            );
+        out.word(fault_code(&o));
+        out.output(&o);
+    }
     out.word(OK);
     let mut warm = hexa_x_lqr::ActiveSet::new();
     let mut wrench = [0.0f32; 6];
@@ -227,6 +242,17 @@ fn rust_lines() -> Vec<String> {
     out.output(
         &controller
             .step_with_rotor_speeds(&state, &NO_SETPOINT, &[f32::NAN; ROTOR_COUNT]),
+    );
+    out.word(NULL_POINTER);
+    out.output(
+        &controller
+            .step_attitude(
+                &state,
+                &hexa_x_lqr::AttitudeSetpoint {
+                    angles: [f32::NAN; 3],
+                    thrust: f32::NAN,
+                },
+            ),
     );
     out.word(NULL_POINTER);
     out.stopped();

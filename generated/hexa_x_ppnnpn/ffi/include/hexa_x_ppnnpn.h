@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of hexa_x_ppnnpn_estimator_t, bytes. */
 #define HEXA_X_PPNNPN_ESTIMATOR_ALIGN 8
 /** Size of hexa_x_ppnnpn_controller_t, bytes. */
-#define HEXA_X_PPNNPN_CONTROLLER_SIZE 488
+#define HEXA_X_PPNNPN_CONTROLLER_SIZE 400
 /** Alignment of hexa_x_ppnnpn_controller_t, bytes. */
 #define HEXA_X_PPNNPN_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; hexa_x_ppnnpn_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t hexa_x_ppnnpn_status_t;
 
 /** Caller-owned controller storage; initialise with hexa_x_ppnnpn_init. */
 typedef struct {
-    HEXA_X_PPNNPN_ALIGNED(8) unsigned char opaque[488];
+    HEXA_X_PPNNPN_ALIGNED(8) unsigned char opaque[400];
 } hexa_x_ppnnpn_controller_t;
 
 /** Measured state. */
@@ -104,6 +104,12 @@ typedef struct {
     float yaw;             /* rad */
     float yaw_rate;        /* rad/s */
 } hexa_x_ppnnpn_setpoint_t;
+
+/** An attitude to hold instead of a position (stabilised flight), for hexa_x_ppnnpn_step_attitude. */
+typedef struct {
+    float angles[3]; /* Z-Y-X Euler roll, pitch, yaw, rad, body FRD to world NED */
+    float thrust;    /* collective, N, held within the thrust limits */
+} hexa_x_ppnnpn_attitude_setpoint_t;
 
 /** One step's commands and status. */
 typedef struct {
@@ -188,6 +194,10 @@ hexa_x_ppnnpn_status_t hexa_x_ppnnpn_step_with_jerk(hexa_x_ppnnpn_controller_t *
 hexa_x_ppnnpn_status_t hexa_x_ppnnpn_step_with_rotor_speeds(hexa_x_ppnnpn_controller_t *controller,
                     const hexa_x_ppnnpn_state_t *state, const hexa_x_ppnnpn_setpoint_t *setpoint,
                     const float rotor_speed[6], hexa_x_ppnnpn_output_t *output);
+/** One control period holding an attitude and a thrust; position and velocity are not read. */
+hexa_x_ppnnpn_status_t hexa_x_ppnnpn_step_attitude(hexa_x_ppnnpn_controller_t *controller,
+                    const hexa_x_ppnnpn_state_t *state, const hexa_x_ppnnpn_attitude_setpoint_t *setpoint,
+                    hexa_x_ppnnpn_output_t *output);
 /** The cold start for hexa_x_ppnnpn_allocate_warm. */
 hexa_x_ppnnpn_status_t hexa_x_ppnnpn_active_set_init(hexa_x_ppnnpn_active_set_t *warm);
 /** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits, cold start. */

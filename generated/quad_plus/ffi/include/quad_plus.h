@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of quad_plus_estimator_t, bytes. */
 #define QUAD_PLUS_ESTIMATOR_ALIGN 8
 /** Size of quad_plus_controller_t, bytes. */
-#define QUAD_PLUS_CONTROLLER_SIZE 472
+#define QUAD_PLUS_CONTROLLER_SIZE 384
 /** Alignment of quad_plus_controller_t, bytes. */
 #define QUAD_PLUS_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; quad_plus_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t quad_plus_status_t;
 
 /** Caller-owned controller storage; initialise with quad_plus_init. */
 typedef struct {
-    QUAD_PLUS_ALIGNED(8) unsigned char opaque[472];
+    QUAD_PLUS_ALIGNED(8) unsigned char opaque[384];
 } quad_plus_controller_t;
 
 /** Measured state. */
@@ -104,6 +104,12 @@ typedef struct {
     float yaw;             /* rad */
     float yaw_rate;        /* rad/s */
 } quad_plus_setpoint_t;
+
+/** An attitude to hold instead of a position (stabilised flight), for quad_plus_step_attitude. */
+typedef struct {
+    float angles[3]; /* Z-Y-X Euler roll, pitch, yaw, rad, body FRD to world NED */
+    float thrust;    /* collective, N, held within the thrust limits */
+} quad_plus_attitude_setpoint_t;
 
 /** One step's commands and status. */
 typedef struct {
@@ -188,6 +194,10 @@ quad_plus_status_t quad_plus_step_with_jerk(quad_plus_controller_t *controller, 
 quad_plus_status_t quad_plus_step_with_rotor_speeds(quad_plus_controller_t *controller,
                     const quad_plus_state_t *state, const quad_plus_setpoint_t *setpoint,
                     const float rotor_speed[4], quad_plus_output_t *output);
+/** One control period holding an attitude and a thrust; position and velocity are not read. */
+quad_plus_status_t quad_plus_step_attitude(quad_plus_controller_t *controller,
+                    const quad_plus_state_t *state, const quad_plus_attitude_setpoint_t *setpoint,
+                    quad_plus_output_t *output);
 /** The cold start for quad_plus_allocate_warm. */
 quad_plus_status_t quad_plus_active_set_init(quad_plus_active_set_t *warm);
 /** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits, cold start. */

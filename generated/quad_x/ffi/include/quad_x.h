@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of quad_x_estimator_t, bytes. */
 #define QUAD_X_ESTIMATOR_ALIGN 8
 /** Size of quad_x_controller_t, bytes. */
-#define QUAD_X_CONTROLLER_SIZE 472
+#define QUAD_X_CONTROLLER_SIZE 384
 /** Alignment of quad_x_controller_t, bytes. */
 #define QUAD_X_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; quad_x_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t quad_x_status_t;
 
 /** Caller-owned controller storage; initialise with quad_x_init. */
 typedef struct {
-    QUAD_X_ALIGNED(8) unsigned char opaque[472];
+    QUAD_X_ALIGNED(8) unsigned char opaque[384];
 } quad_x_controller_t;
 
 /** Measured state. */
@@ -104,6 +104,12 @@ typedef struct {
     float yaw;             /* rad */
     float yaw_rate;        /* rad/s */
 } quad_x_setpoint_t;
+
+/** An attitude to hold instead of a position (stabilised flight), for quad_x_step_attitude. */
+typedef struct {
+    float angles[3]; /* Z-Y-X Euler roll, pitch, yaw, rad, body FRD to world NED */
+    float thrust;    /* collective, N, held within the thrust limits */
+} quad_x_attitude_setpoint_t;
 
 /** One step's commands and status. */
 typedef struct {
@@ -188,6 +194,10 @@ quad_x_status_t quad_x_step_with_jerk(quad_x_controller_t *controller, const qua
 quad_x_status_t quad_x_step_with_rotor_speeds(quad_x_controller_t *controller,
                     const quad_x_state_t *state, const quad_x_setpoint_t *setpoint,
                     const float rotor_speed[4], quad_x_output_t *output);
+/** One control period holding an attitude and a thrust; position and velocity are not read. */
+quad_x_status_t quad_x_step_attitude(quad_x_controller_t *controller,
+                    const quad_x_state_t *state, const quad_x_attitude_setpoint_t *setpoint,
+                    quad_x_output_t *output);
 /** The cold start for quad_x_allocate_warm. */
 quad_x_status_t quad_x_active_set_init(quad_x_active_set_t *warm);
 /** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits, cold start. */

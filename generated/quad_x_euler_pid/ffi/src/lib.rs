@@ -12,12 +12,12 @@
 #![deny(clippy::indexing_slicing)]
 #[rustfmt::skip]
 use quad_x_euler_pid::{
-    Allocation, AllocationStatus, ActiveSet, BoundState, Controller, Output, ROTOR_COUNT,
-    Setpoint, State,
+    Allocation, AllocationStatus, ActiveSet, AttitudeSetpoint, BoundState, Controller,
+    Output, ROTOR_COUNT, Setpoint, State,
 };
 /// Bytes of caller-owned storage a controller needs (`_CONTROLLER_SIZE` in the header).
 #[rustfmt::skip]
-pub const CONTROLLER_SIZE: usize = 472;
+pub const CONTROLLER_SIZE: usize = 384;
 /// Alignment of that storage (`_CONTROLLER_ALIGN`).
 #[rustfmt::skip]
 pub const CONTROLLER_ALIGN: usize = 8;
@@ -89,6 +89,16 @@ pub struct CSetpoint {
     pub yaw: f32,
     /// rad/s.
     pub yaw_rate: f32,
+}
+/// `_attitude_setpoint_t` (see `AttitudeSetpoint`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+#[rustfmt::skip]
+pub struct CAttitudeSetpoint {
+    /// Z-Y-X Euler roll, pitch, yaw, rad.
+    pub angles: [f32; 3],
+    /// Collective thrust, N.
+    pub thrust: f32,
 }
 /// `_output_t` (see `Output`).
 #[repr(C)]
@@ -202,6 +212,12 @@ const NO_SETPOINT: Setpoint = Setpoint {
     yaw: f32::NAN,
     yaw_rate: f32::NAN,
 };
+/// An attitude command no step can use: what a null attitude setpoint is flown as.
+#[rustfmt::skip]
+const NO_ATTITUDE: AttitudeSetpoint = AttitudeSetpoint {
+    angles: [f32::NAN; 3],
+    thrust: f32::NAN,
+};
 /// The output written when no controller can run (null, misaligned or uninitialised
 /// storage): every rotor stopped, flagged as a fault.
 #[rustfmt::skip]
@@ -275,6 +291,13 @@ fn state_of(s: &CState) -> State {
     }
 }
 #[rustfmt::skip]
+fn attitude_of(sp: &CAttitudeSetpoint) -> AttitudeSetpoint {
+    AttitudeSetpoint {
+        angles: sp.angles,
+        thrust: sp.thrust,
+    }
+}
+#[rustfmt::skip]
 fn setpoint_of(sp: &CSetpoint) -> Setpoint {
     Setpoint {
         position: sp.position,
@@ -300,6 +323,36 @@ unsafe fn step_through(
     output: *mut COutput,
     fly: impl FnOnce(&mut Controller, &State, &Setpoint) -> Output,
 ) -> i32 {
+    unsafe {
+        command_through(
+            storage,
+            state,
+            setpoint,
+            setpoint_of,
+            NO_SETPOINT,
+            extra_missing,
+            output,
+            fly,
+        )
+    }
+}
+/// [`step_through`] for any command type `C` (read from `T` by `convert`, `missing`
+/// for a null pointer).
+///
+/// # Safety
+/// As for [`step_through`].
+#[allow(clippy::too_many_arguments)]
+#[rustfmt::skip]
+unsafe fn command_through<T, C>(
+    storage: *mut CController,
+    state: *const CState,
+    setpoint: *const T,
+    convert: fn(&T) -> C,
+    missing: C,
+    extra_missing: bool,
+    output: *mut COutput,
+    fly: impl FnOnce(&mut Controller, &State, &C) -> Output,
+) -> i32 {
     let Some(out) = (unsafe { output.as_mut() }) else {
         return ERROR_NULL_POINTER;
     };
@@ -313,8 +366,8 @@ unsafe fn step_through(
     let (s, sp) = unsafe { (state.as_ref(), setpoint.as_ref()) };
     let state = s.map_or(NO_STATE, state_of);
     let setpoint = match sp {
-        Some(sp) if !extra_missing => setpoint_of(sp),
-        _ => NO_SETPOINT,
+        Some(sp) if !extra_missing => convert(sp),
+        _ => missing,
     };
     let o = fly(c, &state, &setpoint);
     *out = c_output(&o);
@@ -421,6 +474,33 @@ pub unsafe extern "C" fn quad_x_euler_pid_step(
 ) -> i32 {
     unsafe {
         step_through(storage, state, setpoint, false, output, |c, s, sp| c.step(s, sp))
+    }
+}
+/// One control period holding an attitude and a collective thrust instead of a position
+/// (`_step_attitude`; see `Controller::step_attitude`): position and velocity are not
+/// read.
+///
+/// # Safety
+/// As for the step, with `setpoint` an attitude setpoint.
+#[unsafe(no_mangle)]
+#[rustfmt::skip]
+pub unsafe extern "C" fn quad_x_euler_pid_step_attitude(
+    storage: *mut CController,
+    state: *const CState,
+    setpoint: *const CAttitudeSetpoint,
+    output: *mut COutput,
+) -> i32 {
+    unsafe {
+        command_through(
+            storage,
+            state,
+            setpoint,
+            attitude_of,
+            NO_ATTITUDE,
+            false,
+            output,
+            |c, s, sp| { c.step_attitude(s, sp) },
+        )
     }
 }
 /// `_step` with the jerk feedforward given, m/s^3 world NED (`_step_with_jerk`).

@@ -103,6 +103,14 @@ int main(void) {
         output(&out);
         for (i = 0; i < SEED004_HEXA_ROTOR_COUNT; i++) last_speed[i] = out.rotor_speed[i];
     }
+    for (k = 0; k < 400 / 4; k++) {
+        seed004_hexa_state_t s = noisy_state();
+        seed004_hexa_attitude_setpoint_t hold;
+        for (i = 0; i < 3; i++) hold.angles[i] = noise() * 0.3f;
+        hold.thrust = 12.0f + noise() * 4.0f;
+        status(seed004_hexa_step_attitude(&controller, &s, &hold, &out));
+        output(&out);
+    }
 
     status(seed004_hexa_active_set_init(&warm));
     for (k = 0; k < 400 / 4; k++) {
@@ -132,6 +140,8 @@ int main(void) {
         status(seed004_hexa_step_with_jerk(&controller, &s, &setpoint, NULL, &out));
         output(&out);
         status(seed004_hexa_step_with_rotor_speeds(&controller, &s, &setpoint, NULL, &out));
+        output(&out);
+        status(seed004_hexa_step_attitude(&controller, &s, NULL, &out));
         output(&out);
         status(seed004_hexa_step(NULL, &s, &setpoint, &out));
         output(&out);

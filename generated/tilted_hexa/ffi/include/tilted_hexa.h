@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of tilted_hexa_estimator_t, bytes. */
 #define TILTED_HEXA_ESTIMATOR_ALIGN 8
 /** Size of tilted_hexa_controller_t, bytes. */
-#define TILTED_HEXA_CONTROLLER_SIZE 488
+#define TILTED_HEXA_CONTROLLER_SIZE 400
 /** Alignment of tilted_hexa_controller_t, bytes. */
 #define TILTED_HEXA_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; tilted_hexa_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t tilted_hexa_status_t;
 
 /** Caller-owned controller storage; initialise with tilted_hexa_init. */
 typedef struct {
-    TILTED_HEXA_ALIGNED(8) unsigned char opaque[488];
+    TILTED_HEXA_ALIGNED(8) unsigned char opaque[400];
 } tilted_hexa_controller_t;
 
 /** Measured state. */
@@ -104,6 +104,12 @@ typedef struct {
     float yaw;             /* rad */
     float yaw_rate;        /* rad/s */
 } tilted_hexa_setpoint_t;
+
+/** An attitude to hold instead of a position (stabilised flight), for tilted_hexa_step_attitude. */
+typedef struct {
+    float angles[3]; /* Z-Y-X Euler roll, pitch, yaw, rad, body FRD to world NED */
+    float thrust;    /* collective, N, held within the thrust limits */
+} tilted_hexa_attitude_setpoint_t;
 
 /** One step's commands and status. */
 typedef struct {
@@ -188,6 +194,10 @@ tilted_hexa_status_t tilted_hexa_step_with_jerk(tilted_hexa_controller_t *contro
 tilted_hexa_status_t tilted_hexa_step_with_rotor_speeds(tilted_hexa_controller_t *controller,
                     const tilted_hexa_state_t *state, const tilted_hexa_setpoint_t *setpoint,
                     const float rotor_speed[6], tilted_hexa_output_t *output);
+/** One control period holding an attitude and a thrust; position and velocity are not read. */
+tilted_hexa_status_t tilted_hexa_step_attitude(tilted_hexa_controller_t *controller,
+                    const tilted_hexa_state_t *state, const tilted_hexa_attitude_setpoint_t *setpoint,
+                    tilted_hexa_output_t *output);
 /** The cold start for tilted_hexa_allocate_warm. */
 tilted_hexa_status_t tilted_hexa_active_set_init(tilted_hexa_active_set_t *warm);
 /** The allocator alone: wrench (Fx, Fy, Fz, Mx, My, Mz) within the speed limits, cold start. */
