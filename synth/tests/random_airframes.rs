@@ -153,6 +153,9 @@ struct Tally {
     no_design: usize,
     in_scope: usize,
     in_scope_passed: usize,
+    /// In scope and refused only by the checks in unmodelled aerodynamics (the robustness
+    /// issue's): the step, helix, octagonal helix, turbulence and failure checks all pass.
+    in_scope_refused_on_aero_only: usize,
     causes: std::collections::BTreeMap<String, usize>,
     defects: Vec<String>,
 }
@@ -205,7 +208,15 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
                             Ok(Some(acceptance))
                         }
                     }
-                    Err(e) => Err(format!("no design: {e}")),
+                    Err(e) => {
+                        if verbose {
+                            println!(
+                                "seed {seed}: T/W {:.2}, tau {:.3} s: no design: {e}",
+                                drawn.thrust_to_weight, drawn.time_constant
+                            );
+                        }
+                        Err(format!("no design: {e}"))
+                    }
                 },
             };
             (seed, drawn, outcome)
@@ -239,6 +250,12 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
                     }
                     Verdict::Refused => {
                         t.refused += 1;
+                        let aero = |c: &&synth::verify::Criterion| {
+                            c.name.starts_with("aero_") || c.name.ends_with("_aero_envelope")
+                        };
+                        if in_scope && !failing.is_empty() && failing.iter().all(aero) {
+                            t.in_scope_refused_on_aero_only += 1;
+                        }
                         let cause = a.cause.clone().unwrap_or_default();
                         // The stated cause holds: it names a criterion that fails, with the
                         // figure the flight reached.
@@ -270,8 +287,15 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
 
 fn report(t: &Tally, count: u64) {
     println!(
-        "{count} random airframes: {} invalid (refused on load), {} pass, {} refused, {} with no design keeping the margins; in scope (T/W >= 1.6, tau <= 0.1 s): {} of {} pass; refusal causes {:?}",
-        t.invalid, t.passed, t.refused, t.no_design, t.in_scope_passed, t.in_scope, t.causes
+        "{count} random airframes: {} invalid (refused on load), {} pass, {} refused, {} with no design keeping the margins; in scope (T/W >= 1.6, tau <= 0.1 s): {} of {} pass, {} more refused only in unmodelled aerodynamics; refusal causes {:?}",
+        t.invalid,
+        t.passed,
+        t.refused,
+        t.no_design,
+        t.in_scope_passed,
+        t.in_scope,
+        t.in_scope_refused_on_aero_only,
+        t.causes
     );
 }
 
@@ -291,12 +315,18 @@ fn every_random_airframe_passes_or_is_refused_with_a_cause_that_holds() {
 #[test]
 #[ignore = "2,000 airframes: about half an hour in release on two cores"]
 fn two_thousand_random_airframes() {
-    // ROTORGEN_RANDOM_COUNT overrides the size (a quicker look).
-    let count = std::env::var("ROTORGEN_RANDOM_COUNT")
-        .ok()
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(2000);
-    let t = campaign(1_000_000, count);
+    // ROTORGEN_RANDOM_COUNT overrides the size (a quicker look); ROTORGEN_RANDOM_FIRST the
+    // first seed, so the campaign can be flown in disjoint parts (seeds 1,000,000 to
+    // 1,001,999 in all) whose tallies add up.
+    let setting = |name: &str, default: u64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|c| c.parse().ok())
+            .unwrap_or(default)
+    };
+    let count = setting("ROTORGEN_RANDOM_COUNT", 2000);
+    let first = setting("ROTORGEN_RANDOM_FIRST", 1_000_000);
+    let t = campaign(first, count);
     report(&t, count);
     assert!(t.defects.is_empty(), "{:#?}", t.defects);
 }
