@@ -27,6 +27,8 @@ pub trait Real:
     const HALF: Self;
     /// Positive infinity.
     const INFINITY: Self;
+    /// The machine epsilon: the gap between 1 and the next larger value.
+    const EPSILON: Self;
     /// Dekker's splitting constant `2^ceil(p/2) + 1` for a `p`-bit significand.
     const SPLITTER: Self;
     /// Converts an `f32` constant.
@@ -62,6 +64,7 @@ impl Real for f32 {
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;
     const INFINITY: Self = f32::INFINITY;
+    const EPSILON: Self = f32::EPSILON;
     const SPLITTER: Self = 4097.0;
     fn from_f32(x: f32) -> Self {
         x
@@ -98,6 +101,7 @@ impl Real for f64 {
     const ONE: Self = 1.0;
     const HALF: Self = 0.5;
     const INFINITY: Self = f64::INFINITY;
+    const EPSILON: Self = f64::EPSILON;
     const SPLITTER: Self = 134_217_729.0;
     fn from_f32(x: f32) -> Self {
         x as f64

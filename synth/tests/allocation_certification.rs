@@ -298,7 +298,7 @@ proptest! {
 /// Airframes on which the random certification found faults, kept as drawn (proptest's saved
 /// seeds stop reproducing them once its strategy changes): the certification must pass on each
 /// with its original demand seed, and with a margin, since the second missed by 7.5e-5, inside
-/// the 1e-4 tolerance.
+/// the 1e-4 tolerance (the third missed by 5e-3 before the held-set rounding check).
 #[test]
 fn airframes_found_by_the_random_certification() {
     for (file, seed) in [
@@ -306,6 +306,10 @@ fn airframes_found_by_the_random_certification() {
         (
             "perturbed_hexa_dropped_direction",
             13_594_003_062_553_721_924,
+        ),
+        (
+            "random_coax10_weak_free_direction",
+            17_297_784_451_727_431_829,
         ),
     ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -35,9 +35,14 @@ pub(super) fn iterate<const N: usize, T: Real>(
     let mut just_freed: Option<usize> = None;
     let mut verified = false;
     let mut pinned = [false; N];
+    // Whether the next subproblem is to be solved without the held-set form (once per call,
+    // when a close verdict rests on a rough held-set solution).
+    let (mut exact, mut resolved_exactly) = (false, false);
     while iterations < data.max_iterations {
         iterations += 1;
-        let target = subproblem(data, t, x, state, x_unconstrained);
+        // `rough`: this solution may be too rough for a close multiplier verdict.
+        let (target, rough) = subproblem(data, t, x, state, x_unconstrained, exact);
+        exact = false;
 
         // Longest step towards the subproblem minimiser that stays in the box.
         let mut alpha = T::ONE;
@@ -113,6 +118,13 @@ pub(super) fn iterate<const N: usize, T: Real>(
         let (mut worst, largest) = most_violated(data, &residual(data, t, x, m), x, state, &pinned);
         // Every multiplier clearly of the right sign: the verdict cannot be rounding.
         let clear = largest < -T::from_f32(CLEAR_MULTIPLIER);
+        if worst.is_none() && !clear && rough && !resolved_exactly {
+            // A close verdict on a rough held-set solution: solve the same subproblem again in
+            // another form and judge that (subproblem's HELD_RESOLUTION).
+            resolved_exactly = true;
+            exact = true;
+            continue;
+        }
         if worst.is_none() && !verified && !clear {
             verified = true;
             worst = most_violated(

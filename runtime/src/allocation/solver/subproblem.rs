@@ -15,6 +15,20 @@ use crate::unroll::{count, opaque};
 /// this ratio every pivot is known to about 0.03 %.
 const PIVOT_RESOLUTION: f32 = 1.0e-3;
 
+/// Largest rounding (normalised units, where the box is about `[0, 1]`) a held-set result may
+/// carry before a claim of optimality made on it is re-solved in another form. Estimated as the
+/// largest sum of the terms' magnitudes behind a free rotor (`P` has entries of order
+/// `1 / gamma`, so `x* + P_{:A} lambda` can be many times its result) times `lambda`'s relative
+/// error, about `eps` over the smallest pivot ratio. Rounding that small is harmless to each
+/// step but not to the final multiplier test when the free rotors nearly lose a direction: there
+/// the objective's curvature is only `gamma`, so a multiplier of 2e-5 is worth 5e-3 of the
+/// objective, and an error of 1e-5 in the free rotors (times `|C|^2`) flips its sign. Found on
+/// a random coaxial ten-rotor frame (singular values of the free rotors 7.9 to 6.7e-4, pivot
+/// ratio 4.1e-3, terms 19 times the result, estimate 5.6e-4): a held rotor's multiplier was
+/// +2.2e-5 at the exact subproblem minimiser and -2.2e-5 at f32's, and the solver stopped 5e-3
+/// relative above the optimum; re-solved through the orthonormal basis it is within 1e-6.
+const HELD_RESOLUTION: f32 = 1.0e-4;
+
 /// The same for the rotor-space system `C_F^T C_F + gamma I`, lower: its small pivots belong
 /// to directions the free rotors (nearly) cannot turn into wrench, such as a coaxial pair's
 /// difference, where the objective is only the `gamma` term. The factorisation is backward
@@ -36,19 +50,22 @@ const HELD_MIN_PIVOT: f32 = 1.0e-30;
 /// hexacopter's optimum by 7.5e-5 of its objective (at 1e-5 it was dropped, in f64 as well).
 const RANK_TOLERANCE: f32 = 2.0e-6;
 
-/// Minimiser of the objective over the free rotors with the others held where they are.
-/// Entries of rotors not free are returned unchanged.
+/// Minimiser of the objective over the free rotors with the others held where they are, and
+/// whether it came from the held-set form with more rounding than [`HELD_RESOLUTION`] (the
+/// caller re-solves before trusting a claim of optimality on it). `exact` skips the held-set
+/// form. Entries of rotors not free are returned unchanged.
 pub(super) fn subproblem<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     t: &[T; WRENCH],
     x: &[T; N],
     state: &[BoundState; N],
     x_unconstrained: &[T; N],
-) -> [T; N] {
+    exact: bool,
+) -> ([T; N], bool) {
     let m = data.rows.min(WRENCH);
     let mut out = *x;
-    if held_space(data, x, state, x_unconstrained, m, &mut out) {
-        return out;
+    if !exact && let Some(rough) = held_space(data, x, state, x_unconstrained, m, &mut out) {
+        return (out, rough);
     }
     // What the free rotors must make: the weighted demand minus the held rotors' share.
     let mut r = *t;
@@ -64,13 +81,13 @@ pub(super) fn subproblem<const N: usize, T: Real>(
         }
     }
     if free == 0 {
-        return out;
+        return (out, false);
     }
     if free <= m && rotor_space(data, &r, state, &mut out) {
-        return out;
+        return (out, false);
     }
     orthogonal(data, &r, state, &mut out);
-    out
+    (out, false)
 }
 
 /// Held-set form, at most as many rotors held as the free ones have directions to spare
@@ -79,7 +96,8 @@ pub(super) fn subproblem<const N: usize, T: Real>(
 /// held rotor. `P_AA` is a principal block of a positive definite matrix; with more rotors held
 /// than there are spare directions it is singular to within `gamma`, and so it is used only
 /// below that, for at most [`MAX_SYSTEM`] held rotors, and only when f32 resolves every pivot
-/// (else `false`, leaving `out` alone).
+/// (else `None`, leaving `out` alone). `Some(rough)` says whether the result's estimated
+/// rounding exceeds [`HELD_RESOLUTION`].
 fn held_space<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     x: &[T; N],
@@ -87,28 +105,24 @@ fn held_space<const N: usize, T: Real>(
     x_unconstrained: &[T; N],
     m: usize,
     out: &mut [T; N],
-) -> bool {
+) -> Option<bool> {
     let mut held = [0usize; MAX_SYSTEM];
     let mut h = 0usize;
     for i in 0..count::<N>() {
         if state.get(i) != Some(&BoundState::Free) {
-            let Some(slot) = held.get_mut(h) else {
-                return false;
-            };
+            let slot = held.get_mut(h)?;
             *slot = i;
             h += 1;
         }
     }
     if h == 0 || h + m > N {
-        return false;
+        return None;
     }
     let mut a = [[T::ZERO; MAX_SYSTEM]; MAX_SYSTEM];
     let mut lambda = [T::ZERO; MAX_SYSTEM];
     for (p, (row, lp)) in a.iter_mut().zip(lambda.iter_mut()).enumerate().take(h) {
         let i = held.get(p).copied().unwrap_or(0);
-        let Some(p_row) = data.inverse_hessian.get(i) else {
-            return false;
-        };
+        let p_row = data.inverse_hessian.get(i)?;
         *lp = x.get(i).copied().unwrap_or(T::ZERO)
             - x_unconstrained.get(i).copied().unwrap_or(T::ZERO);
         for (slot, &j) in row.iter_mut().zip(held.iter()).take(p + 1) {
@@ -116,23 +130,31 @@ fn held_space<const N: usize, T: Real>(
         }
     }
     // A zero (or negative) pivot, as an all-zero table gives, counts as unresolved.
-    if factor_in_place(&mut a, h, T::from_f32(HELD_MIN_PIVOT)) < T::from_f32(PIVOT_RESOLUTION) {
-        return false;
+    let pivot_ratio = factor_in_place(&mut a, h, T::from_f32(HELD_MIN_PIVOT));
+    if pivot_ratio < T::from_f32(PIVOT_RESOLUTION) {
+        return None;
     }
     solve_factored(&a, &mut lambda, h);
+    // The largest sum of the terms' magnitudes that makes a free rotor: times `lambda`'s
+    // relative error (about `eps / pivot_ratio`), what the result may be off by.
+    let mut spread = T::ZERO;
     for i in 0..count::<N>() {
         if state.get(i) != Some(&BoundState::Free) {
             continue;
         }
         if let Some(p_row) = data.inverse_hessian.get(i) {
             let mut v = get(x_unconstrained, i);
+            let mut magnitude = T::ZERO;
             for (&j, l) in held.iter().zip(lambda.iter()).take(h) {
-                v += p_row.get(j).copied().unwrap_or(T::ZERO) * *l;
+                let term = p_row.get(j).copied().unwrap_or(T::ZERO) * *l;
+                v += term;
+                magnitude += term.abs();
             }
+            spread = spread.max(magnitude);
             set(out, i, v);
         }
     }
-    true
+    Some(spread * T::EPSILON > T::from_f32(HELD_RESOLUTION) * pivot_ratio)
 }
 
 /// Rotor-space form, at most as many free rotors as controlled axes:
