@@ -229,7 +229,7 @@ pub(crate) fn inverted_thrust(vehicle: &VehicleLimits, r: &Mat3, accel_down: f32
 
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
-mod tests {
+pub(crate) mod tests {
     use super::super::rotation::IDENTITY;
     use super::*;
 
@@ -244,7 +244,9 @@ mod tests {
         attitude_kd: [0.2, 0.2, 0.1],
         max_attitude_integral: [0.3; 3],
     };
-    const LIMITS: PositionGains = PositionGains {
+    /// Position-loop limits of the seed laws' tests (only the limits are read), shared with
+    /// the fuzzy law's tests.
+    pub(crate) const LIMITS: PositionGains = PositionGains {
         kp: [0.0; 3],
         kv: [0.0; 3],
         ki: [0.0; 3],
@@ -253,7 +255,8 @@ mod tests {
         max_integral: 2.0,
         tan_max_tilt: 0.5,
     };
-    const VEHICLE: VehicleLimits = VehicleLimits {
+    /// The vehicle of the seed laws' tests.
+    pub(crate) const VEHICLE: VehicleLimits = VehicleLimits {
         mass: 1.2,
         gravity: 9.81,
         min_thrust: 1.0,

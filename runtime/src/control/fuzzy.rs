@@ -163,6 +163,7 @@ impl FuzzyState {
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {
+    use super::super::euler_pid::tests::{LIMITS, VEHICLE};
     use super::super::rotation::IDENTITY;
     use super::*;
 
@@ -326,22 +327,6 @@ mod tests {
             }
         }
     }
-
-    const LIMITS: PositionGains = PositionGains {
-        kp: [0.0; 3],
-        kv: [0.0; 3],
-        ki: [0.0; 3],
-        max_speed: 5.0,
-        max_accel: 5.0,
-        max_integral: 2.0,
-        tan_max_tilt: 0.5,
-    };
-    const VEHICLE: VehicleLimits = VehicleLimits {
-        mass: 1.2,
-        gravity: 9.81,
-        min_thrust: 1.0,
-        max_thrust: 30.0,
-    };
 
     fn gains() -> FuzzyGains {
         FuzzyGains {
