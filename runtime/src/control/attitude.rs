@@ -18,7 +18,7 @@
 //! ```
 //! use rotorgen_runtime::control::attitude::{AttitudeGains, AttitudeLaw, rate_setpoint};
 //! use rotorgen_runtime::control::rotation::IDENTITY;
-//! let gains = AttitudeGains { kp: [6.0, 6.0, 3.0], max_rate: [3.5, 3.5, 2.0] };
+//! let gains = AttitudeGains { kp: [6.0, 6.0, 3.0], max_rate: [3.5, 3.5, 2.0], max_accel: [0.0; 3] };
 //! // Desired: rolled right by 0.1 rad; the body is level, so roll right.
 //! let (s, c) = (0.1f32.sin(), 0.1f32.cos());
 //! let desired = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]];
@@ -48,6 +48,51 @@ pub struct AttitudeGains {
     pub kp: [f32; 3],
     /// Largest body-rate setpoint, rad/s.
     pub max_rate: [f32; 3],
+    /// Angular acceleration the loop plans its stops with, rad/s^2 (a share of the torque
+    /// authority over the inertia). Beyond the error `max_accel / kp^2` the rate setpoint
+    /// grows as `sqrt(2 max_accel (|e| - max_accel / (2 kp^2)))` instead of `kp |e|`
+    /// (ArduPilot's square-root controller): a proportional loop asks a large error to close
+    /// faster than the torque can stop it, overshoots, and with a rate loop near its torque
+    /// limit cycles. The two agree in value and slope where they meet, so the loop is the
+    /// plain proportional one for small errors (all the linear analysis sees). 0 (or not
+    /// finite) for the proportional loop everywhere.
+    pub max_accel: [f32; 3],
+}
+
+/// [`shaped_rate`] on each axis; kept out of line, so that the small-error path (every
+/// period in hover) carries only the knee tests.
+#[inline(never)]
+#[cold]
+pub(crate) fn shaped_rates(e: &Vec3, kp: &Vec3, max_accel: &Vec3) -> Vec3 {
+    let [ex, ey, ez] = *e;
+    let [kx, ky, kz] = *kp;
+    let [ax, ay, az] = *max_accel;
+    [
+        shaped_rate(ex, kx, ax),
+        shaped_rate(ey, ky, ay),
+        shaped_rate(ez, kz, az),
+    ]
+}
+
+/// Whether the proportional rate `linear = kp e` is past the square-root law's knee,
+/// `|e| > max_accel / kp^2`, tested without the division: a NaN anywhere, a plan of 0 or
+/// infinity, or a gain of 0 fail the test and keep the proportional law.
+#[inline(always)]
+pub(crate) fn beyond_knee(linear: f32, kp: f32, max_accel: f32) -> bool {
+    max_accel > 0.0 && linear.abs() * kp > max_accel
+}
+
+/// The rate setpoint (rad/s) for an attitude error `e` (rad, the sign of the rate): `kp e`
+/// near zero and the square-root law beyond the error `max_accel / kp^2`
+/// ([`AttitudeGains::max_accel`]).
+pub fn shaped_rate(e: f32, kp: f32, max_accel: f32) -> f32 {
+    let linear = kp * e;
+    if !beyond_knee(linear, kp, max_accel) {
+        return linear;
+    }
+    let knee = max_accel / (kp * kp);
+    let rate = sqrt(2.0 * max_accel * (e.abs() - 0.5 * knee));
+    if e < 0.0 { -rate } else { rate }
 }
 
 /// Share of the yaw error corrected at a given tilt error: 1 when the thrust axis is where it
@@ -95,10 +140,16 @@ pub fn rate_setpoint(
     let feedforward = mul_transpose_vec(r, &mul_vec(desired, desired_rate));
     let [ex, ey, ez] = error;
     let [kx, ky, kz] = gains.kp;
-    limit(
-        &add(&[-kx * ex, -ky * ey, -kz * ez], &feedforward),
-        &gains.max_rate,
-    )
+    let [ax, ay, az] = gains.max_accel;
+    let mut rate = [-kx * ex, -ky * ey, -kz * ez];
+    // One test for the three axes on the common (small-error) path: the vehicle's hover step
+    // pays for it every period.
+    if beyond_knee(rate[0], kx, ax) || beyond_knee(rate[1], ky, ay) || beyond_knee(rate[2], kz, az)
+    {
+        let [sx, sy, sz] = shaped_rates(&error, &gains.kp, &gains.max_accel);
+        rate = [-sx, -sy, -sz];
+    }
+    limit(&add(&rate, &feedforward), &gains.max_rate)
 }
 
 /// `e_R = vee(R_d^T R - R^T R_d) / 2`, body frame.
@@ -152,9 +203,10 @@ fn euler_rates(
     let ([roll, pitch, yaw], [sin_roll, cos_roll, cos_pitch]) = euler(r);
     let ([roll_d, pitch_d, yaw_d], _) = euler(desired);
     let [kx, ky, kz] = gains.kp;
-    let roll_rate = kx * (roll_d - roll);
-    let pitch_rate = ky * (pitch_d - pitch);
-    let yaw_rate = yaw_share * kz * wrap_pi(yaw_d - yaw);
+    let [ax, ay, az] = gains.max_accel;
+    let roll_rate = shaped_rate(roll_d - roll, kx, ax);
+    let pitch_rate = shaped_rate(pitch_d - pitch, ky, ay);
+    let yaw_rate = yaw_share * shaped_rate(wrap_pi(yaw_d - yaw), kz, az);
     // Euler rates to body rates (Z-Y-X): p = roll' - sin(pitch) yaw', ...
     let sin_pitch = -column(r, 0)[2];
     let body = [
@@ -205,6 +257,7 @@ mod tests {
     const GAINS: AttitudeGains = AttitudeGains {
         kp: [6.0, 6.0, 3.0],
         max_rate: [10.0, 10.0, 10.0],
+        max_accel: [0.0; 3],
     };
 
     fn axis_angle(axis: [f32; 3], angle: f32) -> Mat3 {
@@ -229,6 +282,70 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_square_root_law_meets_the_proportional_one_and_can_always_stop() {
+        let (kp, a) = (10.0f32, 20.0f32);
+        let knee = a / (kp * kp);
+        // Below the knee it is the proportional law, bit for bit.
+        for e in [0.0f32, 1e-3, -0.1, knee, -knee] {
+            assert_eq!(shaped_rate(e, kp, a), kp * e, "{e}");
+        }
+        // Continuous in value and slope at the knee (to f32 rounding over a 1e-4 step).
+        let h = 1.0e-4;
+        let above = shaped_rate(knee + h, kp, a);
+        assert!((above - kp * (knee + h)).abs() < 1e-3, "{above}");
+        let slope = (shaped_rate(knee + 2.0 * h, kp, a) - above) / h;
+        assert!((slope - kp).abs() < 0.05 * kp, "{slope}");
+        // Beyond it the rate is one the acceleration can stop within the error:
+        // w^2 / (2 a) <= e; odd in the error.
+        for e in [0.3f32, 1.0, 3.0] {
+            let w = shaped_rate(e, kp, a);
+            assert!(w > 0.0 && w < kp * e && w * w / (2.0 * a) <= e, "{e}: {w}");
+            assert_eq!(shaped_rate(-e, kp, a), -w);
+        }
+        // Off (0 or not finite) is the proportional law everywhere.
+        for off in [0.0, f32::NAN, f32::INFINITY, -1.0] {
+            assert_eq!(shaped_rate(2.0, kp, off), 2.0 * kp);
+        }
+        assert!(shaped_rate(f32::NAN, kp, a).is_nan());
+    }
+
+    #[test]
+    fn a_large_attitude_error_asks_for_a_rate_the_torque_can_stop() {
+        let gains = AttitudeGains {
+            max_accel: [20.0, 20.0, 5.0],
+            ..GAINS
+        };
+        let desired = axis_angle([1.0, 0.0, 0.0], 0.8);
+        let shaped = rate_setpoint(
+            AttitudeLaw::Geometric,
+            &gains,
+            &IDENTITY,
+            &desired,
+            &[0.0; 3],
+        );
+        let plain = rate_setpoint(
+            AttitudeLaw::Geometric,
+            &GAINS,
+            &IDENTITY,
+            &desired,
+            &[0.0; 3],
+        );
+        // e_R = sin(0.8) along roll: proportional 6 sin(0.8) = 4.3 rad/s, shaped
+        // sqrt(2 * 20 * (sin(0.8) - 20 / 72)) = 3.87 rad/s.
+        let e = 0.8f32.sin();
+        assert!((plain[0] - 6.0 * e).abs() < 1e-4, "{plain:?}");
+        assert!(
+            (shaped[0] - (40.0 * (e - 10.0 / 36.0)).sqrt()).abs() < 1e-3,
+            "{shaped:?}"
+        );
+        let euler = rate_setpoint(AttitudeLaw::Euler, &gains, &IDENTITY, &desired, &[0.0; 3]);
+        assert!(
+            (euler[0] - (40.0f32 * (0.8 - 10.0 / 36.0)).sqrt()).abs() < 1e-3,
+            "{euler:?}"
+        );
     }
 
     #[test]

@@ -445,6 +445,7 @@ mod tests {
             max_accel: 20.0,
             max_integral: 2.0,
             tan_max_tilt: 1.0,
+            max_brake: 0.0,
         };
         let vehicle = VehicleLimits {
             mass: 1.5,

@@ -254,6 +254,7 @@ pub(crate) mod tests {
         max_accel: 5.0,
         max_integral: 2.0,
         tan_max_tilt: 0.5,
+        max_brake: 0.0,
     };
     /// The vehicle of the seed laws' tests.
     pub(crate) const VEHICLE: VehicleLimits = VehicleLimits {

@@ -11,7 +11,7 @@
 //! use rotorgen_runtime::control::position::*;
 //! let gains = PositionGains {
 //!     kp: [1.5; 3], kv: [3.0; 3], ki: [0.8; 3], max_speed: 3.0, max_accel: 5.0,
-//!     max_integral: 2.0, tan_max_tilt: 0.7,
+//!     max_integral: 2.0, tan_max_tilt: 0.7, max_brake: 0.0,
 //! };
 //! let vehicle = VehicleLimits { mass: 1.5, gravity: 9.81, min_thrust: 1.5, max_thrust: 35.0 };
 //! let mut loop_ = PositionController::new();
@@ -41,6 +41,14 @@ pub struct PositionGains {
     pub max_integral: f32,
     /// Tangent of the largest tilt the loop asks for.
     pub tan_max_tilt: f32,
+    /// Deceleration the position loop plans its stops with, m/s^2 (a share of
+    /// [`PositionGains::max_accel`]): beyond the error `max_brake / kp^2` on an axis the
+    /// velocity setpoint grows as the square root of the error
+    /// ([`super::attitude::shaped_rate`]), so that a large step asks for no more speed than
+    /// the vehicle can shed by the setpoint; a proportional loop asks for `kp` times the
+    /// error, reaches speeds it cannot stop from in time, and overshoots. Proportional near
+    /// zero, where the linear analysis looks. 0 (or not finite) for the proportional loop.
+    pub max_brake: f32,
 }
 
 /// The vehicle figures the thrust computation needs.
@@ -193,8 +201,19 @@ impl PositionController {
         let velocity = &bounded(velocity, 1.0e3);
         // Velocity setpoint.
         let mut v_sp = bounded(&setpoint.velocity, 1.0e3);
-        for ((v, k), e) in v_sp.iter_mut().zip(&gains.kp).zip(e_p) {
-            *v += k * e;
+        let [kx, ky, kz] = gains.kp;
+        let [ex, ey, ez] = e_p;
+        let brake = gains.max_brake;
+        use super::attitude::{beyond_knee, shaped_rates};
+        let mut asked = [kx * ex, ky * ey, kz * ez];
+        if beyond_knee(asked[0], kx, brake)
+            || beyond_knee(asked[1], ky, brake)
+            || beyond_knee(asked[2], kz, brake)
+        {
+            asked = shaped_rates(&e_p, &gains.kp, &[brake; 3]);
+        }
+        for (v, a) in v_sp.iter_mut().zip(asked) {
+            *v += a;
         }
         limited |= clamp_norm_xy(&mut v_sp, gains.max_speed);
         let vz_max = gains.max_speed.max(0.0);
@@ -350,6 +369,7 @@ mod tests {
         max_accel: 5.0,
         max_integral: 2.0,
         tan_max_tilt: 0.7,
+        max_brake: 0.0,
     };
     const VEHICLE: VehicleLimits = VehicleLimits {
         mass: 1.5,
@@ -393,6 +413,51 @@ mod tests {
             "{:?}",
             c.integral
         );
+    }
+
+    /// The largest north position of a point mass that takes the loop's force at once
+    /// (perfect attitude), flown from rest at the origin to a setpoint `distance` north.
+    fn peak_of_a_step(gains: &PositionGains, distance: f32) -> f32 {
+        let mut c = PositionController::new();
+        let sp = PositionSetpoint {
+            position: [distance, 0.0, 0.0],
+            ..PositionSetpoint::default()
+        };
+        let (mut p, mut v, dt) = ([0.0f32; 3], [0.0f32; 3], 0.002);
+        let mut peak = 0.0f32;
+        for _ in 0..5000 {
+            let out = c.step(gains, &VEHICLE, &p, &v, &sp, dt);
+            let b3 = column(&out.attitude, 2);
+            for k in 0..3 {
+                let a =
+                    -out.thrust * b3[k] / VEHICLE.mass + if k == 2 { VEHICLE.gravity } else { 0.0 };
+                v[k] += a * dt;
+                p[k] += v[k] * dt;
+            }
+            peak = peak.max(p[0]);
+        }
+        peak
+    }
+
+    #[test]
+    fn a_planned_brake_stops_a_large_step_where_a_proportional_loop_overshoots() {
+        // A stiff loop: 4 m/s per metre, so a 2 m step asks for the 3 m/s limit at once, and
+        // 5 m/s^2 cannot shed it by the setpoint.
+        let stiff = PositionGains {
+            kp: [4.0; 3],
+            kv: [8.0; 3],
+            ki: [0.0; 3],
+            ..GAINS
+        };
+        let planned = PositionGains {
+            max_brake: 0.3 * stiff.max_accel,
+            ..stiff
+        };
+        let (plain, braked) = (peak_of_a_step(&stiff, 2.0), peak_of_a_step(&planned, 2.0));
+        assert!(plain > 2.0 * 1.02, "proportional peak {plain}");
+        assert!(braked < 2.0 * 1.01, "planned peak {braked}");
+        // Small errors are inside the knee (1.5 / 16 = 0.09 m): the same loop.
+        assert_eq!(peak_of_a_step(&stiff, 0.05), peak_of_a_step(&planned, 0.05));
     }
 
     #[test]
