@@ -138,16 +138,19 @@ impl Emit for PositionGains {
             max_accel,
             max_integral,
             tan_max_tilt,
+            max_brake,
         } = self;
         let (kp, kv, ki) = (kp.emit(), kv.emit(), ki.emit());
-        let (max_speed, max_accel, max_integral, tan_max_tilt) = (
+        let (max_speed, max_accel, max_integral, tan_max_tilt, max_brake) = (
             max_speed.emit(),
             max_accel.emit(),
             max_integral.emit(),
             tan_max_tilt.emit(),
+            max_brake.emit(),
         );
         quote!(PositionGains { kp: #kp, kv: #kv, ki: #ki, max_speed: #max_speed,
-            max_accel: #max_accel, max_integral: #max_integral, tan_max_tilt: #tan_max_tilt })
+            max_accel: #max_accel, max_integral: #max_integral, tan_max_tilt: #tan_max_tilt,
+            max_brake: #max_brake })
     }
 }
 
@@ -162,9 +165,13 @@ impl Emit for AttitudeLaw {
 
 impl Emit for AttitudeGains {
     fn emit(&self) -> TokenStream {
-        let Self { kp, max_rate } = self;
-        let (kp, max_rate) = (kp.emit(), max_rate.emit());
-        quote!(AttitudeGains { kp: #kp, max_rate: #max_rate })
+        let Self {
+            kp,
+            max_rate,
+            max_accel,
+        } = self;
+        let (kp, max_rate, max_accel) = (kp.emit(), max_rate.emit(), max_accel.emit());
+        quote!(AttitudeGains { kp: #kp, max_rate: #max_rate, max_accel: #max_accel })
     }
 }
 

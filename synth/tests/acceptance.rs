@@ -121,7 +121,7 @@ fn a_relaxed_threshold_is_what_the_criteria_are_judged_at() {
     let mut relaxed = Thresholds::DEFAULT;
     relaxed.octagonal_helix_error_m = 0.3;
     // Its heavy inertia slows the outer loops: the flights in unmodelled aerodynamics miss by
-    // far more (0.064, 0.74 and 0.31 m measured), and are relaxed too.
+    // far more (0.033, 0.41 and 0.17 m measured), and are relaxed too.
     relaxed.aero_helix_error_m = 0.1;
     relaxed.aero_circle_error_m = 1.0;
     relaxed.aero_octagonal_helix_error_m = 0.5;

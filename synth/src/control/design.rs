@@ -119,7 +119,24 @@ pub struct Limits {
     pub max_thrust_n: f64,
     /// Torque the rate loop may ask for per axis, N m.
     pub max_torque_nm: [f64; 3],
+    /// Angular acceleration the attitude loop plans its stops with per axis, rad/s^2:
+    /// [`ATTITUDE_ACCEL_SHARE`] of the smaller side of the axis's torque authority at hover
+    /// over its inertia (0: a proportional attitude loop).
+    pub attitude_accel_rad_s2: [f64; 3],
+    /// Deceleration the position loop plans its stops with, m/s^2: [`POSITION_BRAKE_SHARE`]
+    /// of the acceleration limit (0: a proportional position loop).
+    pub position_brake_m_s2: f64,
 }
+
+/// Share of each axis's torque authority over its inertia the attitude loop plans its stops
+/// with (`rotorgen_runtime::control::attitude::shaped_rate`): the rest is left to the rate
+/// loop's disturbance rejection and to the other axes.
+pub const ATTITUDE_ACCEL_SHARE: f64 = 0.5;
+
+/// Share of the acceleration limit the position loop plans its stops with: the velocity loop
+/// must follow a velocity setpoint that falls at this rate, with the rest of the acceleration
+/// limit for its own error and the disturbances.
+pub const POSITION_BRAKE_SHARE: f64 = 0.3;
 
 /// Rate-loop gains per body axis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -1352,16 +1369,25 @@ fn limits(airframe: &Airframe) -> Limits {
         Ok(Some(a)) => a.axes().map(|[lo, hi]| lo.abs().min(hi.abs())),
         _ => [f64::INFINITY; 3],
     };
+    let j = airframe.body.inertia;
+    // A frame without authority on an axis (or an infinite one) plans nothing there.
+    let attitude_accel_rad_s2 = std::array::from_fn(|k| {
+        let a = ATTITUDE_ACCEL_SHARE * torque[k] / j[(k, k)];
+        if a.is_finite() && a > 0.0 { a } else { 0.0 }
+    });
+    let max_accel_m_s2 = spec
+        .max_accel
+        .as_ref()
+        .map_or((airframe.body.gravity * max_tilt.tan()).min(8.0), |a| {
+            a.value
+        });
     Limits {
+        attitude_accel_rad_s2,
+        position_brake_m_s2: POSITION_BRAKE_SHARE * max_accel_m_s2,
         max_tilt_rad: max_tilt,
         max_rate_rad_s: [max_rate, max_rate, 0.5 * max_rate],
         max_speed_m_s: spec.max_speed.as_ref().map_or(5.0, |s| s.value),
-        max_accel_m_s2: spec
-            .max_accel
-            .as_ref()
-            .map_or((airframe.body.gravity * max_tilt.tan()).min(8.0), |a| {
-                a.value
-            }),
+        max_accel_m_s2,
         min_thrust_n: (0.1 * weight).max(idle),
         max_thrust_n: max_thrust,
         max_torque_nm: torque,

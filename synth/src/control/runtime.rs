@@ -164,6 +164,7 @@ pub fn cascade_config<const N: usize>(
             max_accel: l.max_accel_m_s2 as f32,
             max_integral: design.position.max_integral as f32,
             tan_max_tilt: l.max_tilt_rad.tan() as f32,
+            max_brake: l.position_brake_m_s2 as f32,
         },
         attitude_law: match design.attitude_law {
             AttitudeLawChoice::Geometric => AttitudeLaw::Geometric,
@@ -172,6 +173,7 @@ pub fn cascade_config<const N: usize>(
         attitude: AttitudeGains {
             kp: f32s(&design.attitude_kp),
             max_rate: f32s(&l.max_rate_rad_s),
+            max_accel: f32s(&l.attitude_accel_rad_s2),
         },
         rate: RateGains {
             kp: f32s(&r.kp),
