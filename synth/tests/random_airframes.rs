@@ -174,11 +174,16 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
             // ROTORGEN_RANDOM_VERBOSE=1 prints every airframe's outcome.
             let verbose = std::env::var_os("ROTORGEN_RANDOM_VERBOSE").is_some();
             // ROTORGEN_RANDOM_DUMP=DIR writes every drawn spec there, to replay with the CLI.
+            // With ROTORGEN_RANDOM_DUMP_ONLY as well, nothing is flown (the tally is then
+            // meaningless): for gathering a set of specs to study.
             if let Some(dir) = std::env::var_os("ROTORGEN_RANDOM_DUMP") {
                 let _ = std::fs::write(
                     std::path::Path::new(&dir).join(format!("random_{seed}.toml")),
                     &drawn.text,
                 );
+                if std::env::var_os("ROTORGEN_RANDOM_DUMP_ONLY").is_some() {
+                    return (seed, drawn, Ok(None));
+                }
             }
             let outcome = match synth::load_str(&path, drawn.text.clone()) {
                 Err(e) => {
