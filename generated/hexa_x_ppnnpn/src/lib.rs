@@ -109,6 +109,7 @@ pub const POSITION_GAINS: PositionGains = PositionGains {
     max_accel: 8.0,
     max_integral: 2.941995,
     tan_max_tilt: 1.0,
+    max_brake: 2.4,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]
@@ -119,6 +120,7 @@ pub const ATTITUDE_LAW: AttitudeLaw = AttitudeLaw::Geometric;
 pub const ATTITUDE_GAINS: AttitudeGains = AttitudeGains {
     kp: [15.357892, 15.357892, 7.678946],
     max_rate: [3.4906585, 3.4906585, 1.7453293],
+    max_accel: [32.335358, 28.003242, 2.257596],
 };
 /// Rate-loop PID (N m per rad/s, per rad, per rad/s^2), derivative filter (rad/s) and
 /// limits: designed on the discrete model with motor lag and one period of delay.

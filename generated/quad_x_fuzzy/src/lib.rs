@@ -111,6 +111,7 @@ pub const POSITION_GAINS: PositionGains = PositionGains {
     max_accel: 8.0,
     max_integral: 2.941995,
     tan_max_tilt: 1.0,
+    max_brake: 2.4,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]
@@ -121,6 +122,7 @@ pub const ATTITUDE_LAW: AttitudeLaw = AttitudeLaw::Geometric;
 pub const ATTITUDE_GAINS: AttitudeGains = AttitudeGains {
     kp: [13.861604, 13.861604, 6.930802],
     max_rate: [3.4906585, 3.4906585, 1.7453293],
+    max_accel: [83.52974, 83.52974, 4.5295606],
 };
 /// Rate-loop PID (N m per rad/s, per rad, per rad/s^2), derivative filter (rad/s) and
 /// limits: designed on the discrete model with motor lag and one period of delay.

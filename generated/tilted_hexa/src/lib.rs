@@ -102,13 +102,14 @@ pub const INERTIA: [[f32; 3]; 3] = [
 /// position bandwidths (defaults from the airframe), see `rotorgen check`.
 #[rustfmt::skip]
 pub const POSITION_GAINS: PositionGains = PositionGains {
-    kp: [2.4252286, 2.4252286, 2.4252286],
+    kp: [2.7283823, 2.7283823, 2.7283823],
     kv: [5.4567647, 5.4567647, 10.913529],
-    ki: [5.263752, 5.263752, 8.422004],
+    ki: [7.44407, 7.44407, 11.910511],
     max_speed: 5.0,
     max_accel: 8.0,
     max_integral: 2.941995,
     tan_max_tilt: 1.0,
+    max_brake: 2.4,
 };
 /// The attitude law chosen by `[control] attitude`.
 #[rustfmt::skip]
@@ -119,6 +120,7 @@ pub const ATTITUDE_LAW: AttitudeLaw = AttitudeLaw::Geometric;
 pub const ATTITUDE_GAINS: AttitudeGains = AttitudeGains {
     kp: [13.6419115, 13.6419115, 6.8209558],
     max_rate: [3.4906585, 3.4906585, 1.7453293],
+    max_accel: [34.230644, 39.52659, 16.443352],
 };
 /// Rate-loop PID (N m per rad/s, per rad, per rad/s^2), derivative filter (rad/s) and
 /// limits: designed on the discrete model with motor lag and one period of delay.

@@ -89,8 +89,8 @@ const TUNING: synth::control::Tuning = synth::control::Tuning {
     rate_fraction: 0.75f64,
     attitude_separation: 4f64,
     velocity_separation: 2.5f64,
-    position_separation: 2.25f64,
-    integral_ratio: 5.656854249492381f64,
+    position_separation: 2f64,
+    integral_ratio: 4f64,
 };
 /// The acceptance thresholds this crate was generated to meet.
 #[rustfmt::skip]
