@@ -9,8 +9,9 @@
 //! the margins is skipped without flying), fly the step side by side (the cheapest check, and
 //! the one the damping trades against disturbance rejection), and the least damped that passes
 //! flies the acceptance: first its [`SCREEN`], the flights that fail most often, and the rest
-//! only when those pass. At most `STRUCTURES.len() * DAMPING.len()` designs and steps and
-//! [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
+//! only when those pass; when only turbulence fails it, the path's most damped point that
+//! passes the step flies one more. At most `STRUCTURES.len() * DAMPING.len()` designs and
+//! steps and [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -21,8 +22,9 @@ use crate::sim::Scenario;
 use crate::spec::Airframe;
 use crate::verify::{Check, Criterion, Thresholds, controllable_failures, criteria};
 
-/// Most acceptances (screened or whole) one search flies (at most one per loop structure).
-pub const MAX_FULL_EVALUATIONS: usize = STRUCTURES.len();
+/// Most acceptances (screened or whole) one search flies: one per loop structure, and a second
+/// on the structure's most damped point when only turbulence failed the first.
+pub const MAX_FULL_EVALUATIONS: usize = 2 * STRUCTURES.len();
 
 /// The checks an acceptance flies first, side by side; the rest fly only when these pass. Over
 /// the examples and `tests/acceptance/` every acceptance that failed failed the circle in
@@ -325,41 +327,23 @@ pub fn design_accepted(
         }
         let mut path = Vec::new();
         let mut steps = Vec::new();
-        for (design, step) in flown {
-            designs_tried += 1;
-            match (design, step) {
-                (Ok(d), Some(s)) => {
-                    steps_flown += 1;
-                    path.push(d);
-                    steps.push(s);
-                }
-                (Ok(_), None) => {}
-                (Err(e), _) => {
-                    first_error.get_or_insert(e);
-                }
-            }
-        }
-        // The least damped design whose step settles with a little room to spare (a flight on
-        // estimates settles a few milliseconds later than on the true state), else the least
-        // damped that passes at all.
-        let roomy = |step: &[Criterion]| {
-            step.iter().all(|c| {
-                c.passed && (c.name != "step_settling_s" || c.figure <= STEP_ROOM * c.limit)
-            })
-        };
-        let chosen = steps
-            .iter()
-            .position(|s| roomy(s))
-            .or_else(|| steps.iter().position(|s| s.iter().all(|c| c.passed)));
-        let mut passing = None;
-        for (k, (design, step)) in path.into_iter().zip(steps).enumerate() {
-            if Some(k) == chosen {
-                passing = Some(design);
-            } else {
+        tally_path(
+            flown,
+            &mut path,
+            &mut steps,
+            &mut designs_tried,
+            &mut steps_flown,
+            &mut first_error,
+        );
+        let Some(k) = chosen_point(&steps) else {
+            for (design, step) in path.into_iter().zip(steps) {
                 keep_best(&mut best, design, step, Flown::Step);
             }
-        }
-        let Some(design) = passing else { continue };
+            continue;
+        };
+        // `remove`, not `swap_remove`: the path stays in order of damping.
+        let design = path.remove(k);
+        steps.remove(k);
         let (judged, flown) = evaluate_screened(airframe, &design, &checks, thresholds);
         match flown {
             Flown::Whole => full_evaluations += 1,
@@ -369,7 +353,53 @@ pub fn design_accepted(
             let counts = (designs_tried, steps_flown, full_evaluations, screened_out);
             return Ok(finish(design, judged, Verdict::Pass, None, counts));
         }
+        // Turbulence alone failing: more damping of the position loop can only calm it (the
+        // planned stops let a lightly damped point pass the step, and a lightly damped
+        // position loop tilts more in gusts), so the most damped point of this path that
+        // passes the step flies one more acceptance. Its path is flown first if only its
+        // least damped point was.
+        let turbulence_only = flown == Flown::Whole
+            && judged
+                .iter()
+                .filter(|c| !c.passed)
+                .all(|c| c.name.starts_with("turbulence_"));
         keep_best(&mut best, design, judged, flown);
+        if turbulence_only {
+            if first_passes && k == 0 && path.is_empty() {
+                tally_path(
+                    fly_path(&damping[1..]),
+                    &mut path,
+                    &mut steps,
+                    &mut designs_tried,
+                    &mut steps_flown,
+                    &mut first_error,
+                );
+            }
+            // Only points more damped than the one that failed (those after it).
+            let more_damped = if first_passes && k == 0 { 0 } else { k };
+            if let Some(last) = steps
+                .iter()
+                .skip(more_damped)
+                .rposition(|s| s.iter().all(|c| c.passed))
+                .map(|i| i + more_damped)
+            {
+                let damped = path.remove(last);
+                steps.remove(last);
+                let (judged, flown) = evaluate_screened(airframe, &damped, &checks, thresholds);
+                match flown {
+                    Flown::Whole => full_evaluations += 1,
+                    _ => screened_out += 1,
+                }
+                if flown == Flown::Whole && judged.iter().all(|c| c.passed) {
+                    let counts = (designs_tried, steps_flown, full_evaluations, screened_out);
+                    return Ok(finish(damped, judged, Verdict::Pass, None, counts));
+                }
+                keep_best(&mut best, damped, judged, flown);
+            }
+        }
+        for (design, step) in path.into_iter().zip(steps) {
+            keep_best(&mut best, design, step, Flown::Step);
+        }
     }
     let Some((design, mut judged, flown)) = best else {
         return Err(first_error.unwrap_or(DesignError::NoMargin {
@@ -399,6 +429,46 @@ pub fn design_accepted(
 /// One point of a damping path: its design (or why there is none) and its step's criteria
 /// (`None` when the design has a non-finite figure and is not flown).
 type PathPoint = (Result<Design, DesignError>, Option<Vec<Criterion>>);
+
+/// Sorts the points of a damping path into the designs that flew their step (in order of
+/// damping) and the first design error, counting both.
+fn tally_path(
+    flown: Vec<PathPoint>,
+    path: &mut Vec<Design>,
+    steps: &mut Vec<Vec<Criterion>>,
+    designs_tried: &mut usize,
+    steps_flown: &mut usize,
+    first_error: &mut Option<DesignError>,
+) {
+    for (design, step) in flown {
+        *designs_tried += 1;
+        match (design, step) {
+            (Ok(d), Some(s)) => {
+                *steps_flown += 1;
+                path.push(d);
+                steps.push(s);
+            }
+            (Ok(_), None) => {}
+            (Err(e), _) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+}
+
+/// The point of a path whose design flies the acceptance: the least damped whose step settles
+/// with a little room to spare (a flight on estimates settles a few milliseconds later than
+/// on the true state), else the least damped that passes at all.
+fn chosen_point(steps: &[Vec<Criterion>]) -> Option<usize> {
+    let roomy = |step: &[Criterion]| {
+        step.iter()
+            .all(|c| c.passed && (c.name != "step_settling_s" || c.figure <= STEP_ROOM * c.limit))
+    };
+    steps
+        .iter()
+        .position(|s| roomy(s))
+        .or_else(|| steps.iter().position(|s| s.iter().all(|c| c.passed)))
+}
 
 /// How much of a design's acceptance was flown, least first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
