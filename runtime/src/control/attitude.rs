@@ -26,6 +26,7 @@
 //! assert!(w[0] > 0.5 && w[1].abs() < 1e-6);
 //! ```
 
+use super::planned_stop::rates;
 use super::rotation::{
     Mat3, Vec3, add, column, cross, dot, mul, mul_transpose_vec, mul_vec, scale, shortest_arc,
     skew_vee, sub, transpose,
@@ -51,48 +52,12 @@ pub struct AttitudeGains {
     /// Angular acceleration the loop plans its stops with, rad/s^2 (a share of the torque
     /// authority over the inertia). Beyond the error `max_accel / kp^2` the rate setpoint
     /// grows as `sqrt(2 max_accel (|e| - max_accel / (2 kp^2)))` instead of `kp |e|`
-    /// (ArduPilot's square-root controller): a proportional loop asks a large error to close
+    /// ([`super::planned_stop`], ArduPilot's square-root controller): a proportional loop asks a large error to close
     /// faster than the torque can stop it, overshoots, and with a rate loop near its torque
     /// limit cycles. The two agree in value and slope where they meet, so the loop is the
     /// plain proportional one for small errors (all the linear analysis sees). 0 (or not
     /// finite) for the proportional loop everywhere.
     pub max_accel: [f32; 3],
-}
-
-/// [`shaped_rate`] on each axis; kept out of line, so that the small-error path (every
-/// period in hover) carries only the knee tests.
-#[inline(never)]
-#[cold]
-pub(crate) fn shaped_rates(e: &Vec3, kp: &Vec3, max_accel: &Vec3) -> Vec3 {
-    let [ex, ey, ez] = *e;
-    let [kx, ky, kz] = *kp;
-    let [ax, ay, az] = *max_accel;
-    [
-        shaped_rate(ex, kx, ax),
-        shaped_rate(ey, ky, ay),
-        shaped_rate(ez, kz, az),
-    ]
-}
-
-/// Whether the proportional rate `linear = kp e` is past the square-root law's knee,
-/// `|e| > max_accel / kp^2`, tested without the division: a NaN anywhere, a plan of 0 or
-/// infinity, or a gain of 0 fail the test and keep the proportional law.
-#[inline(always)]
-pub(crate) fn beyond_knee(linear: f32, kp: f32, max_accel: f32) -> bool {
-    max_accel > 0.0 && linear.abs() * kp > max_accel
-}
-
-/// The rate setpoint (rad/s) for an attitude error `e` (rad, the sign of the rate): `kp e`
-/// near zero and the square-root law beyond the error `max_accel / kp^2`
-/// ([`AttitudeGains::max_accel`]).
-pub fn shaped_rate(e: f32, kp: f32, max_accel: f32) -> f32 {
-    let linear = kp * e;
-    if !beyond_knee(linear, kp, max_accel) {
-        return linear;
-    }
-    let knee = max_accel / (kp * kp);
-    let rate = sqrt(2.0 * max_accel * (e.abs() - 0.5 * knee));
-    if e < 0.0 { -rate } else { rate }
 }
 
 /// Share of the yaw error corrected at a given tilt error: 1 when the thrust axis is where it
@@ -138,17 +103,9 @@ pub fn rate_setpoint(
         AttitudeLaw::Euler => return euler_rates(gains, r, desired, desired_rate, share),
     };
     let feedforward = mul_transpose_vec(r, &mul_vec(desired, desired_rate));
-    let [ex, ey, ez] = error;
-    let [kx, ky, kz] = gains.kp;
-    let [ax, ay, az] = gains.max_accel;
-    let mut rate = [-kx * ex, -ky * ey, -kz * ez];
-    // One test for the three axes on the common (small-error) path: the vehicle's hover step
-    // pays for it every period.
-    if beyond_knee(rate[0], kx, ax) || beyond_knee(rate[1], ky, ay) || beyond_knee(rate[2], kz, az)
-    {
-        let [sx, sy, sz] = shaped_rates(&error, &gains.kp, &gains.max_accel);
-        rate = [-sx, -sy, -sz];
-    }
+    // Odd in the error: the rate turns the error away.
+    let [wx, wy, wz] = rates(&error, &gains.kp, &gains.max_accel);
+    let rate = [-wx, -wy, -wz];
     limit(&add(&rate, &feedforward), &gains.max_rate)
 }
 
@@ -202,11 +159,12 @@ fn euler_rates(
 ) -> Vec3 {
     let ([roll, pitch, yaw], [sin_roll, cos_roll, cos_pitch]) = euler(r);
     let ([roll_d, pitch_d, yaw_d], _) = euler(desired);
-    let [kx, ky, kz] = gains.kp;
-    let [ax, ay, az] = gains.max_accel;
-    let roll_rate = shaped_rate(roll_d - roll, kx, ax);
-    let pitch_rate = shaped_rate(pitch_d - pitch, ky, ay);
-    let yaw_rate = yaw_share * shaped_rate(wrap_pi(yaw_d - yaw), kz, az);
+    let [roll_rate, pitch_rate, yaw_rate] = rates(
+        &[roll_d - roll, pitch_d - pitch, wrap_pi(yaw_d - yaw)],
+        &gains.kp,
+        &gains.max_accel,
+    );
+    let yaw_rate = yaw_share * yaw_rate;
     // Euler rates to body rates (Z-Y-X): p = roll' - sin(pitch) yaw', ...
     let sin_pitch = -column(r, 0)[2];
     let body = [
@@ -282,34 +240,6 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn the_square_root_law_meets_the_proportional_one_and_can_always_stop() {
-        let (kp, a) = (10.0f32, 20.0f32);
-        let knee = a / (kp * kp);
-        // Below the knee it is the proportional law, bit for bit.
-        for e in [0.0f32, 1e-3, -0.1, knee, -knee] {
-            assert_eq!(shaped_rate(e, kp, a), kp * e, "{e}");
-        }
-        // Continuous in value and slope at the knee (to f32 rounding over a 1e-4 step).
-        let h = 1.0e-4;
-        let above = shaped_rate(knee + h, kp, a);
-        assert!((above - kp * (knee + h)).abs() < 1e-3, "{above}");
-        let slope = (shaped_rate(knee + 2.0 * h, kp, a) - above) / h;
-        assert!((slope - kp).abs() < 0.05 * kp, "{slope}");
-        // Beyond it the rate is one the acceleration can stop within the error:
-        // w^2 / (2 a) <= e; odd in the error.
-        for e in [0.3f32, 1.0, 3.0] {
-            let w = shaped_rate(e, kp, a);
-            assert!(w > 0.0 && w < kp * e && w * w / (2.0 * a) <= e, "{e}: {w}");
-            assert_eq!(shaped_rate(-e, kp, a), -w);
-        }
-        // Off (0 or not finite) is the proportional law everywhere.
-        for off in [0.0, f32::NAN, f32::INFINITY, -1.0] {
-            assert_eq!(shaped_rate(2.0, kp, off), 2.0 * kp);
-        }
-        assert!(shaped_rate(f32::NAN, kp, a).is_nan());
     }
 
     #[test]

@@ -11,6 +11,7 @@ pub mod fuzzy;
 pub mod lqr;
 pub mod motor;
 pub mod observer;
+pub mod planned_stop;
 pub mod position;
 pub mod rate;
 pub mod rotation;

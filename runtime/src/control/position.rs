@@ -21,6 +21,7 @@
 //! ```
 
 use super::attitude::{attitude_from_thrust, desired_angular_velocity};
+use super::planned_stop::rates;
 use super::rotation::{Mat3, Vec3, add, dot, norm, scale, sub};
 use crate::math::{sin_cos, sqrt};
 
@@ -44,7 +45,7 @@ pub struct PositionGains {
     /// Deceleration the position loop plans its stops with, m/s^2 (a share of
     /// [`PositionGains::max_accel`]): beyond the error `max_brake / kp^2` on an axis the
     /// velocity setpoint grows as the square root of the error
-    /// ([`super::attitude::shaped_rate`]), so that a large step asks for no more speed than
+    /// ([`super::planned_stop`]), so that a large step asks for no more speed than
     /// the vehicle can shed by the setpoint; a proportional loop asks for `kp` times the
     /// error, reaches speeds it cannot stop from in time, and overshoots. Proportional near
     /// zero, where the linear analysis looks. 0 (or not finite) for the proportional loop.
@@ -201,17 +202,7 @@ impl PositionController {
         let velocity = &bounded(velocity, 1.0e3);
         // Velocity setpoint.
         let mut v_sp = bounded(&setpoint.velocity, 1.0e3);
-        let [kx, ky, kz] = gains.kp;
-        let [ex, ey, ez] = e_p;
-        let brake = gains.max_brake;
-        use super::attitude::{beyond_knee, shaped_rates};
-        let mut asked = [kx * ex, ky * ey, kz * ez];
-        if beyond_knee(asked[0], kx, brake)
-            || beyond_knee(asked[1], ky, brake)
-            || beyond_knee(asked[2], kz, brake)
-        {
-            asked = shaped_rates(&e_p, &gains.kp, &[brake; 3]);
-        }
+        let asked = rates(&e_p, &gains.kp, &[gains.max_brake; 3]);
         for (v, a) in v_sp.iter_mut().zip(asked) {
             *v += a;
         }

@@ -129,7 +129,7 @@ pub struct Limits {
 }
 
 /// Share of each axis's torque authority over its inertia the attitude loop plans its stops
-/// with (`rotorgen_runtime::control::attitude::shaped_rate`): the rest is left to the rate
+/// with (`rotorgen_runtime::control::planned_stop`): the rest is left to the rate
 /// loop's disturbance rejection and to the other axes.
 pub const ATTITUDE_ACCEL_SHARE: f64 = 0.5;
 
