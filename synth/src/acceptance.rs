@@ -267,11 +267,7 @@ pub fn design_accepted(
 ) -> Result<(Design, Acceptance), DesignError> {
     let thresholds = &with_spec_values(airframe, thresholds);
     let checks = checks(airframe);
-    let mut first_error = None;
-    let mut designs_tried = 0;
-    let mut steps_flown = 0;
-    let mut full_evaluations = 0;
-    let mut screened_out = 0;
+    let mut tally = Tally::default();
     // The closest design so far, with how much of its acceptance was flown.
     let mut best: Option<(Design, Vec<Criterion>, Flown)> = None;
     // The tuning shapes the cascade; an LQR design's loops do not depend on it (its cascade
@@ -327,14 +323,7 @@ pub fn design_accepted(
         }
         let mut path = Vec::new();
         let mut steps = Vec::new();
-        tally_path(
-            flown,
-            &mut path,
-            &mut steps,
-            &mut designs_tried,
-            &mut steps_flown,
-            &mut first_error,
-        );
+        tally.path(flown, &mut path, &mut steps);
         let Some(k) = chosen_point(&steps) else {
             for (design, step) in path.into_iter().zip(steps) {
                 keep_best(&mut best, design, step, Flown::Step);
@@ -344,20 +333,16 @@ pub fn design_accepted(
         // `remove`, not `swap_remove`: the path stays in order of damping.
         let design = path.remove(k);
         steps.remove(k);
-        let (judged, flown) = evaluate_screened(airframe, &design, &checks, thresholds);
-        match flown {
-            Flown::Whole => full_evaluations += 1,
-            _ => screened_out += 1,
+        let (judged, flown, passed) = tally.acceptance(airframe, &design, &checks, thresholds);
+        if passed {
+            return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
         }
-        if flown == Flown::Whole && judged.iter().all(|c| c.passed) {
-            let counts = (designs_tried, steps_flown, full_evaluations, screened_out);
-            return Ok(finish(design, judged, Verdict::Pass, None, counts));
-        }
-        // Turbulence alone failing: more damping of the position loop can only calm it (the
+        // Turbulence alone failing: more damping of the position loop may calm it (the
         // planned stops let a lightly damped point pass the step, and a lightly damped
         // position loop tilts more in gusts), so the most damped point of this path that
-        // passes the step flies one more acceptance. Its path is flown first if only its
-        // least damped point was.
+        // passes the step flies one more acceptance. The rest of the path is flown first if
+        // only its least damped point was; either way the points left after `k` are the more
+        // damped ones.
         let turbulence_only = flown == Flown::Whole
             && judged
                 .iter()
@@ -365,34 +350,21 @@ pub fn design_accepted(
                 .all(|c| c.name.starts_with("turbulence_"));
         keep_best(&mut best, design, judged, flown);
         if turbulence_only {
-            if first_passes && k == 0 && path.is_empty() {
-                tally_path(
-                    fly_path(&damping[1..]),
-                    &mut path,
-                    &mut steps,
-                    &mut designs_tried,
-                    &mut steps_flown,
-                    &mut first_error,
-                );
+            if first_passes {
+                tally.path(fly_path(&damping[1..]), &mut path, &mut steps);
             }
-            // Only points more damped than the one that failed (those after it).
-            let more_damped = if first_passes && k == 0 { 0 } else { k };
             if let Some(last) = steps
                 .iter()
-                .skip(more_damped)
+                .skip(k)
                 .rposition(|s| s.iter().all(|c| c.passed))
-                .map(|i| i + more_damped)
+                .map(|i| i + k)
             {
                 let damped = path.remove(last);
                 steps.remove(last);
-                let (judged, flown) = evaluate_screened(airframe, &damped, &checks, thresholds);
-                match flown {
-                    Flown::Whole => full_evaluations += 1,
-                    _ => screened_out += 1,
-                }
-                if flown == Flown::Whole && judged.iter().all(|c| c.passed) {
-                    let counts = (designs_tried, steps_flown, full_evaluations, screened_out);
-                    return Ok(finish(damped, judged, Verdict::Pass, None, counts));
+                let (judged, flown, passed) =
+                    tally.acceptance(airframe, &damped, &checks, thresholds);
+                if passed {
+                    return Ok(finish(damped, judged, Verdict::Pass, None, tally.counts()));
                 }
                 keep_best(&mut best, damped, judged, flown);
             }
@@ -402,7 +374,7 @@ pub fn design_accepted(
         }
     }
     let Some((design, mut judged, flown)) = best else {
-        return Err(first_error.unwrap_or(DesignError::NoMargin {
+        return Err(tally.first_error.unwrap_or(DesignError::NoMargin {
             loop_name: "every".into(),
             phase_margin_deg: f64::NAN,
             gain_margin_db: f64::NAN,
@@ -415,10 +387,10 @@ pub fn design_accepted(
     };
     // The closest design's whole acceptance, so the refusal names every criterion.
     if flown != Flown::Whole {
-        full_evaluations += 1;
+        tally.full_evaluations += 1;
         judged = evaluate(airframe, &design, &checks, thresholds);
     }
-    let counts = (designs_tried, steps_flown, full_evaluations, screened_out);
+    let counts = tally.counts();
     if judged.iter().all(|c| c.passed) {
         return Ok(finish(design, judged, Verdict::Pass, None, counts));
     }
@@ -430,29 +402,65 @@ pub fn design_accepted(
 /// (`None` when the design has a non-finite figure and is not flown).
 type PathPoint = (Result<Design, DesignError>, Option<Vec<Criterion>>);
 
-/// Sorts the points of a damping path into the designs that flew their step (in order of
-/// damping) and the first design error, counting both.
-fn tally_path(
-    flown: Vec<PathPoint>,
-    path: &mut Vec<Design>,
-    steps: &mut Vec<Vec<Criterion>>,
-    designs_tried: &mut usize,
-    steps_flown: &mut usize,
-    first_error: &mut Option<DesignError>,
-) {
-    for (design, step) in flown {
-        *designs_tried += 1;
-        match (design, step) {
-            (Ok(d), Some(s)) => {
-                *steps_flown += 1;
-                path.push(d);
-                steps.push(s);
-            }
-            (Ok(_), None) => {}
-            (Err(e), _) => {
-                first_error.get_or_insert(e);
+/// What a search has made and flown so far, and the first design error it met.
+#[derive(Default)]
+struct Tally {
+    designs_tried: usize,
+    steps_flown: usize,
+    full_evaluations: usize,
+    screened_out: usize,
+    first_error: Option<DesignError>,
+}
+
+impl Tally {
+    /// Sorts the points of a damping path into the designs that flew their step (in order of
+    /// damping), counting them and keeping the first design error.
+    fn path(
+        &mut self,
+        flown: Vec<PathPoint>,
+        path: &mut Vec<Design>,
+        steps: &mut Vec<Vec<Criterion>>,
+    ) {
+        for (design, step) in flown {
+            self.designs_tried += 1;
+            match (design, step) {
+                (Ok(d), Some(s)) => {
+                    self.steps_flown += 1;
+                    path.push(d);
+                    steps.push(s);
+                }
+                (Ok(_), None) => {}
+                (Err(e), _) => {
+                    self.first_error.get_or_insert(e);
+                }
             }
         }
+    }
+
+    /// Flies `design`'s acceptance (screened) and counts it; whether it passed all of it.
+    fn acceptance(
+        &mut self,
+        airframe: &Airframe,
+        design: &Design,
+        checks: &[Check],
+        thresholds: &Thresholds,
+    ) -> (Vec<Criterion>, Flown, bool) {
+        let (judged, flown) = evaluate_screened(airframe, design, checks, thresholds);
+        match flown {
+            Flown::Whole => self.full_evaluations += 1,
+            _ => self.screened_out += 1,
+        }
+        let passed = flown == Flown::Whole && judged.iter().all(|c| c.passed);
+        (judged, flown, passed)
+    }
+
+    fn counts(&self) -> (usize, usize, usize, usize) {
+        (
+            self.designs_tried,
+            self.steps_flown,
+            self.full_evaluations,
+            self.screened_out,
+        )
     }
 }
 
