@@ -114,7 +114,12 @@ fn so3_error(r: &Mat3, desired: &Mat3) -> Vec3 {
     skew_vee(&mul(&transpose(desired), r))
 }
 
+/// `v` clipped per axis to `[-|max|, |max|]`; in range (every period in hover) it is returned
+/// after one comparison per axis, as in [`super::position::bounded`].
 pub(crate) fn limit(v: &Vec3, max: &Vec3) -> Vec3 {
+    if v.iter().zip(max).all(|(x, m)| x.abs() <= m.abs()) {
+        return *v;
+    }
     let mut out = *v;
     for (x, m) in out.iter_mut().zip(max) {
         let m = m.abs();

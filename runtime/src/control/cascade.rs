@@ -814,11 +814,7 @@ impl<const N: usize> Cascade<N> {
 
 /// `torque` (N m) within the rate loop's output limits per axis; zero if not finite.
 fn within_output_limits<const N: usize>(config: &CascadeConfig<N>, torque: &Vec3) -> Vec3 {
-    let mut out = *torque;
-    for (t, m) in out.iter_mut().zip(&config.rate.output_limit) {
-        let m = m.abs();
-        *t = crate::math::clamp(*t, -m, m);
-    }
+    let out = super::attitude::limit(torque, &config.rate.output_limit);
     if all_finite(&out) { out } else { [0.0; 3] }
 }
 

@@ -141,9 +141,21 @@ pub struct PositionController {
     pub integral: Vec3,
 }
 
-/// `v` with each component clipped to `[-limit, limit]` (NaN stays NaN: the cascade rejects it).
+/// `v` with each component clipped to `[-limit, limit]` (a NaN component becomes `-limit`, as
+/// [`crate::math::clamp`] has it; the cascade rejects non-finite inputs before this).
+///
+/// Every input passes here each period and is almost never out of range, so the in-range test
+/// comes first: one absolute value and one comparison per component, where the clamp is two
+/// compare-and-selects (about 10 instead of 4 M4 instructions a component). The result is the
+/// clamp's, bit for bit, either way.
+#[inline]
 pub(crate) fn bounded(v: &Vec3, limit: f32) -> Vec3 {
-    v.map(|x| crate::math::clamp(x, -limit, limit))
+    let [x, y, z] = *v;
+    if x.abs() <= limit && y.abs() <= limit && z.abs() <= limit {
+        *v
+    } else {
+        v.map(|x| crate::math::clamp(x, -limit, limit))
+    }
 }
 
 /// Scales the horizontal part of `v` down to norm `max` if it is longer; says whether it was.
