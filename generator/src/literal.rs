@@ -300,9 +300,18 @@ impl Emit for DragModel {
 
 impl Emit for LqrGains {
     fn emit(&self) -> TokenStream {
-        let Self { k, lag_decay } = self;
-        let (k, lag_decay) = (k.emit(), lag_decay.emit());
-        quote!(LqrGains { k: #k, lag_decay: #lag_decay })
+        let Self {
+            k,
+            lag_decay,
+            max_position_error,
+        } = self;
+        let (k, lag_decay, max_position_error) =
+            (k.emit(), lag_decay.emit(), max_position_error.emit());
+        quote!(LqrGains {
+            k: #k,
+            lag_decay: #lag_decay,
+            max_position_error: #max_position_error
+        })
     }
 }
 

@@ -406,7 +406,7 @@ fn lqr_synthesis_is_stable_with_margins_and_flies_every_example() {
         );
         // LQR forced onto every example: a looser bound than the acceptance's 10 % (an LQR
         // spec must still pass the acceptance to get a crate). Judged per axis, the worst is
-        // tilted_hexa's vertical axis at 27 % (its combined north+up figure was under 25 %).
+        // tilted_hexa at 12.5 % (27 % before the position-error limit of the LQR law).
         assert!(
             s.settling_time_s < 3.0 && s.overshoot_pct < 30.0,
             "{spec}: {s:?}"
@@ -685,19 +685,26 @@ fn the_velocity_observer_takes_most_of_the_unmodelled_aerodynamics() {
 }
 
 #[test]
-fn every_cascade_example_tracks_within_the_issues_targets_in_unmodelled_aerodynamics() {
+fn every_cascade_and_lqr_example_tracks_within_the_issues_targets_in_unmodelled_aerodynamics() {
     // Issue 20's targets with `--truth-aero typical`, written here as the issue states them
     // rather than read from `Thresholds` (the acceptance search designs to those): seed 004's
     // helix <= 0.02 m, the circle <= 0.04 m, seed 003's octagonal helix <= 0.05 m. coax_x8
     // and tilted_hexa meet them only with the tunings the search chooses for them (faster rate
-    // loops, velocity loop closer); the LQR law has no observers and its spec relaxes them.
+    // loops, velocity loop closer); the LQR law with its velocity observer and its tighter
+    // tracking weights; the seed laws' specs relax them.
     for (name, a, d) in examples() {
-        if d.synthesis != Synthesis::Cascade {
+        if !matches!(d.synthesis, Synthesis::Cascade | Synthesis::Lqr) {
             assert!(
                 !a.acceptance.criteria.is_empty(),
-                "{name}: an LQR or seed-law example must say in `[acceptance]` why it misses the targets"
+                "{name}: a seed-law example must say in `[acceptance]` why it misses the targets"
             );
             continue;
+        }
+        if d.synthesis == Synthesis::Lqr {
+            assert!(
+                d.velocity_observer.is_some(),
+                "{name}: the LQR law keeps its velocity observer"
+            );
         }
         for (scenario, limit) in [("helix", 0.02), ("circle", 0.04), ("octagonal_helix", 0.05)] {
             let e = typical_aero_error(&a, &d, scenario);
@@ -708,18 +715,18 @@ fn every_cascade_example_tracks_within_the_issues_targets_in_unmodelled_aerodyna
 
 #[test]
 fn the_specs_acceptance_section_sets_the_thresholds_and_the_command_line_wins() {
-    let (_, lqr, _) = examples()
+    let (_, relaxed, _) = examples()
         .into_iter()
-        .find(|(n, _, _)| n == "hexa_x_lqr")
+        .find(|(n, _, _)| n == "quad_x_fuzzy")
         .expect("example");
-    let t = synth::acceptance::with_spec_values(&lqr, &synth::verify::Thresholds::DEFAULT);
-    let spec_value = lqr
+    let t = synth::acceptance::with_spec_values(&relaxed, &synth::verify::Thresholds::DEFAULT);
+    let spec_value = relaxed
         .acceptance
         .criteria
         .iter()
         .find(|(n, _)| *n == "aero_circle_error_m")
         .map(|(_, v)| *v)
-        .expect("hexa_x_lqr relaxes the circle");
+        .expect("quad_x_fuzzy relaxes the circle");
     assert_eq!(t.aero_circle_error_m, spec_value);
     assert_eq!(t.step_settling_s, synth::verify::STEP_SETTLING_S);
     let cli = synth::verify::Thresholds {
@@ -727,7 +734,7 @@ fn the_specs_acceptance_section_sets_the_thresholds_and_the_command_line_wins() 
         ..synth::verify::Thresholds::DEFAULT
     };
     assert_eq!(
-        synth::acceptance::with_spec_values(&lqr, &cli).aero_circle_error_m,
+        synth::acceptance::with_spec_values(&relaxed, &cli).aero_circle_error_m,
         2.0
     );
 }

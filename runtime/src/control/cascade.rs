@@ -437,14 +437,29 @@ impl<const N: usize> Cascade<N> {
             (Some(r), ControlLaw::Lqr(gains), Command::Position(setpoint))
                 if rates_ok && inputs_ok =>
             {
+                // The velocity observer runs as under the cascade; what it estimates, and the
+                // modelled drag of the reference velocity, go into the reference, so that the
+                // feedback regulates about a thrust vector that already cancels them.
+                let (drag, reference_drag) =
+                    config
+                        .drag
+                        .accelerations(&r, &state.velocity, &setpoint.velocity);
+                self.observe(config, &r, state, &gyroscopic(config, state), Some(&drag));
+                let known = add(
+                    &self
+                        .velocity_observer
+                        .feedforward(&config.velocity_observer),
+                    &reference_drag,
+                );
                 // The position loop, fed the reference as the measurement, leaves only its
                 // feedforward: the reference attitude, rate and thrust of the thrust vector.
-                let reference = self.position.step(
+                let reference = self.position.step_compensated(
                     &config.position,
                     &config.vehicle,
                     &setpoint.position,
                     &setpoint.velocity,
                     setpoint,
+                    &known,
                     config.period,
                 );
                 let reference = LqrReference {

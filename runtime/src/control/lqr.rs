@@ -26,6 +26,12 @@ pub struct LqrGains {
     pub k: [[f32; STATE]; WRENCH],
     /// `exp(-T / T_m)`: the motor lag's decay over one period.
     pub lag_decay: f32,
+    /// Largest position error the feedback acts on, m: the horizontal error is scaled down to
+    /// this norm and the vertical one clipped to it, so a large step asks for the force a
+    /// position error of this size would, and the velocity feedback sets the speed it is
+    /// flown at, instead of a force that saturates the rotors and overshoots. Not finite or
+    /// not positive for no limit.
+    pub max_position_error: f32,
 }
 
 /// The actuator states the law keeps.
@@ -80,7 +86,12 @@ pub fn wrench(
     r: &Mat3,
     w: &Vec3,
 ) -> ([f32; WRENCH], [f32; WRENCH]) {
-    let e_p = sub(position, &reference.position);
+    let mut e_p = sub(position, &reference.position);
+    let limit = gains.max_position_error;
+    if limit > 0.0 && limit.is_finite() {
+        super::position::clamp_norm_xy(&mut e_p, limit);
+        e_p[2] = crate::math::clamp(e_p[2], -limit, limit);
+    }
     let e_v = sub(velocity, &reference.velocity);
     // R = R_r exp([e]): e = vee(R_r^T R - R^T R_r) / 2 to first order.
     let e_r = skew_vee(&mul(&transpose(&reference.attitude), r));
@@ -120,7 +131,11 @@ mod tests {
         let mut k = [[0.0; STATE]; WRENCH];
         k[2][2] = 10.0; // z error -> Fz
         k[3][6] = 2.0; // roll error -> Mx
-        let gains = LqrGains { k, lag_decay: 0.9 };
+        let gains = LqrGains {
+            k,
+            lag_decay: 0.9,
+            max_position_error: f32::INFINITY,
+        };
         let actuator = LqrState::default();
         let reference = LqrReference {
             position: [0.0, 0.0, -1.0],

@@ -414,7 +414,7 @@ pub fn motor_lag_per_period(tau: f64, t: f64) -> f64 {
 /// written to `next`; returns what the runtime feeds forward in the same period,
 /// `d + lead d'_f` with `d'_f` the slew low-passed at `w_o`.
 #[allow(clippy::too_many_arguments)]
-fn observe(
+pub(crate) fn observe(
     next: &mut DVector<f64>,
     x: &DVector<f64>,
     (z, d, f): (usize, usize, usize),

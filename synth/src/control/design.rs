@@ -999,10 +999,26 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
             None
         }
         Synthesis::Lqr => {
-            let l = super::lqr::wrench_lqr(airframe, period).map_err(|e| DesignError::Lqr {
-                reason: e.to_string(),
-                rate_hz,
-            })?;
+            // The velocity observer serves the LQR law as it does the cascade's velocity
+            // loop, at the cascade's ratio to the velocity target, weakened by
+            // `wrench_lqr` until the LQR's margins hold.
+            let choice = spec
+                .disturbance_observer
+                .unwrap_or(DEFAULT_DISTURBANCE_OBSERVER);
+            let bandwidth = VELOCITY_OBSERVER_RATIO * targets.velocity;
+            let observer = choice
+                .velocity()
+                .then(|| super::lqr::VelocityObserverModel {
+                    bandwidth_rad_s: bandwidth,
+                    lead_s: observer_lead_s(bandwidth, targets.velocity_observer_lead),
+                    model_lag: super::chain::motor_lag_per_period(tau, period),
+                    drag_in_model: spec.drag_feedforward && !drag.is_none(),
+                });
+            let l = super::lqr::wrench_lqr(airframe, period, observer, limits.position_brake_m_s2)
+                .map_err(|e| DesignError::Lqr {
+                    reason: e.to_string(),
+                    rate_hz,
+                })?;
             if l.spectral_radius >= 1.0 {
                 return Err(DesignError::Lqr {
                     reason: format!(
@@ -1018,11 +1034,12 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
     let observers = spec
         .disturbance_observer
         .unwrap_or(DEFAULT_DISTURBANCE_OBSERVER);
-    // The LQR law replaces the loops the observers feed.
-    let observers = if lqr.is_some() {
-        DisturbanceObserverChoice::Off
-    } else {
-        observers
+    // The LQR law has no rate loop for the rate observer; the velocity observer is the one
+    // its analysis kept, if any.
+    let observers = match &lqr {
+        Some(l) if l.velocity_observer.is_some() => DisturbanceObserverChoice::Full,
+        Some(_) => DisturbanceObserverChoice::Off,
+        None => observers,
     };
     let model_lag = super::chain::motor_lag_per_period(tau, period);
     let rate_observer = (targets.rate_observer > 0.0 && lqr.is_none()).then(|| {
@@ -1038,21 +1055,24 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
             0.0,
         )
     });
-    let velocity_observer = (targets.velocity_observer > 0.0 && lqr.is_none()).then(|| {
-        ObserverDesign::new(
-            targets.velocity_observer,
-            VELOCITY_OBSERVER_LAYER,
-            // All the horizontal force the tilt limit gives may go to cancelling a disturbance.
-            airframe.body.gravity * limits.max_tilt_rad.tan(),
-            model_lag,
-            observer_lead_s(targets.velocity_observer, targets.velocity_observer_lead),
-        )
+    let velocity_observer = match &lqr {
+        Some(l) => l.velocity_observer.map(|o| {
+            velocity_observer_design(airframe, &limits, o.bandwidth_rad_s, model_lag, o.lead_s)
+        }),
+        None => (targets.velocity_observer > 0.0).then(|| {
+            velocity_observer_design(
+                airframe,
+                &limits,
+                targets.velocity_observer,
+                model_lag,
+                observer_lead_s(targets.velocity_observer, targets.velocity_observer_lead),
+            )
+        }),
+    };
+    let drag_feedforward = (spec.drag_feedforward && !drag.is_none()).then(|| DragDesign {
+        linear_per_s: std::array::from_fn(|a| std::array::from_fn(|b| drag.linear[(a, b)])),
+        quadratic_per_m: std::array::from_fn(|a| drag.quadratic[a]),
     });
-    let drag_feedforward =
-        (spec.drag_feedforward && !drag.is_none() && lqr.is_none()).then(|| DragDesign {
-            linear_per_s: std::array::from_fn(|a| std::array::from_fn(|b| drag.linear[(a, b)])),
-            quadratic_per_m: std::array::from_fn(|a| drag.quadratic[a]),
-        });
     let position = PositionDesign {
         kp: [roll.position_kp, pitch.position_kp, vertical.position_kp],
         kv: [roll.velocity_kp, pitch.velocity_kp, vertical.velocity_kp],
@@ -1177,6 +1197,24 @@ fn fit_observers(targets: Targets, meets: &dyn Fn(&Targets) -> bool) -> Targets 
         .flat_map(|f| [scaled(*f, 1.0), scaled(*f, 0.0)])
         .find(|t| meets(t))
         .unwrap_or_else(|| scaled((0.0, 0.0), 0.0))
+}
+
+/// The velocity observer at `bandwidth` (rad/s): its bound is all the horizontal force the
+/// tilt limit gives, which may go to cancelling a disturbance.
+fn velocity_observer_design(
+    airframe: &Airframe,
+    limits: &Limits,
+    bandwidth: f64,
+    model_lag: f64,
+    lead_s: f64,
+) -> ObserverDesign {
+    ObserverDesign::new(
+        bandwidth,
+        VELOCITY_OBSERVER_LAYER,
+        airframe.body.gravity * limits.max_tilt_rad.tan(),
+        model_lag,
+        lead_s,
+    )
 }
 
 /// The observer strengths `fit_observers` tries, in order: (rate, velocity) factors.

@@ -179,16 +179,60 @@ pub struct WrenchLqr {
     /// of delay); < 1 is stable.
     pub spectral_radius: f64,
     /// Loop-at-a-time margins on each wrench axis the rotors can make, opened at the actuator
-    /// on that model.
+    /// on that model, with [`WrenchLqr::velocity_observer`] in the loop.
     pub margins: Vec<(String, Margins)>,
+    /// The velocity disturbance observer kept: the strongest of the tried bandwidths with which
+    /// every margin above holds 45 deg / 6 dB and the loop is stable; `None` if none does or
+    /// none was asked for.
+    #[serde(skip)]
+    pub velocity_observer: Option<VelocityObserverModel>,
+    /// Largest position error the law acts on, m ([`position_error_limit`]).
+    pub max_position_error_m: f64,
 }
 
 /// Share of the hover torque authority each torque axis may use in the LQR's R (Bryson).
 const TORQUE_SHARE: f64 = 0.2;
 
+/// The flown law's position and velocity excursions as a share of [`STATE_SCALE`]'s (0.025 m,
+/// 0.125 m/s). Measured on hexa_x_lqr with the velocity observer, `--truth-aero typical`: at
+/// 1 the circle's largest error was 0.114 m, at 0.5 0.063 m, at 0.25 0.036 m (helix 0.012 ->
+/// 0.003 m); the step's overshoot that the tighter weights bring is what
+/// [`WrenchLqr::max_position_error_m`] takes away.
+const TRACKING_SHARE: f64 = 0.25;
+
+/// [`STATE_SCALE`] with position and velocity scaled by [`TRACKING_SHARE`].
+fn tracking_scale() -> [f64; 12] {
+    let mut scale = STATE_SCALE;
+    for s in scale.iter_mut().take(6) {
+        *s *= TRACKING_SHARE;
+    }
+    scale
+}
+
+/// The velocity disturbance observer as the LQR's analysis models it (the runtime's
+/// `observer` module, linear inside its boundary layer, on the world velocity, its model
+/// the produced force through the motor lag, the tilt's share of the thrust and, when the
+/// spec's drag is fed forward, the drag).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityObserverModel {
+    /// Bandwidth, rad/s.
+    pub bandwidth_rad_s: f64,
+    /// Prediction horizon of its feedforward, s.
+    pub lead_s: f64,
+    /// Per period, the share of the way the modelled force moves to the produced one.
+    pub model_lag: f64,
+    /// Whether the modelled drag is in its model (the drag feedforward is on).
+    pub drag_in_model: bool,
+}
+
 /// Designs the wrench LQR at `period` on the hover model with the motor lag (as a first-order
 /// lag on the wrench) and the computation delay, and verifies it on the rotor-level model.
-pub fn wrench_lqr(airframe: &Airframe, period: f64) -> Result<WrenchLqr, LqrError> {
+pub fn wrench_lqr(
+    airframe: &Airframe,
+    period: f64,
+    observer: Option<VelocityObserverModel>,
+    brake_m_s2: f64,
+) -> Result<WrenchLqr, LqrError> {
     let model = Model::from_airframe(airframe);
     let op = hover(&model).map_err(|_| LqrError::NoTrim)?;
     let n = model.rotor_count();
@@ -250,7 +294,7 @@ pub fn wrench_lqr(airframe: &Airframe, period: f64) -> Result<WrenchLqr, LqrErro
     ];
     let mut q = DMatrix::zeros(nz, nz);
     q.view_mut((0, 0), (12, 12))
-        .copy_from(&bryson(&STATE_SCALE));
+        .copy_from(&bryson(&tracking_scale()));
     let r = bryson(&ctl.iter().map(|&j| wrench_scale[j]).collect::<Vec<_>>());
     let solved = lqr(&az, &bz, &q, &r)?;
     // Into the runtime's layout: rows and actuator columns per wrench axis.
@@ -266,46 +310,54 @@ pub fn wrench_lqr(airframe: &Airframe, period: f64) -> Result<WrenchLqr, LqrErro
     }
     let decay = (-period / tau).exp();
 
-    // Verification on the rotor-level model: x = [rigid 12, rotor speeds n, delayed rotor
-    // commands n, controller's produced-wrench estimate 6, its last command 6].
+    // The rotor-level model the design is verified on, with the tilt's and the drag's share
+    // of the translational acceleration the velocity observer's model explains.
     let (a_l, b_l) = jacobians(&model, &op, RotorDynamics::Lagged);
     let (al, bl) = discretize(&a_l, &b_l, period);
-    let nx = 12 + 2 * n + 12;
-    let step = |x: &DVector<f64>, open: Option<usize>, input: f64| -> (DVector<f64>, f64) {
-        let mut z = DVector::zeros(24);
-        z.rows_mut(0, 12).copy_from(&x.rows(0, 12));
-        z.rows_mut(12, 12).copy_from(&x.rows(12 + 2 * n, 12));
-        let mut wrench = -(&k * &z);
-        let mut opened = 0.0;
-        if let Some(j) = open {
-            opened = wrench[j];
-            wrench[j] = input;
-        }
-        let command = &s * &wrench;
-        let plant = x.rows(0, 12 + n).into_owned();
-        let delayed = x.rows(12 + n, n).into_owned();
-        let produced = x.rows(12 + 2 * n, 6).into_owned();
-        let last = x.rows(12 + 2 * n + 6, 6).into_owned();
-        let mut next = DVector::zeros(nx);
-        next.rows_mut(0, 12 + n)
-            .copy_from(&(&al * plant + &bl * delayed));
-        next.rows_mut(12 + n, n).copy_from(&command);
-        next.rows_mut(12 + 2 * n, 6)
-            .copy_from(&(produced * decay + last * (1.0 - decay)));
-        next.rows_mut(12 + 2 * n + 6, 6).copy_from(&wrench);
-        (next, opened)
+    let verification = Verification {
+        al,
+        bl,
+        s,
+        k,
+        n,
+        decay,
+        period,
+        mass: airframe.body.mass,
+        tilt: a_c.view((3, 6), (3, 3)).into_owned(),
+        drag: a_c.view((3, 3), (3, 3)).into_owned(),
     };
-    let system = |open: Option<usize>| Discrete::from_step(nx, |x, input| step(x, open, input));
-    let spectral_radius = super::chain::eigenvalues(&system(None).a)
-        .and_then(|p| p.first().map(|p| p.norm()))
-        .unwrap_or(f64::INFINITY);
-    let names = ["Fx", "Fy", "Fz", "Mx", "My", "Mz"];
-    let margins = ctl
-        .iter()
-        .map(|&j| (names[j].to_string(), system(Some(j)).margins(period)))
-        .collect();
+    // The observer at each strength in turn, then none: the first whose loops all keep the
+    // margins and whose closed loop is stable.
+    let candidates = observer.into_iter().flat_map(|o| {
+        OBSERVER_STRENGTHS
+            .iter()
+            .map(move |f| VelocityObserverModel {
+                bandwidth_rad_s: f * o.bandwidth_rad_s,
+                ..o
+            })
+    });
+    let mut chosen = None;
+    let mut analysis = None;
+    for o in candidates {
+        let (radius, margins) = verification.analyse(&ctl, Some(&o));
+        let keeps = radius < 1.0
+            && margins.iter().all(|(_, m)| {
+                m.meet(
+                    super::design::MIN_PHASE_MARGIN_DEG,
+                    super::design::MIN_GAIN_MARGIN_DB,
+                )
+            });
+        if keeps {
+            chosen = Some(o);
+            analysis = Some((radius, margins));
+            break;
+        }
+    }
+    let (spectral_radius, margins) = analysis.unwrap_or_else(|| verification.analyse(&ctl, None));
+    let max_position_error_m = position_error_limit(&verification.k, brake_m_s2);
+    let k = verification.k;
     Ok(WrenchLqr {
-        q: STATE_SCALE.iter().map(|m| 1.0 / (m * m)).collect(),
+        q: tracking_scale().iter().map(|m| 1.0 / (m * m)).collect(),
         r: ctl.iter().map(|&j| 1.0 / wrench_scale[j].powi(2)).collect(),
         k: (0..6).map(|i| k.row(i).iter().copied().collect()).collect(),
         motor_time_constant_s: tau,
@@ -314,7 +366,146 @@ pub fn wrench_lqr(airframe: &Airframe, period: f64) -> Result<WrenchLqr, LqrErro
         design_poles: solved.poles.iter().map(|p| [p.re, p.im]).collect(),
         spectral_radius,
         margins,
+        velocity_observer: chosen,
+        max_position_error_m,
     })
+}
+
+/// The observer's bandwidth factors tried in turn (as the cascade's fallbacks).
+const OBSERVER_STRENGTHS: [f64; 4] = [1.0, 0.7, 0.5, 0.25];
+
+/// The position error (m) beyond which the law stops asking for more: where the position
+/// feedback alone, with the velocity feedback, would fly at the speed from which `brake`
+/// (m/s^2) stops within the error, `2 brake / lambda^2` for the steepest of the three axes'
+/// ratio `lambda` of position to velocity gain (1/s, read on the wrench row that weighs each
+/// axis's position most). Infinite when no row weighs a position or `brake` is not positive.
+fn position_error_limit(k: &DMatrix<f64>, brake: f64) -> f64 {
+    let mut limit = f64::INFINITY;
+    for axis in 0..3 {
+        let row = (0..6).max_by(|&a, &b| k[(a, axis)].abs().total_cmp(&k[(b, axis)].abs()));
+        let Some(row) = row else { continue };
+        let (kp, kv) = (k[(row, axis)].abs(), k[(row, axis + 3)].abs());
+        if kp > 0.0 && kv > 0.0 && brake > 0.0 {
+            let lambda = kp / kv;
+            limit = limit.min(2.0 * brake / (lambda * lambda));
+        }
+    }
+    limit
+}
+
+/// The closed loop on the rotor-level model, for the margins and the spectral radius.
+struct Verification {
+    al: DMatrix<f64>,
+    bl: DMatrix<f64>,
+    /// Wrench to rotor-speed deviation.
+    s: DMatrix<f64>,
+    /// The runtime's K, 6 x 24.
+    k: DMatrix<f64>,
+    n: usize,
+    decay: f64,
+    period: f64,
+    mass: f64,
+    /// Translational acceleration per attitude error (the thrust's tilt), world, 3 x 3.
+    tilt: DMatrix<f64>,
+    /// Translational acceleration per velocity (the modelled drag), 3 x 3.
+    drag: DMatrix<f64>,
+}
+
+impl Verification {
+    /// Spectral radius of the closed loop and the margins opened at each wrench axis in
+    /// `ctl`, with `observer` (or none) in the loop.
+    ///
+    /// State: rigid 12, rotor speeds n, delayed rotor commands n, the law's produced-wrench
+    /// estimate 6 and last command 6, then with the observer its modelled force 3 and its
+    /// state, estimate and filtered slew per axis (9).
+    fn analyse(
+        &self,
+        ctl: &[usize],
+        observer: Option<&VelocityObserverModel>,
+    ) -> (f64, Vec<(String, Margins)>) {
+        let n = self.n;
+        let base = 12 + 2 * n + 12;
+        let nx = base + if observer.is_some() { 12 } else { 0 };
+        let step = |x: &DVector<f64>, open: Option<usize>, input: f64| {
+            let mut next = DVector::zeros(nx);
+            // The observer first, as the runtime runs it before the law: its force model
+            // moves towards the wrench produced last period, then it reads the velocity.
+            let mut disturbance = [0.0; 3];
+            if let Some(o) = observer {
+                let last = x.rows(12 + 2 * n + 6, 3);
+                let modelled = base;
+                let lag = o.model_lag.clamp(0.0, 1.0);
+                for i in 0..3 {
+                    next[modelled + i] = x[modelled + i] + lag * (last[i] - x[modelled + i]);
+                }
+                for i in 0..3 {
+                    let mut rate = next[modelled + i] / self.mass;
+                    for j in 0..3 {
+                        rate += self.tilt[(i, j)] * x[6 + j];
+                        if o.drag_in_model {
+                            rate += self.drag[(i, j)] * x[3 + j];
+                        }
+                    }
+                    let at = base + 3 + 3 * i;
+                    disturbance[i] = super::chain::observe(
+                        &mut next,
+                        x,
+                        (at, at + 1, at + 2),
+                        x[3 + i],
+                        rate,
+                        o.bandwidth_rad_s,
+                        o.lead_s,
+                        self.period,
+                    );
+                }
+            }
+            // The reference cancels the estimate: the thrust vector tilted by the
+            // acceleration it must add (through the plant's own tilt coupling) and its
+            // thrust changed by it.
+            let mut reference_tilt = [0.0; 3];
+            for (i, j) in [(0usize, 1usize), (1, 0)] {
+                let coupling = self.tilt[(i, j)];
+                if coupling.abs() > 1e-9 {
+                    reference_tilt[j] = -disturbance[i] / coupling;
+                }
+            }
+            let mut z = DVector::zeros(24);
+            z.rows_mut(0, 12).copy_from(&x.rows(0, 12));
+            for j in 0..3 {
+                z[6 + j] -= reference_tilt[j];
+            }
+            z.rows_mut(12, 12).copy_from(&x.rows(12 + 2 * n, 12));
+            let mut wrench = -(&self.k * &z);
+            wrench[2] -= self.mass * disturbance[2];
+            let mut opened = 0.0;
+            if let Some(j) = open {
+                opened = wrench[j];
+                wrench[j] = input;
+            }
+            let command = &self.s * &wrench;
+            let plant = x.rows(0, 12 + n).into_owned();
+            let delayed = x.rows(12 + n, n).into_owned();
+            let produced = x.rows(12 + 2 * n, 6).into_owned();
+            let last = x.rows(12 + 2 * n + 6, 6).into_owned();
+            next.rows_mut(0, 12 + n)
+                .copy_from(&(&self.al * plant + &self.bl * delayed));
+            next.rows_mut(12 + n, n).copy_from(&command);
+            next.rows_mut(12 + 2 * n, 6)
+                .copy_from(&(produced * self.decay + last * (1.0 - self.decay)));
+            next.rows_mut(12 + 2 * n + 6, 6).copy_from(&wrench);
+            (next, opened)
+        };
+        let system = |open: Option<usize>| Discrete::from_step(nx, |x, input| step(x, open, input));
+        let spectral_radius = super::chain::eigenvalues(&system(None).a)
+            .and_then(|p| p.first().map(|p| p.norm()))
+            .unwrap_or(f64::INFINITY);
+        let names = ["Fx", "Fy", "Fz", "Mx", "My", "Mz"];
+        let margins = ctl
+            .iter()
+            .map(|&j| (names[j].to_string(), system(Some(j)).margins(self.period)))
+            .collect();
+        (spectral_radius, margins)
+    }
 }
 
 #[cfg(test)]

@@ -54,6 +54,7 @@ fn control_law(design: &Design) -> ControlLaw {
     if let Some(l) = &design.lqr {
         return ControlLaw::Lqr(LqrGains {
             lag_decay: l.lag_decay as f32,
+            max_position_error: l.max_position_error_m as f32,
             k: std::array::from_fn(|i| {
                 // Each row is one wrench axis's sum over the state: its rounding noise (1e-11
                 // beside gains of order one) is flushed against the row's largest gain.
