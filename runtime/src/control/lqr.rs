@@ -168,4 +168,42 @@ mod tests {
         );
         assert!((v[3] + 2.0 * s).abs() < 1e-5, "{v:?}");
     }
+
+    #[test]
+    fn the_position_error_is_limited_before_the_feedback() {
+        let mut k = [[0.0; STATE]; WRENCH];
+        k[2][2] = 10.0; // z error -> Fz
+        k[3][1] = 2.0; // y error -> Mx
+        k[4][0] = -2.0; // x error -> My
+        let reference = LqrReference {
+            position: [0.0; 3],
+            velocity: [0.0; 3],
+            attitude: IDENTITY,
+            angular_velocity: [0.0; 3],
+            thrust: 0.0,
+        };
+        let at = |limit: f32, p: Vec3| {
+            let gains = LqrGains {
+                k,
+                lag_decay: 0.9,
+                max_position_error: limit,
+            };
+            let state = LqrState::default();
+            wrench(
+                &gains, &state, &reference, &p, &[0.0; 3], &IDENTITY, &[0.0; 3],
+            )
+            .0
+        };
+        // Within the limit the feedback is linear, bit for bit the unlimited law.
+        assert_eq!(at(0.3, [0.1, 0.1, 0.2]), at(f32::INFINITY, [0.1, 0.1, 0.2]));
+        // Beyond it: the vertical error is clipped, the horizontal one scaled to its norm.
+        let far = at(0.3, [3.0, 4.0, 1.0]);
+        assert!((far[2] + 3.0).abs() < 1e-5, "{far:?}");
+        assert!((far[3] + 2.0 * 0.24).abs() < 1e-5, "{far:?}");
+        assert!((far[4] - 2.0 * 0.18).abs() < 1e-5, "{far:?}");
+        // Not positive or not finite: no limit.
+        for off in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            assert_eq!(at(off, [3.0, 4.0, 1.0]), at(f32::INFINITY, [3.0, 4.0, 1.0]));
+        }
+    }
 }
