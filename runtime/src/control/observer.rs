@@ -122,9 +122,9 @@ impl DisturbanceObserver {
         let [e0, e1, e2] = self.estimate;
         let [s0, s1, s2] = self.slew;
         [
-            clamp(e0 + lead * s0, -bound, bound),
-            clamp(e1 + lead * s1, -bound, bound),
-            clamp(e2 + lead * s2, -bound, bound),
+            within(e0 + lead * s0, bound),
+            within(e1 + lead * s1, bound),
+            within(e2 + lead * s2, bound),
         ]
     }
 
@@ -165,7 +165,7 @@ impl DisturbanceObserver {
             let (z, d) = (at(&self.state, k), at(&self.estimate, k));
             let s = x - z;
             let z_next = z + dt * (gains.gamma * s + phi + d);
-            let slew = gains.chi * clamp(s / gains.layer, -1.0, 1.0);
+            let slew = gains.chi * within(s / gains.layer, 1.0);
             let d_next = d + dt * slew;
             // A measurement jump far beyond the model (a reset, a glitch) must not leave the
             // state behind: it restarts at the measurement.
@@ -174,7 +174,7 @@ impl DisturbanceObserver {
                 k,
                 if z_next.is_finite() { z_next } else { x },
             );
-            let d_next = clamp(d_next, -bound, bound);
+            let d_next = within(d_next, bound);
             set(&mut self.estimate, k, d_next);
             // The slew low-passed at the observer's bandwidth (backward Euler, stable for
             // any period); only a prediction uses it.
@@ -188,6 +188,17 @@ impl DisturbanceObserver {
             return [0.0; 3];
         }
         self.estimate
+    }
+}
+
+/// `x` within `[-bound, bound]`: [`clamp`]'s result bit for bit, with the in-range case (every
+/// period in steady flight) decided by one comparison instead of two compare-and-selects.
+#[inline(always)]
+fn within(x: f32, bound: f32) -> f32 {
+    if x.abs() <= bound {
+        x
+    } else {
+        clamp(x, -bound, bound)
     }
 }
 
