@@ -622,6 +622,41 @@ pub fn ignored_axes(airframe: &Airframe) -> Vec<&'static str> {
         .collect()
 }
 
+/// The yaw rate a rotor's stop gives the body on its own: its angular momentum at hover,
+/// through the inverse inertia.
+struct StoppedRotorYaw {
+    /// 1-based.
+    rotor: usize,
+    rotor_inertia: f64,
+    hover_speed_rad_s: f64,
+    yaw_inertia: f64,
+    yaw_rate_rad_s: f64,
+}
+
+/// [`StoppedRotorYaw`] for a criterion `rotor_failure_<k>_yaw_rate_rad_s`; `None` for any other
+/// criterion or without a hover trim.
+fn stopped_rotor_yaw(airframe: &Airframe, criterion: &str) -> Option<StoppedRotorYaw> {
+    let k: usize = criterion
+        .strip_prefix("rotor_failure_")?
+        .strip_suffix("_yaw_rate_rad_s")?
+        .parse()
+        .ok()?;
+    let rotor = airframe.rotors.get(k.checked_sub(1)?)?;
+    let model = crate::model::Model::from_airframe(airframe);
+    let trim = crate::linearize::hover(&model).ok()?;
+    let speed = trim.state.rotor_speed.get(k - 1).copied()?;
+    let momentum = rotor.axis * (rotor.inertia * speed);
+    let j = airframe.body.inertia;
+    let turn = j.try_inverse()? * momentum;
+    Some(StoppedRotorYaw {
+        rotor: k,
+        rotor_inertia: rotor.inertia,
+        hover_speed_rad_s: speed,
+        yaw_inertia: j[(2, 2)],
+        yaw_rate_rad_s: turn[2].abs(),
+    })
+}
+
 /// What physically limits `worst` on this airframe, with the spec fields that change it.
 fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> String {
     let ignored = ignored_axes(airframe);
@@ -635,6 +670,19 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
     let t_w = design.limits.max_thrust_n / 0.9 / weight.max(f64::MIN_POSITIVE);
     let tau_ms = design.motor_time_constant_s * 1e3;
     let name = worst.name.as_str();
+    if let Some(momentum) =
+        stopped_rotor_yaw(airframe, name).filter(|m| m.yaw_rate_rad_s >= 0.5 * worst.limit)
+    {
+        return format!(
+            "a stopped rotor hands its angular momentum to the body: rotor {} ({:.2e} kg m^2 at its hover speed {:.0} rad/s) alone turns it at {:.2} rad/s about yaw against a yaw inertia of {:.2e} kg m^2, before any control acts, and the rest must then hold the weight and the yaw torque (yaw authority {:.3} N m, thrust-to-weight {t_w:.2}) (fields: rotor_defaults.inertia, body.inertia, rotor_defaults.omega_max, rotor_defaults.cm)",
+            momentum.rotor,
+            momentum.rotor_inertia,
+            momentum.hover_speed_rad_s,
+            momentum.yaw_rate_rad_s,
+            momentum.yaw_inertia,
+            design.limits.max_torque_nm[2]
+        );
+    }
     if name.starts_with("rotor_failure") {
         return format!(
             "with a rotor stopped the rest must hold the weight and the yaw torque: thrust-to-weight {t_w:.2}, yaw authority {:.3} N m (fields: rotor_defaults.omega_max, rotor_defaults.ct, rotor_defaults.cm, layout.count)",
@@ -691,4 +739,54 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
         design.achievable_rate_bandwidth_hz,
         design.limits.max_tilt_rad.to_degrees()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::stopped_rotor_yaw;
+
+    fn hexa_x() -> crate::spec::Airframe {
+        let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs/hexa_x.toml");
+        crate::load(&p).expect("hexa_x loads").airframe
+    }
+
+    #[test]
+    fn a_stopped_rotors_yaw_rate_is_its_hover_momentum_over_the_yaw_inertia() {
+        let a = hexa_x();
+        // By hand: six rotors share 1.5 kg x 9.80665 m/s^2 at ct 1e-5, so each turns at
+        // sqrt(14.71 / 6e-5) = 495.1 rad/s; 3e-5 kg m^2 x 495.1 rad/s / 0.05 kg m^2.
+        let hover = (1.5 * 9.80665 / (6.0 * 1.0e-5_f64)).sqrt();
+        let hand = 3.0e-5 * hover / 0.05;
+        for k in 1..=6 {
+            let m = stopped_rotor_yaw(&a, &format!("rotor_failure_{k}_yaw_rate_rad_s"))
+                .expect("a failure criterion of an existing rotor");
+            assert_eq!(m.rotor, k);
+            // 1e-6 relative: the trim's solve against the closed form.
+            assert!(
+                (m.hover_speed_rad_s - hover).abs() <= 1e-6 * hover,
+                "{}",
+                m.hover_speed_rad_s
+            );
+            assert!(
+                (m.yaw_rate_rad_s - hand).abs() <= 1e-6 * hand,
+                "{}",
+                m.yaw_rate_rad_s
+            );
+            assert_eq!(m.yaw_inertia, 0.05);
+        }
+    }
+
+    #[test]
+    fn only_an_existing_rotors_failure_yaw_rate_has_a_stopped_rotor_yaw() {
+        let a = hexa_x();
+        for name in [
+            "rotor_failure_0_yaw_rate_rad_s",
+            "rotor_failure_7_yaw_rate_rad_s",
+            "rotor_failure_1_envelope",
+            "rotor_failure_x_yaw_rate_rad_s",
+            "circle_error_m",
+        ] {
+            assert!(stopped_rotor_yaw(&a, name).is_none(), "{name}");
+        }
+    }
 }

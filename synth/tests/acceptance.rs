@@ -116,6 +116,41 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
 }
 
 #[test]
+fn a_light_frame_refused_on_a_rotor_failure_is_told_its_rotors_angular_momentum() {
+    // 0.25 kg, rotors of 2e-6 kg m^2: a stopped rotor's momentum alone is 2.7 rad/s of yaw.
+    let a = fixture("light_hexa_rotor_momentum.toml");
+    let (_, acceptance) = design_accepted(&a, &Thresholds::DEFAULT).expect("a closest design");
+    assert_eq!(acceptance.verdict, Verdict::Refused);
+    let cause = acceptance.cause.as_deref().expect("a cause");
+    assert!(
+        cause.contains("`rotor_failure_") && cause.contains("_yaw_rate_rad_s`"),
+        "{cause}"
+    );
+    assert!(
+        cause.contains("hands its angular momentum to the body"),
+        "{cause}"
+    );
+    assert!(
+        cause.contains("fields: rotor_defaults.inertia, body.inertia"),
+        "{cause}"
+    );
+    // The figure it names is the momentum over the yaw inertia, worked by hand from the
+    // fixture: 2.0e-6 kg m^2 x about 734 rad/s / 5.52e-4 kg m^2 (the products of inertia
+    // change it by under 3 %).
+    let named: f64 = cause
+        .split(" rad/s about yaw")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|s| s.parse().ok())
+        .expect("a yaw rate in the cause");
+    let hand = 1.9995732238436794e-6 * 734.0 / 5.517937923560053e-4;
+    assert!(
+        (named - hand).abs() <= 0.03 * hand,
+        "{named} vs {hand}: {cause}"
+    );
+}
+
+#[test]
 fn a_relaxed_threshold_is_what_the_criteria_are_judged_at() {
     let a = fixture("heavy_inertia_hexa.toml");
     let mut relaxed = Thresholds::DEFAULT;
