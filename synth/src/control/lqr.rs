@@ -186,7 +186,9 @@ pub struct WrenchLqr {
     /// none was asked for.
     #[serde(skip)]
     pub velocity_observer: Option<VelocityObserverModel>,
-    /// Largest position error the law acts on, m ([`position_error_limit`]).
+    /// Largest position error the law acts on, m: `2 brake / lambda^2`, where the position feedback
+    /// with the velocity feedback flies at the speed from which the braking acceleration stops
+    /// within the error (`lambda` the steepest axis's position-to-velocity gain ratio, 1/s).
     pub max_position_error_m: f64,
 }
 
