@@ -304,13 +304,22 @@ impl Emit for LqrGains {
             k,
             lag_decay,
             max_position_error,
+            columns,
         } = self;
         let (k, lag_decay, max_position_error) =
             (k.emit(), lag_decay.emit(), max_position_error.emit());
+        // Binary, a bit per state column: the sparsity reads off the literal.
+        // (A binary literal always parses; decimal is the same value should it not.)
+        let columns = columns.iter().map(|m| {
+            format!("0b{m:032b}")
+                .parse::<Literal>()
+                .unwrap_or_else(|_| Literal::u32_unsuffixed(*m))
+        });
         quote!(LqrGains {
             k: #k,
             lag_decay: #lag_decay,
-            max_position_error: #max_position_error
+            max_position_error: #max_position_error,
+            columns: [#(#columns),*]
         })
     }
 }

@@ -379,6 +379,11 @@ pub const CONTROL_LAW: ControlLaw = ControlLaw::Lqr(LqrGains {
     ],
     lag_decay: 0.9672161,
     max_position_error: 0.32858735,
+    columns: [
+        0b00000000000000000000000000000000, 0b00000000000000000000000000000000,
+        0b00000000000100000100000000100100, 0b00000000001000001000001001010010,
+        0b00000000010000010000010010001001, 0b00000000100000100000100100000000,
+    ],
 });
 /// Rotor speed PI around the motor map when `[control] rotor_speed_feedback`, else
 /// `None`.

@@ -18,6 +18,9 @@ pub const RIGID: usize = 12;
 /// delay). The last two are the controller's own: a first-order lag model run on its commands.
 pub const STATE: usize = RIGID + 2 * WRENCH;
 
+// A row's non-zero columns are one `u32` bit each.
+const _: () = assert!(STATE <= 32);
+
 /// The gain, computed offline (discrete algebraic Riccati equation on the linearised model with
 /// the motor lag and the computation delay).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +35,25 @@ pub struct LqrGains {
     /// flown at, instead of a force that saturates the rotors and overshoots. Not finite or
     /// not positive for no limit.
     pub max_position_error: f32,
+    /// Per row of `k`, bit `j` set where `k[row][j]` is not zero ([`nonzero_columns`]): the
+    /// product visits only those columns. A hover LQR is mostly zeros (hexa_x: 124 of 144
+    /// entries, the decoupled axes and the lateral forces a planar frame cannot make), and the
+    /// dense product was a fifth of the law's step on the Cortex-M4F.
+    pub columns: [u32; WRENCH],
+}
+
+/// The [`LqrGains::columns`] mask of `k`: bit `j` of row `i` set where `k[i][j] != 0`, so a
+/// NaN gain is kept (and reaches the wrench, where the allocator refuses it).
+pub fn nonzero_columns(k: &[[f32; STATE]; WRENCH]) -> [u32; WRENCH] {
+    let mut out = [0u32; WRENCH];
+    for (mask, row) in out.iter_mut().zip(k) {
+        for (j, g) in row.iter().enumerate() {
+            if *g != 0.0 {
+                *mask |= 1 << j;
+            }
+        }
+    }
+    out
 }
 
 /// The actuator states the law keeps.
@@ -114,8 +136,18 @@ pub fn wrench(
     }
     let feedforward = [0.0, 0.0, -reference.thrust, 0.0, 0.0, 0.0];
     let mut out = feedforward;
-    for (o, row) in out.iter_mut().zip(&gains.k) {
-        *o -= row.iter().zip(&e).map(|(k, x)| k * x).sum::<f32>();
+    for ((o, row), mask) in out.iter_mut().zip(&gains.k).zip(&gains.columns) {
+        // At most STATE passes: each clears the lowest set bit.
+        let mut rest = *mask;
+        let mut sum = -0.0f32;
+        while rest != 0 {
+            let j = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            if let (Some(k), Some(x)) = (row.get(j), e.get(j)) {
+                sum += k * x;
+            }
+        }
+        *o -= sum;
     }
     (out, feedforward)
 }
@@ -135,6 +167,7 @@ mod tests {
             k,
             lag_decay: 0.9,
             max_position_error: f32::INFINITY,
+            columns: nonzero_columns(&k),
         };
         let actuator = LqrState::default();
         let reference = LqrReference {
@@ -187,6 +220,7 @@ mod tests {
                 k,
                 lag_decay: 0.9,
                 max_position_error: limit,
+                columns: nonzero_columns(&k),
             };
             let state = LqrState::default();
             wrench(
@@ -205,5 +239,82 @@ mod tests {
         for off in [0.0, -1.0, f32::NAN, f32::INFINITY] {
             assert_eq!(at(off, [3.0, 4.0, 1.0]), at(f32::INFINITY, [3.0, 4.0, 1.0]));
         }
+    }
+
+    #[test]
+    fn the_product_over_the_nonzero_columns_is_the_dense_product() {
+        // A gain with zeros in every row, a whole zero row and a full row, about an error
+        // with every state non-zero and of mixed signs.
+        let mut k = [[0.0f32; STATE]; WRENCH];
+        for (i, row) in k.iter_mut().enumerate() {
+            for (j, g) in row.iter_mut().enumerate() {
+                if i == 5 || (i + j) % 3 == 0 && i != 1 {
+                    *g = (i as f32 + 1.0) * 0.37 - j as f32 * 0.11;
+                }
+            }
+        }
+        let columns = nonzero_columns(&k);
+        assert_eq!(columns[1], 0);
+        assert_eq!(columns[5], (1u32 << STATE) - 1);
+        let gains = LqrGains {
+            k,
+            lag_decay: 0.9,
+            max_position_error: f32::INFINITY,
+            columns,
+        };
+        let actuator = LqrState {
+            produced: [0.3, -0.2, 1.1, -0.05, 0.07, 0.01],
+            commanded: [-0.4, 0.25, 0.9, 0.02, -0.03, 0.015],
+        };
+        let reference = LqrReference {
+            position: [0.5, -0.25, -1.0],
+            velocity: [0.1, 0.2, -0.3],
+            attitude: IDENTITY,
+            angular_velocity: [0.05, -0.02, 0.1],
+            thrust: 14.7,
+        };
+        let (s, c) = (0.1f32.sin(), 0.1f32.cos());
+        let r = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let (position, velocity, w) = ([0.2, 0.4, -0.7], [-0.3, 0.6, 0.2], [0.3, -0.1, 0.2]);
+        let (v, _) = wrench(&gains, &actuator, &reference, &position, &velocity, &r, &w);
+        // The dense product written out, in f64 over the same f32 error.
+        let e_p = sub(&position, &reference.position);
+        let e_v = sub(&velocity, &reference.velocity);
+        let e_r = skew_vee(&mul(&transpose(&reference.attitude), &r));
+        let w_r = mul_transpose_vec(
+            &r,
+            &mul_vec(&reference.attitude, &reference.angular_velocity),
+        );
+        let e_w = sub(&w, &w_r);
+        let mut e = [0.0f32; STATE];
+        for (slot, x) in e.iter_mut().zip(
+            [e_p, e_v, e_r, e_w]
+                .iter()
+                .flatten()
+                .chain(&actuator.produced)
+                .chain(&actuator.commanded),
+        ) {
+            *slot = *x;
+        }
+        for i in 0..WRENCH {
+            let dense: f64 = (0..STATE)
+                .map(|j| f64::from(k[i][j]) * f64::from(e[j]))
+                .sum();
+            let ff = if i == 2 { -14.7 } else { 0.0 };
+            // f32 sums of at most 24 terms of order one: 1e-5 absolute.
+            assert!(
+                (f64::from(v[i]) - (ff - dense)).abs() < 1e-5,
+                "row {i}: {v:?}"
+            );
+        }
+        // A cleared bit drops exactly that column's term.
+        let mut partial = gains;
+        partial.columns[5] &= !1;
+        let (u, _) = wrench(
+            &partial, &actuator, &reference, &position, &velocity, &r, &w,
+        );
+        let dropped = f64::from(k[5][0]) * f64::from(e[0]);
+        assert!((f64::from(u[5]) - (f64::from(v[5]) + dropped)).abs() < 1e-5);
+        assert_eq!(u[..5], v[..5]);
     }
 }

@@ -52,16 +52,18 @@ fn observer_gains(design: Option<&super::design::ObserverDesign>) -> ObserverGai
 /// The law the design's synthesis chose, in the runtime's form.
 fn control_law(design: &Design) -> ControlLaw {
     if let Some(l) = &design.lqr {
+        let k = std::array::from_fn(|i| {
+            // Each row is one wrench axis's sum over the state: its rounding noise (1e-11
+            // beside gains of order one) is flushed against the row's largest gain.
+            let mut row: Vec<f64> = l.k.get(i).cloned().unwrap_or_default();
+            crate::numerics::flush_noise(row.iter_mut());
+            std::array::from_fn(|j| row.get(j).map_or(0.0, |x| *x as f32))
+        });
         return ControlLaw::Lqr(LqrGains {
             lag_decay: l.lag_decay as f32,
             max_position_error: l.max_position_error_m as f32,
-            k: std::array::from_fn(|i| {
-                // Each row is one wrench axis's sum over the state: its rounding noise (1e-11
-                // beside gains of order one) is flushed against the row's largest gain.
-                let mut row: Vec<f64> = l.k.get(i).cloned().unwrap_or_default();
-                crate::numerics::flush_noise(row.iter_mut());
-                std::array::from_fn(|j| row.get(j).map_or(0.0, |x| *x as f32))
-            }),
+            columns: rotorgen_runtime::control::lqr::nonzero_columns(&k),
+            k,
         });
     }
     if let Some(b) = &design.backstepping {
