@@ -70,6 +70,38 @@ fn check_json_carries_the_acceptance_with_every_criterion() {
 }
 
 #[test]
+fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotor() {
+    // A 0.25 kg hexacopter whose rotors' own angular momentum turns it past the failure
+    // yaw-rate limit: the error points at the rotor whose failure the cause names.
+    let spec = repo()
+        .join("tests/acceptance/light_hexa_rotor_momentum.toml")
+        .display()
+        .to_string();
+    let out = rotorgen(&["check", &spec, "--json"], &repo());
+    assert_eq!(out.status.code(), Some(2));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let cause = doc["acceptance"]["cause"].as_str().expect("a cause");
+    let rotor = cause
+        .split("`rotor_failure_")
+        .nth(1)
+        .and_then(|s| s.split('_').next())
+        .expect("a rotor failure named");
+    let error = doc["errors"]
+        .as_array()
+        .and_then(|e| e.first())
+        .expect("the refusal as an error");
+    assert_eq!(error["field"], format!("rotor[{rotor}].inertia"), "{error}");
+    // The fixture's sixth [[rotor]] table starts on line 59.
+    assert_eq!((rotor, error["line"].as_u64()), ("6", Some(59)), "{error}");
+    assert!(
+        error["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("angular momentum")),
+        "{error}"
+    );
+}
+
+#[test]
 fn a_refused_airframe_is_said_by_check_and_gets_no_crate() {
     let dir = std::env::temp_dir().join(format!("rotorgen-refused-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -575,11 +575,7 @@ fn relaxed(thresholds: &Thresholds) -> Vec<(String, f64)> {
 /// Names the worst failing criterion, its figure and limit, and what limits it on this airframe
 /// with the spec fields that would change it.
 fn refusal_cause(airframe: &Airframe, design: &Design, judged: &[Criterion]) -> String {
-    let Some(worst) = judged
-        .iter()
-        .filter(|c| !c.passed)
-        .max_by(|a, b| a.shortfall().total_cmp(&b.shortfall()))
-    else {
+    let Some(worst) = worst_failing(judged) else {
         return "every criterion passes".into();
     };
     let limiting = limiting_fields(airframe, design, worst);
@@ -620,6 +616,30 @@ pub fn ignored_axes(airframe: &Airframe) -> Vec<&'static str> {
         })
         .map(|(_, name)| *name)
         .collect()
+}
+
+/// The failing criterion with the largest shortfall, the one a refusal names.
+fn worst_failing(judged: &[Criterion]) -> Option<&Criterion> {
+    judged
+        .iter()
+        .filter(|c| !c.passed)
+        .max_by(|a, b| a.shortfall().total_cmp(&b.shortfall()))
+}
+
+/// The rotor (0-based) whose own angular momentum explains a refusal of `acceptance`: its
+/// worst criterion is that rotor's failure yaw rate and the momentum alone turns the body at
+/// least half the limit. The refusal is then located at that rotor, whose inertia limits it.
+pub fn momentum_limited_rotor(airframe: &Airframe, acceptance: &Acceptance) -> Option<usize> {
+    if acceptance.verdict != Verdict::Refused {
+        return None;
+    }
+    let worst = worst_failing(&acceptance.criteria)?;
+    momentum_limit(airframe, worst).map(|m| m.rotor - 1)
+}
+
+/// [`stopped_rotor_yaw`] when it is at least half `worst`'s limit.
+fn momentum_limit(airframe: &Airframe, worst: &Criterion) -> Option<StoppedRotorYaw> {
+    stopped_rotor_yaw(airframe, &worst.name).filter(|m| m.yaw_rate_rad_s >= 0.5 * worst.limit)
 }
 
 /// The yaw rate a rotor's stop gives the body on its own: its angular momentum at hover,
@@ -670,9 +690,7 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
     let t_w = design.limits.max_thrust_n / 0.9 / weight.max(f64::MIN_POSITIVE);
     let tau_ms = design.motor_time_constant_s * 1e3;
     let name = worst.name.as_str();
-    if let Some(momentum) =
-        stopped_rotor_yaw(airframe, name).filter(|m| m.yaw_rate_rad_s >= 0.5 * worst.limit)
-    {
+    if let Some(momentum) = momentum_limit(airframe, worst) {
         return format!(
             "a stopped rotor hands its angular momentum to the body: rotor {} ({:.2e} kg m^2 at its hover speed {:.0} rad/s) alone turns it at {:.2} rad/s about yaw against a yaw inertia of {:.2e} kg m^2, before any control acts, and the rest must then hold the weight and the yaw torque (yaw authority {:.3} N m, thrust-to-weight {t_w:.2}) (fields: rotor_defaults.inertia, body.inertia, rotor_defaults.omega_max, rotor_defaults.cm)",
             momentum.rotor,

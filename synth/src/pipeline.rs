@@ -144,9 +144,11 @@ pub fn load_accepted(
     design_accepted(load(path)?, thresholds)
 }
 
-/// A refused acceptance as a located error, at the field that limits the design (the loop rate
-/// when the spec sets it, else `[control]`, else the rotors whose time constant and the loop
-/// rate bound every loop), with the cause: for `check` and `generate` to report like any other
+/// A refused acceptance as a located error, at the field that limits the design (the
+/// allocation priorities when they drop an axis the controller needs; the stopped rotor when
+/// its own angular momentum explains a failure's yaw rate; else the loop rate when the spec
+/// sets it, else `[control]`, else the rotors whose time constant and the loop rate bound every
+/// loop), with the cause: for `check` and `generate` to report like any other
 /// spec error. `None` when the design passes or was not searched.
 pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
     let a = spec.acceptance.as_ref()?;
@@ -154,9 +156,21 @@ pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
         return None;
     }
     let airframe = &spec.airframe;
-    let (field, span) = match &airframe.spans.allocation {
-        Some(span) if !crate::acceptance::ignored_axes(airframe).is_empty() => {
+    let momentum = crate::acceptance::momentum_limited_rotor(airframe, a)
+        .and_then(|k| Some((k, airframe.rotors.get(k)?)));
+    let (field, span) = match (&airframe.spans.allocation, momentum) {
+        (Some(span), _) if !crate::acceptance::ignored_axes(airframe).is_empty() => {
             ("allocation.priority".to_string(), span.clone())
+        }
+        // A stopped rotor's own momentum: the rotor whose inertia it is.
+        (_, Some((_, rotor))) => {
+            let field = match rotor.origin {
+                crate::spec::RotorOrigin::Explicit { index } => {
+                    format!("rotor[{}].inertia", index + 1)
+                }
+                crate::spec::RotorOrigin::Layout { .. } => "rotor_defaults.inertia".to_string(),
+            };
+            (field, rotor.span.clone())
         }
         _ => design_location(airframe, &airframe.rotors_span()),
     };
