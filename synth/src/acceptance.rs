@@ -104,6 +104,11 @@ pub struct Acceptance {
     /// The criteria under the Monte Carlo model spreads ([`under_spreads`]), when asked for
     /// (`rotorgen check` does; the search does not fly them).
     pub under_spreads: Vec<Criterion>,
+    /// With a refusal whose cause is a stopped rotor's own angular momentum (its hover
+    /// momentum alone turns the body at half the failure yaw-rate limit or more): that rotor,
+    /// 0-based, where the refusal is located.
+    #[serde(skip)]
+    pub momentum_limited_rotor: Option<usize>,
 }
 
 /// The acceptance checks of `airframe`: the step, the two helices, turbulence and every
@@ -293,6 +298,7 @@ pub fn design_accepted(
                 relaxed: relaxed(thresholds),
                 thresholds: *thresholds,
                 under_spreads: Vec::new(),
+                momentum_limited_rotor: None,
             };
             (design, acceptance)
         };
@@ -394,8 +400,14 @@ pub fn design_accepted(
     if judged.iter().all(|c| c.passed) {
         return Ok(finish(design, judged, Verdict::Pass, None, counts));
     }
-    let cause = Some(refusal_cause(airframe, &design, &judged));
-    Ok(finish(design, judged, Verdict::Refused, cause, counts))
+    // An allocation that drops an axis is the cause before any physics (`limiting_fields`).
+    let momentum = worst_failing(&judged)
+        .filter(|_| ignored_axes(airframe).is_empty())
+        .and_then(|w| momentum_limit(airframe, w));
+    let cause = Some(refusal_cause(airframe, &design, &judged, momentum.as_ref()));
+    let (design, mut acceptance) = finish(design, judged, Verdict::Refused, cause, counts);
+    acceptance.momentum_limited_rotor = momentum.map(|m| m.rotor - 1);
+    Ok((design, acceptance))
 }
 
 /// One point of a damping path: its design (or why there is none) and its step's criteria
@@ -574,11 +586,16 @@ fn relaxed(thresholds: &Thresholds) -> Vec<(String, f64)> {
 
 /// Names the worst failing criterion, its figure and limit, and what limits it on this airframe
 /// with the spec fields that would change it.
-fn refusal_cause(airframe: &Airframe, design: &Design, judged: &[Criterion]) -> String {
+fn refusal_cause(
+    airframe: &Airframe,
+    design: &Design,
+    judged: &[Criterion],
+    momentum: Option<&StoppedRotorYaw>,
+) -> String {
     let Some(worst) = worst_failing(judged) else {
         return "every criterion passes".into();
     };
-    let limiting = limiting_fields(airframe, design, worst);
+    let limiting = limiting_fields(airframe, design, worst, momentum);
     let failed: Vec<&str> = judged
         .iter()
         .filter(|c| !c.passed)
@@ -626,20 +643,10 @@ fn worst_failing(judged: &[Criterion]) -> Option<&Criterion> {
         .max_by(|a, b| a.shortfall().total_cmp(&b.shortfall()))
 }
 
-/// The rotor (0-based) whose own angular momentum explains a refusal of `acceptance`: its
-/// worst criterion is that rotor's failure yaw rate and the momentum alone turns the body at
-/// least half the limit. The refusal is then located at that rotor, whose inertia limits it.
-pub fn momentum_limited_rotor(airframe: &Airframe, acceptance: &Acceptance) -> Option<usize> {
-    if acceptance.verdict != Verdict::Refused {
-        return None;
-    }
-    let worst = worst_failing(&acceptance.criteria)?;
-    momentum_limit(airframe, worst).map(|m| m.rotor - 1)
-}
-
-/// [`stopped_rotor_yaw`] when it is at least half `worst`'s limit.
+/// [`stopped_rotor_yaw`] when it is at least half `worst`'s limit: the rotor's own momentum
+/// explains the failure's yaw rate.
 fn momentum_limit(airframe: &Airframe, worst: &Criterion) -> Option<StoppedRotorYaw> {
-    stopped_rotor_yaw(airframe, &worst.name).filter(|m| m.yaw_rate_rad_s >= 0.5 * worst.limit)
+    stopped_rotor_yaw(airframe, worst).filter(|m| m.yaw_rate_rad_s >= 0.5 * worst.limit)
 }
 
 /// The yaw rate a rotor's stop gives the body on its own: its angular momentum at hover,
@@ -653,14 +660,13 @@ struct StoppedRotorYaw {
     yaw_rate_rad_s: f64,
 }
 
-/// [`StoppedRotorYaw`] for a criterion `rotor_failure_<k>_yaw_rate_rad_s`; `None` for any other
-/// criterion or without a hover trim.
-fn stopped_rotor_yaw(airframe: &Airframe, criterion: &str) -> Option<StoppedRotorYaw> {
-    let k: usize = criterion
-        .strip_prefix("rotor_failure_")?
-        .strip_suffix("_yaw_rate_rad_s")?
-        .parse()
-        .ok()?;
+/// [`StoppedRotorYaw`] for a failure's yaw-rate criterion; `None` for any other criterion or
+/// without a hover trim.
+fn stopped_rotor_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<StoppedRotorYaw> {
+    if criterion.threshold != "failure_yaw_rate_rad_s" {
+        return None;
+    }
+    let k = criterion.failed_rotor()?;
     let rotor = airframe.rotors.get(k.checked_sub(1)?)?;
     let model = crate::model::Model::from_airframe(airframe);
     let trim = crate::linearize::hover(&model).ok()?;
@@ -678,7 +684,12 @@ fn stopped_rotor_yaw(airframe: &Airframe, criterion: &str) -> Option<StoppedRoto
 }
 
 /// What physically limits `worst` on this airframe, with the spec fields that change it.
-fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> String {
+fn limiting_fields(
+    airframe: &Airframe,
+    design: &Design,
+    worst: &Criterion,
+    momentum: Option<&StoppedRotorYaw>,
+) -> String {
     let ignored = ignored_axes(airframe);
     if !ignored.is_empty() {
         return format!(
@@ -690,7 +701,7 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
     let t_w = design.limits.max_thrust_n / 0.9 / weight.max(f64::MIN_POSITIVE);
     let tau_ms = design.motor_time_constant_s * 1e3;
     let name = worst.name.as_str();
-    if let Some(momentum) = momentum_limit(airframe, worst) {
+    if let Some(momentum) = momentum {
         return format!(
             "a stopped rotor hands its angular momentum to the body: rotor {} ({:.2e} kg m^2 at its hover speed {:.0} rad/s) alone turns it at {:.2} rad/s about yaw against a yaw inertia of {:.2e} kg m^2, before any control acts, and the rest must then hold the weight and the yaw torque (yaw authority {:.3} N m, thrust-to-weight {t_w:.2}) (fields: rotor_defaults.inertia, body.inertia, rotor_defaults.omega_max, rotor_defaults.cm)",
             momentum.rotor,
@@ -762,6 +773,18 @@ fn limiting_fields(airframe: &Airframe, design: &Design, worst: &Criterion) -> S
 #[cfg(test)]
 mod tests {
     use super::stopped_rotor_yaw;
+    use crate::verify::Criterion;
+
+    /// A failing yaw-rate criterion named `name`.
+    fn yaw_rate(name: &str) -> Criterion {
+        Criterion {
+            name: name.to_string(),
+            threshold: "failure_yaw_rate_rad_s",
+            figure: 3.0,
+            limit: 1.0,
+            passed: false,
+        }
+    }
 
     fn hexa_x() -> crate::spec::Airframe {
         let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs/hexa_x.toml");
@@ -776,7 +799,7 @@ mod tests {
         let hover = (1.5 * 9.80665 / (6.0 * 1.0e-5_f64)).sqrt();
         let hand = 3.0e-5 * hover / 0.05;
         for k in 1..=6 {
-            let m = stopped_rotor_yaw(&a, &format!("rotor_failure_{k}_yaw_rate_rad_s"))
+            let m = stopped_rotor_yaw(&a, &yaw_rate(&format!("rotor_failure_{k}_yaw_rate_rad_s")))
                 .expect("a failure criterion of an existing rotor");
             assert_eq!(m.rotor, k);
             // 1e-6 relative: the trim's solve against the closed form.
@@ -800,11 +823,21 @@ mod tests {
         for name in [
             "rotor_failure_0_yaw_rate_rad_s",
             "rotor_failure_7_yaw_rate_rad_s",
-            "rotor_failure_1_envelope",
             "rotor_failure_x_yaw_rate_rad_s",
             "circle_error_m",
         ] {
-            assert!(stopped_rotor_yaw(&a, name).is_none(), "{name}");
+            assert!(stopped_rotor_yaw(&a, &yaw_rate(name)).is_none(), "{name}");
+        }
+        // A failure's other criteria are not its yaw rate.
+        for (name, threshold) in [
+            ("rotor_failure_1_envelope", "envelope"),
+            ("rotor_failure_1_error_m", "failure_error_m"),
+        ] {
+            let c = Criterion {
+                threshold,
+                ..yaw_rate(name)
+            };
+            assert!(stopped_rotor_yaw(&a, &c).is_none(), "{name}");
         }
     }
 }

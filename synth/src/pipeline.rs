@@ -156,14 +156,15 @@ pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
         return None;
     }
     let airframe = &spec.airframe;
-    let momentum = crate::acceptance::momentum_limited_rotor(airframe, a)
-        .and_then(|k| Some((k, airframe.rotors.get(k)?)));
+    let momentum = a
+        .momentum_limited_rotor
+        .and_then(|k| airframe.rotors.get(k));
     let (field, span) = match (&airframe.spans.allocation, momentum) {
         (Some(span), _) if !crate::acceptance::ignored_axes(airframe).is_empty() => {
             ("allocation.priority".to_string(), span.clone())
         }
         // A stopped rotor's own momentum: the rotor whose inertia it is.
-        (_, Some((_, rotor))) => {
+        (_, Some(rotor)) => {
             let field = match rotor.origin {
                 crate::spec::RotorOrigin::Explicit { index } => {
                     format!("rotor[{}].inertia", index + 1)

@@ -323,7 +323,16 @@ pub struct Criterion {
     pub passed: bool,
 }
 
+/// How a rotor failure's criteria are named: `rotor_failure_<k>_...`, `k` 1-based.
+const FAILURE_PREFIX: &str = "rotor_failure_";
+
 impl Criterion {
+    /// The failed rotor (1-based) a rotor failure's criterion is about; `None` for the others.
+    pub fn failed_rotor(&self) -> Option<usize> {
+        let rest = self.name.strip_prefix(FAILURE_PREFIX)?;
+        rest.split('_').next()?.parse().ok()
+    }
+
     fn below(name: impl Into<String>, threshold: &'static str, figure: f64, limit: f64) -> Self {
         Criterion {
             name: name.into(),
@@ -475,13 +484,13 @@ pub fn criteria(
         )],
         Check::RotorFailure(k) => vec![
             Criterion::below(
-                format!("rotor_failure_{k}_error_m"),
+                format!("{FAILURE_PREFIX}{k}_error_m"),
                 "failure_error_m",
                 e,
                 t.failure_error_m,
             ),
             Criterion::below(
-                format!("rotor_failure_{k}_yaw_rate_rad_s"),
+                format!("{FAILURE_PREFIX}{k}_yaw_rate_rad_s"),
                 "failure_yaw_rate_rad_s",
                 max_yaw_rate(run),
                 t.failure_yaw_rate_rad_s,
