@@ -50,6 +50,11 @@ impl<C: ApiController + ?Sized> sim::Controller for Stepper<'_, C> {
         self.controller.period()
     }
 
+    /// The controller is fed the true state ([`runtime_inputs`]), never the accelerometer.
+    fn reads_specific_force(&self) -> bool {
+        false
+    }
+
     fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
         let (state, _) = runtime_inputs(measurement, reference);
         let angles = if t >= STEP_AT_S {

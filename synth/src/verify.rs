@@ -136,6 +136,11 @@ impl<C: ApiController + ?Sized> sim::Controller for Adapter<'_, C> {
         self.inner.period()
     }
 
+    /// The controller is fed the true state ([`runtime_inputs`]), never the accelerometer.
+    fn reads_specific_force(&self) -> bool {
+        false
+    }
+
     fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64> {
         self.report_failures(t);
         let (state, setpoint) = runtime_inputs(measurement, reference);

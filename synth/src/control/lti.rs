@@ -188,21 +188,23 @@ impl Resolvent {
             let diag = if i == j { z } else { zero };
             diag - Complex::new(self.h[i * n + j], 0.0)
         };
-        let mut upper = vec![zero; n * n];
+        // Row `k` of the triangle from its diagonal on, rows one after another (`n - k`
+        // entries each): written once in order, never zero-filled; a margin search calls
+        // this a few thousand times a design and an `n x n` fill was a tenth of its cost.
+        let mut upper: Vec<Complex<f64>> = Vec::with_capacity(n * (n + 1) / 2);
         let mut rhs = vec![zero; n];
         let mut carry: Vec<Complex<f64>> = (0..n).map(|j| entry(0, j)).collect();
         let mut carry_rhs = Complex::new(self.b[0], 0.0);
         for k in 0..n - 1 {
             let below = entry(k + 1, k);
             let below_rhs = Complex::new(self.b[k + 1], 0.0);
-            let row = &mut upper[k * n..(k + 1) * n];
             if below.norm_sqr() > carry[k].norm_sqr() {
                 // Row k + 1 is the pivot row; the carried row, less its multiple, goes on.
                 let l = carry[k] / below;
-                for j in k..n {
+                for (j, c) in carry.iter_mut().enumerate().skip(k) {
                     let e = entry(k + 1, j);
-                    row[j] = e;
-                    carry[j] -= l * e;
+                    upper.push(e);
+                    *c -= l * e;
                 }
                 rhs[k] = below_rhs;
                 carry_rhs -= l * below_rhs;
@@ -212,27 +214,30 @@ impl Resolvent {
                     return None;
                 }
                 let l = below / pivot;
-                for j in k..n {
-                    let c = carry[j];
-                    row[j] = c;
-                    carry[j] = entry(k + 1, j) - l * c;
+                for (j, slot) in carry.iter_mut().enumerate().skip(k) {
+                    let c = *slot;
+                    upper.push(c);
+                    *slot = entry(k + 1, j) - l * c;
                 }
                 rhs[k] = carry_rhs;
                 carry_rhs = below_rhs - l * carry_rhs;
             }
         }
-        upper[(n - 1) * n + n - 1] = carry[n - 1];
+        upper.push(carry[n - 1]);
         rhs[n - 1] = carry_rhs;
+        // Row `i` starts after the rows above it: `sum_{k<i} (n - k)` entries.
+        let mut start = upper.len();
         for i in (0..n).rev() {
-            let row = &upper[i * n..(i + 1) * n];
+            start -= n - i;
+            let row = &upper[start..start + (n - i)];
             let mut sum = rhs[i];
             for j in i + 1..n {
-                sum -= row[j] * rhs[j];
+                sum -= row[j - i] * rhs[j];
             }
-            if row[i] == zero {
+            if row[0] == zero {
                 return None;
             }
-            rhs[i] = sum / row[i];
+            rhs[i] = sum / row[0];
         }
         let y = self.c.iter().zip(&rhs).fold(d, |acc, (c, x)| acc + x * *c);
         (y.re.is_finite() && y.im.is_finite()).then_some(y)

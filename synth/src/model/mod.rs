@@ -12,7 +12,7 @@ mod integrate;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 pub use aero::{HoverDrag, RotorAero, TruthAero};
-pub use integrate::{rk4_step, rk4_step_in};
+pub use integrate::{Rk4Workspace, rk4_step, rk4_step_in, rk4_step_into};
 
 use crate::spec::Airframe;
 
@@ -91,6 +91,19 @@ pub struct Derivative {
     pub angular_velocity: Vector3<f64>,
     /// d rotor speed / dt.
     pub rotor_speed: Vec<f64>,
+}
+
+impl Derivative {
+    /// All zero, for `rotor_count` rotors.
+    pub fn zeros(rotor_count: usize) -> Self {
+        Self {
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+            attitude: Quaternion::new(0.0, 0.0, 0.0, 0.0),
+            angular_velocity: Vector3::zeros(),
+            rotor_speed: vec![0.0; rotor_count],
+        }
+    }
 }
 
 /// What acts on the vehicle besides its rotors and gravity at one instant.
@@ -193,19 +206,27 @@ impl Model {
         speeds: &[f64],
         health: &[RotorHealth],
     ) -> (Vector3<f64>, Vector3<f64>) {
-        let mut wrench = nalgebra::Vector6::zeros();
-        for (i, column) in self.effectiveness.column_iter().enumerate() {
+        let mut wrench = [0.0f64; 6];
+        // The matrix is 6 x n and column-major, so each rotor's column is six contiguous
+        // entries; summed entry by entry (`column * u` on a dynamic matrix's column would
+        // allocate a vector per rotor and call, and its column iterator costs more than the
+        // arithmetic).
+        let rows = self.effectiveness.nrows().min(6);
+        for (i, column) in self
+            .effectiveness
+            .as_slice()
+            .chunks_exact(self.effectiveness.nrows().max(1))
+            .enumerate()
+        {
             let w = speeds.get(i).copied().unwrap_or(0.0);
             let u = health_scale(health.get(i)) * w * w;
-            // Entry by entry: `column * u` on a dynamic matrix's column would allocate a
-            // vector per rotor and call, most of a flight's allocations.
-            for (total, e) in wrench.iter_mut().zip(column.iter()) {
+            for (total, e) in wrench.iter_mut().zip(&column[..rows]) {
                 *total += e * u;
             }
         }
         (
-            wrench.fixed_rows::<3>(0).into_owned(),
-            wrench.fixed_rows::<3>(3).into_owned(),
+            Vector3::new(wrench[0], wrench[1], wrench[2]),
+            Vector3::new(wrench[3], wrench[4], wrench[5]),
         )
     }
 
@@ -225,8 +246,25 @@ impl Model {
         health: &[RotorHealth],
         environment: &Environment,
     ) -> Derivative {
+        let mut out = Derivative::zeros(self.rotor_count());
+        self.derivative_into(state, command, health, environment, &mut out);
+        out
+    }
+
+    /// [`Model::derivative`] written into `out` (its rotor rates resized to the rotor count),
+    /// so that an integrator stepping a flight reuses one buffer instead of allocating a
+    /// vector per stage: the simulator's RK4 evaluates it four times a step.
+    pub fn derivative_into(
+        &self,
+        state: &State,
+        command: &[f64],
+        health: &[RotorHealth],
+        environment: &Environment,
+        out: &mut Derivative,
+    ) {
         let n = self.rotor_count();
-        let mut rotor_rate = vec![0.0; n];
+        out.rotor_speed.resize(n, 0.0);
+        let rotor_rate = &mut out.rotor_speed;
         let mut rotor_momentum = Vector3::zeros();
         let mut reaction = Vector3::zeros();
         for (i, r) in self.rotors.iter().enumerate() {
@@ -270,14 +308,10 @@ impl Model {
             * (torque_body - omega.cross(&momentum) + reaction)
             + environment.angular_acceleration;
         let q = state.attitude.quaternion();
-        let attitude = q * Quaternion::new(0.0, omega.x, omega.y, omega.z) * 0.5;
-        Derivative {
-            position: state.velocity,
-            velocity: acceleration,
-            attitude,
-            angular_velocity: angular_acceleration,
-            rotor_speed: rotor_rate,
-        }
+        out.attitude = q * Quaternion::new(0.0, omega.x, omega.y, omega.z) * 0.5;
+        out.position = state.velocity;
+        out.velocity = acceleration;
+        out.angular_velocity = angular_acceleration;
     }
 
     /// Level hover at the origin: zero velocity and rates, identity attitude, and the rotors at

@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::model::{Model, RotorHealth, State, rk4_step_in};
+use crate::model::{Derivative, Model, Rk4Workspace, RotorHealth, State, rk4_step_into};
 pub use disturbance::{Disturbance, SensorErrors};
 pub use scenario::{Envelope, Fault, FaultKind, Initial, Scenario, Uncertainty};
 pub use trajectory::{ReferencePoint, Trajectory};
@@ -33,7 +33,8 @@ pub struct Measurement {
     pub attitude: UnitQuaternion<f64>,
     /// Gyro: body rates plus bias and noise, rad/s.
     pub angular_velocity: Vector3<f64>,
-    /// Accelerometer: specific force in the body frame plus bias and noise, m/s^2.
+    /// Accelerometer: specific force in the body frame plus bias and noise, m/s^2 (NaN in a
+    /// flight whose controller does not read it, [`Controller::reads_specific_force`]).
     pub specific_force: Vector3<f64>,
     /// The magnetometer, the position source and the barometer at this tick
     /// ([`Scenario::sensor_suite`]).
@@ -47,6 +48,12 @@ pub trait Controller {
     fn period(&self) -> f64;
     /// Rotor speed commands (rad/s) for the measurement and reference at time `t`.
     fn step(&mut self, t: f64, measurement: &Measurement, reference: &ReferencePoint) -> Vec<f64>;
+    /// Whether [`Controller::step`] reads [`Measurement::specific_force`]. When it does not
+    /// the simulator skips the state derivative that gives it (a fifth of the model's
+    /// evaluations in a flight) and passes NaN there. Yes by default.
+    fn reads_specific_force(&self) -> bool {
+        true
+    }
     /// A measurement of the pre-roll (`t < 0`, [`Scenario::preroll_s`]): the sensors run,
     /// the vehicle does not fly yet. Nothing by default.
     fn preroll(&mut self, _t: f64, _measurement: &Measurement) {}
@@ -65,6 +72,9 @@ pub struct ScriptedCommands {
 impl Controller for ScriptedCommands {
     fn period(&self) -> f64 {
         self.period
+    }
+    fn reads_specific_force(&self) -> bool {
+        false
     }
     fn step(&mut self, t: f64, _: &Measurement, _: &ReferencePoint) -> Vec<f64> {
         self.script
@@ -151,8 +161,9 @@ pub struct RunResult {
 /// Metrics ignore the first seconds while the vehicle settles onto the reference.
 pub const STARTUP_S: f64 = 2.0;
 
-fn health_at(faults: &[Fault], n: usize, t: f64) -> Vec<RotorHealth> {
-    let mut health = vec![RotorHealth::Nominal; n];
+/// Each rotor's health at time `t` under `faults`, written into `health` (one entry per rotor).
+fn health_at(faults: &[Fault], t: f64, health: &mut [RotorHealth]) {
+    health.fill(RotorHealth::Nominal);
     for f in faults.iter().filter(|f| f.time <= t) {
         if let Some(h) = health.get_mut(f.rotor) {
             *h = match f.kind {
@@ -161,7 +172,6 @@ fn health_at(faults: &[Fault], n: usize, t: f64) -> Vec<RotorHealth> {
             };
         }
     }
-    health
 }
 
 /// Feeds [`Controller::preroll`] the measurements of the [`Scenario::preroll_s`] before
@@ -254,13 +264,22 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     let (mut max_att, mut max_tilt, mut saturated) = (0.0f64, 0.0f64, 0usize);
     let mut finite = true;
     let g = Vector3::new(0.0, 0.0, model.gravity);
+    let mut health = vec![RotorHealth::Nominal; n];
+    let mut workspace = Rk4Workspace::new(n);
+    let mut measured = Derivative::zeros(n);
+    let reads_specific_force = controller.reads_specific_force();
 
     for k in 0..ticks {
         let t = k as f64 * period;
         let reference = scenario.trajectory.sample(t);
-        let health = health_at(&scenario.faults, n, t);
+        health_at(&scenario.faults, t, &mut health);
         let env = turbulence.environment(&scenario.disturbances, t, &state);
-        let d = model.derivative(&state, &applied, &health, &env);
+        let specific_force = if reads_specific_force {
+            model.derivative_into(&state, &applied, &health, &env, &mut measured);
+            state.attitude.inverse() * (measured.velocity - g)
+        } else {
+            Vector3::repeat(f64::NAN)
+        };
         let [dp, dv, dg, da] =
             disturbance::measurement_noise(&scenario.sensors, &mut rng, &mut estimate, period);
         let measurement = Measurement {
@@ -268,7 +287,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             velocity: state.velocity + dv,
             attitude: state.attitude,
             angular_velocity: state.angular_velocity + biases.gyro + sensor_state.gyro_walk() + dg,
-            specific_force: state.attitude.inverse() * (d.velocity - g) + biases.accel + da,
+            specific_force: specific_force + biases.accel + da,
             sensors: sensor_state.sample(
                 &scenario.sensor_suite,
                 t,
@@ -344,10 +363,19 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
                     applied = c;
                 }
             }
-            let health = health_at(&scenario.faults, n, now);
+            health_at(&scenario.faults, now, &mut health);
             // Turbulence is a sampled random process: its filter state is held over the step.
             let env = |at: f64, s: &State| turbulence.environment(&scenario.disturbances, at, s);
-            state = rk4_step_in(&model, &state, now, &applied, &health, &env, h);
+            rk4_step_into(
+                &model,
+                &mut state,
+                now,
+                &applied,
+                &health,
+                &env,
+                h,
+                &mut workspace,
+            );
             turbulence.advance(&scenario.disturbances, h, &mut rng);
         }
     }
