@@ -214,7 +214,7 @@ pub fn evaluate(
         .collect()
 }
 
-/// The criteria of each of `checks`, in their order, flown side by side.
+/// The criteria of each of `checks`, in their order, flown side by side, longest first.
 fn evaluate_each(
     airframe: &Airframe,
     design: &Design,
@@ -222,19 +222,67 @@ fn evaluate_each(
     thresholds: &Thresholds,
 ) -> Vec<Vec<Criterion>> {
     let model = Model::from_airframe(airframe);
-    checks
-        .par_iter()
-        .map(|&c| {
-            let Some(scenario) = scenario_of(airframe, c) else {
-                return vec![unflyable(c)];
+    let flights: Vec<(Check, Option<Scenario>)> = checks
+        .iter()
+        .map(|&c| (c, scenario_of(airframe, c)))
+        .collect();
+    map_longest_first(
+        &flights,
+        |(_, s)| s.as_ref().map_or(0.0, |s| s.duration),
+        |(c, scenario)| {
+            let Some(scenario) = scenario else {
+                return vec![unflyable(*c)];
             };
-            let truth = crate::verify::truth_for(&model, c);
-            match crate::verify::fly(&truth, airframe, design, &scenario) {
-                Some(run) => criteria(c, &scenario, &model, &run, thresholds),
-                None => vec![unflyable(c)],
+            let truth = crate::verify::truth_for(&model, *c);
+            match crate::verify::fly(&truth, airframe, design, scenario) {
+                Some(run) => criteria(*c, scenario, &model, &run, thresholds),
+                None => vec![unflyable(*c)],
             }
-        })
-        .collect()
+        },
+    )
+}
+
+/// `f` of each of `items` on the rayon pool, results in the order of `items`. Each worker
+/// takes the costliest item not yet started (greedy list scheduling, longest first): an
+/// acceptance's flights last 8 to 50 s, and split in halves, as a parallel iterator splits
+/// them, both 50 s flights could fall to one core while the other ran out of short ones; the
+/// whole acceptance takes about as long as its longest flights. Each result depends only on
+/// its item, so the output is the same whatever the thread count or the timing.
+fn map_longest_first<T: Sync, R: Send>(
+    items: &[T],
+    cost: impl Fn(&T) -> f64,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let mut order: Vec<usize> = (0..items.len()).collect();
+    let costs: Vec<f64> = items.iter().map(cost).collect();
+    // Stable: equal costs keep their order.
+    order.sort_by(|&a, &b| costs[b].total_cmp(&costs[a]));
+    let next = AtomicUsize::new(0);
+    let done: Mutex<Vec<(usize, R)>> = Mutex::new(Vec::with_capacity(items.len()));
+    let workers = rayon::current_num_threads().clamp(1, items.len().max(1));
+    rayon::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|_| {
+                let mut mine = Vec::new();
+                while let Some((i, item)) = order
+                    .get(next.fetch_add(1, Ordering::Relaxed))
+                    .and_then(|&i| items.get(i).map(|item| (i, item)))
+                {
+                    mine.push((i, f(item)));
+                }
+                done.lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .extend(mine);
+            });
+        }
+    });
+    let mut done = done
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, r)| r).collect()
 }
 
 /// The check's standard scenario (the one `verify` judges it on).
@@ -338,8 +386,9 @@ pub fn design_accepted(
         };
         // `remove`, not `swap_remove`: the path stays in order of damping.
         let design = path.remove(k);
-        steps.remove(k);
-        let (judged, flown, passed) = tally.acceptance(airframe, &design, &checks, thresholds);
+        let step = steps.remove(k);
+        let (judged, flown, passed) =
+            tally.acceptance(airframe, &design, &checks, thresholds, step);
         if passed {
             return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
         }
@@ -366,9 +415,9 @@ pub fn design_accepted(
                 .map(|i| i + k)
             {
                 let damped = path.remove(last);
-                steps.remove(last);
+                let step = steps.remove(last);
                 let (judged, flown, passed) =
-                    tally.acceptance(airframe, &damped, &checks, thresholds);
+                    tally.acceptance(airframe, &damped, &checks, thresholds, step);
                 if passed {
                     return Ok(finish(damped, judged, Verdict::Pass, None, tally.counts()));
                 }
@@ -449,15 +498,17 @@ impl Tally {
         }
     }
 
-    /// Flies `design`'s acceptance (screened) and counts it; whether it passed all of it.
+    /// Flies `design`'s acceptance (screened) and counts it, the step's criteria `step` taken
+    /// from the damping path that flew it; whether it passed all of it.
     fn acceptance(
         &mut self,
         airframe: &Airframe,
         design: &Design,
         checks: &[Check],
         thresholds: &Thresholds,
+        step: Vec<Criterion>,
     ) -> (Vec<Criterion>, Flown, bool) {
-        let (judged, flown) = evaluate_screened(airframe, design, checks, thresholds);
+        let (judged, flown) = evaluate_screened(airframe, design, checks, thresholds, step);
         match flown {
             Flown::Whole => self.full_evaluations += 1,
             _ => self.screened_out += 1,
@@ -502,15 +553,20 @@ enum Flown {
 }
 
 /// The acceptance of `design`: the [`SCREEN`] checks of `checks` first and, only when they
-/// all pass, the rest; criteria in the order of `checks` either way.
+/// all pass, the rest; criteria in the order of `checks` either way. The step is not flown
+/// again: `step` holds its criteria from the damping path, the same flight of the same design.
 fn evaluate_screened(
     airframe: &Airframe,
     design: &Design,
     checks: &[Check],
     thresholds: &Thresholds,
+    step: Vec<Criterion>,
 ) -> (Vec<Criterion>, Flown) {
-    let (screen, rest): (Vec<Check>, Vec<Check>) = checks.iter().partition(|c| SCREEN.contains(c));
-    let mut judged = evaluate_each(airframe, design, &screen, thresholds);
+    let (screen, rest): (Vec<Check>, Vec<Check>) = checks
+        .iter()
+        .filter(|c| **c != Check::Step)
+        .partition(|c| SCREEN.contains(c));
+    let judged = evaluate_each(airframe, design, &screen, thresholds);
     let failed = judged.iter().flatten().any(|c| !c.passed);
     if failed && !rest.is_empty() {
         return (judged.into_iter().flatten().collect(), Flown::Screen);
@@ -519,8 +575,9 @@ fn evaluate_screened(
     // Back in the order of `checks`: each check's criteria from the flight that judged it.
     let mut by_check: Vec<(Check, Vec<Criterion>)> = screen
         .into_iter()
-        .zip(judged.drain(..))
+        .zip(judged)
         .chain(rest.into_iter().zip(rest_judged))
+        .chain(std::iter::once((Check::Step, step)))
         .collect();
     let ordered = checks
         .iter()
