@@ -8,8 +8,9 @@
 //! the designs along a damping path ([`DAMPING`]) are made analytically (one whose loops miss
 //! the margins is skipped without flying), fly the step side by side (the cheapest check, and
 //! the one the damping trades against disturbance rejection), and the least damped that passes
-//! flies the acceptance: first its [`SCREEN`], the flights that fail most often, and the rest
-//! only when those pass; when only turbulence fails it, the path's most damped point that
+//! flies the acceptance: first its [`SCREEN`], the flights that fail most often, with every
+//! check that failed an earlier acceptance of the same search, and the rest only when those
+//! pass; when only turbulence fails it, the path's most damped point that
 //! passes the step flies one more. At most `STRUCTURES.len() * DAMPING.len()` designs and
 //! steps and [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
 
@@ -398,11 +399,13 @@ pub fn design_accepted(
         // passes the step flies one more acceptance. The rest of the path is flown first if
         // only its least damped point was; either way the points left after `k` are the more
         // damped ones.
-        let turbulence_only = flown == Flown::Whole
-            && judged
-                .iter()
-                .filter(|c| !c.passed)
-                .all(|c| c.name.starts_with("turbulence_"));
+        // Judged on what was flown: a screen that failed on turbulence alone (once a
+        // turbulence failure has joined it, `Tally::learned`) counts, as the whole
+        // acceptance it stands for would have failed turbulence too.
+        let turbulence_only = judged
+            .iter()
+            .filter(|c| !c.passed)
+            .all(|c| c.name.starts_with("turbulence_"));
         keep_best(&mut best, design, judged, flown);
         if turbulence_only {
             if first_passes {
@@ -471,6 +474,9 @@ struct Tally {
     full_evaluations: usize,
     screened_out: usize,
     first_error: Option<DesignError>,
+    /// Checks that failed a whole acceptance of this search: every later acceptance flies
+    /// them in its screen, with [`SCREEN`]'s.
+    learned: Vec<Check>,
 }
 
 impl Tally {
@@ -508,10 +514,16 @@ impl Tally {
         thresholds: &Thresholds,
         step: Vec<Criterion>,
     ) -> (Vec<Criterion>, Flown, bool) {
-        let (judged, flown) = evaluate_screened(airframe, design, checks, thresholds, step);
+        let (judged, flown, failed) =
+            evaluate_screened(airframe, design, checks, thresholds, step, &self.learned);
         match flown {
             Flown::Whole => self.full_evaluations += 1,
             _ => self.screened_out += 1,
+        }
+        for c in failed {
+            if !self.learned.contains(&c) && !SCREEN.contains(&c) {
+                self.learned.push(c);
+            }
         }
         let passed = flown == Flown::Whole && judged.iter().all(|c| c.passed);
         (judged, flown, passed)
@@ -552,26 +564,44 @@ enum Flown {
     Whole,
 }
 
-/// The acceptance of `design`: the [`SCREEN`] checks of `checks` first and, only when they
-/// all pass, the rest; criteria in the order of `checks` either way. The step is not flown
-/// again: `step` holds its criteria from the damping path, the same flight of the same design.
+/// The acceptance of `design`: the [`SCREEN`] checks of `checks` and those `learned` from
+/// this search's earlier acceptances first and, only when they all pass, the rest; criteria in
+/// the order of `checks` either way, and the checks that failed. The step is not flown again:
+/// `step` holds its criteria from the damping path, the same flight of the same design.
 fn evaluate_screened(
     airframe: &Airframe,
     design: &Design,
     checks: &[Check],
     thresholds: &Thresholds,
     step: Vec<Criterion>,
-) -> (Vec<Criterion>, Flown) {
+    learned: &[Check],
+) -> (Vec<Criterion>, Flown, Vec<Check>) {
     let (screen, rest): (Vec<Check>, Vec<Check>) = checks
         .iter()
         .filter(|c| **c != Check::Step)
-        .partition(|c| SCREEN.contains(c));
+        .partition(|c| SCREEN.contains(c) || learned.contains(c));
     let judged = evaluate_each(airframe, design, &screen, thresholds);
-    let failed = judged.iter().flatten().any(|c| !c.passed);
-    if failed && !rest.is_empty() {
-        return (judged.into_iter().flatten().collect(), Flown::Screen);
+    let failed_in = |flown: &[Check], judged: &[Vec<Criterion>]| -> Vec<Check> {
+        flown
+            .iter()
+            .zip(judged)
+            .filter(|(_, j)| j.iter().any(|c| !c.passed))
+            .map(|(c, _)| *c)
+            .collect()
+    };
+    let mut failed = failed_in(&screen, &judged);
+    if !failed.is_empty() && !rest.is_empty() {
+        return (
+            judged.into_iter().flatten().collect(),
+            Flown::Screen,
+            failed,
+        );
     }
     let rest_judged = evaluate_each(airframe, design, &rest, thresholds);
+    failed.extend(failed_in(&rest, &rest_judged));
+    if step.iter().any(|c| !c.passed) {
+        failed.push(Check::Step);
+    }
     // Back in the order of `checks`: each check's criteria from the flight that judged it.
     let mut by_check: Vec<(Check, Vec<Criterion>)> = screen
         .into_iter()
@@ -589,7 +619,7 @@ fn evaluate_screened(
                 .unwrap_or_default()
         })
         .collect();
-    (ordered, Flown::Whole)
+    (ordered, Flown::Whole, failed)
 }
 
 /// Keeps the closer of `best` and `d`: a design with more of its acceptance flown beats one

@@ -113,6 +113,13 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
         acceptance.full_evaluations + acceptance.screened_out
             <= synth::acceptance::MAX_FULL_EVALUATIONS + 1
     );
+    // Every acceptance here fails the octagonal helix, which is not in the fixed screen: after
+    // the first whole acceptance failed it, it screens the later ones, so those stop there.
+    assert_eq!(
+        acceptance.full_evaluations, 1,
+        "the octagonal helix, once failed, screens every later acceptance: {acceptance:?}"
+    );
+    assert!(acceptance.screened_out >= 1, "{acceptance:?}");
 }
 
 #[test]
