@@ -102,6 +102,45 @@ fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotor() {
 }
 
 #[test]
+fn a_refusal_is_located_at_the_first_field_its_cause_names_that_the_spec_writes() {
+    // The refused fixture with its loop rate written out (at its default, so the same
+    // search): the cause blames the observer being off first, and the error points there,
+    // not at the loop rate just because the spec sets it.
+    let dir = std::env::temp_dir().join(format!("rotorgen-located-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let text = std::fs::read_to_string(refused_fixture()).expect("fixture");
+    assert!(
+        text.contains("[control]\n"),
+        "the fixture has a [control] table"
+    );
+    let spec = dir.join("heavy_inertia_rate_written.toml");
+    std::fs::write(
+        &spec,
+        text.replacen("[control]\n", "[control]\nrate_hz = 1000\n", 1),
+    )
+    .expect("write spec");
+    let out = rotorgen(&["check", &spec.display().to_string(), "--json"], &repo());
+    assert_eq!(out.status.code(), Some(2));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let cause = doc["acceptance"]["cause"].as_str().expect("a cause");
+    assert!(
+        cause.contains("(fields: control.disturbance_observer, "),
+        "{cause}"
+    );
+    let error = doc["errors"]
+        .as_array()
+        .and_then(|e| e.first())
+        .expect("the refusal as an error");
+    assert_eq!(error["field"], "control.disturbance_observer", "{error}");
+    let control_line = text
+        .lines()
+        .position(|l| l == "[control]")
+        .map(|i| i as u64 + 1);
+    assert_eq!(error["line"].as_u64(), control_line, "{error}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_refused_airframe_is_said_by_check_and_gets_no_crate() {
     let dir = std::env::temp_dir().join(format!("rotorgen-refused-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

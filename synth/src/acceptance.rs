@@ -110,6 +110,11 @@ pub struct Acceptance {
     /// 0-based, where the refusal is located.
     #[serde(skip)]
     pub momentum_limited_rotor: Option<usize>,
+    /// With a refusal: the spec fields its cause names, in its order (`body.mass`,
+    /// `control.rate_hz`, `aero`, ...), for the pipeline to locate it at the first one the
+    /// spec writes.
+    #[serde(skip)]
+    pub limiting_fields: Vec<&'static str>,
 }
 
 /// The acceptance checks of `airframe`: the step, the two helices, turbulence and every
@@ -348,6 +353,7 @@ pub fn design_accepted(
                 thresholds: *thresholds,
                 under_spreads: Vec::new(),
                 momentum_limited_rotor: None,
+                limiting_fields: Vec::new(),
             };
             (design, acceptance)
         };
@@ -456,9 +462,10 @@ pub fn design_accepted(
     let momentum = worst_failing(&judged)
         .filter(|_| ignored_axes(airframe).is_empty())
         .and_then(|w| momentum_limit(airframe, w));
-    let cause = Some(refusal_cause(airframe, &design, &judged, momentum.as_ref()));
-    let (design, mut acceptance) = finish(design, judged, Verdict::Refused, cause, counts);
+    let (cause, named) = refusal_cause(airframe, &design, &judged, momentum.as_ref());
+    let (design, mut acceptance) = finish(design, judged, Verdict::Refused, Some(cause), counts);
     acceptance.momentum_limited_rotor = momentum.map(|m| m.rotor - 1);
+    acceptance.limiting_fields = named;
     Ok((design, acceptance))
 }
 
@@ -678,11 +685,11 @@ fn refusal_cause(
     design: &Design,
     judged: &[Criterion],
     momentum: Option<&StoppedRotorYaw>,
-) -> String {
+) -> (String, Vec<&'static str>) {
     let Some(worst) = worst_failing(judged) else {
-        return "every criterion passes".into();
+        return ("every criterion passes".into(), Vec::new());
     };
-    let limiting = limiting_fields(airframe, design, worst, momentum);
+    let (limiting, named) = limiting_fields(airframe, design, worst, momentum);
     let failed: Vec<&str> = judged
         .iter()
         .filter(|c| !c.passed)
@@ -696,11 +703,12 @@ fn refusal_cause(
             worst.figure, worst.limit
         )
     };
-    format!(
+    let cause = format!(
         "no tuning of the design meets `{}`: the best {reached} (failing: {}); {limiting}",
         worst.name,
         failed.join(", ")
-    )
+    );
+    (cause, named)
 }
 
 /// The wrench axes a hovering controller needs (thrust, roll, pitch, yaw) that the spec's
@@ -770,18 +778,67 @@ fn stopped_rotor_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<Stopp
     })
 }
 
-/// What physically limits `worst` on this airframe, with the spec fields that change it.
+/// The spec fields a refusal can name, by cause, in the order the cause names them (the
+/// first the spec writes locates the refusal, [`crate::pipeline::refusal`]).
+mod fields {
+    /// An allocation that drops an axis.
+    pub const ALLOCATION: &[&str] = &["allocation.priority"];
+    /// A stopped rotor's own angular momentum.
+    pub const MOMENTUM: &[&str] = &[
+        "rotor_defaults.inertia",
+        "body.inertia",
+        "rotor_defaults.omega_max",
+        "rotor_defaults.cm",
+    ];
+    /// A rotor failure the rest cannot hold.
+    pub const FAILURE: &[&str] = &[
+        "rotor_defaults.omega_max",
+        "rotor_defaults.ct",
+        "rotor_defaults.cm",
+        "layout.count",
+    ];
+    /// A law without a velocity observer, named before [`DISTURBANCE`].
+    pub const LAW: &str = "control.synthesis";
+    /// The velocity observer switched off, named before [`DISTURBANCE`].
+    pub const OBSERVER: &str = "control.disturbance_observer";
+    /// A flight in aerodynamics the spec does not declare, named before [`DISTURBANCE`].
+    pub const AERO: &str = "aero";
+    /// Disturbance rejection (turbulence, helices, unmodelled aerodynamics).
+    pub const DISTURBANCE: &[&str] = &[
+        "rotor_defaults.time_constant",
+        "control.rate_hz",
+        "rotor_defaults.omega_max",
+        "body.mass",
+    ];
+    /// The step.
+    pub const STEP: &[&str] = &[
+        "rotor_defaults.time_constant",
+        "control.rate_hz",
+        "control.max_tilt_deg",
+        "rotor_defaults.omega_max",
+        "body.mass",
+    ];
+}
+
+/// What limits the worst criterion on this airframe, as text ending in the spec fields that
+/// would change it, and those fields (one list: the text is made from it).
 fn limiting_fields(
     airframe: &Airframe,
     design: &Design,
     worst: &Criterion,
     momentum: Option<&StoppedRotorYaw>,
-) -> String {
+) -> (String, Vec<&'static str>) {
+    let with = |why: String, fields: Vec<&'static str>| {
+        (format!("{why} (fields: {})", fields.join(", ")), fields)
+    };
     let ignored = ignored_axes(airframe);
     if !ignored.is_empty() {
-        return format!(
-            "the allocation gives no priority to {} (`allocation.priority`), so the controller's demands on them are dropped (fields: allocation.priority)",
-            ignored.join(", ")
+        return with(
+            format!(
+                "the allocation gives no priority to {} (`allocation.priority`), so the controller's demands on them are dropped",
+                ignored.join(", ")
+            ),
+            fields::ALLOCATION.to_vec(),
         );
     }
     let weight = airframe.body.weight();
@@ -789,78 +846,105 @@ fn limiting_fields(
     let tau_ms = design.motor_time_constant_s * 1e3;
     let name = worst.name.as_str();
     if let Some(momentum) = momentum {
-        return format!(
-            "a stopped rotor hands its angular momentum to the body: rotor {} ({:.2e} kg m^2 at its hover speed {:.0} rad/s) alone turns it at {:.2} rad/s about yaw against a yaw inertia of {:.2e} kg m^2, before any control acts, and the rest must then hold the weight and the yaw torque (yaw authority {:.3} N m, thrust-to-weight {t_w:.2}) (fields: rotor_defaults.inertia, body.inertia, rotor_defaults.omega_max, rotor_defaults.cm)",
-            momentum.rotor,
-            momentum.rotor_inertia,
-            momentum.hover_speed_rad_s,
-            momentum.yaw_rate_rad_s,
-            momentum.yaw_inertia,
-            design.limits.max_torque_nm[2]
+        return with(
+            format!(
+                "a stopped rotor hands its angular momentum to the body: rotor {} ({:.2e} kg m^2 at its hover speed {:.0} rad/s) alone turns it at {:.2} rad/s about yaw against a yaw inertia of {:.2e} kg m^2, before any control acts, and the rest must then hold the weight and the yaw torque (yaw authority {:.3} N m, thrust-to-weight {t_w:.2})",
+                momentum.rotor,
+                momentum.rotor_inertia,
+                momentum.hover_speed_rad_s,
+                momentum.yaw_rate_rad_s,
+                momentum.yaw_inertia,
+                design.limits.max_torque_nm[2]
+            ),
+            fields::MOMENTUM.to_vec(),
         );
     }
     if name.starts_with("rotor_failure") {
-        return format!(
-            "with a rotor stopped the rest must hold the weight and the yaw torque: thrust-to-weight {t_w:.2}, yaw authority {:.3} N m (fields: rotor_defaults.omega_max, rotor_defaults.ct, rotor_defaults.cm, layout.count)",
-            design.limits.max_torque_nm[2]
+        return with(
+            format!(
+                "with a rotor stopped the rest must hold the weight and the yaw torque: thrust-to-weight {t_w:.2}, yaw authority {:.3} N m",
+                design.limits.max_torque_nm[2]
+            ),
+            fields::FAILURE.to_vec(),
         );
     }
     if name.starts_with("turbulence") || name.contains("helix") || name.starts_with("aero_") {
+        let mut named = Vec::new();
         // Without the velocity observer the loops alone reject the disturbance: say so first.
         let law_without_observer = design.synthesis != crate::spec::Synthesis::Cascade;
-        let (observer, observer_field) = if design.velocity_observer.is_none()
-            && law_without_observer
-        {
-            (
-                format!(
-                    "the `{}` law runs no velocity disturbance observer (`control.synthesis`), and ",
-                    design.synthesis.name()
-                ),
-                "control.synthesis, ",
+        let observer = if design.velocity_observer.is_none() && law_without_observer {
+            named.push(fields::LAW);
+            format!(
+                "the `{}` law runs no velocity disturbance observer (`control.synthesis`), and ",
+                design.synthesis.name()
             )
         } else if design.velocity_observer.is_none() {
-            (
-                format!(
-                    "the velocity disturbance observer is off (`control.disturbance_observer = \"{}\"`{}), and ",
-                    design.disturbance_observer.name(),
-                    if design.disturbance_observer.velocity() {
-                        ", fitted off for the margins"
-                    } else {
-                        ""
-                    }
-                ),
-                "control.disturbance_observer, ",
+            named.push(fields::OBSERVER);
+            format!(
+                "the velocity disturbance observer is off (`control.disturbance_observer = \"{}\"`{}), and ",
+                design.disturbance_observer.name(),
+                if design.disturbance_observer.velocity() {
+                    ", fitted off for the margins"
+                } else {
+                    ""
+                }
             )
         } else {
-            (String::new(), "")
+            String::new()
         };
         // A flight in aerodynamics the spec leaves out: declaring them lets the drag
         // feedforward cancel what the loops now chase.
-        let (aero, aero_field) = if name.starts_with("aero_") {
-            (
-                "the flight's aerodynamics (`--truth-aero typical`) are not the ones the design models (drag declared in `[aero]` is cancelled by the position loop's feedforward, the rest the observers chase), ",
-                "aero, ",
-            )
+        let aero = if name.starts_with("aero_") {
+            named.push(fields::AERO);
+            "the flight's aerodynamics (`--truth-aero typical`) are not the ones the design models (drag declared in `[aero]` is cancelled by the position loop's feedforward, the rest the observers chase), "
         } else {
-            ("", "")
+            ""
         };
-        return format!(
-            "{observer}{aero}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2}) (fields: {observer_field}{aero_field}rotor_defaults.time_constant, control.rate_hz, rotor_defaults.omega_max, body.mass)",
-            design.rate_hz, design.achievable_rate_bandwidth_hz
+        named.extend_from_slice(fields::DISTURBANCE);
+        return with(
+            format!(
+                "{observer}{aero}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2})",
+                design.rate_hz, design.achievable_rate_bandwidth_hz
+            ),
+            named,
         );
     }
-    format!(
-        "the step is shaped by the largest rate crossover the motors' {tau_ms:.0} ms time constant and the {} Hz loop allow ({:.2} Hz), the tilt limit {:.1} deg and the thrust-to-weight {t_w:.2} (fields: rotor_defaults.time_constant, control.rate_hz, control.max_tilt, rotor_defaults.omega_max, body.mass)",
-        design.rate_hz,
-        design.achievable_rate_bandwidth_hz,
-        design.limits.max_tilt_rad.to_degrees()
+    with(
+        format!(
+            "the step is shaped by the largest rate crossover the motors' {tau_ms:.0} ms time constant and the {} Hz loop allow ({:.2} Hz), the tilt limit {:.1} deg and the thrust-to-weight {t_w:.2}",
+            design.rate_hz,
+            design.achievable_rate_bandwidth_hz,
+            design.limits.max_tilt_rad.to_degrees()
+        ),
+        fields::STEP.to_vec(),
     )
 }
 
 #[cfg(test)]
 mod tests {
-    use super::stopped_rotor_yaw;
+    use super::{fields, stopped_rotor_yaw};
     use crate::verify::Criterion;
+
+    #[test]
+    fn every_field_a_refusal_names_is_a_field_of_the_spec() {
+        // A cause once told users to change `control.max_tilt`, which no spec can hold (the
+        // key is `max_tilt_deg`); every name is checked against the parser's own tables.
+        let named = [
+            fields::ALLOCATION,
+            fields::MOMENTUM,
+            fields::FAILURE,
+            &[fields::LAW, fields::OBSERVER, fields::AERO],
+            fields::DISTURBANCE,
+            fields::STEP,
+        ];
+        for field in named.into_iter().flatten() {
+            assert!(
+                crate::spec::is_field(field),
+                "`{field}` is not a spec field"
+            );
+        }
+        assert!(!crate::spec::is_field("control.max_tilt"));
+    }
 
     /// A failing yaw-rate criterion named `name`.
     fn yaw_rate(name: &str) -> Criterion {

@@ -144,12 +144,13 @@ pub fn load_accepted(
     design_accepted(load(path)?, thresholds)
 }
 
-/// A refused acceptance as a located error, at the field that limits the design (the
-/// allocation priorities when they drop an axis the controller needs; the stopped rotor when
-/// its own angular momentum explains a failure's yaw rate; else the loop rate when the spec
-/// sets it, else `[control]`, else the rotors whose time constant and the loop rate bound every
-/// loop), with the cause: for `check` and `generate` to report like any other
-/// spec error. `None` when the design passes or was not searched.
+/// A refused acceptance as a located error, at the field that limits the design (the stopped
+/// rotor when its own angular momentum explains a failure's yaw rate; else the first of the
+/// fields the cause names that the spec writes: the allocation priorities when they drop an
+/// axis, the `[control]` table when the velocity observer is off, `[aero]`, the rotors' time
+/// constant, the loop rate, ...; else where [`design`] locates its errors), with the cause:
+/// for `check` and `generate` to report like any other spec error. `None` when the design
+/// passes or was not searched.
 pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
     let a = spec.acceptance.as_ref()?;
     if a.verdict != crate::acceptance::Verdict::Refused {
@@ -159,12 +160,9 @@ pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
     let momentum = a
         .momentum_limited_rotor
         .and_then(|k| airframe.rotors.get(k));
-    let (field, span) = match (&airframe.spans.allocation, momentum) {
-        (Some(span), _) if !crate::acceptance::ignored_axes(airframe).is_empty() => {
-            ("allocation.priority".to_string(), span.clone())
-        }
+    let (field, span) = match momentum {
         // A stopped rotor's own momentum: the rotor whose inertia it is.
-        (_, Some(rotor)) => {
+        Some(rotor) => {
             let field = match rotor.origin {
                 crate::spec::RotorOrigin::Explicit { index } => {
                     format!("rotor[{}].inertia", index + 1)
@@ -173,7 +171,11 @@ pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
             };
             (field, rotor.span.clone())
         }
-        _ => design_location(airframe, &airframe.rotors_span()),
+        None => a
+            .limiting_fields
+            .iter()
+            .find_map(|f| written_field(airframe, f))
+            .unwrap_or_else(|| design_location(airframe, &airframe.rotors_span())),
     };
     Some(Diagnostic::error(
         field.clone(),
@@ -266,6 +268,44 @@ fn located_design(
             Err(Diagnostic::error(field, span, message))
         }
     }
+}
+
+/// Where the spec writes `field` (as a refusal's cause names it: `table.key`, or a table), and
+/// the field as this spec spells it; `None` when the spec leaves it out (a refusal is then
+/// located at the next field its cause names). Rotor parameters are the first rotor's table's
+/// when the rotors are tables, else the layout's (`rotor_defaults`, which holds them, has no
+/// span of its own).
+fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::Range<usize>)> {
+    let spans = &airframe.spans;
+    let control = &airframe.control;
+    let (table, key) = field.split_once('.').unwrap_or((field, ""));
+    let span = match (table, key) {
+        ("allocation", _) => spans.allocation.clone()?,
+        ("aero", _) => spans.aero.clone()?,
+        ("layout", _) => spans.layout.clone()?,
+        ("body", "mass") => spans.mass.clone(),
+        ("body", _) => spans.body.clone(),
+        ("control", "rate_hz") => control.rate_hz.as_ref()?.span.clone(),
+        ("control", "max_tilt_deg") => control
+            .max_tilt
+            .as_ref()
+            .map(|t| t.span.clone())
+            .or_else(|| control.span.clone())?,
+        ("control", _) => control.span.clone()?,
+        ("rotor_defaults", key) => {
+            return match airframe.rotors.first()?.origin {
+                crate::spec::RotorOrigin::Explicit { index } => Some((
+                    format!("rotor[{}].{key}", index + 1),
+                    airframe.rotors.first()?.span.clone(),
+                )),
+                crate::spec::RotorOrigin::Layout { .. } => {
+                    Some((field.to_string(), airframe.rotors_span()))
+                }
+            };
+        }
+        _ => return None,
+    };
+    Some((field.to_string(), span))
 }
 
 /// Where a design problem without a field of its own is reported: the rate loop's frequency

@@ -502,6 +502,12 @@ pub fn parse(text: &str) -> Result<(Airframe, Vec<Diagnostic>), Vec<Diagnostic>>
     parse::parse(text)
 }
 
+/// Whether `path` names a spec field as diagnostics spell it: a top-level field or table
+/// (`aero`), or `table.key` (`control.max_tilt_deg`, `rotor_defaults.time_constant`).
+pub fn is_field(path: &str) -> bool {
+    parse::is_field(path)
+}
+
 /// Every field name a spec may hold, in any of its tables, sorted.
 pub fn field_names() -> Vec<&'static str> {
     parse::field_names()

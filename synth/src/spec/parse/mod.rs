@@ -93,6 +93,25 @@ pub(super) fn field_names() -> Vec<&'static str> {
     all
 }
 
+/// Whether `path` names a field as diagnostics spell it: a top-level field or table (`aero`),
+/// or `table.key` with `key` one of that table's fields (`control.max_tilt_deg`).
+pub(super) fn is_field(path: &str) -> bool {
+    let Some((table, key)) = path.split_once('.') else {
+        return TOP_FIELDS.contains(&path);
+    };
+    let keys: &[&str] = match table {
+        "body" => BODY_FIELDS,
+        "rotor_defaults" | "rotor" => PARAM_FIELDS,
+        "layout" => LAYOUT_FIELDS,
+        "control" => CONTROL_FIELDS,
+        "allocation" => ALLOCATION_FIELDS,
+        "sensors" => sensors::SENSORS_FIELDS,
+        "aero" => aero::AERO_FIELDS,
+        _ => return false,
+    };
+    keys.contains(&key)
+}
+
 /// Longest accepted `name`, in characters.
 const MAX_NAME_LEN: usize = 48;
 
