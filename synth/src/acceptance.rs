@@ -17,7 +17,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::control::{Design, DesignError, Tuning, design_tuned};
+use crate::control::{Design, DesignError, RateLimit, Tuning, design_tuned_within};
 use crate::model::Model;
 use crate::sim::Scenario;
 use crate::spec::Airframe;
@@ -338,6 +338,8 @@ pub fn design_accepted(
         &STRUCTURES[..]
     };
     let damping = if lqr { &DAMPING[..1] } else { &DAMPING[..] };
+    // The same for every tuning: found once.
+    let limit = RateLimit::of(airframe);
     let finish =
         |design: Design, criteria, verdict, cause, counts: (usize, usize, usize, usize)| {
             let acceptance = Acceptance {
@@ -363,7 +365,7 @@ pub fn design_accepted(
         let fly_path = |ds: &[f64]| -> Vec<PathPoint> {
             ds.par_iter()
                 .map(|&d| {
-                    let design = design_tuned(airframe, &tuning_at(structure, d));
+                    let design = design_tuned_within(airframe, &tuning_at(structure, d), &limit);
                     let step = match &design {
                         Ok(x) if x.first_non_finite().is_none() => {
                             Some(evaluate(airframe, x, &[Check::Step], thresholds))

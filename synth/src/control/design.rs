@@ -782,15 +782,17 @@ fn report(name: &'static str, c: Chain) -> ChainReport {
     let loops = levels
         .iter()
         .map(|&level| {
+            let margins = c.margins(level, Break::Actuator);
+            // The innermost loop's own break is the actuator: the same analysis, not redone.
             let own = if level == c.innermost() {
-                c.margins(level, Break::Actuator)
+                margins
             } else {
                 c.margins(level, Break::Output(level))
             };
             LoopReport {
                 level,
                 bandwidth_hz: own.crossover_rad_s.map(|w| w / std::f64::consts::TAU),
-                margins: c.margins(level, Break::Actuator),
+                margins,
             }
         })
         .collect();
@@ -815,25 +817,65 @@ pub fn design(airframe: &Airframe) -> Result<Design, DesignError> {
 
 /// Designs the controller for `airframe` with the free choices of `tuning`.
 pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, DesignError> {
-    let spec = &airframe.control;
-    let rate_hz = spec.rate_hz.as_ref().map_or(DEFAULT_RATE_HZ, |r| r.value);
-    let period = 1.0 / rate_hz;
-    let divider = |f: &Option<Located<f64>>| {
-        f.as_ref()
-            .map_or(1, |f| (rate_hz / f.value).round().max(1.0) as u32)
-    };
-    let tau = airframe
+    design_tuned_within(airframe, tuning, &RateLimit::of(airframe))
+}
+
+/// What bounds every design of an airframe whatever its tuning: the largest roll/pitch rate
+/// crossover at which the rate loop alone keeps the margins, set by the slowest motor and the
+/// loop rate. Finding it is a bisection of rate-loop margin analyses, two thirds of a design's
+/// time, so a search over tunings finds it once ([`design_tuned_within`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RateLimit {
+    /// The largest rate crossover, rad/s (0 when no rate loop keeps the margins).
+    pub achievable_rad_s: f64,
+}
+
+impl RateLimit {
+    /// The rate limit of `airframe`.
+    pub fn of(airframe: &Airframe) -> Self {
+        let (period, tau) = (loop_period(airframe), slowest_motor(airframe));
+        Self {
+            achievable_rad_s: chain_kinds(airframe)
+                .iter()
+                .take(2)
+                .map(|(_, k)| achievable_rate(*k, tau, period))
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
+/// The rate loop's period, s.
+fn loop_period(airframe: &Airframe) -> f64 {
+    1.0 / loop_rate_hz(airframe)
+}
+
+/// The rate loop's frequency, Hz.
+fn loop_rate_hz(airframe: &Airframe) -> f64 {
+    airframe
+        .control
+        .rate_hz
+        .as_ref()
+        .map_or(DEFAULT_RATE_HZ, |r| r.value)
+}
+
+/// The slowest motor's time constant, s.
+fn slowest_motor(airframe: &Airframe) -> f64 {
+    airframe
         .rotors
         .iter()
         .map(|r| r.time_constant)
-        .fold(0.0, f64::max);
+        .fold(0.0, f64::max)
+}
+
+/// The four chains of the cascade, named: roll, pitch, yaw, vertical.
+fn chain_kinds(airframe: &Airframe) -> [(&'static str, ChainKind); 4] {
     let j = airframe.body.inertia;
     let (m, g) = (airframe.body.mass, airframe.body.gravity);
     let k = reaction_leads(airframe);
     // The chains' plant has the drag the model has; their observer model explains it only
     // when the runtime's does (`drag_feedforward`).
     let drag = crate::model::Model::from_airframe(airframe).hover_drag();
-    let kinds = [
+    [
         (
             "roll",
             ChainKind::Tilt {
@@ -867,12 +909,28 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
                 drag: drag.linear[(2, 2)],
             },
         ),
-    ];
-    let achievable = kinds
-        .iter()
-        .take(2)
-        .map(|(_, k)| achievable_rate(*k, tau, period))
-        .fold(f64::INFINITY, f64::min);
+    ]
+}
+
+/// [`design_tuned`] with the airframe's [`RateLimit`] already found (`limit` must be
+/// `RateLimit::of(airframe)`): the acceptance search designs forty tunings of one airframe.
+pub fn design_tuned_within(
+    airframe: &Airframe,
+    tuning: &Tuning,
+    limit: &RateLimit,
+) -> Result<Design, DesignError> {
+    let spec = &airframe.control;
+    let rate_hz = loop_rate_hz(airframe);
+    let period = loop_period(airframe);
+    let divider = |f: &Option<Located<f64>>| {
+        f.as_ref()
+            .map_or(1, |f| (rate_hz / f.value).round().max(1.0) as u32)
+    };
+    let tau = slowest_motor(airframe);
+    let (j, g) = (airframe.body.inertia, airframe.body.gravity);
+    let drag = crate::model::Model::from_airframe(airframe).hover_drag();
+    let kinds = chain_kinds(airframe);
+    let achievable = limit.achievable_rad_s;
     let tau_ms = tau * 1e3;
     let hz = |w: f64| w / std::f64::consts::TAU;
 

@@ -12,5 +12,7 @@ pub mod lti;
 pub mod runtime;
 pub mod seed_fit;
 
-pub use design::{Design, DesignError, Tuning, design, design_tuned};
+pub use design::{
+    Design, DesignError, RateLimit, Tuning, design, design_tuned, design_tuned_within,
+};
 pub use runtime::{FlightController, cascade_config};
