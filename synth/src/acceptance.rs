@@ -408,8 +408,9 @@ pub fn design_accepted(
         // only its least damped point was; either way the points left after `k` are the more
         // damped ones.
         // Judged on what was flown: a screen that failed on turbulence alone (once a
-        // turbulence failure has joined it, `Tally::learned`) counts, as the whole
-        // acceptance it stands for would have failed turbulence too.
+        // turbulence failure has joined it, `Tally::learned`) counts too, although the
+        // checks it did not fly might have failed as well; the retry costs at most one
+        // acceptance, and a pass it finds has flown every check.
         let turbulence_only = judged
             .iter()
             .filter(|c| !c.passed)
