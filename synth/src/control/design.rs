@@ -757,11 +757,41 @@ pub(super) fn largest_fitting(start: f64, floor: f64, fits: impl Fn(f64) -> bool
 /// Every loop of the chain keeps the required margins (opened at the actuator, with it and the
 /// loops inside closed) and the whole chain is stable.
 pub(super) fn acceptable(c: &Chain) -> bool {
+    acceptable_within(c, &MarginMemo::default())
+}
+
+/// [`acceptable`], its margins kept in `memo`.
+fn acceptable_within(c: &Chain, memo: &MarginMemo) -> bool {
     c.spectral_radius() < 1.0
         && c.levels().all(|l| {
-            c.margins(l, Break::Actuator)
+            memo.margins(c, l, Break::Actuator)
                 .meet(MIN_PHASE_MARGIN_DEG, MIN_GAIN_MARGIN_DB)
         })
+}
+
+/// The margins one design has analysed, by chain, loop and break. A design checks its final
+/// targets' chains (`acceptable`) and then reports the same loops (`report`): a margin
+/// analysis is a 600-point frequency sweep, and a third of a design's were these repeats.
+/// Kept for one design only (a chain is compared by value, so the same gains give the same
+/// margins bit for bit).
+#[derive(Default)]
+struct MarginMemo(std::cell::RefCell<Vec<(Chain, Level, Break, Margins)>>);
+
+impl MarginMemo {
+    /// `c`'s margins at `level` opened at `at`, analysed once.
+    fn margins(&self, c: &Chain, level: Level, at: Break) -> Margins {
+        let found = self
+            .0
+            .borrow()
+            .iter()
+            .find(|(k, l, b, _)| k == c && *l == level && *b == at)
+            .map(|e| e.3);
+        found.unwrap_or_else(|| {
+            let m = c.margins(level, at);
+            self.0.borrow_mut().push((*c, level, at, m));
+            m
+        })
+    }
 }
 
 /// The `[control]` field holding `level`'s bandwidth target, and its value.
@@ -777,17 +807,17 @@ fn target_field(
     }
 }
 
-fn report(name: &'static str, c: Chain) -> ChainReport {
+fn report(name: &'static str, c: Chain, memo: &MarginMemo) -> ChainReport {
     let levels: Vec<Level> = c.levels().collect();
     let loops = levels
         .iter()
         .map(|&level| {
-            let margins = c.margins(level, Break::Actuator);
+            let margins = memo.margins(&c, level, Break::Actuator);
             // The innermost loop's own break is the actuator: the same analysis, not redone.
             let own = if level == c.innermost() {
                 margins
             } else {
-                c.margins(level, Break::Output(level))
+                memo.margins(&c, level, Break::Output(level))
             };
             LoopReport {
                 level,
@@ -935,10 +965,11 @@ pub fn design_tuned_within(
     let hz = |w: f64| w / std::f64::consts::TAU;
 
     // Targets: the spec's, checked, or the defaults.
+    let memo = MarginMemo::default();
     let meets = |t: &Targets| {
         kinds
             .iter()
-            .all(|(_, kind)| acceptable(&chain(*kind, tau, period, t)))
+            .all(|(_, kind)| acceptable_within(&chain(*kind, tau, period, t), &memo))
     };
     let rate = match located(&spec.rate_bandwidth_hz) {
         Some((f, span)) => {
@@ -969,7 +1000,7 @@ pub fn design_tuned_within(
 
     let chains: Vec<ChainReport> = kinds
         .iter()
-        .map(|(name, kind)| report(name, chain(*kind, tau, period, &targets)))
+        .map(|(name, kind)| report(name, chain(*kind, tau, period, &targets), &memo))
         .collect();
     // Every loop of every chain must keep the margins, and every chain must be stable.
     for c in &chains {
