@@ -162,15 +162,7 @@ pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
         .and_then(|k| airframe.rotors.get(k));
     let (field, span) = match momentum {
         // A stopped rotor's own momentum: the rotor whose inertia it is.
-        Some(rotor) => {
-            let field = match rotor.origin {
-                crate::spec::RotorOrigin::Explicit { index } => {
-                    format!("rotor[{}].inertia", index + 1)
-                }
-                crate::spec::RotorOrigin::Layout { .. } => "rotor_defaults.inertia".to_string(),
-            };
-            (field, rotor.span.clone())
-        }
+        Some(rotor) => (rotor_field(rotor, "inertia"), rotor.span.clone()),
         None => a
             .limiting_fields
             .iter()
@@ -272,9 +264,9 @@ fn located_design(
 
 /// Where the spec writes `field` (as a refusal's cause names it: `table.key`, or a table), and
 /// the field as this spec spells it; `None` when the spec leaves it out (a refusal is then
-/// located at the next field its cause names). Rotor parameters are the first rotor's table's
-/// when the rotors are tables, else the layout's (`rotor_defaults`, which holds them, has no
-/// span of its own).
+/// located at the next field its cause names). Rotor parameters are spelled as for the first
+/// rotor ([`rotor_field`]) and located at the layout, else the first rotor's table
+/// (`rotor_defaults`, which holds them, has no span of its own).
 fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::Range<usize>)> {
     let spans = &airframe.spans;
     let control = &airframe.control;
@@ -293,15 +285,10 @@ fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::
             .or_else(|| control.span.clone())?,
         ("control", _) => control.span.clone()?,
         ("rotor_defaults", key) => {
-            return match airframe.rotors.first()?.origin {
-                crate::spec::RotorOrigin::Explicit { index } => Some((
-                    format!("rotor[{}].{key}", index + 1),
-                    airframe.rotors.first()?.span.clone(),
-                )),
-                crate::spec::RotorOrigin::Layout { .. } => {
-                    Some((field.to_string(), airframe.rotors_span()))
-                }
-            };
+            return Some((
+                rotor_field(airframe.rotors.first()?, key),
+                airframe.rotors_span(),
+            ));
         }
         _ => return None,
     };
@@ -322,11 +309,18 @@ fn design_location(
     if let Some(span) = &c.span {
         return ("control".to_string(), span.clone());
     }
-    let field = match airframe.rotors.first().map(|r| r.origin) {
-        Some(crate::spec::RotorOrigin::Explicit { index }) => {
-            format!("rotor[{}].time_constant", index + 1)
-        }
-        _ => "rotor_defaults.time_constant".to_string(),
-    };
+    let field = airframe.rotors.first().map_or_else(
+        || "rotor_defaults.time_constant".to_string(),
+        |r| rotor_field(r, "time_constant"),
+    );
     (field, rotor_span.clone())
+}
+
+/// Rotor parameter `key` as the spec spells it for `rotor`: its own table's
+/// (`rotor[3].inertia`), or `rotor_defaults`'s for a layout rotor.
+fn rotor_field(rotor: &crate::spec::Rotor, key: &str) -> String {
+    match rotor.origin {
+        crate::spec::RotorOrigin::Explicit { index } => format!("rotor[{}].{key}", index + 1),
+        crate::spec::RotorOrigin::Layout { .. } => format!("rotor_defaults.{key}"),
+    }
 }

@@ -865,7 +865,7 @@ impl RateLimit {
     pub fn of(airframe: &Airframe) -> Self {
         let (period, tau) = (loop_period(airframe), slowest_motor(airframe));
         Self {
-            achievable_rad_s: chain_kinds(airframe)
+            achievable_rad_s: chain_kinds(airframe, &hover_drag(airframe))
                 .iter()
                 .take(2)
                 .map(|(_, k)| achievable_rate(*k, tau, period))
@@ -897,14 +897,21 @@ fn slowest_motor(airframe: &Airframe) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The drag the airframe's model feels about hover.
+fn hover_drag(airframe: &Airframe) -> crate::model::HoverDrag {
+    crate::model::Model::from_airframe(airframe).hover_drag()
+}
+
 /// The four chains of the cascade, named: roll, pitch, yaw, vertical.
-fn chain_kinds(airframe: &Airframe) -> [(&'static str, ChainKind); 4] {
+/// The chains' plant has the drag the model has at hover (`drag`, [`hover_drag`]); their
+/// observer model explains it only when the runtime's does (`drag_feedforward`).
+fn chain_kinds(
+    airframe: &Airframe,
+    drag: &crate::model::HoverDrag,
+) -> [(&'static str, ChainKind); 4] {
     let j = airframe.body.inertia;
     let (m, g) = (airframe.body.mass, airframe.body.gravity);
     let k = reaction_leads(airframe);
-    // The chains' plant has the drag the model has; their observer model explains it only
-    // when the runtime's does (`drag_feedforward`).
-    let drag = crate::model::Model::from_airframe(airframe).hover_drag();
     [
         (
             "roll",
@@ -958,8 +965,8 @@ pub fn design_tuned_within(
     };
     let tau = slowest_motor(airframe);
     let (j, g) = (airframe.body.inertia, airframe.body.gravity);
-    let drag = crate::model::Model::from_airframe(airframe).hover_drag();
-    let kinds = chain_kinds(airframe);
+    let drag = hover_drag(airframe);
+    let kinds = chain_kinds(airframe, &drag);
     let achievable = limit.achievable_rad_s;
     let tau_ms = tau * 1e3;
     let hz = |w: f64| w / std::f64::consts::TAU;
