@@ -74,6 +74,19 @@ pub fn text(d: &Design) -> String {
         d.motor_time_constant_s * 1e3,
         d.achievable_rate_bandwidth_hz
     );
+    if d.authority_rate_bandwidth_hz < d.achievable_rate_bandwidth_hz {
+        let _ = writeln!(
+            w,
+            "  torque authority caps the rate crossover at {:.2} Hz (a {} rad/s rate error asks for all of it){}",
+            d.authority_rate_bandwidth_hz,
+            synth::control::design::SATURATING_RATE_ERROR_RAD_S,
+            if d.tuning.authority_capped {
+                "; this design is held to it"
+            } else {
+                "; this design is not held to it (no design held to it passed)"
+            }
+        );
+    }
     let _ = writeln!(
         w,
         "\n  Loops (discrete linear model at hover with motor lag and one period of delay;\n  margins with the loop and those inside it closed, opened at the actuator)"

@@ -13,12 +13,13 @@ pub const MONTE_CARLO_RUNS: u64 = 100;
 
 /// `Tuning { .. }` with the exact values of `t`.
 fn tuning_tokens(t: &synth::control::Tuning) -> TokenStream {
-    let (r, a, v, p, i) = (
+    let (r, a, v, p, i, c) = (
         t.rate_fraction,
         t.attitude_separation,
         t.velocity_separation,
         t.position_separation,
         t.integral_ratio,
+        t.authority_capped,
     );
     quote! {
         synth::control::Tuning {
@@ -27,6 +28,7 @@ fn tuning_tokens(t: &synth::control::Tuning) -> TokenStream {
             velocity_separation: #v,
             position_separation: #p,
             integral_ratio: #i,
+            authority_capped: #c,
         }
     }
 }

@@ -22,7 +22,7 @@ fn main() {
     if std::env::var("PATHS").is_ok() {
         for st in synth::acceptance::STRUCTURES {
             for d in [0.0, 0.1, 0.2, 0.25, 0.3, 0.4, 0.5, 0.75, 1.0] {
-                grid.push(synth::acceptance::tuning_at(st, d));
+                grid.push(synth::acceptance::tuning_at(st, d, true));
             }
         }
     } else {
@@ -37,6 +37,7 @@ fn main() {
                                 velocity_separation: vsep,
                                 position_separation: psep,
                                 integral_ratio: ir,
+                                authority_capped: true,
                             });
                         }
                     }

@@ -11,8 +11,10 @@
 //! flies the acceptance: first its [`SCREEN`], the flights that fail most often, with every
 //! check that failed an earlier acceptance of the same search, and the rest only when those
 //! pass; when only turbulence fails it, the path's most damped point that
-//! passes the step flies one more. At most `STRUCTURES.len() * DAMPING.len()` designs and
-//! steps and [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
+//! passes the step flies one more. When the torque authority caps the rate loop below what the
+//! margins allow ([`RateLimit::authority_binds`]), the structures are walked twice, capped and
+//! then uncapped. At most [`MAX_DESIGNS`] designs and steps and
+//! [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -25,7 +27,13 @@ use crate::verify::{Check, Criterion, Thresholds, controllable_failures, criteri
 
 /// Most acceptances (screened or whole) one search flies: one per loop structure, and a second
 /// on the structure's most damped point when only turbulence failed the first.
-pub const MAX_FULL_EVALUATIONS: usize = 2 * STRUCTURES.len();
+/// Twice that when the torque authority caps the rate loop (the structures are walked capped,
+/// then uncapped).
+pub const MAX_FULL_EVALUATIONS: usize = 2 * 2 * STRUCTURES.len();
+
+/// Most designs (and steps) one search makes: every point of every structure's damping path,
+/// twice when the torque authority caps the rate loop.
+pub const MAX_DESIGNS: usize = 2 * STRUCTURES.len() * DAMPING.len();
 
 /// The checks an acceptance flies first, side by side; the rest fly only when these pass. Over
 /// the examples and `tests/acceptance/` every acceptance that failed failed the circle in
@@ -58,14 +66,16 @@ pub const STRUCTURES: [(f64, f64, f64); 8] = [
 /// rejection of disturbances that the helices and turbulence judge.
 pub const DAMPING: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 
-/// The tuning of `structure` at damping `d`.
-pub fn tuning_at(structure: (f64, f64, f64), d: f64) -> Tuning {
+/// The tuning of `structure` at damping `d`, its rate fraction taken of the authority's cap
+/// too when `authority_capped` ([`Tuning::authority_capped`]).
+pub fn tuning_at(structure: (f64, f64, f64), d: f64, authority_capped: bool) -> Tuning {
     Tuning {
         rate_fraction: structure.0,
         attitude_separation: structure.1,
         velocity_separation: structure.2,
         position_separation: 2.0 + d,
         integral_ratio: 4.0 * 4f64.powf(d),
+        authority_capped,
     }
 }
 
@@ -340,6 +350,16 @@ pub fn design_accepted(
     let damping = if lqr { &DAMPING[..1] } else { &DAMPING[..] };
     // The same for every tuning: found once.
     let limit = RateLimit::of(airframe);
+    // Where the torque authority caps the rate loop below what the margins allow, the
+    // structures are walked capped first (a rate loop that saturates on ordinary rate errors
+    // falls into a limit cycle with the loops around it), then once more uncapped: a frame
+    // whose capped designs all fail may still pass, or come closer, with the faster rate loop
+    // (the heavy-inertia fixture's disturbance rejection needs it).
+    let phases: &[bool] = if limit.authority_binds() && !lqr {
+        &[true, false]
+    } else {
+        &[true]
+    };
     let finish =
         |design: Design, criteria, verdict, cause, counts: (usize, usize, usize, usize)| {
             let acceptance = Acceptance {
@@ -359,13 +379,17 @@ pub fn design_accepted(
             };
             (design, acceptance)
         };
-    for &structure in structures {
+    for (&capped, &structure) in phases
+        .iter()
+        .flat_map(|c| std::iter::repeat(c).zip(structures.iter()))
+    {
         // The least damped alone first: most airframes pass there, and the rest of the path
         // is designed and flown (side by side) only when it does not.
         let fly_path = |ds: &[f64]| -> Vec<PathPoint> {
             ds.par_iter()
                 .map(|&d| {
-                    let design = design_tuned_within(airframe, &tuning_at(structure, d), &limit);
+                    let design =
+                        design_tuned_within(airframe, &tuning_at(structure, d, capped), &limit);
                     let step = match &design {
                         Ok(x) if x.first_non_finite().is_none() => {
                             Some(evaluate(airframe, x, &[Check::Step], thresholds))
@@ -806,6 +830,8 @@ mod fields {
     pub const OBSERVER: &str = "control.disturbance_observer";
     /// A flight in aerodynamics the spec does not declare, named before [`DISTURBANCE`].
     pub const AERO: &str = "aero";
+    /// The body's inertia, which with the torque authority caps the rate loop.
+    pub const INERTIA: &str = "body.inertia";
     /// Disturbance rejection (turbulence, helices, unmodelled aerodynamics).
     pub const DISTURBANCE: &[&str] = &[
         "rotor_defaults.time_constant",
@@ -904,22 +930,42 @@ fn limiting_fields(
             ""
         };
         named.extend_from_slice(fields::DISTURBANCE);
+        let capped = authority_cap(design, &mut named);
         return with(
             format!(
-                "{observer}{aero}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz) and by the thrust margin (thrust-to-weight {t_w:.2})",
+                "{observer}{aero}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz{capped}) and by the thrust margin (thrust-to-weight {t_w:.2})",
                 design.rate_hz, design.achievable_rate_bandwidth_hz
             ),
             named,
         );
     }
+    let mut named = fields::STEP.to_vec();
+    let capped = authority_cap(design, &mut named);
     with(
         format!(
-            "the step is shaped by the largest rate crossover the motors' {tau_ms:.0} ms time constant and the {} Hz loop allow ({:.2} Hz), the tilt limit {:.1} deg and the thrust-to-weight {t_w:.2}",
+            "the step is shaped by the largest rate crossover the motors' {tau_ms:.0} ms time constant and the {} Hz loop allow ({:.2} Hz{capped}), the tilt limit {:.1} deg and the thrust-to-weight {t_w:.2}",
             design.rate_hz,
             design.achievable_rate_bandwidth_hz,
             design.limits.max_tilt_rad.to_degrees()
         ),
-        fields::STEP.to_vec(),
+        named,
+    )
+}
+
+/// When `design`'s rate loop was held below the margins' limit by the torque authority
+/// ([`crate::control::RateLimit::authority_rad_s`]), the words that say so, with the field
+/// that changes it added to `named`; else nothing.
+fn authority_cap(design: &Design, named: &mut Vec<&'static str>) -> String {
+    if !(design.tuning.authority_capped
+        && design.authority_rate_bandwidth_hz < design.achievable_rate_bandwidth_hz)
+    {
+        return String::new();
+    }
+    named.push(fields::INERTIA);
+    format!(
+        ", held to {:.2} Hz by the roll/pitch torque authority over the inertia, where a {} rad/s rate error asks for all of it",
+        design.authority_rate_bandwidth_hz,
+        crate::control::design::SATURATING_RATE_ERROR_RAD_S
     )
 }
 
@@ -936,7 +982,7 @@ mod tests {
             fields::ALLOCATION,
             fields::MOMENTUM,
             fields::FAILURE,
-            &[fields::LAW, fields::OBSERVER, fields::AERO],
+            &[fields::LAW, fields::OBSERVER, fields::AERO, fields::INERTIA],
             fields::DISTURBANCE,
             fields::STEP,
         ];

@@ -23,6 +23,7 @@ fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
     // The two heavy lifters and the 30-degree tilted hexacopter judge the flights in
     // unmodelled aerodynamics at their own `[acceptance]` values (slow motors, tilted rotors).
     let names = [
+        "heavy_fast_motors_12.toml",
         "heavy_lifter_12.toml",
         "heavy_x8_25kg.toml",
         "racer_5in.toml",
@@ -105,10 +106,7 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
         "the fixture flies without the observers, and the cause says so first: {cause}"
     );
     // Within the caps, whatever the airframe.
-    assert!(
-        acceptance.designs_tried
-            <= synth::acceptance::STRUCTURES.len() * synth::acceptance::DAMPING.len()
-    );
+    assert!(acceptance.designs_tried <= synth::acceptance::MAX_DESIGNS);
     assert!(
         acceptance.full_evaluations + acceptance.screened_out
             <= synth::acceptance::MAX_FULL_EVALUATIONS + 1
@@ -120,6 +118,56 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
         "the octagonal helix, once failed, screens every later acceptance: {acceptance:?}"
     );
     assert!(acceptance.screened_out >= 1, "{acceptance:?}");
+}
+
+#[test]
+fn a_rate_loop_faster_than_the_torque_authority_carries_is_held_to_it() {
+    // 59 rad/s^2 of roll authority and 8 ms motors at 4 kHz: the margins allow a 61 Hz rate
+    // crossover, which the torque saturates on ordinary rate errors.
+    let a = fixture("heavy_fast_motors_12.toml");
+    let limit = synth::control::design::RateLimit::of(&a);
+    assert!(limit.authority_binds(), "{limit:?}");
+    let (design, acceptance) = design_accepted(&a, &Thresholds::DEFAULT).expect("a design");
+    assert_eq!(acceptance.verdict, Verdict::Pass, "{:?}", acceptance.cause);
+    assert!(design.tuning.authority_capped, "{:?}", design.tuning);
+    let cap_hz = limit.authority_rad_s / std::f64::consts::TAU;
+    assert!(
+        (design.authority_rate_bandwidth_hz - cap_hz).abs() <= 1e-9 * cap_hz,
+        "{} against {cap_hz}",
+        design.authority_rate_bandwidth_hz
+    );
+    // Every roll and pitch rate crossover is at or below the cap (1e-6 relative, the
+    // bandwidth the margin analysis reports).
+    let rate_crossovers: Vec<f64> = design
+        .chains
+        .iter()
+        .take(2)
+        .filter_map(|c| {
+            c.loops
+                .iter()
+                .find(|l| l.level == synth::control::chain::Level::Rate)
+                .and_then(|l| l.bandwidth_hz)
+        })
+        .collect();
+    assert_eq!(rate_crossovers.len(), 2, "{:?}", design.chains);
+    for hz in &rate_crossovers {
+        assert!(
+            *hz <= cap_hz * (1.0 + 1e-6),
+            "{hz} Hz above the {cap_hz} Hz cap"
+        );
+    }
+    // The same tuning not held to the cap flies the step into the limit cycle.
+    let uncapped = synth::control::design::Tuning {
+        authority_capped: false,
+        ..design.tuning
+    };
+    let fast = synth::control::design::design_tuned(&a, &uncapped).expect("an uncapped design");
+    let thresholds = synth::acceptance::with_spec_values(&a, &Thresholds::DEFAULT);
+    let step = synth::acceptance::evaluate(&a, &fast, &[synth::verify::Check::Step], &thresholds);
+    assert!(
+        step.iter().any(|c| !c.passed),
+        "the uncapped design passed the step: {step:?}"
+    );
 }
 
 #[test]

@@ -8,7 +8,7 @@
 //! least 1.6, motors at most 0.1 s) that passes is printed; `--ignored` flies 2,000.
 
 use rayon::prelude::*;
-use synth::acceptance::{DAMPING, STRUCTURES, Verdict, design_accepted};
+use synth::acceptance::{Verdict, design_accepted};
 use synth::verify::Thresholds;
 
 /// SplitMix64: a tiny, seeded, reproducible stream.
@@ -280,7 +280,7 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
                         *t.causes.entry(worst).or_default() += 1;
                     }
                 }
-                let cap = STRUCTURES.len() * DAMPING.len();
+                let cap = synth::acceptance::MAX_DESIGNS;
                 if a.designs_tried > cap || a.steps_flown > cap {
                     t.defects.push(format!("seed {seed}: past the caps: {a:?}"));
                 }

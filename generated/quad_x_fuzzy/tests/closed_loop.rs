@@ -91,6 +91,7 @@ const TUNING: synth::control::Tuning = synth::control::Tuning {
     velocity_separation: 3f64,
     position_separation: 3f64,
     integral_ratio: 16f64,
+    authority_capped: true,
 };
 /// The acceptance thresholds this crate was generated to meet.
 #[rustfmt::skip]

@@ -83,6 +83,11 @@ pub struct Tuning {
     /// Horizontal velocity crossover over its integral's corner (`ki = kv^2 / ratio`); the
     /// vertical corner sits 2.5 times lower still.
     pub integral_ratio: f64,
+    /// Whether the rate fraction is taken of the smaller of the margins' largest rate
+    /// crossover and the torque authority's ([`RateLimit::authority_rad_s`]), or of the
+    /// margins' alone. The two differ only on frames whose authority is small for how fast
+    /// their motors and loop rate let the rate loop be.
+    pub authority_capped: bool,
 }
 
 impl Tuning {
@@ -93,6 +98,7 @@ impl Tuning {
         velocity_separation: 3.0,
         position_separation: 2.0,
         integral_ratio: 4.0,
+        authority_capped: true,
     };
 }
 
@@ -137,6 +143,18 @@ pub const ATTITUDE_ACCEL_SHARE: f64 = 0.5;
 /// must follow a velocity setpoint that falls at this rate, with the rest of the acceleration
 /// limit for its own error and the disturbances.
 pub const POSITION_BRAKE_SHARE: f64 = 0.3;
+
+/// Roll/pitch rate error, rad/s, at which a rate loop at the authority's cap
+/// ([`RateLimit::authority_rad_s`]) asks for the whole torque authority: the cap is the
+/// smaller roll/pitch angular authority over this. A rate loop much faster than its torque
+/// lets it be saturates on the rate errors of every manoeuvre and gust, and the attitude and
+/// velocity loops closed around a saturating rate loop fall into a limit cycle that no margin
+/// of the linear analysis shows (a random 9.8 kg twelve-rotor frame with 8 ms motors at 4 kHz,
+/// 59 rad/s^2 of roll authority: at a 37.6 Hz rate crossover the 1 m step never settled and
+/// the helix swung 0.5 m at the body-rate limit; at 20 Hz turbulence still tilted it 44 deg;
+/// at 12 Hz, where 0.78 rad/s of rate error asks for the whole authority, every check
+/// passed). Every example airframe keeps at least 1 rad/s, so none is capped.
+pub const SATURATING_RATE_ERROR_RAD_S: f64 = 0.5;
 
 /// Rate-loop gains per body axis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -233,6 +251,10 @@ pub struct Design {
     pub motor_time_constant_s: f64,
     /// Largest rate crossover that keeps the required margins, Hz.
     pub achievable_rate_bandwidth_hz: f64,
+    /// Largest rate crossover the roll/pitch torque authority carries, Hz
+    /// ([`RateLimit::authority_rad_s`]; infinite when unbounded). A tuning's rate fraction is
+    /// taken of the smaller of the two; a spec's `rate_bandwidth_hz` is not held to it.
+    pub authority_rate_bandwidth_hz: f64,
     /// Per-chain analysis: roll, pitch, yaw, vertical.
     pub chains: Vec<ChainReport>,
     /// The free choices this design was made with.
@@ -858,20 +880,58 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
 pub struct RateLimit {
     /// The largest rate crossover, rad/s (0 when no rate loop keeps the margins).
     pub achievable_rad_s: f64,
+    /// The largest rate crossover the torque authority carries, rad/s: the smaller roll/pitch
+    /// angular authority at hover over [`SATURATING_RATE_ERROR_RAD_S`] (infinite when the
+    /// authority is unknown or unbounded).
+    pub authority_rad_s: f64,
 }
 
 impl RateLimit {
     /// The rate limit of `airframe`.
     pub fn of(airframe: &Airframe) -> Self {
         let (period, tau) = (loop_period(airframe), slowest_motor(airframe));
+        let authority = angular_authority(airframe);
+        let tilt_authority = authority[0].min(authority[1]);
         Self {
             achievable_rad_s: chain_kinds(airframe, &hover_drag(airframe))
                 .iter()
                 .take(2)
                 .map(|(_, k)| achievable_rate(*k, tau, period))
                 .fold(f64::INFINITY, f64::min),
+            authority_rad_s: if tilt_authority > 0.0 {
+                tilt_authority / SATURATING_RATE_ERROR_RAD_S
+            } else {
+                f64::INFINITY
+            },
         }
     }
+
+    /// The largest rate crossover `tuning`'s fraction is taken of, rad/s: the smaller of the
+    /// margins' and the authority's when the tuning is [`Tuning::authority_capped`], else the
+    /// margins'.
+    pub fn usable_rad_s(&self, tuning: &Tuning) -> f64 {
+        if tuning.authority_capped {
+            self.achievable_rad_s.min(self.authority_rad_s)
+        } else {
+            self.achievable_rad_s
+        }
+    }
+
+    /// Whether the authority's cap is below the margins' limit, so that a capped tuning and an
+    /// uncapped one design differently.
+    pub fn authority_binds(&self) -> bool {
+        self.authority_rad_s < self.achievable_rad_s
+    }
+}
+
+/// Angular authority per body axis at hover, rad/s^2: the smaller side of each axis's torque
+/// authority (other torques and lateral forces held at zero) over its inertia; infinite when
+/// the authority cannot be found (no hover), 0 on an axis without authority.
+fn angular_authority(airframe: &Airframe) -> [f64; 3] {
+    let b = crate::effectiveness::effectiveness(&airframe.rotors);
+    let torque = torque_authority(airframe, &b);
+    let j = airframe.body.inertia;
+    std::array::from_fn(|k| torque[k] / j[(k, k)])
 }
 
 /// The rate loop's period, s.
@@ -1001,7 +1061,7 @@ pub fn design_tuned_within(
             }
             w
         }
-        None => tuning.rate_fraction.clamp(0.05, 1.0) * achievable,
+        None => tuning.rate_fraction.clamp(0.05, 1.0) * limit.usable_rad_s(tuning),
     };
     let targets = fit_observers(targets_for(spec, rate, tuning)?, &meets);
 
@@ -1225,6 +1285,7 @@ pub fn design_tuned_within(
         speed_loop,
         motor_time_constant_s: tau,
         achievable_rate_bandwidth_hz: hz(achievable),
+        authority_rate_bandwidth_hz: hz(limit.authority_rad_s),
         chains,
         tuning: *tuning,
     })
@@ -1473,6 +1534,15 @@ fn reaction_leads(airframe: &Airframe) -> [f64; 3] {
     lead
 }
 
+/// The smaller side of each axis's torque authority at hover, N m (other torques and lateral
+/// forces held at zero; infinite when it cannot be found).
+fn torque_authority(airframe: &Airframe, b: &nalgebra::DMatrix<f64>) -> [f64; 3] {
+    match crate::analysis::authority(airframe, b, &[]) {
+        Ok(Some(a)) => a.axes().map(|[lo, hi]| lo.abs().min(hi.abs())),
+        _ => [f64::INFINITY; 3],
+    }
+}
+
 /// Limits from the spec or from the airframe: thrust range, tilt the thrust margin allows,
 /// torque authority at hover.
 fn limits(airframe: &Airframe) -> Limits {
@@ -1499,10 +1569,7 @@ fn limits(airframe: &Airframe) -> Limits {
         .max_rate
         .as_ref()
         .map_or(200f64.to_radians(), |r| r.value);
-    let torque = match crate::analysis::authority(airframe, &b, &[]) {
-        Ok(Some(a)) => a.axes().map(|[lo, hi]| lo.abs().min(hi.abs())),
-        _ => [f64::INFINITY; 3],
-    };
+    let torque = torque_authority(airframe, &b);
     let j = airframe.body.inertia;
     // A frame without authority on an axis (or an infinite one) plans nothing there.
     let attitude_accel_rad_s2 = std::array::from_fn(|k| {
