@@ -152,6 +152,20 @@ fn a_refused_airframe_is_said_by_check_and_gets_no_crate() {
     let cause = doc["acceptance"]["cause"].as_str().expect("a cause");
     assert!(cause.contains("octagonal_helix_error_m"), "{cause}");
     assert!(cause.contains("fields:"), "{cause}");
+    // Its torque authority caps the rate crossover below the margins' limit, no design held
+    // to the cap passed, and the closest design, from the uncapped walk, says so.
+    let control = &doc["control"];
+    let cap = control["authority_rate_bandwidth_hz"].as_f64().expect("a cap");
+    let achievable = control["achievable_rate_bandwidth_hz"].as_f64().expect("a limit");
+    assert!(cap < achievable, "{cap} Hz against {achievable} Hz");
+    assert_eq!(control["tuning"]["authority_capped"], false, "{control}");
+    let text = rotorgen(&["check", &spec], &repo());
+    let stdout = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        stdout.contains("torque authority caps the rate crossover at")
+            && stdout.contains("this design is not held to it"),
+        "{stdout}"
+    );
     let out = rotorgen(
         &["generate", &spec, "--out", &dir.display().to_string()],
         &repo(),
