@@ -70,35 +70,64 @@ fn check_json_carries_the_acceptance_with_every_criterion() {
 }
 
 #[test]
-fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotor() {
+fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotors_inertia() {
     // A 0.25 kg hexacopter whose rotors' own angular momentum turns it past the failure
-    // yaw-rate limit: the error points at the rotor whose failure the cause names.
-    let spec = repo()
-        .join("tests/acceptance/light_hexa_rotor_momentum.toml")
-        .display()
-        .to_string();
-    let out = rotorgen(&["check", &spec, "--json"], &repo());
-    assert_eq!(out.status.code(), Some(2));
-    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
-    let cause = doc["acceptance"]["cause"].as_str().expect("a cause");
-    let rotor = cause
-        .split("`rotor_failure_")
-        .nth(1)
-        .and_then(|s| s.split('_').next())
-        .expect("a rotor failure named");
-    let error = doc["errors"]
-        .as_array()
-        .and_then(|e| e.first())
-        .expect("the refusal as an error");
-    assert_eq!(error["field"], format!("rotor[{rotor}].inertia"), "{error}");
-    // The fixture's sixth [[rotor]] table starts on line 59.
-    assert_eq!((rotor, error["line"].as_u64()), ("6", Some(59)), "{error}");
-    assert!(
-        error["message"]
-            .as_str()
-            .is_some_and(|m| m.contains("angular momentum")),
-        "{error}"
+    // yaw-rate limit: the error points at the value that gives the rotor whose failure the
+    // cause names its inertia: `rotor_defaults.inertia` (line 17), as its own table does
+    // not write one; with the sixth table writing it, there (that table starts on line 59).
+    let path = repo().join("tests/acceptance/light_hexa_rotor_momentum.toml");
+    let text = std::fs::read_to_string(&path).expect("fixture");
+    let located = |spec: &str| {
+        let out = rotorgen(&["check", spec, "--json"], &repo());
+        assert_eq!(out.status.code(), Some(2));
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        let cause = doc["acceptance"]["cause"].as_str().expect("a cause");
+        let rotor = cause
+            .split("`rotor_failure_")
+            .nth(1)
+            .and_then(|s| s.split('_').next())
+            .expect("a rotor failure named")
+            .to_string();
+        let error = doc["errors"]
+            .as_array()
+            .and_then(|e| e.first())
+            .expect("the refusal as an error")
+            .clone();
+        assert!(
+            error["message"]
+                .as_str()
+                .is_some_and(|m| m.contains("angular momentum")),
+            "{error}"
+        );
+        (rotor, error["field"].clone(), error["line"].as_u64())
+    };
+    assert_eq!(
+        located(&path.display().to_string()),
+        ("6".to_string(), "rotor_defaults.inertia".into(), Some(17))
     );
+    assert!(
+        text.lines()
+            .nth(16)
+            .is_some_and(|l| l.starts_with("inertia = "))
+    );
+
+    let dir = std::env::temp_dir().join(format!("rotorgen-momentum-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mut lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines.get(58),
+        Some(&"[[rotor]]"),
+        "the sixth table's header"
+    );
+    let own = "inertia = 0.0000019995732238436794";
+    lines.insert(59, own);
+    let spec = dir.join("own_inertia.toml");
+    std::fs::write(&spec, lines.join("\n") + "\n").expect("write spec");
+    assert_eq!(
+        located(&spec.display().to_string()),
+        ("6".to_string(), "rotor[6].inertia".into(), Some(60))
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -132,11 +161,12 @@ fn a_refusal_is_located_at_the_first_field_its_cause_names_that_the_spec_writes(
         .and_then(|e| e.first())
         .expect("the refusal as an error");
     assert_eq!(error["field"], "control.disturbance_observer", "{error}");
-    let control_line = text
+    // At the value the spec writes, one line further down for the inserted loop rate.
+    let observer_line = text
         .lines()
-        .position(|l| l == "[control]")
-        .map(|i| i as u64 + 1);
-    assert_eq!(error["line"].as_u64(), control_line, "{error}");
+        .position(|l| l.starts_with("disturbance_observer = "))
+        .map(|i| i as u64 + 2);
+    assert_eq!(error["line"].as_u64(), observer_line, "{error}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -155,8 +185,12 @@ fn a_refused_airframe_is_said_by_check_and_gets_no_crate() {
     // Its torque authority caps the rate crossover below the margins' limit, no design held
     // to the cap passed, and the closest design, from the uncapped walk, says so.
     let control = &doc["control"];
-    let cap = control["authority_rate_bandwidth_hz"].as_f64().expect("a cap");
-    let achievable = control["achievable_rate_bandwidth_hz"].as_f64().expect("a limit");
+    let cap = control["authority_rate_bandwidth_hz"]
+        .as_f64()
+        .expect("a cap");
+    let achievable = control["achievable_rate_bandwidth_hz"]
+        .as_f64()
+        .expect("a limit");
     assert!(cap < achievable, "{cap} Hz against {achievable} Hz");
     assert_eq!(control["tuning"]["authority_capped"], false, "{control}");
     let text = rotorgen(&["check", &spec], &repo());

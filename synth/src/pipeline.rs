@@ -162,7 +162,8 @@ pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
         .and_then(|k| airframe.rotors.get(k));
     let (field, span) = match momentum {
         // A stopped rotor's own momentum: the rotor whose inertia it is.
-        Some(rotor) => (rotor_field(rotor, "inertia"), rotor.span.clone()),
+        Some(rotor) => rotor_value(airframe, rotor, "inertia")
+            .unwrap_or_else(|| (rotor_field(rotor, "inertia"), rotor.span.clone())),
         None => a
             .limiting_fields
             .iter()
@@ -264,13 +265,23 @@ fn located_design(
 
 /// Where the spec writes `field` (as a refusal's cause names it: `table.key`, or a table), and
 /// the field as this spec spells it; `None` when the spec leaves it out (a refusal is then
-/// located at the next field its cause names). Rotor parameters are spelled as for the first
-/// rotor ([`rotor_field`]) and located at the layout, else the first rotor's table
-/// (`rotor_defaults`, which holds them, has no span of its own).
+/// located at the next field its cause names). A value the spec writes is located at that
+/// value; a field left at its default, at the table that would hold it. A rotor parameter is
+/// the first rotor's ([`rotor_value`]), else located at the layout or the first rotor's table.
 fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::Range<usize>)> {
     let spans = &airframe.spans;
     let control = &airframe.control;
     let (table, key) = field.split_once('.').unwrap_or((field, ""));
+    if table == "rotor_defaults" {
+        let first = airframe.rotors.first()?;
+        return Some(
+            rotor_value(airframe, first, key)
+                .unwrap_or_else(|| (rotor_field(first, key), airframe.rotors_span())),
+        );
+    }
+    if let Some(span) = spans.values.get(field) {
+        return Some((field.to_string(), span.clone()));
+    }
     let span = match (table, key) {
         ("allocation", _) => spans.allocation.clone()?,
         ("aero", _) => spans.aero.clone()?,
@@ -284,20 +295,15 @@ fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::
             .map(|t| t.span.clone())
             .or_else(|| control.span.clone())?,
         ("control", _) => control.span.clone()?,
-        ("rotor_defaults", key) => {
-            return Some((
-                rotor_field(airframe.rotors.first()?, key),
-                airframe.rotors_span(),
-            ));
-        }
         _ => return None,
     };
     Some((field.to_string(), span))
 }
 
 /// Where a design problem without a field of its own is reported: the rate loop's frequency
-/// when the spec sets it, else the `[control]` table, else the rotors (whose time constant
-/// and the default loop rate are what limit the design).
+/// when the spec sets it, else the `[control]` table, else the first rotor's time constant
+/// where the spec writes it, else the rotors (the time constant and the default loop rate
+/// are what limit the design).
 fn design_location(
     airframe: &Airframe,
     rotor_span: &std::ops::Range<usize>,
@@ -309,11 +315,27 @@ fn design_location(
     if let Some(span) = &c.span {
         return ("control".to_string(), span.clone());
     }
-    let field = airframe.rotors.first().map_or_else(
-        || "rotor_defaults.time_constant".to_string(),
-        |r| rotor_field(r, "time_constant"),
-    );
-    (field, rotor_span.clone())
+    match airframe.rotors.first() {
+        Some(r) => rotor_value(airframe, r, "time_constant")
+            .unwrap_or_else(|| (rotor_field(r, "time_constant"), rotor_span.clone())),
+        None => (
+            "rotor_defaults.time_constant".to_string(),
+            rotor_span.clone(),
+        ),
+    }
+}
+
+/// The value that sets `rotor`'s parameter `key`, as the spec spells and places it: the
+/// rotor's own `[[rotor]]` table's, else `rotor_defaults`'s; `None` when neither writes it.
+fn rotor_value(
+    airframe: &Airframe,
+    rotor: &crate::spec::Rotor,
+    key: &str,
+) -> Option<(String, std::ops::Range<usize>)> {
+    let values = &airframe.spans.values;
+    [rotor_field(rotor, key), format!("rotor_defaults.{key}")]
+        .into_iter()
+        .find_map(|f| values.get(&f).map(|span| (f.clone(), span.clone())))
 }
 
 /// Rotor parameter `key` as the spec spells it for `rotor`: its own table's
@@ -322,5 +344,116 @@ fn rotor_field(rotor: &crate::spec::Rotor, key: &str) -> String {
     match rotor.origin {
         crate::spec::RotorOrigin::Explicit { index } => format!("rotor[{}].{key}", index + 1),
         crate::spec::RotorOrigin::Layout { .. } => format!("rotor_defaults.{key}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPEC: &str = r#"name = "located"
+
+[body]
+mass = 1.5
+inertia = [0.02, 0.02, 0.04]
+
+[rotor_defaults]
+ct = 1e-5
+cm = 2e-7
+omega_min = 50.0
+omega_max = 900.0
+time_constant = 0.03
+
+[layout]
+count = 4
+radius = 0.25
+spin = "alternating"
+
+[control]
+max_tilt_deg = 30.0
+"#;
+
+    fn airframe(text: &str) -> Airframe {
+        load_str(Path::new("located.toml"), text.to_string())
+            .expect("the spec loads")
+            .airframe
+    }
+
+    fn located<'t>(text: &'t str, a: &Airframe, field: &str) -> (String, &'t str) {
+        let (spelled, span) =
+            written_field(a, field).unwrap_or_else(|| panic!("{field} not located"));
+        (spelled, &text[span])
+    }
+
+    #[test]
+    fn a_refusal_is_located_at_the_value_the_spec_writes() {
+        let a = airframe(SPEC);
+        for (field, value) in [
+            ("rotor_defaults.time_constant", "0.03"),
+            ("rotor_defaults.omega_max", "900.0"),
+            ("body.inertia", "[0.02, 0.02, 0.04]"),
+            ("body.mass", "1.5"),
+            ("control.max_tilt_deg", "30.0"),
+        ] {
+            assert_eq!(
+                located(SPEC, &a, field),
+                (field.to_string(), value),
+                "{field}"
+            );
+        }
+        // Not written: the table that would hold it, or nothing when there is none (and
+        // nothing for the loop rate, whose default the cause names after the motors).
+        let (spelled, text) = located(SPEC, &a, "control.disturbance_observer");
+        assert_eq!(spelled, "control.disturbance_observer");
+        assert_eq!(text, "[control]");
+        assert_eq!(written_field(&a, "aero.drag"), None);
+        assert_eq!(written_field(&a, "control.rate_hz"), None);
+        // A rotor parameter the defaults leave out is located at the layout that places
+        // the rotors.
+        let (spelled, text) = located(SPEC, &a, "rotor_defaults.inertia");
+        assert_eq!(spelled, "rotor_defaults.inertia");
+        assert_eq!(text, "[layout]");
+    }
+
+    #[test]
+    fn a_rotor_parameter_is_located_where_that_rotor_gets_it() {
+        // Explicit rotors: the first rotor's own value wins over the defaults'.
+        let text = SPEC.replace(
+            "[layout]\ncount = 4\nradius = 0.25\nspin = \"alternating\"\n",
+            r#"[[rotor]]
+position = [0.2, 0.2, 0.0]
+spin = "ccw"
+time_constant = 0.025
+
+[[rotor]]
+position = [-0.2, 0.2, 0.0]
+spin = "cw"
+
+[[rotor]]
+position = [-0.2, -0.2, 0.0]
+spin = "ccw"
+
+[[rotor]]
+position = [0.2, -0.2, 0.0]
+spin = "cw"
+"#,
+        );
+        let a = airframe(&text);
+        assert_eq!(
+            located(&text, &a, "rotor_defaults.time_constant"),
+            ("rotor[1].time_constant".to_string(), "0.025")
+        );
+        assert_eq!(
+            located(&text, &a, "rotor_defaults.omega_max"),
+            ("rotor_defaults.omega_max".to_string(), "900.0")
+        );
+        let second = a.rotors.get(1).expect("a second rotor");
+        assert_eq!(
+            rotor_value(&a, second, "time_constant"),
+            Some((
+                "rotor_defaults.time_constant".to_string(),
+                a.spans.values["rotor_defaults.time_constant"].clone()
+            ))
+        );
     }
 }

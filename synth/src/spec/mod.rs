@@ -186,6 +186,10 @@ pub struct SectionSpans {
     pub sensors: Option<Range<usize>>,
     /// The `[aero]` table, when present.
     pub aero: Option<Range<usize>>,
+    /// Every value the spec writes, by its dotted path (`body.inertia`, `control.rate_hz`,
+    /// `rotor_defaults.time_constant`, `rotor[2].ct` with 1-based table numbers): where a
+    /// whole-airframe refusal that names a field points.
+    pub values: std::collections::BTreeMap<String, Range<usize>>,
 }
 
 /// A parsed and field-validated airframe, in SI units.

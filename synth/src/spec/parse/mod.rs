@@ -443,6 +443,7 @@ impl Walker {
                 allocation: get(doc, "allocation").map(|v| v.span()),
                 sensors: get(doc, "sensors").map(|v| v.span()),
                 aero: get(doc, "aero").map(|v| v.span()),
+                values: walker::written_values(doc),
             },
             body: body.0,
             rotors,

@@ -137,6 +137,46 @@ pub(super) fn get<'a, 'i>(table: &'a DeTable<'i>, key: &str) -> Option<&'a Value
         .map(|(_, v)| v)
 }
 
+/// Every value `doc` writes, keyed by its dotted path as a diagnostic names it (`body.mass`,
+/// `control.rate_hz`, `allocation.priority.roll`, `rotor[2].ct` with 1-based table numbers),
+/// with the bytes of the value. Tables are walked into, not recorded themselves.
+pub(super) fn written_values(
+    doc: &DeTable<'_>,
+) -> std::collections::BTreeMap<String, Range<usize>> {
+    let mut out = std::collections::BTreeMap::new();
+    for (key, value) in doc.iter() {
+        record(key.get_ref().as_ref(), value, &mut out);
+    }
+    out
+}
+
+fn record(
+    path: &str,
+    value: &Value<'_>,
+    out: &mut std::collections::BTreeMap<String, Range<usize>>,
+) {
+    match value.get_ref() {
+        DeValue::Table(t) => {
+            for (key, v) in t.iter() {
+                record(&format!("{path}.{}", key.get_ref().as_ref()), v, out);
+            }
+        }
+        DeValue::Array(items)
+            if !items.is_empty()
+                && items
+                    .iter()
+                    .all(|i| matches!(i.get_ref(), DeValue::Table(_))) =>
+        {
+            for (k, item) in items.iter().enumerate() {
+                record(&format!("{path}[{}]", k + 1), item, out);
+            }
+        }
+        _ => {
+            out.insert(path.to_string(), value.span());
+        }
+    }
+}
+
 pub(super) fn ordinal(n: usize) -> String {
     let suffix = match (n % 10, n % 100) {
         (1, 11) | (2, 12) | (3, 13) => "th",
