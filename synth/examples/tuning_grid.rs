@@ -2,12 +2,29 @@
 //! whole acceptance) of one spec over a grid of tunings, or with `PATHS=1` along the search's
 //! own damping paths.
 //!
-//! `cargo run --release -p synth --example tuning_grid -- specs/quad_x.toml`
+//! `cargo run --release -p synth --example tuning_grid -- specs/quad_x.toml`; the grid's axes
+//! can be set as comma lists in `RF` (rate fraction), `AS`, `VS`, `PS` (separations) and
+//! `IR` (integral ratio), e.g. `PS=1.5,2 IR=4`.
 use rayon::prelude::*;
 use synth::control::{Tuning, design_tuned};
 use synth::model::Model;
 use synth::sim::{Scenario, Trajectory, step_response};
 use synth::verify::fly;
+
+/// The grid values of one axis: the comma list in environment variable `var`, else `default`.
+fn axis(var: &str, default: &[f64]) -> Vec<f64> {
+    match std::env::var(var) {
+        Ok(list) => list
+            .split(',')
+            .map(|v| {
+                v.trim()
+                    .parse()
+                    .unwrap_or_else(|_| panic!("{var}: `{v}` is not a number"))
+            })
+            .collect(),
+        Err(_) => default.to_vec(),
+    }
+}
 
 fn main() {
     let path = std::env::args().nth(1).expect("usage: tuning_grid SPEC");
@@ -26,11 +43,11 @@ fn main() {
             }
         }
     } else {
-        for rf in [0.45, 0.6, 0.75] {
-            for asep in [3.0, 4.0, 5.0] {
-                for vsep in [2.5, 3.0, 4.0] {
-                    for psep in [2.0, 2.5, 3.0] {
-                        for ir in [4.0, 8.0, 16.0] {
+        for &rf in &axis("RF", &[0.45, 0.6, 0.75]) {
+            for &asep in &axis("AS", &[3.0, 4.0, 5.0]) {
+                for &vsep in &axis("VS", &[2.5, 3.0, 4.0]) {
+                    for &psep in &axis("PS", &[2.0, 2.5, 3.0]) {
+                        for &ir in &axis("IR", &[4.0, 8.0, 16.0]) {
                             grid.push(Tuning {
                                 rate_fraction: rf,
                                 attitude_separation: asep,

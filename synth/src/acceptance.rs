@@ -48,8 +48,11 @@ pub const SCREEN: [Check; 2] = [Check::AeroCircle, Check::AeroHelix];
 /// loop further out (for slow motors whose velocity loop misses its margins), and the
 /// combinations between, from the grid study in docs/control.md; last, the fastest rate loop
 /// with the velocity loop closest (for airframes whose position loop is too slow to follow the
-/// drag of unmodelled aerodynamics around the circle: the tilted hexacopter's).
-pub const STRUCTURES: [(f64, f64, f64); 8] = [
+/// drag of unmodelled aerodynamics around the circle: the tilted hexacopter's); after it, a
+/// rate loop at 0.9 of its largest crossover with the attitude loop 4 and 5 times below (for
+/// slow frames whose outer loops settle the step too late: three of the CI sample's random
+/// airframes at 2.4 to 2.9 s instead of 3.0 to 3.4).
+pub const STRUCTURES: [(f64, f64, f64); 10] = [
     (0.6, 4.0, 3.0),
     (0.45, 4.0, 2.5),
     (0.75, 5.0, 2.5),
@@ -58,6 +61,8 @@ pub const STRUCTURES: [(f64, f64, f64); 8] = [
     (0.75, 4.0, 3.0),
     (0.45, 3.0, 3.0),
     (0.75, 4.0, 2.5),
+    (0.9, 4.0, 2.5),
+    (0.9, 5.0, 2.5),
 ];
 
 /// Damping steps along each structure's path, in (0..=1): the position loop moves from 2 to 3
