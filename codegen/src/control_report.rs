@@ -74,7 +74,7 @@ pub fn text(d: &Design) -> String {
         d.motor_time_constant_s * 1e3,
         d.achievable_rate_bandwidth_hz
     );
-    if d.authority_rate_bandwidth_hz < d.achievable_rate_bandwidth_hz {
+    if d.authority_binds() {
         let _ = writeln!(
             w,
             "  torque authority caps the rate crossover at {:.2} Hz (a {} rad/s rate error asks for all of it){}",

@@ -961,9 +961,7 @@ fn limiting_fields(
 /// ([`crate::control::RateLimit::authority_rad_s`]), the words that say so, with the field
 /// that changes it added to `named`; else nothing.
 fn authority_cap(design: &Design, named: &mut Vec<&'static str>) -> String {
-    if !(design.tuning.authority_capped
-        && design.authority_rate_bandwidth_hz < design.achievable_rate_bandwidth_hz)
-    {
+    if !(design.tuning.authority_capped && design.authority_binds()) {
         return String::new();
     }
     named.push(fields::INERTIA);

@@ -270,7 +270,6 @@ fn located_design(
 /// the first rotor's ([`rotor_value`]), else located at the layout or the first rotor's table.
 fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::Range<usize>)> {
     let spans = &airframe.spans;
-    let control = &airframe.control;
     let (table, key) = field.split_once('.').unwrap_or((field, ""));
     if table == "rotor_defaults" {
         let first = airframe.rotors.first()?;
@@ -282,19 +281,15 @@ fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::
     if let Some(span) = spans.values.get(field) {
         return Some((field.to_string(), span.clone()));
     }
+    // Not written: the table that would hold it. The default loop rate is left to the next
+    // field the cause names (the motors' time constant comes before it).
     let span = match (table, key) {
         ("allocation", _) => spans.allocation.clone()?,
         ("aero", _) => spans.aero.clone()?,
         ("layout", _) => spans.layout.clone()?,
-        ("body", "mass") => spans.mass.clone(),
         ("body", _) => spans.body.clone(),
-        ("control", "rate_hz") => control.rate_hz.as_ref()?.span.clone(),
-        ("control", "max_tilt_deg") => control
-            .max_tilt
-            .as_ref()
-            .map(|t| t.span.clone())
-            .or_else(|| control.span.clone())?,
-        ("control", _) => control.span.clone()?,
+        ("control", "rate_hz") => return None,
+        ("control", _) => airframe.control.span.clone()?,
         _ => return None,
     };
     Some((field.to_string(), span))

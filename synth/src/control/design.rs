@@ -361,6 +361,13 @@ fn synthesis_name<S: serde::Serializer>(x: &Synthesis, s: S) -> Result<S::Ok, S:
 }
 
 impl Design {
+    /// Whether the torque authority's cap is below the margins' limit for this airframe
+    /// ([`RateLimit::authority_binds`], from the figures the design records); whether this
+    /// design was held to it is [`Tuning::authority_capped`].
+    pub fn authority_binds(&self) -> bool {
+        self.authority_rate_bandwidth_hz < self.achievable_rate_bandwidth_hz
+    }
+
     /// The first figure of the design that is not a finite number, by name (e.g.
     /// `chains[roll].spectral_radius`), or `None` when every one is. Margins may be infinite (a
     /// loop without a crossover) but not NaN; a crossover may be absent but not non-finite.
@@ -884,13 +891,21 @@ pub struct RateLimit {
     /// angular authority at hover over [`SATURATING_RATE_ERROR_RAD_S`] (infinite when the
     /// authority is unknown or unbounded).
     pub authority_rad_s: f64,
+    /// The smaller side of each axis's torque authority at hover, N m (other torques and
+    /// lateral forces held at zero; infinite when it cannot be found): what the cap and every
+    /// design's planned stops ([`Limits::attitude_accel_rad_s2`]) are made of, found once
+    /// with the rest (six linear programs).
+    pub torque_authority_nm: [f64; 3],
 }
 
 impl RateLimit {
     /// The rate limit of `airframe`.
     pub fn of(airframe: &Airframe) -> Self {
         let (period, tau) = (loop_period(airframe), slowest_motor(airframe));
-        let authority = angular_authority(airframe);
+        let b = crate::effectiveness::effectiveness(&airframe.rotors);
+        let torque = torque_authority(airframe, &b);
+        let j = airframe.body.inertia;
+        let authority: [f64; 3] = std::array::from_fn(|k| torque[k] / j[(k, k)]);
         let tilt_authority = authority[0].min(authority[1]);
         Self {
             achievable_rad_s: chain_kinds(airframe, &hover_drag(airframe))
@@ -903,6 +918,7 @@ impl RateLimit {
             } else {
                 f64::INFINITY
             },
+            torque_authority_nm: torque,
         }
     }
 
@@ -922,16 +938,6 @@ impl RateLimit {
     pub fn authority_binds(&self) -> bool {
         self.authority_rad_s < self.achievable_rad_s
     }
-}
-
-/// Angular authority per body axis at hover, rad/s^2: the smaller side of each axis's torque
-/// authority (other torques and lateral forces held at zero) over its inertia; infinite when
-/// the authority cannot be found (no hover), 0 on an axis without authority.
-fn angular_authority(airframe: &Airframe) -> [f64; 3] {
-    let b = crate::effectiveness::effectiveness(&airframe.rotors);
-    let torque = torque_authority(airframe, &b);
-    let j = airframe.body.inertia;
-    std::array::from_fn(|k| torque[k] / j[(k, k)])
 }
 
 /// The rate loop's period, s.
@@ -1127,7 +1133,7 @@ pub fn design_tuned_within(
         }
     }
 
-    let limits = limits(airframe);
+    let limits = limits(airframe, &limit.torque_authority_nm);
     let per_axis = |c: &ChainReport| c.chain.gains;
     let [roll, pitch, yaw, vertical] = [
         per_axis(&chains[0]),
@@ -1544,8 +1550,9 @@ fn torque_authority(airframe: &Airframe, b: &nalgebra::DMatrix<f64>) -> [f64; 3]
 }
 
 /// Limits from the spec or from the airframe: thrust range, tilt the thrust margin allows,
-/// torque authority at hover.
-fn limits(airframe: &Airframe) -> Limits {
+/// and the planned stops from the torque authority at hover (`torque`, N m per axis,
+/// [`RateLimit::torque_authority_nm`]).
+fn limits(airframe: &Airframe, torque: &[f64; 3]) -> Limits {
     let spec = &airframe.control;
     let b = crate::effectiveness::effectiveness(&airframe.rotors);
     let weight = airframe.body.weight();
@@ -1569,7 +1576,6 @@ fn limits(airframe: &Airframe) -> Limits {
         .max_rate
         .as_ref()
         .map_or(200f64.to_radians(), |r| r.value);
-    let torque = torque_authority(airframe, &b);
     let j = airframe.body.inertia;
     // A frame without authority on an axis (or an infinite one) plans nothing there.
     let attitude_accel_rad_s2 = std::array::from_fn(|k| {
@@ -1591,7 +1597,7 @@ fn limits(airframe: &Airframe) -> Limits {
         max_accel_m_s2,
         min_thrust_n: (0.1 * weight).max(idle),
         max_thrust_n: max_thrust,
-        max_torque_nm: torque,
+        max_torque_nm: *torque,
     }
 }
 
