@@ -13,6 +13,8 @@
 # comparison:  the allocation-cost issue's set (2,000 demands, fz = -weight * U(0.6, 1.4),
 #              torques within +-1.5 times the smaller side of each axis's authority), in
 #              order with the active set carried; the same statistics plus the mean.
+# ALLOC_CASES (default "unsaturated worst sweep comparison") picks the cases, e.g.
+#   ALLOC_CASES=comparison scripts/allocation-instructions.sh specs/hexa_x.toml
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build -q --release -p synth --example allocation_instructions
@@ -20,7 +22,7 @@ bin=target/release/examples/allocation_instructions
 specs=("$@")
 [ ${#specs[@]} -gt 0 ] || specs=(specs/quad_x.toml specs/hexa_x.toml specs/coax_x8.toml synth/benches/specs/coax_hexa12.toml)
 out=$(mktemp -d)
-trap 'rm -rf "$out"' EXIT
+trap '[ -n "${ALLOC_KEEP:-}" ] && cp "$out/joined" "$ALLOC_KEEP"; rm -rf "$out"' EXIT
 measured='allocation_instructions::measured_allocate'
 # Counts every call of CASE on its own and prints the statistics of the constrained calls (and
 # the mean of the unconstrained ones).
@@ -44,14 +46,17 @@ per_call() {
     echo "$spec $case: $n constrained calls of $(wc -l <"$out/calls"), mean $mean, median $median, p99 $p99, max $max ($iterations iterations); unconstrained mean $free"
     rm -rf "$out/calls.d"
 }
+cases=" ${ALLOC_CASES:-unsaturated worst sweep comparison} "
 for spec in "${specs[@]}"; do
     for case in unsaturated worst; do
+        [[ $cases == *" $case "* ]] || continue
         valgrind --tool=callgrind --callgrind-out-file="$out/cg" \
             --toggle-collect="$measured" "$bin" "$spec" "$case" >"$out/stdout" 2>"$out/stderr"
         count=$(grep -E '^summary:|^totals:' "$out/cg" | head -1 | awk '{print $2}')
         echo "$spec $case: $count instructions ($(cat "$out/stdout"))"
     done
     for case in sweep comparison; do
+        [[ $cases == *" $case "* ]] || continue
         per_call "$spec" "$case"
     done
 done

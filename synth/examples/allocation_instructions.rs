@@ -51,6 +51,10 @@ fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, 
         comparison(&data, problem, airframe);
         return;
     }
+    if case == "fingerprint" {
+        fingerprint(&data, problem, airframe);
+        return;
+    }
     let mut warm = ActiveSet::new();
     let a = measured_allocate(
         black_box(&data),
@@ -83,6 +87,51 @@ fn comparison<const N: usize>(
 ) {
     let demands = comparison_set(airframe, problem, 2_000, 17);
     solve_each(data, &demands, |_| false);
+}
+
+/// Every output word of the sweep's and the comparison set's calls (in their orders and
+/// warm/cold patterns) folded into one FNV-1a hash, with the total iterations: a change to the
+/// solver that should not change any result (a restructuring, another loop form) must leave
+/// this line as it was.
+fn fingerprint<const N: usize>(
+    data: &AllocatorData<N>,
+    problem: &AllocationProblem,
+    airframe: &synth::Airframe,
+) {
+    let sets = [
+        (demand_set(airframe, problem, 10_000, 0x5eed_0001), true),
+        (comparison_set(airframe, problem, 2_000, 17), false),
+    ];
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
+    let mut fold = |word: u32| {
+        for byte in word.to_le_bytes() {
+            hash = (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    let mut iterations = 0u64;
+    for (demands, pattern) in &sets {
+        let mut warm = ActiveSet::new();
+        for (k, d) in demands.iter().enumerate() {
+            if *pattern && (k / 50) % 2 == 1 {
+                warm = ActiveSet::new();
+            }
+            let bounds = Bounds::<N> {
+                lo: std::array::from_fn(|i| d.lo[i] as f32),
+                hi: std::array::from_fn(|i| d.hi[i] as f32),
+            };
+            let a = allocate(data, &d.wrench.map(|x| x as f32), &bounds, &mut warm);
+            iterations += u64::from(a.iterations);
+            for v in a.u.iter().chain(&a.rotor_speed).chain(&a.achieved).chain(&a.unallocated) {
+                fold(v.to_bits());
+            }
+            for s in &a.active.state {
+                fold(*s as u32);
+            }
+            fold(a.status as u32);
+            fold(a.iterations);
+        }
+    }
+    println!("fingerprint {hash:016x}, {iterations} iterations");
 }
 
 /// One `measured_allocate` call per demand, in order, printing `index iterations status`;

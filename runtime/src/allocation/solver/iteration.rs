@@ -38,10 +38,12 @@ pub(super) fn iterate<const N: usize, T: Real>(
     // Whether the next subproblem is to be solved without the held-set form (once per call,
     // when a close verdict rests on a rough held-set solution).
     let (mut exact, mut resolved_exactly) = (false, false);
+    // The subproblem minimiser, written for the free rotors only (the others are not read).
+    let mut target = [T::ZERO; N];
     while iterations < data.max_iterations {
         iterations += 1;
         // `rough`: this solution may be too rough for a close multiplier verdict.
-        let (target, rough) = subproblem(data, t, x, state, x_unconstrained, exact);
+        let rough = subproblem(data, t, x, state, x_unconstrained, exact, &mut target);
         exact = false;
 
         // Longest step towards the subproblem minimiser that stays in the box.

@@ -52,8 +52,8 @@ const RANK_TOLERANCE: f32 = 2.0e-6;
 
 /// Minimiser of the objective over the free rotors with the others held where they are, and
 /// whether it came from the held-set form with more rounding than [`HELD_RESOLUTION`] (the
-/// caller re-solves before trusting a claim of optimality on it). `exact` skips the held-set
-/// form. Entries of rotors not free are returned unchanged.
+/// caller re-solves before trusting a claim of optimality on it), written into `out` for the
+/// free rotors (the other entries are left as they are). `exact` skips the held-set form.
 pub(super) fn subproblem<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
     t: &[T; WRENCH],
@@ -61,11 +61,11 @@ pub(super) fn subproblem<const N: usize, T: Real>(
     state: &[BoundState; N],
     x_unconstrained: &[T; N],
     exact: bool,
-) -> ([T; N], bool) {
+    out: &mut [T; N],
+) -> bool {
     let m = data.rows.min(WRENCH);
-    let mut out = *x;
-    if !exact && let Some(rough) = held_space(data, x, state, x_unconstrained, m, &mut out) {
-        return (out, rough);
+    if !exact && let Some(rough) = held_space(data, x, state, x_unconstrained, m, out) {
+        return rough;
     }
     // What the free rotors must make: the weighted demand minus the held rotors' share.
     let mut r = *t;
@@ -80,14 +80,10 @@ pub(super) fn subproblem<const N: usize, T: Real>(
             }
         }
     }
-    if free == 0 {
-        return (out, false);
+    if free > 0 && !(free <= m && rotor_space(data, &r, state, out)) {
+        orthogonal(data, &r, state, out);
     }
-    if free <= m && rotor_space(data, &r, state, &mut out) {
-        return (out, false);
-    }
-    orthogonal(data, &r, state, &mut out);
-    (out, false)
+    false
 }
 
 /// Held-set form, at most as many rotors held as the free ones have directions to spare
