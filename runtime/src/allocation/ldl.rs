@@ -2,6 +2,8 @@
 //! (at most [`MAX_SYSTEM`] unknowns). No square roots, so no `libm` on the hot path.
 
 use crate::real::Real;
+#[cfg(not(feature = "compact"))]
+use crate::unroll::opaque;
 
 /// Largest system the allocator ever factors: the rotor-space form has one unknown per free
 /// rotor and is used only while they are no more than the controlled wrench axes (at most 6),
@@ -20,6 +22,27 @@ pub const MAX_SYSTEM: usize = 6;
 /// pivots are computed with an absolute error of a few ulp of the diagonal, so this ratio says
 /// how many digits of the smallest pivot are known.
 pub fn factor_in_place<T: Real>(
+    a: &mut [[T; MAX_SYSTEM]; MAX_SYSTEM],
+    k: usize,
+    min_pivot: T,
+) -> T {
+    // One copy per size in the default build, each with constant loop bounds (fully
+    // unrolled: the loop counting is most of a 3 x 3 factor's instructions); one rolled copy
+    // in the compact build. The same operations in the same order either way.
+    #[cfg(not(feature = "compact"))]
+    match k {
+        0 => T::ONE,
+        1 => factor_sized(a, 1, min_pivot),
+        2 => factor_sized(a, 2, min_pivot),
+        3 => factor_sized(a, 3, min_pivot),
+        _ => factor_sized(a, opaque(k), min_pivot),
+    }
+    #[cfg(feature = "compact")]
+    factor_sized(a, k, min_pivot)
+}
+
+#[inline(always)]
+fn factor_sized<T: Real>(
     a: &mut [[T; MAX_SYSTEM]; MAX_SYSTEM],
     k: usize,
     min_pivot: T,
@@ -75,6 +98,21 @@ pub fn solve_factored<T: Real>(
     b: &mut [T; MAX_SYSTEM],
     k: usize,
 ) {
+    // Per size, as in `factor_in_place`.
+    #[cfg(not(feature = "compact"))]
+    match k {
+        0 => {}
+        1 => solve_sized(a, b, 1),
+        2 => solve_sized(a, b, 2),
+        3 => solve_sized(a, b, 3),
+        _ => solve_sized(a, b, opaque(k)),
+    }
+    #[cfg(feature = "compact")]
+    solve_sized(a, b, k)
+}
+
+#[inline(always)]
+fn solve_sized<T: Real>(a: &[[T; MAX_SYSTEM]; MAX_SYSTEM], b: &mut [T; MAX_SYSTEM], k: usize) {
     let k = k.min(MAX_SYSTEM);
     // Forward, L z = b.
     for (i, row) in a.iter().enumerate().take(k) {
