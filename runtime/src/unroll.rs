@@ -25,3 +25,9 @@ pub(crate) fn opaque(n: usize) -> usize {
         n
     }
 }
+
+/// Whether the small systems' factorisations run as one straight-line copy per size (1 to 3:
+/// counting to a variable size was most of a 3 x 3 factorisation's instructions): by default
+/// yes, in the `compact` build no. Only the code's shape differs, never an operation or its
+/// order.
+pub(crate) const SMALL_SIZES_UNROLLED: bool = cfg!(not(feature = "compact"));

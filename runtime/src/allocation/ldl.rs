@@ -2,8 +2,7 @@
 //! (at most [`MAX_SYSTEM`] unknowns). No square roots, so no `libm` on the hot path.
 
 use crate::real::Real;
-#[cfg(not(feature = "compact"))]
-use crate::unroll::opaque;
+use crate::unroll::SMALL_SIZES_UNROLLED;
 
 /// Largest system the allocator ever factors: the rotor-space form has one unknown per free
 /// rotor and is used only while they are no more than the controlled wrench axes (at most 6),
@@ -26,27 +25,21 @@ pub fn factor_in_place<T: Real>(
     k: usize,
     min_pivot: T,
 ) -> T {
-    // One copy per size in the default build, each with constant loop bounds (fully
-    // unrolled: the loop counting is most of a 3 x 3 factor's instructions); one rolled copy
-    // in the compact build. The same operations in the same order either way.
-    #[cfg(not(feature = "compact"))]
-    match k {
-        0 => T::ONE,
-        1 => factor_sized(a, 1, min_pivot),
-        2 => factor_sized(a, 2, min_pivot),
-        3 => factor_sized(a, 3, min_pivot),
-        _ => factor_sized(a, opaque(k), min_pivot),
+    // One straight-line copy per size up to 3 in the default build.
+    if SMALL_SIZES_UNROLLED {
+        match k {
+            1 => factor_sized(a, 1, min_pivot),
+            2 => factor_sized(a, 2, min_pivot),
+            3 => factor_sized(a, 3, min_pivot),
+            _ => factor_sized(a, k, min_pivot),
+        }
+    } else {
+        factor_sized(a, k, min_pivot)
     }
-    #[cfg(feature = "compact")]
-    factor_sized(a, k, min_pivot)
 }
 
 #[inline(always)]
-fn factor_sized<T: Real>(
-    a: &mut [[T; MAX_SYSTEM]; MAX_SYSTEM],
-    k: usize,
-    min_pivot: T,
-) -> T {
+fn factor_sized<T: Real>(a: &mut [[T; MAX_SYSTEM]; MAX_SYSTEM], k: usize, min_pivot: T) -> T {
     let k = k.min(MAX_SYSTEM);
     let mut smallest = T::ONE;
     // Row by row (the system is at most 6 x 6): after row i, a[i][p] holds l_ip (p < i) and
@@ -99,16 +92,16 @@ pub fn solve_factored<T: Real>(
     k: usize,
 ) {
     // Per size, as in `factor_in_place`.
-    #[cfg(not(feature = "compact"))]
-    match k {
-        0 => {}
-        1 => solve_sized(a, b, 1),
-        2 => solve_sized(a, b, 2),
-        3 => solve_sized(a, b, 3),
-        _ => solve_sized(a, b, opaque(k)),
+    if SMALL_SIZES_UNROLLED {
+        match k {
+            1 => solve_sized(a, b, 1),
+            2 => solve_sized(a, b, 2),
+            3 => solve_sized(a, b, 3),
+            _ => solve_sized(a, b, k),
+        }
+    } else {
+        solve_sized(a, b, k);
     }
-    #[cfg(feature = "compact")]
-    solve_sized(a, b, k)
 }
 
 #[inline(always)]
