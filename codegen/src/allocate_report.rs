@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use serde::Serialize;
-use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedSolution, EmbeddedTables};
+use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedSolution, EmbeddedTables, WarmStart};
 use synth::allocation::reference::{ActiveBound, ReferenceSolution};
 use synth::allocation::{AllocationProblem, AllocationSettings, reference};
 use synth::effectiveness::WRENCH_AXES;
@@ -161,7 +161,7 @@ pub fn run(
     let solver = EmbeddedAllocator::new(&tables)
         .ok_or_else(|| AllocateError::Internal("rotor count outside 1..=32".into()))?;
     let (lo, hi) = problem.failed_bounds(failed_mask);
-    let mut warm = Vec::new();
+    let mut warm = WarmStart::default();
     let e: EmbeddedSolution = solver.solve(&wrench, &lo, &hi, &mut warm);
     let r: ReferenceSolution = reference::solve(&problem, &wrench, &lo, &hi)
         .map_err(|err| AllocateError::Internal(format!("clarabel reference failed: {err}")))?;

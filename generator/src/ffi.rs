@@ -221,12 +221,17 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         }
 
         /// `_active_set_t`: each rotor's bound state at the last allocation (`_BOUND_*`), for
-        /// warm starts. Any byte is valid: an unknown value counts as free (a cold start).
+        /// warm starts, and the unconstrained optimum it was found for. Any content is valid:
+        /// an unknown state counts as free, and a set whose optimum is NaN or far from the next
+        /// call's is not trusted (a cold start).
         #[repr(C)]
         #[derive(Debug, Clone, Copy)]
         pub struct CActiveSet {
             /// Per rotor: 0 free, 1 at the lower bound, 2 at the upper bound, 3 fixed.
             pub state: [u8; ROTOR_COUNT],
+            /// Per rotor: the normalised unconstrained command (`u / u_scale`) of the call that
+            /// left `state`; NaN when unknown.
+            pub unconstrained: [f32; ROTOR_COUNT],
         }
 
         /// `_build_info_t`: what this library was generated from.
@@ -611,7 +616,10 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
             // SAFETY: forwarded from the caller.
             match unsafe { warm.as_mut() } {
                 Some(w) => {
-                    *w = CActiveSet { state: [0; ROTOR_COUNT] };
+                    *w = CActiveSet {
+                        state: [0; ROTOR_COUNT],
+                        unconstrained: [f32::NAN; ROTOR_COUNT],
+                    };
                     OK
                 }
                 None => ERROR_NULL_POINTER,
@@ -672,6 +680,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
                 for (s, code) in active.state.iter_mut().zip(c.state) {
                     *s = BoundState::from_code(code);
                 }
+                active.unconstrained = c.unconstrained;
             }
             let demand = w.copied().unwrap_or([f32::NAN; 6]);
             let a = #krate::allocate_warm(&demand, failed_mask, &mut active);
@@ -680,6 +689,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
                 for (code, s) in c.state.iter_mut().zip(active.state) {
                     *code = s.code();
                 }
+                c.unconstrained = active.unconstrained;
             }
             *out = c_allocation(&a);
             allocation_code(&a, missing)

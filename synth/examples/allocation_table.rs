@@ -7,7 +7,7 @@
 
 use synth::allocation::baselines::{pseudo_inverse_clip, sequential_desaturation};
 use synth::allocation::demands::demand_set;
-use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
+use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables, WarmStart};
 use synth::allocation::{AllocationProblem, AllocationSettings, reference};
 
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
@@ -40,7 +40,7 @@ fn main() {
         let demands = demand_set(&spec.airframe, &problem, 2000, 7);
         let (mut ours, mut pinv, mut seq) = (Vec::new(), Vec::new(), Vec::new());
         let (mut saturated, mut max_it) = (0, 0);
-        let mut warm = Vec::new();
+        let mut warm = WarmStart::default();
         for d in &demands {
             let r = reference::solve(&problem, &d.wrench, &d.lo, &d.hi).expect("clarabel");
             let e = solver.solve(&d.wrench, &d.lo, &d.hi, &mut warm);

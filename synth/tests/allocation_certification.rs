@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
 
-use rotorgen_runtime::allocation::{AllocationStatus, BoundState};
+use rotorgen_runtime::allocation::AllocationStatus;
 use synth::allocation::demands::{demand_set, demand_walk};
-use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables};
+use synth::allocation::embedded::{EmbeddedAllocator, EmbeddedTables, WarmStart};
 use synth::allocation::{AllocationProblem, AllocationSettings, reference};
 
 const RELATIVE_TOLERANCE: f64 = 1e-4;
@@ -39,9 +39,9 @@ fn certify_airframe(name: &str, airframe: &synth::Airframe, count: usize, seed: 
     let tables = EmbeddedTables::new(&problem).expect("tables");
     let solver = EmbeddedAllocator::new(&tables).expect("rotor count");
     let solver64 = EmbeddedAllocator::new_f64(&tables).expect("rotor count");
-    let mut warm64: Vec<BoundState> = Vec::new();
+    let mut warm64 = WarmStart::default();
     let demands = demand_set(airframe, &problem, count, seed);
-    let mut warm: Vec<BoundState> = Vec::new();
+    let mut warm = WarmStart::default();
     let mut report = Report {
         demands: demands.len(),
         f32_misses: 0,
@@ -332,7 +332,7 @@ fn iterations_over(
     walk: &[synth::allocation::demands::Demand],
     warm: bool,
 ) -> (f64, u32) {
-    let mut active = Vec::new();
+    let mut active = WarmStart::default();
     let (mut total, mut max) = (0u64, 0u32);
     for d in walk {
         if !warm {
@@ -365,7 +365,7 @@ fn warm_start_pays_on_correlated_demands() {
             .iter()
             .enumerate()
         {
-            let mut active = Vec::new();
+            let mut active = WarmStart::default();
             walk.extend(demand_walk(
                 &spec.airframe,
                 &problem,

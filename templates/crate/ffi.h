@@ -129,6 +129,7 @@ typedef struct {
 /** Warm-start state of {{ name }}_allocate_warm; {{ name }}_active_set_init is the cold start. */
 typedef struct {
     uint8_t state[{{ rotor_count }}]; /* {{ upper }}_BOUND_*; any other value counts as free */
+    float unconstrained[{{ rotor_count }}]; /* u / u_scale unconstrained, of the call that left state; NaN: unknown */
 } {{ name }}_active_set_t;
 
 /** What the linked library was generated from (static strings, NUL-terminated). */

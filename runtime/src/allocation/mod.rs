@@ -160,17 +160,34 @@ impl BoundState {
 }
 
 /// The active set, kept between calls to warm-start the next one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+///
+/// A remembered set is a good guess only near the demand it was found for, so it carries that
+/// call's unconstrained optimum too: the next call starts from it only while every rotor's
+/// unconstrained command has moved by at most [`WARM_REACH`] of its range (a vehicle's
+/// consecutive demands), and from the cold point otherwise (a step, a failure, unrelated
+/// demands), where a stale set costs one iteration for every rotor it holds wrongly.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActiveSet<const N: usize> {
     /// State of each rotor at the last solution.
     pub state: [BoundState; N],
+    /// The unconstrained optimum of the call that left `state`, normalised (`u / u_scale`,
+    /// each rotor's range about `[0, 1]`); NaN (as [`ActiveSet::new`] leaves it) when unknown,
+    /// and then `state` is not trusted.
+    pub unconstrained: [f32; N],
 }
+
+/// How far (normalised, a fraction of a rotor's range) every rotor's unconstrained command may
+/// have moved since the call that left an [`ActiveSet`] for the next call to start from that
+/// set. The certification's demand walks (2 % of each axis's scale a call) stay within half of it;
+/// independent demands do not.
+pub const WARM_REACH: f32 = 0.2;
 
 impl<const N: usize> ActiveSet<N> {
     /// Every rotor free: a cold start.
     pub const fn new() -> Self {
         Self {
             state: [BoundState::Free; N],
+            unconstrained: [f32::NAN; N],
         }
     }
 }

@@ -127,7 +127,7 @@ pub fn worst_saturated(
         .filter(|d| d.failed_mask == 0 && d.lo == lo)
         .max_by_key(|d| {
             solver
-                .solve(&d.wrench, &d.lo, &d.hi, &mut Vec::new())
+                .solve(&d.wrench, &d.lo, &d.hi, &mut Default::default())
                 .iterations
         })
 }

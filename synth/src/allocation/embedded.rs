@@ -277,13 +277,32 @@ pub struct EmbeddedSolution {
     pub iterations: u32,
 }
 
+/// The runtime's [`ActiveSet`] for a rotor count chosen at run time: what one call of
+/// [`EmbeddedAllocator::solve`] leaves for the next (each rotor's bound state and the
+/// normalised unconstrained optimum it was found for). The default (empty) is a cold start.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WarmStart {
+    /// Each rotor's bound state.
+    pub state: Vec<BoundState>,
+    /// The unconstrained optimum the state was found for (see [`ActiveSet::unconstrained`]).
+    pub unconstrained: Vec<f32>,
+}
+
+impl WarmStart {
+    /// Forgets the remembered set: the next call starts cold.
+    pub fn clear(&mut self) {
+        self.state.clear();
+        self.unconstrained.clear();
+    }
+}
+
 trait Solve: Send + Sync {
     fn solve(
         &self,
         v: &[f64; WRENCH],
         lo: &[f64],
         hi: &[f64],
-        warm: &mut Vec<BoundState>,
+        warm: &mut WarmStart,
     ) -> EmbeddedSolution;
 }
 
@@ -295,7 +314,7 @@ impl<const N: usize, T: Real + Send + Sync> Solve for Sized<N, T> {
         v: &[f64; WRENCH],
         lo: &[f64],
         hi: &[f64],
-        warm: &mut Vec<BoundState>,
+        warm: &mut WarmStart,
     ) -> EmbeddedSolution {
         let bounds = Bounds {
             lo: std::array::from_fn(|i| T::from_f64(lo.get(i).copied().unwrap_or(0.0))),
@@ -304,11 +323,17 @@ impl<const N: usize, T: Real + Send + Sync> Solve for Sized<N, T> {
         let demand = *v;
         let v = v.map(T::from_f64);
         let mut active = ActiveSet::<N>::new();
-        for (s, w) in active.state.iter_mut().zip(warm.iter()) {
+        for (s, w) in active.state.iter_mut().zip(&warm.state) {
+            *s = *w;
+        }
+        for (s, w) in active.unconstrained.iter_mut().zip(&warm.unconstrained) {
             *s = *w;
         }
         let a: Allocation<N, T> = allocate(&self.0, &v, &bounds, &mut active);
-        *warm = active.state.to_vec();
+        *warm = WarmStart {
+            state: active.state.to_vec(),
+            unconstrained: active.unconstrained.to_vec(),
+        };
         EmbeddedSolution {
             u: a.u.iter().map(|x| x.to_f64()).collect(),
             rotor_speed: a.rotor_speed.iter().map(|x| x.to_f64()).collect(),
@@ -375,11 +400,8 @@ impl EmbeddedAllocator {
         v: &[f64; 6],
         lo: &[f64],
         hi: &[f64],
-        warm: &mut Vec<BoundState>,
+        warm: &mut WarmStart,
     ) -> EmbeddedSolution {
-        if warm.len() != self.n {
-            *warm = vec![BoundState::Free; self.n];
-        }
         self.solver.solve(v, lo, hi, warm)
     }
 }

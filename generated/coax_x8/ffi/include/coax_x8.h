@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of coax_x8_estimator_t, bytes. */
 #define COAX_X8_ESTIMATOR_ALIGN 8
 /** Size of coax_x8_controller_t, bytes. */
-#define COAX_X8_CONTROLLER_SIZE 416
+#define COAX_X8_CONTROLLER_SIZE 448
 /** Alignment of coax_x8_controller_t, bytes. */
 #define COAX_X8_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; coax_x8_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t coax_x8_status_t;
 
 /** Caller-owned controller storage; initialise with coax_x8_init. */
 typedef struct {
-    COAX_X8_ALIGNED(8) unsigned char opaque[416];
+    COAX_X8_ALIGNED(8) unsigned char opaque[448];
 } coax_x8_controller_t;
 
 /** Measured state. */
@@ -139,6 +139,7 @@ typedef struct {
 /** Warm-start state of coax_x8_allocate_warm; coax_x8_active_set_init is the cold start. */
 typedef struct {
     uint8_t state[8]; /* COAX_X8_BOUND_*; any other value counts as free */
+    float unconstrained[8]; /* u / u_scale unconstrained, of the call that left state; NaN: unknown */
 } coax_x8_active_set_t;
 
 /** What the linked library was generated from (static strings, NUL-terminated). */

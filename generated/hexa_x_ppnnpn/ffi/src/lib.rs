@@ -17,7 +17,7 @@ use hexa_x_ppnnpn::{
 };
 /// Bytes of caller-owned storage a controller needs (`_CONTROLLER_SIZE` in the header).
 #[rustfmt::skip]
-pub const CONTROLLER_SIZE: usize = 400;
+pub const CONTROLLER_SIZE: usize = 424;
 /// Alignment of that storage (`_CONTROLLER_ALIGN`).
 #[rustfmt::skip]
 pub const CONTROLLER_ALIGN: usize = 8;
@@ -147,13 +147,18 @@ pub struct CAllocation {
     pub iterations: u32,
 }
 /// `_active_set_t`: each rotor's bound state at the last allocation (`_BOUND_*`), for
-/// warm starts. Any byte is valid: an unknown value counts as free (a cold start).
+/// warm starts, and the unconstrained optimum it was found for. Any content is valid:
+/// an unknown state counts as free, and a set whose optimum is NaN or far from the next
+/// call's is not trusted (a cold start).
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 #[rustfmt::skip]
 pub struct CActiveSet {
     /// Per rotor: 0 free, 1 at the lower bound, 2 at the upper bound, 3 fixed.
     pub state: [u8; ROTOR_COUNT],
+    /// Per rotor: the normalised unconstrained command (`u / u_scale`) of the call that
+    /// left `state`; NaN when unknown.
+    pub unconstrained: [f32; ROTOR_COUNT],
 }
 /// `_build_info_t`: what this library was generated from.
 #[repr(C)]
@@ -566,6 +571,7 @@ pub unsafe extern "C" fn hexa_x_ppnnpn_active_set_init(warm: *mut CActiveSet) ->
         Some(w) => {
             *w = CActiveSet {
                 state: [0; ROTOR_COUNT],
+                unconstrained: [f32::NAN; ROTOR_COUNT],
             };
             OK
         }
@@ -627,6 +633,7 @@ pub unsafe extern "C" fn hexa_x_ppnnpn_allocate_warm(
         for (s, code) in active.state.iter_mut().zip(c.state) {
             *s = BoundState::from_code(code);
         }
+        active.unconstrained = c.unconstrained;
     }
     let demand = w.copied().unwrap_or([f32::NAN; 6]);
     let a = hexa_x_ppnnpn::allocate_warm(&demand, failed_mask, &mut active);
@@ -635,6 +642,7 @@ pub unsafe extern "C" fn hexa_x_ppnnpn_allocate_warm(
         for (code, s) in c.state.iter_mut().zip(active.state) {
             *code = s.code();
         }
+        c.unconstrained = active.unconstrained;
     }
     *out = c_allocation(&a);
     allocation_code(&a, missing)

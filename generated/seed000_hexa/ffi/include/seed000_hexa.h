@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of seed000_hexa_estimator_t, bytes. */
 #define SEED000_HEXA_ESTIMATOR_ALIGN 8
 /** Size of seed000_hexa_controller_t, bytes. */
-#define SEED000_HEXA_CONTROLLER_SIZE 400
+#define SEED000_HEXA_CONTROLLER_SIZE 424
 /** Alignment of seed000_hexa_controller_t, bytes. */
 #define SEED000_HEXA_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; seed000_hexa_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t seed000_hexa_status_t;
 
 /** Caller-owned controller storage; initialise with seed000_hexa_init. */
 typedef struct {
-    SEED000_HEXA_ALIGNED(8) unsigned char opaque[400];
+    SEED000_HEXA_ALIGNED(8) unsigned char opaque[424];
 } seed000_hexa_controller_t;
 
 /** Measured state. */
@@ -139,6 +139,7 @@ typedef struct {
 /** Warm-start state of seed000_hexa_allocate_warm; seed000_hexa_active_set_init is the cold start. */
 typedef struct {
     uint8_t state[6]; /* SEED000_HEXA_BOUND_*; any other value counts as free */
+    float unconstrained[6]; /* u / u_scale unconstrained, of the call that left state; NaN: unknown */
 } seed000_hexa_active_set_t;
 
 /** What the linked library was generated from (static strings, NUL-terminated). */

@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of tilted_hexa_estimator_t, bytes. */
 #define TILTED_HEXA_ESTIMATOR_ALIGN 8
 /** Size of tilted_hexa_controller_t, bytes. */
-#define TILTED_HEXA_CONTROLLER_SIZE 400
+#define TILTED_HEXA_CONTROLLER_SIZE 424
 /** Alignment of tilted_hexa_controller_t, bytes. */
 #define TILTED_HEXA_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; tilted_hexa_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t tilted_hexa_status_t;
 
 /** Caller-owned controller storage; initialise with tilted_hexa_init. */
 typedef struct {
-    TILTED_HEXA_ALIGNED(8) unsigned char opaque[400];
+    TILTED_HEXA_ALIGNED(8) unsigned char opaque[424];
 } tilted_hexa_controller_t;
 
 /** Measured state. */
@@ -139,6 +139,7 @@ typedef struct {
 /** Warm-start state of tilted_hexa_allocate_warm; tilted_hexa_active_set_init is the cold start. */
 typedef struct {
     uint8_t state[6]; /* TILTED_HEXA_BOUND_*; any other value counts as free */
+    float unconstrained[6]; /* u / u_scale unconstrained, of the call that left state; NaN: unknown */
 } tilted_hexa_active_set_t;
 
 /** What the linked library was generated from (static strings, NUL-terminated). */

@@ -1,7 +1,9 @@
 //! The allocator's fast path: the precomputed unconstrained optimum `u_offset + K v`, used
 //! when it lies inside the box, and the fallback for a demand that is not finite.
 
-use super::super::{ActiveSet, Allocation, AllocationStatus, AllocatorData, Bounds, WRENCH};
+use super::super::{
+    ActiveSet, Allocation, AllocationStatus, AllocatorData, BoundState, Bounds, WRENCH,
+};
 use super::finish;
 use super::kernels::{get, sanitise, set};
 use crate::real::Real;
@@ -49,7 +51,9 @@ pub(super) fn fast_path<const N: usize, T: Real>(
         set(&mut hi, i, h);
     }
     if inside {
-        *warm = ActiveSet::new();
+        // Every rotor free, which any remembered optimum leaves a cold start: only the states
+        // are written.
+        warm.state = [BoundState::Free; N];
         return FastPath::Done(finish(
             data,
             demand,

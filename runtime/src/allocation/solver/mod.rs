@@ -70,7 +70,14 @@ pub fn allocate<const N: usize, T: Real>(
         };
         set(&mut u, i, ui);
     }
-    *warm = ActiveSet { state };
+    let mut unconstrained = [0.0f32; N];
+    for (slot, x) in unconstrained.iter_mut().zip(start.x_unconstrained.iter()) {
+        *slot = x.to_f64() as f32;
+    }
+    *warm = ActiveSet {
+        state,
+        unconstrained,
+    };
     finish(data, demand, u, *warm, status, iterations)
 }
 
@@ -237,9 +244,13 @@ mod tests {
 
     #[test]
     fn a_wrong_warm_start_is_corrected() {
-        // Warm start claims both rotors at their lower bound; the demand needs them free.
+        // Warm start claims both rotors at their lower bound; the demand needs them free. The
+        // remembered optimum is this demand's own, so the set is trusted and must be undone.
+        let g = 1.0 / (2.0 + GAMMA);
+        let x_star = 0.5 - g + g * 1.2;
         let mut warm = ActiveSet {
             state: [BoundState::Lower, BoundState::Lower],
+            unconstrained: [x_star; 2],
         };
         let a = allocate(
             &pair(),
@@ -253,5 +264,52 @@ mod tests {
         ));
         assert!((a.u[0] + a.u[1] - 1.2).abs() < 1e-3, "{:?}", a.u);
         assert_eq!(warm.state, a.active.state);
+    }
+
+    /// A remembered set is used only near the demand it was found for. Two rotors of unequal
+    /// effectiveness (1 and 0.5 on Fz), demand 1.6 within `[0, 1]`: the unconstrained optimum
+    /// has only the first rotor above its bound, the optimum both at their upper bounds, so a
+    /// cold start needs an add that the right remembered set saves, if it is trusted.
+    #[test]
+    fn a_remembered_set_is_used_only_near_its_demand() {
+        let mut d = pair();
+        d.rotor_wrench[1][2] = 0.5;
+        d.columns[1][0] = 0.5;
+        d.gram = [[1.0, 0.5], [0.5, 0.25]];
+        // x = (C^T C + gamma I)^-1 (C^T v + gamma x_pref), by Cramer's rule.
+        let (a, b, c) = (1.0 + GAMMA, 0.5, 0.25 + GAMMA);
+        let det = a * c - b * b;
+        let inv = [[c / det, -b / det], [-b / det, a / det]];
+        for (i, row) in inv.iter().enumerate() {
+            d.wrench_gain[i][2] = row[0] + 0.5 * row[1];
+            d.u_offset[i] = GAMMA * 0.5 * (row[0] + row[1]);
+        }
+        let solve =
+            |warm: &mut ActiveSet<2>| allocate(&d, &wrench(1.6), &box_of([0.0; 2], [1.0; 2]), warm);
+        let mut cold = ActiveSet::new();
+        let reference = solve(&mut cold);
+        assert_eq!(reference.status, AllocationStatus::Optimal);
+        assert_eq!(reference.active.state, [BoundState::Upper; 2]);
+        assert!(reference.iterations >= 2, "{}", reference.iterations);
+        // The right set, remembered for this very demand: trusted, one solve.
+        let mut near = ActiveSet {
+            state: [BoundState::Upper; 2],
+            unconstrained: cold.unconstrained,
+        };
+        let from_near = solve(&mut near);
+        assert_eq!(from_near.iterations, 1);
+        // The same set remembered for a demand far away: not trusted, a cold start.
+        let mut far = ActiveSet {
+            state: [BoundState::Upper; 2],
+            unconstrained: cold
+                .unconstrained
+                .map(|x| x + 2.0 * crate::allocation::WARM_REACH),
+        };
+        let from_far = solve(&mut far);
+        assert_eq!(from_far.iterations, reference.iterations);
+        for a in [&from_near, &from_far] {
+            assert_eq!(a.status, AllocationStatus::Optimal);
+            assert_eq!(a.u, reference.u);
+        }
     }
 }

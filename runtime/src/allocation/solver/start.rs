@@ -1,8 +1,8 @@
 //! The starting point of the active-set iteration: the cold start or the warm one, whichever
 //! has the lower objective.
 
-use super::super::{ActiveSet, AllocatorData, BoundState, WRENCH};
-use super::kernels::{objective_change, set};
+use super::super::{ActiveSet, AllocatorData, BoundState, WARM_REACH, WRENCH};
+use super::kernels::{get, objective_change, set};
 use crate::real::Real;
 use crate::unroll::count;
 
@@ -35,20 +35,23 @@ pub(super) fn start<const N: usize, T: Real>(
     // bounds remembered from the previous call kept, the rest as cold). The solve starts from
     // whichever has the lower objective: after a small change of demand the remembered set is
     // nearly right, after a large one the unconstrained solution is the better guess, and
-    // either way a wrong guess costs one iteration per rotor to undo.
+    // either way a wrong guess costs one iteration per rotor to undo. The remembered set is
+    // considered only near the demand it was found for (`WARM_REACH`; NaN, unknown, is not
+    // near): the objective does not tell a stale set from a good one, which on unrelated
+    // demands cost up to three times the cold start's iterations (coax_x8: 16 against 5).
     let mut xl = [T::ZERO; N];
     let mut xh = [T::ZERO; N];
     let mut x = [T::ZERO; N];
     let mut state = [BoundState::Free; N];
-    let mut x_warm = [T::ZERO; N];
-    let mut state_warm = [BoundState::Free; N];
     let mut x_unconstrained = [T::ZERO; N];
-    let mut warm_differs = false;
+    let mut near = true;
     for i in 0..count::<N>() {
         let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
         let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
         let h = hi.get(i).copied().unwrap_or(T::ZERO) * inv;
         let x_unc = u.get(i).copied().unwrap_or(T::ZERO) * inv;
+        let before = T::from_f32(warm.unconstrained.get(i).copied().unwrap_or(f32::NAN));
+        near &= (x_unc - before).abs() <= T::from_f32(WARM_REACH);
         let (cold, cold_x) = if l >= h {
             (BoundState::Fixed, l)
         } else if x_unc < l {
@@ -58,24 +61,42 @@ pub(super) fn start<const N: usize, T: Real>(
         } else {
             (BoundState::Free, x_unc)
         };
-        let (remembered, remembered_x) = match warm.state.get(i).copied().unwrap_or_default() {
-            BoundState::Lower if cold != BoundState::Fixed => (BoundState::Lower, l),
-            BoundState::Upper if cold != BoundState::Fixed => (BoundState::Upper, h),
-            _ => (cold, cold_x),
-        };
-        warm_differs |= remembered != cold;
         set(&mut xl, i, l);
         set(&mut xh, i, h);
         set(&mut x, i, cold_x);
-        set(&mut x_warm, i, remembered_x);
         set(&mut x_unconstrained, i, x_unc);
-        if let (Some(c), Some(w)) = (state.get_mut(i), state_warm.get_mut(i)) {
-            (*c, *w) = (cold, remembered);
+        if let Some(c) = state.get_mut(i) {
+            *c = cold;
         }
     }
-    if warm_differs && objective_change(data, t, &x, &x_warm, m) < T::ZERO {
-        x = x_warm;
-        state = state_warm;
+    if near {
+        let mut x_warm = x;
+        let mut state_warm = state;
+        let mut warm_differs = false;
+        for i in 0..count::<N>() {
+            let cold = state.get(i).copied().unwrap_or_default();
+            let remembered = match warm.state.get(i).copied().unwrap_or_default() {
+                BoundState::Lower if cold != BoundState::Fixed => BoundState::Lower,
+                BoundState::Upper if cold != BoundState::Fixed => BoundState::Upper,
+                _ => cold,
+            };
+            if remembered != cold {
+                warm_differs = true;
+                let bound = if remembered == BoundState::Lower {
+                    get(&xl, i)
+                } else {
+                    get(&xh, i)
+                };
+                set(&mut x_warm, i, bound);
+                if let Some(w) = state_warm.get_mut(i) {
+                    *w = remembered;
+                }
+            }
+        }
+        if warm_differs && objective_change(data, t, &x, &x_warm, m) < T::ZERO {
+            x = x_warm;
+            state = state_warm;
+        }
     }
 
     Start {
