@@ -12,13 +12,19 @@
 #              maximum over the calls that needed the active-set solver.
 # comparison:  the allocation-cost issue's set (2,000 demands, fz = -weight * U(0.6, 1.4),
 #              torques within +-1.5 times the smaller side of each axis's authority), in
-#              order with the active set carried; the same statistics plus the mean.
+#              order, each from a cold start as <name>_allocate solves it; the same
+#              statistics plus the mean.
 # ALLOC_CASES (default "unsaturated worst sweep comparison") picks the cases, e.g.
 #   ALLOC_CASES=comparison scripts/allocation-instructions.sh specs/hexa_x.toml
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build -q --release -p synth --example allocation_instructions
-bin=target/release/examples/allocation_instructions
+# ALLOC_BIN: count another build of the example (say, one built before a change) instead.
+if [ -n "${ALLOC_BIN:-}" ]; then
+    bin=$ALLOC_BIN
+else
+    cargo build -q --release -p synth --example allocation_instructions
+    bin=target/release/examples/allocation_instructions
+fi
 specs=("$@")
 [ ${#specs[@]} -gt 0 ] || specs=(specs/quad_x.toml specs/hexa_x.toml specs/coax_x8.toml synth/benches/specs/coax_hexa12.toml)
 out=$(mktemp -d)

@@ -78,15 +78,16 @@ fn sweep<const N: usize>(
     solve_each(data, &demands, |k| (k / 50) % 2 == 1);
 }
 
-/// The allocation-cost issue's comparison set (2,000 demands, seed 17), solved in order with
-/// the active set carried from call to call as a caller of the C ABI's `<name>_allocate` would.
+/// The allocation-cost issue's comparison set (2,000 demands, seed 17), solved in order from a
+/// cold start every call, as the C ABI's `<name>_allocate` (the function the issue measured)
+/// solves them.
 fn comparison<const N: usize>(
     data: &AllocatorData<N>,
     problem: &AllocationProblem,
     airframe: &synth::Airframe,
 ) {
     let demands = comparison_set(airframe, problem, 2_000, 17);
-    solve_each(data, &demands, |_| false);
+    solve_each(data, &demands, |_| true);
 }
 
 /// Every output word of the sweep's and the comparison set's calls (in their orders and
@@ -121,7 +122,12 @@ fn fingerprint<const N: usize>(
             };
             let a = allocate(data, &d.wrench.map(|x| x as f32), &bounds, &mut warm);
             iterations += u64::from(a.iterations);
-            for v in a.u.iter().chain(&a.rotor_speed).chain(&a.achieved).chain(&a.unallocated) {
+            for v in
+                a.u.iter()
+                    .chain(&a.rotor_speed)
+                    .chain(&a.achieved)
+                    .chain(&a.unallocated)
+            {
                 fold(v.to_bits());
             }
             for s in &a.active.state {
