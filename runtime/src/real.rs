@@ -47,12 +47,22 @@ pub trait Real:
     fn max(self, other: Self) -> Self;
     /// The smaller of two values (the other one if either is NaN).
     fn min(self, other: Self) -> Self;
-    /// Restricts to `[lo, hi]` (`lo <= hi` required; NaN becomes `lo`).
+    /// The larger of two values neither of which is NaN (with a NaN operand, either may be
+    /// returned): one compare and select (`maxss` on x86-64), where [`Real::max`] also has to
+    /// test for NaN.
+    fn max_number(self, other: Self) -> Self {
+        if self > other { self } else { other }
+    }
+    /// The smaller of two values neither of which is NaN; see [`Real::max_number`].
+    fn min_number(self, other: Self) -> Self {
+        if self < other { self } else { other }
+    }
+    /// Restricts to `[lo, hi]` (`lo <= hi` required, neither NaN; NaN becomes `lo`).
     fn clamp_to(self, lo: Self, hi: Self) -> Self {
         if self.is_nan() {
             lo
         } else {
-            self.max(lo).min(hi)
+            self.max_number(lo).min_number(hi)
         }
     }
     /// Square root (0 for negative or NaN input), without `libm`.
@@ -189,5 +199,36 @@ mod tests {
         // (1 + eps)^2 = 1 + 2 eps + eps^2; eps^2 is lost in p and recovered in e.
         assert_eq!(p, 1.0 + 2.0 * f32::EPSILON);
         assert_eq!(e, f32::EPSILON * f32::EPSILON);
+    }
+
+    /// The compare-and-select forms agree with `f32::max`/`min` on numbers, and the clamp built
+    /// on them still keeps every input, NaN and infinities included, inside the box.
+    #[test]
+    fn compare_and_select_agree_with_max_and_min_on_numbers() {
+        let values = [
+            -3.5f32,
+            -1.0,
+            -0.0,
+            0.0,
+            1.0e-30,
+            0.25,
+            1.0,
+            7.0,
+            f32::INFINITY,
+        ];
+        for &a in &values {
+            for &b in &values {
+                // Equal operands (0.0 and -0.0 included) may return either: compare values.
+                assert_eq!(a.max_number(b), f32::max(a, b), "{a} {b}");
+                assert_eq!(a.min_number(b), f32::min(a, b), "{a} {b}");
+            }
+        }
+        for x in [f32::NAN, f32::NEG_INFINITY, -2.0, 0.5, 3.0, f32::INFINITY] {
+            let c = x.clamp_to(0.0, 1.0);
+            assert!((0.0..=1.0).contains(&c), "{x} -> {c}");
+        }
+        assert_eq!(f32::NAN.clamp_to(0.25, 1.0), 0.25);
+        assert_eq!(2.0f32.clamp_to(0.25, 1.0), 1.0);
+        assert_eq!(0.5f32.clamp_to(0.25, 1.0), 0.5);
     }
 }

@@ -2,6 +2,7 @@
 //! one control period around the previous speed, and failed rotors, combined.
 
 use super::Bounds;
+use crate::real::Real;
 
 /// Bounds for one period.
 ///
@@ -32,12 +33,12 @@ pub fn bounds<const N: usize>(
             continue;
         }
         let w_min = if w_min.is_finite() {
-            w_min.max(0.0)
+            w_min.max_number(0.0)
         } else {
             0.0
         };
         let w_max = if w_max.is_finite() {
-            w_max.max(w_min)
+            w_max.max_number(w_min)
         } else {
             w_min
         };
@@ -47,8 +48,9 @@ pub fn bounds<const N: usize>(
             let step = max_step.get(i).copied().unwrap_or(0.0);
             if p.is_finite() && step.is_finite() && step >= 0.0 {
                 let p = crate::math::clamp(p, w_min, w_max);
-                a = (p - step).max(w_min);
-                b = (p + step).min(w_max);
+                // Every operand finite here: the NaN-free compare and select.
+                a = (p - step).max_number(w_min);
+                b = (p + step).min_number(w_max);
             } else {
                 b = w_min;
             }

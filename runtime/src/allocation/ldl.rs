@@ -69,7 +69,8 @@ fn factor_sized<T: Real>(a: &mut [[T; MAX_SYSTEM]; MAX_SYSTEM], k: usize, min_pi
             d -= *wp * *l;
         }
         if diagonal > T::ZERO {
-            smallest = smallest.min(d / diagonal);
+            // A NaN ratio (a NaN pivot) is overridden just below.
+            smallest = smallest.min_number(d / diagonal);
         }
         if d.is_nan() || d < min_pivot {
             d = min_pivot;

@@ -57,13 +57,14 @@ pub(super) fn iterate<const N: usize, T: Real>(
             let (l, h) = (get(xl, i), get(xh, i));
             let p = ti - xi;
             if ti < l - feasibility_tolerance::<T>() && p < T::ZERO {
-                let a = ((l - xi) / p).max(T::ZERO);
+                // Never NaN: finite over finite and non-zero.
+                let a = ((l - xi) / p).max_number(T::ZERO);
                 if a < alpha {
                     alpha = a;
                     blocking = Some((i, BoundState::Lower));
                 }
             } else if ti > h + feasibility_tolerance::<T>() && p > T::ZERO {
-                let a = ((h - xi) / p).max(T::ZERO);
+                let a = ((h - xi) / p).max_number(T::ZERO);
                 if a < alpha {
                     alpha = a;
                     blocking = Some((i, BoundState::Upper));

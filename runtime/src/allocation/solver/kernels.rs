@@ -160,11 +160,11 @@ pub(super) fn swap<E, const L: usize>(a: &mut [E; L], i: usize, j: usize) {
 #[inline]
 pub(super) fn sanitise<T: Real>(lo: T, hi: T) -> (T, T) {
     let l = if lo.is_finite() {
-        lo.max(T::ZERO)
+        lo.max_number(T::ZERO)
     } else {
         T::ZERO
     };
-    let h = if hi.is_finite() { hi.max(l) } else { l };
+    let h = if hi.is_finite() { hi.max_number(l) } else { l };
     (l, h)
 }
 
