@@ -44,11 +44,11 @@ fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, 
         [0.0, 0.0, -airframe.body.weight() as f32, 0.01, -0.01, 0.001]
     };
     if case == "sweep" {
-        sweep(&data, problem, airframe);
+        print_each(&data, sweep_calls(problem, airframe));
         return;
     }
     if case == "comparison" {
-        comparison(&data, problem, airframe);
+        print_each(&data, comparison_calls(problem, airframe));
         return;
     }
     if case == "fingerprint" {
@@ -68,30 +68,25 @@ fn run<const N: usize>(problem: &AllocationProblem, airframe: &synth::Airframe, 
     );
 }
 
-/// The demand set and warm/cold pattern of `synth/tests/allocation_certification.rs`.
-fn sweep<const N: usize>(
-    data: &AllocatorData<N>,
-    problem: &AllocationProblem,
-    airframe: &synth::Airframe,
-) {
-    let demands = demand_set(airframe, problem, 10_000, 0x5eed_0001);
-    solve_each(data, &demands, |k| (k / 50) % 2 == 1);
+/// Demands and the calls before which the active set is forgotten (a cold start).
+type Calls = (Vec<Demand>, fn(usize) -> bool);
+
+/// The demand set and warm/cold pattern of `synth/tests/allocation_certification.rs`: runs of
+/// 50 warm-started then 50 cold-started calls.
+fn sweep_calls(problem: &AllocationProblem, airframe: &synth::Airframe) -> Calls {
+    (demand_set(airframe, problem, 10_000, 0x5eed_0001), |k| {
+        (k / 50) % 2 == 1
+    })
 }
 
-/// The allocation-cost issue's comparison set (2,000 demands, seed 17), solved in order from a
-/// cold start every call, as the C ABI's `<name>_allocate` (the function the issue measured)
-/// solves them.
-fn comparison<const N: usize>(
-    data: &AllocatorData<N>,
-    problem: &AllocationProblem,
-    airframe: &synth::Airframe,
-) {
-    let demands = comparison_set(airframe, problem, 2_000, 17);
-    solve_each(data, &demands, |_| true);
+/// The allocation-cost issue's comparison set (2,000 demands, seed 17), in order, each from a
+/// cold start, as the C ABI's `<name>_allocate` (the function the issue measured) solves it.
+fn comparison_calls(problem: &AllocationProblem, airframe: &synth::Airframe) -> Calls {
+    (comparison_set(airframe, problem, 2_000, 17), |_| true)
 }
 
-/// Every output word of the sweep's and the comparison set's calls (in their orders and
-/// warm/cold patterns) folded into one FNV-1a hash, with the total iterations: a change to the
+/// Every output word of the sweep's and the comparison set's calls (each in its order and
+/// warm/cold pattern) folded into one FNV-1a hash, with the total iterations: a change to the
 /// solver that should not change any result (a restructuring, another loop form) must leave
 /// this line as it was.
 fn fingerprint<const N: usize>(
@@ -99,10 +94,6 @@ fn fingerprint<const N: usize>(
     problem: &AllocationProblem,
     airframe: &synth::Airframe,
 ) {
-    let sets = [
-        (demand_set(airframe, problem, 10_000, 0x5eed_0001), true),
-        (comparison_set(airframe, problem, 2_000, 17), false),
-    ];
     let mut hash = 0xcbf2_9ce4_8422_2325u64;
     let mut fold = |word: u32| {
         for byte in word.to_le_bytes() {
@@ -110,17 +101,11 @@ fn fingerprint<const N: usize>(
         }
     };
     let mut iterations = 0u64;
-    for (demands, pattern) in &sets {
-        let mut warm = ActiveSet::new();
-        for (k, d) in demands.iter().enumerate() {
-            if *pattern && (k / 50) % 2 == 1 {
-                warm = ActiveSet::new();
-            }
-            let bounds = Bounds::<N> {
-                lo: std::array::from_fn(|i| d.lo[i] as f32),
-                hi: std::array::from_fn(|i| d.hi[i] as f32),
-            };
-            let a = allocate(data, &d.wrench.map(|x| x as f32), &bounds, &mut warm);
+    for (demands, cold) in [
+        sweep_calls(problem, airframe),
+        comparison_calls(problem, airframe),
+    ] {
+        solve_in_order(data, &demands, cold, |_, a| {
             iterations += u64::from(a.iterations);
             for v in
                 a.u.iter()
@@ -135,17 +120,26 @@ fn fingerprint<const N: usize>(
             }
             fold(a.status as u32);
             fold(a.iterations);
-        }
+        });
     }
     println!("fingerprint {hash:016x}, {iterations} iterations");
 }
 
-/// One `measured_allocate` call per demand, in order, printing `index iterations status`;
-/// the active set is carried from call to call except before calls for which `cold` holds.
-fn solve_each<const N: usize>(
+/// One `measured_allocate` call per demand, in order, printing `index iterations status`
+/// (what `scripts/allocation-instructions.sh` joins with each call's count).
+fn print_each<const N: usize>(data: &AllocatorData<N>, (demands, cold): Calls) {
+    solve_in_order(data, &demands, cold, |k, a| {
+        println!("{k} {} {:?}", a.iterations, a.status);
+    });
+}
+
+/// One `measured_allocate` call per demand, in order, each result handed to `visit`; the
+/// active set is carried from call to call except before calls for which `cold` holds.
+fn solve_in_order<const N: usize>(
     data: &AllocatorData<N>,
     demands: &[Demand],
-    cold: impl Fn(usize) -> bool,
+    cold: fn(usize) -> bool,
+    mut visit: impl FnMut(usize, &Allocation<N>),
 ) {
     let mut warm = ActiveSet::new();
     for (k, d) in demands.iter().enumerate() {
@@ -163,7 +157,7 @@ fn solve_each<const N: usize>(
             black_box(&bounds),
             &mut warm,
         );
-        println!("{k} {} {:?}", a.iterations, a.status);
+        visit(k, &a);
     }
 }
 
