@@ -29,5 +29,34 @@ pub(crate) fn opaque(n: usize) -> usize {
 /// Whether the small systems' factorisations run as one straight-line copy per size (1 to 3:
 /// counting to a variable size was most of a 3 x 3 factorisation's instructions): by default
 /// yes, in the `compact` build no. Only the code's shape differs, never an operation or its
-/// order.
+/// order. Used through [`by_small_size!`].
 pub(crate) const SMALL_SIZES_UNROLLED: bool = cfg!(not(feature = "compact"));
+
+/// `by_small_size!(k => expr)` evaluates `expr` with `k` a constant 1, 2 or 3 in its own copy
+/// when [`SMALL_SIZES_UNROLLED`] (and `k` as it is otherwise). A macro, not a function taking a
+/// closure: through a closure LLVM did not specialise the copies (hexa_x's comparison set cost
+/// 3,388 instructions a call that way against 3,185).
+macro_rules! by_small_size {
+    ($k:ident => $body:expr) => {
+        if $crate::unroll::SMALL_SIZES_UNROLLED {
+            match $k {
+                1 => {
+                    let $k = 1;
+                    $body
+                }
+                2 => {
+                    let $k = 2;
+                    $body
+                }
+                3 => {
+                    let $k = 3;
+                    $body
+                }
+                _ => $body,
+            }
+        } else {
+            $body
+        }
+    };
+}
+pub(crate) use by_small_size;

@@ -2,7 +2,7 @@
 //! (at most [`MAX_SYSTEM`] unknowns). No square roots, so no `libm` on the hot path.
 
 use crate::real::Real;
-use crate::unroll::SMALL_SIZES_UNROLLED;
+use crate::unroll::by_small_size;
 
 /// Largest system the allocator ever factors: the rotor-space form has one unknown per free
 /// rotor and is used only while they are no more than the controlled wrench axes (at most 6),
@@ -26,16 +26,7 @@ pub fn factor_in_place<T: Real>(
     min_pivot: T,
 ) -> T {
     // One straight-line copy per size up to 3 in the default build.
-    if SMALL_SIZES_UNROLLED {
-        match k {
-            1 => factor_sized(a, 1, min_pivot),
-            2 => factor_sized(a, 2, min_pivot),
-            3 => factor_sized(a, 3, min_pivot),
-            _ => factor_sized(a, k, min_pivot),
-        }
-    } else {
-        factor_sized(a, k, min_pivot)
-    }
+    by_small_size!(k => factor_sized(a, k, min_pivot))
 }
 
 #[inline(always)]
@@ -93,16 +84,7 @@ pub fn solve_factored<T: Real>(
     k: usize,
 ) {
     // Per size, as in `factor_in_place`.
-    if SMALL_SIZES_UNROLLED {
-        match k {
-            1 => solve_sized(a, b, 1),
-            2 => solve_sized(a, b, 2),
-            3 => solve_sized(a, b, 3),
-            _ => solve_sized(a, b, k),
-        }
-    } else {
-        solve_sized(a, b, k);
-    }
+    by_small_size!(k => solve_sized(a, b, k));
 }
 
 #[inline(always)]

@@ -70,13 +70,9 @@ pub fn allocate<const N: usize, T: Real>(
         };
         set(&mut u, i, ui);
     }
-    let mut unconstrained = [0.0f32; N];
-    for (slot, x) in unconstrained.iter_mut().zip(start.x_unconstrained.iter()) {
-        *slot = x.to_f64() as f32;
-    }
     *warm = ActiveSet {
         state,
-        unconstrained,
+        unconstrained: start.x_unconstrained.map(|x| x.to_f64() as f32),
     };
     finish(data, demand, u, *warm, status, iterations)
 }
