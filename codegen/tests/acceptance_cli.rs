@@ -70,11 +70,12 @@ fn check_json_carries_the_acceptance_with_every_criterion() {
 }
 
 #[test]
-fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotors_inertia() {
-    // A 0.25 kg hexacopter whose rotors' own angular momentum turns it past the failure
-    // yaw-rate limit: the error points at the value that gives the rotor whose failure the
-    // cause names its inertia: `rotor_defaults.inertia` (line 17), as its own table does
-    // not write one; with the sixth table writing it, there (that table starts on line 59).
+fn a_refusal_from_the_rotors_momentum_is_located_at_the_inertia_of_the_rotor_it_names() {
+    // A 0.25 kg hexacopter whose rotors' angular momentum, moved when a stopped rotor's thrust
+    // is re-allocated, turns it past the failure yaw-rate limit: the error points at the value
+    // that gives the rotor whose momentum changes most (the cause names it) its inertia:
+    // `rotor_defaults.inertia` (line 17), as its own table does not write one; with that
+    // rotor's table writing it, there.
     let path = repo().join("tests/acceptance/light_hexa_rotor_momentum.toml");
     let text = std::fs::read_to_string(&path).expect("fixture");
     let located = |spec: &str| {
@@ -82,12 +83,12 @@ fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotors_inertia() 
         assert_eq!(out.status.code(), Some(2));
         let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
         let cause = doc["acceptance"]["cause"].as_str().expect("a cause");
-        let rotor = cause
-            .split("`rotor_failure_")
+        let rotor: usize = cause
+            .split("(rotor ")
             .nth(1)
-            .and_then(|s| s.split('_').next())
-            .expect("a rotor failure named")
-            .to_string();
+            .and_then(|s| s.split('\'').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("the rotor whose momentum changes most in {cause}"));
         let error = doc["errors"]
             .as_array()
             .and_then(|e| e.first())
@@ -101,10 +102,8 @@ fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotors_inertia() 
         );
         (rotor, error["field"].clone(), error["line"].as_u64())
     };
-    assert_eq!(
-        located(&path.display().to_string()),
-        ("6".to_string(), "rotor_defaults.inertia".into(), Some(17))
-    );
+    let (rotor, field, line) = located(&path.display().to_string());
+    assert_eq!((field, line), ("rotor_defaults.inertia".into(), Some(17)));
     assert!(
         text.lines()
             .nth(16)
@@ -114,18 +113,24 @@ fn a_refusal_from_a_stopped_rotors_momentum_is_located_at_that_rotors_inertia() 
     let dir = std::env::temp_dir().join(format!("rotorgen-momentum-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let mut lines: Vec<&str> = text.lines().collect();
-    assert_eq!(
-        lines.get(58),
-        Some(&"[[rotor]]"),
-        "the sixth table's header"
-    );
+    let header = lines
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| **l == "[[rotor]]")
+        .nth(rotor - 1)
+        .map(|(i, _)| i)
+        .expect("the named rotor's table");
     let own = "inertia = 0.0000019995732238436794";
-    lines.insert(59, own);
+    lines.insert(header + 1, own);
     let spec = dir.join("own_inertia.toml");
     std::fs::write(&spec, lines.join("\n") + "\n").expect("write spec");
     assert_eq!(
         located(&spec.display().to_string()),
-        ("6".to_string(), "rotor[6].inertia".into(), Some(60))
+        (
+            rotor,
+            format!("rotor[{rotor}].inertia").into(),
+            Some(header as u64 + 2)
+        )
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

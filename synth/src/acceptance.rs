@@ -120,9 +120,9 @@ pub struct Acceptance {
     /// The criteria under the Monte Carlo model spreads ([`under_spreads`]), when asked for
     /// (`rotorgen check` does; the search does not fly them).
     pub under_spreads: Vec<Criterion>,
-    /// With a refusal whose cause is a stopped rotor's own angular momentum (its hover
-    /// momentum alone turns the body at half the failure yaw-rate limit or more): that rotor,
-    /// 0-based, where the refusal is located.
+    /// With a refusal whose cause is the rotors' own angular momentum (re-allocating a stopped
+    /// rotor's share alone turns the body at half the failure yaw-rate limit or more): the
+    /// rotor whose spin's momentum changes most, 0-based, where the refusal is located.
     #[serde(skip)]
     pub momentum_limited_rotor: Option<usize>,
     /// With a refusal: the spec fields its cause names, in its order (`body.mass`,
@@ -496,7 +496,7 @@ pub fn design_accepted(
         .and_then(|w| momentum_limit(airframe, w));
     let (cause, named) = refusal_cause(airframe, &design, &judged, momentum.as_ref());
     let (design, mut acceptance) = finish(design, judged, Verdict::Refused, Some(cause), counts);
-    acceptance.momentum_limited_rotor = momentum.map(|m| m.rotor - 1);
+    acceptance.momentum_limited_rotor = momentum.map(|m| m.largest - 1);
     acceptance.limiting_fields = named;
     Ok((design, acceptance))
 }
@@ -716,7 +716,7 @@ fn refusal_cause(
     airframe: &Airframe,
     design: &Design,
     judged: &[Criterion],
-    momentum: Option<&StoppedRotorYaw>,
+    momentum: Option<&ReallocationYaw>,
 ) -> (String, Vec<&'static str>) {
     let Some(worst) = worst_failing(judged) else {
         return ("every criterion passes".into(), Vec::new());
@@ -770,44 +770,88 @@ fn worst_failing(judged: &[Criterion]) -> Option<&Criterion> {
         .max_by(|a, b| a.shortfall().total_cmp(&b.shortfall()))
 }
 
-/// [`stopped_rotor_yaw`] when it is at least half `worst`'s limit: the rotor's own momentum
+/// [`reallocation_yaw`] when it is at least half `worst`'s limit: the rotors' own momentum
 /// explains the failure's yaw rate.
-fn momentum_limit(airframe: &Airframe, worst: &Criterion) -> Option<StoppedRotorYaw> {
-    stopped_rotor_yaw(airframe, worst).filter(|m| m.yaw_rate_rad_s >= 0.5 * worst.limit)
+fn momentum_limit(airframe: &Airframe, worst: &Criterion) -> Option<ReallocationYaw> {
+    reallocation_yaw(airframe, worst).filter(|m| m.yaw_rate_rad_s >= 0.5 * worst.limit)
 }
 
-/// The yaw rate a rotor's stop gives the body on its own: its angular momentum at hover,
-/// through the inverse inertia.
-struct StoppedRotorYaw {
-    /// 1-based.
-    rotor: usize,
-    rotor_inertia: f64,
-    hover_speed_rad_s: f64,
+/// The yaw rate that re-allocating a stopped rotor's share gives the body on its own. The
+/// other rotors move from the hover speeds to those that hover without it, and the angular
+/// momentum their spin gains or loses is the body's to give or take (the lost rotor's own
+/// leaves with its propeller, [`crate::model::RotorHealth::Stopped`]); the drag torques, which
+/// could take it back, balance at both hovers.
+struct ReallocationYaw {
+    /// The stopped rotor, 1-based.
+    stopped: usize,
+    /// The rotor whose spin's momentum changes most, 1-based (the refusal is located at its
+    /// inertia).
+    largest: usize,
+    /// The largest change of a rotor's hover speed, rad/s.
+    largest_speed_change_rad_s: f64,
+    /// The rotors' angular momentum change about the body's z axis, kg m^2/s.
+    yaw_momentum_change: f64,
+    /// `J_zz`, kg m^2.
     yaw_inertia: f64,
+    /// `|(J^-1 dH)_z|`, rad/s.
     yaw_rate_rad_s: f64,
 }
 
-/// [`StoppedRotorYaw`] for a failure's yaw-rate criterion; `None` for any other criterion or
-/// without a hover trim.
-fn stopped_rotor_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<StoppedRotorYaw> {
+/// [`ReallocationYaw`] for a failure's yaw-rate criterion; `None` for any other criterion or
+/// when either hover has no trim within the speed limits.
+fn reallocation_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<ReallocationYaw> {
     if criterion.threshold != "failure_yaw_rate_rad_s" {
         return None;
     }
-    let k = criterion.failed_rotor()?;
-    let rotor = airframe.rotors.get(k.checked_sub(1)?)?;
+    let k = criterion.failed_rotor()?.checked_sub(1)?;
+    airframe.rotors.get(k)?;
+    let before = allocated_hover(airframe, 0)?;
+    let after = allocated_hover(airframe, 1 << k)?;
     let model = crate::model::Model::from_airframe(airframe);
-    let trim = crate::linearize::hover(&model).ok()?;
-    let speed = trim.state.rotor_speed.get(k - 1).copied()?;
-    let momentum = rotor.axis * (rotor.inertia * speed);
+    let mut change = nalgebra::Vector3::zeros();
+    let (mut largest, mut largest_momentum, mut largest_speed_change) = (k, 0.0f64, 0.0f64);
+    for (i, (r, (w0, w1))) in model
+        .rotors
+        .iter()
+        .zip(before.iter().zip(&after))
+        .enumerate()
+    {
+        if i == k {
+            continue;
+        }
+        let dw = w1 - w0;
+        let dh = r.axis * (r.inertia * r.spin_sign * dw);
+        change += dh;
+        if dh.norm() > largest_momentum {
+            (largest, largest_momentum) = (i, dh.norm());
+        }
+        largest_speed_change = largest_speed_change.max(dw.abs());
+    }
     let j = airframe.body.inertia;
-    let turn = j.try_inverse()? * momentum;
-    Some(StoppedRotorYaw {
-        rotor: k,
-        rotor_inertia: rotor.inertia,
-        hover_speed_rad_s: speed,
+    let turn = j.try_inverse()? * change;
+    Some(ReallocationYaw {
+        stopped: k + 1,
+        largest: largest + 1,
+        largest_speed_change_rad_s: largest_speed_change,
+        yaw_momentum_change: change.z,
         yaw_inertia: j[(2, 2)],
-        yaw_rate_rad_s: turn[2].abs(),
+        yaw_rate_rad_s: turn.z.abs(),
     })
+}
+
+/// The rotor speeds (rad/s) the allocator holds the hover with, the rotors of `failed_mask`
+/// stopped (the exact optimum of the design's allocation problem); `None` when the reference
+/// solver fails or with more than 32 rotors.
+fn allocated_hover(airframe: &Airframe, failed_mask: u32) -> Option<Vec<f64>> {
+    use crate::allocation::{AllocationProblem, AllocationSettings, reference};
+    let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
+    if problem.rotor_count() > 32 {
+        return None;
+    }
+    let (lo, hi) = problem.failed_bounds(failed_mask);
+    let hover = [0.0, 0.0, -airframe.body.weight(), 0.0, 0.0, 0.0];
+    let solution = reference::solve(&problem, &hover, &lo, &hi).ok()?;
+    Some(solution.u.iter().map(|u| u.max(0.0).sqrt()).collect())
 }
 
 /// The spec fields a refusal can name, by cause, in the order the cause names them (the
@@ -815,7 +859,7 @@ fn stopped_rotor_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<Stopp
 mod fields {
     /// An allocation that drops an axis.
     pub const ALLOCATION: &[&str] = &["allocation.priority"];
-    /// A stopped rotor's own angular momentum.
+    /// The rotors' angular momentum exchanged with the body when a failure is re-allocated.
     pub const MOMENTUM: &[&str] = &[
         "rotor_defaults.inertia",
         "body.inertia",
@@ -860,7 +904,7 @@ fn limiting_fields(
     airframe: &Airframe,
     design: &Design,
     worst: &Criterion,
-    momentum: Option<&StoppedRotorYaw>,
+    momentum: Option<&ReallocationYaw>,
 ) -> (String, Vec<&'static str>) {
     let with = |why: String, fields: Vec<&'static str>| {
         (format!("{why} (fields: {})", fields.join(", ")), fields)
@@ -882,10 +926,11 @@ fn limiting_fields(
     if let Some(momentum) = momentum {
         return with(
             format!(
-                "a stopped rotor hands its angular momentum to the body: rotor {} ({:.2e} kg m^2 at its hover speed {:.0} rad/s) alone turns it at {:.2} rad/s about yaw against a yaw inertia of {:.2e} kg m^2, before any control acts, and the rest must then hold the weight and the yaw torque (yaw authority {:.3} N m, thrust-to-weight {t_w:.2})",
-                momentum.rotor,
-                momentum.rotor_inertia,
-                momentum.hover_speed_rad_s,
+                "re-allocating a stopped rotor's thrust exchanges angular momentum between the rotors and the body: with rotor {} stopped the others' hover speeds change by up to {:.0} rad/s and their spin's angular momentum about yaw by {:.2e} kg m^2/s (rotor {}'s the most), which alone turns the body at {:.2} rad/s against a yaw inertia of {:.2e} kg m^2 before the drag torques can take it back (yaw authority {:.3} N m, thrust-to-weight {t_w:.2})",
+                momentum.stopped,
+                momentum.largest_speed_change_rad_s,
+                momentum.yaw_momentum_change.abs(),
+                momentum.largest,
                 momentum.yaw_rate_rad_s,
                 momentum.yaw_inertia,
                 design.limits.max_torque_nm[2]
@@ -974,7 +1019,7 @@ fn authority_cap(design: &Design, named: &mut Vec<&'static str>) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{fields, stopped_rotor_yaw};
+    use super::{allocated_hover, fields, reallocation_yaw};
     use crate::verify::Criterion;
 
     #[test]
@@ -1009,47 +1054,77 @@ mod tests {
         }
     }
 
-    fn hexa_x() -> crate::spec::Airframe {
-        let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../specs/hexa_x.toml");
-        crate::load(&p).expect("hexa_x loads").airframe
+    fn example(name: &str) -> crate::spec::Airframe {
+        let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../specs/{name}.toml"));
+        crate::load(&p).expect("the example loads").airframe
+    }
+
+    /// The body's yaw rate after `model` hovers on the speeds `before`, loses rotor `k` (0-based)
+    /// and is commanded the speeds `after`, open loop, for `duration` s.
+    fn yaw_rate_after_reallocation(
+        model: &crate::model::Model,
+        k: usize,
+        (before, after): (&[f64], &[f64]),
+        duration: f64,
+    ) -> f64 {
+        use crate::model::{Environment, RotorHealth, rk4_step};
+        let mut s = model.hover_trim().expect("hover");
+        s.rotor_speed = before.to_vec();
+        let mut health = vec![RotorHealth::Nominal; model.rotor_count()];
+        health[k] = RotorHealth::Stopped;
+        let h = 1.0e-4;
+        for _ in 0..(duration / h).round() as usize {
+            s = rk4_step(model, &s, after, &health, &Environment::default(), h);
+        }
+        s.angular_velocity.z
     }
 
     #[test]
-    fn a_stopped_rotors_yaw_rate_is_its_hover_momentum_over_the_yaw_inertia() {
-        let a = hexa_x();
-        // By hand: six rotors share 1.5 kg x 9.80665 m/s^2 at ct 1e-5, so each turns at
-        // sqrt(14.71 / 6e-5) = 495.1 rad/s; 3e-5 kg m^2 x 495.1 rad/s / 0.05 kg m^2.
-        let hover = (1.5 * 9.80665 / (6.0 * 1.0e-5_f64)).sqrt();
-        let hand = 3.0e-5 * hover / 0.05;
-        for k in 1..=6 {
-            let m = stopped_rotor_yaw(&a, &yaw_rate(&format!("rotor_failure_{k}_yaw_rate_rad_s")))
+    fn the_reallocation_yaw_rate_is_what_the_rotors_momentum_does_to_the_truth_model() {
+        // coax_x8 hovers with yaw control on any seven of its rotors (hexa_x on no five).
+        let a = example("coax_x8");
+        let model = crate::model::Model::from_airframe(&a);
+        let mut inertialess = model.clone();
+        for r in &mut inertialess.rotors {
+            r.inertia = 0.0;
+        }
+        for k in 1..=8 {
+            let m = reallocation_yaw(&a, &yaw_rate(&format!("rotor_failure_{k}_yaw_rate_rad_s")))
                 .expect("a failure criterion of an existing rotor");
-            assert_eq!(m.rotor, k);
-            // 1e-6 relative: the trim's solve against the closed form.
+            assert_eq!(m.stopped, k);
+            assert!(m.largest != k && m.largest_speed_change_rad_s > 0.0);
+            assert_eq!(m.yaw_inertia, a.body.inertia[(2, 2)]);
+            // Fly the re-allocation open loop for ten motor time constants, with and without
+            // the rotors' inertia: the thrust and drag are the same in both (the speeds follow
+            // the same lags), so the difference in yaw rate is the momentum exchanged.
+            let before = allocated_hover(&a, 0).expect("the allocated hover");
+            let after = allocated_hover(&a, 1 << (k - 1)).expect("the allocated hover");
+            let t = 10.0 * model.rotors[0].time_constant;
+            let speeds = (before.as_slice(), after.as_slice());
+            let flown = yaw_rate_after_reallocation(&model, k - 1, speeds, t)
+                - yaw_rate_after_reallocation(&inertialess, k - 1, speeds, t);
+            // 0.1 % plus 1e-5 rad/s: the lags' last e^-10 and the gyroscopic coupling of the
+            // roll and pitch rates the open-loop flight picks up (measured: 5e-5 relative).
             assert!(
-                (m.hover_speed_rad_s - hover).abs() <= 1e-6 * hover,
-                "{}",
-                m.hover_speed_rad_s
-            );
-            assert!(
-                (m.yaw_rate_rad_s - hand).abs() <= 1e-6 * hand,
-                "{}",
+                (flown.abs() - m.yaw_rate_rad_s).abs() <= 1.0e-3 * m.yaw_rate_rad_s + 1.0e-5,
+                "rotor {k}: flown {flown}, estimated {}",
                 m.yaw_rate_rad_s
             );
-            assert_eq!(m.yaw_inertia, 0.05);
+            assert!(m.yaw_rate_rad_s > 1.0e-3, "{}", m.yaw_rate_rad_s);
         }
     }
 
     #[test]
-    fn only_an_existing_rotors_failure_yaw_rate_has_a_stopped_rotor_yaw() {
-        let a = hexa_x();
+    fn only_an_existing_rotors_failure_yaw_rate_has_a_reallocation_yaw() {
+        let a = example("hexa_x");
         for name in [
             "rotor_failure_0_yaw_rate_rad_s",
             "rotor_failure_7_yaw_rate_rad_s",
             "rotor_failure_x_yaw_rate_rad_s",
             "circle_error_m",
         ] {
-            assert!(stopped_rotor_yaw(&a, &yaw_rate(name)).is_none(), "{name}");
+            assert!(reallocation_yaw(&a, &yaw_rate(name)).is_none(), "{name}");
         }
         // A failure's other criteria are not its yaw rate.
         for (name, threshold) in [
@@ -1060,7 +1135,7 @@ mod tests {
                 threshold,
                 ..yaw_rate(name)
             };
-            assert!(stopped_rotor_yaw(&a, &c).is_none(), "{name}");
+            assert!(reallocation_yaw(&a, &c).is_none(), "{name}");
         }
     }
 }

@@ -144,8 +144,9 @@ pub fn load_accepted(
     design_accepted(load(path)?, thresholds)
 }
 
-/// A refused acceptance as a located error, at the field that limits the design (the stopped
-/// rotor when its own angular momentum explains a failure's yaw rate; else the first of the
+/// A refused acceptance as a located error, at the field that limits the design (the inertia of
+/// the rotor whose momentum changes most when the rotors' angular momentum explains a failure's
+/// yaw rate; else the first of the
 /// fields the cause names that the spec writes: the allocation priorities when they drop an
 /// axis, the `[control]` table when the velocity observer is off, `[aero]`, the rotors' time
 /// constant, the loop rate, ...; else where [`design`] locates its errors), with the cause:
@@ -161,7 +162,7 @@ pub fn refusal(spec: &DesignedSpec) -> Option<Diagnostic> {
         .momentum_limited_rotor
         .and_then(|k| airframe.rotors.get(k));
     let (field, span) = match momentum {
-        // A stopped rotor's own momentum: the rotor whose inertia it is.
+        // The rotors' momentum: the inertia of the rotor whose momentum changes most.
         Some(rotor) => rotor_value(airframe, rotor, "inertia")
             .unwrap_or_else(|| (rotor_field(rotor, "inertia"), rotor.span.clone())),
         None => a

@@ -172,7 +172,8 @@ fn a_rate_loop_faster_than_the_torque_authority_carries_is_held_to_it() {
 
 #[test]
 fn a_light_frame_refused_on_a_rotor_failure_is_told_its_rotors_angular_momentum() {
-    // 0.25 kg, rotors of 2e-6 kg m^2: a stopped rotor's momentum alone is 2.7 rad/s of yaw.
+    // 0.25 kg, rotors of 2e-6 kg m^2 against a yaw inertia of 5.5e-4 kg m^2: re-allocating a
+    // stopped rotor's thrust moves the others' momentum by more than the body can take.
     let a = fixture("light_hexa_rotor_momentum.toml");
     let (_, acceptance) = design_accepted(&a, &Thresholds::DEFAULT).expect("a closest design");
     assert_eq!(acceptance.verdict, Verdict::Refused);
@@ -182,27 +183,32 @@ fn a_light_frame_refused_on_a_rotor_failure_is_told_its_rotors_angular_momentum(
         "{cause}"
     );
     assert!(
-        cause.contains("hands its angular momentum to the body"),
+        cause.contains("exchanges angular momentum between the rotors and the body"),
         "{cause}"
     );
     assert!(
         cause.contains("fields: rotor_defaults.inertia, body.inertia"),
         "{cause}"
     );
-    // The figure it names is the momentum over the yaw inertia, worked by hand from the
-    // fixture: 2.0e-6 kg m^2 x about 734 rad/s / 5.52e-4 kg m^2 (the products of inertia
-    // change it by under 3 %).
-    let named: f64 = cause
-        .split(" rad/s about yaw")
-        .next()
-        .and_then(|s| s.rsplit(' ').next())
-        .and_then(|s| s.parse().ok())
-        .expect("a yaw rate in the cause");
-    let hand = 1.9995732238436794e-6 * 734.0 / 5.517937923560053e-4;
+    // The figures it names agree with one another: the momentum over the yaw inertia is the
+    // rate (within 3 %: the products of inertia), at least half the 1 rad/s limit (else the
+    // cause would not be the momentum).
+    let number_before = |unit: &str| -> f64 {
+        cause
+            .split(unit)
+            .next()
+            .and_then(|s| s.rsplit(' ').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("a figure before `{unit}` in {cause}"))
+    };
+    let momentum = number_before(" kg m^2/s");
+    let rate = number_before(" rad/s against a yaw inertia");
+    let yaw_inertia = 5.517937923560053e-4;
     assert!(
-        (named - hand).abs() <= 0.03 * hand,
-        "{named} vs {hand}: {cause}"
+        (rate - momentum / yaw_inertia).abs() <= 0.03 * rate,
+        "{rate} vs {momentum} / {yaw_inertia}: {cause}"
     );
+    assert!(rate >= 0.5, "{cause}");
 }
 
 #[test]

@@ -124,7 +124,12 @@ pub enum RotorHealth {
     Nominal,
     /// Produces this fraction (0 to 1) of its nominal thrust and reaction torque.
     Degraded(f64),
-    /// Stopped: its speed decays to 0 whatever it is commanded.
+    /// Lost: no thrust, no drag torque and no angular momentum from the instant it fails, as
+    /// when a propeller comes off (it takes its momentum with it) and, for thrust, the bound
+    /// on a motor that stops driving (whose freewheeling rotor would still push a little while
+    /// it slows, and exerts no torque on the body either). Its speed state decays to 0 with the
+    /// motor lag but acts on nothing. A motor that brakes its rotor actively would hand the
+    /// rotor's momentum to the body; that failure is not this one.
     Stopped,
 }
 
@@ -236,7 +241,8 @@ impl Model {
     /// Rotors follow their commands as first-order lags. The body feels the rotors' wrench,
     /// gravity, linear drag on the air-relative velocity, the external force, the gyroscopic
     /// torque `-w x h_r` of the rotors' angular momentum `h_r = sum J_r s_i w_i a_i`, and the
-    /// reaction `-sum J_r s_i dw_i/dt a_i` of the motor torque that changes their speed.
+    /// reaction `-sum J_r s_i dw_i/dt a_i` of the motor torque that changes their speed;
+    /// stopped rotors contribute to neither (see [`RotorHealth::Stopped`]).
     /// With aerodynamics ([`RotorAero`], [`Model::parasitic_drag`]) each rotor also feels the
     /// air velocity at its hub (see [`RotorAero::wrench`]) and the body a quadratic drag.
     pub fn derivative(
@@ -280,8 +286,12 @@ impl Model {
                     .clamp(r.omega_min, r.omega_max)
             };
             rotor_rate[i] = (target - w) / r.time_constant;
-            rotor_momentum += r.axis * (r.inertia * r.spin_sign * w);
-            reaction -= r.axis * (r.inertia * r.spin_sign * rotor_rate[i]);
+            // A stopped rotor is a lost one: its propeller takes its angular momentum with it,
+            // so neither its spin nor its spin-down acts on the body (see [`RotorHealth`]).
+            if !stopped {
+                rotor_momentum += r.axis * (r.inertia * r.spin_sign * w);
+                reaction -= r.axis * (r.inertia * r.spin_sign * rotor_rate[i]);
+            }
         }
         let (mut force_body, mut torque_body) = self.rotor_wrench(&state.rotor_speed, health);
         let rotation = state.attitude.to_rotation_matrix();

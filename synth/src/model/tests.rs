@@ -292,6 +292,37 @@ fn a_stopped_rotor_spins_down_and_stops_pushing() {
     assert!(s.rotor_speed[0] < 1e-6 * command[0]);
 }
 
+#[test]
+fn a_lost_rotor_takes_its_angular_momentum_with_it() {
+    // Stopped at hover, spinning down: the body feels neither the rotor's spin (gyroscopic
+    // torque while it rolls) nor its spin-down, so the body's angular acceleration is that of the
+    // same airframe whose rotor has no inertia at all.
+    let model = example("hexa_x");
+    let mut inertialess = model.clone();
+    inertialess.rotors[0].inertia = 0.0;
+    let mut s = model.hover_trim().expect("hover");
+    s.angular_velocity = Vector3::new(0.5, -0.3, 0.2);
+    let n = model.rotor_count();
+    let mut health = nominal(n);
+    health[0] = RotorHealth::Stopped;
+    let command = s.rotor_speed.clone();
+    let env = Environment::default();
+    let d = model.derivative(&s, &command, &health, &env);
+    let d0 = inertialess.derivative(&s, &command, &health, &env);
+    assert!(d.rotor_speed[0] < 0.0, "spins down");
+    assert!(
+        (d.angular_velocity - d0.angular_velocity).norm() <= 1e-12 * d0.angular_velocity.norm(),
+        "{} vs {}",
+        d.angular_velocity,
+        d0.angular_velocity
+    );
+    // Working, the same rotor's spin does act on the body.
+    let nominal_health = nominal(n);
+    let w = model.derivative(&s, &command, &nominal_health, &env);
+    let w0 = inertialess.derivative(&s, &command, &nominal_health, &env);
+    assert!((w.angular_velocity - w0.angular_velocity).norm() > 1e-3);
+}
+
 /// The hover trim of `model` moving at `velocity` (world NED, m/s) through still air.
 fn moving(model: &Model, velocity: Vector3<f64>) -> State {
     State {
