@@ -14,8 +14,15 @@ use synth::allocation::{AllocationProblem, AllocationSettings, reference};
 const RELATIVE_TOLERANCE: f64 = 1e-4;
 const ABSOLUTE_TOLERANCE: f64 = 1e-6;
 
+/// An example spec, else one of the benchmarks' (the twelve-rotor `coax_hexa12`).
 fn spec_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.toml"))
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let example = root.join(format!("../specs/{name}.toml"));
+    if example.exists() {
+        example
+    } else {
+        root.join(format!("benches/specs/{name}.toml"))
+    }
 }
 
 /// Summary of one airframe's certification run.
@@ -158,7 +165,8 @@ certify_examples!(
     hexa_x_ppnnpn,
     seed004_hexa,
     coax_x8,
-    tilted_hexa
+    tilted_hexa,
+    coax_hexa12
 );
 
 /// One rotor of a random airframe, as factors on the airframe's nominal values.
@@ -405,6 +413,7 @@ fn large_sweep_all_examples() {
         "seed004_hexa",
         "coax_x8",
         "tilted_hexa",
+        "coax_hexa12",
     ] {
         for seed in 1..=10u64 {
             certify(name, 20_000, seed);

@@ -1,8 +1,8 @@
 //! The subproblem of one active-set iteration: minimise the objective over the free rotors
 //! with the others held, in held-set form while few rotors are held (one unknown per held
-//! rotor, from the precomputed inverse Hessian), in rotor space while no more rotors are free
-//! than axes are controlled, and otherwise (or when f32 cannot factor either) through an
-//! orthonormal basis of what the free rotors can make.
+//! rotor, from the precomputed inverse Hessian), in rotor space while at most [`MAX_SYSTEM`]
+//! rotors are free, and otherwise (or when f32 cannot factor either) through an orthonormal
+//! basis of what the free rotors can make.
 
 use super::super::ldl::{MAX_SYSTEM, factor_in_place, solve_factored};
 use super::super::{AllocatorData, BoundState, WRENCH};
@@ -80,7 +80,7 @@ pub(super) fn subproblem<const N: usize, T: Real>(
             }
         }
     }
-    if free > 0 && !(free <= m && rotor_space(data, &r, state, out)) {
+    if free > 0 && !rotor_space(data, &r, state, out) {
         orthogonal(data, &r, state, out);
     }
     false
@@ -153,10 +153,18 @@ fn held_space<const N: usize, T: Real>(
     Some(spread * T::EPSILON > T::from_f32(HELD_RESOLUTION) * pivot_ratio)
 }
 
-/// Rotor-space form, at most as many free rotors as controlled axes:
+/// Rotor-space form, at most [`MAX_SYSTEM`] free rotors:
 /// `(C_F^T C_F + gamma I) x_F = C_F^T r + gamma x_pref`. Returns `false` (leaving `out` alone)
-/// when a pivot is too small for f32 to resolve (free rotors whose wrenches are nearly
-/// parallel).
+/// with more free rotors, or when a pivot is too small for f32 to resolve (free rotors whose
+/// wrenches are nearly parallel).
+///
+/// With more free rotors than controlled axes `C_F^T C_F` is singular: `free - m` pivots come
+/// from `gamma` alone, along directions that change no wrench, where the objective is the
+/// `gamma` term and the factorisation's error costs `gamma |dx|^2`, as below; they are used
+/// when f32 resolves them to [`ROTOR_SPACE_RESOLUTION`]. Solving these sets here rather than
+/// through the orthonormal basis took the twelve-rotor `coax_hexa12`'s cold-start comparison
+/// set from 12,761 / 23,952 to 9,580 / 19,919 x86 instructions (mean / max), with no
+/// certification miss (docs/benchmarks.md).
 // Out of line, like the orthogonal form below: one copy each, called from one place, and
 // the held-set form (the common case) stays small around them.
 #[inline(never)]
