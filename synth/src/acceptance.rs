@@ -798,19 +798,16 @@ struct ReallocationYaw {
 }
 
 /// [`ReallocationYaw`] for a failure's yaw-rate criterion; `None` for any other criterion or
-/// when either hover has no trim within the speed limits.
+/// without both hovers ([`hovers_around_stop`]).
 fn reallocation_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<ReallocationYaw> {
     if criterion.threshold != "failure_yaw_rate_rad_s" {
         return None;
     }
     let k = criterion.failed_rotor()?.checked_sub(1)?;
-    airframe.rotors.get(k)?;
-    let before = allocated_hover(airframe, 0)?;
-    let after = allocated_hover(airframe, 1 << k)?;
-    let model = crate::model::Model::from_airframe(airframe);
+    let (before, after) = hovers_around_stop(airframe, k)?;
     let mut change = nalgebra::Vector3::zeros();
     let (mut largest, mut largest_momentum, mut largest_speed_change) = (k, 0.0f64, 0.0f64);
-    for (i, (r, (w0, w1))) in model
+    for (i, (r, (w0, w1))) in airframe
         .rotors
         .iter()
         .zip(before.iter().zip(&after))
@@ -820,7 +817,7 @@ fn reallocation_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<Reallo
             continue;
         }
         let dw = w1 - w0;
-        let dh = r.axis * (r.inertia * r.spin_sign * dw);
+        let dh = r.axis * (r.inertia * r.spin.sign() * dw);
         change += dh;
         if dh.norm() > largest_momentum {
             (largest, largest_momentum) = (i, dh.norm());
@@ -839,19 +836,22 @@ fn reallocation_yaw(airframe: &Airframe, criterion: &Criterion) -> Option<Reallo
     })
 }
 
-/// The rotor speeds (rad/s) the allocator holds the hover with, the rotors of `failed_mask`
-/// stopped (the exact optimum of the design's allocation problem); `None` when the reference
-/// solver fails or with more than 32 rotors.
-fn allocated_hover(airframe: &Airframe, failed_mask: u32) -> Option<Vec<f64>> {
+/// The rotor speeds (rad/s) the allocator holds the hover with, all rotors working and with
+/// rotor `k` (0-based) stopped: the exact optima of the design's allocation problem. `None`
+/// for a rotor the airframe lacks (or past the 32-bit failure mask the parser caps the rotor
+/// count at) or when the reference solver fails.
+fn hovers_around_stop(airframe: &Airframe, k: usize) -> Option<(Vec<f64>, Vec<f64>)> {
     use crate::allocation::{AllocationProblem, AllocationSettings, reference};
+    airframe.rotors.get(k)?;
+    let stopped = 1u32.checked_shl(u32::try_from(k).ok()?)?;
     let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
-    if problem.rotor_count() > 32 {
-        return None;
-    }
-    let (lo, hi) = problem.failed_bounds(failed_mask);
     let hover = [0.0, 0.0, -airframe.body.weight(), 0.0, 0.0, 0.0];
-    let solution = reference::solve(&problem, &hover, &lo, &hi).ok()?;
-    Some(solution.u.iter().map(|u| u.max(0.0).sqrt()).collect())
+    let speeds = |mask: u32| {
+        let (lo, hi) = problem.failed_bounds(mask);
+        let solution = reference::solve(&problem, &hover, &lo, &hi).ok()?;
+        Some(solution.u.iter().map(|u| u.max(0.0).sqrt()).collect())
+    };
+    Some((speeds(0)?, speeds(stopped)?))
 }
 
 /// The spec fields a refusal can name, by cause, in the order the cause names them (the
@@ -1019,7 +1019,7 @@ fn authority_cap(design: &Design, named: &mut Vec<&'static str>) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{allocated_hover, fields, reallocation_yaw};
+    use super::{fields, hovers_around_stop, reallocation_yaw};
     use crate::verify::Criterion;
 
     #[test]
@@ -1098,8 +1098,7 @@ mod tests {
             // Fly the re-allocation open loop for ten motor time constants, with and without
             // the rotors' inertia: the thrust and drag are the same in both (the speeds follow
             // the same lags), so the difference in yaw rate is the momentum exchanged.
-            let before = allocated_hover(&a, 0).expect("the allocated hover");
-            let after = allocated_hover(&a, 1 << (k - 1)).expect("the allocated hover");
+            let (before, after) = hovers_around_stop(&a, k - 1).expect("the allocated hovers");
             let t = 10.0 * model.rotors[0].time_constant;
             let speeds = (before.as_slice(), after.as_slice());
             let flown = yaw_rate_after_reallocation(&model, k - 1, speeds, t)
