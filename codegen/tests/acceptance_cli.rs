@@ -243,11 +243,11 @@ fn accept_relaxes_a_named_criterion_and_the_crate_states_it() {
     let readme = std::fs::read_to_string(dir.join("README.md")).expect("README");
     assert!(readme.contains("Relaxed at generation"), "{readme}");
     assert!(
-        readme.contains("`octagonal_helix_error_m` is judged at 0.130 (default 0.100)"),
+        readme.contains("`octagonal_helix_error_m` is judged at 0.170 (default 0.100)"),
         "{readme}"
     );
     let tests = std::fs::read_to_string(dir.join("tests/closed_loop.rs")).expect("tests");
-    assert!(tests.contains("octagonal_helix_error_m: 0.13"), "{tests}");
+    assert!(tests.contains("octagonal_helix_error_m: 0.17"), "{tests}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

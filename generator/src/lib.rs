@@ -393,6 +393,11 @@ pub fn part_doc(name: &str) -> &'static str {
             "The same observer on the velocity (gamma 1/s, chi m/s^3, boundary layer m/s, bound\n\
              m/s^2), when `[control] disturbance_observer = \"full\"`; else `ObserverGains::OFF`."
         }
+        "TRANSITION" => {
+            "How a jump in the position setpoint is shaped into a minimum-jerk path the loops\n\
+             follow with its feedforward (shortest duration s, smallest jump shaped m, planned peak\n\
+             speed m/s and acceleration m/s^2); `TransitionGains::OFF` under the seeds' laws."
+        }
         "DRAG" => {
             "The drag the spec models (`body.drag`, `[aero]`) per unit mass at hover (linear 1/s,\n\
              quadratic 1/m, body FRD): the position loop cancels its reference velocity's, the\n\

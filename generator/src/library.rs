@@ -101,6 +101,7 @@ pub fn lib_rs(f: &Facts) -> TokenStream {
         use rotorgen_runtime::control::observer::ObserverGains;
         use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
         use rotorgen_runtime::control::rate::RateGains;
+        use rotorgen_runtime::control::transition::TransitionGains;
 
         pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus, BoundState};
         pub use rotorgen_runtime::control::cascade::ControlStatus as Status;

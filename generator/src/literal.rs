@@ -18,6 +18,7 @@ use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
 use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 use rotorgen_runtime::control::rate::RateGains;
+use rotorgen_runtime::control::transition::TransitionGains;
 
 /// A value that can be written as a Rust constant expression.
 pub trait Emit {
@@ -266,6 +267,29 @@ impl Emit for SpeedGains {
     }
 }
 
+impl Emit for TransitionGains {
+    fn emit(&self) -> TokenStream {
+        if *self == TransitionGains::OFF {
+            return quote!(TransitionGains::OFF);
+        }
+        let Self {
+            min_duration,
+            min_jump,
+            max_speed,
+            max_accel,
+        } = self;
+        let (min_duration, min_jump, max_speed, max_accel) = (
+            min_duration.emit(),
+            min_jump.emit(),
+            max_speed.emit(),
+            max_accel.emit(),
+        );
+        quote!(TransitionGains {
+            min_duration: #min_duration, min_jump: #min_jump, max_speed: #max_speed,
+            max_accel: #max_accel })
+    }
+}
+
 impl Emit for ObserverGains {
     fn emit(&self) -> TokenStream {
         let Self {
@@ -503,6 +527,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         rate_observer,
         velocity_observer,
         drag,
+        transition,
     } = config;
     let parts = vec![
         ("VEHICLE_LIMITS", quote!(VehicleLimits), vehicle.emit()),
@@ -538,6 +563,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
             velocity_observer.emit(),
         ),
         ("DRAG", quote!(DragModel), drag.emit()),
+        ("TRANSITION", quote!(TransitionGains), transition.emit()),
     ];
     let (period, attitude_divider, position_divider) = (
         period.emit(),
@@ -565,6 +591,7 @@ pub fn config_parts<const N: usize>(config: &CascadeConfig<N>) -> ConfigParts {
         rate_observer: RATE_OBSERVER,
         velocity_observer: VELOCITY_OBSERVER,
         drag: DRAG,
+        transition: TRANSITION,
     });
     let law_imports = match law {
         ControlLaw::Cascade => quote!(),

@@ -157,6 +157,7 @@ struct Readme<'a> {
     rotors: Vec<RotorRow>,
     synthesis: &'static str,
     observers: String,
+    transition: String,
     rate_hz: String,
     attitude_every: String,
     position_every: String,
@@ -437,6 +438,7 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
                 }
             },
             observers: observers_text(d),
+            transition: transition_text(d),
             rate_hz: figure(1.0 / f.period_s, 0),
             attitude_every: every(f.attitude_divider),
             position_every: every(f.position_divider),
@@ -454,6 +456,23 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
             criteria,
         },
     )
+}
+
+/// The generated README's line on setpoint transitions: the shortest, and the planned peaks.
+fn transition_text(d: &synth::control::Design) -> String {
+    match &d.transition {
+        Some(t) => format!(
+            "a jump of the position setpoint by more than {} m that its velocity feedforward \
+             does not explain is flown as a minimum-jerk path of at least {} s, its position, \
+             velocity, acceleration and jerk fed forward (peaks of at most {} m/s and {} m/s^2: \
+             longer jumps take longer)",
+            figure(t.min_jump_m, 3),
+            figure(t.min_duration_s, 2),
+            figure(t.max_speed_m_s, 2),
+            figure(t.max_accel_m_s2, 2),
+        ),
+        None => "none: the seed's law flies the setpoint as given".into(),
+    }
 }
 
 /// The generated README's line on the disturbance observers: which run, at what bandwidth.

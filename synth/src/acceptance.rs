@@ -10,8 +10,8 @@
 //! the one the damping trades against disturbance rejection), and the least damped that passes
 //! flies the acceptance: first its [`SCREEN`], the flights that fail most often, with every
 //! check that failed an earlier acceptance of the same search, and the rest only when those
-//! pass; when only turbulence fails it, the path's most damped point that
-//! passes the step flies one more. When the torque authority caps the rate loop below what the
+//! pass; when only turbulence fails it, or every failing figure is within [`NEAR_MISS`] of
+//! its limit, the path's most damped point that passes the step flies one more. When the torque authority caps the rate loop below what the
 //! margins allow ([`RateLimit::authority_binds`]), the structures are walked twice, capped and
 //! then uncapped. At most [`MAX_DESIGNS`] designs and steps and
 //! [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
@@ -64,6 +64,10 @@ pub const STRUCTURES: [(f64, f64, f64); 10] = [
     (0.9, 4.0, 2.5),
     (0.9, 5.0, 2.5),
 ];
+
+/// How far past its limit (a fraction of the limit) every failing figure of an acceptance may
+/// be for the path's most damped point that passes the step to fly one more.
+pub const NEAR_MISS: f64 = 0.25;
 
 /// Damping steps along each structure's path, in (0..=1): the position loop moves from 2 to 3
 /// times below the velocity loop and the velocity integral's corner from 4 to 16 times below
@@ -440,12 +444,16 @@ pub fn design_accepted(
         // turbulence failure has joined it, `Tally::learned`) counts too, although the
         // checks it did not fly might have failed as well; the retry costs at most one
         // acceptance, and a pass it finds has flown every check.
-        let turbulence_only = judged
-            .iter()
-            .filter(|c| !c.passed)
-            .all(|c| c.name.starts_with("turbulence_"));
+        // Since steps are shaped (`rotorgen_runtime::control::transition`) the least damped
+        // point passes the step far more often, and a near miss elsewhere (every failing
+        // figure within [`NEAR_MISS`] of its limit) gets the same retry: the 25 kg X8's
+        // helix in unmodelled aerodynamics misses by 12 % at the least damped point and
+        // passes at the middle one.
+        let failing = || judged.iter().filter(|c| !c.passed);
+        let turbulence_only = failing().all(|c| c.name.starts_with("turbulence_"));
+        let near_miss = failing().all(|c| c.shortfall() <= NEAR_MISS);
         keep_best(&mut best, design, judged, flown);
-        if turbulence_only {
+        if turbulence_only || near_miss {
             if first_passes {
                 tally.path(fly_path(&damping[1..]), &mut path, &mut steps);
             }

@@ -50,6 +50,8 @@ use rotorgen_runtime::control::position::{PositionGains, VehicleLimits};
 #[rustfmt::skip]
 use rotorgen_runtime::control::rate::RateGains;
 #[rustfmt::skip]
+use rotorgen_runtime::control::transition::TransitionGains;
+#[rustfmt::skip]
 pub use rotorgen_runtime::allocation::{ActiveSet, AllocationStatus, BoundState};
 #[rustfmt::skip]
 pub use rotorgen_runtime::control::cascade::ControlStatus as Status;
@@ -273,6 +275,16 @@ pub const DRAG: DragModel = DragModel {
     linear: [[0.075, 0.0, 0.0], [0.0, 0.075, 0.0], [0.0, 0.0, 0.125]],
     quadratic: [0.0, 0.0, 0.0],
 };
+/// How a jump in the position setpoint is shaped into a minimum-jerk path the loops
+/// follow with its feedforward (shortest duration s, smallest jump shaped m, planned peak
+/// speed m/s and acceleration m/s^2); `TransitionGains::OFF` under the seeds' laws.
+#[rustfmt::skip]
+pub const TRANSITION: TransitionGains = TransitionGains {
+    min_duration: 1.0743662,
+    min_jump: 0.01,
+    max_speed: 2.5,
+    max_accel: 4.0,
+};
 /// Everything the runtime cascade needs for this airframe.
 #[rustfmt::skip]
 pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
@@ -296,6 +308,7 @@ pub const CONFIG: CascadeConfig<ROTOR_COUNT> = CascadeConfig {
     rate_observer: RATE_OBSERVER,
     velocity_observer: VELOCITY_OBSERVER,
     drag: DRAG,
+    transition: TRANSITION,
 };
 /// Effectiveness matrix: rows Fx, Fy, Fz (N), Mx, My, Mz (N m), body FRD about the centre
 /// of gravity, per unit `w^2` (rad^2/s^2) of each rotor. Computed in f64 from the spec's

@@ -21,6 +21,7 @@ use super::position::{
 };
 use super::rate::{RateController, RateGains};
 use super::rotation::{IDENTITY, Mat3, Vec3, add, all_finite, column, cross, dot, mul_vec, sub};
+use super::transition::{SetpointTransition, TransitionGains};
 use crate::allocation::{
     ActiveSet, AllocationStatus, AllocatorData, BoundState, WRENCH, allocate, bounds,
 };
@@ -97,6 +98,9 @@ pub struct CascadeConfig<const N: usize> {
     /// velocity observer's model explains the measured velocity's; [`DragModel::NONE`] for
     /// none.
     pub drag: DragModel,
+    /// How jumps in the position setpoint are shaped into a path the loops can follow
+    /// ([`super::transition`]); [`TransitionGains::OFF`] to hand them to the loops as they are.
+    pub transition: TransitionGains,
 }
 
 /// The control law a configuration runs (`[control] synthesis`).
@@ -236,6 +240,7 @@ pub struct Cascade<const N: usize> {
     speed: SpeedLoop<N>,
     rate_observer: DisturbanceObserver,
     velocity_observer: DisturbanceObserver,
+    transition: SetpointTransition,
     /// The wrench the allocator produced last period (body FRD, N and N m).
     produced: [f32; WRENCH],
     /// [`Cascade::produced`] through each observer's motor lag: what the observers' model
@@ -274,6 +279,7 @@ impl<const N: usize> Cascade<N> {
             speed: SpeedLoop::new(),
             rate_observer: DisturbanceObserver::new(),
             velocity_observer: DisturbanceObserver::new(),
+            transition: SetpointTransition::new(),
             produced: [0.0; WRENCH],
             lagged: [0.0; WRENCH],
             lag_started: false,
@@ -427,6 +433,28 @@ impl<const N: usize> Cascade<N> {
             }
             Command::Attitude(setpoint) => {
                 all_finite(&setpoint.angles) && setpoint.thrust.is_finite()
+            }
+        };
+        // A jump in the position setpoint becomes a path with its feedforward; anything else
+        // (an attitude command, input the loops will not take) drops the history, so the
+        // setpoint the loops come back to is taken as it is.
+        let shaped;
+        let command = match command {
+            Command::Position(setpoint) if inputs_ok => {
+                match self
+                    .transition
+                    .shaped(&config.transition, setpoint, config.period)
+                {
+                    Some(s) => {
+                        shaped = s;
+                        Command::Position(&shaped)
+                    }
+                    None => command,
+                }
+            }
+            _ => {
+                self.transition.forget();
+                command
             }
         };
         let hover = config.vehicle.mass * config.vehicle.gravity;

@@ -15,3 +15,4 @@ pub mod planned_stop;
 pub mod position;
 pub mod rate;
 pub mod rotation;
+pub mod transition;

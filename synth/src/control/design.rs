@@ -144,6 +144,60 @@ pub const ATTITUDE_ACCEL_SHARE: f64 = 0.5;
 /// limit for its own error and the disturbances.
 pub const POSITION_BRAKE_SHARE: f64 = 0.3;
 
+/// Shortest transition a position-setpoint jump is shaped into, per second of the position
+/// loop's time constant (`1 / kp`, the slowest axis): the loops follow a quintic's
+/// feedforward to the step's 2 % when it lasts about this many of their time constants
+/// (measured on the examples, `tests/acceptance/` and the random airframes: a 1.4 m step
+/// shaped so settles in 1.1 to 2.7 s where the bare step took 1.7 to 4.0, docs/control.md).
+pub const TRANSITION_TIME_CONSTANTS: f64 = 2.75;
+
+/// Bounds on the shortest transition, s: below, the loops' own speed keeps the step short
+/// anyway (and the quintic's acceleration limit takes over); above, the quintic alone (it
+/// reaches 2 % of the jump at 87 % of its duration) would leave too little of the 3 s the
+/// step is judged at.
+pub const TRANSITION_RANGE_S: (f64, f64) = (1.0, 2.5);
+
+/// Share of the speed and acceleration limits a transition may plan its peaks with: the rest is
+/// the loops' own, for their errors and the disturbances.
+pub const TRANSITION_LIMIT_SHARE: f64 = 0.5;
+
+/// Jumps no longer than this reach the loops unshaped, m: a centimetre is linear to every loop,
+/// and a trajectory's own rounding stays far below it.
+pub const TRANSITION_MIN_JUMP_M: f64 = 0.01;
+
+/// How jumps in the position setpoint are shaped into a minimum-jerk path
+/// (`rotorgen_runtime::control::transition`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TransitionDesign {
+    /// Shortest transition, s.
+    pub min_duration_s: f64,
+    /// Jumps up to this length pass unshaped, m.
+    pub min_jump_m: f64,
+    /// Peak speed a transition plans at most, m/s.
+    pub max_speed_m_s: f64,
+    /// Peak acceleration a transition plans at most, m/s^2.
+    pub max_accel_m_s2: f64,
+}
+
+impl TransitionDesign {
+    /// The transitions for a position loop of gains `kp` (1/s, per axis) within `limits`.
+    pub fn for_loops(kp: &[f64; 3], limits: &Limits) -> Self {
+        let slowest = kp.iter().copied().fold(f64::INFINITY, f64::min);
+        let (lo, hi) = TRANSITION_RANGE_S;
+        let min_duration_s = if slowest.is_finite() && slowest > 0.0 {
+            (TRANSITION_TIME_CONSTANTS / slowest).clamp(lo, hi)
+        } else {
+            hi
+        };
+        Self {
+            min_duration_s,
+            min_jump_m: TRANSITION_MIN_JUMP_M,
+            max_speed_m_s: TRANSITION_LIMIT_SHARE * limits.max_speed_m_s,
+            max_accel_m_s2: TRANSITION_LIMIT_SHARE * limits.max_accel_m_s2,
+        }
+    }
+}
+
 /// Roll/pitch rate error, rad/s, at which a rate loop at the authority's cap
 /// ([`RateLimit::authority_rad_s`]) asks for the whole torque authority: the cap is the
 /// smaller roll/pitch angular authority over this. A rate loop much faster than its torque
@@ -290,6 +344,11 @@ pub struct Design {
     /// position loop to feed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drag_feedforward: Option<DragDesign>,
+    /// How jumps in the position setpoint are shaped; absent under the seeds' laws
+    /// (backstepping, per-axis PID, fuzzy), which fly their papers' position laws on the
+    /// setpoint as given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transition: Option<TransitionDesign>,
 }
 
 /// The modelled drag per unit mass, body FRD (`rotorgen_runtime::control::drag::DragModel`).
@@ -1270,7 +1329,10 @@ pub fn design_tuned_within(
     };
     let (rate_observer, velocity_observer, observers) =
         observers_for_law(spec.synthesis, rate_observer, velocity_observer, observers);
+    let transition = matches!(spec.synthesis, Synthesis::Cascade | Synthesis::Lqr)
+        .then(|| TransitionDesign::for_loops(&position.kp, &limits));
     Ok(Design {
+        transition,
         backstepping,
         euler_pid,
         fuzzy,

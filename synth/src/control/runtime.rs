@@ -15,6 +15,7 @@ use rotorgen_runtime::control::motor::{MotorMap, SpeedGains};
 use rotorgen_runtime::control::observer::ObserverGains;
 use rotorgen_runtime::control::position::{PositionGains, PositionSetpoint, VehicleLimits};
 use rotorgen_runtime::control::rate::RateGains;
+use rotorgen_runtime::control::transition::TransitionGains;
 
 use super::Design;
 use crate::allocation::embedded::EmbeddedTables;
@@ -146,6 +147,14 @@ pub fn cascade_config<const N: usize>(
         },
         rate_observer: observer_gains(design.rate_observer.as_ref()),
         velocity_observer: observer_gains(design.velocity_observer.as_ref()),
+        transition: design
+            .transition
+            .map_or(TransitionGains::OFF, |t| TransitionGains {
+                min_duration: t.min_duration_s as f32,
+                min_jump: t.min_jump_m as f32,
+                max_speed: t.max_speed_m_s as f32,
+                max_accel: t.max_accel_m_s2 as f32,
+            }),
         drag: design
             .drag_feedforward
             .map_or(DragModel::NONE, |d| DragModel {

@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of coax_x8_estimator_t, bytes. */
 #define COAX_X8_ESTIMATOR_ALIGN 8
 /** Size of coax_x8_controller_t, bytes. */
-#define COAX_X8_CONTROLLER_SIZE 448
+#define COAX_X8_CONTROLLER_SIZE 560
 /** Alignment of coax_x8_controller_t, bytes. */
 #define COAX_X8_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; coax_x8_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t coax_x8_status_t;
 
 /** Caller-owned controller storage; initialise with coax_x8_init. */
 typedef struct {
-    COAX_X8_ALIGNED(8) unsigned char opaque[448];
+    COAX_X8_ALIGNED(8) unsigned char opaque[560];
 } coax_x8_controller_t;
 
 /** Measured state. */

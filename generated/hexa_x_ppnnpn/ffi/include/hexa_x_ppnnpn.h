@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of hexa_x_ppnnpn_estimator_t, bytes. */
 #define HEXA_X_PPNNPN_ESTIMATOR_ALIGN 8
 /** Size of hexa_x_ppnnpn_controller_t, bytes. */
-#define HEXA_X_PPNNPN_CONTROLLER_SIZE 424
+#define HEXA_X_PPNNPN_CONTROLLER_SIZE 536
 /** Alignment of hexa_x_ppnnpn_controller_t, bytes. */
 #define HEXA_X_PPNNPN_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; hexa_x_ppnnpn_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t hexa_x_ppnnpn_status_t;
 
 /** Caller-owned controller storage; initialise with hexa_x_ppnnpn_init. */
 typedef struct {
-    HEXA_X_PPNNPN_ALIGNED(8) unsigned char opaque[424];
+    HEXA_X_PPNNPN_ALIGNED(8) unsigned char opaque[536];
 } hexa_x_ppnnpn_controller_t;
 
 /** Measured state. */

@@ -17,7 +17,7 @@ use seed000_hexa::{
 };
 /// Bytes of caller-owned storage a controller needs (`_CONTROLLER_SIZE` in the header).
 #[rustfmt::skip]
-pub const CONTROLLER_SIZE: usize = 424;
+pub const CONTROLLER_SIZE: usize = 536;
 /// Alignment of that storage (`_CONTROLLER_ALIGN`).
 #[rustfmt::skip]
 pub const CONTROLLER_ALIGN: usize = 8;

@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of seed004_hexa_estimator_t, bytes. */
 #define SEED004_HEXA_ESTIMATOR_ALIGN 8
 /** Size of seed004_hexa_controller_t, bytes. */
-#define SEED004_HEXA_CONTROLLER_SIZE 424
+#define SEED004_HEXA_CONTROLLER_SIZE 536
 /** Alignment of seed004_hexa_controller_t, bytes. */
 #define SEED004_HEXA_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; seed004_hexa_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t seed004_hexa_status_t;
 
 /** Caller-owned controller storage; initialise with seed004_hexa_init. */
 typedef struct {
-    SEED004_HEXA_ALIGNED(8) unsigned char opaque[424];
+    SEED004_HEXA_ALIGNED(8) unsigned char opaque[536];
 } seed004_hexa_controller_t;
 
 /** Measured state. */

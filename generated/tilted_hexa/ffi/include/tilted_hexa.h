@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of tilted_hexa_estimator_t, bytes. */
 #define TILTED_HEXA_ESTIMATOR_ALIGN 8
 /** Size of tilted_hexa_controller_t, bytes. */
-#define TILTED_HEXA_CONTROLLER_SIZE 424
+#define TILTED_HEXA_CONTROLLER_SIZE 536
 /** Alignment of tilted_hexa_controller_t, bytes. */
 #define TILTED_HEXA_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; tilted_hexa_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t tilted_hexa_status_t;
 
 /** Caller-owned controller storage; initialise with tilted_hexa_init. */
 typedef struct {
-    TILTED_HEXA_ALIGNED(8) unsigned char opaque[424];
+    TILTED_HEXA_ALIGNED(8) unsigned char opaque[536];
 } tilted_hexa_controller_t;
 
 /** Measured state. */
