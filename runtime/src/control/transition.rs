@@ -12,7 +12,11 @@
 //!
 //! A setpoint that moves with its own feedforward (a trajectory) is never shaped: the period's
 //! motion is predicted from the previous and the present velocity setpoint (trapezoidal), and
-//! what is left is far below `min_jump`. A jump during a transition plans a new quintic from
+//! what is left is far below `min_jump`. A trajectory streamed slower than the loop holds each
+//! point until the next; a held position is no jump, and its motion over the hold (up to
+//! a quarter of a second) is predicted from its velocity when it changes. A setpoint that
+//! moves without its velocity feedforward is shaped at every step of it, and so follows about
+//! half a transition's duration behind. A jump during a transition plans a new quintic from
 //! the offset's present position, velocity and acceleration, so the path stays continuous.
 //! The first setpoint after [`SetpointTransition::new`] (or [`SetpointTransition::forget`])
 //! is taken as it is: there is nothing to have jumped from.
@@ -85,6 +89,11 @@ const PEAK_SPEED: f32 = 1.875;
 /// Peak acceleration of a rest-to-rest quintic over distance `d` in time `T`, over `d / T^2`.
 const PEAK_ACCEL: f32 = 5.773_503;
 
+/// Longest hold of the position setpoint whose motion is predicted from its velocity, s: a
+/// stream of four points a second or more is followed through its holds; a point held longer
+/// is a point held (its velocity beyond this is not taken for motion).
+const HOLD_HORIZON_S: f32 = 0.25;
+
 /// Largest offset a transition takes on, m: a jump beyond it (or one that is not finite) is
 /// passed to the loops as it is, whose own limits bound what it does.
 const MAX_OFFSET: f32 = 1.0e4;
@@ -104,6 +113,9 @@ pub struct SetpointTransition {
     previous_position: Vec3,
     previous_velocity: Vec3,
     has_previous: bool,
+    /// How long the position setpoint has been held at `previous_position`, s, at most
+    /// [`HOLD_HORIZON_S`].
+    held: f32,
     /// The offset per axis, `sum c_i tau^i` (m) with `tau` the elapsed share of the duration.
     coefficients: [[f32; 6]; 3],
     /// Time since the quintic started, s.
@@ -119,6 +131,7 @@ impl SetpointTransition {
             previous_position: [0.0; 3],
             previous_velocity: [0.0; 3],
             has_previous: false,
+            held: 0.0,
             coefficients: [[0.0; 6]; 3],
             elapsed: 0.0,
             duration: 0.0,
@@ -162,10 +175,21 @@ impl SetpointTransition {
             self.forget();
             return None;
         }
-        let jump = self.jump(gains, setpoint, period);
-        self.previous_position = setpoint.position;
-        self.previous_velocity = setpoint.velocity;
-        self.has_previous = true;
+        // A position held from the last period is no jump, whatever its velocity says: a
+        // trajectory streamed slower than this loop (PX4's at 50 to 100 Hz) holds each point,
+        // with its feedforward, until the next. Its motion over the hold is predicted when the
+        // position changes.
+        let jump = if self.has_previous && setpoint.position == self.previous_position {
+            self.held = (self.held + period).min(HOLD_HORIZON_S);
+            None
+        } else {
+            let jump = self.jump(gains, setpoint, period);
+            self.previous_position = setpoint.position;
+            self.previous_velocity = setpoint.velocity;
+            self.has_previous = true;
+            self.held = 0.0;
+            jump
+        };
         if jump.is_none() && !self.active() {
             return None;
         }
@@ -173,9 +197,10 @@ impl SetpointTransition {
         Some(self.with_jump(gains, setpoint, jump))
     }
 
-    /// The setpoint's jump since the last period beyond what its velocity feedforward explains
-    /// (m, world NED), when it is longer than `min_jump`; forgets the history on a jump that
-    /// is not finite or longer than [`MAX_OFFSET`].
+    /// The setpoint's jump since it last changed beyond what its velocity feedforward explains
+    /// (m, world NED: the previous velocity over the hold, then the two velocities' mean over
+    /// this period), when it is longer than `min_jump`; forgets the history on a jump that is
+    /// not finite or longer than [`MAX_OFFSET`].
     fn jump(
         &mut self,
         gains: &TransitionGains,
@@ -193,7 +218,7 @@ impl SetpointTransition {
             .zip(&self.previous_position)
             .zip(&self.previous_velocity)
         {
-            *j = p - (p0 + 0.5 * period * (v0 + v));
+            *j = p - (p0 + v0 * self.held + 0.5 * period * (v0 + v));
         }
         // Squared, so that the period without a jump (nearly every one) takes no root.
         let size2 = dot(&jump, &jump);
@@ -384,6 +409,37 @@ mod tests {
             };
             assert_eq!(t.shape(&GAINS, &sp, dt), sp, "at {s} s");
         }
+    }
+
+    #[test]
+    fn a_trajectory_streamed_slower_than_the_loop_is_never_shaped() {
+        // 5 m/s north with its feedforward, a new point every 20 ms (50 Hz), the loop at
+        // 1 kHz: each point is held for 20 periods, then moves 10 cm at once.
+        let dt = 0.001;
+        let mut t = SetpointTransition::new();
+        for i in 0..5_000 {
+            let k = i / 20;
+            let s = k as f32 * 0.02;
+            let sp = PositionSetpoint {
+                position: [5.0 * s + 0.5 * s * s, 0.0, -1.0],
+                velocity: [5.0 + s, 0.0, 0.0],
+                acceleration: [1.0, 0.0, 0.0],
+                ..PositionSetpoint::default()
+            };
+            assert_eq!(t.shape(&GAINS, &sp, dt), sp, "at call {i}");
+        }
+        // A long hover, then the same vehicle starting off with its feedforward.
+        let mut t = SetpointTransition::new();
+        let hold = at([0.0, 0.0, -1.0]);
+        for _ in 0..10_000 {
+            t.shape(&GAINS, &hold, dt);
+        }
+        let start = PositionSetpoint {
+            position: [0.002, 0.0, -1.0],
+            velocity: [2.0, 0.0, 0.0],
+            ..hold
+        };
+        assert_eq!(t.shape(&GAINS, &start, dt), start);
     }
 
     #[test]

@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of quad_plus_estimator_t, bytes. */
 #define QUAD_PLUS_ESTIMATOR_ALIGN 8
 /** Size of quad_plus_controller_t, bytes. */
-#define QUAD_PLUS_CONTROLLER_SIZE 504
+#define QUAD_PLUS_CONTROLLER_SIZE 512
 /** Alignment of quad_plus_controller_t, bytes. */
 #define QUAD_PLUS_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; quad_plus_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t quad_plus_status_t;
 
 /** Caller-owned controller storage; initialise with quad_plus_init. */
 typedef struct {
-    QUAD_PLUS_ALIGNED(8) unsigned char opaque[504];
+    QUAD_PLUS_ALIGNED(8) unsigned char opaque[512];
 } quad_plus_controller_t;
 
 /** Measured state. */

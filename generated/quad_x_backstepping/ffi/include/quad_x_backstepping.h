@@ -36,7 +36,7 @@ extern "C" {
 /** Alignment of quad_x_backstepping_estimator_t, bytes. */
 #define QUAD_X_BACKSTEPPING_ESTIMATOR_ALIGN 8
 /** Size of quad_x_backstepping_controller_t, bytes. */
-#define QUAD_X_BACKSTEPPING_CONTROLLER_SIZE 504
+#define QUAD_X_BACKSTEPPING_CONTROLLER_SIZE 512
 /** Alignment of quad_x_backstepping_controller_t, bytes. */
 #define QUAD_X_BACKSTEPPING_CONTROLLER_ALIGN 8
 /** SHA-256 of the spec this library was generated from; quad_x_backstepping_build_info gives the linked one. */
@@ -85,7 +85,7 @@ typedef int32_t quad_x_backstepping_status_t;
 
 /** Caller-owned controller storage; initialise with quad_x_backstepping_init. */
 typedef struct {
-    QUAD_X_BACKSTEPPING_ALIGNED(8) unsigned char opaque[504];
+    QUAD_X_BACKSTEPPING_ALIGNED(8) unsigned char opaque[512];
 } quad_x_backstepping_controller_t;
 
 /** Measured state. */
