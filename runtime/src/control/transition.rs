@@ -16,7 +16,8 @@
 //! point until the next; a held position is no jump, and its motion over the hold (up to
 //! a quarter of a second) is predicted from its velocity when it changes. A setpoint that
 //! moves without its velocity feedforward is shaped at every step of it, and so follows about
-//! half a transition's duration behind. A jump during a transition plans a new quintic from
+//! half a transition's duration behind (the offsets of the steps within one duration add up
+//! to half the distance covered in it). A jump during a transition plans a new quintic from
 //! the offset's present position, velocity and acceleration, so the path stays continuous.
 //! The first setpoint after [`SetpointTransition::new`] (or [`SetpointTransition::forget`])
 //! is taken as it is: there is nothing to have jumped from.
