@@ -39,7 +39,7 @@
 //! ```
 
 use super::position::PositionSetpoint;
-use super::rotation::{Vec3, dot, norm};
+use super::rotation::{Vec3, add, dot, norm};
 use crate::math::sqrt;
 
 /// How jumps in the position setpoint are shaped ([`TransitionGains::OFF`] for not at all).
@@ -256,10 +256,10 @@ impl SetpointTransition {
             }
         }
         let mut shaped = *setpoint;
-        add_to(&mut shaped.position, &offset.position);
-        add_to(&mut shaped.velocity, &offset.velocity);
-        add_to(&mut shaped.acceleration, &offset.acceleration);
-        add_to(&mut shaped.jerk, &offset.jerk);
+        shaped.position = add(&shaped.position, &offset.position);
+        shaped.velocity = add(&shaped.velocity, &offset.velocity);
+        shaped.acceleration = add(&shaped.acceleration, &offset.acceleration);
+        shaped.jerk = add(&shaped.jerk, &offset.jerk);
         shaped
     }
 
@@ -328,13 +328,6 @@ fn to_rest(c0: f32, c1: f32, c2: f32) -> [f32; 6] {
         15.0 * a - 7.0 * b + c,
         -(6.0 * a - 3.0 * b + 0.5 * c),
     ]
-}
-
-/// `a += b`, component by component.
-fn add_to(a: &mut Vec3, b: &Vec3) {
-    for (x, y) in a.iter_mut().zip(b) {
-        *x += y;
-    }
 }
 
 #[cfg(test)]
