@@ -74,6 +74,13 @@ pub fn text(d: &Design) -> String {
         d.motor_time_constant_s * 1e3,
         d.achievable_rate_bandwidth_hz
     );
+    if let Some(r) = &d.reaction_limit {
+        let _ = writeln!(
+            w,
+            "  held there by the rotors' spin-up reaction: speeding a tilted rotor up for roll or pitch torque first twists the body the other way (a right-half-plane zero at {:.2} Hz); without it the margins would allow {:.2} Hz",
+            r.zero_hz, r.without_hz
+        );
+    }
     if d.authority_binds() {
         let _ = writeln!(
             w,

@@ -889,6 +889,9 @@ mod fields {
     pub const AERO: &str = "aero";
     /// The body's inertia, which with the torque authority caps the rate loop.
     pub const INERTIA: &str = "body.inertia";
+    /// The roll/pitch rotors' spin-up reaction opposing their torque (tilted rotors), named
+    /// before [`DISTURBANCE`] or [`STEP`] where it holds the rate loop.
+    pub const REACTION: &[&str] = &["rotor_defaults.inertia", "rotor.axis"];
     /// Disturbance rejection (turbulence, helices, unmodelled aerodynamics).
     pub const DISTURBANCE: &[&str] = &[
         "rotor_defaults.time_constant",
@@ -987,27 +990,49 @@ fn limiting_fields(
         } else {
             ""
         };
+        let limit = rate_limit_words(design, tau_ms, &mut named);
         named.extend_from_slice(fields::DISTURBANCE);
         let capped = authority_cap(design, &mut named);
         return with(
             format!(
-                "{observer}{aero}disturbance rejection is bounded by the loops' bandwidths, which the motors' {tau_ms:.0} ms time constant and the {} Hz loop limit (largest rate crossover {:.2} Hz{capped}) and by the thrust margin (thrust-to-weight {t_w:.2})",
-                design.rate_hz, design.achievable_rate_bandwidth_hz
+                "{observer}{aero}disturbance rejection is bounded by the loops' bandwidths, which {limit} limit (largest rate crossover {:.2} Hz{capped}) and by the thrust margin (thrust-to-weight {t_w:.2})",
+                design.achievable_rate_bandwidth_hz
             ),
             named,
         );
     }
-    let mut named = fields::STEP.to_vec();
+    let mut named = Vec::new();
+    let limit = rate_limit_words(design, tau_ms, &mut named);
+    named.extend_from_slice(fields::STEP);
     let capped = authority_cap(design, &mut named);
     with(
         format!(
-            "the step is shaped by the largest rate crossover the motors' {tau_ms:.0} ms time constant and the {} Hz loop allow ({:.2} Hz{capped}), the tilt limit {:.1} deg and the thrust-to-weight {t_w:.2}",
-            design.rate_hz,
+            "the step is shaped by the largest rate crossover {limit} allow ({:.2} Hz{capped}), the tilt limit {:.1} deg and the thrust-to-weight {t_w:.2}",
             design.achievable_rate_bandwidth_hz,
             design.limits.max_tilt_rad.to_degrees()
         ),
         named,
     )
+}
+
+/// What holds the rate loop's largest crossover, as words that read after "which": the
+/// rotors' spin-up reaction where it binds ([`crate::control::design::ReactionLimit`]), its
+/// fields added to `named` first, else the motors' time constant and the loop rate
+/// (`tau_ms`, ms; their fields are the caller's).
+fn rate_limit_words(design: &Design, tau_ms: f64, named: &mut Vec<&'static str>) -> String {
+    match &design.reaction_limit {
+        Some(r) => {
+            named.extend_from_slice(fields::REACTION);
+            format!(
+                "the rotors' spin-up reactions (speeding a tilted rotor up for roll or pitch torque first twists the body the other way: a right-half-plane zero at {:.2} Hz from the rotors' inertia and tilt, where the motors' {tau_ms:.0} ms time constant and the {} Hz loop alone would allow a crossover of {:.2} Hz)",
+                r.zero_hz, design.rate_hz, r.without_hz
+            )
+        }
+        None => format!(
+            "the motors' {tau_ms:.0} ms time constant and the {} Hz loop",
+            design.rate_hz
+        ),
+    }
 }
 
 /// When `design`'s rate loop was held below the margins' limit by the torque authority
@@ -1039,6 +1064,7 @@ mod tests {
             fields::MOMENTUM,
             fields::FAILURE,
             &[fields::LAW, fields::OBSERVER, fields::AERO, fields::INERTIA],
+            fields::REACTION,
             fields::DISTURBANCE,
             fields::STEP,
         ];
@@ -1049,6 +1075,45 @@ mod tests {
             );
         }
         assert!(!crate::spec::is_field("control.max_tilt"));
+    }
+
+    #[test]
+    fn a_rate_loop_held_by_the_rotors_reaction_is_named_with_the_fields_that_change_it() {
+        let fixture = |name: &str| {
+            let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("../tests/acceptance/{name}.toml"));
+            crate::load(&p).expect("the fixture loads").airframe
+        };
+        let helix = Criterion {
+            name: "helix_error_m".to_string(),
+            threshold: "helix_error_m",
+            figure: 0.08,
+            limit: 0.05,
+            passed: false,
+        };
+        let step = Criterion {
+            name: "step_settling_s".to_string(),
+            threshold: "step_settling_s",
+            ..helix.clone()
+        };
+        let tilted = fixture("tilted30_hexa");
+        let design = crate::control::design(&tilted).expect("design");
+        let r = design
+            .reaction_limit
+            .expect("tilted30_hexa's reaction holds its rate loop");
+        for worst in [&helix, &step] {
+            let (text, named) = super::limiting_fields(&tilted, &design, worst, None);
+            assert_eq!(&named[..2], fields::REACTION, "{text}");
+            assert!(text.contains("spin-up reactions"), "{text}");
+            assert!(text.contains(&format!("{:.2} Hz", r.without_hz)), "{text}");
+            assert!(text.contains(&format!("{:.2} Hz", r.zero_hz)), "{text}");
+        }
+        // A planar frame's rate loop is held by its motors and loop rate, named first.
+        let planar = example("hexa_x");
+        let design = crate::control::design(&planar).expect("design");
+        let (text, named) = super::limiting_fields(&planar, &design, &helix, None);
+        assert_eq!(named[0], "rotor_defaults.time_constant", "{text}");
+        assert!(!text.contains("spin-up"), "{text}");
     }
 
     /// A failing yaw-rate criterion named `name`.

@@ -272,7 +272,8 @@ fn located_design(
 fn written_field(airframe: &Airframe, field: &str) -> Option<(String, std::ops::Range<usize>)> {
     let spans = &airframe.spans;
     let (table, key) = field.split_once('.').unwrap_or((field, ""));
-    if table == "rotor_defaults" {
+    // A per-rotor field (`rotor.axis`): the first rotor's, where the spec writes it.
+    if table == "rotor_defaults" || table == "rotor" {
         let first = airframe.rotors.first()?;
         return Some(
             rotor_value(airframe, first, key)
@@ -418,6 +419,7 @@ max_tilt_deg = 30.0
             "[layout]\ncount = 4\nradius = 0.25\nspin = \"alternating\"\n",
             r#"[[rotor]]
 position = [0.2, 0.2, 0.0]
+axis = [0.0, 0.0, -1.0]
 spin = "ccw"
 time_constant = 0.025
 
@@ -442,6 +444,11 @@ spin = "cw"
         assert_eq!(
             located(&text, &a, "rotor_defaults.omega_max"),
             ("rotor_defaults.omega_max".to_string(), "900.0")
+        );
+        // A rotor's geometry (a tilt the rotors' reaction names): the first rotor's.
+        assert_eq!(
+            located(&text, &a, "rotor.axis"),
+            ("rotor[1].axis".to_string(), "[0.0, 0.0, -1.0]")
         );
         let second = a.rotors.get(1).expect("a second rotor");
         assert_eq!(

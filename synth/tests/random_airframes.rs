@@ -156,17 +156,21 @@ struct Tally {
     /// In scope and refused only by the checks in unmodelled aerodynamics (the robustness
     /// issue's): the step, helix, octagonal helix, turbulence and failure checks all pass.
     in_scope_refused_on_aero_only: usize,
+    /// In scope with a rate loop held by the rotors' spin-up reaction (tilted rotors:
+    /// `Design::reaction_limit`), and how many of those pass.
+    in_scope_reaction_held: usize,
+    in_scope_reaction_held_passed: usize,
     causes: std::collections::BTreeMap<String, usize>,
     defects: Vec<String>,
 }
 
+/// One airframe's outcome: refused on load (`Ok(None)`), the acceptance and whether the
+/// design's rate loop is held by the rotors' spin-up reaction, or a defect (`Err`).
+type Outcome = Result<Option<(synth::acceptance::Acceptance, bool)>, String>;
+
 /// Flies `count` random airframes from `first_seed` and checks each outcome is consistent.
 fn campaign(first_seed: u64, count: u64) -> Tally {
-    let outcomes: Vec<(
-        u64,
-        Drawn,
-        Result<Option<synth::acceptance::Acceptance>, String>,
-    )> = (first_seed..first_seed + count)
+    let outcomes: Vec<(u64, Drawn, Outcome)> = (first_seed..first_seed + count)
         .into_par_iter()
         .map(|seed| {
             let drawn = airframe(seed);
@@ -210,7 +214,7 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
                         if pm < 45.0 || gm < 6.0 {
                             Err(format!("margins {pm:.1} deg {gm:.1} dB"))
                         } else {
-                            Ok(Some(acceptance))
+                            Ok(Some((acceptance, design.reaction_limit.is_some())))
                         }
                     }
                     Err(e) => {
@@ -240,14 +244,17 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
                     .or_default() += 1;
             }
             Err(e) => t.defects.push(format!("seed {seed}: {e}")),
-            Ok(Some(a)) => {
+            Ok(Some((a, reaction_held))) => {
                 t.in_scope += usize::from(in_scope);
+                let held_in_scope = usize::from(in_scope && reaction_held);
+                t.in_scope_reaction_held += held_in_scope;
                 let failing: Vec<&synth::verify::Criterion> =
                     a.criteria.iter().filter(|c| !c.passed).collect();
                 match a.verdict {
                     Verdict::Pass => {
                         t.passed += 1;
                         t.in_scope_passed += usize::from(in_scope);
+                        t.in_scope_reaction_held_passed += held_in_scope;
                         if !failing.is_empty() {
                             t.defects
                                 .push(format!("seed {seed}: pass with {failing:?}"));
@@ -273,6 +280,15 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
                             t.defects
                                 .push(format!("seed {seed}: cause {cause:?} vs {failing:?}"));
                         }
+                        // A cause that blames the rate loop's largest crossover names what
+                        // holds it: the rotors' reaction where it binds, never the motors then.
+                        if cause.contains("largest rate crossover")
+                            && reaction_held != cause.contains("spin-up reactions")
+                        {
+                            t.defects.push(format!(
+                                "seed {seed}: rate loop held by the reaction: {reaction_held}, cause {cause:?}"
+                            ));
+                        }
                         let worst = failing
                             .iter()
                             .max_by(|x, y| x.shortfall().total_cmp(&y.shortfall()))
@@ -292,7 +308,7 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
 
 fn report(t: &Tally, count: u64) {
     println!(
-        "{count} random airframes: {} invalid (refused on load), {} pass, {} refused, {} with no design keeping the margins; in scope (T/W >= 1.6, tau <= 0.1 s): {} of {} pass, {} more refused only in unmodelled aerodynamics; refusal causes {:?}",
+        "{count} random airframes: {} invalid (refused on load), {} pass, {} refused, {} with no design keeping the margins; in scope (T/W >= 1.6, tau <= 0.1 s): {} of {} pass, {} more refused only in unmodelled aerodynamics, {} with a rate loop held by the rotors' spin-up reaction ({} of them pass); refusal causes {:?}",
         t.invalid,
         t.passed,
         t.refused,
@@ -300,6 +316,8 @@ fn report(t: &Tally, count: u64) {
         t.in_scope_passed,
         t.in_scope,
         t.in_scope_refused_on_aero_only,
+        t.in_scope_reaction_held,
+        t.in_scope_reaction_held_passed,
         t.causes
     );
 }

@@ -276,6 +276,15 @@ pub struct SpeedLoopDesign {
     pub max_integral: f64,
 }
 
+/// [`ReactionLimit`] as a design reports it, Hz.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReactionLimitHz {
+    /// The right-half-plane zero of the rotors' spin-up reaction on roll or pitch, Hz.
+    pub zero_hz: f64,
+    /// The largest rate crossover keeping the margins without the reaction, Hz.
+    pub without_hz: f64,
+}
+
 /// Everything the controller of an airframe needs, with the analysis that justifies it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Design {
@@ -309,6 +318,10 @@ pub struct Design {
     /// ([`RateLimit::authority_rad_s`]; infinite when unbounded). A tuning's rate fraction is
     /// taken of the smaller of the two; a spec's `rate_bandwidth_hz` is not held to it.
     pub authority_rate_bandwidth_hz: f64,
+    /// Where the roll/pitch rotors' spin-up reaction holds the rate loop's largest crossover
+    /// well below what the motors and the loop rate allow ([`ReactionLimit::binds`]): the
+    /// right-half-plane zero and the crossover without it, Hz; `None` elsewhere.
+    pub reaction_limit: Option<ReactionLimitHz>,
     /// Per-chain analysis: roll, pitch, yaw, vertical.
     pub chains: Vec<ChainReport>,
     /// The free choices this design was made with.
@@ -946,6 +959,9 @@ pub fn design_tuned(airframe: &Airframe, tuning: &Tuning) -> Result<Design, Desi
 pub struct RateLimit {
     /// The largest rate crossover, rad/s (0 when no rate loop keeps the margins).
     pub achievable_rad_s: f64,
+    /// The roll/pitch rotors' spin-up reaction where it opposes the torque it makes, and what
+    /// it costs the rate loop ([`ReactionLimit`]); `None` where it does not oppose it.
+    pub reaction: Option<ReactionLimit>,
     /// The largest rate crossover the torque authority carries, rad/s: the smaller roll/pitch
     /// angular authority at hover over [`SATURATING_RATE_ERROR_RAD_S`] (infinite when the
     /// authority is unknown or unbounded).
@@ -966,12 +982,18 @@ impl RateLimit {
         let j = airframe.body.inertia;
         let authority: [f64; 3] = std::array::from_fn(|k| torque[k] / j[(k, k)]);
         let tilt_authority = authority[0].min(authority[1]);
-        Self {
-            achievable_rad_s: chain_kinds(airframe, &hover_drag(airframe))
+        let kinds = chain_kinds(airframe, &hover_drag(airframe));
+        let achievable = |kinds: &[(&'static str, ChainKind)]| {
+            kinds
                 .iter()
                 .take(2)
                 .map(|(_, k)| achievable_rate(*k, tau, period))
-                .fold(f64::INFINITY, f64::min),
+                .fold(f64::INFINITY, f64::min)
+        };
+        let achievable_rad_s = achievable(&kinds);
+        Self {
+            achievable_rad_s,
+            reaction: ReactionLimit::of(&kinds, achievable),
             authority_rad_s: if tilt_authority > 0.0 {
                 tilt_authority / SATURATING_RATE_ERROR_RAD_S
             } else {
@@ -996,6 +1018,81 @@ impl RateLimit {
     /// uncapped one design differently.
     pub fn authority_binds(&self) -> bool {
         self.authority_rad_s < self.achievable_rad_s
+    }
+}
+
+/// The rotors' spin-up reaction on roll and pitch where it opposes the torque it makes.
+///
+/// Changing rotor speeds to make a roll or pitch torque `f` also makes the motors' reaction
+/// torque `k f'` on the body (`ChainKind::Tilt::reaction_lead`). On planar frames it is
+/// nearly zero; with rotors tilted about their arms it is the spin-up reaction along the tilted
+/// axes, and where it has the opposite sign (`k < 0`) the body first turns the wrong way: a
+/// right-half-plane zero at `-1 / k` that no gain can cancel, which holds the rate loop's
+/// crossover to a fraction of it whatever the motors and the loop rate allow.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReactionLimit {
+    /// The smaller roll/pitch right-half-plane zero `-1 / k`, rad/s.
+    pub zero_rad_s: f64,
+    /// The largest rate crossover keeping the margins with the reaction taken away, rad/s:
+    /// what the motors and the loop rate alone allow.
+    pub without_rad_s: f64,
+}
+
+/// The reaction holds the rate loop when taking it away raises the largest crossover by more
+/// than this factor (a quarter: beyond the bisection's 0.2 % and the motors' own corner).
+pub const REACTION_BINDS_FACTOR: f64 = 1.25;
+
+impl ReactionLimit {
+    /// The limit for the chains `kinds` (roll and pitch first), `achievable_of` finding the
+    /// largest rate crossover of a set of chains (rad/s); `None` when neither roll's nor
+    /// pitch's reaction opposes its torque.
+    fn of(
+        kinds: &[(&'static str, ChainKind)],
+        achievable_of: impl Fn(&[(&'static str, ChainKind)]) -> f64,
+    ) -> Option<Self> {
+        let opposing = |k: &ChainKind| match *k {
+            ChainKind::Tilt { reaction_lead, .. } if reaction_lead < 0.0 => Some(reaction_lead),
+            _ => None,
+        };
+        let zero_rad_s = kinds
+            .iter()
+            .take(2)
+            .filter_map(|(_, k)| opposing(k))
+            .map(|k| -1.0 / k)
+            .fold(f64::INFINITY, f64::min);
+        if !zero_rad_s.is_finite() {
+            return None;
+        }
+        let without: Vec<(&'static str, ChainKind)> = kinds
+            .iter()
+            .map(|&(name, k)| match k {
+                ChainKind::Tilt {
+                    inertia,
+                    gravity,
+                    drag,
+                    ..
+                } => (
+                    name,
+                    ChainKind::Tilt {
+                        inertia,
+                        gravity,
+                        reaction_lead: 0.0,
+                        drag,
+                    },
+                ),
+                other => (name, other),
+            })
+            .collect();
+        Some(Self {
+            zero_rad_s,
+            without_rad_s: achievable_of(&without),
+        })
+    }
+
+    /// Whether the reaction holds a rate loop whose largest crossover is `achievable` (rad/s)
+    /// well below what the motors and the loop rate allow ([`REACTION_BINDS_FACTOR`]).
+    pub fn binds(&self, achievable: f64) -> bool {
+        self.without_rad_s > REACTION_BINDS_FACTOR * achievable
     }
 }
 
@@ -1354,6 +1451,13 @@ pub fn design_tuned_within(
         motor_time_constant_s: tau,
         achievable_rate_bandwidth_hz: hz(achievable),
         authority_rate_bandwidth_hz: hz(limit.authority_rad_s),
+        reaction_limit: limit
+            .reaction
+            .filter(|r| r.binds(achievable))
+            .map(|r| ReactionLimitHz {
+                zero_hz: hz(r.zero_rad_s),
+                without_hz: hz(r.without_rad_s),
+            }),
         chains,
         tuning: *tuning,
     })
@@ -1665,7 +1769,38 @@ fn limits(airframe: &Airframe, torque: &[f64; 3]) -> Limits {
 
 #[cfg(test)]
 mod tests {
-    use super::largest_fitting;
+    use super::{RateLimit, largest_fitting};
+
+    fn spec(path: &str) -> crate::spec::Airframe {
+        let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(path);
+        crate::load(&p).expect("the spec loads").airframe
+    }
+
+    #[test]
+    fn a_tilted_rotors_opposing_spin_up_reaction_holds_the_rate_loop_below_its_motors_limit() {
+        // tilted30_hexa's rotors lean 30 deg about their arms: speeding one up for roll or
+        // pitch torque first twists the body the other way. hexa_x is planar, with the same
+        // motors (30 ms) and loop rate (1 kHz), and no such reaction.
+        let tilted = RateLimit::of(&spec("../tests/acceptance/tilted30_hexa.toml"));
+        let planar = RateLimit::of(&spec("../specs/hexa_x.toml"));
+        assert_eq!(planar.reaction, None);
+        let r = tilted
+            .reaction
+            .expect("the tilted rotors' reaction opposes their torque");
+        assert!(r.binds(tilted.achievable_rad_s), "{r:?} at {tilted:?}");
+        // Taken away, what is left is the motors' and the loop's limit: the planar frame's
+        // (the rate loop alone scales with the inertia, so the frames compare), to the
+        // bisection's 0.2 % on each side.
+        let ratio = r.without_rad_s / planar.achievable_rad_s;
+        assert!((ratio - 1.0).abs() < 0.005, "{ratio}");
+        // The zero is beyond the crossover it holds, as a right-half-plane zero's limit is.
+        assert!(r.zero_rad_s > tilted.achievable_rad_s, "{r:?}");
+        let d = super::design(&spec("../tests/acceptance/tilted30_hexa.toml")).expect("design");
+        let reported = d.reaction_limit.expect("the design reports it");
+        assert!((reported.without_hz * std::f64::consts::TAU - r.without_rad_s).abs() < 1e-9);
+        let planar_design = super::design(&spec("../specs/hexa_x.toml")).expect("design");
+        assert_eq!(planar_design.reaction_limit, None);
+    }
 
     #[test]
     fn the_largest_fitting_target_is_found_to_half_a_percent_in_few_designs() {

@@ -101,7 +101,8 @@ pub(super) fn is_field(path: &str) -> bool {
     };
     let keys: &[&str] = match table {
         "body" => BODY_FIELDS,
-        "rotor_defaults" | "rotor" => PARAM_FIELDS,
+        "rotor_defaults" => PARAM_FIELDS,
+        "rotor" => return PARAM_FIELDS.contains(&key) || ROTOR_GEOMETRY_FIELDS.contains(&key),
         "layout" => LAYOUT_FIELDS,
         "control" => CONTROL_FIELDS,
         "allocation" => ALLOCATION_FIELDS,
