@@ -213,8 +213,6 @@ impl<const N: usize> Emit for AllocatorData<N, f32> {
             u_scale_inv,
             gamma,
             x_pref,
-            preference_gain,
-            preference_varies,
             wrench_gain,
             u_offset,
             multiplier_tolerance,
@@ -240,13 +238,10 @@ impl<const N: usize> Emit for AllocatorData<N, f32> {
         );
         let (tolerance, max_iterations) = (multiplier_tolerance.emit(), max_iterations.emit());
         let inverse_hessian = inverse_hessian.emit();
-        let (preference_gain, preference_varies) =
-            (preference_gain.emit(), preference_varies.emit());
         quote!(AllocatorData { rotor_wrench: #rotor_wrench, rows: #rows, row_index: #row_index,
             row_weight: #row_weight, columns: #columns, gram: #gram,
             inverse_hessian: #inverse_hessian, u_scale: #u_scale,
             u_scale_inv: #u_scale_inv, gamma: #gamma, x_pref: #x_pref,
-            preference_gain: #preference_gain, preference_varies: #preference_varies,
             wrench_gain: #wrench_gain, u_offset: #u_offset, multiplier_tolerance: #tolerance,
             max_iterations: #max_iterations })
     }

@@ -22,8 +22,6 @@ fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
     // Each of these failed its own acceptance (or was refused) with the fixed-ratio design.
     // The two heavy lifters and the 30-degree tilted hexacopter judge the flights in
     // unmodelled aerodynamics at their own `[acceptance]` values (slow motors, tilted rotors).
-    // The tilted octorotor was refused until its spare rotors cancelled the tilted rotors'
-    // spin-up reaction (`synth::allocation::reaction`).
     let names = [
         "heavy_fast_motors_12.toml",
         "heavy_lifter_12.toml",
@@ -31,7 +29,6 @@ fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
         "racer_5in.toml",
         "racer_5in_4khz.toml",
         "tilted30_hexa.toml",
-        "tilted_octo_heavy_props.toml",
     ];
     let screened = std::sync::atomic::AtomicUsize::new(0);
     let failures: Vec<String> = names

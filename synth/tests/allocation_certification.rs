@@ -263,7 +263,7 @@ fn random_spec(
     let mass = max_thrust / (9.80665 * thrust_to_weight);
     format!(
         "name = \"random\"\n[body]\nmass = {mass}\ninertia = [0.03, 0.03, 0.05]\n\
-         [rotor_defaults]\nomega_min = 80.0\ntime_constant = 0.04\ninertia = 3.0e-5\n{text}"
+         [rotor_defaults]\nomega_min = 80.0\ntime_constant = 0.04\n{text}"
     )
 }
 
@@ -331,28 +331,6 @@ fn airframes_found_by_the_random_certification() {
             report.worst_relative
         );
     }
-}
-
-/// An objective whose preference moves with the demand (tilted rotors' spin-up reaction
-/// cancelled by two spare rotors, `synth::allocation::reaction`): the embedded solver forms
-/// the demand's preference and reaches the reference's optimum of the same objective.
-#[test]
-fn a_preference_that_moves_with_the_demand_is_certified() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/acceptance/tilted_octo_heavy_props.toml");
-    let spec = synth::load_designed(&path).unwrap_or_else(|e| panic!("{e}"));
-    let a = &spec.airframe;
-    let problem = AllocationProblem::new(a, AllocationSettings::from_spec(a));
-    let tables = EmbeddedTables::new(&problem).expect("tables");
-    let data = tables.to_runtime::<8, f32>().expect("eight rotors");
-    assert!(data.preference_varies);
-    let report = certify_airframe("tilted_octo_heavy_props", a, CI_DEMANDS, 0x5eed_0002);
-    assert!(
-        report.saturated * 2 > report.demands,
-        "only {} of {} saturated",
-        report.saturated,
-        report.demands
-    );
 }
 
 /// Mean and maximum iterations of `solver` over `walk`, carrying the active set between calls

@@ -65,18 +65,8 @@ pub struct AllocatorData<const N: usize, T = f32> {
     pub u_scale_inv: [T; N],
     /// Weight of the preference term in normalised variables: `W_u = sqrt(gamma) / u_scale`.
     pub gamma: T,
-    /// `u_pref / u_scale`: the preference at zero demand.
+    /// `u_pref / u_scale`.
     pub x_pref: [T; N],
-    /// How the preference moves with the demand: the objective's is
-    /// `x_pref + preference_gain v` (normalised units per N or N m, columns Fx ... Mz). A
-    /// shift along the directions that make no wrench, chosen offline so that the speed
-    /// changes a demand asks for make no spin-up reaction on roll and pitch (tilted rotors,
-    /// `synth::allocation::reaction`); [`AllocatorData::wrench_gain`] already includes it.
-    /// All zero on most airframes.
-    pub preference_gain: [[T; WRENCH]; N],
-    /// Whether any [`AllocatorData::preference_gain`] entry is non-zero (the solver then
-    /// forms the demand's preference; else it uses `x_pref` as it is).
-    pub preference_varies: bool,
     /// Unconstrained solution `u = u_offset + wrench_gain v` (all rotors free; columns Fx ... Mz,
     /// zero for axes not controlled), rad^2/s^2.
     pub wrench_gain: [[T; WRENCH]; N],
@@ -103,8 +93,6 @@ impl<const N: usize, T: Real> AllocatorData<N, T> {
             u_scale_inv: [T::ONE; N],
             gamma: T::ONE,
             x_pref: [T::ZERO; N],
-            preference_gain: [[T::ZERO; WRENCH]; N],
-            preference_varies: false,
             wrench_gain: [[T::ZERO; WRENCH]; N],
             u_offset: [T::ZERO; N],
             multiplier_tolerance: T::ZERO,

@@ -41,9 +41,6 @@ pub struct EmbeddedTables {
     pub gamma: f64,
     /// `u_pref / u_scale`.
     pub x_pref: Vec<f64>,
-    /// `preference_gain / u_scale`: how `x_pref` moves with the demand (one row per rotor,
-    /// columns Fx ... Mz); already in [`EmbeddedTables::wrench_gain`].
-    pub preference_gain: Vec<[f64; WRENCH]>,
     /// Unconstrained solution gain, n rows of 6 (columns Fx ... Mz).
     pub wrench_gain: Vec<[f64; WRENCH]>,
     /// Unconstrained solution offset.
@@ -99,15 +96,7 @@ impl EmbeddedTables {
             for (r, &axis) in axes.iter().enumerate() {
                 wrench_gain[i][axis] = problem.u_max[i] * k[(i, r)] * problem.output_weights[axis];
             }
-            // The preference's shift makes no wrench, so the unconstrained optimum moves by it
-            // one for one (`(C^T C + gamma I)^-1 gamma N = N`).
-            for (g, p) in wrench_gain[i].iter_mut().zip(&problem.preference_gain[i]) {
-                *g += p;
-            }
         }
-        let preference_gain: Vec<[f64; WRENCH]> = (0..n)
-            .map(|i| std::array::from_fn(|k| problem.preference_gain[i][k] / problem.u_max[i]))
-            .collect();
         let u_offset: Vec<f64> = (0..n).map(|i| problem.u_max[i] * x0[i]).collect();
         let columns: Vec<Vec<f64>> = (0..n)
             .map(|i| (0..m).map(|r| c[(r, i)]).collect())
@@ -143,7 +132,6 @@ impl EmbeddedTables {
             u_scale: problem.u_max.clone(),
             gamma,
             x_pref: x_pref.iter().copied().collect(),
-            preference_gain,
             wrench_gain,
             u_offset,
             multiplier_tolerance: MULTIPLIER_TOLERANCE * gamma,
@@ -162,7 +150,6 @@ impl EmbeddedTables {
         all(&self.row_weight)
             && all(&self.u_scale)
             && all(&self.x_pref)
-            && self.preference_gain.iter().all(|r| all(r))
             && all(&self.u_offset)
             && self.gamma.is_finite()
             && self.wrench_gain.iter().all(|r| all(r))
@@ -209,9 +196,6 @@ impl EmbeddedTables {
             d.u_scale[i] = T::from_f64(self.u_scale[i]);
             d.u_scale_inv[i] = T::from_f64(1.0 / self.u_scale[i]);
             d.x_pref[i] = T::from_f64(self.x_pref[i]);
-            for k in 0..WRENCH {
-                d.preference_gain[i][k] = T::from_f64(self.preference_gain[i][k]);
-            }
             d.u_offset[i] = T::from_f64(self.u_offset[i]);
         }
         d.rows = self.row_index.len();
@@ -219,10 +203,6 @@ impl EmbeddedTables {
             d.row_index[r] = axis;
             d.row_weight[r] = T::from_f64(w);
         }
-        d.preference_varies = self
-            .preference_gain
-            .iter()
-            .any(|r| r.iter().any(|g| *g != 0.0));
         d.gamma = T::from_f64(self.gamma);
         d.multiplier_tolerance = T::from_f64(self.multiplier_tolerance);
         d.max_iterations = self.max_iterations;

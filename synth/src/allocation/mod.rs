@@ -14,7 +14,6 @@
 pub mod baselines;
 pub mod demands;
 pub mod embedded;
-pub mod reaction;
 pub mod reference;
 
 use nalgebra::{DMatrix, DVector};
@@ -129,13 +128,8 @@ pub struct AllocationProblem {
     pub output_weights: [f64; 6],
     /// Diagonal of `sqrt(gamma) W_u`, per rotor.
     pub input_weights: Vec<f64>,
-    /// Preferred `u` at zero demand (the hover solution, clamped into the speed limits).
+    /// Preferred `u` (the hover solution, clamped into the speed limits).
     pub u_pref: Vec<f64>,
-    /// How the preference moves with the demand `v`: `u_pref + preference_gain v` (one row
-    /// per rotor, rad^2/s^2 per N or N m, columns Fx ... Mz), a shift that makes no wrench,
-    /// so that tilted rotors' speed changes make no spin-up reaction on roll and pitch
-    /// ([`reaction`]); all zero on most airframes.
-    pub preference_gain: Vec<[f64; 6]>,
     /// Speed-limit bounds `omega_min^2`, `omega_max^2`.
     pub u_min: Vec<f64>,
     /// See [`AllocationProblem::u_min`].
@@ -206,29 +200,17 @@ impl AllocationProblem {
         let u_pref: Vec<f64> = (0..n).map(|i| hover[i].clamp(u_min[i], u_max[i])).collect();
         let sqrt_gamma = settings.regularization.sqrt();
         let input_weights = u_max.iter().map(|m| sqrt_gamma / m).collect();
-        let mut problem = Self {
+        Self {
             b,
             output_weights,
             input_weights,
             u_pref,
-            preference_gain: vec![[0.0; 6]; n],
             u_min,
             u_max,
             row_scale,
             dropped,
             settings,
-        };
-        problem.preference_gain = reaction::preference_gain(airframe, &problem);
-        problem
-    }
-
-    /// The preferred `u` for demand `v`: `u_pref + preference_gain v`.
-    pub fn preference(&self, v: &[f64; 6]) -> Vec<f64> {
-        self.u_pref
-            .iter()
-            .zip(&self.preference_gain)
-            .map(|(p, g)| p + g.iter().zip(v).map(|(a, b)| a * b).sum::<f64>())
-            .collect()
+        }
     }
 
     /// Number of rotors.
@@ -247,7 +229,7 @@ impl AllocationProblem {
                 .sum();
             j += (w * (produced - vk)).powi(2);
         }
-        for ((&w, &ui), &pi) in self.input_weights.iter().zip(u).zip(&self.preference(v)) {
+        for ((&w, &ui), &pi) in self.input_weights.iter().zip(u).zip(&self.u_pref) {
             j += (w * (ui - pi)).powi(2);
         }
         j

@@ -51,8 +51,7 @@ pub fn solve(
         problem.output_weights[axes[r]] * v[axes[r]]
     });
     let gamma = problem.settings.regularization;
-    let u_pref = problem.preference(v);
-    let x_pref = DVector::from_fn(n, |i, _| u_pref[i] / problem.u_max[i]);
+    let x_pref = DVector::from_fn(n, |i, _| problem.u_pref[i] / problem.u_max[i]);
     let hessian = c.transpose() * &c + nalgebra::DMatrix::identity(n, n) * gamma;
     let linear = c.transpose() * &t + &x_pref * gamma;
     let qp = BoxQp {

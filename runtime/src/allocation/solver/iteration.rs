@@ -17,7 +17,6 @@ const CLEAR_MULTIPLIER: f32 = 1.0e-3;
 #[inline(always)]
 pub(super) fn iterate<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
-    x_pref: &[T; N],
     demand: &[T; WRENCH],
     t: &[T; WRENCH],
     start: &mut Start<N, T>,
@@ -44,16 +43,7 @@ pub(super) fn iterate<const N: usize, T: Real>(
     while iterations < data.max_iterations {
         iterations += 1;
         // `rough`: this solution may be too rough for a close multiplier verdict.
-        let rough = subproblem(
-            data,
-            x_pref,
-            t,
-            x,
-            state,
-            x_unconstrained,
-            exact,
-            &mut target,
-        );
+        let rough = subproblem(data, t, x, state, x_unconstrained, exact, &mut target);
         exact = false;
 
         // Longest step towards the subproblem minimiser that stays in the box.
@@ -128,8 +118,7 @@ pub(super) fn iterate<const N: usize, T: Real>(
         // from the plain residual; a claim of optimality is then checked once more with the
         // residual computed in compensated arithmetic, because in f32 the plain one carries
         // rounding of the large high-priority terms that can hide a small but real multiplier.
-        let (mut worst, largest) =
-            most_violated(data, x_pref, &residual(data, t, x, m), x, state, &pinned);
+        let (mut worst, largest) = most_violated(data, &residual(data, t, x, m), x, state, &pinned);
         // Every multiplier clearly of the right sign: the verdict cannot be rounding.
         let clear = largest < -T::from_f32(CLEAR_MULTIPLIER);
         if worst.is_none() && !clear && rough && !resolved_exactly {
@@ -143,7 +132,6 @@ pub(super) fn iterate<const N: usize, T: Real>(
             verified = true;
             worst = most_violated(
                 data,
-                x_pref,
                 &accurate_residual(data, demand, x, m),
                 x,
                 state,

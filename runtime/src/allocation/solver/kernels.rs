@@ -40,7 +40,6 @@ pub(super) fn residual<const N: usize, T: Real>(
 /// share most of their rotors are compared for little more than one residual.
 pub(super) fn objective_change<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
-    x_pref: &[T; N],
     t: &[T; WRENCH],
     from: &[T; N],
     to: &[T; N],
@@ -50,7 +49,7 @@ pub(super) fn objective_change<const N: usize, T: Real>(
     let mut dr = [T::ZERO; WRENCH];
     let mut penalty = T::ZERO;
     for i in 0..count::<N>() {
-        let (a, b, xp) = (get(from, i), get(to, i), get(x_pref, i));
+        let (a, b, xp) = (get(from, i), get(to, i), get(&data.x_pref, i));
         let d = b - a;
         if d == T::ZERO {
             continue;
@@ -114,7 +113,6 @@ fn compensated_row<T: Real>(
 /// can tell a clear verdict from one near the rounding level.
 pub(super) fn most_violated<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
-    x_pref: &[T; N],
     residual: &[T; WRENCH],
     x: &[T; N],
     state: &[BoundState; N],
@@ -131,7 +129,7 @@ pub(super) fn most_violated<const N: usize, T: Real>(
         let Some(column) = data.columns.get(i) else {
             continue;
         };
-        let mut g = data.gamma * (get(x, i) - get(x_pref, i));
+        let mut g = data.gamma * (get(x, i) - get(&data.x_pref, i));
         for (c, r) in column.iter().zip(residual.iter()) {
             g += *c * *r;
         }

@@ -56,17 +56,8 @@ pub fn allocate<const N: usize, T: Real>(
         *tk = w * demand.get(row).copied().unwrap_or(T::ZERO);
     }
 
-    // The preference this demand's objective pulls towards (the tables' own unless it moves
-    // with the demand, `AllocatorData::preference_gain`).
-    let shifted;
-    let x_pref = if data.preference_varies {
-        shifted = preference(data, demand);
-        &shifted
-    } else {
-        &data.x_pref
-    };
-    let mut start = start::start(data, x_pref, &t, &u, &lo, &hi, warm, m);
-    let (status, iterations) = iteration::iterate(data, x_pref, demand, &t, &mut start, m);
+    let mut start = start::start(data, &t, &u, &lo, &hi, warm, m);
+    let (status, iterations) = iteration::iterate(data, demand, &t, &mut start, m);
     let (x, state) = (start.x, start.state);
 
     let mut u = [T::ZERO; N];
@@ -84,17 +75,6 @@ pub fn allocate<const N: usize, T: Real>(
         unconstrained: start.x_unconstrained.map(|x| x.to_f64() as f32),
     };
     finish(data, demand, u, *warm, status, iterations)
-}
-
-/// `x_pref + preference_gain v` for the demand `v`.
-fn preference<const N: usize, T: Real>(data: &AllocatorData<N, T>, demand: &[T; WRENCH]) -> [T; N] {
-    let mut x_pref = data.x_pref;
-    for (p, gain) in x_pref.iter_mut().zip(data.preference_gain.iter()) {
-        for (g, v) in gain.iter().zip(demand.iter()) {
-            *p += *g * *v;
-        }
-    }
-    x_pref
 }
 
 #[inline(always)]

@@ -21,13 +21,8 @@ pub(super) struct Start<const N: usize, T> {
 }
 
 #[inline(always)]
-// The call's state by reference, as the other phases take it: the tables, the demand's
-// preference and weighted demand, the iterate and its bounds; a struct of them would only
-// rename the arguments of a phase that is inlined once.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn start<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
-    x_pref: &[T; N],
     t: &[T; WRENCH],
     u: &[T; N],
     lo: &[T; N],
@@ -98,7 +93,7 @@ pub(super) fn start<const N: usize, T: Real>(
                 }
             }
         }
-        if warm_differs && objective_change(data, x_pref, t, &x, &x_warm, m) < T::ZERO {
+        if warm_differs && objective_change(data, t, &x, &x_warm, m) < T::ZERO {
             x = x_warm;
             state = state_warm;
         }

@@ -54,13 +54,8 @@ const RANK_TOLERANCE: f32 = 2.0e-6;
 /// whether it came from the held-set form with more rounding than [`HELD_RESOLUTION`] (the
 /// caller re-solves before trusting a claim of optimality on it), written into `out` for the
 /// free rotors (the other entries are left as they are). `exact` skips the held-set form.
-// The call's state by reference, as the other phases take it: the tables, the demand's
-// preference and weighted demand, the iterate and its bounds; a struct of them would only
-// rename the arguments of a phase that is inlined once.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn subproblem<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
-    x_pref: &[T; N],
     t: &[T; WRENCH],
     x: &[T; N],
     state: &[BoundState; N],
@@ -85,8 +80,8 @@ pub(super) fn subproblem<const N: usize, T: Real>(
             }
         }
     }
-    if free > 0 && !rotor_space(data, x_pref, &r, state, out) {
-        orthogonal(data, x_pref, &r, state, out);
+    if free > 0 && !rotor_space(data, &r, state, out) {
+        orthogonal(data, &r, state, out);
     }
     false
 }
@@ -175,7 +170,6 @@ fn held_space<const N: usize, T: Real>(
 #[inline(never)]
 fn rotor_space<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
-    x_pref: &[T; N],
     r: &[T; WRENCH],
     state: &[BoundState; N],
     out: &mut [T; N],
@@ -201,7 +195,7 @@ fn rotor_space<const N: usize, T: Real>(
         let (Some(column), Some(gram_row)) = (data.columns.get(i), data.gram.get(i)) else {
             return false;
         };
-        let mut rhs = gamma * x_pref.get(i).copied().unwrap_or(T::ZERO);
+        let mut rhs = gamma * data.x_pref.get(i).copied().unwrap_or(T::ZERO);
         for (c, rr) in column.iter().zip(r.iter()) {
             rhs += *c * *rr;
         }
@@ -234,7 +228,6 @@ fn rotor_space<const N: usize, T: Real>(
 #[inline(never)]
 fn orthogonal<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
-    x_pref: &[T; N],
     r: &[T; WRENCH],
     state: &[BoundState; N],
     out: &mut [T; N],
@@ -252,7 +245,7 @@ fn orthogonal<const N: usize, T: Real>(
         let Some(column) = data.columns.get(i) else {
             continue;
         };
-        let xp = get(x_pref, i);
+        let xp = get(&data.x_pref, i);
         for (p, (row, sp)) in rows.iter_mut().zip(s.iter_mut()).enumerate().take(m) {
             let c = column.get(p).copied().unwrap_or(T::ZERO);
             if let Some(slot) = row.get_mut(k) {
@@ -365,7 +358,7 @@ fn orthogonal<const N: usize, T: Real>(
         if state.get(i) != Some(&BoundState::Free) {
             continue;
         }
-        let mut v = get(x_pref, i);
+        let mut v = get(&data.x_pref, i);
         for (qj, wj) in q.iter().zip(w.iter()).take(rank) {
             v += qj.get(f).copied().unwrap_or(T::ZERO) * *wj;
         }
