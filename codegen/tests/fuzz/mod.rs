@@ -456,6 +456,8 @@ const MAY_BE_NULL: &[&str] = &[
     "bandwidth_hz",
     "description",
     "cause",
+    // Where tilted rotors' spin-up reaction does not hold the rate loop (most airframes).
+    "reaction_limit",
     // Absent when the spec was designed at a fixed tuning without flying (as here).
     "acceptance",
 ];
