@@ -1063,26 +1063,12 @@ impl ReactionLimit {
         if !zero_rad_s.is_finite() {
             return None;
         }
-        let without: Vec<(&'static str, ChainKind)> = kinds
-            .iter()
-            .map(|&(name, k)| match k {
-                ChainKind::Tilt {
-                    inertia,
-                    gravity,
-                    drag,
-                    ..
-                } => (
-                    name,
-                    ChainKind::Tilt {
-                        inertia,
-                        gravity,
-                        reaction_lead: 0.0,
-                        drag,
-                    },
-                ),
-                other => (name, other),
-            })
-            .collect();
+        let mut without = kinds.to_vec();
+        for (_, k) in &mut without {
+            if let ChainKind::Tilt { reaction_lead, .. } = k {
+                *reaction_lead = 0.0;
+            }
+        }
         Some(Self {
             zero_rad_s,
             without_rad_s: achievable_of(&without),
