@@ -420,3 +420,87 @@ fn large_sweep_all_examples() {
         }
     }
 }
+
+/// After a rotor stops, the cold start must be judged against the optimum with that rotor
+/// held, not against the precomputed unconstrained one (which still counts on the stopped
+/// rotor and so leaves the others' boxes): in flight after a failure each call's box is one
+/// 1 ms motor step around the speeds the previous call chose, and on demands near hover
+/// (each component within 0.5 % of its row scale of the hover wrench) under every
+/// controllable single failure a call started cold needs one solve or two, and stays exact.
+/// Before the failure-aware start coax_x8's took 11.9 on average here (at most 19), and a
+/// twelve-rotor frame's design flights spent most of their allocation on such calls.
+#[test]
+fn a_stopped_rotor_does_not_mislead_the_cold_start() {
+    for name in ["coax_x8", "hexa_x_ppnnpn", "coax_hexa12"] {
+        let spec = synth::load_designed(&spec_path(name)).expect("example spec");
+        let airframe = &spec.airframe;
+        let problem = AllocationProblem::new(airframe, AllocationSettings::from_spec(airframe));
+        let tables = EmbeddedTables::new(&problem).expect("tables");
+        let solver = EmbeddedAllocator::new(&tables).expect("rotor count");
+        let failures: Vec<u32> = synth::allocation::demands::controllable_failures(airframe)
+            .into_iter()
+            .filter(|mask| mask.count_ones() == 1)
+            .collect();
+        assert!(
+            !failures.is_empty(),
+            "{name} has no controllable single failure"
+        );
+        let max_step: Vec<f64> = airframe
+            .rotors
+            .iter()
+            .map(|r| r.max_acceleration * 1e-3)
+            .collect();
+        // A small deterministic generator: uniform in [-1, 1).
+        let mut state = 0x2545_f491_u64;
+        let mut uniform = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let hover = [0.0, 0.0, -airframe.body.weight(), 0.0, 0.0, 0.0];
+        let mut calls = Vec::new();
+        for &failed_mask in &failures {
+            // Start at the trim of the failed frame, as the flight settles to it.
+            let (lo, hi) = problem.failed_bounds(failed_mask);
+            let mut speed = solver
+                .solve(&hover, &lo, &hi, &mut WarmStart::default())
+                .rotor_speed;
+            let mut active = WarmStart::default();
+            for _ in 0..50 {
+                let mut wrench = hover;
+                for (w, scale) in wrench.iter_mut().zip(&problem.row_scale) {
+                    *w += 0.005 * scale * uniform();
+                }
+                let (lo, hi) = problem.rate_bounds(&speed, &max_step, failed_mask);
+                speed = solver.solve(&wrench, &lo, &hi, &mut active).rotor_speed;
+                calls.push(synth::allocation::demands::Demand {
+                    wrench,
+                    lo,
+                    hi,
+                    failed_mask,
+                });
+            }
+        }
+        let (mean, max) = iterations_over(&solver, &calls, false);
+        eprintln!(
+            "{name}: {} cold calls under {} single failures, iterations mean {mean:.2} max {max}",
+            calls.len(),
+            failures.len()
+        );
+        assert!(
+            mean <= 1.5 && max <= 4,
+            "{name}: {mean} solves a cold call on average, at most {max}"
+        );
+        for (k, d) in calls.iter().enumerate() {
+            let a = solver.solve(&d.wrench, &d.lo, &d.hi, &mut WarmStart::default());
+            let reference = reference::solve(&problem, &d.wrench, &d.lo, &d.hi).expect("clarabel");
+            let excess = problem.objective(&a.u, &d.wrench) - reference.objective;
+            assert!(
+                excess <= ABSOLUTE_TOLERANCE || excess / reference.objective <= RELATIVE_TOLERANCE,
+                "{name} call {k}: excess {excess:e} over {:e}",
+                reference.objective
+            );
+        }
+    }
+}

@@ -199,6 +199,52 @@ mod tests {
         assert!((a.u[0] - want).abs() < 1e-6, "{} vs {want}", a.u[0]);
     }
 
+    /// `pair()` with its inverse Hessian, which the failure-aware start reads.
+    fn pair_with_inverse_hessian() -> AllocatorData<2> {
+        let mut d = pair();
+        // (C^T C + gamma I)^-1 with C^T C = [[1, 1], [1, 1]].
+        let det = (1.0 + GAMMA) * (1.0 + GAMMA) - 1.0;
+        d.inverse_hessian = [
+            [(1.0 + GAMMA) / det, -1.0 / det],
+            [-1.0 / det, (1.0 + GAMMA) / det],
+        ];
+        d
+    }
+
+    #[test]
+    fn a_stopped_rotor_leaves_the_other_to_carry_the_demand_in_one_solve() {
+        // The unconstrained optimum gives each rotor about 0.45 of 0.9, below rotor 1's
+        // lower bound of 0.6, where a start judged by it would hold rotor 1 and spend a solve
+        // releasing it; with rotor 2 stopped rotor 1 must carry all of it, which the
+        // failure-aware start sees at once.
+        let a = allocate(
+            &pair_with_inverse_hessian(),
+            &wrench(0.9),
+            &box_of([0.6, 0.0], [1.0, 0.0]),
+            &mut ActiveSet::new(),
+        );
+        assert_eq!(a.status, AllocationStatus::Optimal);
+        assert_eq!(a.iterations, 1);
+        let want = (0.9 + 0.5 * GAMMA) / (1.0 + GAMMA);
+        assert!((a.u[0] - want).abs() < 1e-5, "{} vs {want}", a.u[0]);
+        assert_eq!(a.u[1], 0.0);
+    }
+
+    #[test]
+    fn a_stopped_rotor_and_an_extreme_demand_stay_in_the_box() {
+        for fz in [1.0e30f32, -1.0e30, 3.0e38, -3.0e38] {
+            let a = allocate(
+                &pair_with_inverse_hessian(),
+                &wrench(fz),
+                &box_of([0.0, 0.0], [1.0, 0.0]),
+                &mut ActiveSet::new(),
+            );
+            assert!((0.0..=1.0).contains(&a.u[0]), "{fz}: {:?}", a.u);
+            assert_eq!(a.u[1], 0.0, "{fz}");
+            assert!(a.rotor_speed.iter().all(|w| w.is_finite()), "{fz}");
+        }
+    }
+
     #[test]
     fn non_finite_demand_gives_the_preferred_command_within_bounds() {
         let a = allocate(

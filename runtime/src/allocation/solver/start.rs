@@ -45,6 +45,7 @@ pub(super) fn start<const N: usize, T: Real>(
     let mut state = [BoundState::Free; N];
     let mut x_unconstrained = [T::ZERO; N];
     let mut near = true;
+    let mut fixed = 0usize;
     for i in 0..count::<N>() {
         let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
         let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
@@ -53,6 +54,7 @@ pub(super) fn start<const N: usize, T: Real>(
         let before = T::from_f32(warm.unconstrained.get(i).copied().unwrap_or(f32::NAN));
         near &= (x_unc - before).abs() <= T::from_f32(WARM_REACH);
         let (cold, cold_x) = if l >= h {
+            fixed += 1;
             (BoundState::Fixed, l)
         } else if x_unc < l {
             (BoundState::Lower, l)
@@ -68,6 +70,9 @@ pub(super) fn start<const N: usize, T: Real>(
         if let Some(c) = state.get_mut(i) {
             *c = cold;
         }
+    }
+    if fixed > 0 {
+        failure_aware(data, &xl, &xh, &mut x, &mut state, &x_unconstrained);
     }
     if near {
         let mut x_warm = x;
@@ -106,4 +111,70 @@ pub(super) fn start<const N: usize, T: Real>(
         state,
         x_unconstrained,
     }
+}
+
+/// The cold start's holds judged against the optimum with the stopped rotor held, instead of
+/// the unconstrained one: the precomputed unconstrained optimum still counts on the stopped
+/// rotor, so after a failure it leaves the box on most of the others, and a cold start holding
+/// all of those released them again one solve each (a twelve-rotor frame's design flights took
+/// 21 solves on a fifth of their allocations after each failure). With one rotor `f` held at
+/// `x_f` the optimum is `x* + P_{:f} (x_f - x*_f) / P_ff` (`P` the inverse Hessian, as in the
+/// held-set form), a few operations a rotor. With more than one stopped the start is left as
+/// it was (`false`), as it is when `P_ff` is not a usable pivot.
+// Out of line: only calls with a stopped rotor come here.
+#[inline(never)]
+fn failure_aware<const N: usize, T: Real>(
+    data: &AllocatorData<N, T>,
+    xl: &[T; N],
+    xh: &[T; N],
+    x: &mut [T; N],
+    state: &mut [BoundState; N],
+    x_unconstrained: &[T; N],
+) -> bool {
+    let mut stopped = None;
+    for (i, s) in state.iter().enumerate() {
+        if *s == BoundState::Fixed {
+            if stopped.is_some() {
+                return false;
+            }
+            stopped = Some(i);
+        }
+    }
+    let Some(f) = stopped else {
+        return false;
+    };
+    let Some(p_row) = data.inverse_hessian.get(f) else {
+        return false;
+    };
+    let pivot = p_row.get(f).copied().unwrap_or(T::ZERO);
+    // `P` is positive definite, its diagonal at least `1 / (|C|^2 + gamma)`: anything else
+    // (a zeroed table, NaN) is not used.
+    if !pivot.is_finite() || pivot <= T::ZERO {
+        return false;
+    }
+    let lambda = (get(x, f) - get(x_unconstrained, f)) / pivot;
+    for i in 0..count::<N>() {
+        let Some(slot) = state.get_mut(i) else {
+            continue;
+        };
+        if *slot == BoundState::Fixed {
+            continue;
+        }
+        let reference = get(x_unconstrained, i) + p_row.get(i).copied().unwrap_or(T::ZERO) * lambda;
+        // An extreme demand can overflow the reference: that rotor keeps its cold place.
+        if !reference.is_finite() {
+            continue;
+        }
+        let (l, h) = (get(xl, i), get(xh, i));
+        let (s, v) = if reference < l {
+            (BoundState::Lower, l)
+        } else if reference > h {
+            (BoundState::Upper, h)
+        } else {
+            (BoundState::Free, reference)
+        };
+        *slot = s;
+        set(x, i, v);
+    }
+    true
 }
