@@ -5,6 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use rotorgen_runtime::allocation::AllocationStatus;
 use synth::allocation::demands::{demand_set, demand_walk};
@@ -427,7 +429,7 @@ fn large_sweep_all_examples() {
 /// 1 ms motor step around the speeds the previous call chose, and on demands near hover
 /// (each component within 0.5 % of its row scale of the hover wrench) under every
 /// controllable single failure a call started cold needs one solve or two, and stays exact.
-/// Before the failure-aware start coax_x8's took 11.9 on average here (at most 19), and a
+/// Before the failure-aware start coax_x8's took 11.90 on average here (at most 20), and a
 /// twelve-rotor frame's design flights spent most of their allocation on such calls.
 #[test]
 fn a_stopped_rotor_does_not_mislead_the_cold_start() {
@@ -450,14 +452,7 @@ fn a_stopped_rotor_does_not_mislead_the_cold_start() {
             .iter()
             .map(|r| r.max_acceleration * 1e-3)
             .collect();
-        // A small deterministic generator: uniform in [-1, 1).
-        let mut state = 0x2545_f491_u64;
-        let mut uniform = move || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        };
+        let mut rng = ChaCha8Rng::seed_from_u64(41);
         let hover = [0.0, 0.0, -airframe.body.weight(), 0.0, 0.0, 0.0];
         let mut calls = Vec::new();
         for &failed_mask in &failures {
@@ -470,7 +465,7 @@ fn a_stopped_rotor_does_not_mislead_the_cold_start() {
             for _ in 0..50 {
                 let mut wrench = hover;
                 for (w, scale) in wrench.iter_mut().zip(&problem.row_scale) {
-                    *w += 0.005 * scale * uniform();
+                    *w += 0.005 * scale * rng.random_range(-1.0..1.0);
                 }
                 let (lo, hi) = problem.rate_bounds(&speed, &max_step, failed_mask);
                 speed = solver.solve(&wrench, &lo, &hi, &mut active).rotor_speed;

@@ -45,7 +45,8 @@ pub(super) fn start<const N: usize, T: Real>(
     let mut state = [BoundState::Free; N];
     let mut x_unconstrained = [T::ZERO; N];
     let mut near = true;
-    let mut fixed = 0usize;
+    // The stopped rotor, while there is exactly one (`Some(None)`: none yet; `None`: several).
+    let mut stopped: Option<Option<usize>> = Some(None);
     for i in 0..count::<N>() {
         let inv = data.u_scale_inv.get(i).copied().unwrap_or(T::ZERO);
         let l = lo.get(i).copied().unwrap_or(T::ZERO) * inv;
@@ -54,14 +55,13 @@ pub(super) fn start<const N: usize, T: Real>(
         let before = T::from_f32(warm.unconstrained.get(i).copied().unwrap_or(f32::NAN));
         near &= (x_unc - before).abs() <= T::from_f32(WARM_REACH);
         let (cold, cold_x) = if l >= h {
-            fixed += 1;
+            stopped = match stopped {
+                Some(None) => Some(Some(i)),
+                _ => None,
+            };
             (BoundState::Fixed, l)
-        } else if x_unc < l {
-            (BoundState::Lower, l)
-        } else if x_unc > h {
-            (BoundState::Upper, h)
         } else {
-            (BoundState::Free, x_unc)
+            place(x_unc, l, h)
         };
         set(&mut xl, i, l);
         set(&mut xh, i, h);
@@ -71,8 +71,8 @@ pub(super) fn start<const N: usize, T: Real>(
             *c = cold;
         }
     }
-    if fixed > 0 {
-        failure_aware(data, &xl, &xh, &mut x, &mut state, &x_unconstrained);
+    if let Some(Some(f)) = stopped {
+        failure_aware(data, f, &xl, &xh, &mut x, &mut state, &x_unconstrained);
     }
     if near {
         let mut x_warm = x;
@@ -113,44 +113,47 @@ pub(super) fn start<const N: usize, T: Real>(
     }
 }
 
-/// The cold start's holds judged against the optimum with the stopped rotor held, instead of
-/// the unconstrained one: the precomputed unconstrained optimum still counts on the stopped
-/// rotor, so after a failure it leaves the box on most of the others, and a cold start holding
-/// all of those released them again one solve each (a twelve-rotor frame's design flights took
-/// 21 solves on a fifth of their allocations after each failure). With one rotor `f` held at
-/// `x_f` the optimum is `x* + P_{:f} (x_f - x*_f) / P_ff` (`P` the inverse Hessian, as in the
-/// held-set form), a few operations a rotor. With more than one stopped the start is left as
-/// it was (`false`), as it is when `P_ff` is not a usable pivot.
+/// Where a rotor whose reference command is `value` starts in the box `[l, h]` (`l < h`): held
+/// at the bound the command crosses, else free at the command.
+#[inline(always)]
+fn place<T: Real>(value: T, l: T, h: T) -> (BoundState, T) {
+    if value < l {
+        (BoundState::Lower, l)
+    } else if value > h {
+        (BoundState::Upper, h)
+    } else {
+        (BoundState::Free, value)
+    }
+}
+
+/// The cold start's holds judged against the optimum with the stopped rotor `f` (the only
+/// one) held, instead of the unconstrained one: the precomputed unconstrained optimum still
+/// counts on the stopped rotor, so after a failure it leaves the box on most of the others,
+/// and a cold start holding all of those released them again one solve each (a twelve-rotor
+/// frame's design flights took 21 solves on a fifth of their allocations after each failure).
+/// With `f` held at `x_f` the optimum is `x* + P_{:f} (x_f - x*_f) / P_ff` (`P` the inverse
+/// Hessian, as in the held-set form), a few operations a rotor. With more than one rotor
+/// stopped the caller does not come here; the start is also left as it was when `P_ff` is not
+/// a usable pivot.
 // Out of line: only calls with a stopped rotor come here.
 #[inline(never)]
 fn failure_aware<const N: usize, T: Real>(
     data: &AllocatorData<N, T>,
+    f: usize,
     xl: &[T; N],
     xh: &[T; N],
     x: &mut [T; N],
     state: &mut [BoundState; N],
     x_unconstrained: &[T; N],
-) -> bool {
-    let mut stopped = None;
-    for (i, s) in state.iter().enumerate() {
-        if *s == BoundState::Fixed {
-            if stopped.is_some() {
-                return false;
-            }
-            stopped = Some(i);
-        }
-    }
-    let Some(f) = stopped else {
-        return false;
-    };
+) {
     let Some(p_row) = data.inverse_hessian.get(f) else {
-        return false;
+        return;
     };
     let pivot = p_row.get(f).copied().unwrap_or(T::ZERO);
     // `P` is positive definite, its diagonal at least `1 / (|C|^2 + gamma)`: anything else
     // (a zeroed table, NaN) is not used.
     if !pivot.is_finite() || pivot <= T::ZERO {
-        return false;
+        return;
     }
     let lambda = (get(x, f) - get(x_unconstrained, f)) / pivot;
     for i in 0..count::<N>() {
@@ -165,16 +168,8 @@ fn failure_aware<const N: usize, T: Real>(
         if !reference.is_finite() {
             continue;
         }
-        let (l, h) = (get(xl, i), get(xh, i));
-        let (s, v) = if reference < l {
-            (BoundState::Lower, l)
-        } else if reference > h {
-            (BoundState::Upper, h)
-        } else {
-            (BoundState::Free, reference)
-        };
+        let (s, v) = place(reference, get(xl, i), get(xh, i));
         *slot = s;
         set(x, i, v);
     }
-    true
 }
