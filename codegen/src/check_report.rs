@@ -376,6 +376,19 @@ fn acceptance_text(a: &synth::acceptance::Acceptance) -> String {
         w,
         "\nAcceptance (the scenarios a generated crate's tests fly, nominal model): {verdict}"
     );
+    if let Some(share) = t.lqr_tracking_share {
+        let why = if a.law_from_search {
+            " (the spec leaves `control.synthesis` out and no cascade tuning passed)"
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            w,
+            "  law: LQR{why}, position and velocity weighted at {share} of Bryson's default excursions ({:.4} m, {:.4} m/s)",
+            share * synth::control::lqr::STATE_SCALE[0],
+            share * synth::control::lqr::STATE_SCALE[3],
+        );
+    }
     let _ = writeln!(
         w,
         "  tuning: rate crossover {:.2} of the largest, separations {:.2} / {:.2} / {:.2}, velocity integral corner {:.2} below; {} designs, {} steps, {} acceptances stopped at their screen, {} whole acceptances flown",

@@ -8,8 +8,9 @@ use quote::{format_ident, quote};
 use super::Facts;
 
 /// Monte Carlo runs per generated crate (seeds 0 to this); `rotorgen verify` and synth's tests
-/// run the large campaigns.
-pub const MONTE_CARLO_RUNS: u64 = 100;
+/// run the large campaigns. The acceptance search flies the same runs of an LQR design it
+/// chooses (`synth::acceptance::crate_tests_fail`), so they are one number.
+pub const MONTE_CARLO_RUNS: u64 = synth::acceptance::CRATE_MONTE_CARLO_RUNS;
 
 /// `Tuning { .. }` with the exact values of `t`.
 fn tuning_tokens(t: &synth::control::Tuning) -> TokenStream {
@@ -21,6 +22,10 @@ fn tuning_tokens(t: &synth::control::Tuning) -> TokenStream {
         t.integral_ratio,
         t.authority_capped,
     );
+    let share = match t.lqr_tracking_share {
+        Some(x) => quote! { Some(#x) },
+        None => quote! { None },
+    };
     quote! {
         synth::control::Tuning {
             rate_fraction: #r,
@@ -29,6 +34,7 @@ fn tuning_tokens(t: &synth::control::Tuning) -> TokenStream {
             position_separation: #p,
             integral_ratio: #i,
             authority_capped: #c,
+            lqr_tracking_share: #share,
         }
     }
 }

@@ -344,7 +344,7 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
         ),
     };
     let t = &d.tuning;
-    let tuning = format!(
+    let mut tuning = format!(
         "rate crossover at {} of the largest the motors allow, loops {} / {} / {} apart \
          (rate to attitude, attitude to velocity, velocity to position), velocity integral \
          corner {} below its crossover",
@@ -354,6 +354,20 @@ pub fn readme(f: &Facts) -> Result<String, GenerateError> {
         figure(t.position_separation, 2),
         figure(t.integral_ratio, 2)
     );
+    if let Some(share) = t.lqr_tracking_share {
+        let why = if f.acceptance.as_ref().is_some_and(|a| a.law_from_search) {
+            " (the spec leaves `control.synthesis` out and no cascade tuning passed its \
+             acceptance, so the search designed the LQR law)"
+        } else {
+            ""
+        };
+        tuning = format!(
+            "the LQR law{why}, its position and velocity weighted at {} of Bryson's default \
+             excursions (the cascade gains it falls back on at the default structure: \
+             {tuning})",
+            figure(share, 4)
+        );
+    }
     let relaxed: Vec<String> = f
         .thresholds
         .named()

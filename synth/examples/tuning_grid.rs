@@ -55,6 +55,7 @@ fn main() {
                                 position_separation: psep,
                                 integral_ratio: ir,
                                 authority_capped: true,
+                                lqr_tracking_share: None,
                             });
                         }
                     }

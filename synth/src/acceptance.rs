@@ -13,8 +13,10 @@
 //! pass; when only turbulence fails it, or every failing figure is within [`NEAR_MISS`] of
 //! its limit, the path's most damped point that passes the step flies one more. When the torque authority caps the rate loop below what the
 //! margins allow ([`RateLimit::authority_binds`]), the structures are walked twice, capped and
-//! then uncapped. At most [`MAX_DESIGNS`] designs and steps and
-//! [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
+//! then uncapped. An LQR spec is designed at each of [`LQR_TRACKING_SHARES`] in turn instead;
+//! a spec that leaves `synthesis` out and whose cascade tunings all fail gets the same LQR
+//! designs after them, and the LQR law where one passes. At most [`MAX_DESIGNS`] designs and
+//! steps and [`MAX_FULL_EVALUATIONS`] acceptances, whatever the airframe.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -23,17 +25,30 @@ use crate::control::{Design, DesignError, RateLimit, Tuning, design_tuned_within
 use crate::model::Model;
 use crate::sim::Scenario;
 use crate::spec::Airframe;
+use crate::spec::sensors::PositionSourceKind;
 use crate::verify::{Check, Criterion, Thresholds, controllable_failures, criteria};
 
 /// Most acceptances (screened or whole) one search flies: one per loop structure, and a second
 /// on the structure's most damped point when only turbulence failed the first.
 /// Twice that when the torque authority caps the rate loop (the structures are walked capped,
 /// then uncapped).
-pub const MAX_FULL_EVALUATIONS: usize = 2 * 2 * STRUCTURES.len();
+/// One more for each LQR design ([`LQR_TRACKING_SHARES`]).
+pub const MAX_FULL_EVALUATIONS: usize = 2 * 2 * STRUCTURES.len() + LQR_TRACKING_SHARES.len();
 
 /// Most designs (and steps) one search makes: every point of every structure's damping path,
-/// twice when the torque authority caps the rate loop.
-pub const MAX_DESIGNS: usize = 2 * STRUCTURES.len() * DAMPING.len();
+/// twice when the torque authority caps the rate loop, and the LQR designs.
+pub const MAX_DESIGNS: usize = 2 * STRUCTURES.len() * DAMPING.len() + LQR_TRACKING_SHARES.len();
+
+/// The LQR law's tracking shares the search designs, in order ([`Tuning::lqr_tracking_share`]:
+/// the position and velocity excursions of Bryson's rule, as a share of
+/// `control::lqr::STATE_SCALE`'s): the default, then tighter. An LQR spec is designed at each
+/// in turn until one passes; so is a spec that leaves `synthesis` out once every cascade
+/// tuning has failed. Measured on the CI sample's random airframes refused in unmodelled
+/// aerodynamics (2026-12-24; `rotorgen check` with `synthesis = "lqr"` added): at 0.25 four of
+/// the twenty pass, at 0.125 three more, at 0.0625 one more, while one of the first four then
+/// fails a rotor failure's yaw rate, so the shares are tried loosest first.
+pub const LQR_TRACKING_SHARES: [f64; 3] =
+    [crate::control::lqr::DEFAULT_TRACKING_SHARE, 0.125, 0.0625];
 
 /// The checks an acceptance flies first, side by side; the rest fly only when these pass. Over
 /// the examples and `tests/acceptance/` every acceptance that failed failed the circle in
@@ -85,6 +100,91 @@ pub fn tuning_at(structure: (f64, f64, f64), d: f64, authority_capped: bool) -> 
         position_separation: 2.0 + d,
         integral_ratio: 4.0 * 4f64.powf(d),
         authority_capped,
+        lqr_tracking_share: None,
+    }
+}
+
+/// What one step of the search designs: a loop structure along its damping path, capped by
+/// the torque authority or not, or the LQR law at one tracking share (its cascade gains, the
+/// non-finite-input fallback, at the default structure, unsearched).
+#[derive(Debug, Clone, Copy)]
+enum Candidate {
+    Cascade {
+        capped: bool,
+        structure: (f64, f64, f64),
+    },
+    Lqr {
+        share: f64,
+    },
+}
+
+impl Candidate {
+    /// Whether a design of this candidate that passes its acceptance must also pass what a
+    /// generated crate's tests fly beyond it ([`crate_tests_fail`]) to be chosen: the LQR law
+    /// at a share the search chose (not an LQR spec's default), or on a spec that left the
+    /// law out. The cascade's designs, and an LQR spec's at the default share, are chosen on
+    /// their acceptance alone, as they always were.
+    fn gated(self, airframe: &Airframe) -> bool {
+        match self {
+            Candidate::Cascade { .. } => false,
+            Candidate::Lqr { share } => {
+                airframe.control.synthesis != crate::spec::Synthesis::Lqr
+                    || share != crate::control::lqr::DEFAULT_TRACKING_SHARE
+            }
+        }
+    }
+
+    /// Whether its design's law is not the spec's: the LQR law on a spec that left the law out
+    /// (its cascade default).
+    fn switches_law(self, airframe: &Airframe) -> bool {
+        matches!(self, Candidate::Lqr { .. })
+            && airframe.control.synthesis == crate::spec::Synthesis::Cascade
+    }
+
+    /// Its tuning at damping `d`.
+    fn tuning(self, d: f64) -> Tuning {
+        match self {
+            Candidate::Cascade { capped, structure } => tuning_at(structure, d, capped),
+            Candidate::Lqr { share } => Tuning {
+                lqr_tracking_share: Some(share),
+                ..tuning_at(STRUCTURES[0], DAMPING[0], true)
+            },
+        }
+    }
+}
+
+/// The search's candidates for `airframe`, in order: an LQR spec's LQR shares; else the
+/// cascade's structures (capped, then uncapped where the torque authority binds), followed,
+/// when the spec leaves `synthesis` out, by the LQR shares.
+fn candidates(airframe: &Airframe, limit: &RateLimit) -> Vec<Candidate> {
+    use crate::spec::Synthesis;
+    let lqr = LQR_TRACKING_SHARES
+        .iter()
+        .map(|&share| Candidate::Lqr { share });
+    if airframe.control.synthesis == Synthesis::Lqr {
+        return lqr.collect();
+    }
+    // Where the torque authority caps the rate loop below what the margins allow, the
+    // structures are walked capped first (a rate loop that saturates on ordinary rate errors
+    // falls into a limit cycle with the loops around it), then once more uncapped: a frame
+    // whose capped designs all fail may still pass, or come closer, with the faster rate loop
+    // (the heavy-inertia fixture's disturbance rejection needs it).
+    let phases: &[bool] = if limit.authority_binds() {
+        &[true, false]
+    } else {
+        &[true]
+    };
+    let cascade = phases.iter().flat_map(|&capped| {
+        STRUCTURES
+            .iter()
+            .map(move |&structure| Candidate::Cascade { capped, structure })
+    });
+    // The seeds' laws walk the cascade's structures too: their tuning shapes the cascade
+    // gains they start from.
+    if airframe.control.synthesis == Synthesis::Cascade && !airframe.control.synthesis_given {
+        cascade.chain(lqr).collect()
+    } else {
+        cascade.collect()
     }
 }
 
@@ -109,6 +209,9 @@ pub struct Acceptance {
     pub cause: Option<String>,
     /// The tuning of the chosen design.
     pub tuning: Tuning,
+    /// Whether the chosen design's law is not the spec's: the LQR law, which the search
+    /// designs for a spec that leaves `synthesis` out once every cascade tuning has failed.
+    pub law_from_search: bool,
     /// Tunings whose design was computed.
     pub designs_tried: usize,
     /// Steps flown.
@@ -117,6 +220,10 @@ pub struct Acceptance {
     pub full_evaluations: usize,
     /// Acceptances stopped after their [`SCREEN`] failed (the rest not flown).
     pub screened_out: usize,
+    /// LQR designs the search chose that passed their acceptance and then flew what a
+    /// generated crate's tests fly beyond it ([`crate_tests_fail`]); the last of them is the
+    /// design when the verdict is a pass with the LQR law at a share the search chose.
+    pub crate_checks: usize,
     /// Criteria the user relaxed, with the value they are judged at.
     pub relaxed: Vec<(String, f64)>,
     /// Every threshold the criteria were judged at.
@@ -253,18 +360,89 @@ fn evaluate_each(
         .collect();
     map_longest_first(
         &flights,
-        |(_, s)| s.as_ref().map_or(0.0, |s| s.duration),
+        // A rotor failure flies twice more, on estimates (two at once, after the true state).
+        |(c, s)| {
+            let flights = if matches!(c, Check::RotorFailure(_)) {
+                2.0
+            } else {
+                1.0
+            };
+            flights * s.as_ref().map_or(0.0, |s| s.duration)
+        },
         |(c, scenario)| {
             let Some(scenario) = scenario else {
                 return vec![unflyable(*c)];
             };
             let truth = crate::verify::truth_for(&model, *c);
             match crate::verify::fly(&truth, airframe, design, scenario) {
-                Some(run) => criteria(*c, scenario, &model, &run, thresholds),
+                Some(run) => {
+                    let mut judged = criteria(*c, scenario, &model, &run, thresholds);
+                    if let Check::RotorFailure(k) = *c {
+                        judged.extend(failure_on_estimates(airframe, design, k, &run, thresholds));
+                    }
+                    judged
+                }
                 None => vec![unflyable(*c)],
             }
         },
     )
+}
+
+/// Rotor `k`'s failure flown again as a generated crate's tests fly it, on motion-capture
+/// and on GNSS estimates (the host build of the crate's controller and estimator,
+/// `verify::check_estimated_yaw`), `truth` the same failure on the true state: one criterion
+/// each, `rotor_failure_<k>_<source>_yaw_rate_rad_s`, the flight's largest yaw rate against
+/// the failure yaw-rate limit, passed when the crate's test would pass (motion capture: every
+/// limit of the failure and at most `verify::ESTIMATE_ERROR_RATIO` times the true state's RMS
+/// error; GNSS: in the envelope within `verify::GNSS_HOLD_M`, the yaw rate within its limit).
+/// On the true state a failure's yaw rate can pass and on estimates not: measured on the CI
+/// sample's random airframes 2, 32, 33 and 35 (2026-12-24), which passed their acceptance
+/// with crates whose `rotor_<k>_failure_on_*_estimates` tests then failed (1.6 to 3.1 rad/s).
+fn failure_on_estimates(
+    airframe: &Airframe,
+    design: &Design,
+    k: usize,
+    truth: &crate::sim::RunResult,
+    thresholds: &Thresholds,
+) -> Vec<Criterion> {
+    use crate::control::FlightController;
+    use crate::verify::{HostEstimator, check_estimated_yaw};
+    let check = Check::RotorFailure(k);
+    // The crate's tests resolve the sensors at its f32 period.
+    let rate_hz = 1.0 / f64::from(design.period() as f32);
+    let on = |source: PositionSourceKind| {
+        let sensors = airframe.sensors.resolve(rate_hz, Some(source));
+        let config = crate::estimation::config_for(&sensors, airframe.body.gravity);
+        let (passed, figure) = match (config, FlightController::new(airframe, design)) {
+            (Ok(config), Some(mut controller)) => {
+                let mut estimator = HostEstimator::new(config);
+                let truth = (source == PositionSourceKind::Mocap).then_some(truth);
+                let (verdict, yaw) = check_estimated_yaw(
+                    airframe,
+                    &sensors,
+                    check,
+                    &mut controller,
+                    &mut estimator,
+                    truth,
+                    thresholds,
+                );
+                (verdict.is_ok(), yaw.unwrap_or(f64::NAN))
+            }
+            _ => (false, f64::NAN),
+        };
+        Criterion {
+            name: format!("rotor_failure_{k}_{}_yaw_rate_rad_s", source.as_str()),
+            threshold: "failure_yaw_rate_rad_s",
+            figure,
+            limit: thresholds.failure_yaw_rate_rad_s,
+            passed,
+        }
+    };
+    let (mocap, gnss) = rayon::join(
+        || on(PositionSourceKind::Mocap),
+        || on(PositionSourceKind::Gnss),
+    );
+    vec![mocap, gnss]
 }
 
 /// `f` of each of `items` on the rayon pool, results in the order of `items`. Each worker
@@ -348,38 +526,21 @@ pub fn design_accepted(
     let mut tally = Tally::default();
     // The closest design so far, with how much of its acceptance was flown.
     let mut best: Option<(Design, Vec<Criterion>, Flown)> = None;
-    // The tuning shapes the cascade; an LQR design's loops do not depend on it (its cascade
-    // gains serve only the fallback), so only the default is tried.
-    let lqr = airframe.control.synthesis == crate::spec::Synthesis::Lqr;
-    let structures = if lqr {
-        &STRUCTURES[..1]
-    } else {
-        &STRUCTURES[..]
-    };
-    let damping = if lqr { &DAMPING[..1] } else { &DAMPING[..] };
     // The same for every tuning: found once.
     let limit = RateLimit::of(airframe);
-    // Where the torque authority caps the rate loop below what the margins allow, the
-    // structures are walked capped first (a rate loop that saturates on ordinary rate errors
-    // falls into a limit cycle with the loops around it), then once more uncapped: a frame
-    // whose capped designs all fail may still pass, or come closer, with the faster rate loop
-    // (the heavy-inertia fixture's disturbance rejection needs it).
-    let phases: &[bool] = if limit.authority_binds() && !lqr {
-        &[true, false]
-    } else {
-        &[true]
-    };
     let finish =
-        |design: Design, criteria, verdict, cause, counts: (usize, usize, usize, usize)| {
+        |design: Design, criteria, verdict, cause, counts: (usize, usize, usize, usize, usize)| {
             let acceptance = Acceptance {
                 verdict,
                 criteria,
                 cause,
                 tuning: design.tuning,
+                law_from_search: design.synthesis != airframe.control.synthesis,
                 designs_tried: counts.0,
                 steps_flown: counts.1,
                 full_evaluations: counts.2,
                 screened_out: counts.3,
+                crate_checks: counts.4,
                 relaxed: relaxed(thresholds),
                 thresholds: *thresholds,
                 under_spreads: Vec::new(),
@@ -388,17 +549,19 @@ pub fn design_accepted(
             };
             (design, acceptance)
         };
-    for (&capped, &structure) in phases
-        .iter()
-        .flat_map(|c| std::iter::repeat(c).zip(structures.iter()))
-    {
+    for candidate in candidates(airframe, &limit) {
+        // An LQR design's loops do not depend on the damping (its cascade gains serve only
+        // the fallback), so only the first is tried.
+        let damping = match candidate {
+            Candidate::Lqr { .. } => &DAMPING[..1],
+            Candidate::Cascade { .. } => &DAMPING[..],
+        };
         // The least damped alone first: most airframes pass there, and the rest of the path
         // is designed and flown (side by side) only when it does not.
         let fly_path = |ds: &[f64]| -> Vec<PathPoint> {
             ds.par_iter()
                 .map(|&d| {
-                    let design =
-                        design_tuned_within(airframe, &tuning_at(structure, d, capped), &limit);
+                    let design = design_tuned_within(airframe, &candidate.tuning(d), &limit);
                     let step = match &design {
                         Ok(x) if x.first_non_finite().is_none() => {
                             Some(evaluate(airframe, x, &[Check::Step], thresholds))
@@ -409,6 +572,9 @@ pub fn design_accepted(
                 })
                 .collect()
         };
+        // The LQR law on a spec that left the law out is a design only where it passes: the
+        // closest design a refusal reports (and `--accept` generates) stays the spec's law.
+        let keep = !candidate.switches_law(airframe);
         let mut flown = fly_path(&damping[..1]);
         let first_passes = flown
             .first()
@@ -421,7 +587,7 @@ pub fn design_accepted(
         let mut steps = Vec::new();
         tally.path(flown, &mut path, &mut steps);
         let Some(k) = chosen_point(&steps) else {
-            for (design, step) in path.into_iter().zip(steps) {
+            for (design, step) in path.into_iter().zip(steps).filter(|_| keep) {
                 keep_best(&mut best, design, step, Flown::Step);
             }
             continue;
@@ -432,7 +598,19 @@ pub fn design_accepted(
         let (judged, flown, passed) =
             tally.acceptance(airframe, &design, &checks, thresholds, step);
         if passed {
-            return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
+            if !candidate.gated(airframe) {
+                return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
+            }
+            tally.crate_checks += 1;
+            if crate_tests_fail(airframe, &design, thresholds).is_none() {
+                return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
+            }
+            // Its acceptance passes but a crate made from it would fail its own tests: not a
+            // design to keep, nor the closest one to refuse with.
+            continue;
+        }
+        if !keep {
+            continue;
         }
         // Turbulence alone failing: more damping of the position loop may calm it (the
         // planned stops let a lightly damped point pass the step, and a lightly damped
@@ -520,6 +698,9 @@ struct Tally {
     steps_flown: usize,
     full_evaluations: usize,
     screened_out: usize,
+    /// Designs whose acceptance passed and that then flew what a generated crate's tests fly
+    /// ([`crate_tests_fail`]).
+    crate_checks: usize,
     first_error: Option<DesignError>,
     /// Checks that failed a whole acceptance of this search: every later acceptance flies
     /// them in its screen, with [`SCREEN`]'s.
@@ -576,12 +757,13 @@ impl Tally {
         (judged, flown, passed)
     }
 
-    fn counts(&self) -> (usize, usize, usize, usize) {
+    fn counts(&self) -> (usize, usize, usize, usize, usize) {
         (
             self.designs_tried,
             self.steps_flown,
             self.full_evaluations,
             self.screened_out,
+            self.crate_checks,
         )
     }
 }
@@ -1050,10 +1232,157 @@ fn authority_cap(design: &Design, named: &mut Vec<&'static str>) -> String {
     )
 }
 
+/// Monte Carlo runs a generated crate's tests fly (seeds 0 to this, each in the envelope).
+pub const CRATE_MONTE_CARLO_RUNS: u64 = 100;
+
+/// The flights on estimates a generated crate's tests make, beyond the acceptance on the true
+/// state: hover on GNSS estimates (held within `verify::GNSS_HOLD_M`); hover, the step and the
+/// helix on motion-capture estimates (as on the true state); each controllable failure on
+/// both (on GNSS with the failure yaw-rate limit). The generator emits one test for each.
+pub fn crate_estimated_checks(airframe: &Airframe) -> Vec<(PositionSourceKind, Check)> {
+    use PositionSourceKind::{Gnss, Mocap};
+    let mut out = vec![
+        (Gnss, Check::Hover),
+        (Mocap, Check::Hover),
+        (Mocap, Check::Step),
+        (Mocap, Check::Helix),
+    ];
+    for k in controllable_failures(airframe) {
+        out.push((Mocap, Check::RotorFailure(k)));
+        out.push((Gnss, Check::RotorFailure(k)));
+    }
+    out
+}
+
+/// What a generated crate's tests fly beyond the acceptance criteria, flown with the host
+/// build of `design`'s controller and estimator (the same runtime code and constants as the
+/// crate's, as `rotorgen simulate --estimated` flies them): the flights on estimates of
+/// [`crate_estimated_checks`] but the rotor failures (the acceptance flies those on
+/// estimates itself) and the [`CRATE_MONTE_CARLO_RUNS`] Monte Carlo runs. A
+/// failure's message (the first found: the other flights stop there), or `None` when every
+/// one passes. The search asks this of an LQR design
+/// it chooses for a spec that left the law out: at its tighter tracking shares the LQR law
+/// can pass every acceptance criterion on the nominal model and still flip in a Monte Carlo
+/// run with the model 20 % off (measured on a 17 kg eight-rotor random airframe at 250 Hz: 4
+/// of 100 runs, against none for its cascade design), which the crate's tests would then fail.
+pub fn crate_tests_fail(
+    airframe: &Airframe,
+    design: &Design,
+    thresholds: &Thresholds,
+) -> Option<String> {
+    use crate::control::FlightController;
+    use crate::verify::{HostEstimator, check_estimated_with, check_with};
+    let controller = || FlightController::new(airframe, design);
+    // The crate's tests resolve the sensors at its f32 period.
+    let rate_hz = 1.0 / f64::from(design.period() as f32);
+    // The failures on estimates are in the acceptance itself (`failure_on_estimates`).
+    let estimated = crate_estimated_checks(airframe);
+    let flights: Vec<Option<(PositionSourceKind, Check)>> = estimated
+        .into_iter()
+        .filter(|(_, c)| !matches!(c, Check::RotorFailure(_)))
+        .map(Some)
+        .chain((0..CRATE_MONTE_CARLO_RUNS).map(|_| None))
+        .collect();
+    // The first failure found stops the rest (any failure refuses the design).
+    flights.par_iter().enumerate().find_map_any(|(i, flight)| {
+        let Some(mut c) = controller() else {
+            return Some("no host controller for this design".to_string());
+        };
+        match *flight {
+            None => {
+                let seed = (i - (flights.len() - CRATE_MONTE_CARLO_RUNS as usize)) as u64;
+                check_with(airframe, Check::MonteCarlo(seed), &mut c, thresholds)
+                    .err()
+                    .map(|e| format!("monte_carlo_{seed}: {e}"))
+            }
+            Some((source, check)) => {
+                let sensors = airframe.sensors.resolve(rate_hz, Some(source));
+                let config = match crate::estimation::config_for(&sensors, airframe.body.gravity) {
+                    Ok(c) => c,
+                    Err(e) => return Some(format!("estimator gains: {e}")),
+                };
+                let truth = match source {
+                    PositionSourceKind::Mocap => {
+                        let mut t = controller()?;
+                        match check_with(airframe, check, &mut t, thresholds) {
+                            Ok(v) => Some(v.run),
+                            Err(e) => return Some(format!("{check:?} on the true state: {e}")),
+                        }
+                    }
+                    _ => None,
+                };
+                let mut estimator = HostEstimator::new(config);
+                check_estimated_with(
+                    airframe,
+                    &sensors,
+                    check,
+                    &mut c,
+                    &mut estimator,
+                    truth.as_ref(),
+                    thresholds,
+                )
+                .err()
+                .map(|e| format!("{check:?} on {} estimates: {e}", source.as_str()))
+            }
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{fields, hovers_around_stop, reallocation_yaw};
+    use super::{
+        Candidate, LQR_TRACKING_SHARES, STRUCTURES, candidates, fields, hovers_around_stop,
+        reallocation_yaw,
+    };
+    use crate::control::RateLimit;
+    use crate::spec::Synthesis;
     use crate::verify::Criterion;
+
+    /// The LQR law is searched for an LQR spec alone, and after the cascade for a spec that
+    /// leaves the law out; a spec that names the cascade (or a seed's law) never gets it.
+    #[test]
+    fn the_lqr_law_is_a_candidate_only_where_the_spec_leaves_the_law_to_the_search() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../specs/quad_x.toml");
+        let base = crate::load(&path).expect("quad_x loads").airframe;
+        let limit = RateLimit::of(&base);
+        let shares = |c: &[Candidate]| -> Vec<f64> {
+            c.iter()
+                .filter_map(|c| match c {
+                    Candidate::Lqr { share } => Some(*share),
+                    Candidate::Cascade { .. } => None,
+                })
+                .collect()
+        };
+        let walk = |synthesis, given| {
+            let mut a = base.clone();
+            a.control.synthesis = synthesis;
+            a.control.synthesis_given = given;
+            candidates(&a, &limit)
+        };
+        let cascades = |c: &[Candidate]| c.len() - shares(c).len();
+        let left_out = walk(Synthesis::Cascade, false);
+        assert_eq!(shares(&left_out), LQR_TRACKING_SHARES);
+        assert!(cascades(&left_out) >= STRUCTURES.len());
+        // The LQR designs come after every cascade one.
+        let first_lqr = left_out
+            .iter()
+            .position(|c| matches!(c, Candidate::Lqr { .. }))
+            .expect("an LQR candidate");
+        assert_eq!(first_lqr, cascades(&left_out));
+        let named = walk(Synthesis::Cascade, true);
+        assert!(shares(&named).is_empty());
+        assert_eq!(cascades(&named), cascades(&left_out));
+        let lqr = walk(Synthesis::Lqr, true);
+        assert_eq!(shares(&lqr), LQR_TRACKING_SHARES);
+        assert_eq!(cascades(&lqr), 0);
+        for seed in [
+            Synthesis::Backstepping,
+            Synthesis::Fuzzy,
+            Synthesis::EulerPid,
+        ] {
+            assert!(shares(&walk(seed, true)).is_empty(), "{seed:?}");
+        }
+    }
 
     #[test]
     fn every_field_a_refusal_names_is_a_field_of_the_spec() {

@@ -730,6 +730,43 @@ pub fn check_estimated_with<C: ApiController, E: ApiEstimator>(
     truth: Option<&RunResult>,
     thresholds: &Thresholds,
 ) -> Result<EstimatedVerdict, String> {
+    check_estimated_yaw(
+        airframe, sensors, check, controller, estimator, truth, thresholds,
+    )
+    .0
+}
+
+/// [`check_estimated_with`], and the largest yaw rate of the flight on estimates
+/// ([`max_yaw_rate`], rad/s; `None` when nothing flew), whether or not it passed: the figure
+/// the acceptance reports for a rotor failure flown on estimates
+/// (`synth::acceptance`).
+pub fn check_estimated_yaw<C: ApiController, E: ApiEstimator>(
+    airframe: &Airframe,
+    sensors: &crate::spec::sensors::Sensors,
+    check: Check,
+    controller: &mut C,
+    estimator: &mut E,
+    truth: Option<&RunResult>,
+    thresholds: &Thresholds,
+) -> (Result<EstimatedVerdict, String>, Option<f64>) {
+    let mut yaw = None;
+    let verdict = judge_estimated(
+        airframe, sensors, check, controller, estimator, truth, thresholds, &mut yaw,
+    );
+    (verdict, yaw)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn judge_estimated<C: ApiController, E: ApiEstimator>(
+    airframe: &Airframe,
+    sensors: &crate::spec::sensors::Sensors,
+    check: Check,
+    controller: &mut C,
+    estimator: &mut E,
+    truth: Option<&RunResult>,
+    thresholds: &Thresholds,
+    yaw_rate: &mut Option<f64>,
+) -> Result<EstimatedVerdict, String> {
     let model = check_model(airframe, check);
     let precise = precise_source(sensors);
     let covariance =
@@ -738,6 +775,7 @@ pub fn check_estimated_with<C: ApiController, E: ApiEstimator>(
     let mut fly = |s: &Scenario| {
         let (run, metrics) = fly_with(&model, s, sensors, covariance, controller, estimator);
         estimation = Some(metrics);
+        *yaw_rate = Some(max_yaw_rate(&run));
         run
     };
     let judged = if precise {

@@ -17,6 +17,16 @@ fn fixture(name: &str) -> synth::spec::Airframe {
         .airframe
 }
 
+/// The names of the criteria `acceptance` fails.
+fn failing(acceptance: &synth::acceptance::Acceptance) -> Vec<&str> {
+    acceptance
+        .criteria
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| c.name.as_str())
+        .collect()
+}
+
 #[test]
 fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
     // Each of these failed its own acceptance (or was refused) with the fixed-ratio design.
@@ -40,12 +50,7 @@ fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
                 Err(e) => return Some(format!("{name}: no design: {e}")),
             };
             let (pm, gm) = design.worst_margins();
-            let failed: Vec<&str> = acceptance
-                .criteria
-                .iter()
-                .filter(|c| !c.passed)
-                .map(|c| c.name.as_str())
-                .collect();
+            let failed = failing(&acceptance);
             let ok = acceptance.verdict == Verdict::Pass
                 && failed.is_empty()
                 && pm >= 45.0
@@ -111,12 +116,18 @@ fn a_refusal_names_the_criterion_the_figure_and_the_limiting_fields() {
         acceptance.full_evaluations + acceptance.screened_out
             <= synth::acceptance::MAX_FULL_EVALUATIONS + 1
     );
-    // Every acceptance here fails the octagonal helix, which is not in the fixed screen: after
-    // the first whole acceptance failed it, it screens the later ones, so those stop there.
+    // Every cascade acceptance here fails the octagonal helix, which is not in the fixed
+    // screen: after the first whole acceptance failed it, it screens the later ones, so those
+    // stop there. The whole acceptances beyond that first are the LQR designs' the search
+    // tries last (the spec leaves `synthesis` out), each of which passed and then failed its
+    // crate's own tests (`crate_checks`), so none is the design or the closest one.
     assert_eq!(
-        acceptance.full_evaluations, 1,
+        acceptance.full_evaluations,
+        1 + acceptance.crate_checks,
         "the octagonal helix, once failed, screens every later acceptance: {acceptance:?}"
     );
+    assert!(!acceptance.law_from_search);
+    assert_eq!(acceptance.tuning.lqr_tracking_share, None);
     assert!(acceptance.screened_out >= 1, "{acceptance:?}");
 }
 
@@ -248,4 +259,43 @@ fn the_search_is_deterministic() {
     let two = design_accepted(&a, &Thresholds::DEFAULT).expect("design");
     assert_eq!(one.0, two.0);
     assert_eq!(one.1, two.1);
+}
+
+#[test]
+fn a_spec_that_leaves_the_law_out_gets_the_lqr_law_where_no_cascade_tuning_passes() {
+    let a = fixture("lqr_fallback_quad.toml");
+    assert!(!a.control.synthesis_given);
+    let (design, acceptance) = design_accepted(&a, &Thresholds::DEFAULT).expect("a design");
+    let failed = failing(&acceptance);
+    assert_eq!(acceptance.verdict, Verdict::Pass, "failing {failed:?}");
+    assert!(failed.is_empty());
+    assert_eq!(design.synthesis, synth::spec::Synthesis::Lqr);
+    assert!(design.lqr.is_some());
+    assert!(acceptance.law_from_search);
+    // Every cascade structure was walked first; the default LQR share failed before the
+    // tighter one passed (measured: 0.125).
+    let share = acceptance.tuning.lqr_tracking_share.expect("an LQR tuning");
+    assert!(
+        share < synth::control::lqr::DEFAULT_TRACKING_SHARE,
+        "{share}"
+    );
+    assert!(acceptance.designs_tried > synth::acceptance::STRUCTURES.len());
+    let (pm, gm) = design.worst_margins();
+    assert!(pm >= 45.0 && gm >= 6.0, "{pm} deg, {gm} dB");
+    // What a generated crate's tests rebuild from the spec and the recorded tuning, without
+    // searching, is the same design.
+    let rebuilt = synth::control::design_tuned(&a, &acceptance.tuning).expect("rebuilt");
+    assert_eq!(rebuilt.synthesis, synth::spec::Synthesis::Lqr);
+    assert_eq!(rebuilt.lqr, design.lqr);
+
+    // Naming the cascade keeps it: the same airframe is refused, on the circle.
+    let mut named = a.clone();
+    named.control.synthesis_given = true;
+    let (design, acceptance) = design_accepted(&named, &Thresholds::DEFAULT).expect("a design");
+    assert_eq!(acceptance.verdict, Verdict::Refused);
+    assert_eq!(design.synthesis, synth::spec::Synthesis::Cascade);
+    assert!(!acceptance.law_from_search);
+    assert_eq!(acceptance.tuning.lqr_tracking_share, None);
+    let cause = acceptance.cause.as_deref().expect("a cause");
+    assert!(cause.contains("`aero_circle_error_m`"), "{cause}");
 }

@@ -795,7 +795,7 @@ fn the_drag_feedforward_cancels_the_drag_the_spec_models() {
 
 #[test]
 fn an_lqr_velocity_observer_the_margins_cannot_keep_is_weakened_or_dropped() {
-    use synth::control::lqr::{VelocityObserverModel, wrench_lqr};
+    use synth::control::lqr::{DEFAULT_TRACKING_SHARE, VelocityObserverModel, wrench_lqr};
     let (a, d) = with_control("hexa_x_lqr.toml", "");
     let period = d.period();
     let brake = d.limits.position_brake_m_s2;
@@ -812,7 +812,7 @@ fn an_lqr_velocity_observer_the_margins_cannot_keep_is_weakened_or_dropped() {
         .expect("lqr")
         .velocity_observer
         .expect("observer");
-    let again = wrench_lqr(&a, period, Some(kept), brake).expect("lqr");
+    let again = wrench_lqr(&a, period, Some(kept), brake, DEFAULT_TRACKING_SHARE).expect("lqr");
     assert_eq!(again.velocity_observer, Some(kept));
     assert!(meets(&again));
     // One far too fast for the loop (near Nyquist, no model lag): never kept as asked.
@@ -822,15 +822,15 @@ fn an_lqr_velocity_observer_the_margins_cannot_keep_is_weakened_or_dropped() {
         model_lag: 1.0,
         drag_in_model: false,
     };
-    let l = wrench_lqr(&a, period, Some(greedy), brake).expect("lqr");
+    let l = wrench_lqr(&a, period, Some(greedy), brake, DEFAULT_TRACKING_SHARE).expect("lqr");
     assert!(meets(&l), "{:?}", l.margins);
     if let Some(o) = l.velocity_observer {
         assert!(o.bandwidth_rad_s < greedy.bandwidth_rad_s, "{o:?}");
     }
     // None asked: none kept, and the limit on the position error is finite and positive.
-    let none = wrench_lqr(&a, period, None, brake).expect("lqr");
+    let none = wrench_lqr(&a, period, None, brake, DEFAULT_TRACKING_SHARE).expect("lqr");
     assert!(none.velocity_observer.is_none());
     assert!(none.max_position_error_m > 0.0 && none.max_position_error_m.is_finite());
-    let unlimited = wrench_lqr(&a, period, None, 0.0).expect("lqr");
+    let unlimited = wrench_lqr(&a, period, None, 0.0, DEFAULT_TRACKING_SHARE).expect("lqr");
     assert!(unlimited.max_position_error_m.is_infinite());
 }

@@ -460,6 +460,9 @@ const MAY_BE_NULL: &[&str] = &[
     "reaction_limit",
     // Absent when the spec was designed at a fixed tuning without flying (as here).
     "acceptance",
+    // The tuning's LQR share: null where the design is not the LQR law at a share the
+    // acceptance search chose.
+    "lqr_tracking_share",
 ];
 
 /// The first `null` where a number belongs in a JSON document, as a path.

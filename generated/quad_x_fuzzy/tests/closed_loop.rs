@@ -92,6 +92,7 @@ const TUNING: synth::control::Tuning = synth::control::Tuning {
     position_separation: 3f64,
     integral_ratio: 16f64,
     authority_capped: true,
+    lqr_tracking_share: None,
 };
 /// The acceptance thresholds this crate was generated to meet.
 #[rustfmt::skip]

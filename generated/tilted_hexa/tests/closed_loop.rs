@@ -92,6 +92,7 @@ const TUNING: synth::control::Tuning = synth::control::Tuning {
     position_separation: 2f64,
     integral_ratio: 4f64,
     authority_capped: true,
+    lqr_tracking_share: None,
 };
 /// The acceptance thresholds this crate was generated to meet.
 #[rustfmt::skip]

@@ -88,6 +88,13 @@ pub struct Tuning {
     /// margins' alone. The two differ only on frames whose authority is small for how fast
     /// their motors and loop rate let the rate loop be.
     pub authority_capped: bool,
+    /// The LQR law's position and velocity excursions in Bryson's rule, as a share of
+    /// [`super::lqr::STATE_SCALE`]'s (smaller is tighter), when this tuning designs the LQR
+    /// law: a spec with `synthesis = "lqr"`, or one that leaves `synthesis` out and whose
+    /// cascade tunings all fail their acceptance (`synth::acceptance`), which then gets the
+    /// LQR law. `None`: the spec's law, an LQR one at
+    /// [`super::lqr::DEFAULT_TRACKING_SHARE`].
+    pub lqr_tracking_share: Option<f64>,
 }
 
 impl Tuning {
@@ -99,6 +106,7 @@ impl Tuning {
         position_separation: 2.0,
         integral_ratio: 4.0,
         authority_capped: true,
+        lqr_tracking_share: None,
     };
 }
 
@@ -1164,6 +1172,19 @@ pub fn design_tuned_within(
     tuning: &Tuning,
     limit: &RateLimit,
 ) -> Result<Design, DesignError> {
+    // A tuning with an LQR share designs the LQR law on a spec that left the method to the
+    // search (the spec's cascade default): the acceptance search's last resort.
+    let switched;
+    let airframe = if tuning.lqr_tracking_share.is_some()
+        && airframe.control.synthesis == Synthesis::Cascade
+    {
+        let mut a = airframe.clone();
+        a.control.synthesis = Synthesis::Lqr;
+        switched = a;
+        &switched
+    } else {
+        airframe
+    };
     let spec = &airframe.control;
     let rate_hz = loop_rate_hz(airframe);
     let period = loop_period(airframe);
@@ -1318,11 +1339,20 @@ pub fn design_tuned_within(
                     model_lag: super::chain::motor_lag_per_period(tau, period),
                     drag_in_model: spec.drag_feedforward && !drag.is_none(),
                 });
-            let l = super::lqr::wrench_lqr(airframe, period, observer, limits.position_brake_m_s2)
-                .map_err(|e| DesignError::Lqr {
-                    reason: e.to_string(),
-                    rate_hz,
-                })?;
+            let share = tuning
+                .lqr_tracking_share
+                .unwrap_or(super::lqr::DEFAULT_TRACKING_SHARE);
+            let l = super::lqr::wrench_lqr(
+                airframe,
+                period,
+                observer,
+                limits.position_brake_m_s2,
+                share,
+            )
+            .map_err(|e| DesignError::Lqr {
+                reason: e.to_string(),
+                rate_hz,
+            })?;
             if l.spectral_radius >= 1.0 {
                 return Err(DesignError::Lqr {
                     reason: format!(

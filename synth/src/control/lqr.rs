@@ -199,14 +199,16 @@ const TORQUE_SHARE: f64 = 0.2;
 /// 0.125 m/s). Measured on hexa_x_lqr with the velocity observer, `--truth-aero typical`: at
 /// 1 the circle's largest error was 0.114 m, at 0.5 0.063 m, at 0.25 0.036 m (helix 0.012 ->
 /// 0.003 m); the step's overshoot that the tighter weights bring is what
-/// [`WrenchLqr::max_position_error_m`] takes away.
-const TRACKING_SHARE: f64 = 0.25;
+/// [`WrenchLqr::max_position_error_m`] takes away. The default: the acceptance search tries
+/// tighter shares where this one fails (`synth::acceptance::LQR_TRACKING_SHARES`, through
+/// `Tuning::lqr_tracking_share`).
+pub const DEFAULT_TRACKING_SHARE: f64 = 0.25;
 
-/// [`STATE_SCALE`] with position and velocity scaled by [`TRACKING_SHARE`].
-fn tracking_scale() -> [f64; 12] {
+/// [`STATE_SCALE`] with position and velocity scaled by `share`.
+fn tracking_scale(share: f64) -> [f64; 12] {
     let mut scale = STATE_SCALE;
     for s in scale.iter_mut().take(6) {
-        *s *= TRACKING_SHARE;
+        *s *= share;
     }
     scale
 }
@@ -229,11 +231,14 @@ pub struct VelocityObserverModel {
 
 /// Designs the wrench LQR at `period` on the hover model with the motor lag (as a first-order
 /// lag on the wrench) and the computation delay, and verifies it on the rotor-level model.
+/// `tracking_share` scales the position and velocity excursions of Bryson's rule
+/// ([`DEFAULT_TRACKING_SHARE`]: 0.025 m and 0.125 m/s); smaller is tighter.
 pub fn wrench_lqr(
     airframe: &Airframe,
     period: f64,
     observer: Option<VelocityObserverModel>,
     brake_m_s2: f64,
+    tracking_share: f64,
 ) -> Result<WrenchLqr, LqrError> {
     let model = Model::from_airframe(airframe);
     let op = hover(&model).map_err(|_| LqrError::NoTrim)?;
@@ -296,7 +301,7 @@ pub fn wrench_lqr(
     ];
     let mut q = DMatrix::zeros(nz, nz);
     q.view_mut((0, 0), (12, 12))
-        .copy_from(&bryson(&tracking_scale()));
+        .copy_from(&bryson(&tracking_scale(tracking_share)));
     let r = bryson(&ctl.iter().map(|&j| wrench_scale[j]).collect::<Vec<_>>());
     let solved = lqr(&az, &bz, &q, &r)?;
     // Into the runtime's layout: rows and actuator columns per wrench axis.
@@ -359,7 +364,10 @@ pub fn wrench_lqr(
     let max_position_error_m = position_error_limit(&verification.k, brake_m_s2);
     let k = verification.k;
     Ok(WrenchLqr {
-        q: tracking_scale().iter().map(|m| 1.0 / (m * m)).collect(),
+        q: tracking_scale(tracking_share)
+            .iter()
+            .map(|m| 1.0 / (m * m))
+            .collect(),
         r: ctl.iter().map(|&j| 1.0 / wrench_scale[j].powi(2)).collect(),
         k: (0..6).map(|i| k.row(i).iter().copied().collect()).collect(),
         motor_time_constant_s: tau,

@@ -353,6 +353,10 @@ pub struct ControlSpec {
     pub attitude: AttitudeLawChoice,
     /// Gain synthesis method.
     pub synthesis: Synthesis,
+    /// Whether the spec names the method (`synthesis = ...`). Left out, the acceptance search
+    /// may design the LQR law where no cascade tuning passes (`synth::acceptance`); named, the
+    /// method is kept.
+    pub synthesis_given: bool,
     /// The firmware measures rotor speed: close a speed PI around the ESC map
     /// (`rotor_speed_feedback`).
     pub rotor_speed_feedback: bool,
@@ -383,6 +387,7 @@ impl Default for ControlSpec {
             position_bandwidth_hz: None,
             attitude: AttitudeLawChoice::default(),
             synthesis: Synthesis::default(),
+            synthesis_given: false,
             rotor_speed_feedback: false,
             disturbance_observer: None,
             drag_feedforward: true,

@@ -621,6 +621,7 @@ impl Walker {
         }
         if let Some(i) = choice("synthesis", &Synthesis::NAMES) {
             spec.synthesis = Synthesis::ALL[i];
+            spec.synthesis_given = true;
         }
         if let Some(i) = choice("disturbance_observer", &DisturbanceObserverChoice::NAMES) {
             spec.disturbance_observer = Some(DisturbanceObserverChoice::ALL[i]);
