@@ -372,3 +372,50 @@ fn the_spec_names_every_acceptance_criterion_the_thresholds_have() {
         .collect();
     assert_eq!(thresholds, synth::spec::acceptance::CRITERIA);
 }
+
+/// The flights on estimates a checked-in generated crate's tests make, in file order, as
+/// `(source, check)` spelled as in `Debug` (`("Mocap", "RotorFailure(3)")`).
+fn estimated_flights_in(closed_loop: &str) -> Vec<(String, String)> {
+    closed_loop
+        .lines()
+        .filter_map(|line| {
+            let call = line
+                .trim()
+                .strip_prefix("run_estimated(PositionSourceKind::")?;
+            let (source, rest) = call.split_once(", Check::")?;
+            let check = rest.strip_suffix(");")?.replace("usize", "");
+            Some((source.to_string(), check))
+        })
+        .collect()
+}
+
+/// `synth::acceptance::crate_estimated_checks` names the flights on estimates a generated
+/// crate's tests make, for the search's gate (`crate_tests_fail`); the generator writes them
+/// itself. Every checked-in crate's tests make exactly those, in that order.
+#[test]
+fn the_flights_on_estimates_the_search_knows_are_the_ones_each_crate_makes() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut compared = 0;
+    for entry in std::fs::read_dir(root.join("specs")).expect("specs/") {
+        let spec = entry.expect("an entry").path();
+        let name = spec
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or_default();
+        let tests = root
+            .join("generated")
+            .join(name)
+            .join("tests/closed_loop.rs");
+        let Ok(text) = std::fs::read_to_string(&tests) else {
+            continue;
+        };
+        let airframe = synth::load(&spec).expect("an example spec loads").airframe;
+        let known: Vec<(String, String)> = synth::acceptance::crate_estimated_checks(&airframe)
+            .into_iter()
+            .map(|(source, check)| (format!("{source:?}"), format!("{check:?}")))
+            .collect();
+        assert_eq!(estimated_flights_in(&text), known, "{}", tests.display());
+        compared += 1;
+    }
+    assert!(compared >= 10, "only {compared} generated crates compared");
+}
