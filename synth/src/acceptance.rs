@@ -405,31 +405,11 @@ fn failure_on_estimates(
     truth: &crate::sim::RunResult,
     thresholds: &Thresholds,
 ) -> Vec<Criterion> {
-    use crate::control::FlightController;
-    use crate::verify::{HostEstimator, check_estimated_yaw};
     let check = Check::RotorFailure(k);
-    // The crate's tests resolve the sensors at its f32 period.
-    let rate_hz = 1.0 / f64::from(design.period() as f32);
     let on = |source: PositionSourceKind| {
-        let sensors = airframe.sensors.resolve(rate_hz, Some(source));
-        let config = crate::estimation::config_for(&sensors, airframe.body.gravity);
-        let (passed, figure) = match (config, FlightController::new(airframe, design)) {
-            (Ok(config), Some(mut controller)) => {
-                let mut estimator = HostEstimator::new(config);
-                let truth = (source == PositionSourceKind::Mocap).then_some(truth);
-                let (verdict, yaw) = check_estimated_yaw(
-                    airframe,
-                    &sensors,
-                    check,
-                    &mut controller,
-                    &mut estimator,
-                    truth,
-                    thresholds,
-                );
-                (verdict.is_ok(), yaw.unwrap_or(f64::NAN))
-            }
-            _ => (false, f64::NAN),
-        };
+        let truth = (source == PositionSourceKind::Mocap).then_some(truth);
+        let (verdict, yaw) = fly_on_estimates(airframe, design, source, check, truth, thresholds);
+        let (passed, figure) = (verdict.is_ok(), yaw.unwrap_or(f64::NAN));
         Criterion {
             name: format!("rotor_failure_{k}_{}_yaw_rate_rad_s", source.as_str()),
             threshold: "failure_yaw_rate_rad_s",
@@ -443,6 +423,42 @@ fn failure_on_estimates(
         || on(PositionSourceKind::Gnss),
     );
     vec![mocap, gnss]
+}
+
+/// `check` flown as a generated crate's test flies it on `source`'s estimates: the host build
+/// of `design`'s controller and estimator, the sensors resolved at the crate's f32 period,
+/// `truth` the same check on the true state (motion capture is judged against it). The verdict
+/// and the flight's largest yaw rate, rad/s (`None` when nothing flew).
+fn fly_on_estimates(
+    airframe: &Airframe,
+    design: &Design,
+    source: PositionSourceKind,
+    check: Check,
+    truth: Option<&crate::sim::RunResult>,
+    thresholds: &Thresholds,
+) -> (Result<crate::verify::EstimatedVerdict, String>, Option<f64>) {
+    let rate_hz = 1.0 / f64::from(design.period() as f32);
+    let sensors = airframe.sensors.resolve(rate_hz, Some(source));
+    let config = match crate::estimation::config_for(&sensors, airframe.body.gravity) {
+        Ok(c) => c,
+        Err(e) => return (Err(format!("estimator gains: {e}")), None),
+    };
+    let Some(mut controller) = crate::control::FlightController::new(airframe, design) else {
+        return (Err("no host controller for this design".into()), None);
+    };
+    let mut estimator = crate::verify::HostEstimator::new(config);
+    let mut yaw = None;
+    let verdict = crate::verify::check_estimated_yaw(
+        airframe,
+        &sensors,
+        check,
+        &mut controller,
+        &mut estimator,
+        truth,
+        thresholds,
+        &mut yaw,
+    );
+    (verdict, yaw)
 }
 
 /// `f` of each of `items` on the rayon pool, results in the order of `items`. Each worker
@@ -1271,10 +1287,7 @@ pub fn crate_tests_fail(
     thresholds: &Thresholds,
 ) -> Option<String> {
     use crate::control::FlightController;
-    use crate::verify::{HostEstimator, check_estimated_with, check_with};
-    let controller = || FlightController::new(airframe, design);
-    // The crate's tests resolve the sensors at its f32 period.
-    let rate_hz = 1.0 / f64::from(design.period() as f32);
+    use crate::verify::check_with;
     // The failures on estimates are in the acceptance itself (`failure_on_estimates`).
     let estimated = crate_estimated_checks(airframe);
     let flights: Vec<Option<(PositionSourceKind, Check)>> = estimated
@@ -1283,49 +1296,35 @@ pub fn crate_tests_fail(
         .map(Some)
         .chain((0..CRATE_MONTE_CARLO_RUNS).map(|_| None))
         .collect();
+    let on_truth = |check: Check| match FlightController::new(airframe, design) {
+        Some(mut c) => check_with(airframe, check, &mut c, thresholds),
+        None => Err("no host controller for this design".to_string()),
+    };
     // The first failure found stops the rest (any failure refuses the design).
-    flights.par_iter().enumerate().find_map_any(|(i, flight)| {
-        let Some(mut c) = controller() else {
-            return Some("no host controller for this design".to_string());
-        };
-        match *flight {
+    flights
+        .par_iter()
+        .enumerate()
+        .find_map_any(|(i, flight)| match *flight {
             None => {
                 let seed = (i - (flights.len() - CRATE_MONTE_CARLO_RUNS as usize)) as u64;
-                check_with(airframe, Check::MonteCarlo(seed), &mut c, thresholds)
+                on_truth(Check::MonteCarlo(seed))
                     .err()
                     .map(|e| format!("monte_carlo_{seed}: {e}"))
             }
             Some((source, check)) => {
-                let sensors = airframe.sensors.resolve(rate_hz, Some(source));
-                let config = match crate::estimation::config_for(&sensors, airframe.body.gravity) {
-                    Ok(c) => c,
-                    Err(e) => return Some(format!("estimator gains: {e}")),
-                };
                 let truth = match source {
-                    PositionSourceKind::Mocap => {
-                        let mut t = controller()?;
-                        match check_with(airframe, check, &mut t, thresholds) {
-                            Ok(v) => Some(v.run),
-                            Err(e) => return Some(format!("{check:?} on the true state: {e}")),
-                        }
-                    }
+                    PositionSourceKind::Mocap => match on_truth(check) {
+                        Ok(v) => Some(v.run),
+                        Err(e) => return Some(format!("{check:?} on the true state: {e}")),
+                    },
                     _ => None,
                 };
-                let mut estimator = HostEstimator::new(config);
-                check_estimated_with(
-                    airframe,
-                    &sensors,
-                    check,
-                    &mut c,
-                    &mut estimator,
-                    truth.as_ref(),
-                    thresholds,
-                )
-                .err()
-                .map(|e| format!("{check:?} on {} estimates: {e}", source.as_str()))
+                fly_on_estimates(airframe, design, source, check, truth.as_ref(), thresholds)
+                    .0
+                    .err()
+                    .map(|e| format!("{check:?} on {} estimates: {e}", source.as_str()))
             }
-        }
-    })
+        })
 }
 
 #[cfg(test)]

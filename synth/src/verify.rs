@@ -731,33 +731,16 @@ pub fn check_estimated_with<C: ApiController, E: ApiEstimator>(
     thresholds: &Thresholds,
 ) -> Result<EstimatedVerdict, String> {
     check_estimated_yaw(
-        airframe, sensors, check, controller, estimator, truth, thresholds,
+        airframe, sensors, check, controller, estimator, truth, thresholds, &mut None,
     )
-    .0
 }
 
-/// [`check_estimated_with`], and the largest yaw rate of the flight on estimates
-/// ([`max_yaw_rate`], rad/s; `None` when nothing flew), whether or not it passed: the figure
-/// the acceptance reports for a rotor failure flown on estimates
+/// [`check_estimated_with`], also writing the largest yaw rate of the flight on estimates
+/// into `yaw_rate` ([`max_yaw_rate`], rad/s; left as it is when nothing flew), whether or not
+/// it passed: the figure the acceptance reports for a rotor failure flown on estimates
 /// (`synth::acceptance`).
-pub fn check_estimated_yaw<C: ApiController, E: ApiEstimator>(
-    airframe: &Airframe,
-    sensors: &crate::spec::sensors::Sensors,
-    check: Check,
-    controller: &mut C,
-    estimator: &mut E,
-    truth: Option<&RunResult>,
-    thresholds: &Thresholds,
-) -> (Result<EstimatedVerdict, String>, Option<f64>) {
-    let mut yaw = None;
-    let verdict = judge_estimated(
-        airframe, sensors, check, controller, estimator, truth, thresholds, &mut yaw,
-    );
-    (verdict, yaw)
-}
-
 #[allow(clippy::too_many_arguments)]
-fn judge_estimated<C: ApiController, E: ApiEstimator>(
+pub fn check_estimated_yaw<C: ApiController, E: ApiEstimator>(
     airframe: &Airframe,
     sensors: &crate::spec::sensors::Sensors,
     check: Check,

@@ -1173,10 +1173,12 @@ pub fn design_tuned_within(
     limit: &RateLimit,
 ) -> Result<Design, DesignError> {
     // A tuning with an LQR share designs the LQR law on a spec that left the method to the
-    // search (the spec's cascade default): the acceptance search's last resort.
+    // search (the spec's cascade default): the acceptance search's last resort. A spec that
+    // names its method keeps it.
     let switched;
     let airframe = if tuning.lqr_tracking_share.is_some()
         && airframe.control.synthesis == Synthesis::Cascade
+        && !airframe.control.synthesis_given
     {
         let mut a = airframe.clone();
         a.control.synthesis = Synthesis::Lqr;
