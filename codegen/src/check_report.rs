@@ -39,6 +39,12 @@ pub struct AcceptanceJson<'a> {
     pub cause: Option<&'a str>,
     /// The design's free choices the search chose.
     pub tuning: &'a synth::control::Tuning,
+    /// Whether the design's law is the search's choice, not the spec's: the LQR law for a spec
+    /// that leaves `control.synthesis` out and that no cascade tuning passed.
+    pub law_from_search: bool,
+    /// LQR designs the search chose that passed their acceptance and then flew their crate's
+    /// further tests (flights on estimates, Monte Carlo runs).
+    pub crate_checks: usize,
     /// Criteria relaxed with `--accept`, with the value they were judged at.
     pub relaxed: &'a [(String, f64)],
     /// Designs made, steps and whole acceptances flown.
@@ -118,6 +124,8 @@ fn acceptance_json(a: &synth::acceptance::Acceptance) -> AcceptanceJson<'_> {
         },
         cause: a.cause.as_deref(),
         tuning: &a.tuning,
+        law_from_search: a.law_from_search,
+        crate_checks: a.crate_checks,
         relaxed: &a.relaxed,
         designs_tried: a.designs_tried,
         steps_flown: a.steps_flown,

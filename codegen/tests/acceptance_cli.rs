@@ -27,9 +27,8 @@ fn refused_fixture() -> String {
         .to_string()
 }
 
-#[test]
-fn check_json_carries_the_acceptance_with_every_criterion() {
-    let spec = repo().join("specs/quad_x.toml");
+/// `rotorgen check SPEC --json` of an accepted spec (exit 0), parsed.
+fn accepted_check_json(spec: &Path) -> serde_json::Value {
     let out = rotorgen(&["check", &spec.display().to_string(), "--json"], &repo());
     assert_eq!(
         out.status.code(),
@@ -37,7 +36,12 @@ fn check_json_carries_the_acceptance_with_every_criterion() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+#[test]
+fn check_json_carries_the_acceptance_with_every_criterion() {
+    let doc = accepted_check_json(&repo().join("specs/quad_x.toml"));
     let a = &doc["acceptance"];
     assert_eq!(a["verdict"], "pass");
     assert!(a["cause"].is_null());
@@ -198,6 +202,18 @@ fn a_refused_airframe_is_said_by_check_and_gets_no_crate() {
         .expect("a limit");
     assert!(cap < achievable, "{cap} Hz against {achievable} Hz");
     assert_eq!(control["tuning"]["authority_capped"], false, "{control}");
+    // The spec leaves `synthesis` out: the LQR law was tried last, passed its acceptance
+    // and failed its crate's further tests, so the refusal's design is still the cascade's.
+    let acceptance = &doc["acceptance"];
+    assert_eq!(acceptance["law_from_search"], false, "{acceptance}");
+    assert!(
+        acceptance["tuning"]["lqr_tracking_share"].is_null(),
+        "{acceptance}"
+    );
+    assert!(
+        acceptance["crate_checks"].as_u64().is_some_and(|n| n >= 1),
+        "{acceptance}"
+    );
     let text = rotorgen(&["check", &spec], &repo());
     let stdout = String::from_utf8_lossy(&text.stdout);
     assert!(
@@ -285,5 +301,29 @@ fn an_accept_at_the_default_over_the_specs_own_value_is_refused_not_lost() {
             && stderr.contains("sets 0.27")
             && stderr.contains("remove `aero_circle_error_m`"),
         "{stderr}"
+    );
+}
+
+#[test]
+fn check_says_when_the_law_is_the_searchs_choice() {
+    let spec = repo().join("tests/acceptance/lqr_fallback_quad.toml");
+    let doc = accepted_check_json(&spec);
+    let acceptance = &doc["acceptance"];
+    assert_eq!(acceptance["verdict"], "pass", "{acceptance}");
+    assert_eq!(acceptance["law_from_search"], true, "{acceptance}");
+    assert!(
+        acceptance["tuning"]["lqr_tracking_share"]
+            .as_f64()
+            .is_some_and(|s| s > 0.0 && s < 0.25),
+        "{acceptance}"
+    );
+    assert!(acceptance["crate_checks"].as_u64().is_some_and(|n| n >= 1));
+    let text = rotorgen(&["check", &spec.display().to_string()], &repo());
+    let stdout = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        stdout.contains(
+            "law: LQR (the spec leaves `control.synthesis` out and no cascade tuning passed)"
+        ),
+        "{stdout}"
     );
 }
