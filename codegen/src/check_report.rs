@@ -426,7 +426,9 @@ fn acceptance_text(a: &synth::acceptance::Acceptance) -> String {
         format!("+-{:.0} % model", 100.0 * synth::acceptance::SPREADS.mass)
     );
     let shown = |c: &synth::verify::Criterion| {
-        if c.threshold == "envelope" {
+        if c.name == synth::acceptance::CRATE_TESTS {
+            if c.passed { "all pass" } else { "one fails" }.to_string()
+        } else if c.threshold == "envelope" {
             if c.passed { "kept" } else { "left" }.to_string()
         } else {
             format!("{:.4}", c.figure)

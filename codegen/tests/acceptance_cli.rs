@@ -238,7 +238,14 @@ fn a_refused_airframe_is_said_by_check_and_gets_no_crate() {
 fn accept_relaxes_a_named_criterion_and_the_crate_states_it() {
     let dir = std::env::temp_dir().join(format!("rotorgen-relaxed-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let spec = refused_fixture();
+    // Refused on its failures' yaw rates (the rotors' own momentum); relaxed, every criterion
+    // passes, `crate_tests` too. (The heavy-inertia refusal relaxed on its octagonal helix no
+    // longer serves: a crate of it would fail its hover on GNSS estimates, which no `--accept`
+    // relaxes.)
+    let spec = repo()
+        .join("tests/acceptance/light_hexa_rotor_momentum.toml")
+        .display()
+        .to_string();
     let out = rotorgen(
         &[
             "generate",
@@ -246,7 +253,7 @@ fn accept_relaxes_a_named_criterion_and_the_crate_states_it() {
             "--out",
             &dir.display().to_string(),
             "--accept",
-            "octagonal_helix_error_m",
+            "failure_yaw_rate_rad_s",
         ],
         &repo(),
     );
@@ -259,11 +266,11 @@ fn accept_relaxes_a_named_criterion_and_the_crate_states_it() {
     let readme = std::fs::read_to_string(dir.join("README.md")).expect("README");
     assert!(readme.contains("Relaxed at generation"), "{readme}");
     assert!(
-        readme.contains("`octagonal_helix_error_m` is judged at 0.170 (default 0.100)"),
+        readme.contains("`failure_yaw_rate_rad_s` is judged at 2.000 (default 1.000)"),
         "{readme}"
     );
     let tests = std::fs::read_to_string(dir.join("tests/closed_loop.rs")).expect("tests");
-    assert!(tests.contains("octagonal_helix_error_m: 0.17"), "{tests}");
+    assert!(tests.contains("failure_yaw_rate_rad_s: 2f64"), "{tests}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -119,21 +119,6 @@ enum Candidate {
 }
 
 impl Candidate {
-    /// Whether a design of this candidate that passes its acceptance must also pass what a
-    /// generated crate's tests fly beyond it ([`crate_tests_fail`]) to be chosen: the LQR law
-    /// at a share the search chose (not an LQR spec's default), or on a spec that left the
-    /// law out. The cascade's designs, and an LQR spec's at the default share, are chosen on
-    /// their acceptance alone, as they always were.
-    fn gated(self, airframe: &Airframe) -> bool {
-        match self {
-            Candidate::Cascade { .. } => false,
-            Candidate::Lqr { share } => {
-                airframe.control.synthesis != crate::spec::Synthesis::Lqr
-                    || share != crate::control::lqr::DEFAULT_TRACKING_SHARE
-            }
-        }
-    }
-
     /// Whether its design's law is not the spec's: the LQR law on a spec that left the law out
     /// (its cascade default).
     fn switches_law(self, airframe: &Airframe) -> bool {
@@ -220,9 +205,9 @@ pub struct Acceptance {
     pub full_evaluations: usize,
     /// Acceptances stopped after their [`SCREEN`] failed (the rest not flown).
     pub screened_out: usize,
-    /// LQR designs the search chose that passed their acceptance and then flew what a
-    /// generated crate's tests fly beyond it ([`crate_tests_fail`]); the last of them is the
-    /// design when the verdict is a pass with the LQR law at a share the search chose.
+    /// Designs whose acceptance passed and that then flew what a generated crate's tests fly
+    /// beyond it ([`crate_tests_fail`], the [`CRATE_TESTS`] criterion); with a pass, the last
+    /// of them is the design.
     pub crate_checks: usize,
     /// Criteria the user relaxed, with the value they are judged at.
     pub relaxed: Vec<(String, f64)>,
@@ -524,7 +509,16 @@ fn unflyable(check: Check) -> Criterion {
 /// reports.
 fn score(criteria: &[Criterion]) -> (usize, f64) {
     let failed = criteria.iter().filter(|c| !c.passed).count();
-    (failed, criteria.iter().map(Criterion::shortfall).sum())
+    // A failed [`CRATE_TESTS`] counts as a failure but adds no shortfall: it is flown only
+    // once every other criterion passed, so such a design is the closest of its count, and
+    // the refusal names what no `--accept` can relax rather than a criterion relaxing
+    // which would only lead back to it.
+    let shortfall = criteria
+        .iter()
+        .filter(|c| c.name != CRATE_TESTS)
+        .map(Criterion::shortfall)
+        .sum();
+    (failed, shortfall)
 }
 
 /// Designs the controller of `airframe` to its acceptance criteria at `thresholds`. For each
@@ -613,18 +607,15 @@ pub fn design_accepted(
         let step = steps.remove(k);
         let (judged, flown, passed) =
             tally.acceptance(airframe, &design, &checks, thresholds, step);
+        // A design whose acceptance passes is chosen only if a crate made from it would pass
+        // its own tests too; one that would not fails the `crate_tests` criterion and the
+        // search goes on.
+        let (judged, passed) = tally.gate(airframe, &design, judged, passed, thresholds);
         if passed {
-            if !candidate.gated(airframe) {
-                return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
-            }
-            tally.crate_checks += 1;
-            if crate_tests_fail(airframe, &design, thresholds).is_none() {
-                return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
-            }
-            // Its acceptance passes but a crate made from it would fail its own tests: not a
-            // design to keep, nor the closest one to refuse with.
-            continue;
+            return Ok(finish(design, judged, Verdict::Pass, None, tally.counts()));
         }
+        // The LQR law on a spec that left the law out is not the closest design to refuse
+        // with, whatever it failed.
         if !keep {
             continue;
         }
@@ -645,7 +636,9 @@ pub fn design_accepted(
         // passes at the middle one.
         let failing = || judged.iter().filter(|c| !c.passed);
         let turbulence_only = failing().all(|c| c.name.starts_with("turbulence_"));
-        let near_miss = failing().all(|c| c.shortfall() <= NEAR_MISS);
+        // A design that failed only a crate's own tests (a Monte Carlo run with the model
+        // off, a flight on estimates) is retried more damped as a near miss is.
+        let near_miss = failing().all(|c| c.shortfall() <= NEAR_MISS || c.name == CRATE_TESTS);
         keep_best(&mut best, design, judged, flown);
         if turbulence_only || near_miss {
             if first_passes {
@@ -661,6 +654,7 @@ pub fn design_accepted(
                 let step = steps.remove(last);
                 let (judged, flown, passed) =
                     tally.acceptance(airframe, &damped, &checks, thresholds, step);
+                let (judged, passed) = tally.gate(airframe, &damped, judged, passed, thresholds);
                 if passed {
                     return Ok(finish(damped, judged, Verdict::Pass, None, tally.counts()));
                 }
@@ -687,6 +681,8 @@ pub fn design_accepted(
     if flown != Flown::Whole {
         tally.full_evaluations += 1;
         judged = evaluate(airframe, &design, &checks, thresholds);
+        let passed = judged.iter().all(|c| c.passed);
+        judged = tally.gate(airframe, &design, judged, passed, thresholds).0;
     }
     let counts = tally.counts();
     if judged.iter().all(|c| c.passed) {
@@ -696,7 +692,7 @@ pub fn design_accepted(
     let momentum = worst_failing(&judged)
         .filter(|_| ignored_axes(airframe).is_empty())
         .and_then(|w| momentum_limit(airframe, w));
-    let (cause, named) = refusal_cause(airframe, &design, &judged, momentum.as_ref());
+    let (cause, named) = refusal_cause(airframe, &design, &judged, momentum.as_ref(), thresholds);
     let (design, mut acceptance) = finish(design, judged, Verdict::Refused, Some(cause), counts);
     acceptance.momentum_limited_rotor = momentum.map(|m| m.largest - 1);
     acceptance.limiting_fields = named;
@@ -771,6 +767,28 @@ impl Tally {
         }
         let passed = flown == Flown::Whole && judged.iter().all(|c| c.passed);
         (judged, flown, passed)
+    }
+
+    /// `judged` with the [`CRATE_TESTS`] criterion added when its acceptance `passed`: what a
+    /// generated crate's tests fly beyond the acceptance ([`crate_tests_fail`]), and whether
+    /// everything now passes. An acceptance that failed is returned as it was: those flights
+    /// (a hundred Monte Carlo runs among them) are paid for only by a design that would
+    /// otherwise be chosen.
+    fn gate(
+        &mut self,
+        airframe: &Airframe,
+        design: &Design,
+        mut judged: Vec<Criterion>,
+        passed: bool,
+        thresholds: &Thresholds,
+    ) -> (Vec<Criterion>, bool) {
+        if !passed {
+            return (judged, false);
+        }
+        self.crate_checks += 1;
+        let failed = crate_tests_fail(airframe, design, thresholds).is_some();
+        judged.push(crate_tests_criterion(failed));
+        (judged, !failed)
     }
 
     fn counts(&self) -> (usize, usize, usize, usize, usize) {
@@ -923,6 +941,7 @@ fn refusal_cause(
     design: &Design,
     judged: &[Criterion],
     momentum: Option<&ReallocationYaw>,
+    thresholds: &Thresholds,
 ) -> (String, Vec<&'static str>) {
     let Some(worst) = worst_failing(judged) else {
         return ("every criterion passes".into(), Vec::new());
@@ -933,7 +952,15 @@ fn refusal_cause(
         .filter(|c| !c.passed)
         .map(|c| c.name.as_str())
         .collect();
-    let reached = if worst.threshold == "envelope" {
+    let reached = if worst.name == CRATE_TESTS {
+        // Flown again for its message: only a refusal on this criterion pays for it.
+        let why = crate_tests_fail(airframe, design, thresholds)
+            .unwrap_or_else(|| "a flight failed".into());
+        format!(
+            "passed every other criterion, but a generated crate's own tests would fail ({}; `rotorgen verify SPEC --runs {CRATE_MONTE_CARLO_RUNS}` and `rotorgen simulate SPEC --estimated` fly them)",
+            why
+        )
+    } else if worst.threshold == "envelope" {
         "the flight left its envelope".to_string()
     } else {
         format!(
@@ -1156,7 +1183,11 @@ fn limiting_fields(
             fields::FAILURE.to_vec(),
         );
     }
-    if name.starts_with("turbulence") || name.contains("helix") || name.starts_with("aero_") {
+    if name.starts_with("turbulence")
+        || name.contains("helix")
+        || name.starts_with("aero_")
+        || name == CRATE_TESTS
+    {
         let mut named = Vec::new();
         // Without the velocity observer the loops alone reject the disturbance: say so first.
         let law_without_observer = design.synthesis != crate::spec::Synthesis::Cascade;
@@ -1251,6 +1282,23 @@ fn authority_cap(design: &Design, named: &mut Vec<&'static str>) -> String {
 /// Monte Carlo runs a generated crate's tests fly (seeds 0 to this, each in the envelope).
 pub const CRATE_MONTE_CARLO_RUNS: u64 = 100;
 
+/// The criterion a design meets when a generated crate made from it would pass its own
+/// tests beyond the acceptance ([`crate_tests_fail`]: the flights on estimates and the
+/// [`CRATE_MONTE_CARLO_RUNS`] Monte Carlo runs). Judged only once every other criterion
+/// passes; pass or fail (figure 1 when a test would fail), and not relaxable: `--accept`
+/// relaxes the thresholds those tests assert, not the tests.
+pub const CRATE_TESTS: &str = "crate_tests";
+
+fn crate_tests_criterion(failed: bool) -> Criterion {
+    Criterion {
+        name: CRATE_TESTS.into(),
+        threshold: "envelope",
+        figure: if failed { 1.0 } else { 0.0 },
+        limit: 0.0,
+        passed: !failed,
+    }
+}
+
 /// The flights on estimates a generated crate's tests make, beyond the acceptance on the true
 /// state: hover on GNSS estimates (held within `verify::GNSS_HOLD_M`); hover, the step and the
 /// helix on motion-capture estimates (as on the true state); each controllable failure on
@@ -1276,11 +1324,13 @@ pub fn crate_estimated_checks(airframe: &Airframe) -> Vec<(PositionSourceKind, C
 /// [`crate_estimated_checks`] but the rotor failures (the acceptance flies those on
 /// estimates itself) and the [`CRATE_MONTE_CARLO_RUNS`] Monte Carlo runs. A
 /// failure's message (the first found: the other flights stop there), or `None` when every
-/// one passes. The search asks this of an LQR design
-/// it chooses for a spec that left the law out: at its tighter tracking shares the LQR law
-/// can pass every acceptance criterion on the nominal model and still flip in a Monte Carlo
-/// run with the model 20 % off (measured on a 17 kg eight-rotor random airframe at 250 Hz: 4
-/// of 100 runs, against none for its cascade design), which the crate's tests would then fail.
+/// one passes. The search asks this of every design whose acceptance passes (the
+/// [`CRATE_TESTS`] criterion): at its tighter tracking shares the LQR law can pass every
+/// acceptance criterion on the nominal model and still flip in a Monte Carlo run with the
+/// model 20 % off (measured on a 17 kg eight-rotor random airframe at 250 Hz: 4 of 100 runs,
+/// against none for its cascade design), and so can a cascade design (2 of 49 accepted
+/// airframes among random seeds 1,000,000 to 1,000,119, Monte Carlo run 54 both times),
+/// which the crate's tests would then fail.
 pub fn crate_tests_fail(
     airframe: &Airframe,
     design: &Design,
@@ -1307,9 +1357,12 @@ pub fn crate_tests_fail(
         .find_map_any(|(i, flight)| match *flight {
             None => {
                 let seed = (i - (flights.len() - CRATE_MONTE_CARLO_RUNS as usize)) as u64;
-                on_truth(Check::MonteCarlo(seed))
-                    .err()
-                    .map(|e| format!("monte_carlo_{seed}: {e}"))
+                on_truth(Check::MonteCarlo(seed)).err().map(|e| {
+                    format!(
+                        "Monte Carlo run {seed} (the model off by up to 20 %, wind, a gust, sensor errors): {}",
+                        first_clause(&e)
+                    )
+                })
             }
             Some((source, check)) => {
                 let truth = match source {
@@ -1322,9 +1375,25 @@ pub fn crate_tests_fail(
                 fly_on_estimates(airframe, design, source, check, truth.as_ref(), thresholds)
                     .0
                     .err()
-                    .map(|e| format!("{check:?} on {} estimates: {e}", source.as_str()))
+                    .map(|e| {
+                        format!(
+                            "{check:?} on {} estimates: {}",
+                            source.as_str(),
+                            first_clause(&e)
+                        )
+                    })
             }
         })
+}
+
+/// A check's failure message up to its dump of metrics or estimation figures: the clause a
+/// refusal quotes.
+fn first_clause(message: &str) -> &str {
+    ["; metrics", "; estimation"]
+        .iter()
+        .filter_map(|cut| message.find(cut))
+        .min()
+        .map_or(message, |end| &message[..end])
 }
 
 #[cfg(test)]

@@ -65,8 +65,11 @@ fn airframes_the_analytic_design_failed_get_a_design_that_passes_every_check() {
                     .any(|c| c.name == "octagonal_helix_error_m");
             // A search that stopped some acceptances at their screen still reports the whole
             // acceptance of the design it chose, in check order: what flying every check gives.
+            // The last criterion is the crate's own tests', flown once the rest passed.
+            let (gate, judged) = acceptance.criteria.split_last().expect("criteria");
+            let ok = ok && gate.name == synth::acceptance::CRATE_TESTS && gate.passed;
             let whole = acceptance.screened_out == 0
-                || acceptance.criteria
+                || judged
                     == synth::acceptance::evaluate(
                         &a,
                         &design,
@@ -233,7 +236,22 @@ fn a_relaxed_threshold_is_what_the_criteria_are_judged_at() {
     relaxed.aero_circle_error_m = 1.0;
     relaxed.aero_octagonal_helix_error_m = 0.5;
     let (_, acceptance) = design_accepted(&a, &relaxed).expect("a design");
-    assert_eq!(acceptance.verdict, Verdict::Pass, "{:?}", acceptance.cause);
+    // Relaxed, every criterion passes; but a crate made from the design would fail its own
+    // hover on GNSS estimates (GNSS's metres of noise on a vehicle of 1 m arms and 3 rad/s
+    // rotors), so the search refuses it on that alone (measured 2026-12-25).
+    let failed = failing(&acceptance);
+    assert_eq!(failed, vec![synth::acceptance::CRATE_TESTS]);
+    assert_eq!(
+        acceptance.verdict,
+        Verdict::Refused,
+        "{:?}",
+        acceptance.cause
+    );
+    let cause = acceptance.cause.as_deref().unwrap_or_default();
+    assert!(
+        cause.contains("a generated crate's own tests would fail (Hover on gnss estimates"),
+        "{cause}"
+    );
     assert_eq!(
         acceptance.relaxed,
         vec![
