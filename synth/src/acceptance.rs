@@ -1323,7 +1323,7 @@ pub fn crate_estimated_checks(airframe: &Airframe) -> Vec<(PositionSourceKind, C
 /// crate's, as `rotorgen simulate --estimated` flies them): the flights on estimates of
 /// [`crate_estimated_checks`] but the rotor failures (the acceptance flies those on
 /// estimates itself) and the [`CRATE_MONTE_CARLO_RUNS`] Monte Carlo runs. A
-/// failure's message (the first found: the other flights stop there), or `None` when every
+/// failure's message (the first in order: the flights after it stop), or `None` when every
 /// one passes. The search asks this of every design whose acceptance passes (the
 /// [`CRATE_TESTS`] criterion): at its tighter tracking shares the LQR law can pass every
 /// acceptance criterion on the nominal model and still flip in a Monte Carlo run with the
@@ -1350,11 +1350,12 @@ pub fn crate_tests_fail(
         Some(mut c) => check_with(airframe, check, &mut c, thresholds),
         None => Err("no host controller for this design".to_string()),
     };
-    // The first failure found stops the rest (any failure refuses the design).
+    // The first failure in the list's order is the one reported (so a refusal's message is
+    // the same whatever the thread count); the flights after a failure found stop.
     flights
         .par_iter()
         .enumerate()
-        .find_map_any(|(i, flight)| match *flight {
+        .find_map_first(|(i, flight)| match *flight {
             None => {
                 let seed = (i - (flights.len() - CRATE_MONTE_CARLO_RUNS as usize)) as u64;
                 on_truth(Check::MonteCarlo(seed)).err().map(|e| {

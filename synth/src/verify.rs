@@ -773,7 +773,11 @@ pub fn check_estimated_yaw<C: ApiController, E: ApiEstimator>(
             run.metrics.envelope_ok && e < GNSS_HOLD_M && yaw_ok,
             format!(
                 "on estimates: max error {e:.3} m (limit {GNSS_HOLD_M} m), yaw rate {yaw:.3} rad/s, envelope {}",
-                if run.metrics.envelope_ok { "kept" } else { "left" }
+                if run.metrics.envelope_ok {
+                    "kept"
+                } else {
+                    "left"
+                }
             ),
             run,
         )

@@ -292,7 +292,15 @@ fn campaign(first_seed: u64, count: u64) -> Tally {
                         let worst = failing
                             .iter()
                             .max_by(|x, y| x.shortfall().total_cmp(&y.shortfall()))
-                            .map_or("?".to_string(), |c| c.threshold.to_string());
+                            .map_or("?".to_string(), |c| {
+                                // The crate's own tests are a pass-or-fail criterion, tagged
+                                // as the envelope is: counted under their own name.
+                                if c.name == synth::acceptance::CRATE_TESTS {
+                                    c.name.clone()
+                                } else {
+                                    c.threshold.to_string()
+                                }
+                            });
                         *t.causes.entry(worst).or_default() += 1;
                     }
                 }
