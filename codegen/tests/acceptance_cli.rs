@@ -265,12 +265,26 @@ fn accept_relaxes_a_named_criterion_and_the_crate_states_it() {
     );
     let readme = std::fs::read_to_string(dir.join("README.md")).expect("README");
     assert!(readme.contains("Relaxed at generation"), "{readme}");
+    // `--accept NAME` judges at the figure reached plus a quarter: the README and the tests
+    // state the same relaxed value, above the default.
+    let value_after = |text: &str, key: &str, end: char| -> f64 {
+        text.split(key)
+            .nth(1)
+            .and_then(|rest| rest.split(end).next())
+            .and_then(|v| v.trim_end_matches("f64").parse().ok())
+            .unwrap_or_else(|| panic!("`{key}` in {text}"))
+    };
+    let stated = value_after(&readme, "`failure_yaw_rate_rad_s` is judged at ", ' ');
     assert!(
-        readme.contains("`failure_yaw_rate_rad_s` is judged at 2.000 (default 1.000)"),
+        readme.contains(&format!(
+            "`failure_yaw_rate_rad_s` is judged at {stated:.3} (default 1.000)"
+        )),
         "{readme}"
     );
+    assert!(stated > 1.0, "{stated}");
     let tests = std::fs::read_to_string(dir.join("tests/closed_loop.rs")).expect("tests");
-    assert!(tests.contains("failure_yaw_rate_rad_s: 2f64"), "{tests}");
+    let asserted = value_after(&tests, "failure_yaw_rate_rad_s: ", ',');
+    assert!((asserted - stated).abs() < 5e-4, "{asserted} vs {stated}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -702,6 +702,7 @@ impl Emit for rotorgen_runtime::estimation::position::PositionGains {
             baro,
             gate_sigma,
             history_period_s,
+            output_smoothing_s,
             gravity,
         } = self;
         let (h, v, hv, vv, b) = (
@@ -711,10 +712,16 @@ impl Emit for rotorgen_runtime::estimation::position::PositionGains {
             vertical_velocity.emit(),
             baro.emit(),
         );
-        let (gate, history, gravity) = (gate_sigma.emit(), history_period_s.emit(), gravity.emit());
+        let (gate, history, smoothing, gravity) = (
+            gate_sigma.emit(),
+            history_period_s.emit(),
+            output_smoothing_s.emit(),
+            gravity.emit(),
+        );
         quote!(rotorgen_runtime::estimation::position::PositionGains {
             horizontal: #h, vertical: #v, horizontal_velocity: #hv, vertical_velocity: #vv,
-            baro: #b, gate_sigma: #gate, history_period_s: #history, gravity: #gravity })
+            baro: #b, gate_sigma: #gate, history_period_s: #history,
+            output_smoothing_s: #smoothing, gravity: #gravity })
     }
 }
 

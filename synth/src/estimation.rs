@@ -349,6 +349,8 @@ pub fn config_for(
         baro: off,
         gate_sigma: GATE_SIGMA as f32,
         history_period_s: imu_period as f32,
+        // At most an IMU period: no smoothing, until a source sets it below.
+        output_smoothing_s: imu_period as f32,
         gravity: gravity as f32,
     };
     if let Some(p) = &sensors.position {
@@ -381,6 +383,12 @@ pub fn config_for(
     }
     if let Some(b) = &sensors.barometer {
         position.baro = runtime_axis_gains(flown, ACCEL_BIAS_WALK, b.noise_m, 1.0 / b.rate_hz)?;
+    }
+    // Where fixes or a barometer correct the position, the corrections reach the controller
+    // over the output's time constant (never faster than the IMU predicts).
+    if sensors.position.is_some() || sensors.barometer.is_some() {
+        let smoothing = f64::from(rotorgen_runtime::estimation::position::OUTPUT_SMOOTHING_S);
+        position.output_smoothing_s = smoothing.max(imu_period) as f32;
     }
     // Five time constants of the bias loop s^2 + k_P s + k_P^2 / 4 (a double pole at k_P / 2).
     let kp = f64::from(attitude.kp);

@@ -237,8 +237,8 @@ fn a_relaxed_threshold_is_what_the_criteria_are_judged_at() {
     relaxed.aero_octagonal_helix_error_m = 0.5;
     let (_, acceptance) = design_accepted(&a, &relaxed).expect("a design");
     // Relaxed, every criterion passes; but a crate made from the design would fail its own
-    // hover on GNSS estimates (GNSS's metres of noise on a vehicle of 1 m arms and 3 rad/s
-    // rotors), so the search refuses it on that alone (measured 2026-12-25).
+    // hover on estimates (on motion capture it strays 0.019 m against the 0.01 m of the true
+    // state's hover check), so the search refuses it on that alone (measured 2026-12-25).
     let failed = failing(&acceptance);
     assert_eq!(failed, vec![synth::acceptance::CRATE_TESTS]);
     assert_eq!(
@@ -249,7 +249,7 @@ fn a_relaxed_threshold_is_what_the_criteria_are_judged_at() {
     );
     let cause = acceptance.cause.as_deref().unwrap_or_default();
     assert!(
-        cause.contains("a generated crate's own tests would fail (Hover on gnss estimates"),
+        cause.contains("a generated crate's own tests would fail (Hover on "),
         "{cause}"
     );
     assert_eq!(

@@ -39,6 +39,7 @@ fn the_position_filters_errors_match_its_designed_covariance() {
         vertical_velocity: NO_VELOCITY,
         gate_sigma: 5.0,
         history_period_s: 0.01,
+        output_smoothing_s: 0.25,
         gravity: G as f32,
     };
     // The covariance when the estimate is compared: the posterior at the fix's time, predicted
@@ -97,7 +98,13 @@ fn the_position_filters_errors_match_its_designed_covariance() {
                 let outcome = filter.update_position(&gains, &fix, latency as f32);
                 assert_eq!(outcome, FixOutcome::Accepted, "run {run}, step {k}");
                 if k as f64 * imu_dt > 30.0 {
-                    let (ep, ev, eb) = (filter.position(), filter.velocity(), filter.accel_bias());
+                    // The filter's own estimate, which its covariance describes (the output blends
+                    // the corrections in later).
+                    let (ep, ev, eb) = (
+                        filter.filter_position(),
+                        filter.filter_velocity(),
+                        filter.accel_bias(),
+                    );
                     for i in 0..3 {
                         let e = nalgebra::Vector3::new(
                             ep[i] as f64 - start[i],

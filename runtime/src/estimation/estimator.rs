@@ -429,6 +429,7 @@ mod tests {
             baro: AXIS,
             gate_sigma: 5.0,
             history_period_s: 0.005,
+            output_smoothing_s: 0.25,
             gravity: G,
         },
         imu_period_s: 0.001,

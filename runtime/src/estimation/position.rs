@@ -27,6 +27,11 @@ pub const BARO_DATUM_S: f32 = 20.0;
 /// an estimate that has drifted beyond its own gate would otherwise never be corrected again.
 pub const GATE_RESET_S: f32 = 0.5;
 
+/// The time constant synth gives [`PositionGains::output_smoothing_s`] where fixes or a
+/// barometer correct the position, s: PX4's EKF2 output predictor's `EKF2_TAU_POS` and
+/// `EKF2_TAU_VEL`.
+pub const OUTPUT_SMOOTHING_S: f32 = 0.25;
+
 /// Past estimates kept for delayed fixes (one every `history_period_s`): with 10 ms between
 /// entries, 0.32 s of latency. The gains space them `2 latency / HISTORY` apart (at least an
 /// IMU period), so a fix's time is matched to a sixteenth of its latency (6 ms for a GNSS
@@ -78,6 +83,15 @@ pub struct PositionGains {
     pub gate_sigma: f32,
     /// Time between history entries, s.
     pub history_period_s: f32,
+    /// Time constant over which a correction reaches the output, s (at most an IMU period:
+    /// none). The filter takes each correction whole; the estimate the controller is handed
+    /// follows it: a fix's correction arrives as a step (a GNSS fix carries 0.5 m and 0.1 m/s
+    /// of white noise, ten times a second), and a controller handed that step answers it
+    /// with a tilt spike, while the motion the accelerometer measures reaches the output at
+    /// once. A placing fix is taken whole. [`OUTPUT_SMOOTHING_S`] for every source: on
+    /// motion capture too, where hexa_x's hover tilts 0.6 degrees at most with it, 1.9 with
+    /// 25 ms and 2.1 with none (the attitude fixes' corrections).
+    pub output_smoothing_s: f32,
     /// Local gravity, m/s^2.
     pub gravity: f32,
 }
@@ -148,6 +162,11 @@ pub struct PositionFilter {
     position: Vec3,
     velocity: Vec3,
     bias: Vec3,
+    /// The output's position less the filter's, m: the corrections not yet blended in
+    /// ([`PositionGains::output_smoothing_s`]).
+    output_position: Vec3,
+    /// The output's velocity less the filter's, m/s.
+    output_velocity: Vec3,
     /// Barometric height's datum in the filter's frame (`down = baro_offset - height`), set by
     /// the first sample after the filter was placed: a barometer knows height above an
     /// arbitrary datum, not NED down.
@@ -182,6 +201,8 @@ impl PositionFilter {
             position: [0.0; 3],
             velocity: [0.0; 3],
             bias: [0.0; 3],
+            output_position: [0.0; 3],
+            output_velocity: [0.0; 3],
             baro_offset: None,
             last_baro: None,
             fix_time: 0.0,
@@ -209,6 +230,8 @@ impl PositionFilter {
             position,
             velocity,
             bias,
+            output_position,
+            output_velocity,
             baro_offset,
             last_baro,
             fix_time,
@@ -223,6 +246,8 @@ impl PositionFilter {
         *position = [0.0; 3];
         *velocity = [0.0; 3];
         *bias = [0.0; 3];
+        *output_position = [0.0; 3];
+        *output_velocity = [0.0; 3];
         *baro_offset = None;
         *last_baro = None;
         *fix_time = 0.0;
@@ -235,13 +260,25 @@ impl PositionFilter {
         *status = PositionStatus::default();
     }
 
-    /// Position, world NED, m.
+    /// Position, world NED, m: the output, with the latest corrections still blending in
+    /// ([`PositionGains::output_smoothing_s`]).
     pub fn position(&self) -> Vec3 {
+        add(&self.position, &self.output_position)
+    }
+
+    /// Velocity, world NED, m/s: the output, as [`position`](Self::position).
+    pub fn velocity(&self) -> Vec3 {
+        add(&self.velocity, &self.output_velocity)
+    }
+
+    /// The filter's own position, m: every correction taken whole (what its covariance
+    /// describes).
+    pub fn filter_position(&self) -> Vec3 {
         self.position
     }
 
-    /// Velocity, world NED, m/s.
-    pub fn velocity(&self) -> Vec3 {
+    /// The filter's own velocity, m/s.
+    pub fn filter_velocity(&self) -> Vec3 {
         self.velocity
     }
 
@@ -287,6 +324,17 @@ impl PositionFilter {
         {
             *p += *v * dt + 0.5 * a * dt * dt;
             *v += a * dt;
+        }
+        // The output integrates its own velocity, and both its offsets decay towards the
+        // filter's estimate.
+        let keep = 1.0 - (dt / gains.output_smoothing_s).min(1.0);
+        for (op, ov) in self
+            .output_position
+            .iter_mut()
+            .zip(self.output_velocity.iter_mut())
+        {
+            *op = (*op + *ov * dt) * keep;
+            *ov *= keep;
         }
         self.time += dt;
         self.status.since_fix_s += dt;
@@ -381,6 +429,8 @@ impl PositionFilter {
                 db: [0.0; 3],
             };
             self.apply(&c, then.time, since);
+            self.output_position = [0.0; 3];
+            self.output_velocity = [0.0; 3];
             // The barometer's datum was tied to the unplaced frame: tie it to this fix.
             self.baro_offset = self.last_baro.map(|h| fix[2] + h);
             self.since_placed = 1;
@@ -527,7 +577,24 @@ impl PositionFilter {
                 *v += b - d * t;
             }
         };
-        shift(&mut self.position, &mut self.velocity, since);
+        // The present takes the correction whole; the output keeps its value, the correction
+        // reaching it over `output_smoothing_s` (the same terms as `shift`, so the filter's
+        // state is what it would be without the output).
+        for ((((p, v), op), ov), (a, (b, d))) in self
+            .position
+            .iter_mut()
+            .zip(self.velocity.iter_mut())
+            .zip(self.output_position.iter_mut())
+            .zip(self.output_velocity.iter_mut())
+            .zip(c.dp.iter().zip(c.dv.iter().zip(&c.db)))
+        {
+            let dp = a + b * since - 0.5 * d * since * since;
+            let dv = b - d * since;
+            *p += dp;
+            *v += dv;
+            *op -= dp;
+            *ov -= dv;
+        }
         for (b, d) in self.bias.iter_mut().zip(&c.db) {
             *b += d;
         }
@@ -544,6 +611,10 @@ impl PositionFilter {
             shift(&mut e.position, &mut e.velocity, e.time - at);
         }
     }
+}
+
+fn add(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 #[cfg(test)]
@@ -583,6 +654,7 @@ mod tests {
             vertical_velocity: NO_VELOCITY,
             gate_sigma: 5.0,
             history_period_s: 0.01,
+            output_smoothing_s: 0.25,
             gravity: G,
         }
     }
@@ -635,6 +707,60 @@ mod tests {
             }
         }
         ((sum / count as f32).sqrt(), f)
+    }
+
+    /// A fix's correction reaches the output over [`PositionGains::output_smoothing_s`]: the output does not
+    /// jump at the fix and has caught up with the filter a few time constants later, moving
+    /// a few millimetres per millisecond on the way; a placing fix is taken whole.
+    #[test]
+    fn a_correction_blends_into_the_output_and_a_placement_is_taken_whole() {
+        let g = gains();
+        let mut f = PositionFilter::new();
+        let rest = [0.0, 0.0, -G];
+        for _ in 0..100 {
+            assert!(f.predict(&g, &rest, 1e-3));
+        }
+        assert_eq!(
+            f.update_position(&g, &[3.0, 0.0, 0.0], 0.0),
+            FixOutcome::Accepted
+        );
+        assert!((f.position()[0] - 3.0).abs() < 1e-6, "{:?}", f.position());
+        assert_eq!(f.position(), f.filter_position());
+        for _ in 0..100 {
+            assert!(f.predict(&g, &rest, 1e-3));
+        }
+        let before = f.position();
+        assert_eq!(
+            f.update_position(&g, &[4.0, 0.0, 0.0], 0.0),
+            FixOutcome::Accepted
+        );
+        // The second fix since the placement takes half its innovation into the filter.
+        assert!(
+            f.filter_position()[0] - before[0] > 0.4,
+            "{:?}",
+            f.filter_position()
+        );
+        assert!(
+            (f.position()[0] - before[0]).abs() < 1e-6,
+            "{:?}",
+            f.position()
+        );
+        assert!(f.filter_velocity()[0] > 0.1, "{:?}", f.filter_velocity());
+        assert!(f.velocity()[0].abs() < 1e-6, "{:?}", f.velocity());
+        let (mut last, mut largest_step) = (f.position()[0], 0.0f32);
+        for _ in 0..2000 {
+            assert!(f.predict(&g, &rest, 1e-3));
+            largest_step = largest_step.max((f.position()[0] - last).abs());
+            last = f.position()[0];
+        }
+        assert!(largest_step < 0.005, "{largest_step}");
+        assert!(
+            (f.position()[0] - f.filter_position()[0]).abs() < 0.005,
+            "{:?} {:?}",
+            f.position(),
+            f.filter_position()
+        );
+        assert!((f.velocity()[0] - f.filter_velocity()[0]).abs() < 0.001);
     }
 
     #[test]
@@ -743,7 +869,12 @@ mod tests {
             }
             assert_eq!(f.update_position(&g, &[0.0; 3], 0.0), FixOutcome::Accepted);
         }
-        assert!((f.position()[0] - 0.1).abs() < 1e-4, "{:?}", f.position());
+        // The filter's own estimate: the output is still blending the last fixes in.
+        assert!(
+            (f.filter_position()[0] - 0.1).abs() < 1e-4,
+            "{:?}",
+            f.filter_position()
+        );
     }
 
     #[test]

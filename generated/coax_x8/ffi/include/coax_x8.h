@@ -32,7 +32,7 @@ extern "C" {
 /** Call coax_x8_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
 #define COAX_X8_IMU_PERIOD_S 0.001f
 /** Size of coax_x8_estimator_t, bytes. */
-#define COAX_X8_ESTIMATOR_SIZE 1768
+#define COAX_X8_ESTIMATOR_SIZE 1792
 /** Alignment of coax_x8_estimator_t, bytes. */
 #define COAX_X8_ESTIMATOR_ALIGN 8
 /** Size of coax_x8_controller_t, bytes. */
@@ -152,7 +152,7 @@ typedef struct {
 
 /** Caller-owned estimator storage; initialise with coax_x8_estimator_init. */
 typedef struct {
-    COAX_X8_ALIGNED(8) unsigned char opaque[1768];
+    COAX_X8_ALIGNED(8) unsigned char opaque[1792];
 } coax_x8_estimator_t;
 
 /** A fix from the position source. */

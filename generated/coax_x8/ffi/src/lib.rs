@@ -666,7 +666,7 @@ pub unsafe extern "C" fn coax_x8_build_info(info: *mut CBuildInfo) -> i32 {
 }
 /// Bytes of caller-owned storage an estimator needs (`_ESTIMATOR_SIZE`).
 #[rustfmt::skip]
-pub const ESTIMATOR_SIZE: usize = 1768;
+pub const ESTIMATOR_SIZE: usize = 1792;
 /// Alignment of that storage (`_ESTIMATOR_ALIGN`).
 #[rustfmt::skip]
 pub const ESTIMATOR_ALIGN: usize = 8;

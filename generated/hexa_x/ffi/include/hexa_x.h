@@ -32,7 +32,7 @@ extern "C" {
 /** Call hexa_x_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
 #define HEXA_X_IMU_PERIOD_S 0.001f
 /** Size of hexa_x_estimator_t, bytes. */
-#define HEXA_X_ESTIMATOR_SIZE 1768
+#define HEXA_X_ESTIMATOR_SIZE 1792
 /** Alignment of hexa_x_estimator_t, bytes. */
 #define HEXA_X_ESTIMATOR_ALIGN 8
 /** Size of hexa_x_controller_t, bytes. */
@@ -152,7 +152,7 @@ typedef struct {
 
 /** Caller-owned estimator storage; initialise with hexa_x_estimator_init. */
 typedef struct {
-    HEXA_X_ALIGNED(8) unsigned char opaque[1768];
+    HEXA_X_ALIGNED(8) unsigned char opaque[1792];
 } hexa_x_estimator_t;
 
 /** A fix from the position source. */

@@ -32,7 +32,7 @@ extern "C" {
 /** Call quad_plus_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
 #define QUAD_PLUS_IMU_PERIOD_S 0.001f
 /** Size of quad_plus_estimator_t, bytes. */
-#define QUAD_PLUS_ESTIMATOR_SIZE 1768
+#define QUAD_PLUS_ESTIMATOR_SIZE 1792
 /** Alignment of quad_plus_estimator_t, bytes. */
 #define QUAD_PLUS_ESTIMATOR_ALIGN 8
 /** Size of quad_plus_controller_t, bytes. */
@@ -152,7 +152,7 @@ typedef struct {
 
 /** Caller-owned estimator storage; initialise with quad_plus_estimator_init. */
 typedef struct {
-    QUAD_PLUS_ALIGNED(8) unsigned char opaque[1768];
+    QUAD_PLUS_ALIGNED(8) unsigned char opaque[1792];
 } quad_plus_estimator_t;
 
 /** A fix from the position source. */

@@ -32,7 +32,7 @@ extern "C" {
 /** Call seed004_hexa_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
 #define SEED004_HEXA_IMU_PERIOD_S 0.001f
 /** Size of seed004_hexa_estimator_t, bytes. */
-#define SEED004_HEXA_ESTIMATOR_SIZE 1768
+#define SEED004_HEXA_ESTIMATOR_SIZE 1792
 /** Alignment of seed004_hexa_estimator_t, bytes. */
 #define SEED004_HEXA_ESTIMATOR_ALIGN 8
 /** Size of seed004_hexa_controller_t, bytes. */
@@ -152,7 +152,7 @@ typedef struct {
 
 /** Caller-owned estimator storage; initialise with seed004_hexa_estimator_init. */
 typedef struct {
-    SEED004_HEXA_ALIGNED(8) unsigned char opaque[1768];
+    SEED004_HEXA_ALIGNED(8) unsigned char opaque[1792];
 } seed004_hexa_estimator_t;
 
 /** A fix from the position source. */

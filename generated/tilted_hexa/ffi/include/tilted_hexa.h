@@ -32,7 +32,7 @@ extern "C" {
 /** Call tilted_hexa_estimator_update_imu at this period, s (the IMU rate the gains were designed for). */
 #define TILTED_HEXA_IMU_PERIOD_S 0.001f
 /** Size of tilted_hexa_estimator_t, bytes. */
-#define TILTED_HEXA_ESTIMATOR_SIZE 1768
+#define TILTED_HEXA_ESTIMATOR_SIZE 1792
 /** Alignment of tilted_hexa_estimator_t, bytes. */
 #define TILTED_HEXA_ESTIMATOR_ALIGN 8
 /** Size of tilted_hexa_controller_t, bytes. */
@@ -152,7 +152,7 @@ typedef struct {
 
 /** Caller-owned estimator storage; initialise with tilted_hexa_estimator_init. */
 typedef struct {
-    TILTED_HEXA_ALIGNED(8) unsigned char opaque[1768];
+    TILTED_HEXA_ALIGNED(8) unsigned char opaque[1792];
 } tilted_hexa_estimator_t;
 
 /** A fix from the position source. */
