@@ -448,7 +448,10 @@ fn thrust_to_weight_of_opposing_axes_is_the_zero_torque_optimum() {
         "tests/hostile/omnicopter_unidirectional.toml",
         "--json",
     ]);
-    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    // Refused on its crate's own Monte Carlo runs (the fixture says why); the analysis is
+    // printed all the same.
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("`crate_tests`"), "{}", r.stderr);
     let doc: serde_json::Value = serde_json::from_str(&r.stdout).expect("JSON");
     let t2w = doc["hover"]["thrust_to_weight"].as_f64().expect("t/w");
     let max = doc["max_thrust_n"].as_f64().expect("max thrust");
@@ -490,12 +493,11 @@ fn an_import_never_overwrites_the_base_examples_crate() {
         work.to_str().expect("path"),
     ]);
     assert_eq!(g.code, Some(0), "{}", g.stderr);
+    // The example's own text under another file name: the import's airframe (PX4's default
+    // gains' frame, thrust-to-weight 2.2) is refused on its crate's Monte Carlo runs before
+    // generate would look at the crate it aims at.
     let renamed = tmp.path().join("my_quad.toml");
-    std::fs::write(
-        &renamed,
-        text.replace("name = \"quad_x_px4_defaults\"", "name = \"quad_x\""),
-    )
-    .expect("write");
+    std::fs::copy(root().join("specs/quad_x.toml"), &renamed).expect("copy");
     let before = std::fs::read_to_string(work.join("src/lib.rs")).expect("lib");
     let r = rotorgen(&[
         "generate",

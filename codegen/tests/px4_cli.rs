@@ -160,8 +160,18 @@ fn a_hand_written_px4_quad_x_imports_to_the_hand_derived_matrix() {
     assert_eq!(notes.lines().count(), 1, "{notes}");
     assert!(notes.contains("parameters not given took PX4's defaults (--verbose lists them)"));
     let o = rotorgen(&["check", out.to_str().expect("path"), "--json"]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    // PX4's default parameters make a frame of thrust-to-weight 2.2 whose design passes every
+    // criterion but whose crate's Monte Carlo run 34 leaves the envelope: refused on
+    // `crate_tests` (2026-12-25), the analysis printed all the same.
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert!(
+        report["acceptance"]["cause"]
+            .as_str()
+            .is_some_and(|c| c.contains("`crate_tests`")),
+        "{}",
+        report["acceptance"]
+    );
     // By hand: ct = 6.5 / 1000^2, cm = 0.05 ct; rotor i at (x, y, 0) with axis (0, 0, -1)
     // gives Fz = -ct, Mx = -ct y, My = ct x, Mz = s cm (s = +1 ccw: KM > 0).
     let ct = 6.5e-6;

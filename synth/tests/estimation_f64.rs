@@ -191,8 +191,10 @@ fn the_position_filter_in_f32_matches_a_replaying_kalman_filter_in_f64() {
             reference.fix(&gains.horizontal, f64::from(z), latency_steps, dt);
         }
         let x = reference.state();
-        worst_p = worst_p.max((f64::from(runtime.position()[0]) - x[0]).abs());
-        worst_v = worst_v.max((f64::from(runtime.velocity()[0]) - x[1]).abs());
+        // The filter's own estimate (the output it hands a controller blends the corrections in
+        // later, `PositionGains::output_smoothing_s`).
+        worst_p = worst_p.max((f64::from(runtime.filter_position()[0]) - x[0]).abs());
+        worst_v = worst_v.max((f64::from(runtime.filter_velocity()[0]) - x[1]).abs());
     }
     eprintln!("f32 against f64: position {worst_p:.2e} m, velocity {worst_v:.2e} m/s");
     // Position stays within 4 m (f32 resolves 5e-7 m there).
