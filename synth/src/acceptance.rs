@@ -692,7 +692,13 @@ pub fn design_accepted(
     let momentum = worst_failing(&judged)
         .filter(|_| ignored_axes(airframe).is_empty())
         .and_then(|w| momentum_limit(airframe, w));
-    let (cause, named) = refusal_cause(airframe, &design, &judged, momentum.as_ref(), thresholds);
+    let crate_failure = tally
+        .crate_failures
+        .iter()
+        .find(|(tuning, _)| *tuning == design.tuning)
+        .map(|(_, why)| why.as_str());
+    let (cause, named) =
+        refusal_cause(airframe, &design, &judged, momentum.as_ref(), crate_failure);
     let (design, mut acceptance) = finish(design, judged, Verdict::Refused, Some(cause), counts);
     acceptance.momentum_limited_rotor = momentum.map(|m| m.largest - 1);
     acceptance.limiting_fields = named;
@@ -713,6 +719,9 @@ struct Tally {
     /// Designs whose acceptance passed and that then flew what a generated crate's tests fly
     /// ([`crate_tests_fail`]).
     crate_checks: usize,
+    /// Each design that failed [`CRATE_TESTS`], by its tuning, with the failing flight's
+    /// message: a refusal on it quotes the message instead of flying those tests again.
+    crate_failures: Vec<(Tuning, String)>,
     first_error: Option<DesignError>,
     /// Checks that failed a whole acceptance of this search: every later acceptance flies
     /// them in its screen, with [`SCREEN`]'s.
@@ -786,7 +795,11 @@ impl Tally {
             return (judged, false);
         }
         self.crate_checks += 1;
-        let failed = crate_tests_fail(airframe, design, thresholds).is_some();
+        let failure = crate_tests_fail(airframe, design, thresholds);
+        let failed = failure.is_some();
+        if let Some(why) = failure {
+            self.crate_failures.push((design.tuning, why));
+        }
         judged.push(crate_tests_criterion(failed));
         (judged, !failed)
     }
@@ -941,7 +954,7 @@ fn refusal_cause(
     design: &Design,
     judged: &[Criterion],
     momentum: Option<&ReallocationYaw>,
-    thresholds: &Thresholds,
+    crate_failure: Option<&str>,
 ) -> (String, Vec<&'static str>) {
     let Some(worst) = worst_failing(judged) else {
         return ("every criterion passes".into(), Vec::new());
@@ -953,9 +966,7 @@ fn refusal_cause(
         .map(|c| c.name.as_str())
         .collect();
     let reached = if worst.name == CRATE_TESTS {
-        // Flown again for its message: only a refusal on this criterion pays for it.
-        let why = crate_tests_fail(airframe, design, thresholds)
-            .unwrap_or_else(|| "a flight failed".into());
+        let why = crate_failure.unwrap_or("a flight failed");
         format!(
             "passed every other criterion, but a generated crate's own tests would fail ({}; `rotorgen verify SPEC --runs {CRATE_MONTE_CARLO_RUNS}` and `rotorgen simulate SPEC --estimated` fly them)",
             why
