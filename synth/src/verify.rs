@@ -562,7 +562,11 @@ pub fn check_scenario(airframe: &Airframe, check: Check) -> Result<Scenario, Str
         Check::AeroCircle => aero_scenario("circle", airframe),
         Check::AeroOctagonalHelix => aero_scenario("octagonal_helix", airframe),
         Check::RotorFailure(k) => scenario(&format!("rotor_failure_{k}"), airframe),
-        Check::MonteCarlo(seed) => Ok(Scenario::monte_carlo(seed)),
+        // Judged on the envelope alone, from the run's metrics: no time series to keep.
+        Check::MonteCarlo(seed) => Ok(Scenario {
+            record_samples: false,
+            ..Scenario::monte_carlo(seed)
+        }),
     }
 }
 
@@ -1071,6 +1075,17 @@ pub fn fly_api_estimated_traced<C: ApiController + ?Sized, E: ApiEstimator + ?Si
         estimator,
         magnetometer: scenario.sensor_suite.magnetometer.is_some(),
         given: Vec::new(),
+    };
+    // The estimation figures are read from the time series, so this flight always keeps it.
+    let recording;
+    let scenario = if scenario.record_samples {
+        scenario
+    } else {
+        recording = Scenario {
+            record_samples: true,
+            ..scenario.clone()
+        };
+        &recording
     };
     let run = sim::simulate(model, scenario, &mut estimated);
     let inverse = covariance

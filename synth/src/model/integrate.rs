@@ -79,11 +79,36 @@ pub fn rk4_step_in(
         t,
         command,
         health,
-        environment,
+        StageEnvironment::evaluated(environment),
         h,
         &mut workspace,
     );
     next
+}
+
+/// How [`rk4_step_into`] finds the environment at its four stages: `at(t, state)`, with what
+/// the caller already knows so that the same value is not computed twice (a flight's
+/// environment was a twelfth of its time, most of it the sines of its winds).
+#[derive(Clone, Copy)]
+pub struct StageEnvironment<'a> {
+    /// The environment at time `t` for stage state `state`.
+    pub at: &'a dyn Fn(f64, &State) -> Environment,
+    /// `at(t, state)` at the step's start, if the caller has it.
+    pub start: Option<Environment>,
+    /// Whether `at` ignores its state argument; then the two midpoint stages, at the same
+    /// time, share one evaluation.
+    pub state_free: bool,
+}
+
+impl<'a> StageEnvironment<'a> {
+    /// `at` evaluated at every stage, nothing known beforehand.
+    pub fn evaluated(at: &'a dyn Fn(f64, &State) -> Environment) -> Self {
+        Self {
+            at,
+            start: None,
+            state_free: false,
+        }
+    }
 }
 
 /// [`rk4_step_in`] in place: `state` becomes the state `h` later, the stages computed in
@@ -95,19 +120,27 @@ pub fn rk4_step_into(
     t: f64,
     command: &[f64],
     health: &[RotorHealth],
-    environment: &dyn Fn(f64, &State) -> Environment,
+    environment: StageEnvironment<'_>,
     h: f64,
     workspace: &mut Rk4Workspace,
 ) {
     let Rk4Workspace { stage, k } = workspace;
     let [k1, k2, k3, k4] = k;
-    model.derivative_into(state, command, health, &environment(t, state), k1);
+    let at = environment.at;
+    let start = environment.start.unwrap_or_else(|| at(t, state));
+    model.derivative_into(state, command, health, &start, k1);
     advance_into(state, k1, h / 2.0, stage);
-    model.derivative_into(stage, command, health, &environment(t + h / 2.0, stage), k2);
+    let middle = at(t + h / 2.0, stage);
+    model.derivative_into(stage, command, health, &middle, k2);
     advance_into(state, k2, h / 2.0, stage);
-    model.derivative_into(stage, command, health, &environment(t + h / 2.0, stage), k3);
+    let middle = if environment.state_free {
+        middle
+    } else {
+        at(t + h / 2.0, stage)
+    };
+    model.derivative_into(stage, command, health, &middle, k3);
     advance_into(state, k3, h, stage);
-    model.derivative_into(stage, command, health, &environment(t + h, stage), k4);
+    model.derivative_into(stage, command, health, &at(t + h, stage), k4);
     let combine = |a: f64, b: f64, c: f64, d: f64| (a + 2.0 * b + 2.0 * c + d) * (h / 6.0);
     let q: Quaternion<f64> = state.attitude.quaternion()
         + (k1.attitude + k2.attitude * 2.0 + k3.attitude * 2.0 + k4.attitude) * (h / 6.0);

@@ -12,7 +12,7 @@ mod integrate;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 pub use aero::{HoverDrag, RotorAero, TruthAero};
-pub use integrate::{Rk4Workspace, rk4_step, rk4_step_in, rk4_step_into};
+pub use integrate::{Rk4Workspace, StageEnvironment, rk4_step, rk4_step_in, rk4_step_into};
 
 use crate::spec::Airframe;
 

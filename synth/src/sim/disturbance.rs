@@ -152,6 +152,15 @@ impl DisturbanceState {
         }
     }
 
+    /// Whether [`DisturbanceState::environment`] reads its state argument for `disturbances`
+    /// (only seed 004's rate disturbance does: it acts on the body rates); otherwise it is a
+    /// function of time and of this held state alone.
+    pub fn reads_state(disturbances: &[Disturbance]) -> bool {
+        disturbances
+            .iter()
+            .any(|d| matches!(d, Disturbance::Seed004RateDisturbance))
+    }
+
     /// The environment at time `t` and state `state`.
     pub fn environment(&self, disturbances: &[Disturbance], t: f64, state: &State) -> Environment {
         let mut env = Environment::default();

@@ -17,7 +17,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::model::{Derivative, Model, Rk4Workspace, RotorHealth, State, rk4_step_into};
+use crate::model::{
+    Derivative, Model, Rk4Workspace, RotorHealth, StageEnvironment, State, rk4_step_into,
+};
 pub use disturbance::{Disturbance, SensorErrors};
 pub use scenario::{Envelope, Fault, FaultKind, Initial, Scenario, Uncertainty};
 pub use trajectory::{ReferencePoint, Trajectory};
@@ -147,7 +149,8 @@ pub struct RunResult {
     pub scenario: String,
     /// Seed the run used.
     pub seed: u64,
-    /// One sample per controller tick.
+    /// One sample per controller tick (none when the scenario does not record them,
+    /// [`Scenario::record_samples`]).
     pub samples: Vec<Sample>,
     /// The gyro bias this run drew, rad/s, body (what an estimator's bias estimate is judged
     /// against).
@@ -254,7 +257,9 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     );
     let mut pending: VecDeque<(f64, Vec<f64>)> = VecDeque::new();
     let ticks = (scenario.duration / period).round().max(0.0) as usize;
-    let mut samples = Vec::with_capacity(ticks);
+    let mut samples = Vec::with_capacity(if scenario.record_samples { ticks } else { 0 });
+    // Ticks flown, recorded or not.
+    let mut flown = 0usize;
     let (mut max_err, mut sum_sq, mut counted) = (0.0f64, 0.0f64, 0usize);
     // Over every finite tick, start-up included: what an early stop reports.
     let (mut max_err_all, mut sum_sq_all, mut counted_all) = (0.0f64, 0.0f64, 0usize);
@@ -268,6 +273,8 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     let mut workspace = Rk4Workspace::new(n);
     let mut measured = Derivative::zeros(n);
     let reads_specific_force = controller.reads_specific_force();
+    let state_free = !disturbance::DisturbanceState::reads_state(&scenario.disturbances);
+    let mut heading = (0.0f64, UnitQuaternion::identity());
 
     for k in 0..ticks {
         let t = k as f64 * period;
@@ -305,7 +312,15 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
 
         // Metrics and the sample describe the state at this tick.
         let error = (state.position - reference.position).norm();
-        let level_at_heading = UnitQuaternion::from_euler_angles(0.0, 0.0, reference.yaw);
+        // The reference heading changes on few ticks; its level attitude is three sines and
+        // cosines, so it is kept while the heading is the same number.
+        if heading.0.to_bits() != reference.yaw.to_bits() {
+            heading = (
+                reference.yaw,
+                UnitQuaternion::from_euler_angles(0.0, 0.0, reference.yaw),
+            );
+        }
+        let level_at_heading = heading.1;
         let attitude_error = state.attitude.angle_to(&level_at_heading).to_degrees();
         let tilt = (state.attitude * Vector3::z())
             .angle(&Vector3::z())
@@ -337,21 +352,24 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
         {
             saturated += 1;
         }
-        let (roll, pitch, yaw) = state.attitude.euler_angles();
         finite &= error.is_finite() && state.rotor_speed.iter().all(|w| w.is_finite());
-        samples.push(Sample {
-            t,
-            position: state.position,
-            velocity: state.velocity,
-            euler: [roll, pitch, yaw],
-            angular_velocity: state.angular_velocity,
-            rotor_speed: state.rotor_speed.clone(),
-            command: applied.clone(),
-            reference,
-            wind: env.wind,
-            force: env.force,
-            angular_disturbance: env.angular_acceleration,
-        });
+        flown += 1;
+        if scenario.record_samples {
+            let (roll, pitch, yaw) = state.attitude.euler_angles();
+            samples.push(Sample {
+                t,
+                position: state.position,
+                velocity: state.velocity,
+                euler: [roll, pitch, yaw],
+                angular_velocity: state.angular_velocity,
+                rotor_speed: state.rotor_speed.clone(),
+                command: applied.clone(),
+                reference,
+                wind: env.wind,
+                force: env.force,
+                angular_disturbance: env.angular_acceleration,
+            });
+        }
         if !finite {
             break;
         }
@@ -365,22 +383,29 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             }
             health_at(&scenario.faults, now, &mut health);
             // Turbulence is a sampled random process: its filter state is held over the step.
-            let env = |at: f64, s: &State| turbulence.environment(&scenario.disturbances, at, s);
+            let at = |at: f64, s: &State| turbulence.environment(&scenario.disturbances, at, s);
+            let stages = StageEnvironment {
+                at: &at,
+                // The first substep starts from the tick's state at the tick's time, with the
+                // turbulence not yet advanced: the environment measured above.
+                start: (s == 0).then_some(env),
+                state_free,
+            };
             rk4_step_into(
                 &model,
                 &mut state,
                 now,
                 &applied,
                 &health,
-                &env,
+                stages,
                 h,
                 &mut workspace,
             );
             turbulence.advance(&scenario.disturbances, h, &mut rng);
         }
     }
-    let flown_s = samples.len() as f64 * period;
-    if !finite || samples.len() < ticks {
+    let flown_s = flown as f64 * period;
+    if !finite || flown < ticks {
         // The run stopped early: report what was flown, not the empty after-start-up window.
         max_err = max_err_all;
         max_att = max_att_all;
@@ -399,7 +424,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
         max_att <= e.max_attitude_error_deg && max_yaw_rate <= e.max_body_rate_rad_s
     };
     let envelope_ok = finite
-        && samples.len() == ticks
+        && flown == ticks
         && max_err <= e.max_position_error_m
         && max_tilt <= e.max_tilt_deg
         && max_rp_rate <= e.max_body_rate_rad_s

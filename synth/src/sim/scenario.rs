@@ -194,6 +194,10 @@ pub struct Scenario {
     pub envelope: Envelope,
     /// Seed of every random draw in the run.
     pub seed: u64,
+    /// Whether the run keeps its time series ([`RunResult::samples`](super::RunResult));
+    /// without it only the metrics are computed. A flight judged on its metrics alone (the
+    /// Monte Carlo checks: the envelope) spent a tenth of its time on the samples' vectors.
+    pub record_samples: bool,
 }
 
 impl Scenario {
@@ -231,6 +235,7 @@ impl Scenario {
             preroll_s: 0.0,
             envelope: Envelope::default(),
             seed: 0,
+            record_samples: true,
         }
     }
 
