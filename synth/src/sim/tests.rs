@@ -306,3 +306,94 @@ fn an_axis_that_never_settles_makes_the_step_never_settle() {
     assert_eq!(r.axes.len(), 1);
     assert!(r.settling_time_s.is_infinite(), "{r:?}");
 }
+
+/// A run that keeps no time series flies the same flight: the same metrics and final state,
+/// on a flight that stays finite and on one that stops early on a non-finite state.
+#[test]
+fn a_run_without_its_time_series_has_the_same_metrics() {
+    let model = hexa();
+    let w0 = trim_commands(&model);
+    let both = |scenario: Scenario, controller: &dyn Fn() -> ScriptedCommands| {
+        let recorded = simulate(&model, &scenario, &mut controller());
+        let bare = simulate(
+            &model,
+            &Scenario {
+                record_samples: false,
+                ..scenario
+            },
+            &mut controller(),
+        );
+        assert!(bare.samples.is_empty());
+        assert!(!recorded.samples.is_empty());
+        // Compared as printed, so that a NaN state compares equal to itself.
+        assert_eq!(
+            format!("{:?}", bare.metrics),
+            format!("{:?}", recorded.metrics)
+        );
+        assert_eq!(
+            format!("{:?}", bare.final_state),
+            format!("{:?}", recorded.final_state)
+        );
+        recorded
+    };
+    // A Monte Carlo run: model error, wind, a gust and sensor noise, held at the trim.
+    let flown = both(Scenario::monte_carlo(3), &|| hold(&model));
+    assert_eq!(flown.metrics.flown_s, 8.0);
+    // NaN commands (clamping keeps NaN) drive the state non-finite: the run stops early
+    // either way.
+    let runaway: Vec<f64> = w0.iter().map(|_| f64::NAN).collect();
+    let stopped = both(Scenario::standard("hover", 6).expect("hover"), &|| {
+        ScriptedCommands {
+            period: 0.001,
+            script: vec![(0.0, runaway.clone())],
+        }
+    });
+    assert!(stopped.metrics.flown_s > 0.0 && stopped.metrics.flown_s < 10.0);
+}
+
+/// Only seed 004's rate disturbance reads the state, and an RK4 step told what it already
+/// knows of a state-free environment lands on the same state as one that evaluates it at
+/// every stage.
+#[test]
+fn a_known_environment_gives_the_same_step() {
+    use crate::model::{StageEnvironment, rk4_step_into};
+    let helix = Scenario::standard("helix", 6).expect("helix");
+    let circle = Scenario::standard("circle", 6).expect("circle");
+    assert!(disturbance::DisturbanceState::reads_state(
+        &helix.disturbances
+    ));
+    assert!(!disturbance::DisturbanceState::reads_state(
+        &circle.disturbances
+    ));
+    let model = hexa();
+    let mut start = model.hover_trim().expect("hover");
+    start.velocity = Vector3::new(1.5, -0.5, 0.2);
+    start.angular_velocity = Vector3::new(0.3, -0.2, 0.1);
+    let command: Vec<f64> = trim_commands(&model).iter().map(|w| w * 1.1).collect();
+    let health = vec![RotorHealth::Nominal; 6];
+    let turbulence = disturbance::DisturbanceState::new(&circle.disturbances);
+    let at = |t: f64, s: &State| turbulence.environment(&circle.disturbances, t, s);
+    let step = |stages: StageEnvironment<'_>| {
+        let mut state = start.clone();
+        let mut workspace = Rk4Workspace::new(6);
+        rk4_step_into(
+            &model,
+            &mut state,
+            0.7,
+            &command,
+            &health,
+            stages,
+            1e-3,
+            &mut workspace,
+        );
+        state
+    };
+    let evaluated = step(StageEnvironment::evaluated(&at));
+    let known = step(StageEnvironment {
+        at: &at,
+        start: Some(at(0.7, &start)),
+        state_free: true,
+    });
+    assert_eq!(evaluated, known);
+    assert_ne!(evaluated, start);
+}
