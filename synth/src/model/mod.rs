@@ -269,41 +269,97 @@ impl Model {
         out: &mut Derivative,
     ) {
         let n = self.rotor_count();
+        if state.rotor_speed.len() >= n && command.len() >= n && health.len() >= n {
+            return self.derivative_of_rotors(
+                state,
+                &state.rotor_speed[..n],
+                &command[..n],
+                &health[..n],
+                environment,
+                out,
+            );
+        }
+        // A short list reads as a rotor at rest, commanded to 0, nominal: padded once here so
+        // that the physics below is written once, for exactly one entry per rotor.
+        let pad =
+            |v: &[f64]| -> Vec<f64> { (0..n).map(|i| v.get(i).copied().unwrap_or(0.0)).collect() };
+        let health: Vec<RotorHealth> = (0..n)
+            .map(|i| health.get(i).copied().unwrap_or(RotorHealth::Nominal))
+            .collect();
+        self.derivative_of_rotors(
+            state,
+            &pad(&state.rotor_speed),
+            &pad(command),
+            &health,
+            environment,
+            out,
+        );
+    }
+
+    /// [`Model::derivative_into`] with one speed, command and health per rotor (`speeds` are
+    /// the state's own).
+    fn derivative_of_rotors(
+        &self,
+        state: &State,
+        speeds: &[f64],
+        command: &[f64],
+        health: &[RotorHealth],
+        environment: &Environment,
+        out: &mut Derivative,
+    ) {
+        let n = self.rotor_count();
         out.rotor_speed.resize(n, 0.0);
-        let rotor_rate = &mut out.rotor_speed;
+        // Every list one entry per rotor, so that the indexing below is checked once, here.
+        let (rotors, speeds, command, health) =
+            (&self.rotors[..n], &speeds[..n], &command[..n], &health[..n]);
+        let rotor_rate = &mut out.rotor_speed[..n];
         let mut rotor_momentum = Vector3::zeros();
         let mut reaction = Vector3::zeros();
-        for (i, r) in self.rotors.iter().enumerate() {
-            let w = state.rotor_speed.get(i).copied().unwrap_or(0.0);
-            let stopped = matches!(health.get(i), Some(RotorHealth::Stopped));
+        let mut wrench = [0.0f64; 6];
+        // The matrix is 6 x n and column-major, so each rotor's column is six contiguous
+        // entries; summed entry by entry (`column * u` on a dynamic matrix's column would
+        // allocate a vector per rotor and call, and its column iterator costs more than the
+        // arithmetic).
+        let rows = self.effectiveness.nrows().min(6);
+        let columns = self.effectiveness.as_slice();
+        let stride = self.effectiveness.nrows();
+        for i in 0..n {
+            let (r, w, h) = (&rotors[i], speeds[i], &health[i]);
+            let stopped = matches!(h, RotorHealth::Stopped);
             let target = if stopped {
                 0.0
             } else {
-                command
-                    .get(i)
-                    .copied()
-                    .unwrap_or(0.0)
-                    .clamp(r.omega_min, r.omega_max)
+                command[i].clamp(r.omega_min, r.omega_max)
             };
-            rotor_rate[i] = (target - w) / r.time_constant;
+            let rate = (target - w) / r.time_constant;
+            rotor_rate[i] = rate;
             // A stopped rotor is a lost one: its propeller takes its angular momentum with it,
             // so neither its spin nor its spin-down acts on the body (see [`RotorHealth`]).
             if !stopped {
                 rotor_momentum += r.axis * (r.inertia * r.spin_sign * w);
-                reaction -= r.axis * (r.inertia * r.spin_sign * rotor_rate[i]);
+                reaction -= r.axis * (r.inertia * r.spin_sign * rate);
+            }
+            let u = health_scale(Some(h)) * w * w;
+            if let Some(column) = columns.get(i * stride..i * stride + rows) {
+                for (total, e) in wrench.iter_mut().zip(column) {
+                    *total += e * u;
+                }
             }
         }
-        let (mut force_body, mut torque_body) = self.rotor_wrench(&state.rotor_speed, health);
+        let mut force_body = Vector3::new(wrench[0], wrench[1], wrench[2]);
+        let mut torque_body = Vector3::new(wrench[3], wrench[4], wrench[5]);
         let rotation = state.attitude.to_rotation_matrix();
         let air_body = rotation.transpose() * (state.velocity - environment.wind);
         let omega = state.angular_velocity;
-        for (i, r) in self.rotors.iter().enumerate() {
+        for i in 0..n {
+            let r = &rotors[i];
             if r.aero.is_none() {
                 continue;
             }
-            let w = state.rotor_speed.get(i).copied().unwrap_or(0.0);
             let hub_air = air_body + omega.cross(&r.position);
-            let (f, m) = r.aero.wrench(r, w, health_scale(health.get(i)), &hub_air);
+            let (f, m) = r
+                .aero
+                .wrench(r, speeds[i], health_scale(Some(&health[i])), &hub_air);
             force_body += f;
             torque_body += r.position.cross(&f) + m;
         }
