@@ -491,3 +491,28 @@ fn hover_drag_is_the_derivative_of_the_models_drag_at_hover() {
     bare.drag = nalgebra::Vector3::zeros();
     assert!(bare.hover_drag().is_none());
 }
+
+/// Lists shorter than the rotor count read as the missing rotors at rest, commanded to 0 and
+/// nominal: the same derivative as the lists written out so.
+#[test]
+fn short_lists_read_as_rotors_at_rest_commanded_to_zero_and_nominal() {
+    let model = TruthAero::Typical.apply(&example("hexa_x"));
+    let mut state = model.hover_trim().expect("hover");
+    state.velocity = Vector3::new(1.0, -0.4, 0.3);
+    state.angular_velocity = Vector3::new(0.2, -0.1, 0.3);
+    let environment = Environment {
+        wind: Vector3::new(0.5, 0.2, -0.1),
+        ..Environment::default()
+    };
+    let command: Vec<f64> = state.rotor_speed.iter().map(|w| w * 1.1).collect();
+    let mut short_state = state.clone();
+    short_state.rotor_speed.truncate(4);
+    let mut full_state = short_state.clone();
+    full_state.rotor_speed.extend([0.0, 0.0]);
+    let short = model.derivative(&short_state, &command[..5], &nominal(3), &environment);
+    let mut padded_command = command[..5].to_vec();
+    padded_command.push(0.0);
+    let full = model.derivative(&full_state, &padded_command, &nominal(6), &environment);
+    assert_eq!(short, full);
+    assert!(full.rotor_speed.iter().all(|r| r.is_finite()) && full.velocity.norm() > 0.0);
+}
