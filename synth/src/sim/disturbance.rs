@@ -226,13 +226,22 @@ pub fn measurement_noise(
     estimate: &mut EstimateError,
     dt: f64,
 ) -> [Vector3<f64>; 4] {
-    let phi = if errors.estimate_correlation_s > 0.0 {
-        (-dt / errors.estimate_correlation_s).exp()
-    } else {
-        0.0
+    let key = (dt.to_bits(), errors.estimate_correlation_s.to_bits());
+    let (phi, keep) = match estimate.decay {
+        Some((k, phi, keep)) if k == key => (phi, keep),
+        _ => {
+            let phi = if errors.estimate_correlation_s > 0.0 {
+                (-dt / errors.estimate_correlation_s).exp()
+            } else {
+                0.0
+            };
+            // Stationary standard deviation sigma whatever phi: the innovation has sigma
+            // sqrt(1 - phi^2).
+            let keep = (1.0 - phi * phi).max(0.0).sqrt();
+            estimate.decay = Some((key, phi, keep));
+            (phi, keep)
+        }
     };
-    // Stationary standard deviation sigma whatever phi: the innovation has sigma sqrt(1 - phi^2).
-    let keep = (1.0 - phi * phi).max(0.0).sqrt();
     estimate.position = estimate.position * phi + gaussian3(rng, errors.position_noise * keep);
     estimate.velocity = estimate.velocity * phi + gaussian3(rng, errors.velocity_noise * keep);
     [
@@ -250,6 +259,10 @@ pub struct EstimateError {
     pub position: Vector3<f64>,
     /// Velocity error, m/s.
     pub velocity: Vector3<f64>,
+    /// The processes' decay `phi` and innovation scale `sqrt(1 - phi^2)` per step, with the
+    /// step and correlation time (their bits) they were computed for: an exponential a tick
+    /// otherwise.
+    decay: Option<((u64, u64), f64, f64)>,
 }
 
 /// A uniformly distributed factor in `[1 - spread, 1 + spread]`.

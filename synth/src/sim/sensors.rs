@@ -62,6 +62,9 @@ pub struct SensorState {
     in_flight: std::collections::VecDeque<(f64, PositionFix)>,
     next_baro: f64,
     gyro_walk: Vector3<f64>,
+    /// The last magnetometer's field, world NED, with the inclination and declination it was
+    /// computed for (their bits): two sines and cosines a tick otherwise.
+    field: Option<((u64, u64), Vector3<f64>)>,
 }
 
 /// What the sensors give at one tick.
@@ -106,6 +109,7 @@ impl SensorState {
             in_flight: std::collections::VecDeque::new(),
             next_baro: 0.0,
             gyro_walk: Vector3::zeros(),
+            field: None,
         }
     }
 
@@ -136,9 +140,17 @@ impl SensorState {
         }
         if let Some(m) = &suite.magnetometer {
             let hard_iron = Vector3::from(m.hard_iron);
-            out.magnetic_field = truth.attitude.inverse() * field_ned(m)
-                + hard_iron
-                + gaussian3(&mut self.rng, m.noise);
+            let key = (m.inclination_rad.to_bits(), m.declination_rad.to_bits());
+            let field = match self.field {
+                Some((k, f)) if k == key => f,
+                _ => {
+                    let f = field_ned(m);
+                    self.field = Some((key, f));
+                    f
+                }
+            };
+            out.magnetic_field =
+                truth.attitude.inverse() * field + hard_iron + gaussian3(&mut self.rng, m.noise);
         }
         if let Some(p) = &suite.position
             && p.rate_hz > 0.0
