@@ -315,14 +315,6 @@ impl Model {
         let rotor_rate = &mut out.rotor_speed[..n];
         let mut rotor_momentum = Vector3::zeros();
         let mut reaction = Vector3::zeros();
-        let mut wrench = [0.0f64; 6];
-        // The matrix is 6 x n and column-major, so each rotor's column is six contiguous
-        // entries; summed entry by entry (`column * u` on a dynamic matrix's column would
-        // allocate a vector per rotor and call, and its column iterator costs more than the
-        // arithmetic).
-        let rows = self.effectiveness.nrows().min(6);
-        let columns = self.effectiveness.as_slice();
-        let stride = self.effectiveness.nrows();
         for i in 0..n {
             let (r, w, h) = (&rotors[i], speeds[i], &health[i]);
             let stopped = matches!(h, RotorHealth::Stopped);
@@ -339,15 +331,8 @@ impl Model {
                 rotor_momentum += r.axis * (r.inertia * r.spin_sign * w);
                 reaction -= r.axis * (r.inertia * r.spin_sign * rate);
             }
-            let u = health_scale(Some(h)) * w * w;
-            if let Some(column) = columns.get(i * stride..i * stride + rows) {
-                for (total, e) in wrench.iter_mut().zip(column) {
-                    *total += e * u;
-                }
-            }
         }
-        let mut force_body = Vector3::new(wrench[0], wrench[1], wrench[2]);
-        let mut torque_body = Vector3::new(wrench[3], wrench[4], wrench[5]);
+        let (mut force_body, mut torque_body) = self.rotor_wrench(speeds, health);
         let rotation = state.attitude.to_rotation_matrix();
         let air_body = rotation.transpose() * (state.velocity - environment.wind);
         let omega = state.angular_velocity;

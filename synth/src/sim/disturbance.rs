@@ -219,29 +219,42 @@ impl SensorBiases {
     }
 }
 
-/// Draws white noise for one measurement: (position, velocity, gyro, accelerometer).
+/// The per-step decay of the estimate errors' Gauss-Markov processes for one flight's sensor
+/// errors and step: constant over a flight, so computed once rather than an exponential a
+/// tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseDecay {
+    /// `exp(-dt / correlation)` (0 without correlation).
+    phi: f64,
+    /// The innovation's scale `sqrt(1 - phi^2)`, which keeps the stationary standard
+    /// deviation at sigma whatever `phi`.
+    keep: f64,
+}
+
+impl NoiseDecay {
+    /// The decay of `errors`' processes over steps of `dt` s.
+    pub fn new(errors: &SensorErrors, dt: f64) -> Self {
+        let phi = if errors.estimate_correlation_s > 0.0 {
+            (-dt / errors.estimate_correlation_s).exp()
+        } else {
+            0.0
+        };
+        Self {
+            phi,
+            keep: (1.0 - phi * phi).max(0.0).sqrt(),
+        }
+    }
+}
+
+/// Draws white noise for one measurement, one step of `decay` after the previous one:
+/// (position, velocity, gyro, accelerometer).
 pub fn measurement_noise(
     errors: &SensorErrors,
     rng: &mut ChaCha8Rng,
     estimate: &mut EstimateError,
-    dt: f64,
+    decay: &NoiseDecay,
 ) -> [Vector3<f64>; 4] {
-    let key = (dt.to_bits(), errors.estimate_correlation_s.to_bits());
-    let (phi, keep) = match estimate.decay {
-        Some((k, phi, keep)) if k == key => (phi, keep),
-        _ => {
-            let phi = if errors.estimate_correlation_s > 0.0 {
-                (-dt / errors.estimate_correlation_s).exp()
-            } else {
-                0.0
-            };
-            // Stationary standard deviation sigma whatever phi: the innovation has sigma
-            // sqrt(1 - phi^2).
-            let keep = (1.0 - phi * phi).max(0.0).sqrt();
-            estimate.decay = Some((key, phi, keep));
-            (phi, keep)
-        }
-    };
+    let NoiseDecay { phi, keep } = *decay;
     estimate.position = estimate.position * phi + gaussian3(rng, errors.position_noise * keep);
     estimate.velocity = estimate.velocity * phi + gaussian3(rng, errors.velocity_noise * keep);
     [
@@ -259,10 +272,6 @@ pub struct EstimateError {
     pub position: Vector3<f64>,
     /// Velocity error, m/s.
     pub velocity: Vector3<f64>,
-    /// The processes' decay `phi` and innovation scale `sqrt(1 - phi^2)` per step, with the
-    /// step and correlation time (their bits) they were computed for: an exponential a tick
-    /// otherwise.
-    decay: Option<((u64, u64), f64, f64)>,
 }
 
 /// A uniformly distributed factor in `[1 - spread, 1 + spread]`.

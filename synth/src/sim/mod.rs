@@ -197,6 +197,7 @@ fn preroll(
     let ticks = ticks as usize;
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed ^ 0x0070_7265_726f_6c6c);
     let mut estimate = disturbance::EstimateError::default();
+    let decay = disturbance::NoiseDecay::new(&scenario.sensors, period);
     let g = Vector3::new(0.0, 0.0, model.gravity);
     let start = -(ticks as f64) * period;
     sensor_state.start_at(start);
@@ -204,7 +205,7 @@ fn preroll(
         let t = start + k as f64 * period;
         let position = initial.position + initial.velocity * t;
         let [dp, dv, dg, da] =
-            disturbance::measurement_noise(&scenario.sensors, &mut rng, &mut estimate, period);
+            disturbance::measurement_noise(&scenario.sensors, &mut rng, &mut estimate, &decay);
         let measurement = Measurement {
             position: position + dp,
             velocity: initial.velocity + dv,
@@ -212,7 +213,6 @@ fn preroll(
             angular_velocity: biases.gyro + sensor_state.gyro_walk() + dg,
             specific_force: initial.attitude.inverse() * (-g) + biases.accel + da,
             sensors: sensor_state.sample(
-                &scenario.sensor_suite,
                 t,
                 period,
                 &sensors::Truth {
@@ -242,7 +242,8 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
     let biases = disturbance::SensorBiases::draw(&scenario.sensors, &mut rng);
     let mut turbulence = disturbance::DisturbanceState::new(&scenario.disturbances);
     let mut estimate = disturbance::EstimateError::default();
-    let mut sensor_state = sensors::SensorState::new(scenario.seed);
+    let decay = disturbance::NoiseDecay::new(&scenario.sensors, period);
+    let mut sensor_state = sensors::SensorState::new(scenario.seed, &scenario.sensor_suite);
 
     let start = scenario.trajectory.sample(0.0);
     let (mut state, mut applied) = scenario.initial.resolve(&model, &start);
@@ -288,7 +289,7 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             Vector3::repeat(f64::NAN)
         };
         let [dp, dv, dg, da] =
-            disturbance::measurement_noise(&scenario.sensors, &mut rng, &mut estimate, period);
+            disturbance::measurement_noise(&scenario.sensors, &mut rng, &mut estimate, &decay);
         let measurement = Measurement {
             position: state.position + dp,
             velocity: state.velocity + dv,
@@ -296,7 +297,6 @@ pub fn simulate(model: &Model, scenario: &Scenario, controller: &mut dyn Control
             angular_velocity: state.angular_velocity + biases.gyro + sensor_state.gyro_walk() + dg,
             specific_force: specific_force + biases.accel + da,
             sensors: sensor_state.sample(
-                &scenario.sensor_suite,
                 t,
                 period,
                 &sensors::Truth {

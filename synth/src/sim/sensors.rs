@@ -53,18 +53,19 @@ pub struct PositionFix {
     pub age_s: f64,
 }
 
-/// The evolving state of the sensors: their clocks, the fixes in flight, the gyro bias's walk
-/// and the random stream.
+/// The evolving state of one flight's sensors: the suite they are, their clocks, the fixes in
+/// flight, the gyro bias's walk and the random stream.
 #[derive(Debug, Clone)]
 pub struct SensorState {
+    suite: SensorSuite,
+    /// The magnetometer's field, world NED ([`field_ned`]), found once for the flight rather
+    /// than two sines and cosines a tick.
+    field: Vector3<f64>,
     rng: ChaCha8Rng,
     next_fix: f64,
     in_flight: std::collections::VecDeque<(f64, PositionFix)>,
     next_baro: f64,
     gyro_walk: Vector3<f64>,
-    /// The last magnetometer's field, world NED, with the inclination and declination it was
-    /// computed for (their bits): two sines and cosines a tick otherwise.
-    field: Option<((u64, u64), Vector3<f64>)>,
 }
 
 /// What the sensors give at one tick.
@@ -100,16 +101,20 @@ pub struct Truth<'a> {
 }
 
 impl SensorState {
-    /// The sensors of a run with `seed` (a stream apart from the scenario's own).
-    pub fn new(seed: u64) -> Self {
+    /// The sensors `suite` of a run with `seed` (a stream apart from the scenario's own).
+    pub fn new(seed: u64, suite: &SensorSuite) -> Self {
         use rand::SeedableRng;
         Self {
+            suite: *suite,
+            field: suite
+                .magnetometer
+                .as_ref()
+                .map_or(Vector3::zeros(), field_ned),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5e45_0125_e450_0125),
             next_fix: 0.0,
             in_flight: std::collections::VecDeque::new(),
             next_baro: 0.0,
             gyro_walk: Vector3::zeros(),
-            field: None,
         }
     }
 
@@ -126,13 +131,8 @@ impl SensorState {
     }
 
     /// The sample at time `t`, `dt` after the previous one.
-    pub fn sample(
-        &mut self,
-        suite: &SensorSuite,
-        t: f64,
-        dt: f64,
-        truth: &Truth<'_>,
-    ) -> SensorSample {
+    pub fn sample(&mut self, t: f64, dt: f64, truth: &Truth<'_>) -> SensorSample {
+        let suite = self.suite;
         let mut out = SensorSample::default();
         if suite.gyro_bias_walk > 0.0 {
             let step = gaussian3(&mut self.rng, suite.gyro_bias_walk * dt.max(0.0).sqrt());
@@ -140,17 +140,9 @@ impl SensorState {
         }
         if let Some(m) = &suite.magnetometer {
             let hard_iron = Vector3::from(m.hard_iron);
-            let key = (m.inclination_rad.to_bits(), m.declination_rad.to_bits());
-            let field = match self.field {
-                Some((k, f)) if k == key => f,
-                _ => {
-                    let f = field_ned(m);
-                    self.field = Some((key, f));
-                    f
-                }
-            };
-            out.magnetic_field =
-                truth.attitude.inverse() * field + hard_iron + gaussian3(&mut self.rng, m.noise);
+            out.magnetic_field = truth.attitude.inverse() * self.field
+                + hard_iron
+                + gaussian3(&mut self.rng, m.noise);
         }
         if let Some(p) = &suite.position
             && p.rate_hz > 0.0
