@@ -654,7 +654,10 @@ fn allocate(path: &std::path::Path, wrench: &str, failed: Option<&str>, json: bo
             return ExitCode::from(EXIT_USER_ERROR);
         }
     };
-    let spec = match synth::load_designed(path) {
+    // The allocation problem is the airframe's alone: no controller is designed, so an
+    // airframe whose default tuning misses the margins (the acceptance search may still find
+    // one that keeps them) is allocated as `check` and `generate` see it.
+    let spec = match synth::load(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };
@@ -716,7 +719,8 @@ fn linearize(
             }
         }
     };
-    let spec = match synth::load_designed(path) {
+    // The model is the airframe's alone (no controller is designed, as for `allocate`).
+    let spec = match synth::load(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };

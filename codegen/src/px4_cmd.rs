@@ -27,8 +27,11 @@ fn emit(text: &str, out: Option<&Path>) -> ExitCode {
     }
 }
 
-fn load_spec(path: &Path) -> Result<synth::DesignedSpec, ExitCode> {
-    synth::load_designed(path).map_err(|e| {
+/// Loads a spec for export or as an import's base: its airframe, limits and sections, with no
+/// controller designed (neither needs gains, and an airframe whose default tuning misses the
+/// margins is still one `check` may pass).
+fn load_spec(path: &Path) -> Result<synth::LoadedSpec, ExitCode> {
+    synth::load(path).map_err(|e| {
         eprint!("{}", crate::diagnostics::render_spec_error(&e));
         ExitCode::from(EXIT_USER_ERROR)
     })
@@ -64,7 +67,7 @@ pub fn import(
         Err(code) => return code,
     };
     let options = ImportOptions {
-        base: base.as_deref(),
+        base: base.as_ref(),
         name: name.map(str::to_string),
         omega_max,
     };

@@ -348,3 +348,35 @@ fn check_says_when_the_law_is_the_searchs_choice() {
         "{stdout}"
     );
 }
+
+/// The commands that need only the airframe (`allocate`, `linearize`, `export px4`) never
+/// design a controller, so they take every airframe `check` can pass. The 25 kg coaxial X8's
+/// default tuning misses the margins (its acceptance search finds one that keeps them);
+/// until 2026-12-25 these three commands designed that default and refused the airframe with
+/// "no cascade gains keep 45 deg of phase margin", exit 2, while `check` passed it.
+#[test]
+fn commands_that_need_only_the_airframe_take_a_frame_whose_default_tuning_misses_the_margins() {
+    let spec = repo().join("tests/acceptance/heavy_x8_25kg.toml");
+    let loaded = synth::load(&spec).expect("the fixture loads");
+    let weight = loaded.airframe.body.weight();
+    assert!(
+        synth::design(loaded).is_err(),
+        "the fixture's default tuning now keeps the margins: pick another"
+    );
+    let path = spec.display().to_string();
+    let hover = format!("0,0,{},0,0,0", -weight);
+    for args in [
+        vec!["allocate", path.as_str(), "--wrench", hover.as_str()],
+        vec!["linearize", path.as_str()],
+        vec!["export", "px4", path.as_str()],
+    ] {
+        let out = rotorgen(&args, &repo());
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(!out.stdout.is_empty(), "{args:?} printed nothing");
+    }
+}
