@@ -332,15 +332,15 @@ fn report(t: &Tally, count: u64) {
 
 #[test]
 fn every_random_airframe_passes_or_is_refused_with_a_cause_that_holds() {
-    let count = 56;
+    // Seeds 1 to 60: 50 valid airframes (the other 10 are refused on load), the CI
+    // sample of at least 50.
+    let count = 60;
     let t = campaign(1, count);
     report(&t, count);
     assert!(t.defects.is_empty(), "{:#?}", t.defects);
-    // The sample must reach the design and the search, not stop at the parser.
-    assert!(
-        t.passed + t.refused + t.no_design >= count as usize / 2,
-        "{t:?}"
-    );
+    // The sample must reach the design and the search, not stop at the parser: every valid
+    // airframe is designed and either passes or is refused with its cause.
+    assert!(t.passed + t.refused + t.no_design >= 50, "{t:?}");
 }
 
 #[test]
