@@ -102,7 +102,7 @@ pub fn import(
     // reported at the parameter-file lines they come from: the spec was never written, so a
     // position in it would point nowhere.
     let label = Path::new("<imported spec>");
-    if let Err(e) = synth::load_str_designed(label, spec_text.clone()) {
+    if let Err(e) = acceptable(label, &spec_text) {
         if let synth::SpecError::Invalid { diagnostics, .. } = &e {
             // A bad --omega-max is the flag's problem, said once, not every rotor's.
             let errors: Vec<_> = diagnostics.iter().filter(|d| d.is_error()).collect();
@@ -143,6 +143,20 @@ pub fn import(
         ));
     }
     emit(&spec_text, out)
+}
+
+/// Whether `check` takes the imported spec: it loads and some tuning of its design keeps the
+/// margins. The default tuning is tried first, which flies nothing; only when it misses the
+/// margins does the acceptance search decide, as `check`'s does (another tuning may keep them:
+/// the 25 kg coaxial X8 of `tests/acceptance/`, exported and imported back onto itself, was
+/// refused here as "not a valid spec" until 2026-12-25). The error is the search's, located as
+/// `check` locates it.
+fn acceptable(label: &Path, spec_text: &str) -> Result<(), synth::SpecError> {
+    let loaded = synth::load_str(label, spec_text.to_string())?;
+    if synth::design(loaded.clone()).is_ok() {
+        return Ok(());
+    }
+    synth::design_accepted(loaded, &synth::verify::Thresholds::DEFAULT).map(|_| ())
 }
 
 /// `FILE:LINE:1: message` for a message about one line (`line N: ...` from the reader and the

@@ -69,12 +69,18 @@ fn px4_effectiveness(p: &std::collections::BTreeMap<String, f64>) -> DMatrix<f64
     b
 }
 
+/// Every example, and the 25 kg coaxial X8 of `tests/acceptance/`, whose default tuning misses
+/// the margins (its acceptance search finds one that keeps them): exported and imported back
+/// onto itself it must be accepted as `check` accepts it (until 2026-12-25 the import designed
+/// the default tuning only and refused it as "not a valid spec").
 #[test]
 fn export_then_import_gives_back_the_effectiveness_of_every_example() {
     let tmp = tempfile::tempdir().expect("tmp");
-    for spec in examples() {
+    let mut specs = examples();
+    specs.push(root().join("tests/acceptance/heavy_x8_25kg.toml"));
+    for spec in specs {
         let s = spec.to_str().expect("path");
-        let original = synth::load_designed(&spec).expect("example loads");
+        let original = synth::load(&spec).expect("example loads");
         let b0 = synth::effectiveness(&original.airframe.rotors);
         for format in ["params", "script"] {
             let exported = tmp.path().join(format!("exported.{format}"));
@@ -99,7 +105,7 @@ fn export_then_import_gives_back_the_effectiveness_of_every_example() {
                 imported.to_str().expect("path"),
             ]);
             assert!(o.status.success(), "{s} ({format}): {}", text(&o.stderr));
-            let back = synth::load_designed(&imported).expect("imported spec loads");
+            let back = synth::load(&imported).expect("imported spec loads");
             let b1 = synth::effectiveness(&back.airframe.rotors);
             let d = relative_difference(&b0, &b1);
             assert!(d <= 1e-9, "{s} ({format}): effectiveness differs by {d:e}");
