@@ -150,7 +150,16 @@ fn same_as_default_over_spec(
 /// fly the controller (`simulate`, `verify`, `report`): the design they fly is the one
 /// `generate` would emit. A refusal is said on stderr; the closest design is flown.
 pub fn load_for_flight(path: &Path) -> Result<synth::DesignedSpec, synth::SpecError> {
-    let spec = synth::load_accepted(path, &Thresholds::DEFAULT)?;
+    design_for_flight(synth::load(path)?)
+}
+
+/// [`load_for_flight`]'s design step on a spec already loaded (`report` checks its destination
+/// between the two, so that a bad `--out` is refused before the search's seconds).
+pub fn design_for_flight(
+    loaded: synth::LoadedSpec,
+) -> Result<synth::DesignedSpec, synth::SpecError> {
+    let path = loaded.path.clone();
+    let spec = synth::design_accepted(loaded, &Thresholds::DEFAULT)?;
     if let Some(a) = &spec.acceptance
         && a.verdict == Verdict::Refused
     {

@@ -246,6 +246,14 @@ pub fn run(
         eprintln!("error: --out names one crate's directory; it cannot be used with --all");
         return ExitCode::from(EXIT_USER_ERROR);
     }
+    // A destination that cannot be a directory is refused before the acceptance search's
+    // seconds, as `report` refuses it (it was an OS error after the search: "File exists").
+    if let (Some(dir), false) = (out, check)
+        && let Err(e) = crate::report::check_destination(dir)
+    {
+        eprintln!("error: --out: {e}");
+        return ExitCode::from(EXIT_USER_ERROR);
+    }
     // Everything is generated in memory before anything is written: one bad spec in --all
     // leaves every crate as it was.
     let mut planned = Vec::new();

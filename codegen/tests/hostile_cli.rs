@@ -403,6 +403,36 @@ fn report_destinations_are_refused_before_any_work_with_the_users_path() {
     }
 }
 
+/// A destination that cannot be a directory is refused before the design: `report` and
+/// `generate` on a spec whose design the search refuses (`design_error_without_control.toml`,
+/// 2 s motors) name the `--out` problem, not the refusal. Until 2026-12-25 `report` searched
+/// first and `generate` answered after the search with the OS error "File exists".
+#[test]
+fn a_destination_that_cannot_be_a_directory_is_refused_before_the_design() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let afile = tmp.path().join("afile");
+    std::fs::write(&afile, "x").expect("write");
+    let sub = afile.join("sub");
+    let sub = sub.to_str().expect("path");
+    let spec = "tests/hostile/design_error_without_control.toml";
+    for args in [
+        vec!["report", spec, "--out", sub, "--runs", "0"],
+        vec!["generate", spec, "--out", sub],
+    ] {
+        let r = rotorgen(&args);
+        assert_eq!(r.code, Some(2), "{args:?}: {}", r.stderr);
+        assert!(
+            r.stderr.contains("--out: ")
+                && r.stderr.contains("is a file, so")
+                && !r.stderr.contains("acceptance refused")
+                && !r.stderr.contains("File exists"),
+            "{args:?}: {}",
+            r.stderr
+        );
+    }
+    assert!(!afile.join("sub").exists());
+}
+
 /// Item 6: a flight that stops early says so and never reports a perfect flight.
 #[test]
 fn simulate_on_the_hostile_drag_is_refused_and_a_normal_flight_reports_what_it_flew() {

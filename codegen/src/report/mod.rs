@@ -123,8 +123,9 @@ pub fn write(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), WriteEr
     })
 }
 
-/// Refuses a destination that cannot become a report directory, before any work: an existing
-/// file on the way (`afile/sub`), or a parent where nothing can be created.
+/// Refuses a destination that cannot become a directory (a report's, or `generate`'s crate),
+/// before any work: an existing file on the way (`afile/sub`), or a parent where nothing can be
+/// created.
 pub fn check_destination(dir: &Path) -> Result<(), String> {
     for ancestor in dir.ancestors().filter(|a| !a.as_os_str().is_empty()) {
         if ancestor.exists() {
@@ -200,21 +201,28 @@ pub fn run(
         eprintln!("error: --runs: found {runs}, expected 0 to 100000");
         return ExitCode::from(EXIT_USER_ERROR);
     }
-    let spec = match crate::accept_arg::load_for_flight(spec_path) {
+    let spec_error = |e: &synth::SpecError| {
+        eprint!("{}", crate::diagnostics::render_spec_error(e));
+        ExitCode::from(EXIT_USER_ERROR)
+    };
+    // Loaded first (the default destination is named after the airframe) and designed only
+    // once the destination is known to be usable: a bad `--out` is refused before the
+    // acceptance search's seconds and the simulation's minutes.
+    let loaded = match synth::load(spec_path) {
         Ok(s) => s,
-        Err(e) => {
-            eprint!("{}", crate::diagnostics::render_spec_error(&e));
-            return ExitCode::from(EXIT_USER_ERROR);
-        }
+        Err(e) => return spec_error(&e),
     };
     let dir = out
         .map(Path::to_path_buf)
-        .unwrap_or_else(|| Path::new("reports").join(&spec.airframe.name));
-    // Refuse a bad destination before the minutes of simulation.
+        .unwrap_or_else(|| Path::new("reports").join(&loaded.airframe.name));
     if let Err(e) = check_destination(&dir) {
         eprintln!("error: --out: {e}");
         return ExitCode::from(EXIT_USER_ERROR);
     }
+    let spec = match crate::accept_arg::design_for_flight(loaded) {
+        Ok(s) => s,
+        Err(e) => return spec_error(&e),
+    };
     let sections = match figures::sections(&spec, runs, truth) {
         Ok(s) => s,
         Err(e) => {
