@@ -459,11 +459,13 @@ fn simulate(
     estimated: Estimated,
 ) -> ExitCode {
     use crate::simulate_report::{SimulateError, run};
-    let spec = match crate::accept_arg::load_for_flight(path) {
+    // Loaded first and designed only once the scenario and the output paths are known to be
+    // usable: a typo there is refused before the acceptance search's seconds.
+    let loaded = match synth::load(path) {
         Ok(spec) => spec,
         Err(err) => return spec_error(&err, json),
     };
-    let chosen = match crate::simulate_report::scenario(scenario, spec.airframe.rotor_count()) {
+    let chosen = match crate::simulate_report::scenario(scenario, loaded.airframe.rotor_count()) {
         Ok(s) => s.with_truth_aero(truth),
         Err(SimulateError::Usage(m) | SimulateError::Internal(m)) => {
             eprintln!("error: {m}");
@@ -489,6 +491,18 @@ fn simulate(
         );
         return ExitCode::from(EXIT_USER_ERROR);
     }
+    for (flag, file) in [("--csv", csv), ("--plot", plot)] {
+        if let Some(file) = file
+            && let Err(m) = in_a_directory(file)
+        {
+            eprintln!("error: {flag}: {m}");
+            return ExitCode::from(EXIT_USER_ERROR);
+        }
+    }
+    let spec = match crate::accept_arg::design_for_flight(loaded) {
+        Ok(spec) => spec,
+        Err(err) => return spec_error(&err, json),
+    };
     let (doc, result) = match run(&spec, &chosen, estimated) {
         Ok(r) => r,
         Err(SimulateError::Usage(m)) => {
@@ -679,6 +693,28 @@ fn allocate(path: &std::path::Path, wrench: &str, failed: Option<&str>, json: bo
             eprintln!("error: {}: {m}", path.display());
             ExitCode::from(EXIT_INTERNAL)
         }
+    }
+}
+
+/// Whether a file can be written at `file`: its directory must exist and be one (the file
+/// itself is written later, atomically).
+fn in_a_directory(file: &std::path::Path) -> Result<(), String> {
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(format!(
+            "cannot write {}: {} is not a directory; expected a file path in an existing directory",
+            file.display(),
+            dir.display()
+        )),
+        Err(e) => Err(format!(
+            "cannot write {}: its directory {}: {e}; expected a file path in an existing directory",
+            file.display(),
+            dir.display()
+        )),
     }
 }
 

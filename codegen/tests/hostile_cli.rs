@@ -403,34 +403,53 @@ fn report_destinations_are_refused_before_any_work_with_the_users_path() {
     }
 }
 
-/// A destination that cannot be a directory is refused before the design: `report` and
-/// `generate` on a spec whose design the search refuses (`design_error_without_control.toml`,
-/// 2 s motors) name the `--out` problem, not the refusal. Until 2026-12-25 `report` searched
-/// first and `generate` answered after the search with the OS error "File exists".
+/// A destination that cannot be written is refused before the design: `report`, `generate`
+/// and `simulate` on a spec whose design the search refuses (`design_error_without_control.toml`,
+/// 2 s motors) name the path's problem, not the refusal (which a design would print first).
+/// Until 2026-12-25 `report` and `simulate` searched and flew first, and `generate` answered
+/// after the search with the OS error "File exists".
 #[test]
-fn a_destination_that_cannot_be_a_directory_is_refused_before_the_design() {
+fn a_destination_that_cannot_be_written_is_refused_before_the_design() {
     let tmp = tempfile::tempdir().expect("tmp");
     let afile = tmp.path().join("afile");
     std::fs::write(&afile, "x").expect("write");
-    let sub = afile.join("sub");
-    let sub = sub.to_str().expect("path");
+    let under = |name: &str| afile.join(name).to_str().expect("path").to_string();
+    let (sub, csv, svg) = (under("sub"), under("x.csv"), under("x.svg"));
     let spec = "tests/hostile/design_error_without_control.toml";
-    for args in [
-        vec!["report", spec, "--out", sub, "--runs", "0"],
-        vec!["generate", spec, "--out", sub],
+    for (args, flag, says) in [
+        (
+            vec!["report", spec, "--out", &sub, "--runs", "0"],
+            "--out: ",
+            "is a file, so",
+        ),
+        (
+            vec!["generate", spec, "--out", &sub],
+            "--out: ",
+            "is a file, so",
+        ),
+        (
+            vec!["simulate", spec, "--scenario", "hover", "--csv", &csv],
+            "--csv: ",
+            "is not a directory",
+        ),
+        (
+            vec!["simulate", spec, "--scenario", "hover", "--plot", &svg],
+            "--plot: ",
+            "is not a directory",
+        ),
     ] {
         let r = rotorgen(&args);
         assert_eq!(r.code, Some(2), "{args:?}: {}", r.stderr);
         assert!(
-            r.stderr.contains("--out: ")
-                && r.stderr.contains("is a file, so")
+            r.stderr.contains(flag)
+                && r.stderr.contains(says)
                 && !r.stderr.contains("acceptance refused")
                 && !r.stderr.contains("File exists"),
             "{args:?}: {}",
             r.stderr
         );
     }
-    assert!(!afile.join("sub").exists());
+    assert_eq!(std::fs::read(&afile).expect("read"), b"x");
 }
 
 /// Item 6: a flight that stops early says so and never reports a perfect flight.
