@@ -698,7 +698,7 @@ fn allocate(path: &std::path::Path, wrench: &str, failed: Option<&str>, json: bo
 
 /// Whether a file can be written at `file`: its directory must exist and be one (the file
 /// itself is written later, atomically).
-fn in_a_directory(file: &std::path::Path) -> Result<(), String> {
+pub(crate) fn in_a_directory(file: &std::path::Path) -> Result<(), String> {
     let dir = match file.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => std::path::Path::new("."),

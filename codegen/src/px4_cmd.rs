@@ -46,6 +46,12 @@ pub fn import(
     out: Option<&Path>,
     verbose: bool,
 ) -> ExitCode {
+    // Before the import's checks, which may run the acceptance search (`acceptable`).
+    if let Some(path) = out
+        && let Err(m) = crate::cli::in_a_directory(path)
+    {
+        return user_error(format!("--out: {m}"));
+    }
     let text = match read_params(params_path) {
         Ok(t) => t,
         Err(message) => return user_error(message),
