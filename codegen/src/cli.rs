@@ -493,7 +493,7 @@ fn simulate(
     }
     for (flag, file) in [("--csv", csv), ("--plot", plot)] {
         if let Some(file) = file
-            && let Err(m) = in_a_directory(file)
+            && let Err(m) = crate::destination::file(file)
         {
             eprintln!("error: {flag}: {m}");
             return ExitCode::from(EXIT_USER_ERROR);
@@ -693,28 +693,6 @@ fn allocate(path: &std::path::Path, wrench: &str, failed: Option<&str>, json: bo
             eprintln!("error: {}: {m}", path.display());
             ExitCode::from(EXIT_INTERNAL)
         }
-    }
-}
-
-/// Whether a file can be written at `file`: its directory must exist and be one (the file
-/// itself is written later, atomically).
-pub(crate) fn in_a_directory(file: &std::path::Path) -> Result<(), String> {
-    let dir = match file.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => std::path::Path::new("."),
-    };
-    match std::fs::metadata(dir) {
-        Ok(m) if m.is_dir() => Ok(()),
-        Ok(_) => Err(format!(
-            "cannot write {}: {} is not a directory; expected a file path in an existing directory",
-            file.display(),
-            dir.display()
-        )),
-        Err(e) => Err(format!(
-            "cannot write {}: its directory {}: {e}; expected a file path in an existing directory",
-            file.display(),
-            dir.display()
-        )),
     }
 }
 

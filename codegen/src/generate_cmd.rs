@@ -249,7 +249,7 @@ pub fn run(
     // A destination that cannot be a directory is refused before the acceptance search's
     // seconds, as `report` refuses it (it was an OS error after the search: "File exists").
     if let (Some(dir), false) = (out, check)
-        && let Err(e) = crate::report::check_destination(dir)
+        && let Err(e) = crate::destination::directory(dir)
     {
         eprintln!("error: --out: {e}");
         return ExitCode::from(EXIT_USER_ERROR);

@@ -7,6 +7,7 @@ pub mod allocate_report;
 pub mod check_report;
 pub mod cli;
 pub mod control_report;
+pub mod destination;
 pub mod diagnostics;
 /// The code generator, a crate of its own (`rotorgen-generate`), under the name the CLI and its
 /// tests have always used.

@@ -48,7 +48,7 @@ pub fn import(
 ) -> ExitCode {
     // Before the import's checks, which may run the acceptance search (`acceptable`).
     if let Some(path) = out
-        && let Err(m) = crate::cli::in_a_directory(path)
+        && let Err(m) = crate::destination::file(path)
     {
         return user_error(format!("--out: {m}"));
     }

@@ -123,55 +123,6 @@ pub fn write(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), WriteEr
     })
 }
 
-/// Refuses a destination that cannot become a directory (a report's, or `generate`'s crate),
-/// before any work: an existing file on the way (`afile/sub`), or a parent where nothing can be
-/// created.
-pub fn check_destination(dir: &Path) -> Result<(), String> {
-    for ancestor in dir.ancestors().filter(|a| !a.as_os_str().is_empty()) {
-        if ancestor.exists() {
-            if !ancestor.is_dir() {
-                return Err(if ancestor == dir {
-                    format!("{} is a file, expected a directory", dir.display())
-                } else {
-                    format!(
-                        "{} is a file, so {} cannot be a directory; expected a directory path",
-                        ancestor.display(),
-                        dir.display()
-                    )
-                });
-            }
-            break;
-        }
-    }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    // The nearest existing ancestor must take a new directory.
-    let Some(existing) = parent
-        .ancestors()
-        .find(|a| a.as_os_str().is_empty() || a.exists())
-    else {
-        return Ok(());
-    };
-    let existing = if existing.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        existing
-    };
-    tempfile::Builder::new()
-        .prefix(".rotorgen-report-probe-")
-        .tempdir_in(existing)
-        .map(drop)
-        .map_err(|e| {
-            format!(
-                "cannot write {}: {}",
-                dir.display(),
-                crate::generate::fsio::io_message(&e)
-            )
-        })
-}
-
 fn write_staged(files: &BTreeMap<String, String>, dir: &Path) -> Result<(), WriteError> {
     if dir.exists() {
         let is_report =
@@ -215,7 +166,7 @@ pub fn run(
     let dir = out
         .map(Path::to_path_buf)
         .unwrap_or_else(|| Path::new("reports").join(&loaded.airframe.name));
-    if let Err(e) = check_destination(&dir) {
+    if let Err(e) = crate::destination::directory(&dir) {
         eprintln!("error: --out: {e}");
         return ExitCode::from(EXIT_USER_ERROR);
     }
