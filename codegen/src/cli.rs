@@ -473,21 +473,11 @@ fn simulate(
         }
     };
     if let Some(p) = plot
-        && (std::fs::metadata(p).is_ok_and(|m| !m.is_file())
-            || p.extension().is_none_or(|e| e != "svg"))
+        && p.extension().is_none_or(|e| e != "svg")
     {
         eprintln!(
             "error: --plot: found {}, expected a file path ending in .svg",
             p.display()
-        );
-        return ExitCode::from(EXIT_USER_ERROR);
-    }
-    if let Some(csv) = csv
-        && std::fs::metadata(csv).is_ok_and(|m| !m.is_file())
-    {
-        eprintln!(
-            "error: --csv: {} exists and is not a regular file (a directory, device or FIFO), expected a file path",
-            csv.display()
         );
         return ExitCode::from(EXIT_USER_ERROR);
     }

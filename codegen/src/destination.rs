@@ -54,9 +54,12 @@ pub fn directory(dir: &Path) -> Result<(), String> {
         })
 }
 
-/// Whether a file can be written at `file`: its directory must exist and be one (the file
-/// itself is written later, atomically).
+/// Whether a file can be written at `file`: nothing but a regular file may be there
+/// (`generate::fsio::replaceable`, what the atomic write itself refuses), and its directory must
+/// exist and be one (the file itself is written later, atomically).
 pub fn file(file: &Path) -> Result<(), String> {
+    crate::generate::fsio::replaceable(file)
+        .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
     let dir = match file.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),

@@ -48,16 +48,20 @@ pub fn write_atomically(path: &std::path::Path, text: &str) -> std::io::Result<(
     write_staged(path, text).map_err(|e| std::io::Error::new(e.kind(), io_message(&e)))
 }
 
-fn write_staged(path: &std::path::Path, text: &str) -> std::io::Result<()> {
-    // The rename would replace whatever is there: refuse to put a file in place of a device,
-    // FIFO or directory (as root, `--csv /dev/zero` would otherwise replace the device node).
-    if let Ok(m) = std::fs::metadata(path)
-        && !m.is_file()
-    {
-        return Err(std::io::Error::other(
+/// Refuses a `path` that exists and is not a regular file: the rename [`write_atomically`]
+/// ends with would replace whatever is there, and a file must not take the place of a device,
+/// FIFO or directory (as root, `--csv /dev/zero` would otherwise replace the device node).
+pub fn replaceable(path: &std::path::Path) -> std::io::Result<()> {
+    match std::fs::metadata(path) {
+        Ok(m) if !m.is_file() => Err(std::io::Error::other(
             "it exists and is not a regular file (a directory, device or FIFO); expected a file path",
-        ));
+        )),
+        _ => Ok(()),
     }
+}
+
+fn write_staged(path: &std::path::Path, text: &str) -> std::io::Result<()> {
+    replaceable(path)?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => std::path::Path::new("."),

@@ -132,7 +132,7 @@ impl SensorState {
 
     /// The sample at time `t`, `dt` after the previous one.
     pub fn sample(&mut self, t: f64, dt: f64, truth: &Truth<'_>) -> SensorSample {
-        let suite = self.suite;
+        let suite = &self.suite;
         let mut out = SensorSample::default();
         if suite.gyro_bias_walk > 0.0 {
             let step = gaussian3(&mut self.rng, suite.gyro_bias_walk * dt.max(0.0).sqrt());
