@@ -344,7 +344,7 @@ fn every_random_airframe_passes_or_is_refused_with_a_cause_that_holds() {
 }
 
 #[test]
-#[ignore = "2,000 airframes: about 3 hours in release on two cores (its first 1,000 took 5,676 s beside other work); fly it in parts with ROTORGEN_RANDOM_FIRST and ROTORGEN_RANDOM_COUNT"]
+#[ignore = "2,000 airframes: about 4 hours in release on two cores beside other work (14,042 s in eight parts of 250 on 2026-12-25); fly it in parts with ROTORGEN_RANDOM_FIRST and ROTORGEN_RANDOM_COUNT"]
 fn two_thousand_random_airframes() {
     // ROTORGEN_RANDOM_COUNT overrides the size (a quicker look); ROTORGEN_RANDOM_FIRST the
     // first seed, so the campaign can be flown in disjoint parts (seeds 1,000,000 to
