@@ -3,7 +3,7 @@
 //! cannot write before the acceptance search and the flights, naming the path as the user
 //! wrote it. The writing itself is elsewhere (`generate::fsio`, atomic).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Refuses a destination that cannot become a directory (a report's, or `generate`'s crate),
 /// before any work: an existing file on the way (`afile/sub`), or a parent where nothing can be
@@ -25,10 +25,7 @@ pub fn directory(dir: &Path) -> Result<(), String> {
             break;
         }
     }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let parent = crate::generate::fsio::containing_dir(dir);
     // The nearest existing ancestor must take a new directory.
     let Some(existing) = parent
         .ancestors()
@@ -60,10 +57,7 @@ pub fn directory(dir: &Path) -> Result<(), String> {
 pub fn file(file: &Path) -> Result<(), String> {
     crate::generate::fsio::replaceable(file)
         .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
-    let dir = match file.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = crate::generate::fsio::containing_dir(file);
     match std::fs::metadata(dir) {
         Ok(m) if m.is_dir() => Ok(()),
         Ok(_) => Err(format!(

@@ -60,13 +60,18 @@ pub fn replaceable(path: &std::path::Path) -> std::io::Result<()> {
     }
 }
 
+/// The directory `path` is written in: its parent, or `.` for a bare file name (whose parent
+/// is the empty path, which no file system call takes).
+pub fn containing_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
 fn write_staged(path: &std::path::Path, text: &str) -> std::io::Result<()> {
     replaceable(path)?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => std::path::Path::new("."),
-    };
-    stage(dir, text)?
+    stage(containing_dir(path), text)?
         .persist(path)
         .map(|_| ())
         .map_err(|e| e.error)
@@ -94,14 +99,11 @@ pub fn stage_dir(
     dir: &Path,
     files: &BTreeMap<String, String>,
 ) -> Result<tempfile::TempDir, PathError> {
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(|e| (parent.clone(), e))?;
+    let parent = containing_dir(dir);
+    std::fs::create_dir_all(parent).map_err(|e| (parent.to_path_buf(), e))?;
     let staging = tempfile::Builder::new()
         .prefix(".rotorgen-")
-        .tempdir_in(&parent)
+        .tempdir_in(parent)
         .map_err(|e| (dir.to_path_buf(), e))?;
     for (rel, content) in files {
         let path = staging.path().join(rel);
